@@ -1,0 +1,40 @@
+"""forcetrack's Gymnasium environments.
+
+``import envs`` registers ``TwoLinkWall-v0``; ``gym.make("envs:TwoLinkWall-v0")`` imports this
+package by itself.
+"""
+
+from gymnasium.envs.registration import register, registry
+
+from envs.config import ArmParams, PlantParams, RandomizationConfig, RewardWeights, WallParams
+from envs.observation import OBS_DIM, Observation, unpack_obs
+from envs.task import CallableTask, Reference, SinusoidalTask, Task, paper_task
+from envs.two_link_wall import TwoLinkWallEnv
+from envs.wrappers import Float32Observation
+
+MAX_EPISODE_STEPS = 10_000
+
+if "TwoLinkWall-v0" not in registry:
+    register(
+        id="TwoLinkWall-v0",
+        entry_point="envs.two_link_wall:TwoLinkWallEnv",
+        max_episode_steps=MAX_EPISODE_STEPS,
+    )
+
+__all__ = [
+    "OBS_DIM",
+    "ArmParams",
+    "CallableTask",
+    "Float32Observation",
+    "Observation",
+    "PlantParams",
+    "RandomizationConfig",
+    "Reference",
+    "RewardWeights",
+    "SinusoidalTask",
+    "Task",
+    "TwoLinkWallEnv",
+    "WallParams",
+    "paper_task",
+    "unpack_obs",
+]

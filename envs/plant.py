@@ -1,0 +1,229 @@
+"""Time integration of the arm in contact with the wall: RK4 with contact-event location.
+
+The joint torque τ is held constant over each control period (zero-order hold). Each period is cut
+into ``substeps`` classical RK4 steps of eq. (7),
+
+    q̈ = M(q)⁻¹ (τ − Jᵀ(q)F_e − C(q, q̇)q̇ − G(q) − τ_f(q̇) − τ_d(t)).
+
+Contact makes the right-hand side non-smooth twice: the wall force jumps from 0 to B_e·ẋ when
+the end-effector reaches x = x_e with speed ẋ, and its clamp max(0, ·) has a kink where the arm
+separates from a wall it is still inside (K_e(x − x_e) + B_e·ẋ falls through 0). An RK4 step that
+straddles either instant drops to first or second order, and it would decide "in contact" from
+trial states at the RK4 stages. So the force is *active* exactly while the contact gap
+
+    γ(q, q̇) = min(x − x_e, (K_e(x − x_e) + B_e·ẋ)/K_e) ≥ 0,
+
+each substep is integrated with the mode fixed at its start (active: F_x = K_e(x − x_e) + B_e·ẋ,
+a smooth function; inactive: F_x = 0), and when γ changes sign over the substep its zero is
+located by the Illinois (regula-falsi) method to machine precision; the substep is split there
+and the rest integrated in the new mode. Nothing is lost at contact: RK4 keeps its fourth order
+through impacts and separations, and with B_e = 0 total energy (kinetic + potential + wall
+spring) is conserved through repeated impacts (``tests/test_plant.py``).
+
+State vector layout: ``[q1, q2, q̇1, q̇2]``. Parameter vector: ``envs.config.P_*``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from envs.arm import (
+    coriolis_matrix,
+    disturbance_torque,
+    friction_torque,
+    gravity_vector,
+    jacobian,
+    mass_matrix,
+)
+from envs.config import (
+    P_BE,
+    P_DISTURBANCE,
+    P_FRICTION,
+    P_G,
+    P_KE,
+    P_L1,
+    P_L2,
+    P_M1,
+    P_M2,
+    P_XE,
+)
+from envs.contact import wall_force
+
+_MAX_EVENT_ITERATIONS = 60
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def contact_gap(q1: float, q2: float, dq1: float, dq2: float, p: np.ndarray) -> float:
+    """γ = min(x − x_e, F_raw/K_e): the wall force is active exactly while γ ≥ 0 (metres)."""
+    l1 = p[P_L1]
+    l2 = p[P_L2]
+    penetration = l1 * math.cos(q1) + l2 * math.cos(q1 + q2) - p[P_XE]
+    j11, j12, _, _ = jacobian(q1, q2, l1, l2)
+    separation = penetration + p[P_BE] / p[P_KE] * (j11 * dq1 + j12 * dq2)
+    return min(penetration, separation)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def contact_force_x(q1: float, q2: float, dq1: float, dq2: float, p: np.ndarray) -> float:
+    """Wall force F_x on the true plant if the end-effector is at or beyond the wall, else 0."""
+    l1 = p[P_L1]
+    l2 = p[P_L2]
+    x = l1 * math.cos(q1) + l2 * math.cos(q1 + q2)
+    if x < p[P_XE]:
+        return 0.0
+    j11, j12, _, _ = jacobian(q1, q2, l1, l2)
+    return wall_force(x, j11 * dq1 + j12 * dq2, p[P_KE], p[P_BE], p[P_XE])
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def accelerations(
+    t: float,
+    q1: float,
+    q2: float,
+    dq1: float,
+    dq2: float,
+    tau1: float,
+    tau2: float,
+    p: np.ndarray,
+    in_contact: bool,
+) -> tuple[float, float]:
+    """Joint accelerations q̈ from eq. (7) with the contact mode fixed to ``in_contact``."""
+    m1 = p[P_M1]
+    m2 = p[P_M2]
+    l1 = p[P_L1]
+    l2 = p[P_L2]
+    m11, m12, m22 = mass_matrix(q2, m1, m2, l1, l2)
+    c11, c12, c21, _ = coriolis_matrix(q2, dq1, dq2, m2, l1, l2)
+    g1, g2 = gravity_vector(q1, q2, m1, m2, l1, l2, p[P_G])
+    f1, f2 = friction_torque(dq1, dq2, p[P_FRICTION])
+    d1, d2 = disturbance_torque(t, p[P_DISTURBANCE])
+    rhs1 = tau1 - c11 * dq1 - c12 * dq2 - g1 - f1 - d1
+    rhs2 = tau2 - c21 * dq1 - g2 - f2 - d2
+    if in_contact:
+        x = l1 * math.cos(q1) + l2 * math.cos(q1 + q2)
+        j11, j12, _, _ = jacobian(q1, q2, l1, l2)
+        # The unclamped spring-damper: smooth, and equal to the clamped force wherever the mode
+        # is right; the clamp is enforced by the mode switch at γ = 0.
+        fx = p[P_KE] * (x - p[P_XE]) + p[P_BE] * (j11 * dq1 + j12 * dq2)
+        # τ_e = Jᵀ F_e with F_e = (F_x, 0), eq. (8).
+        rhs1 -= j11 * fx
+        rhs2 -= j12 * fx
+    det = m11 * m22 - m12 * m12
+    return (m22 * rhs1 - m12 * rhs2) / det, (m11 * rhs2 - m12 * rhs1) / det
+
+
+@njit(cache=True, error_model="numpy")
+def rk4_step(
+    t: float,
+    q1: float,
+    q2: float,
+    dq1: float,
+    dq2: float,
+    tau1: float,
+    tau2: float,
+    p: np.ndarray,
+    in_contact: bool,
+    h: float,
+) -> tuple[float, float, float, float]:
+    """One classical RK4 step of length ``h`` with the contact mode held fixed."""
+    a1, a2 = accelerations(t, q1, q2, dq1, dq2, tau1, tau2, p, in_contact)
+    hh = 0.5 * h
+    b1, b2 = accelerations(
+        t + hh,
+        q1 + hh * dq1,
+        q2 + hh * dq2,
+        dq1 + hh * a1,
+        dq2 + hh * a2,
+        tau1,
+        tau2,
+        p,
+        in_contact,
+    )
+    v1 = dq1 + hh * a1
+    v2 = dq2 + hh * a2
+    c1, c2 = accelerations(
+        t + hh, q1 + hh * v1, q2 + hh * v2, dq1 + hh * b1, dq2 + hh * b2, tau1, tau2, p, in_contact
+    )
+    w1 = dq1 + hh * b1
+    w2 = dq2 + hh * b2
+    u1 = dq1 + h * c1
+    u2 = dq2 + h * c2
+    e1, e2 = accelerations(t + h, q1 + h * w1, q2 + h * w2, u1, u2, tau1, tau2, p, in_contact)
+    s = h / 6.0
+    return (
+        q1 + s * (dq1 + 2.0 * v1 + 2.0 * w1 + u1),
+        q2 + s * (dq2 + 2.0 * v2 + 2.0 * w2 + u2),
+        dq1 + s * (a1 + 2.0 * b1 + 2.0 * c1 + e1),
+        dq2 + s * (a2 + 2.0 * b2 + 2.0 * c2 + e2),
+    )
+
+
+@njit(cache=True, error_model="numpy")
+def _crossing_time(
+    t: float,
+    q1: float,
+    q2: float,
+    dq1: float,
+    dq2: float,
+    tau1: float,
+    tau2: float,
+    p: np.ndarray,
+    in_contact: bool,
+    h: float,
+    g_start: float,
+    g_end: float,
+) -> float:
+    """Time in [0, h] at which the RK4 solution reaches γ = 0 (Illinois method)."""
+    a, fa, b, fb = 0.0, g_start, h, g_end
+    side = 0
+    c = h
+    for _ in range(_MAX_EVENT_ITERATIONS):
+        if fb == fa:
+            break
+        c = (a * fb - b * fa) / (fb - fa)
+        n1, n2, n3, n4 = rk4_step(t, q1, q2, dq1, dq2, tau1, tau2, p, in_contact, c)
+        fc = contact_gap(n1, n2, n3, n4, p)
+        if fc == 0.0 or abs(b - a) < 1e-15 * h:
+            break
+        if (fc > 0.0) == (fb > 0.0):
+            b, fb = c, fc
+            if side == -1:
+                fa *= 0.5
+            side = -1
+        else:
+            a, fa = c, fc
+            if side == 1:
+                fb *= 0.5
+            side = 1
+        if abs(fc) < 1e-14:
+            break
+    return min(max(c, 0.0), h)
+
+
+@njit(cache=True, error_model="numpy")
+def integrate(
+    state: np.ndarray, t: float, tau1: float, tau2: float, p: np.ndarray, dt: float, substeps: int
+) -> int:
+    """Advance ``state`` in place over one held-torque period ``dt``; return the contact events."""
+    h = dt / substeps
+    q1, q2, dq1, dq2 = state[0], state[1], state[2], state[3]
+    events = 0
+    for k in range(substeps):
+        tk = t + k * h
+        g_start = contact_gap(q1, q2, dq1, dq2, p)
+        in_contact = g_start >= 0.0
+        n1, n2, n3, n4 = rk4_step(tk, q1, q2, dq1, dq2, tau1, tau2, p, in_contact, h)
+        g_end = contact_gap(n1, n2, n3, n4, p)
+        if (g_end >= 0.0) != in_contact:
+            tc = _crossing_time(tk, q1, q2, dq1, dq2, tau1, tau2, p, in_contact, h, g_start, g_end)
+            m1, m2, m3, m4 = rk4_step(tk, q1, q2, dq1, dq2, tau1, tau2, p, in_contact, tc)
+            n1, n2, n3, n4 = rk4_step(
+                tk + tc, m1, m2, m3, m4, tau1, tau2, p, not in_contact, h - tc
+            )
+            events += 1
+        q1, q2, dq1, dq2 = n1, n2, n3, n4
+    state[0], state[1], state[2], state[3] = q1, q2, dq1, dq2
+    return events

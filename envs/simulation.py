@@ -1,0 +1,140 @@
+"""The per-step kernel of ``TwoLinkWall-v0``: saturate, integrate, check, measure, reward.
+
+One call of ``step_arm`` is one 1 ms control period of one arm. It does all the per-step numerics
+in compiled code with no allocation, so that ``env.step`` costs a few microseconds and the batched
+vector env can run the same kernel per row.
+
+Buffers (float64):
+
+- ``state``: ``[q1, q2, q̇1, q̇2]``, advanced in place;
+- ``p``: plant parameters (``envs.config.P_*``);
+- ``ref``: the task reference at the *new* time, 10 floats ``[x_d, ẋ_d, ẍ_d, F_d, Ḟ_d]``;
+  written here for a ``SinusoidalTask`` (``task_p`` non-empty), or beforehand by Python for a
+  ``CallableTask``;
+- ``obs``: the observation (``envs.observation`` layout), written only if the step succeeded, so
+  a failed step leaves the last finite observation in place;
+- ``aux``: ground truth and reward terms (``A_*`` layout) for ``info``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from envs.arm import forward_kinematics, jacobian
+from envs.config import P_L1, P_L2, P_XE
+from envs.observation import OBS_DIM, REFERENCE_START, TIME
+from envs.plant import contact_force_x, integrate
+from envs.task import write_sinusoidal_reference
+
+A_TAU1, A_TAU2, A_SATURATED = 0, 1, 2
+A_VX, A_VY, A_FX, A_FY, A_IN_CONTACT = 3, 4, 5, 6, 7
+A_R_FORCE, A_R_X, A_R_Y, A_R_EFFORT, A_REWARD = 8, 9, 10, 11, 12
+A_EVENTS = 13
+N_AUX = 14
+
+STATUS_OK = 0
+STATUS_NON_FINITE = 1
+STATUS_JOINT_SPEED = 2
+TERMINATION_REASONS = {
+    STATUS_NON_FINITE: "non_finite_state",
+    STATUS_JOINT_SPEED: "joint_speed_limit",
+}
+
+
+@njit(cache=True, error_model="numpy")
+def measure(
+    state: np.ndarray,
+    t: float,
+    p: np.ndarray,
+    noise_x: float,
+    noise_y: float,
+    ref: np.ndarray,
+    obs: np.ndarray,
+    aux: np.ndarray,
+) -> None:
+    """Write the observation of ``state`` at time ``t`` and the ground truth into ``aux``."""
+    q1, q2, dq1, dq2 = state[0], state[1], state[2], state[3]
+    l1 = p[P_L1]
+    l2 = p[P_L2]
+    x, y = forward_kinematics(q1, q2, l1, l2)
+    j11, j12, j21, j22 = jacobian(q1, q2, l1, l2)
+    fx = contact_force_x(q1, q2, dq1, dq2, p)
+    obs[0], obs[1], obs[2], obs[3] = q1, q2, dq1, dq2
+    obs[4], obs[5] = x, y
+    obs[6], obs[7] = fx + noise_x, noise_y
+    for i in range(10):
+        obs[REFERENCE_START + i] = ref[i]
+    obs[TIME] = t
+    aux[A_VX] = j11 * dq1 + j12 * dq2
+    aux[A_VY] = j21 * dq1 + j22 * dq2
+    aux[A_FX] = fx
+    aux[A_FY] = 0.0
+    aux[A_IN_CONTACT] = 1.0 if x >= p[P_XE] else 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def reward(obs: np.ndarray, aux: np.ndarray, weights: np.ndarray) -> float:
+    """Reward terms (``RewardWeights``) of ``obs`` and the applied torque, written into ``aux``."""
+    in_contact = aux[A_IN_CONTACT] > 0.5
+    force_error = aux[A_FX] - obs[REFERENCE_START + 6]
+    x_error = obs[4] - obs[REFERENCE_START]
+    y_error = obs[5] - obs[REFERENCE_START + 1]
+    r_force = -weights[0] * force_error * force_error if in_contact else 0.0
+    r_x = 0.0 if in_contact else -weights[1] * x_error * x_error
+    r_y = -weights[1] * y_error * y_error
+    r_effort = -weights[2] * (aux[A_TAU1] * aux[A_TAU1] + aux[A_TAU2] * aux[A_TAU2])
+    aux[A_R_FORCE], aux[A_R_X], aux[A_R_Y], aux[A_R_EFFORT] = r_force, r_x, r_y, r_effort
+    total = r_force + r_x + r_y + r_effort
+    aux[A_REWARD] = total
+    return total
+
+
+@njit(cache=True, error_model="numpy")
+def step_arm(
+    state: np.ndarray,
+    t: float,
+    tau1: float,
+    tau2: float,
+    torque_limit: float,
+    p: np.ndarray,
+    dt: float,
+    substeps: int,
+    max_joint_speed: float,
+    task_p: np.ndarray,
+    noise_x: float,
+    noise_y: float,
+    weights: np.ndarray,
+    ref: np.ndarray,
+    obs: np.ndarray,
+    aux: np.ndarray,
+) -> int:
+    """Advance one arm by one control period from time ``t``; return a ``STATUS_*`` code."""
+    saturated = abs(tau1) > torque_limit or abs(tau2) > torque_limit
+    tau1 = min(max(tau1, -torque_limit), torque_limit)
+    tau2 = min(max(tau2, -torque_limit), torque_limit)
+    aux[A_TAU1], aux[A_TAU2] = tau1, tau2
+    aux[A_SATURATED] = 1.0 if saturated else 0.0
+    saved0, saved1, saved2, saved3 = state[0], state[1], state[2], state[3]
+    aux[A_EVENTS] = integrate(state, t, tau1, tau2, p, dt, substeps)
+    status = STATUS_OK
+    for i in range(4):
+        if not math.isfinite(state[i]):
+            status = STATUS_NON_FINITE
+    if status == STATUS_OK and max(abs(state[2]), abs(state[3])) > max_joint_speed:
+        status = STATUS_JOINT_SPEED
+    if status != STATUS_OK:
+        # Keep the last finite state and observation: nothing non-finite may reach the agent.
+        state[0], state[1], state[2], state[3] = saved0, saved1, saved2, saved3
+        reward(obs, aux, weights)
+        return status
+    if task_p.size > 0:
+        write_sinusoidal_reference(task_p, t + dt, ref, 0)
+    measure(state, t + dt, p, noise_x, noise_y, ref, obs, aux)
+    reward(obs, aux, weights)
+    return status
+
+
+assert OBS_DIM == TIME + 1

@@ -1,0 +1,416 @@
+"""``TwoLinkWall-v0``: the uncertain two-link arm of the paper's §5 pressing on a stiff wall."""
+
+from __future__ import annotations
+
+import math
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from envs.config import (
+    P_NOISE,
+    ArmParams,
+    PlantParams,
+    RandomizationConfig,
+    RewardWeights,
+    WallParams,
+    check_positive,
+    check_vector,
+)
+from envs.observation import OBS_DIM
+from envs.simulation import (
+    A_FX,
+    A_FY,
+    A_IN_CONTACT,
+    A_R_EFFORT,
+    A_R_FORCE,
+    A_R_X,
+    A_R_Y,
+    A_REWARD,
+    A_SATURATED,
+    A_TAU1,
+    A_TAU2,
+    A_VX,
+    A_VY,
+    N_AUX,
+    STATUS_OK,
+    TERMINATION_REASONS,
+    measure,
+    reward,
+    step_arm,
+)
+from envs.task import SinusoidalTask, Task, paper_task
+
+DEFAULT_Q0 = (math.pi / 2, math.pi / 3)
+DEFAULT_TORQUE_LIMIT = 5000.0
+_NOISE_CHUNK = 4096
+
+# Keywords that define the plant; accepted by the constructor and, for one episode, by reset().
+PLANT_KEYS = (
+    "m1",
+    "m2",
+    "l1",
+    "l2",
+    "g",
+    "wall_stiffness",
+    "wall_damping",
+    "wall_position",
+    "friction",
+    "friction_scale",
+    "disturbance",
+    "disturbance_scale",
+    "force_noise_std",
+)
+RESET_KEYS = frozenset(PLANT_KEYS) | {"q0", "dq0", "case", "task"}
+
+
+def build_plant(values: dict[str, Any]) -> PlantParams:
+    """A validated ``PlantParams`` from flat keywords (the names in ``PLANT_KEYS``)."""
+    return PlantParams(
+        arm=ArmParams(values["m1"], values["m2"], values["l1"], values["l2"], values["g"]),
+        wall=WallParams(values["wall_stiffness"], values["wall_damping"], values["wall_position"]),
+        friction=values["friction"],
+        friction_scale=values["friction_scale"],
+        disturbance=values["disturbance"],
+        disturbance_scale=values["disturbance_scale"],
+        force_noise_std=values["force_noise_std"],
+    )
+
+
+def resolve_task(case: int | None, task: Task | None) -> Task:
+    """``task`` if given (validated), else the paper's task for ``case``."""
+    if task is None:
+        return paper_task(case if case is not None else 1)
+    if not isinstance(task, Task):
+        raise ValueError(f"task must have a reference(t) method, got {task!r}")
+    return task
+
+
+class TwoLinkWallEnv(gym.Env):
+    """
+    ## Description
+
+    The simulated plant of Yang et al.'s ANNPFTIC paper (§5): a two-link planar arm with point
+    masses at the link ends (true m1 = 2 kg, m2 = 3 kg, l1 = l2 = 1 m, g = 9.8 m/s²), joint
+    friction and disturbance torques, whose end-effector follows the path
+    X_d(t) = [1.4·sin(0.5t − π/4), 1.4·sin(0.5t + π/4)] m and meets a stiff, frictionless wall at
+    x = x_e = 1 m, modelled as a unilateral spring-damper F_x = max(0, K_e(x − x_e) + B_e·ẋ)
+    (K_e = 2000 N/m, B_e = 5 N·s/m). Between t ≈ 3.16 s and 6.26 s the path lies inside the wall;
+    there the task is to press with the desired force F_d (Case 1: 50 N; Case 2: 50 + 20·sin 2t N)
+    while y keeps tracking y_d.
+
+    The dynamics are eq. (7) with the Christoffel Coriolis matrix (the printed one is wrong, see
+    ``envs.arm``), integrated by RK4 with contact-event location (``envs.plant``) under a
+    zero-order hold of the torque over each 1 ms step (1 kHz control).
+
+    ## Action Space
+
+    Joint torques in N·m, ``Box(-torque_limit, torque_limit, (2,), float64)``. Actions outside the
+    box are clipped (an actuator saturates) and ``info["torque_saturated"]`` says so. Non-finite
+    actions raise ``ValueError``.
+
+    ## Observation Space
+
+    A flat float64 ``Box`` of shape (19,); ``envs.unpack_obs(obs)`` names the fields:
+
+    | index | field        | meaning                                        | unit  |
+    |-------|--------------|------------------------------------------------|-------|
+    | 0–1   | `q`          | joint angles                                   | rad   |
+    | 2–3   | `dq`         | joint velocities                               | rad/s |
+    | 4–5   | `x`          | end-effector position (task-space sensor)      | m     |
+    | 6–7   | `force`      | measured contact force (plus sensor noise)     | N     |
+    | 8–9   | `x_des`      | desired position X_d(t)                        | m     |
+    | 10–11 | `dx_des`     | desired velocity                               | m/s   |
+    | 12–13 | `ddx_des`    | desired acceleration                           | m/s²  |
+    | 14–15 | `force_des`  | desired contact force F_d(t)                   | N     |
+    | 16–17 | `dforce_des` | its time derivative                            | N/s   |
+    | 18    | `time`       | simulation time                                | s     |
+
+    True masses, link lengths and wall parameters are never observed.
+
+    ## Rewards
+
+    With e_F = F_x − F_d,x (true force), e_x = x − x_d, e_y = y − y_d and the applied torque τ,
+
+        r = −( w_F·(e_F/s_F)²  [in contact]  +  w_X·(e_x/s_X)²  [not in contact]
+              + w_X·(e_y/s_X)²  +  w_τ·(‖τ‖/s_τ)² )
+
+    with the ``RewardWeights`` defaults w_F = w_X = 1, w_τ = 1e-3, s_F = 10 N, s_X = 1 cm and
+    s_τ = 100 N·m.
+    Each term is in ``info`` (``reward_force``, ``reward_position_x``, ``reward_position_y``,
+    ``reward_effort``).
+
+    ## Starting State
+
+    q(0) = (π/2, π/3) rad, q̇(0) = 0 (the paper's), overridable by ``q0``/``dq0`` in the
+    constructor or in ``reset(options=...)``. The start is deterministic unless domain
+    randomization or force-sensor noise is enabled; both draw only from ``self.np_random``.
+
+    ## Episode End
+
+    - Truncation: after 10,000 steps (10 s, the paper's horizon) through ``gym.make``'s
+      ``TimeLimit``.
+    - Termination: if the state becomes non-finite or a joint speed exceeds ``max_joint_speed``,
+      the episode ends with ``terminated=True`` and ``info["termination_reason"]``
+      (``"non_finite_state"`` or ``"joint_speed_limit"``); the returned observation is the last
+      finite one.
+
+    ## Arguments
+
+    ```python
+    gym.make("envs:TwoLinkWall-v0", case=1, wall_stiffness=2000.0, wall_damping=5.0,
+             wall_position=1.0, friction=True, disturbance=True, torque_limit=5000.0, substeps=1)
+    ```
+
+    - ``case``: 1 (F_d = 50 N) or 2 (F_d = 50 + 20·sin 2t N); ignored if ``task`` is given.
+    - ``task``: a custom task (``envs.SinusoidalTask``, ``envs.CallableTask`` or anything with a
+      ``reference(t)`` method).
+    - ``wall_stiffness`` (N/m), ``wall_damping`` (N·s/m), ``wall_position`` (m): the true wall.
+    - ``friction``, ``disturbance`` (bool) and ``friction_scale``, ``disturbance_scale``: the
+      §5 friction and disturbance torques, switched and scaled.
+    - ``m1``, ``m2``, ``l1``, ``l2``, ``g``: the true arm.
+    - ``force_noise_std`` (N): white Gaussian noise on the measured force (0 by default).
+    - ``torque_limit`` (N·m): actuator limit, default 5000 (well above the paper's controllers).
+    - ``substeps``: RK4 substeps per 1 ms control step (default 1; energy error < 1e-9 over 10 s).
+    - ``dt`` (s): control period, 0.001.
+    - ``q0``, ``dq0``: initial joint state.
+    - ``randomization``: a ``RandomizationConfig`` (off by default).
+    - ``reward_weights``: a ``RewardWeights``.
+    - ``max_joint_speed`` (rad/s): runaway threshold, default 100.
+    - ``render_mode``: ``"rgb_array"`` or ``"human"``.
+
+    ``reset(options=...)`` accepts ``q0``, ``dq0``, ``case``, ``task`` and every plant keyword
+    above, for that episode only; unknown keys raise ``ValueError``.
+
+    ## Version History
+
+    - v0: initial version.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["human", "rgb_array"], "render_fps": 50}
+
+    def __init__(
+        self,
+        case: int = 1,
+        task: Task | None = None,
+        wall_stiffness: float = 2000.0,
+        wall_damping: float = 5.0,
+        wall_position: float = 1.0,
+        friction: bool = True,
+        friction_scale: float = 1.0,
+        disturbance: bool = True,
+        disturbance_scale: float = 1.0,
+        m1: float = 2.0,
+        m2: float = 3.0,
+        l1: float = 1.0,
+        l2: float = 1.0,
+        g: float = 9.8,
+        force_noise_std: float = 0.0,
+        torque_limit: float = DEFAULT_TORQUE_LIMIT,
+        substeps: int = 1,
+        dt: float = 0.001,
+        q0: tuple[float, float] = DEFAULT_Q0,
+        dq0: tuple[float, float] = (0.0, 0.0),
+        randomization: RandomizationConfig | None = None,
+        reward_weights: RewardWeights | None = None,
+        max_joint_speed: float = 100.0,
+        render_mode: str | None = None,
+    ) -> None:
+        self._plant_defaults = {
+            "m1": m1,
+            "m2": m2,
+            "l1": l1,
+            "l2": l2,
+            "g": g,
+            "wall_stiffness": wall_stiffness,
+            "wall_damping": wall_damping,
+            "wall_position": wall_position,
+            "friction": friction,
+            "friction_scale": friction_scale,
+            "disturbance": disturbance,
+            "disturbance_scale": disturbance_scale,
+            "force_noise_std": force_noise_std,
+        }
+        self.plant = build_plant(self._plant_defaults)
+        self._default_task = resolve_task(case, task)
+        self.task: Task = self._default_task
+        self.torque_limit = check_positive("torque_limit", torque_limit)
+        if (
+            isinstance(substeps, bool)
+            or not isinstance(substeps, (int, np.integer))
+            or substeps < 1
+        ):
+            raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
+        self.substeps = int(substeps)
+        self.dt = check_positive("dt", dt)
+        self.max_joint_speed = check_positive("max_joint_speed", max_joint_speed)
+        self._default_q0 = check_vector("q0", q0)
+        self._default_dq0 = check_vector("dq0", dq0)
+        if randomization is not None and not isinstance(randomization, RandomizationConfig):
+            raise ValueError(f"randomization must be a RandomizationConfig, got {randomization!r}")
+        self.randomization = randomization
+        if reward_weights is not None and not isinstance(reward_weights, RewardWeights):
+            raise ValueError(f"reward_weights must be a RewardWeights, got {reward_weights!r}")
+        self.reward_weights = reward_weights or RewardWeights()
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}")
+        self.render_mode = render_mode
+
+        self.action_space = spaces.Box(
+            -self.torque_limit, self.torque_limit, shape=(2,), dtype=np.float64
+        )
+        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(OBS_DIM,), dtype=np.float64)
+
+        # Preallocated buffers: the step kernel writes into them, so a step allocates nothing but
+        # the returned copies.
+        self._state = np.zeros(4)
+        self._p = self.plant.to_array()
+        self._weights = self.reward_weights.to_array()
+        self._ref = np.zeros(10)
+        self._obs = np.zeros(OBS_DIM)
+        self._aux = np.zeros(N_AUX)
+        self._task_p = np.empty(0)
+        self._noise = np.zeros((0, 2))
+        self._noise_index = 0
+        self._step_index = 0
+        self._needs_reset = True
+        self._renderer = None
+        self._render_every = max(1, round(1.0 / (self.metadata["render_fps"] * self.dt)))
+
+    # ------------------------------------------------------------------ Gymnasium API
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        options = dict(options or {})
+        unknown = set(options) - RESET_KEYS
+        if unknown:
+            raise ValueError(
+                f"unknown reset option(s) {sorted(unknown)}; known: {sorted(RESET_KEYS)}"
+            )
+        values = dict(self._plant_defaults)
+        if self.randomization is not None:
+            values.update(self.randomization.sample(self.np_random))
+        values.update({k: v for k, v in options.items() if k in PLANT_KEYS})
+        self.plant = build_plant(values)
+        self.plant.to_array(self._p)
+        if "case" in options or "task" in options:
+            self.task = resolve_task(options.get("case"), options.get("task"))
+        else:
+            self.task = self._default_task
+        self._task_p = (
+            self.task.to_array() if isinstance(self.task, SinusoidalTask) else np.empty(0)
+        )
+        self._state[:2] = check_vector("q0", options.get("q0", self._default_q0))
+        self._state[2:] = check_vector("dq0", options.get("dq0", self._default_dq0))
+        self._noise = np.zeros((0, 2))
+        self._noise_index = 0
+        self._step_index = 0
+        self._needs_reset = False
+
+        self._write_reference(0.0)
+        noise_x, noise_y = self._next_noise()
+        measure(self._state, 0.0, self._p, noise_x, noise_y, self._ref, self._obs, self._aux)
+        self._aux[A_TAU1] = self._aux[A_TAU2] = self._aux[A_SATURATED] = 0.0
+        reward(self._obs, self._aux, self._weights)
+        if self.render_mode == "human":
+            self.render()
+        return self._obs.copy(), self._info()
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        if self._needs_reset:
+            raise RuntimeError("call reset() before step()")
+        if np.shape(action) != (2,):
+            raise ValueError(f"action must have shape (2,), got shape {np.shape(action)}")
+        tau1 = float(action[0])
+        tau2 = float(action[1])
+        if not (math.isfinite(tau1) and math.isfinite(tau2)):
+            raise ValueError(f"action must be finite, got {[tau1, tau2]}")
+        t = self._step_index * self.dt
+        if self._task_p.size == 0:  # a Python task; the kernel evaluates a SinusoidalTask itself
+            self._write_reference(t + self.dt)
+        noise_x, noise_y = self._next_noise()
+        status = step_arm(
+            self._state,
+            t,
+            tau1,
+            tau2,
+            self.torque_limit,
+            self._p,
+            self.dt,
+            self.substeps,
+            self.max_joint_speed,
+            self._task_p,
+            noise_x,
+            noise_y,
+            self._weights,
+            self._ref,
+            self._obs,
+            self._aux,
+        )
+        terminated = status != STATUS_OK
+        if not terminated:
+            self._step_index += 1
+        info = self._info()
+        if terminated:
+            info["termination_reason"] = TERMINATION_REASONS[status]
+        elif self.render_mode == "human" and self._step_index % self._render_every == 0:
+            self.render()
+        return self._obs.copy(), float(self._aux[A_REWARD]), terminated, False, info
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            gym.logger.warn(
+                "You are calling render() without a render_mode; "
+                'e.g. gym.make("envs:TwoLinkWall-v0", render_mode="rgb_array")'
+            )
+            return None
+        if self._renderer is None:
+            from envs.rendering import ArmRenderer
+
+            self._renderer = ArmRenderer(self.render_mode, self.metadata["render_fps"])
+        return self._renderer.draw(self._obs, self.plant)
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    # ------------------------------------------------------------------ helpers
+    @property
+    def time(self) -> float:
+        """Simulation time of the current state (s)."""
+        return self._step_index * self.dt
+
+    def _write_reference(self, t: float) -> None:
+        """Copy the task reference at ``t`` into the kernel's buffer (Python tasks only, or t=0)."""
+        for i, part in enumerate(self.task.reference(t)):
+            self._ref[2 * i : 2 * i + 2] = part
+
+    def _next_noise(self) -> tuple[float, float]:
+        std = self._p[P_NOISE]
+        if std == 0.0:
+            return 0.0, 0.0
+        if self._noise_index >= len(self._noise):
+            self._noise = std * self.np_random.standard_normal((_NOISE_CHUNK, 2))
+            self._noise_index = 0
+        row = self._noise[self._noise_index]
+        self._noise_index += 1
+        return float(row[0]), float(row[1])
+
+    def _info(self) -> dict[str, Any]:
+        aux = self._aux
+        return {
+            "time": self._step_index * self.dt,
+            "ee_velocity": aux[A_VX : A_VY + 1].copy(),
+            "contact_force": aux[A_FX : A_FY + 1].copy(),
+            "in_contact": bool(aux[A_IN_CONTACT]),
+            "applied_torque": aux[A_TAU1 : A_TAU2 + 1].copy(),
+            "torque_saturated": bool(aux[A_SATURATED]),
+            "reward_force": float(aux[A_R_FORCE]),
+            "reward_position_x": float(aux[A_R_X]),
+            "reward_position_y": float(aux[A_R_Y]),
+            "reward_effort": float(aux[A_R_EFFORT]),
+        }

@@ -1,0 +1,1 @@
+"""forcetrack's command-line jobs: reproduction of the paper, evaluation, residual RL."""
