@@ -1,0 +1,201 @@
+"""ANNPFTIC and AFTIC as policy objects with an SB3-compatible ``predict``.
+
+Both share the inner loop (adaptive Jacobian + RBFNN + robust term); they differ only in the
+outer loop, so a comparison isolates it:
+
+- ``ANNPFTICPolicy``: the paper's PID-like impedance outer loop (eq. 18–33).
+- ``AFTICPolicy``: Jung, Hsia & Bonitz's adaptive force-tracking impedance (NOTES 15).
+
+Usage::
+
+    policy = ANNPFTICPolicy()                 # §5's parameters; its own nominal model
+    obs, _ = env.reset(seed=0)
+    policy.reset()
+    action, _ = policy.predict(obs)
+
+``predict`` accepts one observation (shape (19,)) or a batch (n, 19) with one independent
+controller per row; rows flagged in ``episode_start`` (or whose observed time goes backwards)
+start afresh. It returns ``(action, None)``: the controller's state is kept inside the object,
+as in SB3's non-recurrent policies, so ``stable_baselines3.common.evaluation.evaluate_policy``
+and VecEnvs work unchanged.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from envs.observation import OBS_DIM
+from policies.config import AFTICGains, ContactLogicConfig, ControllerConfig, PIDImpedanceGains
+from policies.controller import (
+    N_STATE,
+    S_FORCE_DES,
+    S_MODE,
+    S_THETA1,
+    S_THETA2,
+    S_XC1,
+    S_XC2,
+    controller_step,
+    controller_step_batch,
+)
+from policies.inner_loop import N_INNER_OUT
+
+
+@dataclass
+class ControllerTrace:
+    """What a controller did at its last step, per row (for logging and figures)."""
+
+    mode: np.ndarray
+    command: np.ndarray
+    force_des: np.ndarray
+    theta: np.ndarray
+
+
+class ImpedancePolicy:
+    """A batch of independent two-loop impedance controllers sharing one ``ControllerConfig``."""
+
+    def __init__(self, config: ControllerConfig) -> None:
+        if not isinstance(config, ControllerConfig):
+            raise ValueError(f"config must be a ControllerConfig, got {config!r}")
+        self.config = config
+        self._cfg = config.to_array()
+        rbf = config.adaptation.rbf
+        self._centres = rbf.centres()
+        self._inverse_width_squared = rbf.inverse_width_squared()
+        self._n = 0
+        self._allocate(1)
+
+    # ------------------------------------------------------------------ public API
+    @property
+    def n_envs(self) -> int:
+        """Number of independent controllers (rows) currently held."""
+        return self._n
+
+    def reset(self, n_envs: int | None = None) -> None:
+        """Forget everything: every row starts afresh at its next ``predict``."""
+        if n_envs is not None:
+            if n_envs < 1:
+                raise ValueError(f"n_envs must be positive, got {n_envs}")
+            self._allocate(n_envs)
+        self._states[:, 0] = 0.0  # S_INITIALIZED
+
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, None]:
+        """Torques for one observation (19,) or a batch (n, 19); returns ``(action, None)``.
+
+        ``state`` and ``deterministic`` exist for SB3 compatibility: the controller is
+        deterministic and keeps its state internally.
+        """
+        obs = np.asarray(observation, dtype=np.float64)
+        single = obs.ndim == 1
+        if obs.shape[-1:] != (OBS_DIM,) or obs.ndim > 2:
+            raise ValueError(f"observation must have shape (19,) or (n, 19), got {obs.shape}")
+        if not np.isfinite(obs).all():
+            raise ValueError("observation must be finite")
+        if single:
+            if self._n != 1:
+                self._allocate(1)
+            if episode_start is not None and np.any(episode_start):
+                self._states[0, 0] = 0.0
+            tau = controller_step(
+                obs, self._cfg, self._states[0], self._weights[0], self._phi[0], self._work[0],
+                self._centres, self._inverse_width_squared,
+            )  # fmt: skip
+            return np.array(tau), None
+        n = obs.shape[0]
+        if n != self._n:
+            self._allocate(n)
+        if episode_start is not None:
+            starts = np.asarray(episode_start, dtype=bool).reshape(-1)
+            if starts.shape != (n,):
+                raise ValueError(f"episode_start must have {n} entries, got {starts.shape}")
+            self._states[starts, 0] = 0.0
+        actions = np.empty((n, 2))
+        controller_step_batch(
+            obs, self._cfg, self._states, self._weights, self._phi, self._work, self._centres,
+            self._inverse_width_squared, actions,
+        )  # fmt: skip
+        return actions, None
+
+    def __call__(self, observation: np.ndarray) -> np.ndarray:
+        """``predict(observation)[0]``: the torque alone."""
+        return self.predict(observation)[0]
+
+    def trace(self) -> ControllerTrace:
+        """Mode (0 free, 1 contact, 2 release), command X_c, F_d* and θ̂ of the last step."""
+        s = self._states
+        return ControllerTrace(
+            s[:, S_MODE].copy(),
+            s[:, [S_XC1, S_XC2]].copy(),
+            s[:, S_FORCE_DES].copy(),
+            s[:, [S_THETA1, S_THETA2]].copy(),
+        )
+
+    def rbf_weights(self, row: int = 0) -> np.ndarray:
+        """A copy of Ŵ (n_neurons, 2) for one row."""
+        return self._weights[row].copy()
+
+    # ------------------------------------------------------------------ internals
+    def _allocate(self, n: int) -> None:
+        neurons = self._centres.shape[0]
+        self._n = n
+        self._states = np.zeros((n, N_STATE))
+        self._weights = np.zeros((n, neurons, 2))
+        self._phi = np.zeros((n, neurons))
+        self._work = np.zeros((n, N_INNER_OUT))
+
+
+@dataclass(frozen=True)
+class ANNPFTICConfig(ControllerConfig):
+    """ANNPFTIC with §5's parameters (see ``ControllerConfig`` for the fields)."""
+
+    outer: PIDImpedanceGains = field(default_factory=PIDImpedanceGains)
+
+
+def _aftic_contact_logic() -> ContactLogicConfig:
+    # AFTIC's loop rolls off by itself (its impedance has relative degree 2), so it needs no
+    # strong force filter; 400 rad/s was its best in the tuning sweep (docs/errata.md).
+    return ContactLogicConfig(force_filter_frequency=400.0)
+
+
+@dataclass(frozen=True)
+class AFTICConfig(ControllerConfig):
+    """AFTIC on the same inner loop, with the paper's M and B as its m and b."""
+
+    outer: AFTICGains = field(default_factory=AFTICGains)
+    contact: ContactLogicConfig = field(default_factory=_aftic_contact_logic)
+
+
+class ANNPFTICPolicy(ImpedancePolicy):
+    """The paper's controller: PID-like impedance outer loop + adaptive-Jacobian/RBFNN inner loop.
+
+    ``literal=True`` reproduces the paper as printed in the outer loop (F_d stepped at contact,
+    outer-loop states starting at zero), with the sign errata fixed.
+    """
+
+    def __init__(self, config: ControllerConfig | None = None, *, literal: bool = False) -> None:
+        config = config or ANNPFTICConfig()
+        if not isinstance(config.outer, PIDImpedanceGains):
+            raise ValueError("ANNPFTICPolicy needs config.outer to be PIDImpedanceGains")
+        if literal:
+            from dataclasses import replace
+
+            config = config.replace(contact=replace(config.contact, literal=True))
+        super().__init__(config)
+
+
+class AFTICPolicy(ImpedancePolicy):
+    """The baseline: AFTIC's adaptive impedance outer loop on the same inner loop."""
+
+    def __init__(self, config: ControllerConfig | None = None) -> None:
+        config = config or AFTICConfig()
+        if not isinstance(config.outer, AFTICGains):
+            raise ValueError("AFTICPolicy needs config.outer to be AFTICGains")
+        super().__init__(config)
