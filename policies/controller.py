@@ -120,8 +120,13 @@ N_FACTORS = 5  # B, K, K_p, K_i, K_d multipliers (residual RL); 1.0 = the config
 
 @njit(cache=True, error_model="numpy")
 def reset_controller(cfg: np.ndarray, st: np.ndarray, weights: np.ndarray, force: float) -> None:
-    """A fresh controller: free-space mode, θ̂ = θ̂(0), Ŵ = 0, gain factors 1."""
+    """A fresh controller: free-space mode, θ̂ = θ̂(0), Ŵ = 0.
+
+    The gain factors and force offset (set from outside, by residual RL) are kept.
+    """
+    factors = st[S_FACTOR_B : S_FORCE_OFFSET + 1].copy()
     st[:] = 0.0
+    st[S_FACTOR_B : S_FORCE_OFFSET + 1] = factors
     st[S_INITIALIZED] = 1.0
     st[S_T_LAST] = -np.inf
     st[S_MODE] = FREE
@@ -129,8 +134,6 @@ def reset_controller(cfg: np.ndarray, st: np.ndarray, weights: np.ndarray, force
     st[S_FORCE_DETECT] = force
     st[S_THETA1] = cfg[C_THETA0_1]
     st[S_THETA2] = cfg[C_THETA0_2]
-    for i in range(N_FACTORS):
-        st[S_FACTOR_B + i] = 1.0
     weights[:, :] = 0.0
 
 

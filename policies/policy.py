@@ -30,8 +30,12 @@ import numpy as np
 from envs.observation import OBS_DIM
 from policies.config import AFTICGains, ContactLogicConfig, ControllerConfig, PIDImpedanceGains
 from policies.controller import (
+    N_FACTORS,
     N_STATE,
+    S_FACTOR_B,
     S_FORCE_DES,
+    S_FORCE_OFFSET,
+    S_INITIALIZED,
     S_MODE,
     S_THETA1,
     S_THETA2,
@@ -79,7 +83,7 @@ class ImpedancePolicy:
             if n_envs < 1:
                 raise ValueError(f"n_envs must be positive, got {n_envs}")
             self._allocate(n_envs)
-        self._states[:, 0] = 0.0  # S_INITIALIZED
+        self._forget(slice(None))
 
     def predict(
         self,
@@ -103,7 +107,7 @@ class ImpedancePolicy:
             if self._n != 1:
                 self._allocate(1)
             if episode_start is not None and np.any(episode_start):
-                self._states[0, 0] = 0.0
+                self._forget(0)
             tau = controller_step(
                 obs, self._cfg, self._states[0], self._weights[0], self._phi[0], self._work[0],
                 self._centres, self._inverse_width_squared,
@@ -116,7 +120,7 @@ class ImpedancePolicy:
             starts = np.asarray(episode_start, dtype=bool).reshape(-1)
             if starts.shape != (n,):
                 raise ValueError(f"episode_start must have {n} entries, got {starts.shape}")
-            self._states[starts, 0] = 0.0
+            self._forget(starts)
         actions = np.empty((n, 2))
         controller_step_batch(
             obs, self._cfg, self._states, self._weights, self._phi, self._work, self._centres,
@@ -138,6 +142,26 @@ class ImpedancePolicy:
             s[:, [S_THETA1, S_THETA2]].copy(),
         )
 
+    def set_gain_factors(
+        self, factors: np.ndarray, force_offset: np.ndarray | float = 0.0, rows: slice | None = None
+    ) -> None:
+        """Multiply the outer loop's (B, K, K_p, K_i, K_d) by ``factors`` from now on.
+
+        ``factors``: shape (5,) or (n, 5), all > 0; ``force_offset`` (N) is added to F_d.
+        Factors of exactly 1 and an offset of 0 leave the controller bit-identical to the
+        configured one. Used by the residual-RL env; the factors survive ``predict`` calls but
+        a row's reset restores 1.
+        """
+        factors = np.asarray(factors, dtype=np.float64)
+        if not np.all(np.isfinite(factors)) or np.any(factors <= 0.0):
+            raise ValueError("gain factors must be finite and positive")
+        offset = np.asarray(force_offset, dtype=np.float64)
+        if not np.all(np.isfinite(offset)):
+            raise ValueError("force_offset must be finite")
+        target = self._states[rows if rows is not None else slice(None)]
+        target[:, S_FACTOR_B : S_FACTOR_B + N_FACTORS] = factors
+        target[:, S_FORCE_OFFSET] = offset
+
     def rbf_weights(self, row: int = 0) -> np.ndarray:
         """A copy of Ŵ (n_neurons, 2) for one row."""
         return self._weights[row].copy()
@@ -150,6 +174,13 @@ class ImpedancePolicy:
         self._weights = np.zeros((n, neurons, 2))
         self._phi = np.zeros((n, neurons))
         self._work = np.zeros((n, N_INNER_OUT))
+        self._forget(slice(None))
+
+    def _forget(self, rows: int | slice | np.ndarray) -> None:
+        """Mark rows fresh (reset at their next step) with unit gain factors and no offset."""
+        self._states[rows, S_INITIALIZED] = 0.0
+        self._states[rows, S_FACTOR_B : S_FACTOR_B + N_FACTORS] = 1.0
+        self._states[rows, S_FORCE_OFFSET] = 0.0
 
 
 @dataclass(frozen=True)

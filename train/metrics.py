@@ -1,0 +1,121 @@
+"""Metrics of one trajectory: the one definition used by ``reproduce``, ``evaluate`` and RL.
+
+Windows (all from the trajectory itself, so any policy can be scored):
+
+- **contact onset** t_on: the first step with a true contact force > 0.
+- **release** t_rel: the first time after t_on at which the path leaves the task's wall
+  (x_d < ``task_wall``, the wall the task was designed for, 1 m in the paper). The *contact
+  window* is [t_on, t_rel).
+- **free space**: t ≥ 2 s, path outside the task's wall, no contact force, and not within
+  ``release_grace`` (0.5 s) after t_rel.
+
+Failure flags: ``diverged`` (the episode terminated early), ``no_contact`` (never touched),
+``lost_contact`` (no contact force for more than ``lost_contact_tolerance`` (10 ms) in total
+inside the contact window after its first 0.1 s), ``torque_saturated`` (any step).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from train.rollout import Trajectory
+
+SETTLING_BAND = 1.0  # N
+RELEASE_GRACE = 0.5  # s
+FREE_SPACE_START = 2.0  # s
+LOST_CONTACT_TOLERANCE = 0.010  # s
+ONSET_GRACE = 0.1  # s: impacts may bounce in the first instants
+
+
+def _rms(values: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(values**2))) if values.size else math.nan
+
+
+def _max(values: np.ndarray) -> float:
+    return float(np.max(values)) if values.size else math.nan
+
+
+def contact_window(traj: Trajectory, task_wall: float = 1.0) -> tuple[float, float]:
+    """(t_on, t_rel); nan where undefined."""
+    touching = np.flatnonzero(traj.force > 0.0)
+    if touching.size == 0:
+        return math.nan, math.nan
+    k_on = touching[0]
+    out = np.flatnonzero(traj.x_des[k_on:, 0] < task_wall)
+    t_rel = traj.t[k_on + out[0]] if out.size else traj.t[-1] + (traj.t[1] - traj.t[0])
+    return float(traj.t[k_on]), float(t_rel)
+
+
+def settling_time(
+    traj: Trajectory, t_on: float, t_rel: float, band: float = SETTLING_BAND
+) -> float:
+    """Time after t_on from which |F − F_d| ≤ band until release (nan if never)."""
+    inside = (traj.t >= t_on) & (traj.t < t_rel)
+    if not inside.any():
+        return math.nan
+    t = traj.t[inside]
+    outside_band = np.flatnonzero(np.abs(traj.force[inside] - traj.force_des[inside]) > band)
+    if outside_band.size == 0:
+        return 0.0
+    last = outside_band[-1]
+    return float(t[last + 1] - t_on) if last + 1 < t.size else math.nan
+
+
+def compute_metrics(traj: Trajectory, task_wall: float = 1.0) -> dict[str, Any]:
+    """All metrics of the reproduction and the evaluation, as a flat dict of floats and bools."""
+    t, dt = traj.t, float(traj.t[1] - traj.t[0]) if traj.t.size > 1 else 0.001
+    t_on, t_rel = contact_window(traj, task_wall)
+    window = (t >= t_on) & (t < t_rel)
+    error_force = traj.force - traj.force_des
+    steady = window & (t >= t_on + 1.0)
+    error_y = np.abs(traj.x[:, 1] - traj.x_des[:, 1])
+    error_position = np.linalg.norm(traj.x - traj.x_des, axis=1)
+    free = (
+        (t >= FREE_SPACE_START)
+        & (traj.x_des[:, 0] < task_wall)
+        & (traj.force == 0.0)
+        & ~((t >= t_rel) & (t < t_rel + RELEASE_GRACE))
+    )
+    torque = np.abs(traj.torque)
+    mean_force_des = float(np.mean(traj.force_des[window])) if window.any() else math.nan
+    overshoot = _max(error_force[window])
+    late_window = window & (t >= t_on + ONSET_GRACE)
+    lost = float(np.sum(late_window & (traj.force == 0.0)) * dt)
+    theta = traj.theta[-1] if traj.theta.size else np.array([math.nan, math.nan])
+    return {
+        "contact_onset_s": t_on,
+        "release_s": t_rel,
+        "peak_force_N": _max(traj.force[window]),
+        "overshoot_N": overshoot,
+        "overshoot_pct": 100.0 * max(overshoot, 0.0) / mean_force_des if window.any() else math.nan,
+        "settling_time_s": settling_time(traj, t_on, t_rel),
+        "rms_force_error_N": _rms(error_force[steady]),
+        "rms_y_error_contact_mm": 1e3 * _rms(error_y[window]),
+        "max_y_error_contact_mm": 1e3 * _max(error_y[window]),
+        "rms_free_space_error_mm": 1e3 * _rms(error_position[free]),
+        "max_free_space_error_mm": 1e3 * _max(error_position[free]),
+        "peak_torque_Nm": _max(torque.max(axis=1)),
+        "peak_torque_after_0.5s_Nm": _max(torque[t > 0.5].max(axis=1))
+        if (t > 0.5).any()
+        else math.nan,
+        "torque_chatter_Nm_per_step": float(np.mean(np.abs(np.diff(traj.torque, axis=0))))
+        if t.size > 1
+        else math.nan,
+        "theta_final": [float(theta[0]), float(theta[1])],
+        "lost_contact_s": lost,
+        "diverged": bool(traj.terminated),
+        "no_contact": bool(math.isnan(t_on)),
+        "lost_contact": bool(lost > LOST_CONTACT_TOLERANCE),
+        "torque_saturated": bool(traj.saturated.any()),
+    }
+
+
+FAILURE_FLAGS = ("diverged", "no_contact", "lost_contact", "torque_saturated")
+
+
+def failed(metrics: dict[str, Any]) -> bool:
+    """Any failure flag set."""
+    return any(metrics[flag] for flag in FAILURE_FLAGS)
