@@ -32,6 +32,12 @@ def build_parser() -> argparse.ArgumentParser:
     rollout.add_argument("--case", type=int, default=1, choices=(1, 2))
     rollout.add_argument("--seed", type=int, default=0)
     rollout.set_defaults(func=_rollout)
+
+    from train import reproduce
+
+    job = commands.add_parser("reproduce", help="the paper's §5 simulation into results/")
+    reproduce.add_arguments(job)
+    job.set_defaults(func=reproduce.run)
     return parser
 
 

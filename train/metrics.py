@@ -3,9 +3,9 @@
 Windows (all from the trajectory itself, so any policy can be scored):
 
 - **contact onset** t_on: the first step with a true contact force > 0.
-- **release** t_rel: the first time after t_on at which the path leaves the task's wall
-  (x_d < ``task_wall``, the wall the task was designed for, 1 m in the paper). The *contact
-  window* is [t_on, t_rel).
+- **release** t_rel: the first time after t_on, and after the path has entered the task's wall,
+  at which the path leaves it (x_d < ``task_wall``, the wall the task was designed for, 1 m in
+  the paper). The *contact window* is [t_on, t_rel).
 - **free space**: t ≥ 2 s, path outside the task's wall, no contact force, and not within
   ``release_grace`` (0.5 s) after t_rel.
 
@@ -44,8 +44,12 @@ def contact_window(traj: Trajectory, task_wall: float = 1.0) -> tuple[float, flo
     if touching.size == 0:
         return math.nan, math.nan
     k_on = touching[0]
-    out = np.flatnonzero(traj.x_des[k_on:, 0] < task_wall)
-    t_rel = traj.t[k_on + out[0]] if out.size else traj.t[-1] + (traj.t[1] - traj.t[0])
+    # The path must have entered the wall before it can leave it (an arm that touches early,
+    # while the path is still outside, is not released by that).
+    inside = np.flatnonzero(traj.x_des[k_on:, 0] >= task_wall)
+    k_in = k_on + inside[0] if inside.size else k_on
+    out = np.flatnonzero(traj.x_des[k_in:, 0] < task_wall)
+    t_rel = traj.t[k_in + out[0]] if out.size else traj.t[-1] + (traj.t[1] - traj.t[0])
     return float(traj.t[k_on]), float(t_rel)
 
 
