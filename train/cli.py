@@ -38,6 +38,12 @@ def build_parser() -> argparse.ArgumentParser:
     job = commands.add_parser("reproduce", help="the paper's §5 simulation into results/")
     reproduce.add_arguments(job)
     job.set_defaults(func=reproduce.run)
+
+    from train import evaluate
+
+    job = commands.add_parser("evaluate", help="score policies on the scenario suite")
+    evaluate.add_arguments(job)
+    job.set_defaults(func=evaluate.run)
     return parser
 
 

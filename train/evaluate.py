@@ -1,0 +1,279 @@
+"""Score policies on the scenario suite: where does each controller hold, and where does it break?
+
+    forcetrack evaluate --policy annpftic aftic annpftic-ee [path/to/model.zip] \\
+        --suite default --seeds 5 --out results/eval          # also: python -m train.evaluate
+
+Every (policy, scenario, seed) is one rollout through ``gym.make`` (``train.rollout``) scored by
+``train.metrics`` — the same definitions as ``forcetrack reproduce``. Rollouts run in worker
+processes (all cores by default) with a progress bar. Evaluation seeds are 1000, 1001, … so they
+never coincide with training seeds (``train.residual`` trains on seeds below 1000).
+
+Writes into ``--out``: ``summary.md`` / ``summary.csv`` (mean ± std over seeds per policy and
+scenario, plus failure counts), ``runs.json`` (every run's metrics), and ``vs_stiffness.png`` /
+``vs_wall_offset.png`` (each metric against the sweep, one line per policy).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import os
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from policies import AFTICPolicy, ANNPFTICPolicy
+from train.metrics import FAILURE_FLAGS, compute_metrics, failed
+from train.rollout import Policy, rollout
+from train.scenarios import DEFAULT_SUITE, NOMINAL_WALL, SUITES, Scenario, get_suite
+
+EVAL_SEED_BASE = 1000
+
+# Metrics reported in the summary: (key, column title, format).
+SUMMARY_METRICS = (
+    ("overshoot_pct", "overshoot %", "{:.1f}"),
+    ("settling_time_s", "settle [s]", "{:.3f}"),
+    ("rms_force_error_N", "RMS e_F [N]", "{:.3f}"),
+    ("rms_y_error_contact_mm", "RMS e_y [mm]", "{:.2f}"),
+    ("peak_torque_after_0.5s_Nm", "peak τ [N·m]", "{:.0f}"),
+)
+
+
+def _classical(name: str) -> Callable[[], Policy]:
+    builders: dict[str, Callable[[], Policy]] = {
+        "annpftic": ANNPFTICPolicy,
+        "annpftic-literal": lambda: ANNPFTICPolicy(literal=True),
+        "aftic": AFTICPolicy,
+    }
+    try:
+        from policies import ANNPFTICEstimatorPolicy
+
+        builders["annpftic-ee"] = ANNPFTICEstimatorPolicy
+    except ImportError:
+        pass
+    if name not in builders:
+        raise ValueError(f"unknown policy {name!r}; known: {sorted(builders)} or a model .zip")
+    return builders[name]
+
+
+def build_policy(spec: str) -> Policy:
+    """A policy from its name (``annpftic``, ``aftic``, …) or the path of an SB3 residual model."""
+    if spec.endswith(".zip"):
+        from policies.residual import ResidualANNPFTICPolicy
+
+        return ResidualANNPFTICPolicy.load(spec)
+    return _classical(spec)()
+
+
+def policy_label(spec: str) -> str:
+    return Path(spec).parent.name + "/" + Path(spec).stem if spec.endswith(".zip") else spec
+
+
+@dataclass(frozen=True)
+class Job:
+    policy: str
+    scenario: Scenario
+    seed: int
+
+
+def run_job(job: Job) -> dict[str, Any]:
+    """One rollout, scored (runs in a worker process)."""
+    trajectory = rollout(
+        build_policy(job.policy),
+        job.scenario.env_kwargs,
+        seed=job.seed,
+        options=job.scenario.options,
+    )
+    metrics = compute_metrics(trajectory, task_wall=NOMINAL_WALL)
+    metrics["true_wall_position"] = trajectory.wall_position
+    return {"policy": job.policy, "scenario": job.scenario.name, "seed": job.seed, **metrics}
+
+
+def evaluate(
+    policies: Sequence[str],
+    suite: Sequence[Scenario] = DEFAULT_SUITE,
+    seeds: int = 5,
+    workers: int | None = None,
+    progress: bool = True,
+) -> list[dict[str, Any]]:
+    """Every policy on every scenario and seed; returns one metrics dict per run."""
+    for spec in policies:  # fail fast, before spawning workers
+        build_policy(spec)
+    jobs = [Job(p, s, EVAL_SEED_BASE + k) for p in policies for s in suite for k in range(seeds)]
+    workers = workers or os.cpu_count() or 1
+    if workers == 1:
+        return [run_job(j) for j in tqdm(jobs, disable=not progress, desc="rollouts")]
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        results = pool.map(run_job, jobs, chunksize=max(1, len(jobs) // (8 * workers)))
+        return list(tqdm(results, total=len(jobs), disable=not progress, desc="rollouts"))
+
+
+# ---------------------------------------------------------------------- aggregation
+def _stats(values: list[float]) -> tuple[float, float]:
+    finite = [v for v in values if isinstance(v, (int, float)) and math.isfinite(v)]
+    if not finite:
+        return math.nan, math.nan
+    return float(np.mean(finite)), float(np.std(finite))
+
+
+def summarize(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Mean and std over seeds of the summary metrics, and failure counts, per policy and scenario."""
+    rows: list[dict[str, Any]] = []
+    keys: list[tuple[str, str]] = []
+    for run in runs:
+        key = (run["policy"], run["scenario"])
+        if key not in keys:
+            keys.append(key)
+    for policy, scenario in keys:
+        group = [r for r in runs if r["policy"] == policy and r["scenario"] == scenario]
+        row: dict[str, Any] = {"policy": policy, "scenario": scenario, "seeds": len(group)}
+        for metric, _, _ in SUMMARY_METRICS:
+            row[f"{metric}_mean"], row[f"{metric}_std"] = _stats([r[metric] for r in group])
+        for flag in FAILURE_FLAGS:
+            row[flag] = sum(bool(r[flag]) for r in group)
+        row["failures"] = sum(failed(r) for r in group)
+        rows.append(row)
+    return rows
+
+
+def _cell(row: dict[str, Any], metric: str, spec: str) -> str:
+    mean, std = row[f"{metric}_mean"], row[f"{metric}_std"]
+    if math.isnan(mean):
+        return "—"
+    spread = spec.format(std)
+    # Deterministic scenarios give the same run for every seed: show no "± 0".
+    return spec.format(mean) if float(spread) == 0.0 else f"{spec.format(mean)} ± {spread}"
+
+
+def markdown_summary(rows: list[dict[str, Any]]) -> str:
+    header = ["scenario", "policy", *(title for _, title, _ in SUMMARY_METRICS), "failures"]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for row in sorted(rows, key=lambda r: r["scenario"]):
+        flags = [f"{flag} {row[flag]}" for flag in FAILURE_FLAGS if row[flag]]
+        failures = f"{row['failures']}/{row['seeds']}" + (f" ({', '.join(flags)})" if flags else "")
+        cells = [row["scenario"], policy_label(row["policy"])]
+        cells += [_cell(row, m, spec) for m, _, spec in SUMMARY_METRICS]
+        lines.append("| " + " | ".join([*cells, failures]) + " |")
+    return "\n".join(lines)
+
+
+def _plots(rows: list[dict[str, Any]], suite: Sequence[Scenario], out: Path) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    written = []
+    for sweep, label, filename, log in (
+        (
+            "wall_stiffness",
+            "true wall stiffness K_e [N/m] (assumed 2000)",
+            "vs_stiffness.png",
+            True,
+        ),
+        ("wall_offset_cm", "true wall offset [cm] (assumed 0)", "vs_wall_offset.png", False),
+    ):
+        points = {s.name: s.value for s in suite if s.sweep == sweep}
+        if sweep == "wall_offset_cm" and "nominal_case1" in {s.name for s in suite}:
+            points["nominal_case1"] = 0.0
+        if len(points) < 2:
+            continue
+        fig, grid = plt.subplots(2, 3, figsize=(13, 7))
+        axes = grid.ravel()[: len(SUMMARY_METRICS)]
+        grid.ravel()[-1].axis("off")
+        for policy in dict.fromkeys(r["policy"] for r in rows):
+            mine = sorted(
+                (points[r["scenario"]], r)
+                for r in rows
+                if r["policy"] == policy and r["scenario"] in points
+            )
+            xs = [x for x, _ in mine]
+            for axis, (metric, title, _) in zip(axes, SUMMARY_METRICS, strict=True):
+                mean = np.array([r[f"{metric}_mean"] for _, r in mine])
+                std = np.array([r[f"{metric}_std"] for _, r in mine])
+                axis.errorbar(
+                    xs, mean, yerr=std, marker="o", ms=4, capsize=2, label=policy_label(policy)
+                )
+                fails = [x for x, r in mine if r["failures"]]
+                axis.plot(fails, [axis.get_ylim()[1]] * len(fails), "x", color="red", ms=8)
+                axis.set_title(title)
+                axis.set_xlabel(label, fontsize=8)
+                if log:
+                    axis.set_xscale("log")
+                if metric in ("rms_force_error_N", "overshoot_pct"):
+                    axis.set_yscale(
+                        "symlog", linthresh=0.01 if metric == "rms_force_error_N" else 1
+                    )
+        axes[0].legend(fontsize=9)
+        fig.suptitle(f"{label}: mean ± std over seeds; red × = at least one failed run")
+        fig.tight_layout()
+        path = out / filename
+        fig.savefig(path, dpi=100)
+        plt.close(fig)
+        written.append(path)
+    return written
+
+
+def write_outputs(
+    runs: list[dict[str, Any]], suite: Sequence[Scenario], out: Path, plots: bool = True
+) -> list[dict[str, Any]]:
+    out.mkdir(parents=True, exist_ok=True)
+    rows = summarize(runs)
+    (out / "runs.json").write_text(json.dumps(runs, indent=1, allow_nan=True) + "\n")
+    with open(out / "summary.csv", "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    scenario_notes = "\n".join(f"- `{s.name}`: {s.description}" for s in suite)
+    (out / "summary.md").write_text(
+        f"# Evaluation: mean ± std over {rows[0]['seeds']} seeds\n\n"
+        f"{markdown_summary(rows)}\n\nScenarios:\n\n{scenario_notes}\n"
+    )
+    if plots:
+        _plots(rows, suite, out)
+    return rows
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--policy",
+        nargs="+",
+        default=["annpftic", "aftic"],
+        help="names (annpftic, aftic, annpftic-literal, annpftic-ee) or SB3 model .zip paths",
+    )
+    parser.add_argument("--suite", default="default", choices=sorted(SUITES))
+    parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument("--out", type=Path, default=Path("results/eval"))
+    parser.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    parser.add_argument("--no-plots", action="store_true")
+
+
+def run(args: argparse.Namespace) -> int:
+    """The job, from parsed arguments (``forcetrack evaluate`` calls this)."""
+    if args.seeds < 1:
+        raise ValueError(f"--seeds must be positive, got {args.seeds}")
+    suite = get_suite(args.suite)
+    start = time.perf_counter()
+    runs = evaluate(args.policy, suite, args.seeds, args.workers)
+    rows = write_outputs(runs, suite, args.out, plots=not args.no_plots)
+    print(markdown_summary(rows))
+    print(f"\n{len(runs)} rollouts in {time.perf_counter() - start:.1f} s; wrote {args.out}/")
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    add_arguments(parser)
+    return run(parser.parse_args(argv))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
