@@ -125,7 +125,7 @@ def _stats(values: list[float]) -> tuple[float, float]:
 
 
 def summarize(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Mean and std over seeds of the summary metrics, and failure counts, per policy and scenario."""
+    """Mean and std over seeds of the summary metrics and failure counts per policy, scenario."""
     rows: list[dict[str, Any]] = []
     keys: list[tuple[str, str]] = []
     for run in runs:
