@@ -289,7 +289,7 @@ def reproduce(config: ReproduceConfig) -> dict[str, Any]:
     }
     config.out.mkdir(parents=True, exist_ok=True)
     (config.out / "metrics.json").write_text(json.dumps(metrics, indent=2, allow_nan=True) + "\n")
-    sections = ["# Reproduction of §5 — metrics", "", _METRICS_PREAMBLE]
+    sections = ["# Reproduction of §5 — metrics", "", _METRICS_PREAMBLE, ""]
     for case in (1, 2):
         table = metrics[f"case{case}"]
         main = {k: table[k] for k in CONTROLLERS}
