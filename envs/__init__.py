@@ -18,6 +18,7 @@ if "TwoLinkWall-v0" not in registry:
     register(
         id="TwoLinkWall-v0",
         entry_point="envs.two_link_wall:TwoLinkWallEnv",
+        vector_entry_point="envs.vector:TwoLinkWallVectorEnv",
         max_episode_steps=MAX_EPISODE_STEPS,
     )
 
@@ -38,3 +39,11 @@ __all__ = [
     "paper_task",
     "unpack_obs",
 ]
+
+if "TwoLinkWallResidual-v0" not in registry:
+    # Residual RL of ANNPFTIC's outer-loop gains (``envs.residual``); the env truncates itself
+    # when its inner env reaches 10 s, so no TimeLimit is needed.
+    register(
+        id="TwoLinkWallResidual-v0",
+        entry_point="envs.residual:TwoLinkWallResidualEnv",
+    )

@@ -5,6 +5,7 @@ from policies.config import (
     AFTICGains,
     ContactLogicConfig,
     ControllerConfig,
+    EnvironmentEstimation,
     EnvironmentModel,
     InnerLoopGains,
     NominalModel,
@@ -14,26 +15,31 @@ from policies.policy import (
     AFTICConfig,
     AFTICPolicy,
     ANNPFTICConfig,
+    ANNPFTICEstimatorPolicy,
     ANNPFTICPolicy,
     ControllerTrace,
     ImpedancePolicy,
 )
 from policies.rbf import RBFConfig
+from policies.wall_estimator import WallEstimatorConfig
 
 __all__ = [
     "AFTICConfig",
     "AFTICGains",
     "AFTICPolicy",
     "ANNPFTICConfig",
+    "ANNPFTICEstimatorPolicy",
     "ANNPFTICPolicy",
     "AdaptationConfig",
     "ContactLogicConfig",
     "ControllerConfig",
     "ControllerTrace",
+    "EnvironmentEstimation",
     "EnvironmentModel",
     "ImpedancePolicy",
     "InnerLoopGains",
     "NominalModel",
     "PIDImpedanceGains",
     "RBFConfig",
+    "WallEstimatorConfig",
 ]

@@ -14,6 +14,7 @@ import numpy as np
 
 from envs.config import check_finite, check_non_negative, check_positive, check_vector
 from policies.rbf import RBFConfig
+from policies.wall_estimator import N_WALL_CONFIG, WallEstimatorConfig
 
 
 @dataclass(frozen=True)
@@ -158,6 +159,30 @@ class ContactLogicConfig:
         check_positive("contact.force_filter_frequency", self.force_filter_frequency)
 
 
+@dataclass(frozen=True)
+class EnvironmentEstimation:
+    """ANNPFTIC with an online wall estimator (*ours*, beyond the paper; ``annpftic-ee``).
+
+    While in contact, ``estimator`` (RLS with directional forgetting, ``policies.wall_estimator``)
+    identifies K_e and x_e. Once it is ready its values replace the assumed ones in the
+    environment inverse X_f, blended in with time constant ``blend_time`` (s) so X_f moves
+    smoothly. With ``schedule_gains`` the PID-like gains are rescaled by c = K_e,assumed/K̂_e
+    (K_p, K_i by c; K_d by min(1, c)) so the force loop keeps its designed gain and phase margin:
+    the loop gain of G(s)(K_e + B_e s) is proportional to K_e in its middle band.
+    """
+
+    estimator: WallEstimatorConfig = field(default_factory=WallEstimatorConfig)
+    blend_time: float = 0.03
+    schedule_gains: bool = True
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.estimator, WallEstimatorConfig):
+            raise ValueError(
+                f"estimation.estimator must be a WallEstimatorConfig, got {self.estimator!r}"
+            )
+        check_non_negative("estimation.blend_time", self.blend_time)
+
+
 OUTER_PID_IMPEDANCE = 0
 OUTER_AFTIC = 1
 
@@ -202,8 +227,12 @@ OUTER_AFTIC = 1
     C_THETA0_1,
     C_THETA0_2,
     C_GAMMA_W,
-) = range(39)
-N_CONFIG = 39
+    C_USE_ESTIMATOR,
+    C_BLEND_TIME,
+    C_SCHEDULE_GAINS,
+    C_ESTIMATOR,  # first of the N_WALL_CONFIG entries of the wall estimator's configuration
+) = range(43)
+N_CONFIG = C_ESTIMATOR + N_WALL_CONFIG
 
 
 @dataclass(frozen=True)
@@ -216,6 +245,7 @@ class ControllerConfig:
     contact: ContactLogicConfig = field(default_factory=ContactLogicConfig)
     nominal: NominalModel = field(default_factory=NominalModel)
     environment: EnvironmentModel = field(default_factory=EnvironmentModel)
+    estimation: EnvironmentEstimation | None = None
     dt: float = 0.001
 
     def __post_init__(self) -> None:
@@ -226,6 +256,7 @@ class ControllerConfig:
             "contact": ContactLogicConfig,
             "nominal": NominalModel,
             "environment": EnvironmentModel,
+            "estimation": (EnvironmentEstimation, type(None)),
         }
         for name, kind in expected.items():
             if not isinstance(getattr(self, name), kind):
@@ -278,4 +309,11 @@ class ControllerConfig:
         c[C_THETA_LO], c[C_THETA_HI] = a.theta_bounds
         c[C_THETA0_1], c[C_THETA0_2] = a.theta0
         c[C_GAMMA_W] = a.rbf.learning_rate
+        if self.estimation is not None:
+            if not isinstance(self.outer, PIDImpedanceGains):
+                raise ValueError("estimation needs the PID-impedance outer loop (ANNPFTIC)")
+            c[C_USE_ESTIMATOR] = 1.0
+            c[C_BLEND_TIME] = self.estimation.blend_time
+            c[C_SCHEDULE_GAINS] = float(self.estimation.schedule_gains)
+            c[C_ESTIMATOR:] = self.estimation.estimator.to_array()
         return c

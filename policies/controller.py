@@ -10,6 +10,9 @@ own state by one control period (1 ms):
 4. the adaptive laws: θ̂ (``policies.adaptive_jacobian``) and Ŵ (``policies.rbf``);
 5. the outer loop's states advanced to the next step.
 
+With ``EnvironmentEstimation`` configured (``annpftic-ee``), step 2 also feeds the wall estimator
+(``policies.wall_estimator``) in contact and inverts the estimated wall instead of the assumed one.
+
 All controller state lives in flat float64 arrays (``S_*`` layout), one row per environment, so
 a batch of N independent controllers is one kernel call (``controller_step_batch``).
 """
@@ -27,10 +30,12 @@ from policies.config import (
     C_AF_M,
     C_BE,
     C_BL,
+    C_BLEND_TIME,
     C_DETECT_TAU,
     C_DT,
     C_ENGAGE_FORCE,
     C_ENGAGE_MARGIN,
+    C_ESTIMATOR,
     C_GAMMA_THETA,
     C_GAMMA_W,
     C_IMP_B,
@@ -50,10 +55,12 @@ from policies.config import (
     C_RELEASE_MARGIN,
     C_RELEASE_TIME,
     C_RHO,
+    C_SCHEDULE_GAINS,
     C_THETA0_1,
     C_THETA0_2,
     C_THETA_HI,
     C_THETA_LO,
+    C_USE_ESTIMATOR,
     C_WF,
     C_XE,
     OUTER_PID_IMPEDANCE,
@@ -73,6 +80,13 @@ from policies.impedance import (
 from policies.inner_loop import N_INNER_OUT, O_EX1, O_EX2, O_R1, O_R2, inner_loop_torque
 from policies.modes import CONTACT, FREE, RELEASE, path_clear_of_wall, should_engage, should_release
 from policies.rbf import rbf_update
+from policies.wall_estimator import (
+    N_WALL_CONFIG,
+    N_WALL_STATE,
+    wall_estimator_reset,
+    wall_estimator_update,
+    wall_estimator_values,
+)
 
 # Layout of one controller's state row.
 (
@@ -113,8 +127,12 @@ from policies.rbf import rbf_update
     S_FACTOR_KI,
     S_FACTOR_KD,
     S_FORCE_OFFSET,
-) = range(37)
-N_STATE = 37
+    S_WALL_K,  # the wall the outer loop inverts: the assumed one, or the blended estimate
+    S_WALL_B,
+    S_WALL_X,
+    S_ESTIMATOR,  # first of the N_WALL_STATE entries of the wall estimator's state
+) = range(41)
+N_STATE = S_ESTIMATOR + N_WALL_STATE
 N_FACTORS = 5  # B, K, K_p, K_i, K_d multipliers (residual RL); 1.0 = the configured gains
 
 
@@ -146,14 +164,32 @@ def desired_force(cfg: np.ndarray, st: np.ndarray, fd: float, dfd: float, t: flo
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _pid_gains(cfg: np.ndarray, st: np.ndarray):
-    return (
-        cfg[C_IMP_M],
-        cfg[C_IMP_B] * st[S_FACTOR_B],
-        cfg[C_IMP_K] * st[S_FACTOR_K],
-        cfg[C_KP] * st[S_FACTOR_KP],
-        cfg[C_KI] * st[S_FACTOR_KI],
-        cfg[C_KD] * st[S_FACTOR_KD],
-    )
+    """(M, B, K, K_p, K_i, K_d): configured × residual factors (× the stiffness schedule)."""
+    kp = cfg[C_KP] * st[S_FACTOR_KP]
+    ki = cfg[C_KI] * st[S_FACTOR_KI]
+    kd = cfg[C_KD] * st[S_FACTOR_KD]
+    if cfg[C_SCHEDULE_GAINS] != 0.0:
+        # Keep the loop gain of G(s)(K_e + B_e s) at its design value (EnvironmentEstimation).
+        c = cfg[C_KE] / st[S_WALL_K]
+        kp *= c
+        ki *= c
+        kd *= min(c, 1.0)
+    return cfg[C_IMP_M], cfg[C_IMP_B] * st[S_FACTOR_B], cfg[C_IMP_K] * st[S_FACTOR_K], kp, ki, kd
+
+
+@njit(cache=True, error_model="numpy")
+def update_wall_estimate(cfg: np.ndarray, st: np.ndarray, obs: np.ndarray) -> None:
+    """Feed the wall estimator one contact sample; blend a ready estimate into S_WALL_*."""
+    est = st[S_ESTIMATOR : S_ESTIMATOR + N_WALL_STATE]
+    ecfg = cfg[C_ESTIMATOR : C_ESTIMATOR + N_WALL_CONFIG]
+    j11, j12, _, _ = jacobian(obs[0], obs[1], st[S_THETA1], st[S_THETA2])
+    wall_estimator_update(est, ecfg, obs[4], j11 * obs[2] + j12 * obs[3], obs[6], True, ecfg[0])
+    stiffness, damping, position, ready = wall_estimator_values(est, ecfg)
+    if ready:
+        alpha = cfg[C_DT] / (cfg[C_BLEND_TIME] + cfg[C_DT])
+        st[S_WALL_K] += alpha * (stiffness - st[S_WALL_K])
+        st[S_WALL_B] += alpha * (damping - st[S_WALL_B])
+        st[S_WALL_X] += alpha * (position - st[S_WALL_X])
 
 
 @njit(cache=True, error_model="numpy")
@@ -172,6 +208,10 @@ def engage_contact(
     st[S_T_ENGAGE] = t
     st[S_UF] = st[S_XI] = st[S_DXI] = st[S_ETA] = 0.0
     ke, be, xe = cfg[C_KE], cfg[C_BE], cfg[C_XE]
+    st[S_WALL_K], st[S_WALL_B], st[S_WALL_X] = ke, be, xe  # each contact starts from the model
+    if cfg[C_USE_ESTIMATOR] != 0.0:
+        est = st[S_ESTIMATOR : S_ESTIMATOR + N_WALL_STATE]
+        wall_estimator_reset(est, cfg[C_ESTIMATOR : C_ESTIMATOR + N_WALL_CONFIG], ke, be, xe)
     literal = cfg[C_LITERAL] != 0.0
     if literal:
         st[S_ONSET_E0] = st[S_ONSET_DE0] = 0.0
@@ -202,7 +242,7 @@ def contact_command(cfg: np.ndarray, st: np.ndarray, force: float, dforce: float
     """X_c,x and its two derivatives from the outer loop's states and the measured force."""
     if cfg[C_OUTER] == OUTER_PID_IMPEDANCE:
         m, b, k, kp, ki, kd = _pid_gains(cfg, st)
-        ke, be, xe = cfg[C_KE], cfg[C_BE], cfg[C_XE]
+        ke, be, xe = st[S_WALL_K], st[S_WALL_B], st[S_WALL_X]
         dxf, ddxf = environment_inverse_rates(st[S_XF], force, dforce, ke, be, xe)
         ddxi = pid_impedance_acceleration(
             st[S_UF], force - measured, st[S_XI], st[S_DXI], st[S_ETA], cfg[C_WF],
@@ -227,7 +267,7 @@ def advance_outer_loop(
             st[S_UF], st[S_XI], st[S_DXI], st[S_ETA], u0, dforce, wf, m, b, k, kp, ki, kd, h
         )
         st[S_XF] = environment_inverse_step(
-            st[S_XF], force, dforce, cfg[C_KE], cfg[C_BE], cfg[C_XE], h
+            st[S_XF], force, dforce, st[S_WALL_K], st[S_WALL_B], st[S_WALL_X], h
         )
     else:
         st[S_UF], st[S_AF_XC], st[S_AF_DXC], st[S_AF_PHI] = aftic_step(
@@ -278,6 +318,8 @@ def controller_step(
             engage_contact(cfg, st, obs, t, fd, dfd, xc, dxc)
     force, dforce = fd, dfd
     if st[S_MODE] == CONTACT:
+        if cfg[C_USE_ESTIMATOR] != 0.0:
+            update_wall_estimate(cfg, st, obs)
         force, dforce = desired_force(cfg, st, fd, dfd, t)
         xc, dxc, ddxc = contact_command(cfg, st, force, dforce, obs[6])
         if should_release(xd, dxd, xe, cfg[C_RELEASE_MARGIN]):

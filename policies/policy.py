@@ -28,7 +28,14 @@ from typing import Any
 import numpy as np
 
 from envs.observation import OBS_DIM
-from policies.config import AFTICGains, ContactLogicConfig, ControllerConfig, PIDImpedanceGains
+from policies.batch import controller_step_rows
+from policies.config import (
+    AFTICGains,
+    ContactLogicConfig,
+    ControllerConfig,
+    EnvironmentEstimation,
+    PIDImpedanceGains,
+)
 from policies.controller import (
     N_FACTORS,
     N_STATE,
@@ -42,7 +49,6 @@ from policies.controller import (
     S_XC1,
     S_XC2,
     controller_step,
-    controller_step_batch,
 )
 from policies.inner_loop import N_INNER_OUT
 
@@ -122,7 +128,8 @@ class ImpedancePolicy:
                 raise ValueError(f"episode_start must have {n} entries, got {starts.shape}")
             self._forget(starts)
         actions = np.empty((n, 2))
-        controller_step_batch(
+        # Parallel over rows (serial below a few rows); bit-identical to the serial loop.
+        controller_step_rows(
             obs, self._cfg, self._states, self._weights, self._phi, self._work, self._centres,
             self._inverse_width_squared, actions,
         )  # fmt: skip
@@ -220,6 +227,23 @@ class ANNPFTICPolicy(ImpedancePolicy):
 
             config = config.replace(contact=replace(config.contact, literal=True))
         super().__init__(config)
+
+
+class ANNPFTICEstimatorPolicy(ANNPFTICPolicy):
+    """``annpftic-ee``: ANNPFTIC whose environment inverse uses an online wall estimate.
+
+    Beyond the paper: see ``policies.config.EnvironmentEstimation``. Everything else (gains,
+    inner loop, onset, modes) is ANNPFTIC's; before the estimator is ready (30–50 ms after the
+    first contact) it behaves exactly like ANNPFTIC.
+    """
+
+    def __init__(
+        self,
+        config: ControllerConfig | None = None,
+        estimation: EnvironmentEstimation | None = None,
+    ) -> None:
+        config = config or ANNPFTICConfig()
+        super().__init__(config.replace(estimation=estimation or EnvironmentEstimation()))
 
 
 class AFTICPolicy(ImpedancePolicy):

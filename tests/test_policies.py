@@ -221,3 +221,36 @@ def test_bad_observations_raise(bad, match):
 def test_invalid_configuration_raises_naming_the_field(build, field):
     with pytest.raises(ValueError, match=field):
         build()
+
+
+# ------------------------------------------------------------------ annpftic-ee (issue 4)
+def _ee_metrics(**options) -> dict:
+    from policies import ANNPFTICEstimatorPolicy
+
+    return compute_metrics(rollout(ANNPFTICEstimatorPolicy(), {}, seed=1000, options=options))
+
+
+def test_estimator_variant_matches_annpftic_on_the_nominal_wall():
+    ee, plain = _ee_metrics(case=1), metrics("annpftic", 1)
+    assert ee["rms_force_error_N"] <= 1.1 * plain["rms_force_error_N"]
+    assert ee["overshoot_pct"] <= 2.0 and ee["settling_time_s"] <= 0.25
+
+
+@pytest.mark.parametrize(
+    "options", [{"wall_stiffness": 500.0}, {"wall_position": 1.02}, {"wall_position": 0.98}]
+)
+def test_estimator_variant_removes_the_steady_error_of_a_wrong_wall_model(options):
+    plain = compute_metrics(rollout(ANNPFTICPolicy(), {}, seed=1000, options=options))
+    ee = _ee_metrics(**options)
+    assert plain["rms_force_error_N"] > 0.3  # the mismatch hurts plain ANNPFTIC (NOTES 12) …
+    assert ee["rms_force_error_N"] <= 2 * metrics("annpftic", 1)["rms_force_error_N"]  # … not -ee
+
+
+def test_estimator_variant_survives_the_stiffest_wall_where_annpftic_diverges():
+    plain = compute_metrics(
+        rollout(ANNPFTICPolicy(), {}, seed=1000, options={"wall_stiffness": 2e4})
+    )
+    ee = _ee_metrics(wall_stiffness=2e4)
+    assert plain["diverged"] or plain["lost_contact"]
+    assert not (ee["diverged"] or ee["lost_contact"] or ee["torque_saturated"])
+    assert ee["rms_force_error_N"] < 2.0

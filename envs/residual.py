@@ -1,0 +1,311 @@
+"""``TwoLinkWallResidual-v0``: residual RL of ANNPFTIC's outer-loop gains on ``TwoLinkWall-v0``."""
+
+from __future__ import annotations
+
+import math
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from envs.config import RandomizationConfig, check_non_negative, check_positive
+from envs.two_link_wall import TwoLinkWallEnv
+from policies.config import ControllerConfig
+from policies.residual import (
+    AGENT_SCOPES,
+    DEFAULT_ACTION,
+    LOST_CONTACT_TOLERANCE,
+    ONSET_GRACE,
+    OBS_CLIP,
+    ResidualActionConfig,
+    ResidualController,
+    observation_fields,
+)
+
+DEFAULT_RANDOMIZATION = "suite"  # the suite's ``train.scenarios.RANDOMIZED`` ranges
+
+
+class TwoLinkWallResidualEnv(gym.Env):
+    """
+    ## Description
+
+    ``TwoLinkWall-v0`` with the paper's ANNPFTIC controller inside: the classical controller
+    computes every 1 kHz torque, and the agent, acting every ``agent_period`` inner steps
+    (default 20, i.e. 50 Hz), only rescales the gains (B, K, K_p, K_i, K_d) of its PID-like
+    impedance outer loop (and optionally offsets the force setpoint). The agent can thus adapt
+    where the fixed gains are wrong — an unknown wall stiffness, a shifted wall — while the
+    classical loop keeps the arm safe. The wall is domain-randomized by default (stiffness
+    log-uniform in [500, 20000] N/m, position 1 ± 0.02 m: the suite's ``randomized`` ranges).
+
+    The machinery (action parsing, observation, agent schedule) is
+    ``policies.residual.ResidualController``, shared with ``ResidualANNPFTICPolicy``, which runs a
+    trained agent on the plain env for evaluation.
+
+    ## Action Space
+
+    ``Box(-1, 1, (k,), float32)``, k = 5 (or 6 with ``force_offset_limit`` > 0), parsed by
+    ``policies.residual.parse_residual_action``: gain factor g_i = r_i^{a_i} for
+    (B, K, K_p, K_i, K_d), with r_i = ``up[i]`` for a_i ≥ 0 and ``down[i]`` for a_i < 0, so
+    g_i ∈ [1/down_i, up_i] = B [1/2, 2], K [1/4, 2], K_p [1/4, 2], K_i [1/4, 400], K_d [1/4, 2]
+    by default (every corner checked stable, see ``policies.residual``); the optional sixth
+    entry is a force-setpoint offset ``force_offset_limit·a_5`` N. **a = 0 is plain ANNPFTIC, bit
+    for bit.** Entries outside [−1, 1] are clipped; a wrong shape or a non-finite entry raises
+    ``ValueError``. The factors hold until the next agent step.
+
+    ## Observation Space
+
+    ``Box(-10, 10, (13 + k,), float32)``, fixed physical normalizations
+    (``policies.residual.OBS_FIELDS``; slog(v, s) = sign(v)·ln(1 + |v|/s)):
+
+    | index | field                  | meaning                                              |
+    |-------|------------------------|------------------------------------------------------|
+    | 0     | `force_error`          | slog(F_d − F, 0.1 N)/7 (measured F), 0 out of contact |
+    | 1     | `force_error_rate`     | slog(its dirty derivative at 50 rad/s, 1 N/s)/7       |
+    | 2     | `force_error_integral` | slog(∫(F_d − F)dt since engagement, 0.01 N·s)/7       |
+    | 3     | `in_contact`           | 1 while the controller is in contact mode             |
+    | 4     | `force`                | measured F_x / 50 N                                   |
+    | 5     | `penetration`          | (x − x̂_e)/5 cm, x̂_e: x at engagement (else 1 m)      |
+    | 6     | `velocity_x`           | ẋ (dirty derivative of x at 50 rad/s) / 0.5 m/s       |
+    | 7     | `error_y`              | (y − y_d) / 1 mm                                      |
+    | 8     | `stiffness_estimate`   | log10(K̂_e/2000), K̂_e = ΔF/Δx since engagement        |
+    | 9     | `path_depth`           | (x_d − 1 m)/10 cm (> 0: path inside the assumed wall) |
+    | 10    | `path_velocity`        | ẋ_d / 0.7 m/s (with 9: time to the path's release)    |
+    | 11    | `force_des`            | F_d / 50 N                                            |
+    | 12    | `time_in_contact`      | min(t − t_engage, 3 s)/3 s                            |
+    | 13…   | `prev_action_i`        | the previous action (the factors in force are r^a)    |
+
+    Only what the controller measures is used (measured force and position, the reference); the
+    current gain factors are a function of the previous action, so they are not repeated.
+
+    ## Rewards
+
+    Per agent step, averaged over its inner steps (only steps in contact mode contribute the
+    tracking terms; c = 7 caps each per-step cost):
+
+        r = −w_F·mean[min(ln(1 + |F_x − F_d|/s_F), c)]        (true force, in contact mode)
+            −w_y·mean[min(ln(1 + |y − y_d|/s_y), c)]           (in contact mode)
+            −w_Δ·mean_i (a_i − a_prev,i)²
+            −[P + c·(w_F + w_y)·n_left]                         (on a failure, which terminates)
+
+    Defaults: w_F = 1, s_F = 0.1 N, w_y = 0.2, s_y = 1 mm, w_Δ = 0.5, P = 100; n_left is the
+    number of agent steps left in the episode, so ending early is never cheaper than any
+    continuation. The logarithm resolves 0.02 N and 3 N errors alike (the RMS errors of ANNPFTIC
+    on the nominal and on a soft wall). Failures: the contact force exceeds F_d + ``force_margin``
+    (``"force_limit"``); contact is lost for more than 10 ms in total, after the first 0.1 s, while
+    the controller is in contact mode (``"lost_contact"``, as ``train.metrics`` defines it); the
+    inner env terminates (``"diverged:<reason>"``). ``info`` has ``reward_force``, ``reward_y``,
+    ``reward_action_rate`` and ``reward_failure``.
+
+    ## Starting State
+
+    The inner env's (q(0) = (π/2, π/3), q̇(0) = 0) with the wall drawn from ``randomization``
+    by the inner env's ``np_random``: ``reset(seed=s)`` seeds it, so the same seed gives the same
+    wall as ``TwoLinkWall-v0`` with the same randomization. With ``scope="contact"`` reset first
+    runs the inner loop (a = 0) until the controller engages contact.
+
+    ## Episode End
+
+    - Truncation: when the inner env reaches ``episode_time`` (10 s = 10,000 inner steps; 500
+      agent steps with ``scope="always"``), or at contact release if ``end_on_release``.
+    - Termination: on a failure (see Rewards), with ``info["failure_reason"]``.
+
+    ## Arguments
+
+    ```python
+    gym.make("envs:TwoLinkWallResidual-v0", agent_period=20, scope="always",
+             action_config=ResidualActionConfig(), randomization="suite", end_on_release=False)
+    ```
+
+    - ``agent_period``: inner 1 ms steps per agent step (20).
+    - ``scope``: ``"always"`` (the agent acts at every agent step) or ``"contact"`` (only while
+      the controller is in contact mode, the only time the outer-loop gains act; elsewhere a = 0
+      is applied and those steps are run inside ``reset``/``step`` without the agent).
+    - ``end_on_release``: truncate once the controller releases contact (nothing the agent does
+      matters afterwards; saves a third of the simulation in training).
+    - ``action_config``: a ``ResidualActionConfig`` (bounds, optional force offset).
+    - ``randomization``: ``"suite"`` (default), a ``RandomizationConfig`` or ``None``.
+    - ``episode_time`` (s): 10.
+    - ``force_margin`` (N): 50; ``failure_penalty`` P: 100; ``force_weight``, ``force_scale``,
+      ``y_weight``, ``y_scale``, ``action_rate_weight``: the reward's w_F, s_F, w_y, s_y, w_Δ.
+    - ``controller_config``: ANNPFTIC's ``ControllerConfig`` (§5's by default).
+    - any other keyword (``case``, ``task``, ``wall_stiffness``, ``friction``, …) goes to the inner
+      ``TwoLinkWallEnv``; ``reset(options=...)`` is forwarded to it as well.
+
+    ## Version History
+
+    - v0: initial version.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": []}
+
+    def __init__(
+        self,
+        agent_period: int = 20,
+        scope: str = "always",
+        end_on_release: bool = False,
+        action_config: ResidualActionConfig = DEFAULT_ACTION,
+        randomization: RandomizationConfig | str | None = DEFAULT_RANDOMIZATION,
+        episode_time: float = 10.0,
+        force_margin: float = 50.0,
+        failure_penalty: float = 100.0,
+        force_weight: float = 1.0,
+        force_scale: float = 0.1,
+        y_weight: float = 0.2,
+        y_scale: float = 1e-3,
+        action_rate_weight: float = 0.5,
+        cost_cap: float = 7.0,
+        controller_config: ControllerConfig | None = None,
+        **inner_kwargs: Any,
+    ) -> None:
+        if "render_mode" in inner_kwargs:
+            raise ValueError("render_mode is not supported by TwoLinkWallResidual-v0")
+        if scope not in AGENT_SCOPES:
+            raise ValueError(f"scope must be one of {AGENT_SCOPES}, got {scope!r}")
+        if randomization == DEFAULT_RANDOMIZATION:
+            from train.scenarios import RANDOMIZED  # the single source of the suite's ranges
+
+            randomization = RANDOMIZED
+        elif randomization is not None and not isinstance(randomization, RandomizationConfig):
+            raise ValueError(
+                f"randomization must be 'suite', None or a RandomizationConfig, got {randomization!r}"
+            )
+        self.inner = TwoLinkWallEnv(randomization=randomization, **inner_kwargs)
+        self.core = ResidualController(agent_period, action_config, scope, controller_config)
+        self.agent_period = self.core.agent_period
+        self.scope = scope
+        self.end_on_release = bool(end_on_release)
+        self.episode_time = check_positive("episode_time", episode_time)
+        self.horizon = round(self.episode_time / self.inner.dt)
+        self.force_margin = check_positive("force_margin", force_margin)
+        self.failure_penalty = check_non_negative("failure_penalty", failure_penalty)
+        self.force_weight = check_non_negative("force_weight", force_weight)
+        self.force_scale = check_positive("force_scale", force_scale)
+        self.y_weight = check_non_negative("y_weight", y_weight)
+        self.y_scale = check_positive("y_scale", y_scale)
+        self.action_rate_weight = check_non_negative("action_rate_weight", action_rate_weight)
+        self.cost_cap = check_positive("cost_cap", cost_cap)
+
+        k = self.core.action_dim
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(k,), dtype=np.float32)
+        self.observation_space = spaces.Box(
+            -OBS_CLIP, OBS_CLIP, shape=(self.core.observation_dim,), dtype=np.float32
+        )
+        self.observation_fields = observation_fields(k)
+        self._obs = np.zeros(0)
+        self._inner_info: dict[str, Any] = {}
+        self._lost_steps = 0
+        self._engaged = self._released = False
+        self._pending: tuple[bool, bool, str | None] | None = None
+        self._needs_reset = True
+
+    # ------------------------------------------------------------------ Gymnasium API
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        self._obs, self._inner_info = self.inner.reset(seed=seed, options=options)
+        self.core.reset(self._obs)
+        self._lost_steps = 0
+        self._engaged = self._released = False
+        self._pending = None
+        self._needs_reset = False
+        terms = {"force": 0.0, "y": 0.0}
+        if self.scope == "contact":
+            # Run the classical loop (a = 0) until the agent has something to do.
+            self._pending = self._skip_inactive(terms)
+        return self.core.features(), self._info(terms, 0.0, 0.0, None)
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        if self._needs_reset:
+            raise RuntimeError("call reset() before step()")
+        prev = self.core.prev_action.astype(np.float64)
+        self.core.apply_action(action)  # validates (ValueError) and clips
+        rate = float(np.mean((self.core.prev_action - prev) ** 2))
+        terms = {"force": 0.0, "y": 0.0}
+        if self._pending is not None:  # the episode ended while reset() skipped ahead
+            terminated, truncated, reason = self._pending
+        else:
+            terminated, truncated, reason = self._run_block(terms)
+            if not (terminated or truncated) and self.scope == "contact":
+                ended = self._skip_inactive(terms)
+                if ended is not None:
+                    terminated, truncated, reason = ended
+        failure = 0.0
+        if terminated:
+            left = max(0, self.horizon - self.core.steps) / self.agent_period
+            failure = -(self.failure_penalty + self.cost_cap * (self.force_weight + self.y_weight) * left)
+        reward_rate = -self.action_rate_weight * rate
+        reward = terms["force"] + terms["y"] + reward_rate + failure
+        if terminated or truncated:
+            self._needs_reset = True
+        info = self._info(terms, reward_rate, failure, reason)
+        return self.core.features(), float(reward), terminated, truncated, info
+
+    # ------------------------------------------------------------------ internals
+    def _run_block(self, terms: dict[str, float]) -> tuple[bool, bool, str | None]:
+        """``agent_period`` inner steps with the current factors; adds the reward terms."""
+        core, inner = self.core, self.inner
+        dt = inner.dt
+        scale_f, scale_y, cap = self.force_scale, self.y_scale, self.cost_cap
+        force_cost = y_cost = 0.0
+        terminated = truncated = False
+        reason = None
+        for _ in range(self.agent_period):
+            torque = core.control(self._obs)
+            obs, _, inner_terminated, _, info = inner.step(torque)
+            self._obs, self._inner_info = obs, info
+            core.observe(obs)
+            force = float(info["contact_force"][0])
+            fd = float(obs[14])
+            if core.builder.in_contact:
+                force_cost += min(math.log1p(abs(force - fd) / scale_f), cap)
+                y_cost += min(math.log1p(abs(float(obs[5]) - float(obs[9])) / scale_y), cap)
+                if force <= 0.0 and float(obs[18]) - core.builder.t_engage >= ONSET_GRACE:
+                    self._lost_steps += 1
+            elif self._engaged:  # contact mode has ended: the release
+                self._released = True
+            self._engaged = self._engaged or core.builder.in_contact
+            if inner_terminated:
+                terminated, reason = True, f"diverged:{info.get('termination_reason')}"
+            elif force > fd + self.force_margin:
+                terminated, reason = True, "force_limit"
+            elif self._lost_steps * dt > LOST_CONTACT_TOLERANCE:
+                terminated, reason = True, "lost_contact"
+            elif core.steps >= self.horizon:
+                truncated = True
+            elif self.end_on_release and self._released:
+                truncated = True
+            if terminated or truncated:
+                break
+        terms["force"] -= self.force_weight * force_cost / self.agent_period
+        terms["y"] -= self.y_weight * y_cost / self.agent_period
+        return terminated, truncated, reason
+
+    def _skip_inactive(self, terms: dict[str, float]) -> tuple[bool, bool, str | None] | None:
+        """Run blocks with a = 0 while the agent is inactive (``scope="contact"``)."""
+        while not self.core.agent_active:
+            self.core.apply_neutral()
+            terminated, truncated, reason = self._run_block(terms)
+            if terminated or truncated:
+                return terminated, truncated, reason
+        return None
+
+    def _info(
+        self, terms: dict[str, float], rate: float, failure: float, reason: str | None
+    ) -> dict[str, Any]:
+        info = dict(self._inner_info)
+        info.update(
+            {
+                "reward_force": terms["force"],
+                "reward_y": terms["y"],
+                "reward_action_rate": rate,
+                "reward_failure": failure,
+                "failure_reason": reason,
+                "gain_factors": self.core.factors.copy(),
+                "force_offset": self.core.force_offset,
+                "inner_steps": self.core.steps,
+                "controller_mode": self.core.mode,
+            }
+        )
+        return info

@@ -1,0 +1,850 @@
+"""``TwoLinkWall-v0`` as a native Gymnasium vector env: N arms advanced by one numba call."""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import error, spaces
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+from numba import njit, prange
+
+from envs.config import (
+    N_PLANT_PARAMS,
+    P_BE,
+    P_DISTURBANCE,
+    P_FRICTION,
+    P_G,
+    P_KE,
+    P_L1,
+    P_L2,
+    P_M1,
+    P_M2,
+    P_NOISE,
+    P_XE,
+    ArmParams,
+    PlantParams,
+    RandomizationConfig,
+    RewardWeights,
+    WallParams,
+    check_positive,
+    check_vector,
+)
+from envs.observation import OBS_DIM
+from envs.simulation import (
+    A_FX,
+    A_FY,
+    A_IN_CONTACT,
+    A_R_EFFORT,
+    A_R_FORCE,
+    A_R_X,
+    A_R_Y,
+    A_REWARD,
+    A_SATURATED,
+    A_TAU1,
+    A_TAU2,
+    A_VX,
+    A_VY,
+    N_AUX,
+    STATUS_OK,
+    TERMINATION_REASONS,
+    measure,
+    reward,
+    step_arm,
+)
+from envs.task import N_TASK_PARAMS, SinusoidalTask, Task, write_sinusoidal_reference
+from envs.two_link_wall import (
+    _NOISE_CHUNK,
+    DEFAULT_Q0,
+    DEFAULT_TORQUE_LIMIT,
+    PLANT_KEYS,
+    RESET_KEYS,
+    build_plant,
+    resolve_task,
+)
+
+DEFAULT_MAX_EPISODE_STEPS = 10_000
+# Sensor noise is drawn per env in blocks of this many rows. The single env draws 4096 rows at a
+# time; a Generator's normal stream does not depend on how it is chunked, so drawing 4096 rows as
+# 16 blocks of 256 gives the same numbers with a buffer of N × 256 × 2 floats instead of
+# N × 4096 × 2 (1 GiB at N = 16384). What matters is that a reset discards the rest of the
+# *virtual* 4096-row chunk, exactly as the single env throws its chunk away (see ``_discard``).
+_NOISE_BLOCK = 256
+assert _NOISE_CHUNK % _NOISE_BLOCK == 0
+
+# The single env's info keys, in its order (SyncVectorEnv keeps that order).
+_INFO_KEYS = (
+    "time",
+    "ee_velocity",
+    "contact_force",
+    "in_contact",
+    "applied_torque",
+    "torque_saturated",
+    "reward_force",
+    "reward_position_x",
+    "reward_position_y",
+    "reward_effort",
+)
+
+
+# ---------------------------------------------------------------------- kernels
+@njit(parallel=True, cache=True, error_model="numpy")
+def _step_kernel(
+    actions: np.ndarray,
+    active: np.ndarray,
+    torque_limit: float,
+    dt: float,
+    substeps: int,
+    max_steps: int,
+    states: np.ndarray,
+    step_index: np.ndarray,
+    elapsed: np.ndarray,
+    plant: np.ndarray,
+    max_speed: np.ndarray,
+    task: np.ndarray,
+    has_task: np.ndarray,
+    no_task: np.ndarray,
+    noise: np.ndarray,
+    noise_index: np.ndarray,
+    weights: np.ndarray,
+    ref: np.ndarray,
+    obs: np.ndarray,
+    aux: np.ndarray,
+    rewards: np.ndarray,
+    terminated: np.ndarray,
+    truncated: np.ndarray,
+    status: np.ndarray,
+) -> None:
+    """``TwoLinkWallEnv.step`` (and its ``TimeLimit``) for every active row, in parallel."""
+    for i in prange(states.shape[0]):
+        if not active[i]:  # autoresetting this step: the reset writes the row
+            rewards[i] = 0.0
+            terminated[i] = False
+            truncated[i] = False
+            status[i] = STATUS_OK
+            continue
+        noise_x = 0.0
+        noise_y = 0.0
+        if plant[i, P_NOISE] != 0.0:
+            k = noise_index[i]
+            noise_x = noise[i, k, 0]
+            noise_y = noise[i, k, 1]
+            noise_index[i] = k + 1
+        # An empty task vector tells step_arm that Python already wrote the reference.
+        task_p = task[i] if has_task[i] else no_task
+        code = step_arm(
+            states[i], step_index[i] * dt, actions[i, 0], actions[i, 1], torque_limit, plant[i],
+            dt, substeps, max_speed[i], task_p, noise_x, noise_y, weights[i], ref[i], obs[i],
+            aux[i],
+        )  # fmt: skip
+        status[i] = code
+        if code == STATUS_OK:
+            step_index[i] += 1
+        # TimeLimit counts every step, the terminating one included, and may truncate with it.
+        elapsed[i] += 1
+        rewards[i] = aux[i, A_REWARD]
+        terminated[i] = code != STATUS_OK
+        truncated[i] = max_steps > 0 and elapsed[i] >= max_steps
+
+
+@njit(cache=True, error_model="numpy")
+def _reset_kernel(
+    rows: np.ndarray,
+    states: np.ndarray,
+    plant: np.ndarray,
+    task: np.ndarray,
+    has_task: np.ndarray,
+    noise: np.ndarray,
+    noise_index: np.ndarray,
+    weights: np.ndarray,
+    ref: np.ndarray,
+    obs: np.ndarray,
+    aux: np.ndarray,
+) -> None:
+    """The observation, ground truth and reward at t = 0 of the freshly reset ``rows``."""
+    for r in range(rows.shape[0]):
+        i = rows[r]
+        if has_task[i]:
+            write_sinusoidal_reference(task[i], 0.0, ref[i], 0)
+        noise_x = 0.0
+        noise_y = 0.0
+        if plant[i, P_NOISE] != 0.0:
+            k = noise_index[i]
+            noise_x = noise[i, k, 0]
+            noise_y = noise[i, k, 1]
+            noise_index[i] = k + 1
+        measure(states[i], 0.0, plant[i], noise_x, noise_y, ref[i], obs[i], aux[i])
+        aux[i, A_TAU1] = 0.0
+        aux[i, A_TAU2] = 0.0
+        aux[i, A_SATURATED] = 0.0
+        reward(obs[i], aux[i], weights[i])
+
+
+# ---------------------------------------------------------------------- per-env values
+def _per_env_scalar(name: str, value: Any, n: int) -> list[Any] | None:
+    """``None`` for one shared scalar, else the ``n`` per-env values of a sequence."""
+    if np.ndim(value) == 0:
+        return None
+    values = list(value) if np.ndim(value) == 1 else None
+    if values is None or len(values) != n:
+        raise ValueError(
+            f"{name} must be a scalar or a sequence of num_envs={n} values, "
+            f"got shape {np.shape(value)}"
+        )
+    return values
+
+
+def _per_env_pair(name: str, value: Any, n: int) -> list[Any] | None:
+    """``None`` for one shared pair (shape (2,)), else the rows of an (n, 2) array."""
+    try:
+        shape = np.shape(value)
+    except ValueError:  # ragged
+        raise ValueError(f"{name} must have shape (2,) or ({n}, 2), got {value!r}") from None
+    if len(shape) <= 1:
+        return None
+    if shape != (n, 2):
+        raise ValueError(f"{name} must have shape (2,) or ({n}, 2), got shape {shape}")
+    return list(np.asarray(value))
+
+
+def _per_env_object(name: str, value: Any, n: int) -> list[Any] | None:
+    """``None`` for one shared object (a task, a config), else a list/tuple of ``n`` of them."""
+    if not isinstance(value, (list, tuple, np.ndarray)):
+        return None
+    if len(value) != n:
+        raise ValueError(
+            f"{name} must be one value or a sequence of num_envs={n}, got {len(value)} values"
+        )
+    return list(value)
+
+
+def _per_env(name: str, value: Any, n: int) -> list[Any] | None:
+    if name in ("q0", "dq0"):
+        return _per_env_pair(name, value, n)
+    if name in ("task", "randomization", "reward_weights"):
+        return _per_env_object(name, value, n)
+    return _per_env_scalar(name, value, n)
+
+
+def _check_seed(seed: Any) -> None:
+    # The checks of gymnasium.utils.seeding.np_random, done now although the generator is made
+    # only when first needed.
+    if seed is not None and not (isinstance(seed, int) and seed >= 0):
+        if isinstance(seed, int):
+            raise error.Error(f"Seed must be greater or equal to zero, actual value: {seed}")
+        raise error.Error(f"Seed must be a python integer, actual type: {type(seed)}")
+
+
+def _plant_from_row(p: np.ndarray) -> PlantParams:
+    """A ``PlantParams`` equivalent to a parameter row (switches on where scales are > 0)."""
+    return PlantParams(
+        arm=ArmParams(p[P_M1], p[P_M2], p[P_L1], p[P_L2], p[P_G]),
+        wall=WallParams(p[P_KE], p[P_BE], p[P_XE]),
+        friction=bool(p[P_FRICTION] > 0.0),
+        friction_scale=float(p[P_FRICTION]),
+        disturbance=bool(p[P_DISTURBANCE] > 0.0),
+        disturbance_scale=float(p[P_DISTURBANCE]),
+        force_noise_std=float(p[P_NOISE]),
+    )
+
+
+class TwoLinkWallVectorEnv(VectorEnv):
+    """
+    ## Description
+
+    ``num_envs`` independent copies of ``TwoLinkWall-v0`` (``envs.TwoLinkWallEnv``: read its
+    docstring for the plant, task, observation and reward) stepped together: one ``step`` call
+    advances every arm by one 1 ms control period in one parallel numba kernel
+    (``envs.simulation.step_arm`` per row, ``prange`` over rows), so the per-env cost is the
+    physics alone. Each sub-env has its own plant (masses, wall, friction, noise…), task and
+    random number generator, so one batch can hold a whole scenario sweep.
+
+    Sub-env ``i`` reproduces, bit for bit, ``gym.make("TwoLinkWall-v0", **kwargs_i)`` reset with
+    seed ``seed_i`` and options ``options_i`` and stepped with the same actions, including
+    force-sensor noise, domain randomization, termination and autoreset (``tests/test_vector.py``).
+
+    ```python
+    stiffness = np.geomspace(500.0, 20000.0, 1024)  # one wall per sub-env
+    envs = gym.make_vec("TwoLinkWall-v0", num_envs=1024, wall_stiffness=stiffness)
+    obs, info = envs.reset(seed=0)  # seeds 0, 1, …, 1023
+    obs, rewards, terminated, truncated, info = envs.step(actions)  # actions: (1024, 2)
+    ```
+
+    ## Action Space
+
+    ``Box(-torque_limit, torque_limit, (num_envs, 2), float64)``; ``single_action_space`` is the
+    single env's. Actions are clipped per row (``info["torque_saturated"]``); a non-finite action
+    of a sub-env that is stepped raises ``ValueError`` before any sub-env moves (rows that are
+    autoresetting this step are ignored, as in ``SyncVectorEnv``).
+
+    ## Observation Space
+
+    ``Box(-inf, inf, (num_envs, 19), float64)``, one row per sub-env in the single env's layout
+    (``envs.unpack_obs`` works on the batch); ``single_observation_space`` is the single env's.
+
+    ## Rewards
+
+    Per row, the single env's reward; shape ``(num_envs,)``, float64.
+
+    ## Starting State
+
+    As the single env, per row: q(0) = (π/2, π/3) rad, q̇(0) = 0 unless ``q0``/``dq0`` say
+    otherwise. Randomization and sensor noise draw only from the sub-env's own generator.
+
+    ## Episode End
+
+    - Truncation: after ``max_episode_steps`` steps of a sub-env (10,000 by default and as
+      registered). ``gym.make_vec`` adds no ``TimeLimit`` to a vector entry point, it passes the
+      spec's ``max_episode_steps`` to this constructor instead, so the env counts steps itself,
+      exactly as ``TimeLimit`` over the single env does (the terminating step counts too, and
+      ``truncated`` may be true together with ``terminated``). ``None`` or ``-1``: no limit.
+    - Termination: per row, as the single env (non-finite state or joint speed above
+      ``max_joint_speed``), with ``info["termination_reason"]`` for the terminated rows.
+    - Autoreset: ``AutoresetMode.NEXT_STEP`` (``metadata["autoreset_mode"]``, as
+      ``SyncVectorEnv``'s default): the step after a sub-env's episode ends resets that sub-env
+      without seed or options, ignores its action, returns its first observation with reward 0,
+      ``terminated = truncated = False`` and the reset's info.
+
+    ## Arguments
+
+    ```python
+    gym.make_vec("TwoLinkWall-v0", num_envs=N, max_episode_steps=10_000, **single_env_kwargs)
+    ```
+
+    - ``num_envs``: number of sub-envs.
+    - Every keyword of ``TwoLinkWallEnv``, each either one value shared by all sub-envs or a
+      sequence of ``num_envs`` values, one per sub-env (kept across autoresets, so this is how a
+      sweep persists): ``case``, ``task``, every plant keyword (``m1``, ``m2``, ``l1``, ``l2``,
+      ``g``, ``wall_stiffness``, ``wall_damping``, ``wall_position``, ``friction``,
+      ``friction_scale``, ``disturbance``, ``disturbance_scale``, ``force_noise_std``),
+      ``max_joint_speed``, ``randomization``, ``reward_weights``, and ``q0``/``dq0`` (shape (2,)
+      shared or (num_envs, 2)). ``torque_limit``, ``substeps`` and ``dt`` are shared (they fix the
+      action space and the clock).
+    - ``max_episode_steps``: see Episode End.
+    - ``render_mode``: ``"rgb_array"`` (``render()`` returns one frame per sub-env) or ``None``.
+
+    ``reset(seed=..., options=...)`` follows ``SyncVectorEnv``:
+
+    - ``seed``: ``None`` (keep each sub-env's generator), an int ``s`` (sub-env ``i`` gets
+      ``s + i``) or a list of ``num_envs`` ints/``None``. Sub-env ``i`` seeded with ``s`` uses
+      ``gymnasium.utils.seeding.np_random(s)``, as the single env does.
+    - ``options``: the single env's reset options (``q0``, ``dq0``, ``case``, ``task`` and every
+      plant keyword), for that episode only. Each value is either shared or per env: a scalar
+      option as a scalar or a length-``num_envs`` sequence, ``q0``/``dq0`` as shape (2,) or
+      (num_envs, 2), ``task`` as one task or a sequence of ``num_envs`` tasks. Unknown keys raise
+      ``ValueError``.
+    - ``options["reset_mask"]``: a bool array of shape (num_envs,) with at least one ``True``;
+      only those sub-envs are reset (per-env option values are indexed by sub-env, so entries of
+      the others are ignored); the other rows of the returned observation are their current ones
+      and their info masks are ``False``.
+
+    ``info`` (reset and step) has the single env's keys as arrays over sub-envs, each with its
+    ``"_key"`` bool mask, exactly as ``SyncVectorEnv`` builds them: float/bool keys of shape
+    (num_envs,), vector keys of shape (num_envs, 2), ``termination_reason`` an object array
+    (``None`` where absent) present only on steps where some sub-env terminated.
+
+    A ``task`` without a numba kernel (``envs.CallableTask``) works, at the cost of one Python
+    call per step for each such sub-env; ``SinusoidalTask`` (and ``case``) are evaluated in the
+    kernel.
+
+    ## Version History
+
+    - v0: initial version.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {
+        "render_modes": ["rgb_array"],
+        "render_fps": 50,
+        "autoreset_mode": AutoresetMode.NEXT_STEP,
+    }
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        case: Any = 1,
+        task: Any = None,
+        wall_stiffness: Any = 2000.0,
+        wall_damping: Any = 5.0,
+        wall_position: Any = 1.0,
+        friction: Any = True,
+        friction_scale: Any = 1.0,
+        disturbance: Any = True,
+        disturbance_scale: Any = 1.0,
+        m1: Any = 2.0,
+        m2: Any = 3.0,
+        l1: Any = 1.0,
+        l2: Any = 1.0,
+        g: Any = 9.8,
+        force_noise_std: Any = 0.0,
+        torque_limit: float = DEFAULT_TORQUE_LIMIT,
+        substeps: int = 1,
+        dt: float = 0.001,
+        q0: Any = DEFAULT_Q0,
+        dq0: Any = (0.0, 0.0),
+        randomization: Any = None,
+        reward_weights: Any = None,
+        max_joint_speed: Any = 100.0,
+        max_episode_steps: int | None = DEFAULT_MAX_EPISODE_STEPS,
+        render_mode: str | None = None,
+    ) -> None:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
+            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        if num_envs < 1:
+            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        n = self.num_envs = int(num_envs)
+        self.torque_limit = check_positive("torque_limit", torque_limit)
+        if (
+            isinstance(substeps, bool)
+            or not isinstance(substeps, (int, np.integer))
+            or substeps < 1
+        ):
+            raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
+        self.substeps = int(substeps)
+        self.dt = check_positive("dt", dt)
+        if max_episode_steps is None or (
+            not isinstance(max_episode_steps, bool) and max_episode_steps == -1
+        ):
+            self.max_episode_steps: int | None = None
+        elif (
+            isinstance(max_episode_steps, bool)
+            or not isinstance(max_episode_steps, (int, np.integer))
+            or max_episode_steps < 1
+        ):
+            raise ValueError(
+                f"max_episode_steps must be a positive integer, None or -1, got "
+                f"{max_episode_steps!r}"
+            )
+        else:
+            self.max_episode_steps = int(max_episode_steps)
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}")
+        self.render_mode = render_mode
+
+        # ---- per-env defaults (what a reset without options uses, autoresets included)
+        plant_kwargs = {
+            "m1": m1,
+            "m2": m2,
+            "l1": l1,
+            "l2": l2,
+            "g": g,
+            "wall_stiffness": wall_stiffness,
+            "wall_damping": wall_damping,
+            "wall_position": wall_position,
+            "friction": friction,
+            "friction_scale": friction_scale,
+            "disturbance": disturbance,
+            "disturbance_scale": disturbance_scale,
+            "force_noise_std": force_noise_std,
+        }
+        per_env = {k: _per_env(k, v, n) for k, v in plant_kwargs.items()}
+        self._plant_values = {k: per_env[k] or [v] * n for k, v in plant_kwargs.items()}
+        self._default_plant = np.empty((n, N_PLANT_PARAMS))
+        if not any(per_env.values()):
+            self._default_plant[:] = build_plant(plant_kwargs).to_array()
+        else:
+            for i in range(n):
+                build_plant(self._default_values(i)).to_array(self._default_plant[i])
+
+        cases = _per_env("case", case, n) or [case] * n
+        tasks = _per_env("task", task, n) or [task] * n
+        if _per_env("case", case, n) is None and _per_env("task", task, n) is None:
+            shared_task = resolve_task(case, task)
+            default_tasks = [shared_task] * n
+        else:
+            default_tasks = [resolve_task(c, t) for c, t in zip(cases, tasks, strict=True)]
+        self._default_tasks = np.empty(n, dtype=object)
+        self._default_tasks[:] = default_tasks
+        self._default_task_rows = np.zeros((n, N_TASK_PARAMS))
+        self._default_has_task = np.zeros(n, dtype=np.bool_)
+        self._write_task_rows(
+            np.arange(n), default_tasks, self._default_task_rows, self._default_has_task
+        )
+
+        self._default_q0 = self._pairs("q0", q0, n)
+        self._default_dq0 = self._pairs("dq0", dq0, n)
+
+        speeds = _per_env("max_joint_speed", max_joint_speed, n) or [max_joint_speed] * n
+        self._max_speed = np.array([check_positive("max_joint_speed", s) for s in speeds])
+
+        configs = _per_env("randomization", randomization, n) or [randomization] * n
+        for config in configs:
+            if config is not None and not isinstance(config, RandomizationConfig):
+                raise ValueError(f"randomization must be a RandomizationConfig, got {config!r}")
+        self._randomization = configs
+        self._randomized = np.array([c is not None for c in configs], dtype=np.bool_)
+
+        rewards = _per_env("reward_weights", reward_weights, n) or [reward_weights] * n
+        self._weights = np.empty((n, 3))
+        for i, w in enumerate(rewards):
+            if w is not None and not isinstance(w, RewardWeights):
+                raise ValueError(f"reward_weights must be a RewardWeights, got {w!r}")
+            if i > 0 and w is rewards[i - 1]:  # a shared object: one conversion
+                self._weights[i] = self._weights[i - 1]
+            else:
+                self._weights[i] = (w or RewardWeights()).to_array()
+
+        # ---- spaces
+        self.single_action_space = spaces.Box(
+            -self.torque_limit, self.torque_limit, shape=(2,), dtype=np.float64
+        )
+        self.action_space = batch_space(self.single_action_space, n)
+        self.single_observation_space = spaces.Box(
+            -np.inf, np.inf, shape=(OBS_DIM,), dtype=np.float64
+        )
+        self.observation_space = batch_space(self.single_observation_space, n)
+
+        # ---- per-env state, preallocated: a step allocates only what it returns
+        self._states = np.zeros((n, 4))
+        self._plant = self._default_plant.copy()
+        self._tasks = self._default_tasks.copy()
+        self._task_rows = self._default_task_rows.copy()
+        self._has_task = self._default_has_task.copy()
+        self._python_task_rows = np.flatnonzero(~self._has_task)
+        self._no_task = np.empty(0)
+        self._ref = np.zeros((n, 10))
+        self._obs = np.zeros((n, OBS_DIM))
+        self._aux = np.zeros((n, N_AUX))
+        self._step_index = np.zeros(n, dtype=np.int64)
+        self._elapsed = np.zeros(n, dtype=np.int64)
+        self._rewards = np.zeros(n)
+        self._terminated = np.zeros(n, dtype=np.bool_)
+        self._truncated = np.zeros(n, dtype=np.bool_)
+        self._status = np.zeros(n, dtype=np.int64)
+        self._autoreset = np.zeros(n, dtype=np.bool_)
+        self._active = np.ones(n, dtype=np.bool_)
+        # Noise: allocated when a sub-env first has force_noise_std > 0.
+        self._noise = np.zeros((1, 1, 2))
+        self._noise_index = np.zeros(n, dtype=np.int64)
+        self._chunk_drawn = np.zeros(n, dtype=np.int64)  # rows drawn of the virtual 4096 chunk
+        # Generators are made on first use from the stored seed: seeding 16384 of them would cost
+        # ~0.1 s per reset(seed=...) although most configurations never draw.
+        self._rngs: list[np.random.Generator | None] = [None] * n
+        self._seeds: list[int | None] = [None] * n
+        self._needs_reset = True
+        self._renderer = None
+
+    # ------------------------------------------------------------------ Gymnasium API
+    def reset(
+        self,
+        *,
+        seed: int | list[int | None] | None = None,
+        options: dict[str, Any] | None = None,
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        n = self.num_envs
+        if seed is None:
+            seeds: list[int | None] = [None] * n
+        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+            seeds = [int(seed) + i for i in range(n)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != n:
+                raise ValueError(
+                    "If seeds are passed as a list the length must match "
+                    f"num_envs={n} but got length={len(seeds)}."
+                )
+        for s in seeds:
+            _check_seed(s)
+        options = dict(options or {})
+        mask = options.pop("reset_mask", None)
+        if mask is not None:
+            if not isinstance(mask, np.ndarray):
+                raise TypeError(f"`options['reset_mask']` must be a numpy array, got {type(mask)}")
+            if mask.shape != (n,):
+                raise ValueError(
+                    f"`options['reset_mask']` must have shape `({n},)`, got {mask.shape}"
+                )
+            if mask.dtype != np.bool_:
+                raise TypeError(
+                    f"`options['reset_mask']` must have `dtype=np.bool_`, got {mask.dtype}"
+                )
+            if not np.any(mask):
+                raise ValueError(
+                    "`options['reset_mask']` must contain a boolean array with at least one "
+                    f"True value, got reset_mask={mask}"
+                )
+            rows = np.flatnonzero(mask)
+        else:
+            rows = np.arange(n)
+        unknown = set(options) - RESET_KEYS
+        if unknown:
+            raise ValueError(
+                f"unknown reset option(s) {sorted(unknown)}; known: {sorted(RESET_KEYS)}"
+            )
+        per_env = {k: _per_env(k, v, n) for k, v in options.items()}
+
+        for i in rows:
+            if seeds[i] is not None:
+                self._rngs[i] = None
+                self._seeds[i] = seeds[i]
+                self._chunk_drawn[i] = 0  # a new generator: nothing left to discard
+        try:
+            self._reset_rows(rows, options, per_env)
+        except BaseException:
+            self._needs_reset = True  # some rows may be half reset
+            raise
+        self._needs_reset = False
+        self._terminated[rows] = False
+        self._truncated[rows] = False
+        self._autoreset[rows] = False
+        return self._obs.copy(), self._info(None if mask is None else mask)
+
+    def step(
+        self, actions: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        if self._needs_reset:
+            raise error.ResetNeeded("Cannot call step() before calling reset()")
+        n = self.num_envs
+        actions = np.asarray(actions, dtype=np.float64)
+        if actions.shape != (n, 2):
+            raise ValueError(f"actions must have shape ({n}, 2), got shape {actions.shape}")
+        resetting = self._autoreset
+        any_resetting = bool(resetting.any())
+        active = ~resetting if any_resetting else self._active
+        if not np.isfinite(actions).all():
+            bad = ~np.isfinite(actions).all(axis=1) & active
+            if bad.any():
+                rows = np.flatnonzero(bad).tolist()
+                raise ValueError(f"actions must be finite; non-finite rows {rows}")
+        if self._noise.shape[0] == n:
+            self._refill_noise(active)
+        if self._python_task_rows.size:
+            for i in self._python_task_rows:
+                if active[i]:
+                    # t + dt, rounded as the single env rounds it
+                    self._write_reference(i, float(self._step_index[i] * self.dt) + self.dt)
+        _step_kernel(
+            actions, active, self.torque_limit, self.dt, self.substeps,
+            self.max_episode_steps or 0, self._states, self._step_index, self._elapsed,
+            self._plant, self._max_speed, self._task_rows, self._has_task, self._no_task,
+            self._noise, self._noise_index, self._weights, self._ref, self._obs, self._aux,
+            self._rewards, self._terminated, self._truncated, self._status,
+        )  # fmt: skip
+        if any_resetting:
+            self._reset_rows(np.flatnonzero(resetting), {}, {})
+        np.logical_or(self._terminated, self._truncated, out=self._autoreset)
+        return (
+            self._obs.copy(),
+            self._rewards.copy(),
+            self._terminated.copy(),
+            self._truncated.copy(),
+            self._info(None, self._status),
+        )
+
+    def render(self) -> tuple[np.ndarray | None, ...] | None:
+        if self.render_mode is None:
+            gym.logger.warn(
+                "You are calling render() without a render_mode; "
+                'e.g. gym.make_vec("TwoLinkWall-v0", num_envs=4, render_mode="rgb_array")'
+            )
+            return None
+        if self._renderer is None:
+            from envs.rendering import ArmRenderer
+
+            self._renderer = ArmRenderer(self.render_mode, self.metadata["render_fps"])
+        return tuple(
+            self._renderer.draw(self._obs[i], _plant_from_row(self._plant[i]))
+            for i in range(self.num_envs)
+        )
+
+    def close_extras(self, **kwargs: Any) -> None:
+        if getattr(self, "_renderer", None) is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    # ------------------------------------------------------------------ introspection
+    @property
+    def np_random(self) -> tuple[np.random.Generator, ...]:
+        """Each sub-env's generator (made now if it was not yet), as ``SyncVectorEnv``'s."""
+        return tuple(self._rng(i) for i in range(self.num_envs))
+
+    @property
+    def np_random_seed(self) -> tuple[int, ...]:
+        """Each sub-env's seed (as ``SyncVectorEnv``'s: a random one where none was given)."""
+        for i in range(self.num_envs):
+            self._rng(i)
+        return tuple(self._seeds)  # type: ignore[arg-type]
+
+    @property
+    def time(self) -> np.ndarray:
+        """Simulation time of each sub-env's current state (s)."""
+        return self._step_index * self.dt
+
+    @property
+    def plant_parameters(self) -> np.ndarray:
+        """A copy of the true plant of each sub-env's episode, one ``P_*`` row per sub-env."""
+        return self._plant.copy()
+
+    def plants(self) -> list[PlantParams]:
+        """The true plant of each sub-env's current episode."""
+        return [_plant_from_row(p) for p in self._plant]
+
+    @property
+    def tasks(self) -> tuple[Task, ...]:
+        """The task of each sub-env's current episode."""
+        return tuple(self._tasks)
+
+    # ------------------------------------------------------------------ helpers
+    def _default_values(self, i: int) -> dict[str, Any]:
+        return {k: v[i] for k, v in self._plant_values.items()}
+
+    @staticmethod
+    def _pairs(name: str, value: Any, n: int) -> np.ndarray:
+        rows = _per_env(name, value, n)
+        if rows is None:
+            return np.tile(check_vector(name, value), (n, 1))
+        return np.array([check_vector(name, row) for row in rows])
+
+    @staticmethod
+    def _write_task_rows(
+        rows: np.ndarray, tasks: list[Task], task_rows: np.ndarray, has_task: np.ndarray
+    ) -> None:
+        converted: dict[int, np.ndarray] = {}  # a task shared by many rows is converted once
+        for i, task in zip(rows, tasks, strict=True):
+            has_task[i] = isinstance(task, SinusoidalTask)
+            if has_task[i]:
+                if id(task) not in converted:
+                    converted[id(task)] = task.to_array()
+                task_rows[i] = converted[id(task)]
+
+    def _rng(self, i: int) -> np.random.Generator:
+        rng = self._rngs[i]
+        if rng is None:
+            rng, self._seeds[i] = seeding.np_random(self._seeds[i])
+            self._rngs[i] = rng
+        return rng
+
+    def _write_reference(self, i: int, t: float) -> None:
+        """Python tasks only: the reference of sub-env ``i`` at ``t`` into its kernel buffer."""
+        for k, part in enumerate(self._tasks[i].reference(t)):
+            self._ref[i, 2 * k : 2 * k + 2] = part
+
+    def _discard(self, i: int) -> None:
+        """Draw the rest of the virtual 4096-row noise chunk (the single env drew it already)."""
+        drawn = self._chunk_drawn[i]
+        if 0 < drawn < _NOISE_CHUNK:
+            self._rng(i).standard_normal((_NOISE_CHUNK - drawn, 2))
+        self._chunk_drawn[i] = 0
+
+    def _draw_block(self, i: int) -> None:
+        if self._chunk_drawn[i] >= _NOISE_CHUNK:  # the single env would draw a new chunk now
+            self._chunk_drawn[i] = 0
+        self._noise[i] = self._plant[i, P_NOISE] * self._rng(i).standard_normal((_NOISE_BLOCK, 2))
+        self._chunk_drawn[i] += _NOISE_BLOCK
+        self._noise_index[i] = 0
+
+    def _refill_noise(self, active: np.ndarray) -> None:
+        need = (self._noise_index >= _NOISE_BLOCK) & (self._plant[:, P_NOISE] != 0.0) & active
+        if need.any():
+            for i in np.flatnonzero(need):
+                self._draw_block(i)
+
+    def _reset_rows(
+        self, rows: np.ndarray, options: dict[str, Any], per_env: dict[str, list[Any] | None]
+    ) -> None:
+        """Start a new episode in ``rows``: the single env's ``reset`` after its seeding."""
+        for i in rows[(self._chunk_drawn[rows] > 0) & (self._chunk_drawn[rows] < _NOISE_CHUNK)]:
+            self._discard(i)
+        self._chunk_drawn[rows] = 0
+        randomized = self._randomized[rows]
+        if options or randomized.any():
+            fast = rows[~randomized] if not options else rows[:0]
+            slow = rows[randomized] if not options else rows
+        else:
+            fast, slow = rows, rows[:0]
+        if fast.size:
+            # No options and no randomization: the constructor's rows, copied in bulk.
+            self._plant[fast] = self._default_plant[fast]
+            self._tasks[fast] = self._default_tasks[fast]
+            self._task_rows[fast] = self._default_task_rows[fast]
+            self._has_task[fast] = self._default_has_task[fast]
+            self._states[fast, :2] = self._default_q0[fast]
+            self._states[fast, 2:] = self._default_dq0[fast]
+        if slow.size:
+            self._reset_slow(slow, options, per_env)
+        self._python_task_rows = np.flatnonzero(~self._has_task)
+        self._step_index[rows] = 0
+        self._elapsed[rows] = 0
+
+        noisy = rows[self._plant[rows, P_NOISE] != 0.0]
+        if noisy.size:
+            if self._noise.shape[0] != self.num_envs:
+                self._noise = np.zeros((self.num_envs, _NOISE_BLOCK, 2))
+                self._noise_index[:] = _NOISE_BLOCK
+            for i in noisy:
+                self._draw_block(i)
+        for i in rows[~self._has_task[rows]]:
+            self._write_reference(i, 0.0)
+        _reset_kernel(
+            rows, self._states, self._plant, self._task_rows, self._has_task, self._noise,
+            self._noise_index, self._weights, self._ref, self._obs, self._aux,
+        )  # fmt: skip
+
+    def _reset_slow(
+        self, rows: np.ndarray, options: dict[str, Any], per_env: dict[str, list[Any] | None]
+    ) -> None:
+        """Options or randomization: the single env's reset logic, row by row."""
+        # Everything is validated before a row is written, so a bad option leaves the state alone.
+        plants, tasks, starts = [], [], []
+        for i in rows:
+            opts = {k: (v if per_env[k] is None else per_env[k][i]) for k, v in options.items()}
+            values = self._default_values(i)
+            config = self._randomization[i]
+            if config is not None:
+                values.update(config.sample(self._rng(i)))
+            values.update({k: v for k, v in opts.items() if k in PLANT_KEYS})
+            plants.append(build_plant(values))
+            if "case" in opts or "task" in opts:
+                tasks.append(resolve_task(opts.get("case"), opts.get("task")))
+            else:
+                tasks.append(self._default_tasks[i])
+            q0 = check_vector("q0", opts.get("q0", self._default_q0[i]))
+            dq0 = check_vector("dq0", opts.get("dq0", self._default_dq0[i]))
+            starts.append(np.concatenate((q0, dq0)))
+        for i, plant, task, start in zip(rows, plants, tasks, starts, strict=True):
+            plant.to_array(self._plant[i])
+            self._tasks[i] = task
+            self._states[i] = start
+        self._write_task_rows(rows, tasks, self._task_rows, self._has_task)
+
+    def _info(self, mask: np.ndarray | None, status: np.ndarray | None = None) -> dict[str, Any]:
+        """The info dict ``SyncVectorEnv`` would build from the sub-envs' infos.
+
+        Same keys, values, shapes and dtypes; but to keep a step cheap the arrays are views into
+        three blocks allocated afresh for each call (one copy of the aux buffer, one bool block,
+        one block of masks) rather than twenty separate arrays.
+        """
+        n = self.num_envs
+        aux = self._aux.copy()
+        flags = aux[:, [A_IN_CONTACT, A_SATURATED]] != 0.0
+        masks = np.ones((len(_INFO_KEYS), n), dtype=np.bool_)
+        if mask is not None:
+            masks[:] = mask
+        values = (
+            self._step_index * self.dt,
+            aux[:, A_VX : A_VY + 1],
+            aux[:, A_FX : A_FY + 1],
+            flags[:, 0],
+            aux[:, A_TAU1 : A_TAU2 + 1],
+            flags[:, 1],
+            aux[:, A_R_FORCE],
+            aux[:, A_R_X],
+            aux[:, A_R_Y],
+            aux[:, A_R_EFFORT],
+        )
+        info: dict[str, Any] = {}
+        for k, (key, value) in enumerate(zip(_INFO_KEYS, values, strict=True)):
+            if mask is not None:
+                value[~mask] = 0  # SyncVectorEnv leaves zeros where a sub-env gave no info
+            info[key] = value
+            info["_" + key] = masks[k]
+        if status is not None and status.any():
+            terminated = status != STATUS_OK
+            reasons = np.full(n, None, dtype=object)
+            for i in np.flatnonzero(terminated):
+                reasons[i] = TERMINATION_REASONS[int(status[i])]
+            info["termination_reason"] = reasons
+            info["_termination_reason"] = terminated
+        return info

@@ -1,0 +1,552 @@
+"""Residual RL on top of ANNPFTIC: the one code path shared by the training env and evaluation.
+
+The classical controller stays in charge of every 1 ms step; an agent acting every
+``agent_period`` steps (20, i.e. 50 Hz) only rescales the gains of its outer loop
+(``policies.impedance``: M ξ̈ + B ξ̇ + K ξ = K_d u̇_f + K_p u_f + K_i η) and, optionally, offsets
+the force setpoint. Three pieces, used identically by ``envs.residual.TwoLinkWallResidualEnv``
+(training) and ``ResidualANNPFTICPolicy`` (evaluation on raw ``TwoLinkWall-v0`` observations):
+
+- ``parse_residual_action``: action a ∈ [−1, 1]^k → gain factors g_i = r_i^{a_i} and offset;
+- ``ResidualObservationBuilder``: the agent's normalized observation and its small state
+  (filtered force-error rate, integral, stiffness estimate, …);
+- ``ResidualController``: ANNPFTIC + the builder + the agent schedule (when the agent decides,
+  when it is switched off).
+
+**a = 0 is plain ANNPFTIC, bit for bit**: every factor is exactly 1.0 and the offset exactly
+0.0, which ``ImpedancePolicy.set_gain_factors`` guarantees to leave the controller identical.
+
+Gain bounds (``ResidualActionConfig``) and how they were checked
+-----------------------------------------------------------------
+g_i = r_i^{a_i}, with r_i = ``up[i]`` for a_i ≥ 0 and ``1/down[i]`` … i.e. g_i ∈ [1/down_i, up_i]:
+
+| gain | factor range     | why                                                              |
+|------|------------------|------------------------------------------------------------------|
+| B    | [1/2, 2]         | more damping is what restores stability on very stiff walls      |
+| K    | [1/4, 2]         | a softer impedance raises the static loop gain (soft/offset wall) |
+| K_p  | [1/4, 2]         | ×4 with K_d/4 is unstable on the nominal wall; ×2 is the limit    |
+| K_i  | [1/4, 400]       | the paper's K_i = 0.025 barely integrates; ×400 removes offsets   |
+| K_d  | [1/4, 2]         | K_d·ω_f·B_e/M sets the high-frequency loop gain (see impedance.py)|
+
+Stability was checked by simulation (``python -m train.residual --check-gains``): every one of the
+2⁵ corners of this box, held constant for a whole episode, and random piecewise-constant switching
+between corners every 20 ms, on walls with K_e = 500 … 16,000 N/m and ±2 cm offsets (the range on
+which plain ANNPFTIC itself is stable) — no divergence, saturation, contact loss, force above
+2·F_d or sustained oscillation. The box was shrunk from K_p, K_d ∈ [1/4, 4] after the corner
+(K_p ×4, K_d /4) oscillated on the nominal wall: a large K_p/K_d ratio removes the phase lead of
+the K_d term near the crossover frequency. On K_e = 20,000 N/m plain ANNPFTIC (a = 0) is itself
+unstable, so no box containing a = 0 can be stable there; the box contains stable gain sets for
+it (e.g. K_d/4 or B×2).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import pickle
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from envs.observation import OBS_DIM
+from policies.config import ControllerConfig
+from policies.controller import N_FACTORS, S_MODE
+from policies.modes import CONTACT
+from policies.policy import ANNPFTICConfig, ANNPFTICPolicy, ControllerTrace
+
+GAIN_NAMES = ("B", "K", "Kp", "Ki", "Kd")
+AGENT_SCOPES = ("always", "contact")
+
+# Failure thresholds of the residual env; they mirror ``train.metrics`` (LOST_CONTACT_TOLERANCE,
+# ONSET_GRACE) so that what the env terminates on is what the evaluation calls a failure.
+# Kept here (not imported) so ``envs``/``policies`` never depend on ``train``; a test checks
+# they agree.
+LOST_CONTACT_TOLERANCE = 0.010  # s of zero true force (cumulated) in contact mode
+ONSET_GRACE = 0.1  # s after engagement during which impacts may bounce
+
+
+# ---------------------------------------------------------------------------------------- action
+@dataclass(frozen=True)
+class ResidualActionConfig:
+    """Bounds of the residual action (see the module docstring for how they were checked).
+
+    ``up[i]`` and ``down[i]`` (≥ 1) bound the factor of gain ``GAIN_NAMES[i]`` to
+    [1/down[i], up[i]]; ``force_offset_limit`` (N, ≥ 0) adds a sixth action entry, a force
+    setpoint offset of ``force_offset_limit·a_5`` (0 disables it: the action has 5 entries).
+    """
+
+    up: tuple[float, ...] = (2.0, 2.0, 2.0, 400.0, 2.0)
+    down: tuple[float, ...] = (2.0, 4.0, 4.0, 4.0, 4.0)
+    force_offset_limit: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("up", "down"):
+            values = tuple(float(v) for v in getattr(self, name))
+            if len(values) != N_FACTORS:
+                raise ValueError(f"action.{name} must have {N_FACTORS} entries, got {values}")
+            if not all(math.isfinite(v) and v >= 1.0 for v in values):
+                raise ValueError(f"action.{name} must be finite and >= 1, got {values}")
+            object.__setattr__(self, name, values)
+        limit = float(self.force_offset_limit)
+        if not (math.isfinite(limit) and limit >= 0.0):
+            raise ValueError(f"action.force_offset_limit must be finite and >= 0, got {limit}")
+        object.__setattr__(self, "force_offset_limit", limit)
+
+    @property
+    def dim(self) -> int:
+        """Number of action entries k: 5 gain factors, plus the force offset if enabled."""
+        return N_FACTORS + (1 if self.force_offset_limit > 0.0 else 0)
+
+    def factor_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lowest, highest) reachable factor per gain."""
+        return 1.0 / np.array(self.down), np.array(self.up)
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any]) -> ResidualActionConfig:
+        return cls(
+            up=tuple(values["up"]),
+            down=tuple(values["down"]),
+            force_offset_limit=values.get("force_offset_limit", 0.0),
+        )
+
+
+DEFAULT_ACTION = ResidualActionConfig()
+
+
+def parse_residual_action(
+    action: np.ndarray | Sequence[float], config: ResidualActionConfig = DEFAULT_ACTION
+) -> tuple[np.ndarray, float]:
+    """Gain factors (5,) and force offset (N) of a residual action (the issue's g_i = g_i0·r_i^a_i).
+
+    Entries are clipped to [−1, 1] (an agent's float32 output may round past the box; clipping
+    keeps every reachable gain set inside the checked box). g_i = exp(a_i·ln r_i) with
+    r_i = up[i] for a_i ≥ 0 and r_i = down[i] for a_i < 0, i.e. g_i = down[i]^{a_i} there: each
+    factor is continuous and strictly increasing in a_i, and a_i = 0 gives exactly 1.0. The
+    offset is ``force_offset_limit·a_5`` (exactly 0.0 when disabled or for a_5 = 0).
+
+    Raises ``ValueError`` (naming ``action``) for a wrong shape or a non-finite entry.
+    """
+    try:
+        a = np.asarray(action, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"action must be an array of {config.dim} numbers") from None
+    if a.shape != (config.dim,):
+        raise ValueError(f"action must have shape ({config.dim},), got shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"action must be finite, got {a.tolist()}")
+    a = np.clip(a, -1.0, 1.0)
+    gains = a[:N_FACTORS]
+    log_r = np.where(gains >= 0.0, np.log(config.up), np.log(config.down))
+    factors = np.exp(gains * log_r)
+    offset = float(config.force_offset_limit * a[N_FACTORS]) if config.dim > N_FACTORS else 0.0
+    return factors, offset + 0.0  # + 0.0 turns a −0.0 offset into 0.0
+
+
+# ----------------------------------------------------------------------------------- observation
+def _slog(value: float, scale: float) -> float:
+    """sign(v)·ln(1 + |v|/scale): resolves 0.01 N and 100 N errors alike (multi-scale signals)."""
+    return math.copysign(math.log1p(abs(value) / scale), value)
+
+
+OBS_FIELDS = (
+    "force_error",  # slog(F_d − F, 0.1 N)/7, 0 outside contact mode
+    "force_error_rate",  # slog(filtered d/dt (F_d − F), 1 N/s)/7
+    "force_error_integral",  # slog(∫(F_d − F) dt since engagement, 0.01 N·s)/7
+    "in_contact",  # 1 while the controller is in contact mode, else 0
+    "force",  # measured F_x / 50 N
+    "penetration",  # (x − x̂_e)/5 cm, x̂_e = x at engagement (else the assumed 1 m)
+    "velocity_x",  # filtered dx/dt / 0.5 m/s
+    "error_y",  # (y − y_d)/1 mm
+    "stiffness_estimate",  # log10(K̂_e/2000 N/m), K̂_e = ΔF/Δx since engagement; 0 until known
+    "path_depth",  # (x_d − assumed x_e)/10 cm: > 0 while the path is inside the assumed wall
+    "path_velocity",  # ẋ_d / 0.7 m/s: with path_depth, says when the path leaves the wall
+    "force_des",  # F_d / 50 N
+    "time_in_contact",  # min(t − t_engage, 3 s)/3 s, 0 outside contact mode
+)
+N_BASE_FEATURES = len(OBS_FIELDS)
+OBS_CLIP = 10.0
+_SLOG_NORM = 7.0  # ln(1 + 100 N / 0.1 N) ≈ 6.9: errors up to ~100 N map into [−1, 1]
+_DERIVATIVE_FREQUENCY = 50.0  # rad/s, the dirty-derivative filters (as the controller's ω_f)
+_STIFFNESS_MIN_FORCE = 5.0  # N of force rise since engagement before K̂_e is trusted
+_REFERENCE_STIFFNESS = 2000.0  # N/m, the controller's assumed K_e (features are relative to it)
+
+
+def observation_fields(action_dim: int) -> tuple[str, ...]:
+    """Names of the agent's observation entries: ``OBS_FIELDS`` then ``prev_action_0..k-1``."""
+    return OBS_FIELDS + tuple(f"prev_action_{i}" for i in range(action_dim))
+
+
+class ResidualObservationBuilder:
+    """The agent's observation (layout ``observation_fields``) from raw env observations.
+
+    ``observe`` is called once per 1 ms observation with the controller's mode; it advances the
+    filtered rates and the integral. ``features`` assembles the normalized float32 vector (fixed
+    physical scales, see ``OBS_FIELDS``; every entry clipped to ±10).
+    """
+
+    def __init__(self, dt: float = 0.001, assumed_wall: float = 1.0) -> None:
+        self.dt = dt
+        self.assumed_wall = assumed_wall
+        self._alpha = 1.0 - math.exp(-_DERIVATIVE_FREQUENCY * dt)
+        self.reset()
+
+    def reset(self) -> None:
+        self._started = False
+        self._in_contact = False
+        self._error = self._error_lag = self._error_rate = self._integral = 0.0
+        self._x_lag = self._velocity = 0.0
+        self._t_engage = 0.0
+        self._x0 = self._f0 = 0.0
+        self._obs = np.zeros(OBS_DIM)
+
+    @property
+    def in_contact(self) -> bool:
+        return self._in_contact
+
+    @property
+    def t_engage(self) -> float:
+        return self._t_engage
+
+    def observe(self, obs: np.ndarray, mode: float) -> None:
+        """Advance the builder's state with one raw observation and the controller's mode."""
+        x, force, fd, t = float(obs[4]), float(obs[6]), float(obs[14]), float(obs[18])
+        if not self._started:
+            self._started = True
+            self._x_lag = x
+        # Dirty derivative v = ω(x − x_lag), x_lag a first-order lag of x: exact on ramps.
+        self._x_lag += self._alpha * (x - self._x_lag)
+        self._velocity = _DERIVATIVE_FREQUENCY * (x - self._x_lag)
+        contact = mode == CONTACT
+        if contact:
+            error = fd - force
+            if not self._in_contact:  # engagement: restart the integral and the rate filter
+                self._t_engage, self._x0, self._f0 = t, x, force
+                self._integral = 0.0
+                self._error_lag = error
+            self._integral += error * self.dt
+            self._error_lag += self._alpha * (error - self._error_lag)
+            self._error_rate = _DERIVATIVE_FREQUENCY * (error - self._error_lag)
+            self._error = error
+        else:
+            self._error = self._error_rate = self._integral = 0.0
+        self._in_contact = contact
+        self._obs = obs
+
+    def features(self, prev_action: np.ndarray) -> np.ndarray:
+        """The normalized observation (float32, ``N_BASE_FEATURES + len(prev_action)``)."""
+        o = self._obs
+        x, y, force = float(o[4]), float(o[5]), float(o[6])
+        contact = self._in_contact
+        stiffness = 0.0
+        if contact:
+            rise, depth = force - self._f0, x - self._x0
+            if rise > _STIFFNESS_MIN_FORCE and depth > 1e-6:
+                stiffness = max(-2.0, min(2.0, math.log10(rise / depth / _REFERENCE_STIFFNESS)))
+        wall = self._x0 if contact else self.assumed_wall
+        values = (
+            _slog(self._error, 0.1) / _SLOG_NORM,
+            _slog(self._error_rate, 1.0) / _SLOG_NORM,
+            _slog(self._integral, 0.01) / _SLOG_NORM,
+            1.0 if contact else 0.0,
+            force / 50.0,
+            (x - wall) / 0.05,
+            self._velocity / 0.5,
+            (y - float(o[9])) / 1e-3,
+            stiffness,
+            (float(o[8]) - self.assumed_wall) / 0.1,
+            float(o[10]) / 0.7,
+            float(o[14]) / 50.0,
+            min(float(o[18]) - self._t_engage, 3.0) / 3.0 if contact else 0.0,
+        )
+        out = np.empty(N_BASE_FEATURES + len(prev_action), dtype=np.float32)
+        out[:N_BASE_FEATURES] = values
+        out[N_BASE_FEATURES:] = prev_action
+        np.clip(out, -OBS_CLIP, OBS_CLIP, out=out)
+        return out
+
+
+# ------------------------------------------------------------------------------------ controller
+class ResidualController:
+    """ANNPFTIC whose outer-loop gains an agent rescales every ``agent_period`` steps.
+
+    The call sequence, identical in the training env and in ``ResidualANNPFTICPolicy``:
+
+    1. ``reset(obs0)`` at an episode's first observation (it is observed);
+    2. at every step k: if ``decision_due`` (k a multiple of ``agent_period``), the agent's
+       action is applied with ``apply_action`` (or a = 0 if ``agent_active`` is False); then
+       ``torque = control(obs_k)``; the env steps; ``observe(obs_{k+1})``.
+
+    ``scope``: ``"always"`` lets the agent act at every decision point; ``"contact"`` only while
+    the controller is in contact mode (the only time the outer-loop gains matter) — elsewhere
+    a = 0 is applied, so the gains are the paper's when contact starts.
+    """
+
+    def __init__(
+        self,
+        agent_period: int = 20,
+        action_config: ResidualActionConfig = DEFAULT_ACTION,
+        scope: str = "always",
+        controller_config: ControllerConfig | None = None,
+    ) -> None:
+        if (
+            isinstance(agent_period, bool)
+            or not isinstance(agent_period, (int, np.integer))
+            or agent_period < 1
+        ):
+            raise ValueError(f"agent_period must be a positive integer, got {agent_period!r}")
+        if not isinstance(action_config, ResidualActionConfig):
+            raise ValueError(f"action_config must be a ResidualActionConfig, got {action_config!r}")
+        if scope not in AGENT_SCOPES:
+            raise ValueError(f"scope must be one of {AGENT_SCOPES}, got {scope!r}")
+        self.agent_period = int(agent_period)
+        self.action_config = action_config
+        self.scope = scope
+        self.controller = ANNPFTICPolicy(controller_config or ANNPFTICConfig())
+        config = self.controller.config
+        self.builder = ResidualObservationBuilder(config.dt, config.environment.position)
+        self.prev_action = np.zeros(action_config.dim, dtype=np.float32)
+        self.factors = np.ones(N_FACTORS)
+        self.force_offset = 0.0
+        self.steps = 0
+
+    @property
+    def action_dim(self) -> int:
+        return self.action_config.dim
+
+    @property
+    def observation_dim(self) -> int:
+        return N_BASE_FEATURES + self.action_config.dim
+
+    @property
+    def mode(self) -> float:
+        """The controller's mode after its last step (0 free, 1 contact, 2 release)."""
+        # Read in place: ``trace()`` copies four arrays, too slow for every 1 ms step.
+        return float(self.controller._states[0, S_MODE])
+
+    @property
+    def decision_due(self) -> bool:
+        return self.steps % self.agent_period == 0
+
+    @property
+    def agent_active(self) -> bool:
+        return self.scope == "always" or self.builder.in_contact
+
+    def reset(self, obs: np.ndarray) -> None:
+        """Start an episode at its first observation ``obs`` (factors 1, previous action 0)."""
+        self.controller.reset()
+        self.builder.reset()
+        self.prev_action[:] = 0.0
+        self.factors = np.ones(N_FACTORS)
+        self.force_offset = 0.0
+        self.steps = 0
+        self.builder.observe(obs, self.mode)
+
+    def apply_action(self, action: np.ndarray | Sequence[float]) -> tuple[np.ndarray, float]:
+        """Parse ``action`` and hand its factors and offset to the controller; returns them."""
+        factors, offset = parse_residual_action(action, self.action_config)
+        self.controller.set_gain_factors(factors, offset)
+        self.factors, self.force_offset = factors, offset
+        self.prev_action[:] = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+        return factors, offset
+
+    def apply_neutral(self) -> None:
+        """a = 0: the paper's gains (used while the agent is not active)."""
+        self.apply_action(np.zeros(self.action_dim))
+
+    def control(self, obs: np.ndarray) -> np.ndarray:
+        """The torque for ``obs`` from ANNPFTIC with the current factors; advances one step."""
+        torque, _ = self.controller.predict(obs)
+        self.steps += 1
+        return torque
+
+    def observe(self, obs: np.ndarray) -> None:
+        """Feed the next raw observation (after the env stepped) to the observation builder."""
+        self.builder.observe(obs, self.mode)
+
+    def features(self) -> np.ndarray:
+        """The agent's observation now (float32, layout ``observation_fields``)."""
+        return self.builder.features(self.prev_action)
+
+    def trace(self) -> ControllerTrace:
+        return self.controller.trace()
+
+    def to_dict(self) -> dict[str, Any]:
+        """What ``ResidualANNPFTICPolicy`` needs to rebuild this schedule (saved with a model)."""
+        return {
+            "agent_period": self.agent_period,
+            "scope": self.scope,
+            "action": asdict(self.action_config),
+            "observation_fields": list(observation_fields(self.action_dim)),
+        }
+
+
+# ------------------------------------------------------------------------------ evaluation policy
+CONFIG_FILE = "residual_config.json"
+VECNORMALIZE_FILE = "vecnormalize.pkl"
+
+Agent = Callable[[np.ndarray, bool], np.ndarray]
+
+
+@dataclass
+class _Normalizer:
+    """VecNormalize's observation transform, (obs − mean)/sqrt(var + ε) clipped (SB3's)."""
+
+    mean: np.ndarray
+    var: np.ndarray
+    epsilon: float
+    clip: float
+    enabled: bool = True
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        if not self.enabled:
+            return obs
+        normalized = (obs - self.mean) / np.sqrt(self.var + self.epsilon)
+        return np.clip(normalized, -self.clip, self.clip).astype(np.float32)
+
+
+def load_vecnormalize(path: str | Path) -> _Normalizer:
+    """The observation normalization of a pickled SB3 ``VecNormalize`` (no env needed)."""
+    with open(path, "rb") as handle:
+        stats = pickle.load(handle)
+    for name in ("obs_rms", "epsilon", "clip_obs", "norm_obs"):
+        if not hasattr(stats, name):
+            raise ValueError(f"vecnormalize file {path} has no {name}: not an SB3 VecNormalize")
+    return _Normalizer(
+        np.asarray(stats.obs_rms.mean, dtype=np.float64),
+        np.asarray(stats.obs_rms.var, dtype=np.float64),
+        float(stats.epsilon),
+        float(stats.clip_obs),
+        bool(stats.norm_obs),
+    )
+
+
+def load_sb3_model(path: str | Path, algo: str | None = None) -> Any:
+    """An SB3 PPO or SAC model from ``path`` (the algorithm from ``algo`` or tried in turn)."""
+    from stable_baselines3 import PPO, SAC
+
+    classes = {"ppo": PPO, "sac": SAC}
+    if algo is not None and algo not in classes:
+        raise ValueError(f"algo must be one of {sorted(classes)}, got {algo!r}")
+    errors = []
+    for name in [algo] if algo else list(classes):
+        try:
+            return classes[name].load(str(path), device="cpu")
+        except (KeyError, ValueError, TypeError, AttributeError) as error:
+            errors.append(f"{name}: {error}")
+    raise ValueError(f"could not load an SB3 model from {path}: {errors}")
+
+
+@dataclass
+class _RunFiles:
+    model: Path
+    vecnormalize: Path | None
+    config: dict[str, Any] = field(default_factory=dict)
+
+
+def _locate(model_path: str | Path, vecnormalize_path: str | Path | None) -> _RunFiles:
+    model = Path(model_path)
+    if not model.is_file():
+        raise ValueError(f"model_path {model} does not exist")
+    stats = Path(vecnormalize_path) if vecnormalize_path else model.parent / VECNORMALIZE_FILE
+    config_file = model.parent / CONFIG_FILE
+    config = json.loads(config_file.read_text()) if config_file.is_file() else {}
+    return _RunFiles(model, stats if stats.is_file() else None, config)
+
+
+class ResidualANNPFTICPolicy:
+    """ANNPFTIC + a trained residual agent, with the classical policies' API on raw observations.
+
+    ``predict(obs)`` takes one raw ``TwoLinkWall-v0`` observation (19,) and returns
+    ``(torque, None)``; every ``agent_period`` steps it asks the agent for new gain factors,
+    exactly as ``TwoLinkWallResidualEnv`` does during training (``ResidualController``).
+    ``reset()`` and ``trace()`` behave as for ``ANNPFTICPolicy``.
+
+    ``agent`` is either the path of a ``model.zip`` written by ``train.residual`` (its
+    ``vecnormalize.pkl`` and ``residual_config.json`` are read from the same folder unless given)
+    or a callable ``agent(normalized_obs, deterministic) -> action`` (tests, hand-made agents).
+    """
+
+    def __init__(
+        self,
+        agent: str | Path | Agent,
+        vecnormalize_path: str | Path | None = None,
+        *,
+        algo: str | None = None,
+        agent_period: int | None = None,
+        action_config: ResidualActionConfig | None = None,
+        scope: str | None = None,
+        controller_config: ControllerConfig | None = None,
+    ) -> None:
+        saved: dict[str, Any] = {}
+        self.normalize: Callable[[np.ndarray], np.ndarray] = lambda obs: obs
+        if callable(agent):
+            self._agent = agent
+        else:
+            files = _locate(agent, vecnormalize_path)
+            saved = files.config
+            model = load_sb3_model(files.model, algo or saved.get("algo"))
+            if files.vecnormalize is not None:
+                self.normalize = load_vecnormalize(files.vecnormalize)
+            self._agent = lambda obs, deterministic: model.predict(
+                obs, deterministic=deterministic
+            )[0]
+        if action_config is None:
+            action_config = (
+                ResidualActionConfig.from_dict(saved["action"]) if "action" in saved else None
+            ) or DEFAULT_ACTION
+        self.core = ResidualController(
+            agent_period if agent_period is not None else saved.get("agent_period", 20),
+            action_config,
+            scope if scope is not None else saved.get("scope", "always"),
+            controller_config,
+        )
+        self._t_last = -math.inf
+        self._fresh = True
+
+    def reset(self) -> None:
+        """Forget the episode: the next ``predict`` starts a new one."""
+        self._fresh = True
+
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, None]:
+        """The torque for one raw observation; returns ``(torque, None)`` like SB3."""
+        obs = np.asarray(observation, dtype=np.float64)
+        if obs.shape != (OBS_DIM,):
+            raise ValueError(f"observation must have shape ({OBS_DIM},), got {obs.shape}")
+        if not np.all(np.isfinite(obs)):
+            raise ValueError("observation must be finite")
+        t = float(obs[18])
+        core = self.core
+        if self._fresh or t < self._t_last or (episode_start is not None and np.any(episode_start)):
+            core.reset(obs)
+            self._fresh = False
+        else:
+            core.observe(obs)
+        self._t_last = t
+        if core.decision_due:
+            if core.agent_active:
+                features = self.normalize(core.features()[None, :])
+                action = np.asarray(self._agent(features, deterministic)).reshape(-1)
+                core.apply_action(action)
+            else:
+                core.apply_neutral()
+        return core.control(obs), None
+
+    def __call__(self, observation: np.ndarray) -> np.ndarray:
+        return self.predict(observation)[0]
+
+    def trace(self) -> ControllerTrace:
+        """Mode, command X_c, F_d* and θ̂ of the last step (as ``ANNPFTICPolicy.trace``)."""
+        return self.core.trace()
+
+    @property
+    def gain_factors(self) -> np.ndarray:
+        """The factors (B, K, K_p, K_i, K_d) in effect."""
+        return self.core.factors.copy()
