@@ -101,7 +101,8 @@ def test_evaluate_on_a_tiny_suite_writes_well_formed_outputs(tmp_path):
     assert len(table) == 4 and "overshoot_pct_mean" in table[0]
     assert len(json.loads((tmp_path / "runs.json").read_text())) == len(runs)
     markdown = (tmp_path / "summary.md").read_text()
-    assert markdown.count("\n| ") == 1 + 4 and "stiffness_5000" in markdown
+    # Overview: header + 2 policies; table: header + 4 rows (the first line follows a blank line).
+    assert markdown.count("\n| ") == (1 + 2) + (1 + 4) and "stiffness_5000" in markdown
     assert (tmp_path / "vs_stiffness.png").stat().st_size > 10_000
     assert summarize(runs)[0].keys() == rows[0].keys()
 

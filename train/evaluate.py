@@ -153,10 +153,44 @@ def _cell(row: dict[str, Any], metric: str, spec: str) -> str:
     return spec.format(mean) if float(spread) == 0.0 else f"{spec.format(mean)} ± {spread}"
 
 
+def _order(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Scenario-major, in suite order (the order of first appearance), then policy order."""
+    scenarios = list(dict.fromkeys(r["scenario"] for r in rows))
+    policies = list(dict.fromkeys(r["policy"] for r in rows))
+    return sorted(rows, key=lambda r: (scenarios.index(r["scenario"]), policies.index(r["policy"])))
+
+
+def sweep_overview(rows: list[dict[str, Any]], suite: Sequence[Scenario]) -> str:
+    """Per policy: mean RMS force error on the nominal cases and over the stiffness and wall-offset
+    sweeps (the mismatch the controllers do not know about), and failed runs."""
+    sweep = {s.name for s in suite if s.sweep in ("wall_stiffness", "wall_offset_cm")}
+    sweep.discard("nominal_case1")
+    nominal = {"nominal_case1", "nominal_case2"}
+    lines = [
+        "| policy | mean RMS e_F, nominal [N] | mean RMS e_F, sweeps [N] | median RMS e_F, sweeps "
+        "[N] | failed runs, sweeps | failed runs, all |",
+        "|---|---|---|---|---|---|",
+    ]
+    for policy in dict.fromkeys(r["policy"] for r in rows):
+        mine = [r for r in rows if r["policy"] == policy]
+
+        def rms(names: set[str], stat=np.mean, rows_: list[dict[str, Any]] = mine) -> str:
+            values = [r["rms_force_error_N_mean"] for r in rows_ if r["scenario"] in names]
+            return "—" if not values else f"{stat(values):.3f}"
+
+        fails_sweep = sum(r["failures"] for r in mine if r["scenario"] in sweep)
+        total = sum(r["seeds"] for r in mine if r["scenario"] in sweep)
+        fails_all = sum(r["failures"] for r in mine)
+        cells = [policy_label(policy), rms(nominal), rms(sweep), rms(sweep, np.median)]
+        cells += [f"{fails_sweep}/{total}", f"{fails_all}/{sum(r['seeds'] for r in mine)}"]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def markdown_summary(rows: list[dict[str, Any]]) -> str:
     header = ["scenario", "policy", *(title for _, title, _ in SUMMARY_METRICS), "failures"]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    for row in sorted(rows, key=lambda r: r["scenario"]):
+    for row in _order(rows):
         flags = [f"{flag} {row[flag]}" for flag in FAILURE_FLAGS if row[flag]]
         failures = f"{row['failures']}/{row['seeds']}" + (f" ({', '.join(flags)})" if flags else "")
         cells = [row["scenario"], policy_label(row["policy"])]
@@ -235,7 +269,8 @@ def write_outputs(
     scenario_notes = "\n".join(f"- `{s.name}`: {s.description}" for s in suite)
     (out / "summary.md").write_text(
         f"# Evaluation: mean ± std over {rows[0]['seeds']} seeds\n\n"
-        f"{markdown_summary(rows)}\n\nScenarios:\n\n{scenario_notes}\n"
+        f"{sweep_overview(rows, suite)}\n\n{markdown_summary(rows)}\n\n"
+        f"Scenarios:\n\n{scenario_notes}\n"
     )
     if plots:
         _plots(rows, suite, out)
@@ -265,6 +300,8 @@ def run(args: argparse.Namespace) -> int:
     runs = evaluate(args.policy, suite, args.seeds, args.workers)
     rows = write_outputs(runs, suite, args.out, plots=not args.no_plots)
     print(markdown_summary(rows))
+    print()
+    print(sweep_overview(rows, suite))
     print(f"\n{len(runs)} rollouts in {time.perf_counter() - start:.1f} s; wrote {args.out}/")
     return 0
 
