@@ -7,10 +7,14 @@ package by itself.
 from gymnasium.envs.registration import register, registry
 
 from envs.config import ArmParams, PlantParams, RandomizationConfig, RewardWeights, WallParams
+from envs.jit_cache import invalidate_stale_caches
 from envs.observation import OBS_DIM, Observation, unpack_obs
 from envs.task import CallableTask, Reference, SinusoidalTask, Task, paper_task
 from envs.two_link_wall import TwoLinkWallEnv
 from envs.wrappers import Float32Observation
+
+# Numba loads a kernel's cache at its first call, not at import: this runs before any of that.
+invalidate_stale_caches()
 
 MAX_EPISODE_STEPS = 10_000
 

@@ -73,6 +73,10 @@ DEFAULT_MAX_EPISODE_STEPS = 10_000
 # N × 4096 × 2 (1 GiB at N = 16384). What matters is that a reset discards the rest of the
 # *virtual* 4096-row chunk, exactly as the single env throws its chunk away (see ``_discard``).
 _NOISE_BLOCK = 256
+# Below this many sub-envs the step runs on the calling thread: waking the thread pool costs more
+# than it saves (~2 µs on an idle machine, up to a scheduler time slice, ~7 ms, on a busy one),
+# while one arm's step is ~0.3 µs. The results are the same either way.
+PARALLEL_MIN_ENVS = 16
 assert _NOISE_CHUNK % _NOISE_BLOCK == 0
 
 # The single env's info keys, in its order (SyncVectorEnv keeps that order).
@@ -91,8 +95,9 @@ _INFO_KEYS = (
 
 
 # ---------------------------------------------------------------------- kernels
-@njit(parallel=True, cache=True, error_model="numpy")
-def _step_kernel(
+@njit(cache=True, error_model="numpy", inline="always")
+def _step_row(
+    i: int,
     actions: np.ndarray,
     active: np.ndarray,
     torque_limit: float,
@@ -118,36 +123,106 @@ def _step_kernel(
     truncated: np.ndarray,
     status: np.ndarray,
 ) -> None:
-    """``TwoLinkWallEnv.step`` (and its ``TimeLimit``) for every active row, in parallel."""
+    """``TwoLinkWallEnv.step`` (and its ``TimeLimit``) for row ``i`` of the batch."""
+    if not active[i]:  # autoresetting this step: the reset writes the row
+        rewards[i] = 0.0
+        terminated[i] = False
+        truncated[i] = False
+        status[i] = STATUS_OK
+        return
+    noise_x = 0.0
+    noise_y = 0.0
+    if plant[i, P_NOISE] != 0.0:
+        k = noise_index[i]
+        noise_x = noise[i, k, 0]
+        noise_y = noise[i, k, 1]
+        noise_index[i] = k + 1
+    # An empty task vector tells step_arm that Python already wrote the reference.
+    task_p = task[i] if has_task[i] else no_task
+    code = step_arm(
+        states[i], step_index[i] * dt, actions[i, 0], actions[i, 1], torque_limit, plant[i], dt,
+        substeps, max_speed[i], task_p, noise_x, noise_y, weights[i], ref[i], obs[i], aux[i],
+    )  # fmt: skip
+    status[i] = code
+    if code == STATUS_OK:
+        step_index[i] += 1
+    # TimeLimit counts every step, the terminating one included, and may truncate with it.
+    elapsed[i] += 1
+    rewards[i] = aux[i, A_REWARD]
+    terminated[i] = code != STATUS_OK
+    truncated[i] = max_steps > 0 and elapsed[i] >= max_steps
+
+
+@njit(parallel=True, cache=True, error_model="numpy")
+def _step_parallel(
+    actions: np.ndarray,
+    active: np.ndarray,
+    torque_limit: float,
+    dt: float,
+    substeps: int,
+    max_steps: int,
+    states: np.ndarray,
+    step_index: np.ndarray,
+    elapsed: np.ndarray,
+    plant: np.ndarray,
+    max_speed: np.ndarray,
+    task: np.ndarray,
+    has_task: np.ndarray,
+    no_task: np.ndarray,
+    noise: np.ndarray,
+    noise_index: np.ndarray,
+    weights: np.ndarray,
+    ref: np.ndarray,
+    obs: np.ndarray,
+    aux: np.ndarray,
+    rewards: np.ndarray,
+    terminated: np.ndarray,
+    truncated: np.ndarray,
+    status: np.ndarray,
+) -> None:
+    """``_step_row`` for every row, rows spread over the cores."""
     for i in prange(states.shape[0]):
-        if not active[i]:  # autoresetting this step: the reset writes the row
-            rewards[i] = 0.0
-            terminated[i] = False
-            truncated[i] = False
-            status[i] = STATUS_OK
-            continue
-        noise_x = 0.0
-        noise_y = 0.0
-        if plant[i, P_NOISE] != 0.0:
-            k = noise_index[i]
-            noise_x = noise[i, k, 0]
-            noise_y = noise[i, k, 1]
-            noise_index[i] = k + 1
-        # An empty task vector tells step_arm that Python already wrote the reference.
-        task_p = task[i] if has_task[i] else no_task
-        code = step_arm(
-            states[i], step_index[i] * dt, actions[i, 0], actions[i, 1], torque_limit, plant[i],
-            dt, substeps, max_speed[i], task_p, noise_x, noise_y, weights[i], ref[i], obs[i],
-            aux[i],
+        _step_row(
+            i, actions, active, torque_limit, dt, substeps, max_steps, states, step_index,
+            elapsed, plant, max_speed, task, has_task, no_task, noise, noise_index, weights, ref,
+            obs, aux, rewards, terminated, truncated, status,
         )  # fmt: skip
-        status[i] = code
-        if code == STATUS_OK:
-            step_index[i] += 1
-        # TimeLimit counts every step, the terminating one included, and may truncate with it.
-        elapsed[i] += 1
-        rewards[i] = aux[i, A_REWARD]
-        terminated[i] = code != STATUS_OK
-        truncated[i] = max_steps > 0 and elapsed[i] >= max_steps
+
+
+@njit(cache=True, error_model="numpy")
+def _step_serial(
+    actions: np.ndarray,
+    active: np.ndarray,
+    torque_limit: float,
+    dt: float,
+    substeps: int,
+    max_steps: int,
+    states: np.ndarray,
+    step_index: np.ndarray,
+    elapsed: np.ndarray,
+    plant: np.ndarray,
+    max_speed: np.ndarray,
+    task: np.ndarray,
+    has_task: np.ndarray,
+    no_task: np.ndarray,
+    noise: np.ndarray,
+    noise_index: np.ndarray,
+    weights: np.ndarray,
+    ref: np.ndarray,
+    obs: np.ndarray,
+    aux: np.ndarray,
+    rewards: np.ndarray,
+    terminated: np.ndarray,
+    truncated: np.ndarray,
+    status: np.ndarray,
+) -> None:
+    """``_step_row`` for every row on the calling thread (small batches: no pool wake-up)."""
+    for i in range(states.shape[0]):
+        _step_row(
+            i, actions, active, torque_limit, dt, substeps, max_steps, states, step_index,
+            elapsed, plant, max_speed, task, has_task, no_task, noise, noise_index, weights, ref,
+            obs, aux, rewards, terminated, truncated, status,
+        )  # fmt: skip
 
 
 @njit(cache=True, error_model="numpy")
@@ -183,6 +258,7 @@ def _reset_kernel(
         reward(obs[i], aux[i], weights[i])
 
 
+# ---------------------------------------------------------------------- numba cache guard
 # ---------------------------------------------------------------------- per-env values
 def _per_env_scalar(name: str, value: Any, n: int) -> list[Any] | None:
     """``None`` for one shared scalar, else the ``n`` per-env values of a sequence."""
@@ -259,8 +335,10 @@ class TwoLinkWallVectorEnv(VectorEnv):
     docstring for the plant, task, observation and reward) stepped together: one ``step`` call
     advances every arm by one 1 ms control period in one parallel numba kernel
     (``envs.simulation.step_arm`` per row, ``prange`` over rows), so the per-env cost is the
-    physics alone. Each sub-env has its own plant (masses, wall, friction, noise…), task and
-    random number generator, so one batch can hold a whole scenario sweep.
+    physics alone (batches under ``PARALLEL_MIN_ENVS`` = 16 run on the calling thread; the thread
+    count is numba's, ``NUMBA_NUM_THREADS``, the core count by default). Each sub-env has its own
+    plant (masses, wall, friction, noise…), task and random number generator, so one batch can
+    hold a whole scenario sweep.
 
     Sub-env ``i`` reproduces, bit for bit, ``gym.make("TwoLinkWall-v0", **kwargs_i)`` reset with
     seed ``seed_i`` and options ``options_i`` and stepped with the same actions, including
@@ -342,9 +420,11 @@ class TwoLinkWallVectorEnv(VectorEnv):
       and their info masks are ``False``.
 
     ``info`` (reset and step) has the single env's keys as arrays over sub-envs, each with its
-    ``"_key"`` bool mask, exactly as ``SyncVectorEnv`` builds them: float/bool keys of shape
-    (num_envs,), vector keys of shape (num_envs, 2), ``termination_reason`` an object array
-    (``None`` where absent) present only on steps where some sub-env terminated.
+    ``"_key"`` bool mask, with the keys, values, shapes and dtypes ``SyncVectorEnv`` gives:
+    float/bool keys of shape (num_envs,), vector keys of shape (num_envs, 2), zeros and a
+    ``False`` mask where a sub-env gave no info, ``termination_reason`` an object array (``None``
+    where absent) present only on steps where some sub-env terminated. (To keep ``step`` cheap
+    the arrays are views into three blocks allocated afresh per call, so some are strided.)
 
     A ``task`` without a numba kernel (``envs.CallableTask``) works, at the cost of one Python
     call per step for each such sub-env; ``SinusoidalTask`` (and ``case``) are evaluated in the
@@ -448,13 +528,14 @@ class TwoLinkWallVectorEnv(VectorEnv):
             for i in range(n):
                 build_plant(self._default_values(i)).to_array(self._default_plant[i])
 
-        cases = _per_env("case", case, n) or [case] * n
-        tasks = _per_env("task", task, n) or [task] * n
-        if _per_env("case", case, n) is None and _per_env("task", task, n) is None:
-            shared_task = resolve_task(case, task)
-            default_tasks = [shared_task] * n
+        cases, tasks = _per_env("case", case, n), _per_env("task", task, n)
+        if cases is None and tasks is None:
+            default_tasks = [resolve_task(case, task)] * n
         else:
-            default_tasks = [resolve_task(c, t) for c, t in zip(cases, tasks, strict=True)]
+            default_tasks = [
+                resolve_task(c, t)
+                for c, t in zip(cases or [case] * n, tasks or [task] * n, strict=True)
+            ]
         self._default_tasks = np.empty(n, dtype=object)
         self._default_tasks[:] = default_tasks
         self._default_task_rows = np.zeros((n, N_TASK_PARAMS))
@@ -515,8 +596,10 @@ class TwoLinkWallVectorEnv(VectorEnv):
         self._status = np.zeros(n, dtype=np.int64)
         self._autoreset = np.zeros(n, dtype=np.bool_)
         self._active = np.ones(n, dtype=np.bool_)
-        # Noise: allocated when a sub-env first has force_noise_std > 0.
+        # Noise blocks: allocated when a sub-env first has force_noise_std > 0 (the kernels read
+        # them only for such rows, so a dummy stands in until then).
         self._noise = np.zeros((1, 1, 2))
+        self._noise_allocated = False
         self._noise_index = np.zeros(n, dtype=np.int64)
         self._chunk_drawn = np.zeros(n, dtype=np.int64)  # rows drawn of the virtual 4096 chunk
         # Generators are made on first use from the stored seed: seeding 16384 of them would cost
@@ -608,14 +691,15 @@ class TwoLinkWallVectorEnv(VectorEnv):
             if bad.any():
                 rows = np.flatnonzero(bad).tolist()
                 raise ValueError(f"actions must be finite; non-finite rows {rows}")
-        if self._noise.shape[0] == n:
+        if self._noise_allocated:
             self._refill_noise(active)
         if self._python_task_rows.size:
             for i in self._python_task_rows:
                 if active[i]:
                     # t + dt, rounded as the single env rounds it
                     self._write_reference(i, float(self._step_index[i] * self.dt) + self.dt)
-        _step_kernel(
+        kernel = _step_parallel if n >= PARALLEL_MIN_ENVS else _step_serial
+        kernel(
             actions, active, self.torque_limit, self.dt, self.substeps,
             self.max_episode_steps or 0, self._states, self._step_index, self._elapsed,
             self._plant, self._max_speed, self._task_rows, self._has_task, self._no_task,
@@ -770,8 +854,9 @@ class TwoLinkWallVectorEnv(VectorEnv):
 
         noisy = rows[self._plant[rows, P_NOISE] != 0.0]
         if noisy.size:
-            if self._noise.shape[0] != self.num_envs:
+            if not self._noise_allocated:
                 self._noise = np.zeros((self.num_envs, _NOISE_BLOCK, 2))
+                self._noise_allocated = True
                 self._noise_index[:] = _NOISE_BLOCK
             for i in noisy:
                 self._draw_block(i)

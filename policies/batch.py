@@ -13,8 +13,9 @@ from numba import njit, prange
 
 from policies.controller import controller_step, controller_step_batch
 
-# Below this many rows the thread pool's start-up costs more than it saves (on 2 cores a
-# controller step is ~0.5 µs and waking the pool ~2 µs), so small batches stay serial.
+# Below this many rows the thread pool's wake-up costs more than it saves (a controller step is
+# ~0.5 µs; waking the pool ~2 µs on an idle machine, up to a scheduler time slice on a busy one),
+# so small batches stay serial.
 PARALLEL_MIN_ROWS = 16
 
 

@@ -18,7 +18,7 @@ from gymnasium.vector.utils import batch_space
 
 import envs
 from envs import CallableTask, RandomizationConfig, SinusoidalTask, unpack_obs
-from envs.vector import TwoLinkWallVectorEnv
+from envs.vector import PARALLEL_MIN_ENVS, TwoLinkWallVectorEnv
 from policies import AFTICPolicy, ANNPFTICPolicy
 from policies.batch import PARALLEL_MIN_ROWS, controller_step_parallel
 from policies.controller import controller_step_batch
@@ -32,6 +32,12 @@ RANDOMIZATION = RandomizationConfig(
     force_noise_std=(0.0, 1.0),
 )
 ATOL = 1e-12
+# Numba keys a cache on the function's own file; the batch kernels flush theirs when envs/ or
+# policies/ change (envs.vector.flush_stale_cache), but other cached callers are not tracked.
+STALE_CACHE_HINT = (
+    "parallel and serial controllers disagree; if a numba cache is stale after an edit, "
+    "delete envs/__pycache__/*.nb[ic] and policies/__pycache__/*.nb[ic]"
+)
 CONSTRUCTOR_DEFAULTS = {
     name: parameter.default
     for name, parameter in inspect.signature(TwoLinkWallVectorEnv).parameters.items()
@@ -62,6 +68,12 @@ def vector_from(per_env_kwargs: list[dict], **shared) -> gym.vector.VectorEnv:
     return gym.make_vec("TwoLinkWall-v0", num_envs=len(per_env_kwargs), **shared, **columns)
 
 
+def assert_close(x: np.ndarray, y: np.ndarray, name: str = "") -> None:
+    """Equal to ``ATOL``, NaN positions included (fast path: bitwise equal)."""
+    if not np.array_equal(x, y):
+        np.testing.assert_allclose(x, y, rtol=0, atol=ATOL, err_msg=name)
+
+
 def assert_infos_equal(a: dict, b: dict) -> None:
     assert list(a) == list(b)
     for key in a:
@@ -70,16 +82,16 @@ def assert_infos_equal(a: dict, b: dict) -> None:
         if x.dtype == object:
             assert x.tolist() == y.tolist(), key
         elif x.dtype == np.bool_:
-            np.testing.assert_array_equal(x, y, err_msg=key)
+            assert np.array_equal(x, y), (key, x, y)
         else:
-            np.testing.assert_allclose(x, y, rtol=0, atol=ATOL, err_msg=key)
+            assert_close(x, y, key)
 
 
 def assert_same_rollout(vec, ref, steps: int, seed, options=None, policy=push_policy) -> dict:
     """Step both with the same actions; return counts of terminations/truncations seen."""
     obs_v, info_v = vec.reset(seed=seed, options=options)
     obs_r, info_r = ref.reset(seed=seed, options=options)
-    np.testing.assert_allclose(obs_v, obs_r, rtol=0, atol=ATOL)
+    assert_close(obs_v, obs_r, "obs")
     assert_infos_equal(info_v, info_r)
     seen = {"terminated": 0, "truncated": 0, "autoreset": 0, "reasons": set()}
     done = np.zeros(vec.num_envs, dtype=bool)
@@ -87,10 +99,9 @@ def assert_same_rollout(vec, ref, steps: int, seed, options=None, policy=push_po
         actions = policy(obs_r)
         obs_v, rew_v, term_v, trunc_v, info_v = vec.step(actions)
         obs_r, rew_r, term_r, trunc_r, info_r = ref.step(actions)
-        np.testing.assert_allclose(obs_v, obs_r, rtol=0, atol=ATOL)
-        np.testing.assert_allclose(rew_v, rew_r, rtol=0, atol=ATOL)
-        np.testing.assert_array_equal(term_v, term_r)
-        np.testing.assert_array_equal(trunc_v, trunc_r)
+        assert_close(obs_v, obs_r, "obs")
+        assert_close(rew_v, rew_r, "reward")
+        assert np.array_equal(term_v, term_r) and np.array_equal(trunc_v, trunc_r)
         assert_infos_equal(info_v, info_r)
         seen["autoreset"] += int(done.sum())
         done = term_r | trunc_r
@@ -123,7 +134,7 @@ def test_make_vec_gives_the_native_vector_env_with_gymnasium_conventions():
     assert rewards.shape == (3,) and rewards.dtype == np.float64
     assert terminated.dtype == truncated.dtype == np.bool_
     assert info["ee_velocity"].shape == (3, 2) and info["_ee_velocity"].all()
-    # The sync fallback still works and agrees.
+    # Gymnasium's sync vectorization of the single env remains available.
     sync = gym.make_vec("TwoLinkWall-v0", num_envs=3, vectorization_mode="sync")
     assert isinstance(sync, SyncVectorEnv)
     vec.close()
@@ -230,6 +241,36 @@ def test_per_env_plants_noise_randomization_termination_and_autoreset_match_sing
     assert seen["terminated"] >= 10
     assert seen["reasons"] == {"joint_speed_limit", "non_finite_state"}
     assert seen["autoreset"] >= 18
+
+
+@pytest.mark.parametrize("n", [1, 2])
+def test_noise_alone_matches_single_envs_over_several_noise_chunks(n):
+    # 4096-row chunks in the single env, 256-row blocks here: 9000 steps cross both boundaries,
+    # and the truncation at 4500 discards a partly used chunk.
+    per_env = [{"force_noise_std": 0.5 + i} for i in range(n)]
+    vec = vector_from(per_env, max_episode_steps=4500)
+    ref = sync_reference(per_env, max_episode_steps=4500)
+    seen = assert_same_rollout(vec, ref, steps=9001, seed=21, policy=lambda obs: obs[:, :2] * 0)
+    assert seen["truncated"] == 2 * n
+
+
+def test_a_sweep_large_enough_for_the_parallel_kernel_matches_single_envs():
+    n = 2 * PARALLEL_MIN_ENVS
+    per_env = [
+        {
+            "wall_stiffness": float(k),
+            "wall_position": 0.98 + 0.002 * i,
+            "m2": 2.5 + 0.05 * i,
+            "force_noise_std": 0.1 * (i % 3),
+            "randomization": RANDOMIZATION if i % 5 == 0 else None,
+            "max_joint_speed": 2.0 if i == 7 else 100.0,
+        }
+        for i, k in enumerate(np.geomspace(500.0, 20000.0, n))
+    ]
+    vec = vector_from(per_env, max_episode_steps=250)
+    ref = sync_reference(per_env, max_episode_steps=250)
+    seen = assert_same_rollout(vec, ref, steps=600, seed=100)
+    assert seen["truncated"] >= 2 * (n - 1) and seen["terminated"] > 0
 
 
 def test_contact_phase_with_per_env_reset_options_matches_single_envs():
@@ -379,17 +420,28 @@ def test_rgb_array_render_gives_one_frame_per_env():
 
 
 # ---------------------------------------------------------------------- batched controllers
+def start_near_the_wall() -> dict:
+    """Constructor keywords: the paper's path shifted to start at x_d = 0.9 m, the arm on it."""
+    shift = math.asin(0.9 / 1.4) + math.pi / 4
+    task = SinusoidalTask(phase=(-math.pi / 4 + shift, math.pi / 4 + shift))
+    x, y = task.reference(0.0).x
+    c2 = (x * x + y * y - 2.0) / 2.0  # inverse kinematics with l1 = l2 = 1
+    q2 = math.acos(c2)
+    return {"task": task, "q0": (math.atan2(y, x) - math.atan2(math.sin(q2), 1.0 + c2), q2)}
+
+
 @pytest.mark.parametrize("policy_class", [ANNPFTICPolicy, AFTICPolicy])
 def test_batched_predict_equals_serial_loop_and_single_policies(policy_class):
     n = 2 * PARALLEL_MIN_ROWS  # large enough for the parallel kernel
-    # Walls stiff and soft, near and far: the rows engage and release at different steps; the
-    # truncation at 3400 restarts every row (observed time goes back) during contact.
+    # Walls stiff and soft, near and far: the rows engage at different steps (~160–250); the
+    # truncation at 450 restarts every row during contact (observed time goes back).
     vec = gym.make_vec(
         "TwoLinkWall-v0",
         num_envs=n,
         wall_stiffness=np.geomspace(500.0, 20000.0, n),
         wall_position=np.linspace(0.98, 1.03, n),
-        max_episode_steps=3400,
+        max_episode_steps=450,
+        **start_near_the_wall(),
     )
     batched = policy_class()
     fresh = policy_class()
@@ -398,7 +450,7 @@ def test_batched_predict_equals_serial_loop_and_single_policies(policy_class):
     singles = [policy_class() for _ in range(n)]
     obs, _ = vec.reset(seed=0)
     modes = set()
-    for _ in range(3500):
+    for _ in range(600):
         actions, _ = batched.predict(obs)
         serial_actions = np.empty((n, 2))
         controller_step_batch(
@@ -406,12 +458,12 @@ def test_batched_predict_equals_serial_loop_and_single_policies(policy_class):
             serial_actions,
         )  # fmt: skip
         single_actions = np.array([p.predict(o)[0] for p, o in zip(singles, obs, strict=True)])
-        np.testing.assert_array_equal(actions, serial_actions)
-        np.testing.assert_array_equal(actions, single_actions)
+        assert np.array_equal(actions, serial_actions), STALE_CACHE_HINT
+        assert np.array_equal(actions, single_actions), STALE_CACHE_HINT
         modes |= set(batched.trace().mode.tolist())
         obs, *_ = vec.step(actions)
     for mine, theirs in zip((batched._states, batched._weights), serial[:2], strict=True):
-        np.testing.assert_array_equal(mine, theirs)
+        assert np.array_equal(mine, theirs), STALE_CACHE_HINT
     assert modes == {0.0, 1.0}  # free space and contact were both exercised
 
 
@@ -439,7 +491,7 @@ def test_parallel_kernel_is_bit_identical_to_the_serial_one_on_random_batches():
         controller_step_batch(
             noisy, policy._cfg, *b_state, policy._centres, policy._inverse_width_squared, b
         )
-        np.testing.assert_array_equal(a, b)
+        assert np.array_equal(a, b), STALE_CACHE_HINT
         for x, y in zip(a_state, b_state, strict=True):
-            np.testing.assert_array_equal(x, y)
+            assert np.array_equal(x, y), STALE_CACHE_HINT
         obs, *_ = vec.step(a)

@@ -1,0 +1,52 @@
+"""Keep numba's on-disk caches honest across edits of the project's sources.
+
+Numba keys a cached function (``@njit(cache=True)``) on its *own* source file only, but our
+kernels compile in functions from other files: ``step_arm`` inlines the arm model, the
+controller kernel inlines the outer and inner loops. After an edit of ``envs/arm.py`` a cached
+``step_arm`` would silently keep the old physics. So at import of ``envs`` (which every other
+package of the project imports first) a digest of all ``*.py`` files of ``envs/`` and
+``policies/`` is compared with the one stamped next to the caches; on a mismatch every cache
+file of both packages is removed, and the kernels recompile on first use (a few seconds).
+
+Only numba's default cache location (``__pycache__`` beside the sources) is handled; with
+``NUMBA_CACHE_DIR`` set, clear that directory yourself after editing the sources.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+from pathlib import Path
+
+PACKAGES = ("envs", "policies")
+STAMP = "forcetrack-sources.sha1"
+
+
+def source_digest(root: Path) -> str:
+    """SHA-1 of the names and contents of every ``*.py`` of the project's numba packages."""
+    digest = hashlib.sha1()
+    for package in PACKAGES:
+        for path in sorted((root / package).glob("*.py")):
+            digest.update(f"{package}/{path.name}".encode())
+            digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
+def invalidate_stale_caches(root: Path | None = None) -> bool:
+    """Remove the packages' numba cache files if the sources changed; True if it removed any."""
+    root = root or Path(__file__).resolve().parent.parent
+    fingerprint = source_digest(root)
+    stamp = root / PACKAGES[0] / "__pycache__" / STAMP
+    with contextlib.suppress(OSError):
+        if stamp.read_text() == fingerprint:
+            return False
+    removed = False
+    for package in PACKAGES:
+        for cache_file in (root / package / "__pycache__").glob("*.nb[ic]"):
+            with contextlib.suppress(OSError):
+                cache_file.unlink()
+                removed = True
+    with contextlib.suppress(OSError):  # read-only install: numba then caches elsewhere or not
+        stamp.parent.mkdir(exist_ok=True)
+        stamp.write_text(fingerprint)
+    return removed
