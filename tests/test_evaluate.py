@@ -107,6 +107,31 @@ def test_evaluate_on_a_tiny_suite_writes_well_formed_outputs(tmp_path):
     assert summarize(runs)[0].keys() == rows[0].keys()
 
 
+def test_batched_rollouts_reproduce_single_rollouts_bit_for_bit():
+    from policies import AFTICPolicy
+    from train.rollout import rollout, rollout_batch
+
+    suite = [s for s in DEFAULT_SUITE if s.name in ("randomized", "force_noise_0.5N", "force_80N")]
+    runs = [(s.env_kwargs, s.options, 1000 + k) for s in suite for k in range(2)]
+    batch = rollout_batch(AFTICPolicy(), runs)
+    for (kwargs, options, seed), trajectory in zip(runs, batch, strict=True):
+        single = rollout(AFTICPolicy(), kwargs, seed=seed, options=options)
+        for name in ("t", "x", "force", "force_measured", "torque", "mode", "theta", "velocity"):
+            np.testing.assert_array_equal(getattr(trajectory, name), getattr(single, name))
+        assert trajectory.wall_position == single.wall_position
+
+
+def test_vector_and_process_backends_give_identical_metrics():
+    suite = get_suite("tiny")
+    vector = evaluate(["annpftic"], suite, seeds=1, progress=False, backend="vector")
+    processes = evaluate(
+        ["annpftic"], suite, seeds=1, workers=1, progress=False, backend="processes"
+    )
+    assert json.dumps(vector) == json.dumps(processes)
+    with pytest.raises(ValueError, match="backend"):
+        evaluate(["annpftic"], suite, seeds=1, backend="gpu")
+
+
 def test_evaluate_cli_rejects_unknown_policies(tmp_path):
     with pytest.raises(ValueError, match="unknown policy"):
         main(["--policy", "pid", "--suite", "tiny", "--seeds", "1", "--out", str(tmp_path)])

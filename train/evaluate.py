@@ -3,10 +3,13 @@
     forcetrack evaluate --policy annpftic aftic annpftic-ee [path/to/model.zip] \\
         --suite default --seeds 5 --out results/eval          # also: python -m train.evaluate
 
-Every (policy, scenario, seed) is one rollout through ``gym.make`` (``train.rollout``) scored by
-``train.metrics`` — the same definitions as ``forcetrack reproduce``. Rollouts run in worker
-processes (all cores by default) with a progress bar. Evaluation seeds are 1000, 1001, … so they
-never coincide with training seeds (``train.residual`` trains on seeds below 1000).
+Every (policy, scenario, seed) is one episode scored by ``train.metrics`` — the same definitions
+as ``forcetrack reproduce``. A classical policy's whole suite runs as one batch: one native vector
+env (``gym.make_vec``, every row its own scenario and seed) and one batched controller
+(``train.rollout.rollout_batch``, bit-identical to single rollouts); SB3 models run single-env
+rollouts in worker processes (all cores by default). A progress bar counts the rollouts.
+Evaluation seeds are 1000, 1001, … so they never coincide with training seeds (``train.residual``
+trains on seeds below 1000).
 
 Writes into ``--out``: ``summary.md`` / ``summary.csv`` (mean ± std over seeds per policy and
 scenario, plus failure counts), ``runs.json`` (every run's metrics), and ``vs_stiffness.png`` /
@@ -32,7 +35,7 @@ from tqdm import tqdm
 
 from policies import AFTICPolicy, ANNPFTICPolicy
 from train.metrics import FAILURE_FLAGS, compute_metrics, failed
-from train.rollout import Policy, rollout
+from train.rollout import Policy, Trajectory, rollout, rollout_batch
 from train.scenarios import DEFAULT_SUITE, NOMINAL_WALL, SUITES, Scenario, get_suite
 
 EVAL_SEED_BASE = 1000
@@ -64,9 +67,13 @@ def _classical(name: str) -> Callable[[], Policy]:
     return builders[name]
 
 
+def _is_model(spec: str) -> bool:
+    return spec.endswith(".zip")
+
+
 def build_policy(spec: str) -> Policy:
     """A policy from its name (``annpftic``, ``aftic``, …) or the path of an SB3 residual model."""
-    if spec.endswith(".zip"):
+    if _is_model(spec):
         from policies.residual import ResidualANNPFTICPolicy
 
         return ResidualANNPFTICPolicy.load(spec)
@@ -84,17 +91,29 @@ class Job:
     seed: int
 
 
-def run_job(job: Job) -> dict[str, Any]:
-    """One rollout, scored (runs in a worker process)."""
-    trajectory = rollout(
-        build_policy(job.policy),
-        job.scenario.env_kwargs,
-        seed=job.seed,
-        options=job.scenario.options,
-    )
+def _scored(job: Job, trajectory: Trajectory) -> dict[str, Any]:
     metrics = compute_metrics(trajectory, task_wall=NOMINAL_WALL)
     metrics["true_wall_position"] = trajectory.wall_position
     return {"policy": job.policy, "scenario": job.scenario.name, "seed": job.seed, **metrics}
+
+
+def run_job(job: Job) -> dict[str, Any]:
+    """One rollout through ``gym.make``, scored (runs in a worker process)."""
+    scenario = job.scenario
+    policy = build_policy(job.policy)
+    return _scored(
+        job, rollout(policy, scenario.env_kwargs, seed=job.seed, options=scenario.options)
+    )
+
+
+def run_batch(jobs: Sequence[Job]) -> list[dict[str, Any]]:
+    """Jobs of one classical policy as one native vector env and one batched controller."""
+    runs = [(j.scenario.env_kwargs, j.scenario.options, j.seed) for j in jobs]
+    trajectories = rollout_batch(build_policy(jobs[0].policy), runs)
+    return [_scored(job, traj) for job, traj in zip(jobs, trajectories, strict=True)]
+
+
+BACKENDS = ("auto", "vector", "processes")
 
 
 def evaluate(
@@ -103,17 +122,49 @@ def evaluate(
     seeds: int = 5,
     workers: int | None = None,
     progress: bool = True,
+    backend: str = "auto",
 ) -> list[dict[str, Any]]:
-    """Every policy on every scenario and seed; returns one metrics dict per run."""
+    """Every policy on every scenario and seed; returns one metrics dict per run.
+
+    ``backend``: ``vector`` runs each policy's whole suite as one batch (``rollout_batch``: one
+    vector env, the policy predicting on all rows; classical policies only); ``processes`` runs
+    single-env rollouts in ``workers`` processes; ``auto`` picks ``vector`` for classical
+    policies and ``processes`` for SB3 models. Both give identical metrics.
+    """
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
     for spec in policies:  # fail fast, before spawning workers
         build_policy(spec)
+    if backend == "vector" and any(_is_model(spec) for spec in policies):
+        raise ValueError("the vector backend runs classical policies only; use processes")
     jobs = [Job(p, s, EVAL_SEED_BASE + k) for p in policies for s in suite for k in range(seeds)]
+    batched = {
+        spec
+        for spec in policies
+        if backend == "vector" or (backend == "auto" and not _is_model(spec))
+    }
+    results: dict[int, dict[str, Any]] = {}
+    bar = tqdm(total=len(jobs), disable=not progress, desc="rollouts")
+    for spec in dict.fromkeys(p for p in policies if p in batched):
+        mine = [i for i, job in enumerate(jobs) if job.policy == spec]
+        results.update(zip(mine, run_batch([jobs[i] for i in mine]), strict=True))
+        bar.update(len(mine))
+    rest = [i for i, job in enumerate(jobs) if job.policy not in batched]
     workers = workers or os.cpu_count() or 1
-    if workers == 1:
-        return [run_job(j) for j in tqdm(jobs, disable=not progress, desc="rollouts")]
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        results = pool.map(run_job, jobs, chunksize=max(1, len(jobs) // (8 * workers)))
-        return list(tqdm(results, total=len(jobs), disable=not progress, desc="rollouts"))
+    if rest and workers == 1:
+        for i in rest:
+            results[i] = run_job(jobs[i])
+            bar.update()
+    elif rest:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            chunk = max(1, len(rest) // (8 * workers))
+            for i, result in zip(
+                rest, pool.map(run_job, [jobs[i] for i in rest], chunksize=chunk), strict=True
+            ):
+                results[i] = result
+                bar.update()
+    bar.close()
+    return [results[i] for i in range(len(jobs))]
 
 
 # ---------------------------------------------------------------------- aggregation
@@ -288,6 +339,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--out", type=Path, default=Path("results/eval"))
     parser.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    parser.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default="auto",
+        help="vector: a policy's suite as one batch; processes: one env per rollout",
+    )
     parser.add_argument("--no-plots", action="store_true")
 
 
@@ -297,7 +354,7 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--seeds must be positive, got {args.seeds}")
     suite = get_suite(args.suite)
     start = time.perf_counter()
-    runs = evaluate(args.policy, suite, args.seeds, args.workers)
+    runs = evaluate(args.policy, suite, args.seeds, args.workers, backend=args.backend)
     rows = write_outputs(runs, suite, args.out, plots=not args.no_plots)
     print(markdown_summary(rows))
     print()

@@ -1,7 +1,15 @@
-"""Roll a policy out on ``TwoLinkWall-v0`` (through ``gym.make``) and record a trajectory."""
+"""Roll a policy out on ``TwoLinkWall-v0`` and record trajectories.
+
+- ``rollout``: one episode through ``gym.make`` (any policy with an SB3 ``predict``).
+- ``rollout_batch``: the first episode of many (env keywords, reset options, seed) runs at once,
+  in one native vector env (``envs.vector``) with the policy predicting on the whole batch —
+  for batched policies (the classical controllers). Each row reproduces ``rollout`` exactly.
+"""
 
 from __future__ import annotations
 
+import inspect
+from collections.abc import Sequence
 from dataclasses import dataclass, fields
 from typing import Any, Protocol
 
@@ -9,7 +17,12 @@ import gymnasium as gym
 import numpy as np
 
 import envs  # noqa: F401  (registers the env)
+from envs.config import P_XE
 from envs.observation import DX_DES, FORCE, FORCE_DES, TIME, X_DES, Q, X
+from envs.task import paper_task
+from envs.two_link_wall import TwoLinkWallEnv
+
+N_COLUMNS = 22  # of the per-step record (see _record)
 
 
 class Policy(Protocol):
@@ -45,46 +58,29 @@ class Trajectory:
         return {f.name: getattr(self, f.name) for f in fields(self)}
 
 
-def rollout(
-    policy: Policy,
-    env_kwargs: dict[str, Any] | None = None,
-    seed: int = 0,
-    options: dict[str, Any] | None = None,
-    env_id: str = "envs:TwoLinkWall-v0",
+def _record(rows: np.ndarray, obs: np.ndarray, info: dict[str, Any]) -> None:
+    """Fill one step's record (``rows``: (…, N_COLUMNS)) from an observation and its info; works
+    for one env (obs (19,)) and for a batch (obs (n, 19), info of arrays over sub-envs)."""
+    rows[..., 0] = obs[..., TIME]
+    rows[..., 1:3], rows[..., 3:5] = obs[..., Q], obs[..., X]
+    rows[..., 5:7] = info["ee_velocity"]
+    rows[..., 7:9], rows[..., 9:11] = obs[..., X_DES], obs[..., DX_DES]
+    rows[..., 11] = np.asarray(info["contact_force"])[..., 0]
+    rows[..., 12], rows[..., 13] = obs[..., FORCE][..., 0], obs[..., FORCE_DES][..., 0]
+    rows[..., 14:16] = info["applied_torque"]
+
+
+def _record_trace(rows: np.ndarray, trace: Any) -> None:
+    """The controller's mode, command, F_d* and θ̂ (one row, or a batch)."""
+    rows[..., 16] = trace.mode if rows.ndim > 1 else trace.mode[0]
+    rows[..., 17:19] = trace.command if rows.ndim > 1 else trace.command[0]
+    rows[..., 19] = trace.force_des if rows.ndim > 1 else trace.force_des[0]
+    rows[..., 20:22] = trace.theta if rows.ndim > 1 else trace.theta[0]
+
+
+def _trajectory(
+    rows: np.ndarray, saturated: np.ndarray, terminated: bool, reason: str | None, wall: float
 ) -> Trajectory:
-    """Run one episode of ``policy`` from ``env.reset(seed=seed, options=options)``."""
-    env = gym.make(env_id, **(env_kwargs or {}))
-    obs, _ = env.reset(seed=seed, options=options)
-    if hasattr(policy, "reset"):
-        policy.reset()
-    has_trace = hasattr(policy, "trace")
-    horizon = env.spec.max_episode_steps or 10_000
-    rows = np.full((horizon, 25), np.nan)
-    saturated = np.zeros(horizon, dtype=bool)
-    k = 0
-    info: dict[str, Any] = {}
-    terminated = truncated = False
-    while not (terminated or truncated) and k < horizon:
-        action, _ = policy.predict(obs, deterministic=True)
-        obs, _, terminated, truncated, info = env.step(action)
-        row = rows[k]
-        row[0] = obs[TIME]
-        row[1:3], row[3:5] = obs[Q], obs[X]
-        row[5:7] = info["ee_velocity"]
-        row[7:9], row[9:11] = obs[X_DES], obs[DX_DES]
-        row[11], row[12], row[13] = info["contact_force"][0], obs[FORCE][0], obs[FORCE_DES][0]
-        row[14:16] = info["applied_torque"]
-        saturated[k] = info["torque_saturated"]
-        if has_trace:
-            trace = policy.trace()
-            row[16] = trace.mode[0]
-            row[17:19] = trace.command[0]
-            row[19] = trace.force_des[0]
-            row[20:22] = trace.theta[0]
-        k += 1
-    rows, saturated = rows[:k], saturated[:k]
-    wall = env.unwrapped.plant.wall.position
-    env.close()
     return Trajectory(
         t=rows[:, 0],
         q=rows[:, 1:3],
@@ -102,6 +98,99 @@ def rollout(
         force_command=rows[:, 19],
         theta=rows[:, 20:22],
         terminated=bool(terminated),
-        termination_reason=info.get("termination_reason"),
+        termination_reason=reason,
         wall_position=float(wall),
     )
+
+
+def rollout(
+    policy: Policy,
+    env_kwargs: dict[str, Any] | None = None,
+    seed: int = 0,
+    options: dict[str, Any] | None = None,
+    env_id: str = "envs:TwoLinkWall-v0",
+) -> Trajectory:
+    """Run one episode of ``policy`` from ``env.reset(seed=seed, options=options)``."""
+    env = gym.make(env_id, **(env_kwargs or {}))
+    obs, _ = env.reset(seed=seed, options=options)
+    if hasattr(policy, "reset"):
+        policy.reset()
+    has_trace = hasattr(policy, "trace")
+    horizon = env.spec.max_episode_steps or 10_000
+    rows = np.full((horizon, N_COLUMNS), np.nan)
+    saturated = np.zeros(horizon, dtype=bool)
+    k = 0
+    info: dict[str, Any] = {}
+    terminated = truncated = False
+    while not (terminated or truncated) and k < horizon:
+        action, _ = policy.predict(obs, deterministic=True)
+        obs, _, terminated, truncated, info = env.step(action)
+        _record(rows[k], obs, info)
+        saturated[k] = info["torque_saturated"]
+        if has_trace:
+            _record_trace(rows[k], policy.trace())
+        k += 1
+    wall = env.unwrapped.plant.wall.position
+    env.close()
+    return _trajectory(rows[:k], saturated[:k], terminated, info.get("termination_reason"), wall)
+
+
+def _per_env_keywords(runs: Sequence[tuple[dict[str, Any], dict[str, Any], int]]) -> dict:
+    """One constructor keyword list per key for the vector env, from (env_kwargs, options) pairs.
+
+    Reset options and constructor keywords mean the same for a first episode, so both become
+    per-env constructor values; ``case``/``task`` become one explicit task per env.
+    """
+    defaults = {name: p.default for name, p in inspect.signature(TwoLinkWallEnv).parameters.items()}
+    merged = [{**kwargs, **options} for kwargs, options, _ in runs]
+    keys = {key for values in merged for key in values} - {"case", "task"}
+    keywords = {key: [values.get(key, defaults[key]) for values in merged] for key in keys}
+    keywords["task"] = [v.get("task") or paper_task(v.get("case", 1)) for v in merged]
+    return keywords
+
+
+def rollout_batch(
+    policy: Policy, runs: Sequence[tuple[dict[str, Any], dict[str, Any], int]]
+) -> list[Trajectory]:
+    """The first episode of each ``(env_kwargs, options, seed)`` run, all in one vector env.
+
+    ``policy.predict`` gets the whole (n, 19) batch each step (one controller per row).
+    """
+    n = len(runs)
+    vector = gym.make_vec("envs:TwoLinkWall-v0", num_envs=n, **_per_env_keywords(runs))
+    obs, _ = vector.reset(seed=[seed for _, _, seed in runs])
+    walls = vector.unwrapped.plant_parameters[:, P_XE]  # this episode's (randomized) walls
+    if hasattr(policy, "reset"):
+        policy.reset(n)
+    horizon = vector.unwrapped.max_episode_steps or 10_000
+    rows = np.full((horizon, n, N_COLUMNS), np.nan)  # time-major: one contiguous block a step
+    saturated = np.zeros((horizon, n), dtype=bool)
+    length = np.zeros(n, dtype=int)
+    terminated = np.zeros(n, dtype=bool)
+    reasons: list[str | None] = [None] * n
+    running = np.ones(n, dtype=bool)
+    starts = np.ones(n, dtype=bool)
+    for k in range(horizon):
+        actions, _ = policy.predict(obs, episode_start=starts, deterministic=True)
+        starts[:] = False
+        obs, _, term, trunc, info = vector.step(actions)
+        # Rows past their first episode are recorded too (autoreset) but cut off by ``length``.
+        _record(rows[k], obs, info)
+        saturated[k] = info["torque_saturated"]
+        if hasattr(policy, "trace"):
+            _record_trace(rows[k], policy.trace())
+        length[running] = k + 1
+        ended = running & (term | trunc)
+        for i in np.flatnonzero(ended & term):
+            terminated[i] = True
+            reasons[i] = info["termination_reason"][i]
+        running &= ~ended
+        if not running.any():
+            break
+    vector.close()
+    return [
+        _trajectory(
+            rows[: length[i], i], saturated[: length[i], i], terminated[i], reasons[i], walls[i]
+        )
+        for i in range(n)
+    ]
