@@ -9,15 +9,16 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from envs.config import RandomizationConfig, check_non_negative, check_positive
+from envs.config import RandomizationConfig, _check_range, check_non_negative, check_positive
+from envs.task import SinusoidalTask
 from envs.two_link_wall import TwoLinkWallEnv
 from policies.config import ControllerConfig
 from policies.residual import (
     AGENT_SCOPES,
     DEFAULT_ACTION,
     LOST_CONTACT_TOLERANCE,
-    ONSET_GRACE,
     OBS_CLIP,
+    ONSET_GRACE,
     ResidualActionConfig,
     ResidualController,
     observation_fields,
@@ -47,7 +48,7 @@ class TwoLinkWallResidualEnv(gym.Env):
     ``Box(-1, 1, (k,), float32)``, k = 5 (or 6 with ``force_offset_limit`` > 0), parsed by
     ``policies.residual.parse_residual_action``: gain factor g_i = r_i^{a_i} for
     (B, K, K_p, K_i, K_d), with r_i = ``up[i]`` for a_i ≥ 0 and ``down[i]`` for a_i < 0, so
-    g_i ∈ [1/down_i, up_i] = B [1/2, 2], K [1/4, 2], K_p [1/4, 2], K_i [1/4, 400], K_d [1/4, 2]
+    g_i ∈ [1/down_i, up_i] = B [1, 2], K [1/4, 2], K_p [1/4, 1.5], K_i [1/4, 400], K_d [1/2, 1]
     by default (every corner checked stable, see ``policies.residual``); the optional sixth
     entry is a force-setpoint offset ``force_offset_limit·a_5`` N. **a = 0 is plain ANNPFTIC, bit
     for bit.** Entries outside [−1, 1] are clipped; a wrong shape or a non-finite entry raises
@@ -128,7 +129,12 @@ class TwoLinkWallResidualEnv(gym.Env):
     - ``episode_time`` (s): 10.
     - ``force_margin`` (N): 50; ``failure_penalty`` P: 100; ``force_weight``, ``force_scale``,
       ``y_weight``, ``y_scale``, ``action_rate_weight``: the reward's w_F, s_F, w_y, s_y, w_Δ.
+    - ``force_mean_range``, ``force_amplitude_range`` (N): if given, each episode's task is the
+      paper's path with F_d = mean + amplitude·sin 2t drawn uniformly from them, the amplitude
+      capped at mean/2 (unless ``reset(options=...)`` names a ``task`` or ``case``); off by
+      default (Case 1).
     - ``controller_config``: ANNPFTIC's ``ControllerConfig`` (§5's by default).
+    - ``render_mode``: passed to the inner env (``render()`` is its rendering).
     - any other keyword (``case``, ``task``, ``wall_stiffness``, ``friction``, …) goes to the inner
       ``TwoLinkWallEnv``; ``reset(options=...)`` is forwarded to it as well.
 
@@ -137,7 +143,7 @@ class TwoLinkWallResidualEnv(gym.Env):
     - v0: initial version.
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": []}
+    metadata: ClassVar[dict[str, Any]] = TwoLinkWallEnv.metadata
 
     def __init__(
         self,
@@ -155,11 +161,11 @@ class TwoLinkWallResidualEnv(gym.Env):
         y_scale: float = 1e-3,
         action_rate_weight: float = 0.5,
         cost_cap: float = 7.0,
+        force_mean_range: tuple[float, float] | None = None,
+        force_amplitude_range: tuple[float, float] | None = None,
         controller_config: ControllerConfig | None = None,
         **inner_kwargs: Any,
     ) -> None:
-        if "render_mode" in inner_kwargs:
-            raise ValueError("render_mode is not supported by TwoLinkWallResidual-v0")
         if scope not in AGENT_SCOPES:
             raise ValueError(f"scope must be one of {AGENT_SCOPES}, got {scope!r}")
         if randomization == DEFAULT_RANDOMIZATION:
@@ -168,9 +174,11 @@ class TwoLinkWallResidualEnv(gym.Env):
             randomization = RANDOMIZED
         elif randomization is not None and not isinstance(randomization, RandomizationConfig):
             raise ValueError(
-                f"randomization must be 'suite', None or a RandomizationConfig, got {randomization!r}"
+                "randomization must be 'suite', None or a RandomizationConfig, "
+                f"got {randomization!r}"
             )
         self.inner = TwoLinkWallEnv(randomization=randomization, **inner_kwargs)
+        self.render_mode = self.inner.render_mode
         self.core = ResidualController(agent_period, action_config, scope, controller_config)
         self.agent_period = self.core.agent_period
         self.scope = scope
@@ -185,6 +193,8 @@ class TwoLinkWallResidualEnv(gym.Env):
         self.y_scale = check_positive("y_scale", y_scale)
         self.action_rate_weight = check_non_negative("action_rate_weight", action_rate_weight)
         self.cost_cap = check_positive("cost_cap", cost_cap)
+        self.force_mean_range = _check_range("force_mean_range", force_mean_range)
+        self.force_amplitude_range = _check_range("force_amplitude_range", force_amplitude_range)
 
         k = self.core.action_dim
         self.action_space = spaces.Box(-1.0, 1.0, shape=(k,), dtype=np.float32)
@@ -204,6 +214,7 @@ class TwoLinkWallResidualEnv(gym.Env):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
+        options = self._draw_task(options)
         self._obs, self._inner_info = self.inner.reset(seed=seed, options=options)
         self.core.reset(self._obs)
         self._lost_steps = 0
@@ -234,7 +245,9 @@ class TwoLinkWallResidualEnv(gym.Env):
         failure = 0.0
         if terminated:
             left = max(0, self.horizon - self.core.steps) / self.agent_period
-            failure = -(self.failure_penalty + self.cost_cap * (self.force_weight + self.y_weight) * left)
+            failure = -(
+                self.failure_penalty + self.cost_cap * (self.force_weight + self.y_weight) * left
+            )
         reward_rate = -self.action_rate_weight * rate
         reward = terms["force"] + terms["y"] + reward_rate + failure
         if terminated or truncated:
@@ -242,7 +255,30 @@ class TwoLinkWallResidualEnv(gym.Env):
         info = self._info(terms, reward_rate, failure, reason)
         return self.core.features(), float(reward), terminated, truncated, info
 
+    def render(self) -> np.ndarray | None:
+        """The inner env's rendering (``render_mode`` is passed to it)."""
+        return self.inner.render()
+
+    def close(self) -> None:
+        self.inner.close()
+
     # ------------------------------------------------------------------ internals
+    def _draw_task(self, options: dict[str, Any] | None) -> dict[str, Any] | None:
+        """The paper's path with a random force profile, if asked for and no task is given.
+
+        Drawn from this env's ``np_random`` (the inner env's draws of the wall are unchanged).
+        """
+        ranges = (self.force_mean_range, self.force_amplitude_range)
+        if ranges == (None, None) or (options and ("task" in options or "case" in options)):
+            return options
+        mean, amplitude = (
+            float(self.np_random.uniform(*r)) if r is not None else d
+            for r, d in zip(ranges, (50.0, 0.0), strict=True)
+        )
+        # F_d stays ≥ mean/2 > 0: a profile that reaches 0 N would make contact loss the task.
+        task = SinusoidalTask(force_mean=mean, force_amplitude=min(amplitude, 0.5 * abs(mean)))
+        return {**(options or {}), "task": task}
+
     def _run_block(self, terms: dict[str, float]) -> tuple[bool, bool, str | None]:
         """``agent_period`` inner steps with the current factors; adds the reward terms."""
         core, inner = self.core, self.inner
@@ -272,9 +308,7 @@ class TwoLinkWallResidualEnv(gym.Env):
                 terminated, reason = True, "force_limit"
             elif self._lost_steps * dt > LOST_CONTACT_TOLERANCE:
                 terminated, reason = True, "lost_contact"
-            elif core.steps >= self.horizon:
-                truncated = True
-            elif self.end_on_release and self._released:
+            elif core.steps >= self.horizon or (self.end_on_release and self._released):
                 truncated = True
             if terminated or truncated:
                 break

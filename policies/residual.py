@@ -17,25 +17,33 @@ the force setpoint. Three pieces, used identically by ``envs.residual.TwoLinkWal
 
 Gain bounds (``ResidualActionConfig``) and how they were checked
 -----------------------------------------------------------------
-g_i = r_i^{a_i}, with r_i = ``up[i]`` for a_i ≥ 0 and ``1/down[i]`` … i.e. g_i ∈ [1/down_i, up_i]:
+g_i = r_i^{a_i}, with r_i = ``up[i]`` for a_i ≥ 0 and r_i = ``down[i]`` for a_i < 0, so
+g_i ∈ [1/down_i, up_i]:
 
-| gain | factor range     | why                                                              |
-|------|------------------|------------------------------------------------------------------|
-| B    | [1/2, 2]         | more damping is what restores stability on very stiff walls      |
-| K    | [1/4, 2]         | a softer impedance raises the static loop gain (soft/offset wall) |
-| K_p  | [1/4, 2]         | ×4 with K_d/4 is unstable on the nominal wall; ×2 is the limit    |
-| K_i  | [1/4, 400]       | the paper's K_i = 0.025 barely integrates; ×400 removes offsets   |
-| K_d  | [1/4, 2]         | K_d·ω_f·B_e/M sets the high-frequency loop gain (see impedance.py)|
+| gain | factor range | why                                                                   |
+|------|--------------|-----------------------------------------------------------------------|
+| B    | [1, 2]       | more damping restores stability on very stiff walls; any less (even   |
+|      |              | B/1.25) destabilizes K_e = 16,000 N/m, where ANNPFTIC is marginal     |
+| K    | [1/4, 2]     | a softer impedance raises the static loop gain (soft or shifted wall) |
+| K_p  | [1/4, 1.5]   | with K_d/2, K_p×2 oscillates at K_e ≥ 10,000 N/m                      |
+| K_i  | [1/4, 400]   | the paper's K_i = 0.025 barely integrates; ×400 removes the offsets   |
+| K_d  | [1/2, 1]     | K_d·ω_f·B_e/M sets the high-frequency loop gain (``policies.impedance``)|
+|      |              | any increase destabilizes 16,000 N/m; K_d/2 helps very stiff walls    |
 
-Stability was checked by simulation (``python -m train.residual --check-gains``): every one of the
-2⁵ corners of this box, held constant for a whole episode, and random piecewise-constant switching
-between corners every 20 ms, on walls with K_e = 500 … 16,000 N/m and ±2 cm offsets (the range on
-which plain ANNPFTIC itself is stable) — no divergence, saturation, contact loss, force above
-2·F_d or sustained oscillation. The box was shrunk from K_p, K_d ∈ [1/4, 4] after the corner
-(K_p ×4, K_d /4) oscillated on the nominal wall: a large K_p/K_d ratio removes the phase lead of
-the K_d term near the crossover frequency. On K_e = 20,000 N/m plain ANNPFTIC (a = 0) is itself
-unstable, so no box containing a = 0 can be stable there; the box contains stable gain sets for
-it (e.g. K_d/4 or B×2).
+A bound of 1 makes that half of a_i inert (B for a_B < 0, K_d for a_Kd > 0): the box is the
+largest one found whose every corner passed the check below, not a symmetric one.
+
+Stability was checked by simulation (``python -m train.residual --check-gains``, 2 minutes):
+each of the 2⁵ corners of the box held for a whole episode, and random switching between corners
+every 20 ms, on walls with K_e ∈ {500, 1000, 2000, 5000, 10000, 16000} N/m, ±2 cm offsets,
+Case 2, an 80 N task and 16,000 N/m at −2 cm — the range on which plain ANNPFTIC itself is
+stable (it goes unstable between 16,000 and 18,000 N/m). Passing means no ``train.metrics``
+failure flag (divergence, saturation, contact loss), peak force ≤ 2·F_d and, for the constant
+corners, no sustained oscillation (RMS of F about its 100 ms moving average < 1 N). Wider boxes
+failed: with B ∈ [1/2, 2] and K_p, K_d ∈ [1/4, 4] the corner (B/2, K_p×4, K_d/4) oscillates
+even on the nominal wall (a large K_p/K_d ratio removes the phase lead of the K_d term near the
+crossover). On K_e = 20,000 N/m plain ANNPFTIC (a = 0) is unstable, so no box containing a = 0 is
+stable there; the box contains gain sets that are (B×2 alone, or K_d/2 alone: 0.9 N RMS).
 """
 
 from __future__ import annotations
@@ -77,13 +85,16 @@ class ResidualActionConfig:
     setpoint offset of ``force_offset_limit·a_5`` (0 disables it: the action has 5 entries).
     """
 
-    up: tuple[float, ...] = (2.0, 2.0, 2.0, 400.0, 2.0)
-    down: tuple[float, ...] = (2.0, 4.0, 4.0, 4.0, 4.0)
+    up: tuple[float, ...] = (2.0, 2.0, 1.5, 400.0, 1.0)
+    down: tuple[float, ...] = (1.0, 4.0, 4.0, 4.0, 2.0)
     force_offset_limit: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("up", "down"):
-            values = tuple(float(v) for v in getattr(self, name))
+            try:
+                values = tuple(float(v) for v in getattr(self, name))
+            except (TypeError, ValueError):
+                raise ValueError(f"action.{name} must be {N_FACTORS} numbers") from None
             if len(values) != N_FACTORS:
                 raise ValueError(f"action.{name} must have {N_FACTORS} entries, got {values}")
             if not all(math.isfinite(v) and v >= 1.0 for v in values):
@@ -122,8 +133,9 @@ def parse_residual_action(
 
     Entries are clipped to [−1, 1] (an agent's float32 output may round past the box; clipping
     keeps every reachable gain set inside the checked box). g_i = exp(a_i·ln r_i) with
-    r_i = up[i] for a_i ≥ 0 and r_i = down[i] for a_i < 0, i.e. g_i = down[i]^{a_i} there: each
-    factor is continuous and strictly increasing in a_i, and a_i = 0 gives exactly 1.0. The
+    r_i = up[i] for a_i ≥ 0 and r_i = down[i] for a_i < 0: each factor is continuous and
+    non-decreasing in a_i (strictly increasing on each half whose bound exceeds 1; a bound of 1
+    makes that half inert), and a_i = 0 gives exactly 1.0. The
     offset is ``force_offset_limit·a_5`` (exactly 0.0 when disabled or for a_5 = 0).
 
     Raises ``ValueError`` (naming ``action``) for a wrong shape or a non-finite entry.
@@ -465,7 +477,8 @@ class ResidualANNPFTICPolicy:
 
     ``agent`` is either the path of a ``model.zip`` written by ``train.residual`` (its
     ``vecnormalize.pkl`` and ``residual_config.json`` are read from the same folder unless given)
-    or a callable ``agent(normalized_obs, deterministic) -> action`` (tests, hand-made agents).
+    or a callable ``agent(normalized_obs, deterministic) -> action`` (tests, hand-made agents,
+    the training script's evaluation), with ``normalize`` applied to the observation first.
     """
 
     def __init__(
@@ -478,9 +491,10 @@ class ResidualANNPFTICPolicy:
         action_config: ResidualActionConfig | None = None,
         scope: str | None = None,
         controller_config: ControllerConfig | None = None,
+        normalize: Callable[[np.ndarray], np.ndarray] | None = None,
     ) -> None:
         saved: dict[str, Any] = {}
-        self.normalize: Callable[[np.ndarray], np.ndarray] = lambda obs: obs
+        self.normalize: Callable[[np.ndarray], np.ndarray] = normalize or (lambda obs: obs)
         if callable(agent):
             self._agent = agent
         else:

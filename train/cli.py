@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import shlex
 import sys
 from collections.abc import Sequence
 
@@ -44,6 +45,14 @@ def build_parser() -> argparse.ArgumentParser:
     job = commands.add_parser("evaluate", help="score policies on the scenario suite")
     evaluate.add_arguments(job)
     job.set_defaults(func=evaluate.run)
+
+    from train import residual
+
+    job = commands.add_parser("train", help="train the residual RL agent (stable-baselines3)")
+    residual.add_arguments(job)
+    job.set_defaults(
+        func=lambda a: residual.run_from_args(a, "forcetrack " + shlex.join(sys.argv[1:]))
+    )
     return parser
 
 

@@ -76,7 +76,7 @@ def build_policy(spec: str) -> Policy:
     if _is_model(spec):
         from policies.residual import ResidualANNPFTICPolicy
 
-        return ResidualANNPFTICPolicy.load(spec)
+        return ResidualANNPFTICPolicy(spec)
     return _classical(spec)()
 
 

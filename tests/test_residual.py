@@ -1,0 +1,344 @@
+"""Residual RL: ``TwoLinkWallResidual-v0``, action parsing, a = 0 ≡ ANNPFTIC, smoke training."""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import envs
+from policies import ANNPFTICPolicy
+from policies.residual import (
+    DEFAULT_ACTION,
+    GAIN_NAMES,
+    LOST_CONTACT_TOLERANCE,
+    ONSET_GRACE,
+    ResidualActionConfig,
+    ResidualANNPFTICPolicy,
+    observation_fields,
+    parse_residual_action,
+)
+from train.rollout import rollout
+from train.scenarios import RANDOMIZED
+
+ENV_ID = "envs:TwoLinkWallResidual-v0"
+RANDOM_WALL_SEED = 7  # a randomized wall far from the nominal one (checked below)
+
+
+def zero_agent(obs: np.ndarray, deterministic: bool = True) -> np.ndarray:
+    return np.zeros((1, DEFAULT_ACTION.dim), dtype=np.float32)
+
+
+def wobbly_agent(obs: np.ndarray, deterministic: bool = True) -> np.ndarray:
+    """A deterministic, observation-dependent agent that moves every gain (not a constant)."""
+    obs = np.asarray(obs, dtype=np.float64).reshape(-1)
+    phase = np.arange(1, DEFAULT_ACTION.dim + 1)
+    return (0.6 * np.sin(phase * (obs[:13].sum() + 1.0))).astype(np.float32)[None, :]
+
+
+# ---------------------------------------------------------------------------- action parsing
+def test_zero_action_gives_exactly_unit_factors_and_no_offset():
+    for config in (DEFAULT_ACTION, ResidualActionConfig(force_offset_limit=5.0)):
+        for zero in (np.zeros(config.dim), -np.zeros(config.dim), np.zeros(config.dim, np.float32)):
+            factors, offset = parse_residual_action(zero, config)
+            assert factors.dtype == np.float64
+            assert np.array_equal(factors, np.ones(5)) and factors.tolist() == [1.0] * 5
+            assert offset == 0.0 and math.copysign(1.0, offset) == 1.0
+
+
+def test_bounds_are_reached_at_the_box_corners_and_never_exceeded():
+    low, high = DEFAULT_ACTION.factor_bounds()
+    assert np.allclose(parse_residual_action(np.ones(5))[0], high)
+    assert np.allclose(parse_residual_action(-np.ones(5))[0], low)
+    # Beyond the box: clipped, so every reachable gain set stays inside the checked box.
+    for sign in (1.0, -1.0):
+        beyond, corner = (
+            parse_residual_action(3 * sign * np.ones(5)),
+            parse_residual_action(sign * np.ones(5)),
+        )
+        assert np.array_equal(beyond[0], corner[0])
+    rng = np.random.default_rng(0)
+    for a in rng.uniform(-2, 2, (200, 5)):
+        factors, _ = parse_residual_action(a)
+        assert np.all(factors >= low * (1 - 1e-12)) and np.all(factors <= high * (1 + 1e-12))
+    expected = {"B": 2, "K": 2, "Kp": 1.5, "Ki": 400, "Kd": 1}
+    assert dict(zip(GAIN_NAMES, high, strict=True)) == expected
+    assert np.allclose(1 / low, [1, 4, 4, 4, 2])
+
+
+def test_factors_are_monotone_and_continuous_in_each_entry():
+    grid = np.linspace(-1, 1, 401)
+    for i in range(5):
+        values = []
+        for v in grid:
+            a = np.zeros(5)
+            a[i] = v
+            values.append(parse_residual_action(a)[0][i])
+        values = np.array(values)
+        assert np.all(np.diff(values) >= 0.0)  # non-decreasing (flat where a bound is 1)
+        assert np.max(np.abs(np.diff(np.log(values)))) < 0.05  # no jumps (continuous at a = 0)
+        others = [j for j in range(5) if j != i]
+        assert np.all(parse_residual_action(np.eye(5)[i])[0][others] == 1.0)
+
+    # strictly increasing on each half whose bound is > 1
+    def factor(i: int, value: float) -> float:
+        return parse_residual_action(np.eye(5)[i] * value)[0][i]
+
+    assert factor(0, 0.5) < factor(0, 1.0) and factor(3, -1.0) < factor(3, -0.5)
+
+
+def test_force_offset_entry():
+    config = ResidualActionConfig(force_offset_limit=4.0)
+    assert config.dim == 6
+    assert parse_residual_action([0, 0, 0, 0, 0, 0.5], config)[1] == 2.0
+    assert parse_residual_action([0, 0, 0, 0, 0, -7], config)[1] == -4.0
+
+
+@pytest.mark.parametrize(
+    "action",
+    [np.zeros(4), np.zeros(6), np.zeros((1, 5)), [0, 0, math.nan, 0, 0], [0, math.inf, 0, 0, 0]],
+)
+def test_invalid_actions_raise_value_error_naming_the_action(action):
+    with pytest.raises(ValueError, match="action"):
+        parse_residual_action(action)
+    env = gym.make(ENV_ID)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="action"):
+        env.step(np.asarray(action, dtype=np.float32))
+
+
+def test_invalid_configuration_raises_value_error():
+    with pytest.raises(ValueError, match="up"):
+        ResidualActionConfig(up=(2.0, 2.0, 0.5, 1.0, 1.0))
+    with pytest.raises(ValueError, match="down"):
+        ResidualActionConfig(down=(2.0, 2.0))
+    with pytest.raises(ValueError, match="force_offset_limit"):
+        ResidualActionConfig(force_offset_limit=-1.0)
+    with pytest.raises(ValueError, match="scope"):
+        gym.make(ENV_ID, scope="sometimes")
+    with pytest.raises(ValueError, match="agent_period"):
+        gym.make(ENV_ID, agent_period=0)
+    with pytest.raises(ValueError, match="randomization"):
+        gym.make(ENV_ID, randomization="everything")
+
+
+# ---------------------------------------------------------------------------------- the env
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {},
+        {"scope": "contact", "end_on_release": True},
+        {"action_config": ResidualActionConfig(force_offset_limit=5.0)},
+    ],
+)
+def test_stable_baselines3_env_checker_passes(kwargs):
+    from stable_baselines3.common.env_checker import check_env
+
+    env = gym.make(ENV_ID, **kwargs)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env, warn=True)
+    assert [str(w.message) for w in caught if "render" not in str(w.message)] == []
+    k = DEFAULT_ACTION.dim + ("action_config" in kwargs)
+    assert env.action_space == gym.spaces.Box(-1, 1, (k,), np.float32)
+    assert env.observation_space.shape == (len(env.unwrapped.observation_fields),)
+
+
+def test_spaces_layout_and_defaults():
+    env = gym.make(ENV_ID)
+    obs, info = env.reset(seed=0)
+    assert env.unwrapped.observation_fields == observation_fields(5)
+    assert obs.dtype == np.float32 and obs.shape == (18,)
+    assert env.unwrapped.inner.randomization == RANDOMIZED  # the suite's ranges by default
+    assert info["reward_force"] == 0.0
+
+
+def test_force_profile_randomization_is_seeded_and_leaves_the_wall_draws_alone():
+    env = gym.make(ENV_ID, force_mean_range=(20.0, 80.0), force_amplitude_range=(0.0, 20.0))
+    plain = gym.make(ENV_ID)
+    means = []
+    for seed in range(5):
+        env.reset(seed=seed)
+        plain.reset(seed=seed)
+        task = env.unwrapped.inner.task
+        assert 20.0 <= task.force_mean <= 80.0
+        assert 0.0 <= task.force_amplitude <= min(20.0, task.force_mean / 2)
+        assert env.unwrapped.inner.plant.wall == plain.unwrapped.inner.plant.wall
+        means.append(task.force_mean)
+    env.reset(seed=4)
+    assert env.unwrapped.inner.task.force_mean == means[-1] and len(set(means)) == 5
+    env.reset(seed=0, options={"case": 2})  # an explicit task wins
+    assert env.unwrapped.inner.task == envs.paper_task(2)
+    assert plain.unwrapped.inner.task == envs.paper_task(1)  # off by default
+
+
+def plain_annpftic_observations(seed: int, **env_kwargs) -> list[np.ndarray]:
+    env = gym.make("envs:TwoLinkWall-v0", **env_kwargs)
+    obs, _ = env.reset(seed=seed)
+    policy = ANNPFTICPolicy()
+    observations = [obs]
+    done = False
+    while not done:
+        torque, _ = policy.predict(obs)
+        obs, _, terminated, truncated, _ = env.step(torque)
+        observations.append(obs)
+        done = terminated or truncated
+    return observations
+
+
+@pytest.mark.parametrize("scope", ["always", "contact"])
+def test_zero_action_reproduces_plain_annpftic_bit_for_bit(scope):
+    plain = plain_annpftic_observations(RANDOM_WALL_SEED, randomization=RANDOMIZED)
+    env = gym.make(ENV_ID, scope=scope)
+    env.reset(seed=RANDOM_WALL_SEED)
+    wall = env.unwrapped.inner.plant.wall
+    assert abs(wall.position - 1.0) > 0.005 or abs(math.log(wall.stiffness / 2000.0)) > 0.5
+    inner = env.unwrapped
+    assert np.array_equal(inner._obs, plain[inner.core.steps])
+    done, steps = False, 0
+    while not done:
+        _, _, terminated, truncated, info = env.step(np.zeros(5, np.float32))
+        assert np.array_equal(inner._obs, plain[info["inner_steps"]])  # every agent step
+        done, steps = terminated or truncated, steps + 1
+    assert info["inner_steps"] == len(plain) - 1 == 10_000 and truncated and not terminated
+    if scope == "always":
+        assert steps == 500
+    else:  # the agent acts only in contact mode (≈ 3.1 s = 155 agent steps), plus the tail
+        assert 150 <= steps <= 165
+
+
+def test_zero_agent_policy_reproduces_the_annpftic_trajectory_bit_for_bit():
+    for options in ({"case": 2}, {"wall_stiffness": 5000.0, "wall_position": 1.01}):
+        a = rollout(ANNPFTICPolicy(), seed=0, options=options).to_dict()
+        b = rollout(ResidualANNPFTICPolicy(zero_agent), seed=0, options=options).to_dict()
+        for key, value in a.items():
+            if isinstance(value, np.ndarray):
+                assert np.array_equal(value, b[key], equal_nan=True), key
+            else:
+                assert value == b[key], key
+
+
+def test_env_and_evaluation_policy_share_one_code_path():
+    """A non-trivial agent gives the same inner trajectory in the env and through the policy."""
+    options = {"wall_stiffness": 800.0, "wall_position": 1.01}
+    env = gym.make(ENV_ID, randomization=None)
+    obs, _ = env.reset(seed=0, options=options)
+    inner_obs, done = {}, False
+    while not done:
+        obs, _, terminated, truncated, info = env.step(wobbly_agent(obs)[0])
+        inner_obs[info["inner_steps"]] = env.unwrapped._obs.copy()
+        done = terminated or truncated
+    traj = rollout(ResidualANNPFTICPolicy(wobbly_agent), seed=0, options=options)
+    for k, obs_k in inner_obs.items():
+        assert np.array_equal(obs_k[4:6], traj.x[k - 1]) and obs_k[6] == traj.force_measured[k - 1]
+    assert len(inner_obs) == 500
+
+
+def test_determinism_and_reward_terms():
+    def episode(seed: int) -> tuple[list[np.ndarray], list[float], dict]:
+        env = gym.make(ENV_ID)
+        env.action_space.seed(1)
+        obs, _ = env.reset(seed=seed)
+        observations, rewards, done = [obs], [], False
+        while not done:
+            obs, r, terminated, truncated, info = env.step(0.3 * env.action_space.sample())
+            terms = sum(info[f"reward_{k}"] for k in ("force", "y", "action_rate", "failure"))
+            assert r == pytest.approx(terms, abs=1e-12)
+            observations.append(obs)
+            rewards.append(r)
+            done = terminated or truncated
+        return observations, rewards, info
+
+    a, b = episode(3), episode(3)
+    assert all(np.array_equal(x, y) for x, y in zip(a[0], b[0], strict=True)) and a[1] == b[1]
+    info = a[2]
+    keys = ("contact_force", "in_contact", "time", "gain_factors", "failure_reason", "reward_y")
+    assert all(key in info for key in keys)
+    c = episode(4)
+    assert not np.array_equal(a[0][200], c[0][200])  # another wall
+
+
+def test_failure_terminates_with_a_large_penalty():
+    # Plain ANNPFTIC (a = 0) goes unstable on a wall 10x stiffer than it assumes.
+    env = gym.make(ENV_ID)
+    env.reset(seed=0, options={"wall_stiffness": 20000.0})
+    done = False
+    while not done:
+        _, r, terminated, truncated, info = env.step(np.zeros(5, np.float32))
+        done = terminated or truncated
+    assert terminated and not truncated
+    reason = info["failure_reason"]
+    assert reason in ("force_limit", "lost_contact") or reason.startswith("diverged")
+    assert info["reward_failure"] < -100.0 and r < -100.0
+
+
+def test_failure_thresholds_mirror_the_metrics():
+    from train import metrics
+
+    assert LOST_CONTACT_TOLERANCE == metrics.LOST_CONTACT_TOLERANCE
+    assert ONSET_GRACE == metrics.ONSET_GRACE
+
+
+def test_end_on_release_truncates_at_release():
+    env = gym.make(ENV_ID, scope="contact", end_on_release=True, randomization=None)
+    obs, info = env.reset(seed=0)
+    assert obs[3] == 1.0 and 3.1 < info["time"] < 3.2  # reset skipped to contact
+    done, steps = False, 0
+    while not done:
+        _, _, terminated, truncated, info = env.step(np.zeros(5, np.float32))
+        done, steps = terminated or truncated, steps + 1
+    assert truncated and 6.2 < info["time"] < 6.4 and 150 <= steps <= 160
+
+
+# ---------------------------------------------------------------------------- smoke training
+@pytest.mark.slow
+@pytest.mark.parametrize("algo", ["ppo", "sac"])
+def test_smoke_training_saves_loads_and_predicts(tmp_path, algo):
+    from train import residual
+
+    out = tmp_path / algo
+    hp = ["--hp", "n_steps=64", "--hp", "batch_size=64"] if algo == "ppo" else [
+        "--hp", "learning_starts=64", "--hp", "batch_size=32", "--hp", "buffer_size=1000"
+    ]  # fmt: skip
+    common = [
+        "--algo", algo, "--out", str(out), "--vec-env", "dummy", "--no-progress-bar",
+        "--eval-freq", "128", "--eval-episodes", "1", "--checkpoint-freq", "128", "--no-suite-eval",
+        *hp,
+    ]  # fmt: skip
+    assert residual.main(["--timesteps", "128", *common]) == 0
+    files = ("model.zip", "vecnormalize.pkl", "residual_config.json", "command.txt")
+    assert all((out / name).is_file() for name in (*files, "training_curve.png"))
+    assert "--timesteps 128" in (out / "command.txt").read_text()
+    checkpoint = next((out / "checkpoints").glob(f"{algo}_*_steps.zip"))
+    assert residual.main(["--timesteps", "192", "--resume", str(checkpoint), *common]) == 0
+
+    policy = ResidualANNPFTICPolicy(out / "model.zip")
+    env = gym.make("envs:TwoLinkWall-v0", wall_stiffness=3000.0)
+    obs, _ = env.reset(seed=0)
+    policy.reset()
+    for _ in range(3600):  # into the contact phase, where the agent acts
+        torque, state = policy.predict(obs)
+        assert state is None and torque.shape == (2,) and np.all(np.isfinite(torque))
+        obs, _, terminated, _, _ = env.step(torque)
+        assert not terminated
+    assert policy.trace().mode[0] == 1.0
+    assert np.all(policy.gain_factors > 0)
+
+
+def test_the_initial_actor_is_exactly_annpftic():
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from train import residual
+
+    run = residual.RunConfig()
+    for algo in residual.ALGOS:
+        run.algo = algo
+        hp = residual.algo_config(algo, {"buffer_size": 100} if algo == "sac" else {})
+        venv = DummyVecEnv([lambda: gym.make(ENV_ID)])
+        model = residual.build_model(run, hp, venv)
+        obs = np.random.default_rng(0).normal(size=(8, 18)).astype(np.float32)
+        action, _ = model.predict(obs, deterministic=True)
+        assert np.array_equal(action, np.zeros((8, 5), np.float32)), algo

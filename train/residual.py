@@ -1,0 +1,917 @@
+"""Train a residual agent on ``TwoLinkWallResidual-v0`` (stable-baselines3), CleanRL-style.
+
+    python -m train.residual --algo ppo --timesteps 1200000 --seed 0 --out runs/ppo_s0  # ≈ 21 min
+    python -m train.residual --algo ppo --timesteps 1500000 --out runs/ppo_s0 \
+        --resume runs/ppo_s0/checkpoints/ppo_1200000_steps.zip
+    python -m train.residual --check-gains          # the stability check of the gain box
+
+One file, top to bottom: hyperparameters (a dataclass per algorithm, started from
+rl-baselines3-zoo's continuous-control settings), env construction, the model (the actor's mean
+layer zero-initialized, so training starts exactly at a = 0 = plain ANNPFTIC), callbacks, the
+training loop, then the artefacts. ``--out`` receives:
+
+- ``model.zip`` and ``vecnormalize.pkl`` (the observation statistics, needed to run the agent):
+  the EvalCallback's best model on the validation walls (``VALIDATION_WALLS``), with the
+  statistics of that moment; ``final_model.zip``/``final_vecnormalize.pkl`` are the last ones;
+- ``residual_config.json`` (agent period, scope, gain bounds, observation layout, algorithm) read
+  by ``policies.residual.ResidualANNPFTICPolicy``;
+- ``command.txt`` (the exact command, the git commit and versions), ``config.json``;
+- ``evaluations.npz`` (EvalCallback on the validation walls), ``suite_curve.json`` (RMS force
+  error of the agent on the suite's stiffness and wall-offset sweeps at every evaluation, next to
+  plain ANNPFTIC), ``training_curve.png``, ``monitor/part<k>/`` (episode returns, one part per run),
+  ``checkpoints/``, ``best/best_model.zip`` and ``tb/`` (TensorBoard, with ``--tensorboard``).
+
+Seeds: the training envs use ``TRAIN_SEED_BASE + 100·seed + i``; the EvalCallback's env is
+seeded ``EVAL_SEED_BASE + seed`` before every evaluation and runs the 12 ``VALIDATION_WALLS``
+(stiffnesses and offsets that are not the suite's); both seed ranges are far from the small
+seeds the evaluation suite uses.
+
+Throughput on this 2-core machine (measured in the pilots): PPO ≈ 1,000 agent steps/s with
+2 envs in a ``DummyVecEnv`` (one agent step = 20 simulated 1 ms steps; with ``scope="contact"``
+an episode is ≈ 155 agent steps). SAC learns in ~10k steps but runs at only ~55 steps/s (one
+gradient update per step), so PPO gets both more and steadier progress per minute.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import dataclasses
+import json
+import math
+import shlex
+import subprocess
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+ENV_ID = "envs:TwoLinkWallResidual-v0"
+TRAIN_SEED_BASE = 100_000
+EVAL_SEED_BASE = 900_000
+# The EvalCallback's validation walls: a grid over the randomized ranges that avoids the suite's
+# own values (500 … 20000 N/m, ±1/±2 cm), stiff end included — a few random seeds rarely draw a
+# wall above 16,000 N/m, where a policy is most fragile.
+VALIDATION_WALLS = tuple(
+    {"wall_stiffness": k, "wall_position": x}
+    for k in (700.0, 1400.0, 2800.0, 5600.0, 11000.0, 18000.0)
+    for x in (0.99, 1.01)
+)
+ALGOS = ("ppo", "sac")
+
+
+# ------------------------------------------------------------------------------ hyperparameters
+@dataclass
+class PPOConfig:
+    """PPO, from rl-baselines3-zoo's continuous-control entries (e.g. the PyBullet tasks: GAE 0.9
+    –0.95, 10–20 epochs, small initial log-std, no entropy bonus), sized for 2 cores."""
+
+    n_envs: int = 2
+    n_steps: int = 1024  # per env: 2048 agent steps ≈ 13 episodes per update
+    batch_size: int = 256
+    n_epochs: int = 10
+    learning_rate: float = 3e-4
+    linear_lr: bool = True  # decay to 0 (zoo's "lin_3e-4"): the last policy moves little
+    gamma: float = 0.98  # horizon ≈ 50 agent steps = 1 s, the scale of the force transients
+    gae_lambda: float = 0.95
+    clip_range: float = 0.2
+    ent_coef: float = 0.0
+    vf_coef: float = 0.5
+    max_grad_norm: float = 0.5
+    log_std_init: float = -1.0  # σ ≈ 0.37 in a: explores around ANNPFTIC, not across the box
+    net_arch: tuple[int, ...] = (64, 64)
+    norm_reward: bool = True
+
+
+@dataclass
+class SACConfig:
+    """SAC, from rl-baselines3-zoo's continuous-control entries (τ = 0.02, γ = 0.98, updates in
+    bursts of 8); ~60–90 gradient updates/s here, so budget ≈ 100k steps per 30 min."""
+
+    n_envs: int = 1
+    learning_rate: float = 7.3e-4
+    buffer_size: int = 300_000
+    batch_size: int = 256
+    learning_starts: int = 2_000
+    gamma: float = 0.98
+    tau: float = 0.02
+    train_freq: int = 8
+    gradient_steps: int = 8
+    ent_coef: str = "auto"
+    log_std_init: float = -2.0  # initial bias of the actor's log-σ layer
+    net_arch: tuple[int, ...] = (256, 256)
+    norm_reward: bool = False
+
+
+@dataclass
+class EnvConfig:
+    """How the residual env is built for training (see ``envs.residual``)."""
+
+    agent_period: int = 20
+    scope: str = "contact"  # the agent acts only while the outer loop is active
+    end_on_release: bool = True  # nothing the agent does matters after release
+    force_offset_limit: float = 0.0  # N; > 0 adds the force-offset action
+    # Optionally draw the force profile per episode (F_d = mean + amplitude·sin 2t). Off: in
+    # the pilots, (20–80 N, 0–20 N) fixed the agent's extrapolation to 20/80 N tasks but left the
+    # soft-wall and offset sweeps ~10× worse after 600k steps (0.4 vs 0.03 N mean RMS).
+    force_mean_range: tuple[float, float] | None = None
+    force_amplitude_range: tuple[float, float] | None = None
+
+    def env_kwargs(self) -> dict[str, Any]:
+        from policies.residual import DEFAULT_ACTION
+
+        action = dataclasses.replace(DEFAULT_ACTION, force_offset_limit=self.force_offset_limit)
+        return {
+            "agent_period": self.agent_period,
+            "scope": self.scope,
+            "end_on_release": self.end_on_release,
+            "action_config": action,
+            "force_mean_range": self.force_mean_range,
+            "force_amplitude_range": self.force_amplitude_range,
+        }
+
+
+@dataclass
+class RunConfig:
+    algo: str = "ppo"
+    timesteps: int = 1_000_000
+    seed: int = 0
+    out: str = "runs/residual"
+    vec_env: str = "dummy"
+    eval_freq: int = 50_000  # agent steps (all envs together)
+    eval_episodes: int = len(VALIDATION_WALLS)
+    checkpoint_freq: int = 100_000
+    resume: str | None = None
+    tensorboard: bool = False
+    progress_bar: bool = True
+    torch_threads: int = 1
+    suite_eval: bool = True
+    hyperparameters: dict[str, Any] = field(default_factory=dict)
+    env: EnvConfig = field(default_factory=EnvConfig)
+
+
+def algo_config(algo: str, overrides: dict[str, Any]) -> PPOConfig | SACConfig:
+    """The algorithm's dataclass with ``overrides`` (``--hp key=value``) applied and checked."""
+    cls = {"ppo": PPOConfig, "sac": SACConfig}[algo]
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = set(overrides) - names
+    if unknown:
+        raise ValueError(
+            f"unknown {algo} hyperparameter(s) {sorted(unknown)}; known: {sorted(names)}"
+        )
+    values = dict(overrides)
+    if "net_arch" in values:
+        values["net_arch"] = tuple(values["net_arch"])
+    return cls(**values)
+
+
+# ------------------------------------------------------------------------------------- command
+def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """The training options (shared by ``python -m train.residual`` and ``forcetrack train``)."""
+    d = RunConfig()
+    e = EnvConfig()
+    parser.add_argument("--algo", choices=ALGOS, default=d.algo)
+    parser.add_argument("--timesteps", type=int, default=d.timesteps, help="total agent steps")
+    parser.add_argument("--seed", type=int, default=d.seed)
+    parser.add_argument("--out", default=d.out, help="output folder (created)")
+    parser.add_argument("--vec-env", choices=("subproc", "dummy"), default=d.vec_env)
+    parser.add_argument("--eval-freq", type=int, default=d.eval_freq, help="agent steps")
+    parser.add_argument("--eval-episodes", type=int, default=d.eval_episodes)
+    parser.add_argument("--checkpoint-freq", type=int, default=d.checkpoint_freq)
+    parser.add_argument("--resume", default=None, help="a checkpoint (or model.zip) to continue")
+    parser.add_argument("--tensorboard", action="store_true", help="log to OUT/tb")
+    parser.add_argument("--no-progress-bar", action="store_true")
+    parser.add_argument("--torch-threads", type=int, default=d.torch_threads)
+    parser.add_argument(
+        "--no-suite-eval", action="store_true", help="skip the suite sweeps at each evaluation"
+    )
+    parser.add_argument(
+        "--hp", action="append", default=[], metavar="KEY=VALUE",
+        help="override a hyperparameter of the algorithm's dataclass, e.g. --hp learning_rate=1e-4",
+    )  # fmt: skip
+    parser.add_argument("--agent-period", type=int, default=e.agent_period)
+    parser.add_argument("--scope", choices=("always", "contact"), default=e.scope)
+    parser.add_argument(
+        "--end-on-release", action=argparse.BooleanOptionalAction, default=e.end_on_release
+    )
+    parser.add_argument("--force-offset-limit", type=float, default=e.force_offset_limit)
+    parser.add_argument(
+        "--force-mean-range", type=float, nargs=2, default=e.force_mean_range,
+        metavar=("LOW", "HIGH"), help="draw each episode's F_d mean (N); default: Case 1's 50 N",
+    )  # fmt: skip
+    parser.add_argument(
+        "--force-amplitude-range", type=float, nargs=2, default=e.force_amplitude_range,
+        metavar=("LOW", "HIGH"), help="draw the amplitude of F_d's 2t sinusoid (N); default: 0",
+    )  # fmt: skip
+    parser.add_argument(
+        "--check-gains", action="store_true",
+        help="only run the stability check of the gain box (corners and switching) and exit",
+    )  # fmt: skip
+    return parser
+
+
+def _parse_overrides(items: Sequence[str]) -> dict[str, Any]:
+    overrides: dict[str, Any] = {}
+    for item in items:
+        key, sep, raw = item.partition("=")
+        if not sep or not key:
+            raise ValueError(f"--hp must be KEY=VALUE, got {item!r}")
+        try:
+            overrides[key] = ast.literal_eval(raw)
+        except (ValueError, SyntaxError):
+            overrides[key] = raw
+    return overrides
+
+
+def run_config(args: argparse.Namespace) -> RunConfig:
+    """A ``RunConfig`` from parsed arguments (validated)."""
+    if args.timesteps < 1:
+        raise ValueError(f"timesteps must be positive, got {args.timesteps}")
+    if args.eval_freq < 1 or args.checkpoint_freq < 1 or args.eval_episodes < 1:
+        raise ValueError("eval_freq, checkpoint_freq and eval_episodes must be positive")
+    overrides = _parse_overrides(args.hp)
+    algo_config(args.algo, overrides)  # fail early on a bad override
+    return RunConfig(
+        algo=args.algo,
+        timesteps=args.timesteps,
+        seed=args.seed,
+        out=args.out,
+        vec_env=args.vec_env,
+        eval_freq=args.eval_freq,
+        eval_episodes=args.eval_episodes,
+        checkpoint_freq=args.checkpoint_freq,
+        resume=args.resume,
+        tensorboard=args.tensorboard,
+        progress_bar=not args.no_progress_bar,
+        torch_threads=args.torch_threads,
+        suite_eval=not args.no_suite_eval,
+        hyperparameters=overrides,
+        env=EnvConfig(
+            args.agent_period,
+            args.scope,
+            args.end_on_release,
+            args.force_offset_limit,
+            tuple(args.force_mean_range) if args.force_mean_range else None,
+            tuple(args.force_amplitude_range) if args.force_amplitude_range else None,
+        ),
+    )
+
+
+def _provenance(command: str) -> str:
+    lines = [command]
+    try:
+        commit = subprocess.run(
+            ["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True, timeout=10
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain"], capture_output=True, text=True, timeout=10
+        ).stdout.strip()
+        lines.append(f"# git {commit}{' (with uncommitted changes)' if dirty else ''}")
+    except (OSError, subprocess.SubprocessError):
+        lines.append("# git: unavailable")
+    import gymnasium
+    import stable_baselines3
+    import torch
+
+    lines.append(
+        f"# python {sys.version.split()[0]}, gymnasium {gymnasium.__version__}, "
+        f"stable-baselines3 {stable_baselines3.__version__}, torch {torch.__version__}"
+    )
+    return "\n".join(lines) + "\n"
+
+
+# -------------------------------------------------------------------------------- environments
+def make_envs(run: RunConfig, n_envs: int, norm_reward: bool, gamma: float):
+    """Training VecEnv (Monitor → VecNormalize) and the held-out evaluation VecEnv."""
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
+
+    out = Path(run.out)
+    kwargs = run.env.env_kwargs()
+    # DummyVecEnv by default: measured 1,150 vs 850 agent steps/s for 2 SubprocVecEnv workers
+    # on this 2-core machine shared with other jobs (the pipes and pickled infos cost more than a
+    # second core gains when one is busy anyway). ``--vec-env subproc`` for an idle machine.
+    cls = SubprocVecEnv if run.vec_env == "subproc" and n_envs > 1 else DummyVecEnv
+    venv = make_vec_env(
+        ENV_ID,
+        n_envs=n_envs,
+        seed=TRAIN_SEED_BASE + 100 * run.seed,
+        monitor_dir=str(_new_monitor_folder(out / "monitor")),
+        env_kwargs=kwargs,
+        vec_env_cls=cls,
+        monitor_kwargs={"info_keywords": ("failure_reason",)},
+    )
+    venv = VecNormalize(venv, norm_obs=True, norm_reward=norm_reward, clip_obs=10.0, gamma=gamma)
+    eval_env = make_vec_env(
+        ENV_ID,
+        n_envs=1,
+        seed=EVAL_SEED_BASE + run.seed,
+        env_kwargs=kwargs,
+        wrapper_class=CycleResetOptions,
+        wrapper_kwargs={"options": VALIDATION_WALLS},
+    )
+    eval_env = VecNormalize(eval_env, training=False, norm_obs=True, norm_reward=False)
+    return venv, eval_env
+
+
+class CycleResetOptions(gym.Wrapper):
+    """Reset with the next of a fixed list of options; a seeded reset restarts the list.
+
+    Gives the EvalCallback the same validation walls, in the same order, at every evaluation.
+    """
+
+    def __init__(self, env: gym.Env, options: Sequence[dict[str, Any]]) -> None:
+        super().__init__(env)
+        if not options:
+            raise ValueError("options must not be empty")
+        self.options_cycle = list(options)
+        self._next = 0
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        if seed is not None:
+            self._next = 0
+        chosen = {**self.options_cycle[self._next % len(self.options_cycle)], **(options or {})}
+        self._next += 1
+        return self.env.reset(seed=seed, options=chosen)
+
+
+def _new_monitor_folder(root: Path) -> Path:
+    """``root/part<k>``, a fresh folder per (resumed) run: Monitor would overwrite its files."""
+    k = len(list(root.glob("part*"))) if root.is_dir() else 0
+    return root / f"part{k}"
+
+
+def _vecnormalize_for(checkpoint: Path) -> Path:
+    """The VecNormalize file saved with ``checkpoint`` (CheckpointCallback's or ours)."""
+    name = checkpoint.stem
+    if name.endswith("_steps") and "_" in name:
+        prefix = name.rpartition("_")[0]
+        prefix, _, steps = prefix.rpartition("_")
+        candidate = checkpoint.with_name(f"{prefix}_vecnormalize_{steps}_steps.pkl")
+        if candidate.is_file():
+            return candidate
+    candidate = checkpoint.with_name("vecnormalize.pkl")
+    if candidate.is_file():
+        return candidate
+    raise ValueError(f"no VecNormalize statistics found next to {checkpoint}")
+
+
+# ------------------------------------------------------------------------------------- model
+def zero_init_actor_mean(model: Any, algo: str, log_std_init: float) -> None:
+    """Make the initial policy's mean action exactly 0 (= plain ANNPFTIC) for every observation.
+
+    Zero weights and bias in the last (mean) layer; the hidden layers keep their random init so
+    gradients still flow into them (∂μ/∂W_last = hidden activations ≠ 0).
+    """
+    import torch
+
+    with torch.no_grad():
+        if algo == "ppo":
+            model.policy.action_net.weight.zero_()
+            model.policy.action_net.bias.zero_()
+        else:
+            model.actor.mu.weight.zero_()
+            model.actor.mu.bias.zero_()
+            log_std = model.actor.log_std
+            if isinstance(log_std, torch.nn.Linear):  # state-dependent log σ: start at σ_0
+                log_std.weight.zero_()
+                log_std.bias.fill_(log_std_init)
+
+
+def _linear(initial: float) -> Any:
+    def schedule(progress_remaining: float) -> float:
+        return initial * progress_remaining
+
+    return schedule
+
+
+def build_model(run: RunConfig, hp: PPOConfig | SACConfig, venv: Any) -> Any:
+    from stable_baselines3 import PPO, SAC
+
+    tb = str(Path(run.out) / "tb") if run.tensorboard else None
+    if isinstance(hp, PPOConfig):
+        model = PPO(
+            "MlpPolicy",
+            venv,
+            n_steps=hp.n_steps,
+            batch_size=hp.batch_size,
+            n_epochs=hp.n_epochs,
+            learning_rate=_linear(hp.learning_rate) if hp.linear_lr else hp.learning_rate,
+            gamma=hp.gamma,
+            gae_lambda=hp.gae_lambda,
+            clip_range=hp.clip_range,
+            ent_coef=hp.ent_coef,
+            vf_coef=hp.vf_coef,
+            max_grad_norm=hp.max_grad_norm,
+            policy_kwargs={"log_std_init": hp.log_std_init, "net_arch": list(hp.net_arch)},
+            tensorboard_log=tb,
+            seed=run.seed,
+            device="cpu",
+            verbose=0,
+        )
+    else:
+        model = SAC(
+            "MlpPolicy",
+            venv,
+            learning_rate=hp.learning_rate,
+            buffer_size=hp.buffer_size,
+            batch_size=hp.batch_size,
+            learning_starts=hp.learning_starts,
+            gamma=hp.gamma,
+            tau=hp.tau,
+            train_freq=hp.train_freq,
+            gradient_steps=hp.gradient_steps,
+            ent_coef=hp.ent_coef,
+            policy_kwargs={"net_arch": list(hp.net_arch)},
+            tensorboard_log=tb,
+            seed=run.seed,
+            device="cpu",
+            verbose=0,
+        )
+    zero_init_actor_mean(model, run.algo, hp.log_std_init)
+    return model
+
+
+# ------------------------------------------------------------------------- suite-sweep metrics
+def sweep_scenarios() -> list[Any]:
+    """The suite's stiffness and wall-offset sweeps plus the two nominal cases."""
+    from train.scenarios import DEFAULT_SUITE
+
+    return [
+        s
+        for s in DEFAULT_SUITE
+        if s.name.startswith(("stiffness_", "wall_offset_", "nominal_case"))
+    ]
+
+
+def suite_metrics(policy: Any, scenarios: Sequence[Any], seed: int = 0) -> dict[str, Any]:
+    """``train.metrics`` of ``policy`` on each scenario, and the aggregates the issue asks for."""
+    from train.metrics import compute_metrics, failed
+    from train.rollout import rollout
+
+    per: dict[str, dict[str, Any]] = {}
+    for scenario in scenarios:
+        traj = rollout(policy, env_kwargs=scenario.env_kwargs, seed=seed, options=scenario.options)
+        m = compute_metrics(traj)
+        per[scenario.name] = {
+            "rms_force_error_N": m["rms_force_error_N"],
+            "overshoot_N": m["overshoot_N"],
+            "settling_time_s": m["settling_time_s"],
+            "failed": failed(m),
+        }
+    sweeps = [v for k, v in per.items() if not k.startswith("nominal")]
+    nominal = [v for k, v in per.items() if k.startswith("nominal")]
+
+    def mean_rms(rows: list[dict[str, Any]]) -> float:
+        values = [r["rms_force_error_N"] for r in rows]
+        return float(np.mean(values)) if values and all(map(math.isfinite, values)) else math.nan
+
+    return {
+        "sweep_mean_rms_force_error_N": mean_rms(sweeps),
+        "sweep_failures": int(sum(r["failed"] for r in sweeps)),
+        "nominal_mean_rms_force_error_N": mean_rms(nominal),
+        "nominal_failures": int(sum(r["failed"] for r in nominal)),
+        "scenarios": per,
+    }
+
+
+def _summary_line(result: dict[str, Any]) -> str:
+    return (
+        f"sweeps mean RMS {result['sweep_mean_rms_force_error_N']:.3f} N, "
+        f"{result['sweep_failures']} failures; nominal mean RMS "
+        f"{result['nominal_mean_rms_force_error_N']:.3f} N, {result['nominal_failures']} failures"
+    )
+
+
+def _make_suite_callback(
+    run: RunConfig, venv: Any, baseline: dict[str, Any] | None, start_steps: int
+):
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from policies.residual import ResidualANNPFTICPolicy
+
+    class SuiteMetricsCallback(BaseCallback):
+        """After each evaluation: the agent on the suite sweeps, logged and kept for the PNG."""
+
+        def __init__(self) -> None:
+            super().__init__()
+            self.curve: list[dict[str, Any]] = []
+            self.scenarios = sweep_scenarios()
+            previous = Path(run.out) / "suite_curve.json"
+            if run.resume and previous.is_file():  # keep the curve of the run we continue
+                agent = json.loads(previous.read_text()).get("agent") or []
+                self.curve = [c for c in agent if c["timesteps"] <= start_steps]
+
+        def _on_step(self) -> bool:
+            model = self.model
+            policy = ResidualANNPFTICPolicy(
+                lambda obs, det: model.predict(obs, deterministic=det)[0],
+                normalize=venv.normalize_obs,
+                **_schedule(run),
+            )
+            result = suite_metrics(policy, self.scenarios)
+            result["timesteps"] = int(self.num_timesteps)
+            self.curve.append(result)
+            for key in ("sweep_mean_rms_force_error_N", "sweep_failures"):
+                self.logger.record(f"suite/{key}", result[key])
+            for key in ("nominal_mean_rms_force_error_N", "nominal_failures"):
+                self.logger.record(f"suite/{key}", result[key])
+            payload = {"annpftic": baseline, "agent": self.curve}
+            (Path(run.out) / "suite_curve.json").write_text(json.dumps(payload, indent=1))
+            print(f"[{self.num_timesteps} steps] agent: {_summary_line(result)}", flush=True)
+            return True
+
+    return SuiteMetricsCallback()
+
+
+def _schedule(run: RunConfig) -> dict[str, Any]:
+    kwargs = run.env.env_kwargs()
+    return {
+        "agent_period": kwargs["agent_period"],
+        "scope": kwargs["scope"],
+        "action_config": kwargs["action_config"],
+    }
+
+
+def _make_callbacks(
+    run: RunConfig, n_envs: int, venv: Any, eval_env: Any, baseline: Any, start_steps: int = 0
+) -> list:
+    from stable_baselines3.common.callbacks import (
+        BaseCallback,
+        CheckpointCallback,
+        EvalCallback,
+    )
+
+    out = Path(run.out)
+
+    class HeldOutEvalCallback(EvalCallback):
+        """EvalCallback that re-seeds its env before every evaluation: the same held-out walls."""
+
+        def _init_callback(self) -> None:
+            super()._init_callback()
+            previous = out / "evaluations.npz"
+            if run.resume and previous.is_file():  # continue the history (and the best so far)
+                data = np.load(previous)
+                keep = data["timesteps"] <= start_steps
+                self.evaluations_timesteps = data["timesteps"][keep].tolist()
+                self.evaluations_results = data["results"][keep].tolist()
+                self.evaluations_length = data["ep_lengths"][keep].tolist()
+                if keep.any():
+                    self.best_mean_reward = float(np.max(data["results"][keep].mean(axis=1)))
+
+        def _on_step(self) -> bool:
+            if self.eval_freq > 0 and self.n_calls % self.eval_freq == 0:
+                self.eval_env.seed(EVAL_SEED_BASE + run.seed)
+            return super()._on_step()
+
+    class FailureLogger(BaseCallback):
+        """Logs the fraction of training episodes that ended in a failure, by reason."""
+
+        def __init__(self) -> None:
+            super().__init__()
+            self.episodes = 0
+            self.failures: dict[str, int] = {}
+
+        def _on_step(self) -> bool:
+            for done, info in zip(self.locals["dones"], self.locals["infos"], strict=True):
+                if done:
+                    self.episodes += 1
+                    reason = info.get("failure_reason")
+                    if reason:
+                        self.failures[reason] = self.failures.get(reason, 0) + 1
+            return True
+
+        def _on_rollout_end(self) -> None:
+            if self.episodes:
+                total = sum(self.failures.values())
+                self.logger.record("rollout/failure_rate", total / self.episodes)
+                for reason, count in self.failures.items():
+                    self.logger.record(f"rollout/failures_{reason}", count / self.episodes)
+            self.episodes, self.failures = 0, {}
+
+    class SaveBestVecNormalize(BaseCallback):
+        """Saves the VecNormalize statistics that go with EvalCallback's new best model."""
+
+        def _on_step(self) -> bool:
+            (out / "best").mkdir(parents=True, exist_ok=True)
+            venv.save(str(out / "best" / "vecnormalize.pkl"))
+            return True
+
+    after_eval = _make_suite_callback(run, venv, baseline, start_steps) if run.suite_eval else None
+    per_env = max(1, run.eval_freq // n_envs)  # callbacks count calls = steps per env
+    return [
+        HeldOutEvalCallback(
+            eval_env,
+            callback_on_new_best=SaveBestVecNormalize(),
+            callback_after_eval=after_eval,
+            n_eval_episodes=run.eval_episodes,
+            eval_freq=per_env,
+            log_path=str(out),
+            best_model_save_path=str(out / "best"),
+            deterministic=True,
+            verbose=1,
+        ),
+        CheckpointCallback(
+            max(1, run.checkpoint_freq // n_envs),
+            str(out / "checkpoints"),
+            name_prefix=f"{run.algo}",
+            save_vecnormalize=True,
+            save_replay_buffer=run.algo == "sac",
+        ),
+        FailureLogger(),
+    ]
+
+
+# ------------------------------------------------------------------------------------ plotting
+def _monitor_episodes(folder: Path) -> np.ndarray:
+    """(return, length) of every training episode in ``folder/**/*.monitor.csv``, in time order.
+
+    Each Monitor file starts with ``#{"t_start": …}`` and its ``t`` column counts from there, so
+    absolute times interleave the workers and the resumed parts correctly.
+    """
+    rows = []
+    for path in sorted(folder.glob("**/*.monitor.csv")):
+        lines = path.read_text().splitlines()
+        if len(lines) < 3:
+            continue
+        t_start = float(json.loads(lines[0].lstrip("#")).get("t_start", 0.0))
+        for line in lines[2:]:
+            fields = line.split(",")
+            rows.append((t_start + float(fields[2]), float(fields[0]), float(fields[1])))
+    if not rows:
+        return np.zeros((0, 2))
+    rows.sort()
+    return np.array(rows)[:, 1:]
+
+
+def plot_training_curve(out: str | Path) -> Path | None:
+    """``training_curve.png`` from ``monitor/``, ``evaluations.npz`` and ``suite_curve.json``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(out)
+    panels = 0
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    ax = axes[0]
+    episodes = _monitor_episodes(out / "monitor")
+    if episodes.size:
+        r, x = episodes[:, 0], np.cumsum(episodes[:, 1])
+        window = max(1, min(50, r.size // 10))
+        smooth = np.convolve(r, np.ones(window) / window, mode="valid")
+        ax.plot(x, r, ".", ms=1, alpha=0.3, color="gray", label="training episodes")
+        ax.plot(x[window - 1 :], smooth, color="C0", label=f"mean of {window}")
+        panels += 1
+    evaluations = out / "evaluations.npz"
+    if evaluations.is_file():
+        data = np.load(evaluations)
+        mean, std = data["results"].mean(axis=1), data["results"].std(axis=1)
+        ax.errorbar(data["timesteps"], mean, yerr=std, color="C3", marker="o", ms=3,
+                    label="eval (held-out seeds)")  # fmt: skip
+        panels += 1
+    ax.set_xlabel("agent steps")
+    ax.set_ylabel("episode return")
+    ax.set_title("TwoLinkWallResidual-v0 (randomized wall)")
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=8)
+    ax = axes[1]
+    curve_file = out / "suite_curve.json"
+    if curve_file.is_file():
+        curve = json.loads(curve_file.read_text())
+        agent = curve.get("agent") or []
+        if agent:
+            x = [c["timesteps"] for c in agent]
+            base = curve.get("annpftic")
+            for i, part in enumerate(("sweep", "nominal")):
+                key = f"{part}_mean_rms_force_error_N"
+                ax.semilogy(x, [c[key] for c in agent], "os"[i] + "-", color=f"C{i}",
+                            label=f"agent: {part}")  # fmt: skip
+                if base:
+                    ax.axhline(base[key], color=f"C{i}", ls="--", label=f"ANNPFTIC: {part}")
+            panels += 1
+    ax.set_xlabel("agent steps")
+    ax.set_ylabel("mean RMS force error (N)")
+    ax.set_title("suite: stiffness + wall-offset sweeps, nominal cases")
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    if panels == 0:
+        plt.close(fig)
+        return None
+    path = out / "training_curve.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+# ------------------------------------------------------------------------------ stability check
+def check_gains(seed: int = 0, switching_runs: int = 3) -> bool:
+    """Simulate every corner of the gain box, and random corner switching every agent step.
+
+    Walls: K_e ∈ {500, 1000, 2000, 5000, 10000, 16000} N/m, ±2 cm offsets, Case 2, an 80 N task,
+    16000 N/m with −2 cm (the range where plain ANNPFTIC is stable). A run fails on any
+    ``train.metrics`` failure flag, a force above 2·F_d, or a sustained oscillation (RMS of F
+    minus its 100 ms moving average > 1 N after the first second of contact; for the random
+    switching only boundedness is required, since switching gains at 50 Hz itself causes ripple).
+    Prints one row per corner; returns True if everything passed.
+    """
+    import itertools
+
+    from envs import SinusoidalTask
+    from policies.residual import DEFAULT_ACTION, ResidualANNPFTICPolicy
+    from train.metrics import compute_metrics, contact_window, failed
+    from train.rollout import rollout
+
+    conditions: list[tuple[str, dict[str, Any]]] = [
+        *((f"K{k:g}", {"wall_stiffness": float(k)}) for k in (500, 1000, 2000, 5000, 10000, 16000)),
+        ("x-2cm", {"wall_position": 0.98}),
+        ("x+2cm", {"wall_position": 1.02}),
+        ("case2", {"case": 2}),
+        ("F80", {"task": SinusoidalTask(force_mean=80.0)}),
+        ("K16000x-2cm", {"wall_stiffness": 16000.0, "wall_position": 0.98}),
+    ]
+
+    def oscillation(traj: Any) -> float:
+        t_on, t_rel = contact_window(traj)
+        inside = (traj.t >= t_on + 1.0) & (traj.t < t_rel)
+        force = traj.force[inside]
+        if force.size < 200:
+            return math.nan
+        average = np.convolve(force, np.ones(100) / 100, mode="valid")
+        return float(np.sqrt(np.mean((force[50 : 50 + average.size] - average) ** 2)))
+
+    def run(agent: Any, options: dict[str, Any], strict: bool) -> tuple[bool, float]:
+        policy = ResidualANNPFTICPolicy(agent, action_config=DEFAULT_ACTION)
+        traj = rollout(policy, seed=seed, options=options)
+        m = compute_metrics(traj)
+        ok = not failed(m) and m["peak_force_N"] <= 2.0 * float(np.max(traj.force_des))
+        if strict:
+            ok = ok and oscillation(traj) < 1.0
+        return ok, m["rms_force_error_N"]
+
+    low, high = DEFAULT_ACTION.factor_bounds()
+    print("factor bounds:", {n: (round(a, 4), b) for n, a, b in zip(
+        ("B", "K", "Kp", "Ki", "Kd"), low, high, strict=True)})  # fmt: skip
+    print("corner (sign of a per gain B K Kp Ki Kd) | RMS force error (N) per wall; x = fail")
+    print("conditions:", " ".join(name for name, _ in conditions))
+    all_ok = True
+    for signs in itertools.product((-1.0, 1.0), repeat=5):
+        action = np.array(signs)
+        cells = []
+        for _, options in conditions:
+            ok, rms = run(lambda obs, det, a=action: a, options, strict=True)
+            all_ok &= ok
+            cells.append(f"{'' if ok else 'x'}{rms:.2f}")
+        print(tuple(int(s) for s in signs), " ".join(cells), flush=True)
+    rng = np.random.default_rng(seed)
+    for i in range(switching_runs):
+        cells = []
+        for _, options in conditions:
+            ok, rms = run(lambda obs, det: rng.choice([-1.0, 1.0], size=5), options, strict=False)
+            all_ok &= ok
+            cells.append(f"{'' if ok else 'x'}{rms:.2f}")
+        print(f"switching #{i}", " ".join(cells), flush=True)
+    print("all passed" if all_ok else "FAILURES (marked x)")
+    return all_ok
+
+
+# ---------------------------------------------------------------------------------------- main
+def train(run: RunConfig, command: str) -> dict[str, Any]:
+    """Train (or resume) one agent and write every artefact into ``run.out``."""
+    import torch
+    from stable_baselines3 import PPO, SAC
+    from stable_baselines3.common.utils import set_random_seed
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from policies import ANNPFTICPolicy
+    from policies.residual import CONFIG_FILE, ResidualController
+
+    hp = algo_config(run.algo, run.hyperparameters)
+    out = Path(run.out)
+    out.mkdir(parents=True, exist_ok=True)
+    torch.set_num_threads(run.torch_threads)
+    set_random_seed(run.seed)
+    # A resumed run appends its command: the artefacts came from both.
+    previous = (
+        (out / "command.txt").read_text() if run.resume and (out / "command.txt").is_file() else ""
+    )
+    (out / "command.txt").write_text(previous + _provenance(command))
+    (out / "config.json").write_text(
+        json.dumps({"run": asdict(run), "hyperparameters": asdict(hp)}, indent=1, default=str)
+    )
+    venv, eval_env = make_envs(run, hp.n_envs, hp.norm_reward, hp.gamma)
+    schedule = ResidualController(**_schedule(run)).to_dict()
+    schedule["algo"] = run.algo
+    (out / CONFIG_FILE).write_text(json.dumps(schedule, indent=1))
+
+    if run.resume:
+        checkpoint = Path(run.resume)
+        if not checkpoint.is_file():
+            raise ValueError(f"resume checkpoint {checkpoint} does not exist")
+        stats = VecNormalize.load(str(_vecnormalize_for(checkpoint)), venv.venv)
+        stats.training = True
+        venv = stats
+        cls = PPO if run.algo == "ppo" else SAC
+        model = cls.load(str(checkpoint), env=venv, device="cpu")
+        if run.tensorboard:
+            model.tensorboard_log = str(out / "tb")
+        if run.algo == "sac":
+            # CheckpointCallback's names: sac_<n>_steps.zip and sac_replay_buffer_<n>_steps.pkl.
+            name = checkpoint.stem.replace("sac_", "sac_replay_buffer_", 1)
+            buffer = checkpoint.with_name(f"{name}.pkl")
+            if buffer.is_file():
+                model.load_replay_buffer(str(buffer))
+        remaining = max(0, run.timesteps - model.num_timesteps)
+        print(f"resuming from {checkpoint} at {model.num_timesteps} steps; {remaining} to go")
+    else:
+        model = build_model(run, hp, venv)
+        remaining = run.timesteps
+
+    baseline = suite_metrics(ANNPFTICPolicy(), sweep_scenarios()) if run.suite_eval else None
+    if baseline is not None:
+        print(f"ANNPFTIC: {_summary_line(baseline)}", flush=True)
+    callbacks = _make_callbacks(run, hp.n_envs, venv, eval_env, baseline, model.num_timesteps)
+    start = time.perf_counter()
+    steps_before = model.num_timesteps
+    model.learn(
+        total_timesteps=remaining,
+        callback=callbacks,
+        progress_bar=run.progress_bar,
+        reset_num_timesteps=not run.resume,
+        tb_log_name=run.algo,
+    )
+    elapsed = time.perf_counter() - start
+    model.save(str(out / "final_model.zip"))
+    venv.save(str(out / "final_vecnormalize.pkl"))
+    summary = {
+        "timesteps": int(model.num_timesteps),
+        "wall_time_s": round(elapsed, 1),
+        "agent_steps_per_s": round((model.num_timesteps - steps_before) / max(elapsed, 1e-9), 1),
+        **_release(out),
+    }
+    (out / "train_summary.json").write_text(json.dumps(summary, indent=1))
+    plot_training_curve(out)
+    venv.close()
+    eval_env.close()
+    print(f"saved {out / 'model.zip'}: {summary}")
+    return summary
+
+
+def _release(out: Path) -> dict[str, Any]:
+    """Copy the model to release into ``model.zip`` + ``vecnormalize.pkl``; say which it is.
+
+    The best EvalCallback checkpoint on the validation walls (with the VecNormalize statistics
+    saved at that moment) if there is one, else the final model: PPO's policy is not monotone in
+    training, and a late update can lose the stiffest walls (seen in a pilot at 300k steps).
+    """
+    import shutil
+
+    from policies.residual import VECNORMALIZE_FILE
+
+    best, stats = out / "best" / "best_model.zip", out / "best" / "vecnormalize.pkl"
+    if best.is_file() and stats.is_file():
+        shutil.copyfile(best, out / "model.zip")
+        shutil.copyfile(stats, out / VECNORMALIZE_FILE)
+        data = np.load(out / "evaluations.npz")
+        means = data["results"].mean(axis=1)
+        k = int(np.argmax(means))
+        return {
+            "released": "best on the validation walls",
+            "released_timesteps": int(data["timesteps"][k]),
+            "released_validation_return": round(float(means[k]), 2),
+        }
+    shutil.copyfile(out / "final_model.zip", out / "model.zip")
+    shutil.copyfile(out / "final_vecnormalize.pkl", out / VECNORMALIZE_FILE)
+    return {"released": "final"}
+
+
+def run_from_args(args: argparse.Namespace, command: str | None = None) -> int:
+    """Run what parsed ``add_arguments`` options ask for (for ``forcetrack train``).
+
+    ``command`` is recorded in ``command.txt``; by default the process's own command line.
+    """
+    if args.check_gains:
+        return 0 if check_gains(args.seed) else 1
+    run = run_config(args)
+    if command is None:
+        command = shlex.join([Path(sys.argv[0]).name, *sys.argv[1:]])
+    train(run, command)
+    return 0
+
+
+def main(argv: Sequence[str] | None = None, prog: str = "python -m train.residual") -> int:
+    """``python -m train.residual [options]``; ``prog`` is the command name recorded."""
+    parser = add_arguments(argparse.ArgumentParser(prog=prog, description=__doc__.split("\n")[0]))
+    args = parser.parse_args(argv)
+    argv_list = list(sys.argv[1:] if argv is None else argv)
+    return run_from_args(args, shlex.join([*shlex.split(prog), *argv_list]))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
