@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from policies import AFTICPolicy, ANNPFTICPolicy
+from policies import AFTICPolicy, ANNPFTICConfig, ANNPFTICPolicy, PIDImpedanceGains
 from train.metrics import FAILURE_FLAGS, compute_metrics, failed
 from train.rollout import Policy, Trajectory, rollout, rollout_batch
 from train.scenarios import DEFAULT_SUITE, NOMINAL_WALL, SUITES, Scenario, get_suite
@@ -50,10 +50,18 @@ SUMMARY_METRICS = (
 )
 
 
+def _retuned() -> Policy:
+    """ANNPFTIC with the residual box's corner a = (+1, −1, +1, +1, −1) held constant: B×2, K/4,
+    K_p×1.5, K_i×400, K_d/2 — the fixed retune a residual agent has to beat to be worth it."""
+    gains = PIDImpedanceGains(B=140.0, K=82.5, Kp=12.0, Ki=10.0, Kd=0.25)
+    return ANNPFTICPolicy(ANNPFTICConfig(outer=gains))
+
+
 def _classical(name: str) -> Callable[[], Policy]:
     builders: dict[str, Callable[[], Policy]] = {
         "annpftic": ANNPFTICPolicy,
         "annpftic-literal": lambda: ANNPFTICPolicy(literal=True),
+        "annpftic-retuned": _retuned,
         "aftic": AFTICPolicy,
     }
     try:
@@ -333,7 +341,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--policy",
         nargs="+",
         default=["annpftic", "aftic"],
-        help="names (annpftic, aftic, annpftic-literal, annpftic-ee) or SB3 model .zip paths",
+        help="names (annpftic, aftic, annpftic-ee, annpftic-literal, annpftic-retuned) or SB3 "
+        "model .zip paths",
     )
     parser.add_argument("--suite", default="default", choices=sorted(SUITES))
     parser.add_argument("--seeds", type=int, default=5)
