@@ -327,6 +327,16 @@ def test_smoke_training_saves_loads_and_predicts(tmp_path, algo):
     assert policy.trace().mode[0] == 1.0
     assert np.all(policy.gain_factors > 0)
 
+    if algo == "ppo":  # forcetrack evaluate with a batched classical policy and the model
+        from train.evaluate import evaluate
+        from train.scenarios import get_suite
+
+        runs = evaluate(
+            ["annpftic", str(out / "model.zip")], get_suite("tiny"), seeds=1, workers=2,
+            progress=False,
+        )  # fmt: skip
+        assert len(runs) == 4 and all(np.isfinite(r["rms_force_error_N"]) for r in runs)
+
 
 def test_the_initial_actor_is_exactly_annpftic():
     from stable_baselines3.common.vec_env import DummyVecEnv

@@ -22,6 +22,7 @@ import argparse
 import csv
 import json
 import math
+import multiprocessing
 import os
 import time
 from collections.abc import Callable, Sequence
@@ -164,7 +165,10 @@ def evaluate(
             results[i] = run_job(jobs[i])
             bar.update()
     elif rest:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
+        # "spawn", not fork: the batched runs above may have started numba's OpenMP threads, and
+        # a forked child of a process with OpenMP threads can deadlock (it did here).
+        context = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
             chunk = max(1, len(rest) // (8 * workers))
             for i, result in zip(
                 rest, pool.map(run_job, [jobs[i] for i in rest], chunksize=chunk), strict=True
