@@ -149,7 +149,8 @@ class PlantParams:
         return p
 
 
-def _check_range(name: str, value: object, positive: bool = False) -> tuple[float, float] | None:
+def check_range(name: str, value: object, positive: bool = False) -> tuple[float, float] | None:
+    """``None``, or ``value`` as a finite ``(low, high)`` pair with low ≤ high (> 0 if positive)."""
     if value is None:
         return None
     try:
@@ -186,7 +187,7 @@ class RandomizationConfig:
     def __post_init__(self) -> None:
         positive = {"wall_stiffness", "m1", "m2"}
         for f in fields(self):
-            value = _check_range(f.name, getattr(self, f.name), positive=f.name in positive)
+            value = check_range(f.name, getattr(self, f.name), positive=f.name in positive)
             if value is not None and f.name in ("friction_scale", "force_noise_std"):
                 check_non_negative(f"{f.name}[0]", value[0])
             object.__setattr__(self, f.name, value)

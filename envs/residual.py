@@ -9,7 +9,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from envs.config import RandomizationConfig, _check_range, check_non_negative, check_positive
+from envs.config import RandomizationConfig, check_non_negative, check_positive, check_range
 from envs.task import SinusoidalTask
 from envs.two_link_wall import TwoLinkWallEnv
 from policies.config import ControllerConfig
@@ -193,8 +193,8 @@ class TwoLinkWallResidualEnv(gym.Env):
         self.y_scale = check_positive("y_scale", y_scale)
         self.action_rate_weight = check_non_negative("action_rate_weight", action_rate_weight)
         self.cost_cap = check_positive("cost_cap", cost_cap)
-        self.force_mean_range = _check_range("force_mean_range", force_mean_range)
-        self.force_amplitude_range = _check_range("force_amplitude_range", force_amplitude_range)
+        self.force_mean_range = check_range("force_mean_range", force_mean_range)
+        self.force_amplitude_range = check_range("force_amplitude_range", force_amplitude_range)
 
         k = self.core.action_dim
         self.action_space = spaces.Box(-1.0, 1.0, shape=(k,), dtype=np.float32)

@@ -45,7 +45,7 @@ from envs.task import SinusoidalTask, Task, paper_task
 
 DEFAULT_Q0 = (math.pi / 2, math.pi / 3)
 DEFAULT_TORQUE_LIMIT = 5000.0
-_NOISE_CHUNK = 4096
+NOISE_CHUNK = 4096
 
 # Keywords that define the plant; accepted by the constructor and, for one episode, by reset().
 PLANT_KEYS = (
@@ -394,7 +394,7 @@ class TwoLinkWallEnv(gym.Env):
         if std == 0.0:
             return 0.0, 0.0
         if self._noise_index >= len(self._noise):
-            self._noise = std * self.np_random.standard_normal((_NOISE_CHUNK, 2))
+            self._noise = std * self.np_random.standard_normal((NOISE_CHUNK, 2))
             self._noise_index = 0
         row = self._noise[self._noise_index]
         self._noise_index += 1

@@ -57,9 +57,9 @@ from envs.simulation import (
 )
 from envs.task import N_TASK_PARAMS, SinusoidalTask, Task, write_sinusoidal_reference
 from envs.two_link_wall import (
-    _NOISE_CHUNK,
     DEFAULT_Q0,
     DEFAULT_TORQUE_LIMIT,
+    NOISE_CHUNK,
     PLANT_KEYS,
     RESET_KEYS,
     build_plant,
@@ -77,7 +77,7 @@ _NOISE_BLOCK = 256
 # than it saves (~2 µs on an idle machine, up to a scheduler time slice, ~7 ms, on a busy one),
 # while one arm's step is ~0.3 µs. The results are the same either way.
 PARALLEL_MIN_ENVS = 16
-assert _NOISE_CHUNK % _NOISE_BLOCK == 0
+assert NOISE_CHUNK % _NOISE_BLOCK == 0
 
 # The single env's info keys, in its order (SyncVectorEnv keeps that order).
 _INFO_KEYS = (
@@ -808,12 +808,12 @@ class TwoLinkWallVectorEnv(VectorEnv):
     def _discard(self, i: int) -> None:
         """Draw the rest of the virtual 4096-row noise chunk (the single env drew it already)."""
         drawn = self._chunk_drawn[i]
-        if 0 < drawn < _NOISE_CHUNK:
-            self._rng(i).standard_normal((_NOISE_CHUNK - drawn, 2))
+        if 0 < drawn < NOISE_CHUNK:
+            self._rng(i).standard_normal((NOISE_CHUNK - drawn, 2))
         self._chunk_drawn[i] = 0
 
     def _draw_block(self, i: int) -> None:
-        if self._chunk_drawn[i] >= _NOISE_CHUNK:  # the single env would draw a new chunk now
+        if self._chunk_drawn[i] >= NOISE_CHUNK:  # the single env would draw a new chunk now
             self._chunk_drawn[i] = 0
         self._noise[i] = self._plant[i, P_NOISE] * self._rng(i).standard_normal((_NOISE_BLOCK, 2))
         self._chunk_drawn[i] += _NOISE_BLOCK
@@ -829,7 +829,7 @@ class TwoLinkWallVectorEnv(VectorEnv):
         self, rows: np.ndarray, options: dict[str, Any], per_env: dict[str, list[Any] | None]
     ) -> None:
         """Start a new episode in ``rows``: the single env's ``reset`` after its seeding."""
-        for i in rows[(self._chunk_drawn[rows] > 0) & (self._chunk_drawn[rows] < _NOISE_CHUNK)]:
+        for i in rows[(self._chunk_drawn[rows] > 0) & (self._chunk_drawn[rows] < NOISE_CHUNK)]:
             self._discard(i)
         self._chunk_drawn[rows] = 0
         randomized = self._randomized[rows]
