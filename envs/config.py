@@ -48,6 +48,13 @@ def check_non_negative(name: str, value: float) -> float:
     return number
 
 
+def check_positive_int(name: str, value: object) -> int:
+    """``value`` as an int; ``ValueError`` naming ``name`` unless an integer ≥ 1 (not a bool)."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise ValueError(f"{name} must be a positive integer, got {value!r}")
+    return int(value)
+
+
 def check_vector(name: str, value: object, size: int = 2) -> np.ndarray:
     """Return ``value`` as a finite float64 vector of ``size`` entries, or raise ``ValueError``."""
     try:

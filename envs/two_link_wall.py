@@ -17,6 +17,7 @@ from envs.config import (
     RewardWeights,
     WallParams,
     check_positive,
+    check_positive_int,
     check_vector,
 )
 from envs.observation import OBS_DIM
@@ -237,13 +238,7 @@ class TwoLinkWallEnv(gym.Env):
         self._default_task = resolve_task(case, task)
         self.task: Task = self._default_task
         self.torque_limit = check_positive("torque_limit", torque_limit)
-        if (
-            isinstance(substeps, bool)
-            or not isinstance(substeps, (int, np.integer))
-            or substeps < 1
-        ):
-            raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
-        self.substeps = int(substeps)
+        self.substeps = check_positive_int("substeps", substeps)
         self.dt = check_positive("dt", dt)
         self.max_joint_speed = check_positive("max_joint_speed", max_joint_speed)
         self._default_q0 = check_vector("q0", q0)

@@ -31,6 +31,7 @@ from envs.config import (
     RewardWeights,
     WallParams,
     check_positive,
+    check_positive_int,
     check_vector,
 )
 from envs.observation import OBS_DIM
@@ -470,19 +471,9 @@ class TwoLinkWallVectorEnv(VectorEnv):
         max_episode_steps: int | None = DEFAULT_MAX_EPISODE_STEPS,
         render_mode: str | None = None,
     ) -> None:
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
-            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
-        if num_envs < 1:
-            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
-        n = self.num_envs = int(num_envs)
+        n = self.num_envs = check_positive_int("num_envs", num_envs)
         self.torque_limit = check_positive("torque_limit", torque_limit)
-        if (
-            isinstance(substeps, bool)
-            or not isinstance(substeps, (int, np.integer))
-            or substeps < 1
-        ):
-            raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
-        self.substeps = int(substeps)
+        self.substeps = check_positive_int("substeps", substeps)
         self.dt = check_positive("dt", dt)
         if max_episode_steps is None or (
             not isinstance(max_episode_steps, bool) and max_episode_steps == -1

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from envs.config import check_non_negative, check_positive
+from envs.config import check_non_negative, check_positive, check_positive_int
 
 N_INPUTS = 10
 N_OUTPUTS = 2
@@ -46,12 +46,7 @@ class RBFConfig:
     learning_rate: float = 0.2
 
     def __post_init__(self) -> None:
-        if (
-            isinstance(self.n_neurons, bool)
-            or not isinstance(self.n_neurons, int)
-            or self.n_neurons < 1
-        ):
-            raise ValueError(f"rbf.n_neurons must be a positive integer, got {self.n_neurons!r}")
+        check_positive_int("rbf.n_neurons", self.n_neurons)
         if not self.centre_low <= self.centre_high:
             raise ValueError("rbf.centre_low must not exceed rbf.centre_high")
         check_positive("rbf.width", self.width)

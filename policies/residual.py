@@ -58,6 +58,7 @@ from typing import Any
 
 import numpy as np
 
+from envs.config import check_positive_int
 from envs.observation import OBS_DIM
 from policies.config import ControllerConfig
 from policies.controller import N_FACTORS, S_MODE
@@ -302,12 +303,7 @@ class ResidualController:
         scope: str = "always",
         controller_config: ControllerConfig | None = None,
     ) -> None:
-        if (
-            isinstance(agent_period, bool)
-            or not isinstance(agent_period, (int, np.integer))
-            or agent_period < 1
-        ):
-            raise ValueError(f"agent_period must be a positive integer, got {agent_period!r}")
+        check_positive_int("agent_period", agent_period)
         if not isinstance(action_config, ResidualActionConfig):
             raise ValueError(f"action_config must be a ResidualActionConfig, got {action_config!r}")
         if scope not in AGENT_SCOPES:

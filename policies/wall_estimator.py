@@ -130,7 +130,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from envs.config import check_finite, check_non_negative, check_positive
+from envs.config import check_finite, check_non_negative, check_positive, check_positive_int
 
 # Layout of the estimator's state vector (one flat float64 vector per estimator).
 W_THETA = 0  # θ = [K_e, B_e, c'] at W_THETA … W_THETA + 2
@@ -204,14 +204,7 @@ class WallEstimatorConfig:
         if mu > 1.0:
             raise ValueError(f"wall_estimator.forgetting must be <= 1, got {self.forgetting!r}")
         check_non_negative("wall_estimator.force_threshold", self.force_threshold)
-        if (
-            isinstance(self.min_samples, bool)
-            or not isinstance(self.min_samples, (int, np.integer))
-            or self.min_samples < 1
-        ):
-            raise ValueError(
-                f"wall_estimator.min_samples must be a positive integer, got {self.min_samples!r}"
-            )
+        check_positive_int("wall_estimator.min_samples", self.min_samples)
         check_non_negative("wall_estimator.min_force_spread", self.min_force_spread)
         check_non_negative("wall_estimator.min_position_spread", self.min_position_spread)
         _check_bounds("wall_estimator.stiffness_bounds", self.stiffness_bounds, positive=True)

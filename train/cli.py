@@ -9,7 +9,7 @@ from collections.abc import Sequence
 
 
 def _rollout(args: argparse.Namespace) -> int:
-    """Roll out zero torque or gravity-free passive motion: a smoke check of the install."""
+    """Roll out one episode with zero torque: a smoke check of the install."""
     import gymnasium as gym
     import numpy as np
 
