@@ -45,9 +45,11 @@ __all__ = [
 ]
 
 if "TwoLinkWallResidual-v0" not in registry:
-    # Residual RL of ANNPFTIC's outer-loop gains (``envs.residual``); the env truncates itself
-    # when its inner env reaches 10 s, so no TimeLimit is needed.
+    # Residual RL of ANNPFTIC's outer-loop gains. The env composes this package's plant with the
+    # controller of ``policies``, the layer above, so it lives there; entry points are strings,
+    # imported only by ``gym.make``. It truncates itself at 10 s, so no TimeLimit is needed.
     register(
         id="TwoLinkWallResidual-v0",
-        entry_point="envs.residual:TwoLinkWallResidualEnv",
+        entry_point="policies.residual_env:TwoLinkWallResidualEnv",
+        vector_entry_point="policies.residual_vector_env:TwoLinkWallResidualVectorEnv",
     )

@@ -248,3 +248,11 @@ class RewardWeights:
                 self.effort / self.torque_scale**2,
             ]
         )
+
+
+# The walls a residual agent is trained on by default and the suite's ``randomized`` scenario:
+# stiffness log-uniform over 500…20000 N/m, position 1 m ± 2 cm. Defined here, the lowest layer
+# that needs it, so the residual env (``policies``) and the suite (``train``) share one home.
+SUITE_RANDOMIZATION = RandomizationConfig(
+    wall_stiffness=(500.0, 20000.0), wall_position=(0.98, 1.02)
+)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import Any, ClassVar, NamedTuple
 
 import gymnasium as gym
 import numpy as np
@@ -74,11 +74,36 @@ DEFAULT_MAX_EPISODE_STEPS = 10_000
 # N × 4096 × 2 (1 GiB at N = 16384). What matters is that a reset discards the rest of the
 # *virtual* 4096-row chunk, exactly as the single env throws its chunk away (see ``_discard``).
 _NOISE_BLOCK = 256
+NOISE_BLOCK = _NOISE_BLOCK  # public: composing kernels pause a row when its block runs out
 # Below this many sub-envs the step runs on the calling thread: waking the thread pool costs more
 # than it saves (~2 µs on an idle machine, up to a scheduler time slice, ~7 ms, on a busy one),
 # while one arm's step is ~0.3 µs. The results are the same either way.
 PARALLEL_MIN_ENVS = 16
 assert NOISE_CHUNK % _NOISE_BLOCK == 0
+
+
+
+class ArmBatch(NamedTuple):
+    """The per-row plant data of a ``TwoLinkWallVectorEnv`` (views, for kernels built on it).
+
+    What a composing env (``policies.residual_vector_env``) hands its own numba kernels so they
+    can call ``envs.simulation.step_arm`` per row exactly as ``_step_row`` does. Valid until the
+    next ``reset`` (the noise buffer is allocated when a first noisy row appears).
+    """
+
+    state: np.ndarray  # (n, 4) q1, q2, q̇1, q̇2
+    step_index: np.ndarray  # (n,) int64: steps since reset (time = step_index·dt)
+    plant: np.ndarray  # (n, N_PLANT_PARAMS) envs.config.P_* rows
+    max_speed: np.ndarray  # (n,)
+    task: np.ndarray  # (n, N_TASK_PARAMS) SinusoidalTask rows
+    has_task: np.ndarray  # (n,) bool: the task row is valid (else Python writes ``ref``)
+    noise: np.ndarray  # (n, NOISE_BLOCK, 2), or a (1, 1, 2) dummy while no row is noisy
+    noise_index: np.ndarray  # (n,) int64: next unread row of the noise block
+    weights: np.ndarray  # (n, 3) reward weights
+    ref: np.ndarray  # (n, 10) the reference at the current time
+    obs: np.ndarray  # (n, OBS_DIM)
+    aux: np.ndarray  # (n, N_AUX) ground truth and reward terms (envs.simulation.A_*)
+
 
 # The single env's info keys, in its order (SyncVectorEnv keeps that order).
 _INFO_KEYS = (
@@ -741,6 +766,28 @@ class TwoLinkWallVectorEnv(VectorEnv):
         for i in range(self.num_envs):
             self._rng(i)
         return tuple(self._seeds)  # type: ignore[arg-type]
+
+    def arm_batch(self) -> ArmBatch:
+        """The per-row plant arrays (views) for kernels that step the arms themselves."""
+        return ArmBatch(
+            self._states, self._step_index, self._plant, self._max_speed, self._task_rows,
+            self._has_task, self._noise, self._noise_index, self._weights, self._ref, self._obs,
+            self._aux,
+        )  # fmt: skip
+
+    def refill_noise(self, rows: np.ndarray) -> None:
+        """Draw a fresh noise block for each of ``rows`` (a bool mask) that has used its own."""
+        if self._noise_allocated:
+            self._refill_noise(rows)
+
+    @property
+    def python_task_rows(self) -> np.ndarray:
+        """Rows whose task has no numba kernel (``CallableTask``): Python writes their reference."""
+        return self._python_task_rows
+
+    def step_info(self, status: np.ndarray | None = None) -> dict[str, Any]:
+        """The info dict of the current state (as ``step`` returns it), for composing envs."""
+        return self._info(None, status)
 
     @property
     def time(self) -> np.ndarray:

@@ -3,8 +3,9 @@
 The classical controller stays in charge of every 1 ms step; an agent acting every
 ``agent_period`` steps (20, i.e. 50 Hz) only rescales the gains of its outer loop
 (``policies.impedance``: M ξ̈ + B ξ̇ + K ξ = K_d u̇_f + K_p u_f + K_i η) and, optionally, offsets
-the force setpoint. Three pieces, used identically by ``envs.residual.TwoLinkWallResidualEnv``
-(training) and ``ResidualANNPFTICPolicy`` (evaluation on raw ``TwoLinkWall-v0`` observations):
+the force setpoint. Three pieces, used identically by the training envs
+(``policies.residual_env``, ``policies.residual_vector_env``) and ``ResidualANNPFTICPolicy``
+(evaluation on raw ``TwoLinkWall-v0`` observations):
 
 - ``parse_residual_action``: action a ∈ [−1, 1]^k → gain factors g_i = r_i^{a_i} and offset;
 - ``ResidualObservationBuilder``: the agent's normalized observation and its small state
@@ -62,7 +63,7 @@ from envs.config import check_positive_int
 from envs.observation import OBS_DIM
 from policies.config import ControllerConfig
 from policies.controller import N_FACTORS, S_MODE
-from policies.modes import CONTACT
+from policies.modes import CONTACT, FREE
 from policies.policy import ANNPFTICConfig, ANNPFTICPolicy, ControllerTrace
 
 GAIN_NAMES = ("B", "K", "Kp", "Ki", "Kd")
@@ -147,14 +148,34 @@ def parse_residual_action(
         raise ValueError(f"action must be an array of {config.dim} numbers") from None
     if a.shape != (config.dim,):
         raise ValueError(f"action must have shape ({config.dim},), got shape {a.shape}")
+    factors, offsets = parse_residual_actions(a[None, :], config)
+    return factors[0], float(offsets[0])
+
+
+def parse_residual_actions(
+    actions: np.ndarray, config: ResidualActionConfig = DEFAULT_ACTION
+) -> tuple[np.ndarray, np.ndarray]:
+    """``parse_residual_action`` for a batch (n, k): factors (n, 5) and offsets (n,).
+
+    The one implementation of the action map: the single env and the vector env both call it,
+    and numpy's elementwise ``exp`` gives each row the same bits whatever the batch size.
+    """
+    a = np.asarray(actions, dtype=np.float64)
+    if a.ndim != 2 or a.shape[1] != config.dim:
+        raise ValueError(f"actions must have shape (n, {config.dim}), got shape {a.shape}")
     if not np.all(np.isfinite(a)):
-        raise ValueError(f"action must be finite, got {a.tolist()}")
+        rows = np.flatnonzero(~np.isfinite(a).all(axis=1)).tolist()
+        detail = a.tolist() if a.shape[0] == 1 else f"rows {rows}"
+        raise ValueError(f"action must be finite, got {detail}")
     a = np.clip(a, -1.0, 1.0)
-    gains = a[:N_FACTORS]
+    gains = a[:, :N_FACTORS]
     log_r = np.where(gains >= 0.0, np.log(config.up), np.log(config.down))
     factors = np.exp(gains * log_r)
-    offset = float(config.force_offset_limit * a[N_FACTORS]) if config.dim > N_FACTORS else 0.0
-    return factors, offset + 0.0  # + 0.0 turns a −0.0 offset into 0.0
+    if config.dim > N_FACTORS:
+        offsets = config.force_offset_limit * a[:, N_FACTORS]
+    else:
+        offsets = np.zeros(a.shape[0])
+    return factors, offsets + 0.0  # + 0.0 turns a −0.0 offset into 0.0
 
 
 # ----------------------------------------------------------------------------------- observation
@@ -180,10 +201,15 @@ OBS_FIELDS = (
 )
 N_BASE_FEATURES = len(OBS_FIELDS)
 OBS_CLIP = 10.0
-_SLOG_NORM = 7.0  # ln(1 + 100 N / 0.1 N) ≈ 6.9: errors up to ~100 N map into [−1, 1]
-_DERIVATIVE_FREQUENCY = 50.0  # rad/s, the dirty-derivative filters (as the controller's ω_f)
-_STIFFNESS_MIN_FORCE = 5.0  # N of force rise since engagement before K̂_e is trusted
-_REFERENCE_STIFFNESS = 2000.0  # N/m, the controller's assumed K_e (features are relative to it)
+SLOG_NORM = 7.0  # ln(1 + 100 N / 0.1 N) ≈ 6.9: errors up to ~100 N map into [−1, 1]
+DERIVATIVE_FREQUENCY = 50.0  # rad/s, the dirty-derivative filters (as the controller's ω_f)
+STIFFNESS_MIN_FORCE = 5.0  # N of force rise since engagement before K̂_e is trusted
+REFERENCE_STIFFNESS = 2000.0  # N/m, the controller's assumed K_e (features are relative to it)
+
+
+def derivative_lag_gain(dt: float) -> float:
+    """1 − exp(−ω·dt): the per-step gain of the features' first-order lags (ω = 50 rad/s)."""
+    return 1.0 - math.exp(-DERIVATIVE_FREQUENCY * dt)
 
 
 def observation_fields(action_dim: int) -> tuple[str, ...]:
@@ -202,7 +228,7 @@ class ResidualObservationBuilder:
     def __init__(self, dt: float = 0.001, assumed_wall: float = 1.0) -> None:
         self.dt = dt
         self.assumed_wall = assumed_wall
-        self._alpha = 1.0 - math.exp(-_DERIVATIVE_FREQUENCY * dt)
+        self._alpha = derivative_lag_gain(dt)
         self.reset()
 
     def reset(self) -> None:
@@ -230,7 +256,7 @@ class ResidualObservationBuilder:
             self._x_lag = x
         # Dirty derivative v = ω(x − x_lag), x_lag a first-order lag of x: exact on ramps.
         self._x_lag += self._alpha * (x - self._x_lag)
-        self._velocity = _DERIVATIVE_FREQUENCY * (x - self._x_lag)
+        self._velocity = DERIVATIVE_FREQUENCY * (x - self._x_lag)
         contact = mode == CONTACT
         if contact:
             error = fd - force
@@ -240,7 +266,7 @@ class ResidualObservationBuilder:
                 self._error_lag = error
             self._integral += error * self.dt
             self._error_lag += self._alpha * (error - self._error_lag)
-            self._error_rate = _DERIVATIVE_FREQUENCY * (error - self._error_lag)
+            self._error_rate = DERIVATIVE_FREQUENCY * (error - self._error_lag)
             self._error = error
         else:
             self._error = self._error_rate = self._integral = 0.0
@@ -255,13 +281,13 @@ class ResidualObservationBuilder:
         stiffness = 0.0
         if contact:
             rise, depth = force - self._f0, x - self._x0
-            if rise > _STIFFNESS_MIN_FORCE and depth > 1e-6:
-                stiffness = max(-2.0, min(2.0, math.log10(rise / depth / _REFERENCE_STIFFNESS)))
+            if rise > STIFFNESS_MIN_FORCE and depth > 1e-6:
+                stiffness = max(-2.0, min(2.0, math.log10(rise / depth / REFERENCE_STIFFNESS)))
         wall = self._x0 if contact else self.assumed_wall
         values = (
-            _slog(self._error, 0.1) / _SLOG_NORM,
-            _slog(self._error_rate, 1.0) / _SLOG_NORM,
-            _slog(self._integral, 0.01) / _SLOG_NORM,
+            _slog(self._error, 0.1) / SLOG_NORM,
+            _slog(self._error_rate, 1.0) / SLOG_NORM,
+            _slog(self._integral, 0.01) / SLOG_NORM,
             1.0 if contact else 0.0,
             force / 50.0,
             (x - wall) / 0.05,
@@ -349,7 +375,9 @@ class ResidualController:
         self.factors = np.ones(N_FACTORS)
         self.force_offset = 0.0
         self.steps = 0
-        self.builder.observe(obs, self.mode)
+        # FREE, not ``self.mode``: the controller has not stepped yet, and its state row still
+        # holds the previous episode's mode until its first step resets it.
+        self.builder.observe(obs, FREE)
 
     def apply_action(self, action: np.ndarray | Sequence[float]) -> tuple[np.ndarray, float]:
         """Parse ``action`` and hand its factors and offset to the controller; returns them."""

@@ -110,7 +110,7 @@ class SACConfig:
 
 @dataclass
 class EnvConfig:
-    """How the residual env is built for training (see ``envs.residual``)."""
+    """How the residual env is built for training (see ``policies.residual_env``)."""
 
     agent_period: int = 20
     scope: str = "contact"  # the agent acts only while the outer loop is active

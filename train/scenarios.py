@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from envs import RandomizationConfig, SinusoidalTask
+from envs.config import SUITE_RANDOMIZATION
 
 NOMINAL_WALL = 1.0
 
@@ -49,10 +50,7 @@ def _offset(cm: float) -> Scenario:
     )
 
 
-RANDOMIZED = RandomizationConfig(
-    wall_stiffness=(500.0, 20000.0),
-    wall_position=(NOMINAL_WALL - 0.02, NOMINAL_WALL + 0.02),
-)
+RANDOMIZED: RandomizationConfig = SUITE_RANDOMIZATION  # K_e 500…20000 N/m, x_e 1 m ± 2 cm
 
 DEFAULT_SUITE: tuple[Scenario, ...] = (
     Scenario(

@@ -3,13 +3,21 @@
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, fields
 from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from envs.config import RandomizationConfig, check_non_negative, check_positive, check_range
+from envs.config import (
+    SUITE_RANDOMIZATION,
+    RandomizationConfig,
+    check_non_negative,
+    check_positive,
+    check_positive_int,
+    check_range,
+)
 from envs.task import SinusoidalTask
 from envs.two_link_wall import TwoLinkWallEnv
 from policies.config import ControllerConfig
@@ -24,7 +32,82 @@ from policies.residual import (
     observation_fields,
 )
 
-DEFAULT_RANDOMIZATION = "suite"  # the suite's ``train.scenarios.RANDOMIZED`` ranges
+DEFAULT_RANDOMIZATION = "suite"  # ``envs.config.SUITE_RANDOMIZATION``, the suite's ranges
+
+
+@dataclass(frozen=True)
+class ResidualEnvSettings:
+    """The residual env's own options (validated once), shared by the single and the vector env.
+
+    See ``TwoLinkWallResidualEnv``'s Arguments for their meaning; everything else a residual env
+    is given goes to the plant.
+    """
+
+    agent_period: int = 20
+    scope: str = "always"
+    end_on_release: bool = False
+    action_config: ResidualActionConfig = DEFAULT_ACTION
+    episode_time: float = 10.0
+    force_margin: float = 50.0
+    failure_penalty: float = 100.0
+    force_weight: float = 1.0
+    force_scale: float = 0.1
+    y_weight: float = 0.2
+    y_scale: float = 1e-3
+    action_rate_weight: float = 0.5
+    cost_cap: float = 7.0
+    force_mean_range: tuple[float, float] | None = None
+    force_amplitude_range: tuple[float, float] | None = None
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        set_(self, "agent_period", check_positive_int("agent_period", self.agent_period))
+        if self.scope not in AGENT_SCOPES:
+            raise ValueError(f"scope must be one of {AGENT_SCOPES}, got {self.scope!r}")
+        if not isinstance(self.end_on_release, (bool, np.bool_)):
+            raise ValueError(f"end_on_release must be a bool, got {self.end_on_release!r}")
+        set_(self, "end_on_release", bool(self.end_on_release))
+        if not isinstance(self.action_config, ResidualActionConfig):
+            raise ValueError(
+                f"action_config must be a ResidualActionConfig, got {self.action_config!r}"
+            )
+        for name in ("episode_time", "force_margin", "force_scale", "y_scale", "cost_cap"):
+            set_(self, name, check_positive(name, getattr(self, name)))
+        for name in ("failure_penalty", "force_weight", "y_weight", "action_rate_weight"):
+            set_(self, name, check_non_negative(name, getattr(self, name)))
+        set_(self, "force_mean_range", check_range("force_mean_range", self.force_mean_range))
+        amplitude = check_range("force_amplitude_range", self.force_amplitude_range)
+        set_(self, "force_amplitude_range", amplitude)
+        if self.force_mean_range is not None and self.force_mean_range[0] <= 0.0:
+            raise ValueError(
+                f"force_mean_range must be positive (a pushing force), got {self.force_mean_range}"
+            )
+        if amplitude is not None and amplitude[0] < 0.0:
+            raise ValueError(f"force_amplitude_range must be >= 0, got {amplitude}")
+
+    @classmethod
+    def split(cls, **kwargs: Any) -> tuple[ResidualEnvSettings, dict[str, Any]]:
+        """(settings, the remaining keywords for the plant) from a residual env's keywords."""
+        names = {f.name for f in fields(cls)}
+        own = {k: v for k, v in kwargs.items() if k in names}
+        return cls(**own), {k: v for k, v in kwargs.items() if k not in names}
+
+
+def draw_task(
+    rng: np.random.Generator,
+    mean_range: tuple[float, float] | None,
+    amplitude_range: tuple[float, float] | None,
+) -> SinusoidalTask:
+    """The paper's path with F_d = mean + amplitude·sin 2t drawn from ``rng`` (uniformly).
+
+    The amplitude is capped at mean/2, so F_d stays ≥ mean/2 > 0: a profile that reaches 0 N
+    would make contact loss the task.
+    """
+    mean, amplitude = (
+        float(rng.uniform(*r)) if r is not None else d
+        for r, d in zip((mean_range, amplitude_range), (50.0, 0.0), strict=True)
+    )
+    return SinusoidalTask(force_mean=mean, force_amplitude=min(amplitude, 0.5 * abs(mean)))
 
 
 class TwoLinkWallResidualEnv(gym.Env):
@@ -166,12 +249,14 @@ class TwoLinkWallResidualEnv(gym.Env):
         controller_config: ControllerConfig | None = None,
         **inner_kwargs: Any,
     ) -> None:
-        if scope not in AGENT_SCOPES:
-            raise ValueError(f"scope must be one of {AGENT_SCOPES}, got {scope!r}")
+        settings = ResidualEnvSettings(
+            agent_period, scope, end_on_release, action_config, episode_time, force_margin,
+            failure_penalty, force_weight, force_scale, y_weight, y_scale, action_rate_weight,
+            cost_cap, force_mean_range, force_amplitude_range,
+        )  # fmt: skip
+        self.settings = settings
         if randomization == DEFAULT_RANDOMIZATION:
-            from train.scenarios import RANDOMIZED  # the single source of the suite's ranges
-
-            randomization = RANDOMIZED
+            randomization = SUITE_RANDOMIZATION
         elif randomization is not None and not isinstance(randomization, RandomizationConfig):
             raise ValueError(
                 "randomization must be 'suite', None or a RandomizationConfig, "
@@ -179,22 +264,24 @@ class TwoLinkWallResidualEnv(gym.Env):
             )
         self.inner = TwoLinkWallEnv(randomization=randomization, **inner_kwargs)
         self.render_mode = self.inner.render_mode
-        self.core = ResidualController(agent_period, action_config, scope, controller_config)
-        self.agent_period = self.core.agent_period
-        self.scope = scope
-        self.end_on_release = bool(end_on_release)
-        self.episode_time = check_positive("episode_time", episode_time)
+        self.core = ResidualController(
+            settings.agent_period, settings.action_config, settings.scope, controller_config
+        )
+        self.agent_period = settings.agent_period
+        self.scope = settings.scope
+        self.end_on_release = settings.end_on_release
+        self.episode_time = settings.episode_time
         self.horizon = round(self.episode_time / self.inner.dt)
-        self.force_margin = check_positive("force_margin", force_margin)
-        self.failure_penalty = check_non_negative("failure_penalty", failure_penalty)
-        self.force_weight = check_non_negative("force_weight", force_weight)
-        self.force_scale = check_positive("force_scale", force_scale)
-        self.y_weight = check_non_negative("y_weight", y_weight)
-        self.y_scale = check_positive("y_scale", y_scale)
-        self.action_rate_weight = check_non_negative("action_rate_weight", action_rate_weight)
-        self.cost_cap = check_positive("cost_cap", cost_cap)
-        self.force_mean_range = check_range("force_mean_range", force_mean_range)
-        self.force_amplitude_range = check_range("force_amplitude_range", force_amplitude_range)
+        self.force_margin = settings.force_margin
+        self.failure_penalty = settings.failure_penalty
+        self.force_weight = settings.force_weight
+        self.force_scale = settings.force_scale
+        self.y_weight = settings.y_weight
+        self.y_scale = settings.y_scale
+        self.action_rate_weight = settings.action_rate_weight
+        self.cost_cap = settings.cost_cap
+        self.force_mean_range = settings.force_mean_range
+        self.force_amplitude_range = settings.force_amplitude_range
 
         k = self.core.action_dim
         self.action_space = spaces.Box(-1.0, 1.0, shape=(k,), dtype=np.float32)
@@ -271,12 +358,7 @@ class TwoLinkWallResidualEnv(gym.Env):
         ranges = (self.force_mean_range, self.force_amplitude_range)
         if ranges == (None, None) or (options and ("task" in options or "case" in options)):
             return options
-        mean, amplitude = (
-            float(self.np_random.uniform(*r)) if r is not None else d
-            for r, d in zip(ranges, (50.0, 0.0), strict=True)
-        )
-        # F_d stays ≥ mean/2 > 0: a profile that reaches 0 N would make contact loss the task.
-        task = SinusoidalTask(force_mean=mean, force_amplitude=min(amplitude, 0.5 * abs(mean)))
+        task = draw_task(self.np_random, *ranges)
         return {**(options or {}), "task": task}
 
     def _run_block(self, terms: dict[str, float]) -> tuple[bool, bool, str | None]:

@@ -1,0 +1,322 @@
+"""The batched residual-RL kernel: arm + ANNPFTIC + the agent's observation, per row, in numba.
+
+One call of ``advance_rows`` runs, for each listed row (one sub-env of
+``policies.residual_vector_env.TwoLinkWallResidualVectorEnv``), what one ``step`` of the single
+``TwoLinkWallResidualEnv`` runs in Python: ``agent_period`` control periods of
+
+    torque = controller_step(obs)   ANNPFTIC with the agent's factors (policies.controller)
+    obs = step_arm(torque)          the plant (envs.simulation)
+    observe_row(obs, mode)          the agent's features (as ResidualObservationBuilder)
+    costs, failure checks           the env's reward and episode end
+
+and, with ``scope="contact"``, the blocks after it with a = 0 until the controller is in contact
+again. The operations are the single env's, in the same order, so each row reproduces a single
+env bit for bit (``tests/test_residual_vector.py``).
+
+State is named (Pinocchio's model/data split): ``ResidualModel`` holds the constants shared by
+all rows; ``ArmBatch`` (``envs.vector``), ``ControllerBatch``, ``FeatureBatch`` and
+``EpisodeBatch`` hold the per-row data. A row whose force-sensor noise block runs out pauses
+(``EpisodeBatch.paused``) and resumes where it stopped after Python drew the next block, so the
+noise stream is exactly the single env's.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit, prange
+
+from envs.config import P_NOISE
+from envs.simulation import A_FX, STATUS_OK, step_arm
+from envs.vector import NOISE_BLOCK, ArmBatch
+from policies.controller import N_FACTORS, S_FACTOR_B, S_FORCE_OFFSET, S_MODE, controller_step
+from policies.modes import CONTACT
+from policies.residual import (
+    DERIVATIVE_FREQUENCY,
+    LOST_CONTACT_TOLERANCE,
+    N_BASE_FEATURES,
+    OBS_CLIP,
+    ONSET_GRACE,
+    REFERENCE_STIFFNESS,
+    SLOG_NORM,
+    STIFFNESS_MIN_FORCE,
+)
+
+# Episode outcomes (``EpisodeBatch.outcome``); failures are the codes ≥ FORCE_LIMIT.
+RUNNING, TRUNCATED, FORCE_LIMIT, LOST_CONTACT, DIVERGED = 0, 1, 2, 3, 4
+OUTCOME_REASONS = {FORCE_LIMIT: "force_limit", LOST_CONTACT: "lost_contact", DIVERGED: "diverged"}
+# Below this many rows the kernel runs on the calling thread (as ``envs.vector``).
+PARALLEL_MIN_ROWS = 8
+
+
+class ResidualModel(NamedTuple):
+    """Constants shared by every row: the schedule, the reward, the controller's configuration."""
+
+    agent_period: int  # 1 ms steps per agent step
+    horizon: int  # 1 ms steps per episode
+    contact_scope: bool  # scope="contact": a = 0 outside contact mode, run without the agent
+    end_on_release: bool
+    dt: float
+    torque_limit: float
+    substeps: int
+    force_margin: float  # N above F_d that ends the episode ("force_limit")
+    force_weight: float
+    force_scale: float
+    y_weight: float
+    y_scale: float
+    cost_cap: float
+    assumed_wall: float  # the controller's x_e (m), the features' reference
+    lag_gain: float  # 1 − exp(−ω dt) of the features' dirty derivatives
+    controller_config: np.ndarray  # policies.config C_* row
+    centres: np.ndarray  # RBF centres
+    inverse_width_squared: np.ndarray
+    no_task: np.ndarray  # empty: tells step_arm that the reference is written already
+
+
+class ControllerBatch(NamedTuple):
+    """Per-row controller data (``policies.policy.ImpedancePolicy``'s arrays)."""
+
+    state: np.ndarray  # (n, N_STATE) policies.controller S_* rows
+    rbf_weights: np.ndarray  # (n, neurons, 2)
+    phi: np.ndarray  # (n, neurons)
+    work: np.ndarray  # (n, N_INNER_OUT)
+
+
+class FeatureBatch(NamedTuple):
+    """Per-row state of the agent's observation (``ResidualObservationBuilder``'s fields)."""
+
+    started: np.ndarray  # bool
+    in_contact: np.ndarray  # bool: the controller was in contact mode at the last observation
+    x_lag: np.ndarray
+    velocity: np.ndarray
+    error: np.ndarray
+    error_lag: np.ndarray
+    error_rate: np.ndarray
+    integral: np.ndarray
+    t_engage: np.ndarray
+    x_engage: np.ndarray
+    force_engage: np.ndarray
+
+
+class EpisodeBatch(NamedTuple):
+    """Per-row episode bookkeeping: schedule, costs of the current block, outcome."""
+
+    steps: np.ndarray  # int64: control periods run this episode (``ResidualController.steps``)
+    lost_steps: np.ndarray  # int64: steps in contact mode with zero true force, after the grace
+    engaged: np.ndarray  # bool: contact mode was entered this episode
+    released: np.ndarray  # bool: ... and left again
+    block_step: np.ndarray  # int64: steps done of the current agent block (resumable)
+    force_cost: np.ndarray  # the current block's summed costs
+    y_cost: np.ndarray
+    reward_force: np.ndarray  # this agent step's reward terms so far
+    reward_y: np.ndarray
+    outcome: np.ndarray  # int64: RUNNING, TRUNCATED or a failure code
+    inner_status: np.ndarray  # int64: envs.simulation STATUS_* of a diverged row
+    paused: np.ndarray  # bool: stopped for a fresh noise block
+    prev_action: np.ndarray  # (n, k) float32: the agent's last (clipped) action
+
+
+def allocate_features(n: int) -> FeatureBatch:
+    return FeatureBatch(
+        np.zeros(n, np.bool_), np.zeros(n, np.bool_), *(np.zeros(n) for _ in range(9))
+    )
+
+
+def allocate_episodes(n: int, action_dim: int) -> EpisodeBatch:
+    ints = (np.zeros(n, np.int64) for _ in range(2))
+    return EpisodeBatch(
+        *ints, np.zeros(n, np.bool_), np.zeros(n, np.bool_), np.zeros(n, np.int64),
+        *(np.zeros(n) for _ in range(4)), np.zeros(n, np.int64), np.zeros(n, np.int64),
+        np.zeros(n, np.bool_), np.zeros((n, action_dim), np.float32),
+    )  # fmt: skip
+
+
+# ------------------------------------------------------------------------------- the features
+@njit(cache=True, error_model="numpy")
+def observe_row(f: FeatureBatch, i: int, obs: np.ndarray, mode: float, m: ResidualModel) -> None:
+    """``ResidualObservationBuilder.observe`` for row ``i``: the same operations, in order."""
+    x, force, fd, t = obs[4], obs[6], obs[14], obs[18]
+    if not f.started[i]:
+        f.started[i] = True
+        f.x_lag[i] = x
+    f.x_lag[i] += m.lag_gain * (x - f.x_lag[i])
+    f.velocity[i] = DERIVATIVE_FREQUENCY * (x - f.x_lag[i])
+    contact = mode == CONTACT
+    if contact:
+        error = fd - force
+        if not f.in_contact[i]:  # engagement: restart the integral and the rate filter
+            f.t_engage[i], f.x_engage[i], f.force_engage[i] = t, x, force
+            f.integral[i] = 0.0
+            f.error_lag[i] = error
+        f.integral[i] += error * m.dt
+        f.error_lag[i] += m.lag_gain * (error - f.error_lag[i])
+        f.error_rate[i] = DERIVATIVE_FREQUENCY * (error - f.error_lag[i])
+        f.error[i] = error
+    else:
+        f.error[i] = 0.0
+        f.error_rate[i] = 0.0
+        f.integral[i] = 0.0
+    f.in_contact[i] = contact
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _slog(value: float, scale: float) -> float:
+    return math.copysign(math.log1p(abs(value) / scale), value)
+
+
+@njit(cache=True, error_model="numpy")
+def write_features(
+    f: FeatureBatch, i: int, obs: np.ndarray, prev_action: np.ndarray, m: ResidualModel,
+    out: np.ndarray,
+) -> None:  # fmt: skip
+    """``ResidualObservationBuilder.features`` for row ``i`` into ``out`` (float32)."""
+    x, y, force = obs[4], obs[5], obs[6]
+    contact = f.in_contact[i]
+    stiffness = 0.0
+    if contact:
+        rise, depth = force - f.force_engage[i], x - f.x_engage[i]
+        if rise > STIFFNESS_MIN_FORCE and depth > 1e-6:
+            stiffness = max(-2.0, min(2.0, math.log10(rise / depth / REFERENCE_STIFFNESS)))
+    wall = f.x_engage[i] if contact else m.assumed_wall
+    out[0] = _slog(f.error[i], 0.1) / SLOG_NORM
+    out[1] = _slog(f.error_rate[i], 1.0) / SLOG_NORM
+    out[2] = _slog(f.integral[i], 0.01) / SLOG_NORM
+    out[3] = 1.0 if contact else 0.0
+    out[4] = force / 50.0
+    out[5] = (x - wall) / 0.05
+    out[6] = f.velocity[i] / 0.5
+    out[7] = (y - obs[9]) / 1e-3
+    out[8] = stiffness
+    out[9] = (obs[8] - m.assumed_wall) / 0.1
+    out[10] = obs[10] / 0.7
+    out[11] = obs[14] / 50.0
+    out[12] = min(obs[18] - f.t_engage[i], 3.0) / 3.0 if contact else 0.0
+    for k in range(prev_action.shape[0]):
+        out[N_BASE_FEATURES + k] = prev_action[k]
+    for k in range(out.shape[0]):
+        out[k] = min(max(out[k], -OBS_CLIP), OBS_CLIP)
+
+
+@njit(cache=True, error_model="numpy")
+def write_features_rows(
+    f: FeatureBatch, arm: ArmBatch, ep: EpisodeBatch, m: ResidualModel, out: np.ndarray
+) -> None:
+    """``write_features`` for every row."""
+    for i in range(out.shape[0]):
+        write_features(f, i, arm.obs[i], ep.prev_action[i], m, out[i])
+
+
+# ------------------------------------------------------------------------------- the schedule
+@njit(cache=True, error_model="numpy")
+def _control_period(
+    i: int, m: ResidualModel, arm: ArmBatch, c: ControllerBatch, f: FeatureBatch,
+    ep: EpisodeBatch,
+) -> None:  # fmt: skip
+    """One 1 ms step of row ``i``: ``TwoLinkWallResidualEnv._run_block``'s loop body."""
+    obs = arm.obs[i]
+    tau1, tau2 = controller_step(
+        obs, m.controller_config, c.state[i], c.rbf_weights[i], c.phi[i], c.work[i], m.centres,
+        m.inverse_width_squared,
+    )  # fmt: skip
+    ep.steps[i] += 1
+    noise_x = 0.0
+    noise_y = 0.0
+    if arm.plant[i, P_NOISE] != 0.0:
+        k = arm.noise_index[i]
+        noise_x = arm.noise[i, k, 0]
+        noise_y = arm.noise[i, k, 1]
+        arm.noise_index[i] = k + 1
+    task = arm.task[i] if arm.has_task[i] else m.no_task
+    code = step_arm(
+        arm.state[i], arm.step_index[i] * m.dt, tau1, tau2, m.torque_limit, arm.plant[i], m.dt,
+        m.substeps, arm.max_speed[i], task, noise_x, noise_y, arm.weights[i], arm.ref[i], obs,
+        arm.aux[i],
+    )  # fmt: skip
+    if code == STATUS_OK:
+        arm.step_index[i] += 1
+    observe_row(f, i, obs, c.state[i, S_MODE], m)
+    force = arm.aux[i, A_FX]
+    fd = obs[14]
+    if f.in_contact[i]:
+        ep.force_cost[i] += min(math.log1p(abs(force - fd) / m.force_scale), m.cost_cap)
+        ep.y_cost[i] += min(math.log1p(abs(obs[5] - obs[9]) / m.y_scale), m.cost_cap)
+        if force <= 0.0 and obs[18] - f.t_engage[i] >= ONSET_GRACE:
+            ep.lost_steps[i] += 1
+    elif ep.engaged[i]:  # contact mode has ended: the release
+        ep.released[i] = True
+    ep.engaged[i] = ep.engaged[i] or f.in_contact[i]
+    if code != STATUS_OK:
+        ep.outcome[i] = DIVERGED
+        ep.inner_status[i] = code
+    elif force > fd + m.force_margin:
+        ep.outcome[i] = FORCE_LIMIT
+    elif ep.lost_steps[i] * m.dt > LOST_CONTACT_TOLERANCE:
+        ep.outcome[i] = LOST_CONTACT
+    elif ep.steps[i] >= m.horizon or (m.end_on_release and ep.released[i]):
+        ep.outcome[i] = TRUNCATED
+
+
+@njit(cache=True, error_model="numpy")
+def apply_neutral(i: int, c: ControllerBatch, ep: EpisodeBatch) -> None:
+    """a = 0 for row ``i``: unit factors, no offset (``ResidualController.apply_neutral``)."""
+    for k in range(N_FACTORS):
+        c.state[i, S_FACTOR_B + k] = 1.0
+    c.state[i, S_FORCE_OFFSET] = 0.0
+    for k in range(ep.prev_action.shape[1]):
+        ep.prev_action[i, k] = 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def advance_row(
+    i: int, m: ResidualModel, arm: ArmBatch, c: ControllerBatch, f: FeatureBatch,
+    ep: EpisodeBatch,
+) -> None:  # fmt: skip
+    """Row ``i``'s agent block, then (scope "contact") a = 0 blocks until contact; resumable."""
+    noisy = arm.plant[i, P_NOISE] != 0.0
+    while True:
+        while ep.block_step[i] < m.agent_period:
+            if noisy and arm.noise_index[i] >= NOISE_BLOCK:
+                ep.paused[i] = True
+                return
+            _control_period(i, m, arm, c, f, ep)
+            ep.block_step[i] += 1
+            if ep.outcome[i] != RUNNING:
+                break
+        ep.reward_force[i] -= m.force_weight * ep.force_cost[i] / m.agent_period
+        ep.reward_y[i] -= m.y_weight * ep.y_cost[i] / m.agent_period
+        ep.force_cost[i] = 0.0
+        ep.y_cost[i] = 0.0
+        ep.block_step[i] = 0
+        if ep.outcome[i] != RUNNING or not m.contact_scope or f.in_contact[i]:
+            ep.paused[i] = False
+            return
+        apply_neutral(i, c, ep)
+
+
+@njit(parallel=True, cache=True, error_model="numpy")
+def _advance_parallel(
+    rows: np.ndarray, m: ResidualModel, arm: ArmBatch, c: ControllerBatch, f: FeatureBatch,
+    ep: EpisodeBatch,
+) -> None:  # fmt: skip
+    for r in prange(rows.shape[0]):
+        advance_row(rows[r], m, arm, c, f, ep)
+
+
+@njit(cache=True, error_model="numpy")
+def _advance_serial(
+    rows: np.ndarray, m: ResidualModel, arm: ArmBatch, c: ControllerBatch, f: FeatureBatch,
+    ep: EpisodeBatch,
+) -> None:  # fmt: skip
+    for r in range(rows.shape[0]):
+        advance_row(rows[r], m, arm, c, f, ep)
+
+
+def advance_rows(
+    rows: np.ndarray, m: ResidualModel, arm: ArmBatch, c: ControllerBatch, f: FeatureBatch,
+    ep: EpisodeBatch,
+) -> None:  # fmt: skip
+    """``advance_row`` for each of ``rows`` (parallel for large batches; the same results)."""
+    kernel = _advance_parallel if rows.shape[0] >= PARALLEL_MIN_ROWS else _advance_serial
+    kernel(rows, m, arm, c, f, ep)
