@@ -178,8 +178,8 @@ class RandomizationConfig:
     Each field is ``None`` (not randomized) or an absolute ``(low, high)`` range:
 
     - ``wall_stiffness`` (N/m): drawn log-uniformly (stiffness spans decades);
-    - ``wall_position`` (m), ``m1``, ``m2`` (kg), ``friction_scale``, ``force_noise_std`` (N):
-      drawn uniformly.
+    - ``wall_position`` (m), ``m1``, ``m2`` (kg), ``friction_scale``, ``force_noise_std`` (N),
+      ``disturbance_scale``: drawn uniformly.
 
     Explicit ``reset(options=...)`` overrides win over randomized values.
     """
@@ -190,12 +190,17 @@ class RandomizationConfig:
     m2: tuple[float, float] | None = None
     friction_scale: tuple[float, float] | None = None
     force_noise_std: tuple[float, float] | None = None
+    disturbance_scale: tuple[float, float] | None = None  # last: earlier fields' draws unchanged
 
     def __post_init__(self) -> None:
         positive = {"wall_stiffness", "m1", "m2"}
         for f in fields(self):
             value = check_range(f.name, getattr(self, f.name), positive=f.name in positive)
-            if value is not None and f.name in ("friction_scale", "force_noise_std"):
+            if value is not None and f.name in (
+                "friction_scale",
+                "force_noise_std",
+                "disturbance_scale",
+            ):
                 check_non_negative(f"{f.name}[0]", value[0])
             object.__setattr__(self, f.name, value)
 

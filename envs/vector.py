@@ -82,7 +82,6 @@ PARALLEL_MIN_ENVS = 16
 assert NOISE_CHUNK % _NOISE_BLOCK == 0
 
 
-
 class ArmBatch(NamedTuple):
     """The per-row plant data of a ``TwoLinkWallVectorEnv`` (views, for kernels built on it).
 

@@ -300,19 +300,24 @@ def test_smoke_training_saves_loads_and_predicts(tmp_path, algo):
     from train import residual
 
     out = tmp_path / algo
-    hp = ["--hp", "n_steps=64", "--hp", "batch_size=64"] if algo == "ppo" else [
+    hp = ["--hp", "n_steps=32", "--hp", "batch_size=64"] if algo == "ppo" else [
         "--hp", "learning_starts=64", "--hp", "batch_size=32", "--hp", "buffer_size=1000"
     ]  # fmt: skip
+    # PPO on the native vector env (the default), SAC on SB3's DummyVecEnv.
+    vec_env = ["--vec-env", "native", "--hp", "n_envs=4"] if algo == "ppo" else []
     common = [
-        "--algo", algo, "--out", str(out), "--vec-env", "dummy", "--no-progress-bar",
-        "--eval-freq", "128", "--eval-episodes", "1", "--checkpoint-freq", "128", "--no-suite-eval",
-        *hp,
+        "--algo", algo, "--out", str(out), "--no-progress-bar", "--eval-freq", "128",
+        "--checkpoint-freq", "128", *vec_env, *hp,
     ]  # fmt: skip
     assert residual.main(["--timesteps", "128", *common]) == 0
     files = ("model.zip", "vecnormalize.pkl", "residual_config.json", "command.txt")
     assert all((out / name).is_file() for name in (*files, "training_curve.png"))
     assert "--timesteps 128" in (out / "command.txt").read_text()
     checkpoint = next((out / "checkpoints").glob(f"{algo}_*_steps.zip"))
+    before = (out / "config.json").read_text()
+    # Another run into the same folder is refused (nothing written); resuming it is not.
+    assert residual.main(["--timesteps", "128", "--seed", "3", *common]) == 2
+    assert (out / "config.json").read_text() == before
     assert residual.main(["--timesteps", "192", "--resume", str(checkpoint), *common]) == 0
 
     policy = ResidualANNPFTICPolicy(out / "model.zip")
@@ -352,3 +357,49 @@ def test_the_initial_actor_is_exactly_annpftic():
         obs = np.random.default_rng(0).normal(size=(8, 18)).astype(np.float32)
         action, _ = model.predict(obs, deterministic=True)
         assert np.array_equal(action, np.zeros((8, 5), np.float32)), algo
+
+
+# ------------------------------------------------------------------- bad options lose nothing
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--hp", "learning_rate=abc"], "learning_rate must be a finite number"),
+        (["--hp", "n_envs=0"], "n_envs must be positive"),
+        (["--hp", "net_arch=5"], "net_arch must be a tuple of positive ints"),
+        (["--torch-threads", "0"], "torch_threads must be a positive integer"),
+        (["--timesteps", "0"], "timesteps must be a positive integer"),
+        (["--out", ""], "out must be a folder path"),
+    ],
+)
+def test_bad_training_options_are_usage_errors_and_touch_nothing(tmp_path, capsys, argv, message):
+    from train import residual
+
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "config.json").write_text("old")
+    code = residual.main(["--out", str(out), "--overwrite", *argv])
+    assert code == 2
+    assert message in capsys.readouterr().err
+    assert (out / "config.json").read_text() == "old"
+    assert sorted(p.name for p in out.iterdir()) == ["config.json"]
+
+
+def test_resume_refuses_another_schedule_or_an_older_target(tmp_path, capsys):
+    import json
+
+    from train import residual
+
+    out = tmp_path / "run"
+    (out / "checkpoints").mkdir(parents=True)
+    checkpoint = out / "checkpoints" / "ppo_4096_steps.zip"
+    checkpoint.write_bytes(b"zip")
+    (out / "checkpoints" / "ppo_vecnormalize_4096_steps.pkl").write_bytes(b"pkl")
+    saved = residual._schedule_record(residual.RunConfig())
+    (out / "residual_config.json").write_text(json.dumps(saved))
+    common = ["--out", str(out), "--resume", str(checkpoint)]
+    assert residual.main([*common, "--agent-period", "10", "--timesteps", "9000"]) == 2
+    assert "agent_period=20" in capsys.readouterr().err
+    assert residual.main([*common, "--algo", "sac", "--timesteps", "9000"]) == 2
+    assert "algo='ppo'" in capsys.readouterr().err
+    assert residual.main([*common, "--timesteps", "4096"]) == 2
+    assert "not beyond the checkpoint's 4096 steps" in capsys.readouterr().err

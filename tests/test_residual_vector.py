@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from gymnasium.vector import AutoresetMode
 
-import envs  # noqa: F401  (registers the envs)
+import envs
 from policies.residual_vector_env import TwoLinkWallResidualVectorEnv
 
 ENV_ID = "envs:TwoLinkWallResidual-v0"
@@ -118,7 +118,7 @@ def test_bad_inputs_raise_clear_errors_and_change_nothing():
     vec = gym.make_vec(ENV_ID, num_envs=2)
     with pytest.raises(gym.error.ResetNeeded):
         vec.step(np.zeros((2, 5)))
-    obs, _ = vec.reset(seed=0)
+    vec.reset(seed=0)
     with pytest.raises(ValueError, match="shape"):
         vec.step(np.zeros((3, 5)))
     with pytest.raises(ValueError, match="finite"):

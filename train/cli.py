@@ -48,7 +48,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     from train import residual
 
-    job = commands.add_parser("train", help="train the residual RL agent (stable-baselines3)")
+    job = commands.add_parser(
+        "train",
+        help="train the residual RL agent (stable-baselines3)",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
     residual.add_arguments(job)
     job.set_defaults(
         func=lambda a: residual.run_from_args(a, "forcetrack " + shlex.join(sys.argv[1:]))

@@ -51,29 +51,29 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from train.dataclass_cli import add_dataclass_arguments, from_namespace
+from train.scenarios import Scenario
+from train.splits import TRAIN_SEED_BASE, TRAINING, VALIDATION, VALIDATION_SEED_BASE
+
 ENV_ID = "envs:TwoLinkWallResidual-v0"
-TRAIN_SEED_BASE = 100_000
-EVAL_SEED_BASE = 900_000
-# The EvalCallback's validation walls: a grid over the randomized ranges that avoids the suite's
-# own values (500 … 20000 N/m, ±1/±2 cm), stiff end included — a few random seeds rarely draw a
-# wall above 16,000 N/m, where a policy is most fragile.
-VALIDATION_WALLS = tuple(
-    {"wall_stiffness": k, "wall_position": x}
-    for k in (700.0, 1400.0, 2800.0, 5600.0, 11000.0, 18000.0)
-    for x in (0.99, 1.01)
-)
 ALGOS = ("ppo", "sac")
+VEC_ENVS = ("native", "dummy", "subproc")
+# Training distributions: "broad" is the study's (``train.splits.TRAINING``); "suite" is the first
+# agent's (Case 1 on the suite's randomized walls, 500–20000 N/m, ±2 cm), kept to reproduce it.
+DISTRIBUTIONS = ("broad", "suite")
 
 
 # ------------------------------------------------------------------------------ hyperparameters
 @dataclass
 class PPOConfig:
     """PPO, from rl-baselines3-zoo's continuous-control entries (e.g. the PyBullet tasks: GAE 0.9
-    –0.95, 10–20 epochs, small initial log-std, no entropy bonus), sized for 2 cores."""
+    –0.95, 10–20 epochs, small initial log-std, no entropy bonus), with zoo's many-env layout
+    (the Isaac/Brax-style entries: many envs × short rollouts, large minibatches) so that one
+    native vector env call and one torch call each cover 64 sub-envs."""
 
-    n_envs: int = 2
-    n_steps: int = 1024  # per env: 2048 agent steps ≈ 13 episodes per update
-    batch_size: int = 256
+    n_envs: int = 64
+    n_steps: int = 64  # per env: 4096 agent steps ≈ 26 episodes per update
+    batch_size: int = 512
     n_epochs: int = 10
     learning_rate: float = 3e-4
     linear_lr: bool = True  # decay to 0 (zoo's "lin_3e-4"): the last policy moves little
@@ -90,18 +90,19 @@ class PPOConfig:
 
 @dataclass
 class SACConfig:
-    """SAC, from rl-baselines3-zoo's continuous-control entries (τ = 0.02, γ = 0.98, updates in
-    bursts of 8); ~60–90 gradient updates/s here, so budget ≈ 100k steps per 30 min."""
+    """SAC, from rl-baselines3-zoo's continuous-control entries (τ = 0.02, γ = 0.98), with several
+    envs per step (the native vector env) and 2 gradient steps per 8 transitions (SAC's cost is
+    its updates, ~1 ms each here, not the env)."""
 
-    n_envs: int = 1
+    n_envs: int = 8
     learning_rate: float = 7.3e-4
     buffer_size: int = 300_000
     batch_size: int = 256
     learning_starts: int = 2_000
     gamma: float = 0.98
     tau: float = 0.02
-    train_freq: int = 8
-    gradient_steps: int = 8
+    train_freq: int = 1  # vector-env steps (of n_envs transitions each) between updates
+    gradient_steps: int = 2
     ent_coef: str = "auto"
     log_std_init: float = -2.0  # initial bias of the actor's log-σ layer
     net_arch: tuple[int, ...] = (256, 256)
@@ -112,101 +113,159 @@ class SACConfig:
 class EnvConfig:
     """How the residual env is built for training (see ``policies.residual_env``)."""
 
-    agent_period: int = 20
-    scope: str = "contact"  # the agent acts only while the outer loop is active
-    end_on_release: bool = True  # nothing the agent does matters after release
-    force_offset_limit: float = 0.0  # N; > 0 adds the force-offset action
-    # Optionally draw the force profile per episode (F_d = mean + amplitude·sin 2t). Off: in
-    # the pilots, (20–80 N, 0–20 N) fixed the agent's extrapolation to 20/80 N tasks but left the
-    # soft-wall and offset sweeps ~10× worse after 600k steps (0.4 vs 0.03 N mean RMS).
-    force_mean_range: tuple[float, float] | None = None
-    force_amplitude_range: tuple[float, float] | None = None
+    agent_period: int = field(default=20, metadata={"help": "1 ms steps per agent step"})
+    scope: str = field(
+        default="contact",
+        metadata={"choices": ("always", "contact"), "help": "when the agent acts"},
+    )
+    end_on_release: bool = field(
+        default=True, metadata={"help": "end the episode at contact release"}
+    )
+    force_offset_limit: float = field(
+        default=0.0, metadata={"help": "N; > 0 adds a force-setpoint offset action"}
+    )
+    distribution: str = field(
+        default="broad",
+        metadata={"choices": DISTRIBUTIONS, "help": "training distribution (train.splits)"},
+    )
+
+    def __post_init__(self) -> None:
+        from policies.residual_env import ResidualEnvSettings
+
+        if self.distribution not in DISTRIBUTIONS:
+            raise ValueError(
+                f"distribution must be one of {DISTRIBUTIONS}, got {self.distribution!r}"
+            )
+        ResidualEnvSettings.split(**self.env_kwargs())  # validates the env's own options
 
     def env_kwargs(self) -> dict[str, Any]:
         from policies.residual import DEFAULT_ACTION
 
         action = dataclasses.replace(DEFAULT_ACTION, force_offset_limit=self.force_offset_limit)
-        return {
+        kwargs: dict[str, Any] = {
             "agent_period": self.agent_period,
             "scope": self.scope,
             "end_on_release": self.end_on_release,
             "action_config": action,
-            "force_mean_range": self.force_mean_range,
-            "force_amplitude_range": self.force_amplitude_range,
         }
+        if self.distribution == "broad":
+            kwargs.update(TRAINING.residual_env_kwargs())
+        return kwargs
+
+
+def _positive(name: str, value: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ValueError(f"{name} must be a positive integer, got {value!r}")
 
 
 @dataclass
 class RunConfig:
-    algo: str = "ppo"
-    timesteps: int = 1_000_000
-    seed: int = 0
-    out: str = "runs/residual"
-    vec_env: str = "dummy"
-    eval_freq: int = 50_000  # agent steps (all envs together)
-    eval_episodes: int = len(VALIDATION_WALLS)
-    checkpoint_freq: int = 100_000
-    resume: str | None = None
-    tensorboard: bool = False
-    progress_bar: bool = True
-    torch_threads: int = 1
-    suite_eval: bool = True
-    hyperparameters: dict[str, Any] = field(default_factory=dict)
+    """One training run (``forcetrack train``): every option, defined once."""
+
+    algo: str = field(default="ppo", metadata={"choices": ALGOS, "help": "the SB3 algorithm"})
+    timesteps: int = field(default=1_200_000, metadata={"help": "total agent steps"})
+    seed: int = field(default=0, metadata={"help": "run seed (envs, torch, SB3)"})
+    out: str = field(default="runs/residual", metadata={"help": "output folder"})
+    overwrite: bool = field(
+        default=False, metadata={"help": "allow writing into a folder holding another run"}
+    )
+    vec_env: str = field(
+        default="native",
+        metadata={"choices": VEC_ENVS, "help": "native: one numba vector env; else SB3's"},
+    )
+    eval_freq: int = field(
+        default=50_000, metadata={"help": "agent steps between validation evaluations"}
+    )
+    checkpoint_freq: int = field(default=100_000, metadata={"help": "agent steps"})
+    resume: str | None = field(
+        default=None, metadata={"help": "a checkpoint (or model.zip) of this run to continue"}
+    )
+    tensorboard: bool = field(default=False, metadata={"help": "log to OUT/tb"})
+    progress_bar: bool = field(default=True, metadata={"help": "show SB3's progress bar"})
+    torch_threads: int = field(default=1, metadata={"help": "torch intra-op threads"})
+    hyperparameters: dict[str, Any] = field(default_factory=dict, metadata={"cli": False})
     env: EnvConfig = field(default_factory=EnvConfig)
+
+    def __post_init__(self) -> None:
+        if self.algo not in ALGOS:
+            raise ValueError(f"algo must be one of {ALGOS}, got {self.algo!r}")
+        if self.vec_env not in VEC_ENVS:
+            raise ValueError(f"vec_env must be one of {VEC_ENVS}, got {self.vec_env!r}")
+        for name in ("timesteps", "eval_freq", "checkpoint_freq", "torch_threads"):
+            _positive(name, getattr(self, name))
+        if not isinstance(self.out, str) or not self.out.strip():
+            raise ValueError(f"out must be a folder path, got {self.out!r}")
+        algo_config(self.algo, self.hyperparameters)  # fail early on a bad override
 
 
 def algo_config(algo: str, overrides: dict[str, Any]) -> PPOConfig | SACConfig:
-    """The algorithm's dataclass with ``overrides`` (``--hp key=value``) applied and checked."""
+    """The algorithm's dataclass with ``overrides`` (``--hp key=value``) applied and checked.
+
+    Each override must have its field's type (an int where the default is an int, a number
+    where it is a float, a tuple of positive ints for ``net_arch``); counts, sizes and rates must
+    be positive. Raises ``ValueError`` naming the hyperparameter.
+    """
     cls = {"ppo": PPOConfig, "sac": SACConfig}[algo]
-    names = {f.name for f in dataclasses.fields(cls)}
-    unknown = set(overrides) - names
+    defaults = {f.name: f.default for f in dataclasses.fields(cls)}
+    unknown = set(overrides) - set(defaults)
     if unknown:
         raise ValueError(
-            f"unknown {algo} hyperparameter(s) {sorted(unknown)}; known: {sorted(names)}"
+            f"unknown {algo} hyperparameter(s) {sorted(unknown)}; known: {sorted(defaults)}"
         )
-    values = dict(overrides)
-    if "net_arch" in values:
-        values["net_arch"] = tuple(values["net_arch"])
+    values = {
+        name: _checked_hyperparameter(name, v, defaults[name]) for name, v in overrides.items()
+    }
     return cls(**values)
+
+
+def _checked_hyperparameter(name: str, value: Any, default: Any) -> Any:
+    def fail(expected: str) -> ValueError:
+        return ValueError(f"hyperparameter {name} must be {expected}, got {value!r}")
+
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise fail("True or False")
+        return value
+    if isinstance(default, tuple):
+        if (
+            not isinstance(value, (tuple, list))
+            or not value
+            or not all(isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in value)
+        ):
+            raise fail("a tuple of positive ints, e.g. (64, 64)")
+        return tuple(value)
+    if name == "ent_coef" and value == "auto":
+        return value
+    if isinstance(default, int):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise fail("an integer")
+    elif isinstance(default, (float, str)):
+        if (
+            isinstance(value, bool)
+            or not isinstance(value, (int, float))
+            or not math.isfinite(value)
+        ):
+            raise fail("a finite number")
+        value = float(value)
+    signed = name in ("log_std_init",)
+    if (not signed and value < 0) or (value == 0 and name in _STRICTLY_POSITIVE):
+        raise fail("positive" if name in _STRICTLY_POSITIVE else "non-negative")
+    return value
+
+
+_STRICTLY_POSITIVE = frozenset(
+    ("n_envs", "n_steps", "batch_size", "n_epochs", "learning_rate", "buffer_size", "train_freq",
+     "gradient_steps", "clip_range", "gamma", "gae_lambda", "tau")
+)  # fmt: skip
 
 
 # ------------------------------------------------------------------------------------- command
 def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """The training options (shared by ``python -m train.residual`` and ``forcetrack train``)."""
-    d = RunConfig()
-    e = EnvConfig()
-    parser.add_argument("--algo", choices=ALGOS, default=d.algo)
-    parser.add_argument("--timesteps", type=int, default=d.timesteps, help="total agent steps")
-    parser.add_argument("--seed", type=int, default=d.seed)
-    parser.add_argument("--out", default=d.out, help="output folder (created)")
-    parser.add_argument("--vec-env", choices=("subproc", "dummy"), default=d.vec_env)
-    parser.add_argument("--eval-freq", type=int, default=d.eval_freq, help="agent steps")
-    parser.add_argument("--eval-episodes", type=int, default=d.eval_episodes)
-    parser.add_argument("--checkpoint-freq", type=int, default=d.checkpoint_freq)
-    parser.add_argument("--resume", default=None, help="a checkpoint (or model.zip) to continue")
-    parser.add_argument("--tensorboard", action="store_true", help="log to OUT/tb")
-    parser.add_argument("--no-progress-bar", action="store_true")
-    parser.add_argument("--torch-threads", type=int, default=d.torch_threads)
-    parser.add_argument(
-        "--no-suite-eval", action="store_true", help="skip the suite sweeps at each evaluation"
-    )
+    add_dataclass_arguments(parser, RunConfig)
     parser.add_argument(
         "--hp", action="append", default=[], metavar="KEY=VALUE",
         help="override a hyperparameter of the algorithm's dataclass, e.g. --hp learning_rate=1e-4",
-    )  # fmt: skip
-    parser.add_argument("--agent-period", type=int, default=e.agent_period)
-    parser.add_argument("--scope", choices=("always", "contact"), default=e.scope)
-    parser.add_argument(
-        "--end-on-release", action=argparse.BooleanOptionalAction, default=e.end_on_release
-    )
-    parser.add_argument("--force-offset-limit", type=float, default=e.force_offset_limit)
-    parser.add_argument(
-        "--force-mean-range", type=float, nargs=2, default=e.force_mean_range,
-        metavar=("LOW", "HIGH"), help="draw each episode's F_d mean (N); default: Case 1's 50 N",
-    )  # fmt: skip
-    parser.add_argument(
-        "--force-amplitude-range", type=float, nargs=2, default=e.force_amplitude_range,
-        metavar=("LOW", "HIGH"), help="draw the amplitude of F_d's 2t sinusoid (N); default: 0",
     )  # fmt: skip
     parser.add_argument(
         "--check-gains", action="store_true",
@@ -229,37 +288,8 @@ def _parse_overrides(items: Sequence[str]) -> dict[str, Any]:
 
 
 def run_config(args: argparse.Namespace) -> RunConfig:
-    """A ``RunConfig`` from parsed arguments (validated)."""
-    if args.timesteps < 1:
-        raise ValueError(f"timesteps must be positive, got {args.timesteps}")
-    if args.eval_freq < 1 or args.checkpoint_freq < 1 or args.eval_episodes < 1:
-        raise ValueError("eval_freq, checkpoint_freq and eval_episodes must be positive")
-    overrides = _parse_overrides(args.hp)
-    algo_config(args.algo, overrides)  # fail early on a bad override
-    return RunConfig(
-        algo=args.algo,
-        timesteps=args.timesteps,
-        seed=args.seed,
-        out=args.out,
-        vec_env=args.vec_env,
-        eval_freq=args.eval_freq,
-        eval_episodes=args.eval_episodes,
-        checkpoint_freq=args.checkpoint_freq,
-        resume=args.resume,
-        tensorboard=args.tensorboard,
-        progress_bar=not args.no_progress_bar,
-        torch_threads=args.torch_threads,
-        suite_eval=not args.no_suite_eval,
-        hyperparameters=overrides,
-        env=EnvConfig(
-            args.agent_period,
-            args.scope,
-            args.end_on_release,
-            args.force_offset_limit,
-            tuple(args.force_mean_range) if args.force_mean_range else None,
-            tuple(args.force_amplitude_range) if args.force_amplitude_range else None,
-        ),
-    )
+    """A validated ``RunConfig`` from parsed arguments."""
+    return from_namespace(RunConfig, args, hyperparameters=_parse_overrides(args.hp))
 
 
 def _provenance(command: str) -> str:
@@ -287,36 +317,74 @@ def _provenance(command: str) -> str:
 
 # -------------------------------------------------------------------------------- environments
 def make_envs(run: RunConfig, n_envs: int, norm_reward: bool, gamma: float):
-    """Training VecEnv (Monitor → VecNormalize) and the held-out evaluation VecEnv."""
-    from stable_baselines3.common.env_util import make_vec_env
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
+    """Training VecEnv (→ VecMonitor/Monitor → VecNormalize) and the validation VecEnv."""
+    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-    out = Path(run.out)
-    kwargs = run.env.env_kwargs()
-    # DummyVecEnv by default: measured 1,150 vs 850 agent steps/s for 2 SubprocVecEnv workers
-    # on this 2-core machine shared with other jobs (the pipes and pickled infos cost more than a
-    # second core gains when one is busy anyway). ``--vec-env subproc`` for an idle machine.
-    cls = SubprocVecEnv if run.vec_env == "subproc" and n_envs > 1 else DummyVecEnv
-    venv = make_vec_env(
-        ENV_ID,
-        n_envs=n_envs,
-        seed=TRAIN_SEED_BASE + 100 * run.seed,
-        monitor_dir=str(_new_monitor_folder(out / "monitor")),
-        env_kwargs=kwargs,
-        vec_env_cls=cls,
-        monitor_kwargs={"info_keywords": ("failure_reason",)},
-    )
+    venv = make_training_venv(run, n_envs)
     venv = VecNormalize(venv, norm_obs=True, norm_reward=norm_reward, clip_obs=10.0, gamma=gamma)
-    eval_env = make_vec_env(
-        ENV_ID,
-        n_envs=1,
-        seed=EVAL_SEED_BASE + run.seed,
-        env_kwargs=kwargs,
-        wrapper_class=CycleResetOptions,
-        wrapper_kwargs={"options": VALIDATION_WALLS},
-    )
+    # The same wrapper chain as training (VecNormalize → VecMonitor → envs): SB3 syncs the
+    # normalization by walking both chains in step.
+    eval_env = VecMonitor(make_validation_venv(run))
     eval_env = VecNormalize(eval_env, training=False, norm_obs=True, norm_reward=False)
     return venv, eval_env
+
+
+def make_validation_venv(run: RunConfig, scenarios: Sequence[Scenario] = VALIDATION) -> Any:
+    """The validation set as one native vector env: sub-env k runs scenario k, seed base + k.
+
+    EvalCallback runs one episode per sub-env (``n_eval_episodes = len(scenarios)``) and the
+    callback re-seeds it before each evaluation, so every evaluation sees the same episodes.
+    """
+    from gymnasium.vector import AutoresetMode
+
+    from train.rollout import per_env_keywords
+    from train.sb3_vec_env import NativeVecEnv
+
+    runs = [(s.env_kwargs, s.options, VALIDATION_SEED_BASE + k) for k, s in enumerate(scenarios)]
+    kwargs = {
+        **run.env.env_kwargs(),
+        "randomization": None,
+        "force_mean_range": None,
+        "force_amplitude_range": None,
+    }
+    vector = gym.make_vec(
+        ENV_ID, num_envs=len(scenarios), autoreset_mode=AutoresetMode.SAME_STEP,
+        **kwargs, **per_env_keywords(runs),
+    )  # fmt: skip
+    venv = NativeVecEnv(vector, info_keys=("failure_reason",))
+    venv.seed(VALIDATION_SEED_BASE)
+    return venv
+
+
+def make_training_venv(run: RunConfig, n_envs: int) -> Any:
+    """The training envs as an SB3 VecEnv with episode monitoring, seeded from ``run.seed``.
+
+    ``native`` (default): one ``TwoLinkWallResidualVectorEnv`` (all sub-envs in one numba call)
+    behind ``train.sb3_vec_env.NativeVecEnv``; ``dummy``/``subproc``: SB3's
+    ``DummyVecEnv``/``SubprocVecEnv`` of single Python envs (the same episodes: sub-env ``i`` is
+    seeded ``TRAIN_SEED_BASE + 100·seed + i`` either way). Then one ``VecMonitor``
+    (``monitor/part<k>/train.monitor.csv``).
+    """
+    from gymnasium.vector import AutoresetMode
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
+
+    from train.sb3_vec_env import NativeVecEnv
+
+    monitor = _new_monitor_folder(Path(run.out) / "monitor")
+    seed = TRAIN_SEED_BASE + 100 * run.seed
+    kwargs = run.env.env_kwargs()
+    if run.vec_env == "native":
+        vector = gym.make_vec(
+            ENV_ID, num_envs=n_envs, autoreset_mode=AutoresetMode.SAME_STEP, **kwargs
+        )
+        venv = NativeVecEnv(vector, info_keys=("failure_reason",))
+        venv.seed(seed)
+    else:
+        cls = SubprocVecEnv if run.vec_env == "subproc" and n_envs > 1 else DummyVecEnv
+        venv = make_vec_env(ENV_ID, n_envs=n_envs, seed=seed, env_kwargs=kwargs, vec_env_cls=cls)
+    monitor.mkdir(parents=True, exist_ok=True)
+    return VecMonitor(venv, filename=str(monitor / "train"), info_keywords=("failure_reason",))
 
 
 class CycleResetOptions(gym.Wrapper):
@@ -437,96 +505,13 @@ def build_model(run: RunConfig, hp: PPOConfig | SACConfig, venv: Any) -> Any:
     return model
 
 
-# ------------------------------------------------------------------------- suite-sweep metrics
-def sweep_scenarios() -> list[Any]:
-    """The suite's stiffness and wall-offset sweeps plus the two nominal cases."""
-    from train.scenarios import DEFAULT_SUITE
+def _schedule_record(run: RunConfig) -> dict[str, Any]:
+    """``residual_config.json``: what ``ResidualANNPFTICPolicy`` needs to run the agent."""
+    from policies.residual import ResidualController
 
-    return [
-        s
-        for s in DEFAULT_SUITE
-        if s.name.startswith(("stiffness_", "wall_offset_", "nominal_case"))
-    ]
-
-
-def suite_metrics(policy: Any, scenarios: Sequence[Any], seed: int = 0) -> dict[str, Any]:
-    """``train.metrics`` of ``policy`` on each scenario, and the aggregates the issue asks for."""
-    from train.metrics import compute_metrics, failed
-    from train.rollout import rollout
-
-    per: dict[str, dict[str, Any]] = {}
-    for scenario in scenarios:
-        traj = rollout(policy, env_kwargs=scenario.env_kwargs, seed=seed, options=scenario.options)
-        m = compute_metrics(traj)
-        per[scenario.name] = {
-            "rms_force_error_N": m["rms_force_error_N"],
-            "overshoot_N": m["overshoot_N"],
-            "settling_time_s": m["settling_time_s"],
-            "failed": failed(m),
-        }
-    sweeps = [v for k, v in per.items() if not k.startswith("nominal")]
-    nominal = [v for k, v in per.items() if k.startswith("nominal")]
-
-    def mean_rms(rows: list[dict[str, Any]]) -> float:
-        values = [r["rms_force_error_N"] for r in rows]
-        return float(np.mean(values)) if values and all(map(math.isfinite, values)) else math.nan
-
-    return {
-        "sweep_mean_rms_force_error_N": mean_rms(sweeps),
-        "sweep_failures": int(sum(r["failed"] for r in sweeps)),
-        "nominal_mean_rms_force_error_N": mean_rms(nominal),
-        "nominal_failures": int(sum(r["failed"] for r in nominal)),
-        "scenarios": per,
-    }
-
-
-def _summary_line(result: dict[str, Any]) -> str:
-    return (
-        f"sweeps mean RMS {result['sweep_mean_rms_force_error_N']:.3f} N, "
-        f"{result['sweep_failures']} failures; nominal mean RMS "
-        f"{result['nominal_mean_rms_force_error_N']:.3f} N, {result['nominal_failures']} failures"
-    )
-
-
-def _make_suite_callback(
-    run: RunConfig, venv: Any, baseline: dict[str, Any] | None, start_steps: int
-):
-    from stable_baselines3.common.callbacks import BaseCallback
-
-    from policies.residual import ResidualANNPFTICPolicy
-
-    class SuiteMetricsCallback(BaseCallback):
-        """After each evaluation: the agent on the suite sweeps, logged and kept for the PNG."""
-
-        def __init__(self) -> None:
-            super().__init__()
-            self.curve: list[dict[str, Any]] = []
-            self.scenarios = sweep_scenarios()
-            previous = Path(run.out) / "suite_curve.json"
-            if run.resume and previous.is_file():  # keep the curve of the run we continue
-                agent = json.loads(previous.read_text()).get("agent") or []
-                self.curve = [c for c in agent if c["timesteps"] <= start_steps]
-
-        def _on_step(self) -> bool:
-            model = self.model
-            policy = ResidualANNPFTICPolicy(
-                lambda obs, det: model.predict(obs, deterministic=det)[0],
-                normalize=venv.normalize_obs,
-                **_schedule(run),
-            )
-            result = suite_metrics(policy, self.scenarios)
-            result["timesteps"] = int(self.num_timesteps)
-            self.curve.append(result)
-            for key in ("sweep_mean_rms_force_error_N", "sweep_failures"):
-                self.logger.record(f"suite/{key}", result[key])
-            for key in ("nominal_mean_rms_force_error_N", "nominal_failures"):
-                self.logger.record(f"suite/{key}", result[key])
-            payload = {"annpftic": baseline, "agent": self.curve}
-            (Path(run.out) / "suite_curve.json").write_text(json.dumps(payload, indent=1))
-            print(f"[{self.num_timesteps} steps] agent: {_summary_line(result)}", flush=True)
-            return True
-
-    return SuiteMetricsCallback()
+    record = ResidualController(**_schedule(run)).to_dict()
+    record["algo"] = run.algo
+    return record
 
 
 def _schedule(run: RunConfig) -> dict[str, Any]:
@@ -539,7 +524,7 @@ def _schedule(run: RunConfig) -> dict[str, Any]:
 
 
 def _make_callbacks(
-    run: RunConfig, n_envs: int, venv: Any, eval_env: Any, baseline: Any, start_steps: int = 0
+    run: RunConfig, n_envs: int, venv: Any, eval_env: Any, start_steps: int = 0
 ) -> list:
     from stable_baselines3.common.callbacks import (
         BaseCallback,
@@ -566,7 +551,7 @@ def _make_callbacks(
 
         def _on_step(self) -> bool:
             if self.eval_freq > 0 and self.n_calls % self.eval_freq == 0:
-                self.eval_env.seed(EVAL_SEED_BASE + run.seed)
+                self.eval_env.seed(VALIDATION_SEED_BASE)
             return super()._on_step()
 
     class FailureLogger(BaseCallback):
@@ -602,14 +587,12 @@ def _make_callbacks(
             venv.save(str(out / "best" / "vecnormalize.pkl"))
             return True
 
-    after_eval = _make_suite_callback(run, venv, baseline, start_steps) if run.suite_eval else None
     per_env = max(1, run.eval_freq // n_envs)  # callbacks count calls = steps per env
     return [
         HeldOutEvalCallback(
             eval_env,
             callback_on_new_best=SaveBestVecNormalize(),
-            callback_after_eval=after_eval,
-            n_eval_episodes=run.eval_episodes,
+            n_eval_episodes=len(VALIDATION),
             eval_freq=per_env,
             log_path=str(out),
             best_model_save_path=str(out / "best"),
@@ -789,11 +772,12 @@ def train(run: RunConfig, command: str) -> dict[str, Any]:
     from stable_baselines3.common.utils import set_random_seed
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from policies import ANNPFTICPolicy
-    from policies.residual import CONFIG_FILE, ResidualController
+    from policies.residual import CONFIG_FILE
 
     hp = algo_config(run.algo, run.hyperparameters)
     out = Path(run.out)
+    schedule = _schedule_record(run)
+    checkpoint = check_output(run, schedule)  # everything is validated before a file is touched
     out.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(run.torch_threads)
     set_random_seed(run.seed)
@@ -801,19 +785,8 @@ def train(run: RunConfig, command: str) -> dict[str, Any]:
     previous = (
         (out / "command.txt").read_text() if run.resume and (out / "command.txt").is_file() else ""
     )
-    (out / "command.txt").write_text(previous + _provenance(command))
-    (out / "config.json").write_text(
-        json.dumps({"run": asdict(run), "hyperparameters": asdict(hp)}, indent=1, default=str)
-    )
     venv, eval_env = make_envs(run, hp.n_envs, hp.norm_reward, hp.gamma)
-    schedule = ResidualController(**_schedule(run)).to_dict()
-    schedule["algo"] = run.algo
-    (out / CONFIG_FILE).write_text(json.dumps(schedule, indent=1))
-
-    if run.resume:
-        checkpoint = Path(run.resume)
-        if not checkpoint.is_file():
-            raise ValueError(f"resume checkpoint {checkpoint} does not exist")
+    if checkpoint is not None:
         stats = VecNormalize.load(str(_vecnormalize_for(checkpoint)), venv.venv)
         stats.training = True
         venv = stats
@@ -827,25 +800,34 @@ def train(run: RunConfig, command: str) -> dict[str, Any]:
             buffer = checkpoint.with_name(f"{name}.pkl")
             if buffer.is_file():
                 model.load_replay_buffer(str(buffer))
-        remaining = max(0, run.timesteps - model.num_timesteps)
+        remaining = run.timesteps - model.num_timesteps
         print(f"resuming from {checkpoint} at {model.num_timesteps} steps; {remaining} to go")
     else:
         model = build_model(run, hp, venv)
         remaining = run.timesteps
+    write_atomic(out / "command.txt", previous + _provenance(command))
+    write_atomic(
+        out / "config.json",
+        json.dumps({"run": asdict(run), "hyperparameters": asdict(hp)}, indent=1, default=str),
+    )
+    write_atomic(out / CONFIG_FILE, json.dumps(schedule, indent=1))
 
-    baseline = suite_metrics(ANNPFTICPolicy(), sweep_scenarios()) if run.suite_eval else None
-    if baseline is not None:
-        print(f"ANNPFTIC: {_summary_line(baseline)}", flush=True)
-    callbacks = _make_callbacks(run, hp.n_envs, venv, eval_env, baseline, model.num_timesteps)
+    callbacks = _make_callbacks(run, hp.n_envs, venv, eval_env, model.num_timesteps)
     start = time.perf_counter()
     steps_before = model.num_timesteps
-    model.learn(
-        total_timesteps=remaining,
-        callback=callbacks,
-        progress_bar=run.progress_bar,
-        reset_num_timesteps=not run.resume,
-        tb_log_name=run.algo,
-    )
+    try:
+        model.learn(
+            total_timesteps=remaining,
+            callback=callbacks,
+            progress_bar=run.progress_bar,
+            reset_num_timesteps=not run.resume,
+            tb_log_name=run.algo,
+        )
+    except KeyboardInterrupt:
+        saved = _save_interrupted(model, venv, out)
+        print(f"\ninterrupted at {model.num_timesteps} steps; saved {saved} and its "
+              f"VecNormalize next to it: continue with --resume {saved}", flush=True)  # fmt: skip
+        raise
     elapsed = time.perf_counter() - start
     model.save(str(out / "final_model.zip"))
     venv.save(str(out / "final_vecnormalize.pkl"))
@@ -855,12 +837,85 @@ def train(run: RunConfig, command: str) -> dict[str, Any]:
         "agent_steps_per_s": round((model.num_timesteps - steps_before) / max(elapsed, 1e-9), 1),
         **_release(out),
     }
-    (out / "train_summary.json").write_text(json.dumps(summary, indent=1))
+    write_atomic(out / "train_summary.json", json.dumps(summary, indent=1))
     plot_training_curve(out)
     venv.close()
     eval_env.close()
     print(f"saved {out / 'model.zip'}: {summary}")
     return summary
+
+
+RUN_MARKERS = ("config.json", "model.zip", "residual_config.json")
+
+
+def check_output(run: RunConfig, schedule: dict[str, Any]) -> Path | None:
+    """Refuse what would lose or mix up data; return the checkpoint to resume, if any.
+
+    - ``out`` must not be a file, and a folder holding another run (``RUN_MARKERS``) is only
+      written into with ``--resume`` (the same run) or ``--overwrite``;
+    - a resumed checkpoint must exist, belong to the same algorithm, agent period, scope and
+      action layout as the run's saved ``residual_config.json``, and be behind ``timesteps``.
+    """
+    from policies.residual import CONFIG_FILE
+
+    out = Path(run.out)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"out {out} exists and is not a folder")
+    holds_run = out.is_dir() and any((out / name).exists() for name in RUN_MARKERS)
+    if holds_run and not (run.resume or run.overwrite):
+        raise ValueError(
+            f"out {out} holds another run; pass --overwrite to replace it or --resume CHECKPOINT "
+            "to continue it"
+        )
+    if not run.resume:
+        return None
+    checkpoint = Path(run.resume)
+    if not checkpoint.is_file():
+        raise ValueError(f"resume checkpoint {checkpoint} does not exist")
+    saved_file = out / CONFIG_FILE
+    if saved_file.is_file():
+        saved = json.loads(saved_file.read_text())
+        wanted = json.loads(json.dumps(schedule))  # tuples as lists, as saved
+        for key in ("algo", "agent_period", "scope", "action"):
+            if key in saved and saved[key] != wanted[key]:
+                raise ValueError(
+                    f"--resume: the run in {out} has {key}={saved[key]!r}, this command "
+                    f"{key}={schedule[key]!r}"
+                )
+    steps = _checkpoint_steps(checkpoint)
+    if steps is not None and steps >= run.timesteps:
+        raise ValueError(
+            f"--timesteps {run.timesteps} is not beyond the checkpoint's {steps} steps: nothing "
+            "to train (and the run's newer model.zip would be replaced by an older one)"
+        )
+    _vecnormalize_for(checkpoint)  # its statistics must be there too
+    return checkpoint
+
+
+def _checkpoint_steps(checkpoint: Path) -> int | None:
+    """The step count in a CheckpointCallback name (``ppo_1200000_steps.zip``), else None."""
+    parts = checkpoint.stem.split("_")
+    if len(parts) >= 3 and parts[-1] == "steps" and parts[-2].isdigit():
+        return int(parts[-2])
+    return None
+
+
+def _save_interrupted(model: Any, venv: Any, out: Path) -> Path:
+    folder = out / "checkpoints"
+    folder.mkdir(parents=True, exist_ok=True)
+    name = f"{type(model).__name__.lower()}_{model.num_timesteps}_steps"
+    model.save(str(folder / f"{name}.zip"))
+    venv.save(
+        str(folder / f"{type(model).__name__.lower()}_vecnormalize_{model.num_timesteps}_steps.pkl")
+    )
+    return folder / f"{name}.zip"
+
+
+def write_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file and a rename (never half written)."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text)
+    tmp.replace(path)
 
 
 def _release(out: Path) -> dict[str, Any]:
@@ -891,26 +946,43 @@ def _release(out: Path) -> dict[str, Any]:
     return {"released": "final"}
 
 
-def run_from_args(args: argparse.Namespace, command: str | None = None) -> int:
+def run_from_args(
+    args: argparse.Namespace, command: str | None = None, prog: str = "forcetrack train"
+) -> int:
     """Run what parsed ``add_arguments`` options ask for (for ``forcetrack train``).
 
-    ``command`` is recorded in ``command.txt``; by default the process's own command line.
+    ``command`` is recorded in ``command.txt``; by default the process's own command line. A bad
+    option or output folder is reported as ``prog: error: ...`` with exit status 2, before any
+    file is written.
     """
     if args.check_gains:
         return 0 if check_gains(args.seed) else 1
-    run = run_config(args)
+    try:
+        run = run_config(args)
+        check_output(run, _schedule_record(run))
+    except ValueError as error:
+        print(f"{prog}: error: {error}", file=sys.stderr)
+        return 2
     if command is None:
         command = shlex.join([Path(sys.argv[0]).name, *sys.argv[1:]])
     train(run, command)
     return 0
 
 
+def build_parser(prog: str = "python -m train.residual") -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog=prog,
+        description=__doc__.split("\n")[0],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    return add_arguments(parser)
+
+
 def main(argv: Sequence[str] | None = None, prog: str = "python -m train.residual") -> int:
     """``python -m train.residual [options]``; ``prog`` is the command name recorded."""
-    parser = add_arguments(argparse.ArgumentParser(prog=prog, description=__doc__.split("\n")[0]))
-    args = parser.parse_args(argv)
+    args = build_parser(prog).parse_args(argv)
     argv_list = list(sys.argv[1:] if argv is None else argv)
-    return run_from_args(args, shlex.join([*shlex.split(prog), *argv_list]))
+    return run_from_args(args, shlex.join([*shlex.split(prog), *argv_list]), prog)
 
 
 if __name__ == "__main__":

@@ -135,7 +135,7 @@ def rollout(
     return _trajectory(rows[:k], saturated[:k], terminated, info.get("termination_reason"), wall)
 
 
-def _per_env_keywords(runs: Sequence[tuple[dict[str, Any], dict[str, Any], int]]) -> dict:
+def per_env_keywords(runs: Sequence[tuple[dict[str, Any], dict[str, Any], int]]) -> dict:
     """One constructor keyword list per key for the vector env, from (env_kwargs, options) pairs.
 
     Reset options and constructor keywords mean the same for a first episode, so both become
@@ -157,7 +157,7 @@ def rollout_batch(
     ``policy.predict`` gets the whole (n, 19) batch each step (one controller per row).
     """
     n = len(runs)
-    vector = gym.make_vec("envs:TwoLinkWall-v0", num_envs=n, **_per_env_keywords(runs))
+    vector = gym.make_vec("envs:TwoLinkWall-v0", num_envs=n, **per_env_keywords(runs))
     obs, _ = vector.reset(seed=[seed for _, _, seed in runs])
     walls = vector.unwrapped.plant_parameters[:, P_XE]  # this episode's (randomized) walls
     if hasattr(policy, "reset"):
