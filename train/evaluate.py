@@ -38,8 +38,9 @@ from policies import AFTICPolicy, ANNPFTICConfig, ANNPFTICPolicy, PIDImpedanceGa
 from train.metrics import FAILURE_FLAGS, compute_metrics, failed
 from train.rollout import Policy, Trajectory, rollout, rollout_batch
 from train.scenarios import DEFAULT_SUITE, NOMINAL_WALL, SUITES, Scenario, get_suite
+from train.splits import TEST_SEED_BASE
 
-EVAL_SEED_BASE = 1000
+EVAL_SEED_BASE = TEST_SEED_BASE  # 1000: never a training, tuning or validation seed
 
 # Metrics reported in the summary: (key, column title, format).
 SUMMARY_METRICS = (
@@ -58,11 +59,20 @@ def _retuned() -> Policy:
     return ANNPFTICPolicy(ANNPFTICConfig(outer=gains))
 
 
+def _tuned() -> Policy:
+    """ANNPFTIC with the best constant factors in the residual box, tuned by Optuna on the
+    training distribution (``train.tune_baseline``; gains in ``results/annpftic_tuned.json``)."""
+    from train.tune_baseline import load_tuned_gains
+
+    return ANNPFTICPolicy(ANNPFTICConfig(outer=load_tuned_gains()))
+
+
 def _classical(name: str) -> Callable[[], Policy]:
     builders: dict[str, Callable[[], Policy]] = {
         "annpftic": ANNPFTICPolicy,
         "annpftic-literal": lambda: ANNPFTICPolicy(literal=True),
         "annpftic-retuned": _retuned,
+        "annpftic-tuned": _tuned,
         "aftic": AFTICPolicy,
     }
     try:
@@ -122,7 +132,7 @@ def run_batch(jobs: Sequence[Job]) -> list[dict[str, Any]]:
     return [_scored(job, traj) for job, traj in zip(jobs, trajectories, strict=True)]
 
 
-BACKENDS = ("auto", "vector", "processes")
+BACKENDS = ("auto", "vector", "processes", "ray")
 
 
 def evaluate(
@@ -132,6 +142,7 @@ def evaluate(
     workers: int | None = None,
     progress: bool = True,
     backend: str = "auto",
+    seed_base: int = EVAL_SEED_BASE,
 ) -> list[dict[str, Any]]:
     """Every policy on every scenario and seed; returns one metrics dict per run.
 
@@ -146,7 +157,9 @@ def evaluate(
         build_policy(spec)
     if backend == "vector" and any(_is_model(spec) for spec in policies):
         raise ValueError("the vector backend runs classical policies only; use processes")
-    jobs = [Job(p, s, EVAL_SEED_BASE + k) for p in policies for s in suite for k in range(seeds)]
+    jobs = [Job(p, s, seed_base + k) for p in policies for s in suite for k in range(seeds)]
+    if backend == "ray":
+        return run_with_ray(jobs, workers, progress)
     batched = {
         spec
         for spec in policies
@@ -176,6 +189,49 @@ def evaluate(
                 results[i] = result
                 bar.update()
     bar.close()
+    return [results[i] for i in range(len(jobs))]
+
+
+def run_with_ray(
+    jobs: Sequence[Job], workers: int | None = None, progress: bool = True
+) -> list[dict[str, Any]]:
+    """The jobs as Ray tasks: a classical policy's jobs in ``workers`` batches (one native
+    vector env each), every SB3-model job alone. Joins a running Ray if there is one (e.g.
+    ``ray.init(address=...)`` before), else starts a local one on ``workers`` CPUs."""
+    import ray
+
+    from train.sweep import TRIAL_ENV
+
+    workers = workers or os.cpu_count() or 1
+    started = not ray.is_initialized()
+    if started:
+        ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False,
+                 runtime_env={"env_vars": TRIAL_ENV})  # fmt: skip
+    try:
+        batch_task = ray.remote(num_cpus=1)(run_batch)
+        job_task = ray.remote(num_cpus=1)(run_job)
+        pending: dict[Any, list[int]] = {}
+        for spec in dict.fromkeys(job.policy for job in jobs):
+            mine = [i for i, job in enumerate(jobs) if job.policy == spec]
+            if _is_model(spec):
+                pending.update({job_task.remote(jobs[i]): [i] for i in mine})
+                continue
+            for chunk in np.array_split(np.array(mine), min(workers, len(mine))):
+                ids = chunk.tolist()
+                pending[batch_task.remote([jobs[i] for i in ids])] = ids
+        results: dict[int, dict[str, Any]] = {}
+        with tqdm(total=len(jobs), disable=not progress, desc="rollouts (ray)") as bar:
+            while pending:
+                done, _ = ray.wait(list(pending), num_returns=1)
+                ids = pending.pop(done[0])
+                value = ray.get(done[0])
+                for i, result in zip(ids, value if isinstance(value, list) else [value],
+                                     strict=True):  # fmt: skip
+                    results[i] = result
+                bar.update(len(ids))
+    finally:
+        if started:
+            ray.shutdown()
     return [results[i] for i in range(len(jobs))]
 
 

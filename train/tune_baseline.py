@@ -1,0 +1,212 @@
+"""``annpftic-tuned``: the best *constant* gain factors in the residual gain box, by Optuna.
+
+    forcetrack sweep baseline --trials 96            # Optuna TPE trials as Ray Tune trials
+    python -m train.tune_baseline --trials 96        # the same search with plain Optuna
+
+The baseline a residual agent must beat. The agent may set the factors (B, K, K_p, K_i, K_d) of
+ANNPFTIC's outer loop anew every 20 ms from what it observes; this baseline holds one set for
+every wall. Both search the same box (``policies.residual.ResidualActionConfig``: a ∈ [−1, 1]^5,
+g_i = r_i^{a_i}) and both are tuned on the training distribution only (``train.splits``):
+
+- **objective**: the mean, over ``EPISODES_PER_TRIAL`` = 48 fixed draws of the training
+  distribution (seeds ``TUNING_SEED_BASE + k``), of the episode's RMS force error, a failed
+  episode (``train.metrics.failed``) counting ``FAILURE_COST`` = 10 N — the study's headline
+  metric, so the baseline is as strong as possible on what it is scored on;
+- **search**: Optuna's multivariate TPE sampler, ``TRIALS`` = 96 trials seeded 0 (the first
+  trial is a = 0, plain ANNPFTIC). Budget: 96 × 48 episodes × 10 s ≈ 46,000 s of simulated time,
+  the same order as one RL run (1.2 M agent steps ≈ 7,700 episodes of ≈ 6.3 s);
+- **validation**: the best factors on the validation set (``train.splits.VALIDATION``), next to
+  plain ANNPFTIC; the test set is never looked at.
+
+The result is data, ``results/annpftic_tuned.json`` (``forcetrack evaluate --policy
+annpftic-tuned`` and ``train.evaluate.build_policy`` read it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from policies import ANNPFTICConfig, ANNPFTICPolicy, PIDImpedanceGains
+from policies.residual import DEFAULT_ACTION, GAIN_NAMES, parse_residual_action
+from train.metrics import compute_metrics, failed
+from train.rollout import rollout_batch
+from train.scenarios import NOMINAL_WALL, Scenario
+from train.splits import TRAINING, TUNING_SEED_BASE, VALIDATION, VALIDATION_SEED_BASE
+
+EPISODES_PER_TRIAL = 48
+TRIALS = 96
+FAILURE_COST = 10.0  # N: a failed episode costs more than any RMS error of a held contact
+TUNED_GAINS_FILE = Path("results/annpftic_tuned.json")
+_BASE = PIDImpedanceGains()
+
+
+def tuned_gains(action: Sequence[float]) -> PIDImpedanceGains:
+    """§5's outer-loop gains times the factors of a residual action (the box's map)."""
+    factors, _ = parse_residual_action(np.asarray(action, dtype=np.float64), DEFAULT_ACTION)
+    values = {name: getattr(_BASE, name) * float(f) for name, f in zip(
+        ("B", "K", "Kp", "Ki", "Kd"), factors, strict=True)}  # fmt: skip
+    return PIDImpedanceGains(M=_BASE.M, **values)
+
+
+def constant_gain_policy(action: Sequence[float]) -> ANNPFTICPolicy:
+    return ANNPFTICPolicy(ANNPFTICConfig(outer=tuned_gains(action)))
+
+
+def tuning_sample(n: int = EPISODES_PER_TRIAL) -> list[tuple[dict[str, Any], dict[str, Any], int]]:
+    """``n`` fixed training-distribution episodes as ``rollout_batch`` runs."""
+    rng = np.random.default_rng(TUNING_SEED_BASE)
+    return [({}, TRAINING.sample(rng), TUNING_SEED_BASE + k) for k in range(n)]
+
+
+def episode_costs(
+    policy: ANNPFTICPolicy, runs: Sequence[tuple[dict[str, Any], dict[str, Any], int]]
+) -> list[dict[str, Any]]:
+    """Metrics of each run (one batch), with ``cost`` = RMS force error or ``FAILURE_COST``."""
+    scored = []
+    for traj in rollout_batch(policy, runs):
+        m = compute_metrics(traj, task_wall=NOMINAL_WALL)
+        rms = m["rms_force_error_N"]
+        bad = failed(m) or not math.isfinite(rms)
+        scored.append({**m, "cost": FAILURE_COST if bad else min(rms, FAILURE_COST)})
+    return scored
+
+
+def objective(action: Sequence[float], runs: Sequence[Any] | None = None) -> float:
+    """The tuning objective: mean episode cost of constant factors ``action`` (lower is better)."""
+    costs = episode_costs(constant_gain_policy(action), runs or tuning_sample())
+    return float(np.mean([c["cost"] for c in costs]))
+
+
+def validation_report(action: Sequence[float], scenarios: Sequence[Scenario] = VALIDATION):
+    runs = [(s.env_kwargs, s.options, VALIDATION_SEED_BASE) for s in scenarios]
+    scored = episode_costs(constant_gain_policy(action), runs)
+    return {
+        "mean_rms_force_error_N": float(np.mean([c["rms_force_error_N"] for c in scored])),
+        "mean_cost_N": float(np.mean([c["cost"] for c in scored])),
+        "failures": int(sum(failed(c) for c in scored)),
+        "episodes": len(scored),
+    }
+
+
+@dataclass(frozen=True)
+class TuningResult:
+    action: tuple[float, ...]
+    training_cost: float
+    trials: int
+    history: tuple[float, ...]  # objective of each trial, in order
+    wall_time_s: float
+
+    def to_dict(self) -> dict[str, Any]:
+        factors, _ = parse_residual_action(np.asarray(self.action), DEFAULT_ACTION)
+        gains = tuned_gains(self.action)
+        return {
+            "method": "Optuna TPESampler(multivariate=True, seed=0) over a in [-1, 1]^5",
+            "objective": (
+                f"mean over {EPISODES_PER_TRIAL} training-distribution episodes of the RMS force "
+                f"error, a failure counting {FAILURE_COST} N"
+            ),
+            "action": list(self.action),
+            "factors": dict(zip(GAIN_NAMES, map(float, factors), strict=True)),
+            "gains": {k: getattr(gains, k) for k in ("M", "B", "K", "Kp", "Ki", "Kd")},
+            "training_cost_N": self.training_cost,
+            "plain_annpftic_training_cost_N": self.history[0] if self.history else None,
+            "trials": self.trials,
+            "episodes_per_trial": EPISODES_PER_TRIAL,
+            "wall_time_s": round(self.wall_time_s, 1),
+            "validation": validation_report(self.action),
+            "plain_annpftic_validation": validation_report([0.0] * 5),
+        }
+
+
+def search_space() -> dict[str, Any]:
+    """One uniform dimension per gain factor's action entry (for Optuna and Ray Tune alike)."""
+    return {f"a_{name}": (-1.0, 1.0) for name in GAIN_NAMES}
+
+
+def action_of(params: dict[str, float]) -> tuple[float, ...]:
+    return tuple(float(params[f"a_{name}"]) for name in GAIN_NAMES)
+
+
+def tune_with_optuna(trials: int = TRIALS, seed: int = 0) -> TuningResult:
+    """The search with plain Optuna in this process (Ray Tune runs the same trials: ``sweep``)."""
+    import optuna
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    runs = tuning_sample()
+    sampler = optuna.samplers.TPESampler(seed=seed, multivariate=True)
+    study = optuna.create_study(direction="minimize", sampler=sampler)
+    study.enqueue_trial({f"a_{name}": 0.0 for name in GAIN_NAMES})  # plain ANNPFTIC first
+    start = time.perf_counter()
+
+    def run_trial(trial: Any) -> float:
+        params = {k: trial.suggest_float(k, *bounds) for k, bounds in search_space().items()}
+        return objective(action_of(params), runs)
+
+    study.optimize(run_trial, n_trials=trials)
+    return TuningResult(
+        action_of(study.best_params),
+        float(study.best_value),
+        trials,
+        tuple(float(t.value) for t in study.trials),
+        time.perf_counter() - start,
+    )
+
+
+def load_tuned_gains(path: str | Path = TUNED_GAINS_FILE) -> PIDImpedanceGains:
+    """The committed gains of ``annpftic-tuned``; a clear error if the file is missing or bad."""
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+        gains = data["gains"]
+        return PIDImpedanceGains(**{k: float(gains[k]) for k in ("M", "B", "K", "Kp", "Ki", "Kd")})
+    except FileNotFoundError:
+        raise ValueError(
+            f"{path} not found: run `forcetrack sweep baseline` (or python -m "
+            "train.tune_baseline) to tune annpftic-tuned"
+        ) from None
+    except (json.JSONDecodeError, KeyError, TypeError, ValueError) as error:
+        raise ValueError(f"{path} is not a tuned-gains file: {error}") from None
+
+
+def write_result(result: TuningResult, out: Path) -> dict[str, Any]:
+    payload = result.to_dict()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.name}.tmp")
+    tmp.write_text(json.dumps(payload, indent=1) + "\n")
+    tmp.replace(out)
+    return payload
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m train.tune_baseline",
+        description=__doc__.split("\n")[0],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    parser.add_argument("--trials", type=int, default=TRIALS, help="Optuna trials")
+    parser.add_argument("--seed", type=int, default=0, help="sampler seed")
+    parser.add_argument("--out", default="runs/annpftic_tuned.json", help="result file")
+    args = parser.parse_args(argv)
+    if args.trials < 1:
+        parser.error(f"--trials must be positive, got {args.trials}")
+    out = Path(args.out)
+    if out.exists() and not out.is_file():
+        parser.error(f"--out {out} exists and is not a file")
+    result = tune_with_optuna(args.trials, args.seed)
+    payload = write_result(result, out)
+    print(json.dumps({k: payload[k] for k in ("factors", "training_cost_N", "validation")}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
