@@ -1,4 +1,5 @@
-"""Classical force-tracking controllers as policy objects: ANNPFTIC and its AFTIC baseline."""
+"""Classical force-tracking controllers as policy objects: ANNPFTIC, its AFTIC baseline, and
+ANNPFTIC variants for unknown walls (``annpftic-ee``, ``annpftic-robust``)."""
 
 from policies.config import (
     AdaptationConfig,
@@ -17,10 +18,13 @@ from policies.policy import (
     ANNPFTICConfig,
     ANNPFTICEstimatorPolicy,
     ANNPFTICPolicy,
+    ANNPFTICRobustConfig,
+    ANNPFTICRobustPolicy,
     ControllerTrace,
     ImpedancePolicy,
 )
 from policies.rbf import RBFConfig
+from policies.robust import RobustConfig
 from policies.wall_estimator import WallEstimatorConfig
 
 __all__ = [
@@ -30,6 +34,8 @@ __all__ = [
     "ANNPFTICConfig",
     "ANNPFTICEstimatorPolicy",
     "ANNPFTICPolicy",
+    "ANNPFTICRobustConfig",
+    "ANNPFTICRobustPolicy",
     "AdaptationConfig",
     "ContactLogicConfig",
     "ControllerConfig",
@@ -41,5 +47,6 @@ __all__ = [
     "NominalModel",
     "PIDImpedanceGains",
     "RBFConfig",
+    "RobustConfig",
     "WallEstimatorConfig",
 ]

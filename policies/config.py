@@ -14,6 +14,7 @@ import numpy as np
 
 from envs.config import check_finite, check_non_negative, check_positive, check_vector
 from policies.rbf import RBFConfig
+from policies.robust import RobustConfig
 from policies.wall_estimator import N_WALL_CONFIG, WallEstimatorConfig
 
 
@@ -230,8 +231,16 @@ OUTER_AFTIC = 1
     C_USE_ESTIMATOR,
     C_BLEND_TIME,
     C_SCHEDULE_GAINS,
+    C_ROBUST,  # 1.0: annpftic-robust (``RobustConfig``); the C_R_* slots below are its tuning
+    C_R_SCHEDULE_EXP,
+    C_R_ESTIMATOR_DELAY,
+    C_R_THETA_FREEZE,
+    C_R_THETA_CONTACT,
+    C_R_APPROACH_BAND,
+    C_R_APPROACH_SPEED,
+    C_R_APPROACH_DECEL,
     C_ESTIMATOR,  # first of the N_WALL_CONFIG entries of the wall estimator's configuration
-) = range(43)
+) = range(51)
 N_CONFIG = C_ESTIMATOR + N_WALL_CONFIG
 
 
@@ -246,6 +255,7 @@ class ControllerConfig:
     nominal: NominalModel = field(default_factory=NominalModel)
     environment: EnvironmentModel = field(default_factory=EnvironmentModel)
     estimation: EnvironmentEstimation | None = None
+    robust: RobustConfig | None = None
     dt: float = 0.001
 
     def __post_init__(self) -> None:
@@ -257,11 +267,17 @@ class ControllerConfig:
             "nominal": NominalModel,
             "environment": EnvironmentModel,
             "estimation": (EnvironmentEstimation, type(None)),
+            "robust": (RobustConfig, type(None)),
         }
         for name, kind in expected.items():
             if not isinstance(getattr(self, name), kind):
                 raise ValueError(f"{name} has the wrong type: {type(getattr(self, name)).__name__}")
         check_positive("dt", self.dt)
+        if self.robust is not None:
+            if self.estimation is not None:
+                raise ValueError("robust and estimation are exclusive (robust has its estimator)")
+            if not isinstance(self.outer, PIDImpedanceGains) or self.outer.Ki <= 0.0:
+                raise ValueError("robust needs the PID-impedance outer loop with impedance.Ki > 0")
 
     def replace(self, **changes: object) -> ControllerConfig:
         """A copy with some top-level fields replaced (``dataclasses.replace``)."""
@@ -316,4 +332,16 @@ class ControllerConfig:
             c[C_BLEND_TIME] = self.estimation.blend_time
             c[C_SCHEDULE_GAINS] = float(self.estimation.schedule_gains)
             c[C_ESTIMATOR:] = self.estimation.estimator.to_array()
+        if self.robust is not None:
+            r = self.robust
+            c[C_USE_ESTIMATOR] = c[C_ROBUST] = 1.0
+            c[C_BLEND_TIME] = r.blend_time
+            c[C_R_SCHEDULE_EXP] = r.schedule_exponent
+            c[C_R_ESTIMATOR_DELAY] = r.estimator_delay
+            c[C_R_THETA_FREEZE] = r.theta_freeze_time
+            c[C_R_THETA_CONTACT] = r.theta_contact_gain
+            c[C_R_APPROACH_BAND] = r.approach_band
+            c[C_R_APPROACH_SPEED] = r.approach_speed
+            c[C_R_APPROACH_DECEL] = r.approach_deceleration
+            c[C_ESTIMATOR:] = r.estimator.to_array()
         return c

@@ -52,9 +52,17 @@ from policies.config import (
     C_MODEL_USE,
     C_ONSET_RATE,
     C_OUTER,
+    C_R_APPROACH_BAND,
+    C_R_APPROACH_DECEL,
+    C_R_APPROACH_SPEED,
+    C_R_ESTIMATOR_DELAY,
+    C_R_SCHEDULE_EXP,
+    C_R_THETA_CONTACT,
+    C_R_THETA_FREEZE,
     C_RELEASE_MARGIN,
     C_RELEASE_TIME,
     C_RHO,
+    C_ROBUST,
     C_SCHEDULE_GAINS,
     C_THETA0_1,
     C_THETA0_2,
@@ -80,6 +88,7 @@ from policies.impedance import (
 from policies.inner_loop import N_INNER_OUT, O_EX1, O_EX2, O_R1, O_R2, inner_loop_torque
 from policies.modes import CONTACT, FREE, RELEASE, path_clear_of_wall, should_engage, should_release
 from policies.rbf import rbf_update
+from policies.robust import approach_governor, bumpless_shift, stiffness_schedule, wall_target
 from policies.wall_estimator import (
     N_WALL_CONFIG,
     N_WALL_STATE,
@@ -130,8 +139,11 @@ from policies.wall_estimator import (
     S_WALL_K,  # the wall the outer loop inverts: the assumed one, or the blended estimate
     S_WALL_B,
     S_WALL_X,
+    S_GOV_ACTIVE,  # annpftic-robust's approach governor: active flag, x command and its rate
+    S_GOV_X,
+    S_GOV_V,
     S_ESTIMATOR,  # first of the N_WALL_STATE entries of the wall estimator's state
-) = range(41)
+) = range(44)
 N_STATE = S_ESTIMATOR + N_WALL_STATE
 N_FACTORS = 5  # B, K, K_p, K_i, K_d multipliers (residual RL); 1.0 = the configured gains
 
@@ -174,6 +186,11 @@ def _pid_gains(cfg: np.ndarray, st: np.ndarray):
         kp *= c
         ki *= c
         kd *= min(c, 1.0)
+    elif cfg[C_ROBUST] != 0.0:
+        c = stiffness_schedule(cfg[C_KE], st[S_WALL_K], cfg[C_R_SCHEDULE_EXP])
+        kp *= c
+        ki *= c
+        kd *= min(c, 1.0)
     return cfg[C_IMP_M], cfg[C_IMP_B] * st[S_FACTOR_B], cfg[C_IMP_K] * st[S_FACTOR_K], kp, ki, kd
 
 
@@ -190,6 +207,33 @@ def update_wall_estimate(cfg: np.ndarray, st: np.ndarray, obs: np.ndarray) -> No
         st[S_WALL_K] += alpha * (stiffness - st[S_WALL_K])
         st[S_WALL_B] += alpha * (damping - st[S_WALL_B])
         st[S_WALL_X] += alpha * (position - st[S_WALL_X])
+
+
+@njit(cache=True, error_model="numpy")
+def update_wall_estimate_robust(
+    cfg: np.ndarray, st: np.ndarray, obs: np.ndarray, t: float, force: float, dforce: float
+) -> None:
+    """annpftic-robust: feed the estimator (not during the impact), blend a ready estimate into
+    S_WALL_*, and move the outer loop's states so that X_c stays continuous (R3)."""
+    est = st[S_ESTIMATOR : S_ESTIMATOR + N_WALL_STATE]
+    ecfg = cfg[C_ESTIMATOR : C_ESTIMATOR + N_WALL_CONFIG]
+    if t - st[S_T_ENGAGE] >= cfg[C_R_ESTIMATOR_DELAY]:
+        j11, j12, _, _ = jacobian(obs[0], obs[1], st[S_THETA1], st[S_THETA2])
+        dx = j11 * obs[2] + j12 * obs[3]
+        wall_estimator_update(est, ecfg, obs[4], dx, obs[6], True, ecfg[0])
+    stiffness, damping, position, ready = wall_estimator_values(est, ecfg)
+    if not ready:
+        return
+    _, _, k, _, ki_old, _ = _pid_gains(cfg, st)
+    xf_old, _ = wall_target(force, dforce, st[S_WALL_K], st[S_WALL_B], st[S_WALL_X])
+    alpha = cfg[C_DT] / (cfg[C_BLEND_TIME] + cfg[C_DT])
+    st[S_WALL_K] += alpha * (stiffness - st[S_WALL_K])
+    st[S_WALL_B] += alpha * (damping - st[S_WALL_B])
+    st[S_WALL_X] += alpha * (position - st[S_WALL_X])
+    _, _, k, _, ki_new, _ = _pid_gains(cfg, st)
+    xf_new, _ = wall_target(force, dforce, st[S_WALL_K], st[S_WALL_B], st[S_WALL_X])
+    st[S_ETA] *= ki_old / ki_new  # the scheduled K_i: keep K_i·η, the integral force
+    st[S_XI], st[S_ETA] = bumpless_shift(st[S_XI], st[S_ETA], xf_new - xf_old, k, ki_new)
 
 
 @njit(cache=True, error_model="numpy")
@@ -227,8 +271,11 @@ def engage_contact(
             st[S_XF] = xe  # eq. (30)'s filter at rest before contact; X_c jumps to it
             return
         force, dforce = desired_force(cfg, st, fd, dfd, t)
-        st[S_XF] = environment_inverse_quasi_steady(force, dforce, ke, be, xe)
-        dxf, _ = environment_inverse_rates(st[S_XF], force, dforce, ke, be, xe)
+        if cfg[C_ROBUST] != 0.0:
+            st[S_XF], dxf = wall_target(force, dforce, ke, be, xe)
+        else:
+            st[S_XF] = environment_inverse_quasi_steady(force, dforce, ke, be, xe)
+            dxf, _ = environment_inverse_rates(st[S_XF], force, dforce, ke, be, xe)
         st[S_XI] = xc - st[S_XF]
         st[S_DXI] = dxc - dxf
     else:
@@ -243,12 +290,17 @@ def contact_command(cfg: np.ndarray, st: np.ndarray, force: float, dforce: float
     if cfg[C_OUTER] == OUTER_PID_IMPEDANCE:
         m, b, k, kp, ki, kd = _pid_gains(cfg, st)
         ke, be, xe = st[S_WALL_K], st[S_WALL_B], st[S_WALL_X]
-        dxf, ddxf = environment_inverse_rates(st[S_XF], force, dforce, ke, be, xe)
+        if cfg[C_ROBUST] != 0.0:
+            xf, dxf = wall_target(force, dforce, ke, be, xe)
+            ddxf = 0.0  # F̈_d* is not observed; the PID part absorbs it
+        else:
+            xf = st[S_XF]
+            dxf, ddxf = environment_inverse_rates(xf, force, dforce, ke, be, xe)
         ddxi = pid_impedance_acceleration(
             st[S_UF], force - measured, st[S_XI], st[S_DXI], st[S_ETA], cfg[C_WF],
             m, b, k, kp, ki, kd,
         )  # fmt: skip
-        return st[S_XF] + st[S_XI], dxf + st[S_DXI], ddxf + ddxi
+        return xf + st[S_XI], dxf + st[S_DXI], ddxf + ddxi
     dd = aftic_acceleration(st[S_UF], st[S_AF_DXC], st[S_AF_PHI], cfg[C_AF_M], cfg[C_AF_B])
     return st[S_AF_XC], st[S_AF_DXC], dd
 
@@ -266,14 +318,40 @@ def advance_outer_loop(
         st[S_UF], st[S_XI], st[S_DXI], st[S_ETA] = pid_impedance_step(
             st[S_UF], st[S_XI], st[S_DXI], st[S_ETA], u0, dforce, wf, m, b, k, kp, ki, kd, h
         )
-        st[S_XF] = environment_inverse_step(
-            st[S_XF], force, dforce, st[S_WALL_K], st[S_WALL_B], st[S_WALL_X], h
-        )
+        if cfg[C_ROBUST] != 0.0:  # X_f is algebraic (R2): recorded, not integrated
+            st[S_XF], _ = wall_target(force, dforce, st[S_WALL_K], st[S_WALL_B], st[S_WALL_X])
+        else:
+            st[S_XF] = environment_inverse_step(
+                st[S_XF], force, dforce, st[S_WALL_K], st[S_WALL_B], st[S_WALL_X], h
+            )
     else:
         st[S_UF], st[S_AF_XC], st[S_AF_DXC], st[S_AF_PHI] = aftic_step(
             st[S_UF], st[S_AF_XC], st[S_AF_DXC], st[S_AF_PHI], u0, dforce, wf,
             cfg[C_AF_M], cfg[C_AF_B], cfg[C_AF_ETA], h,
         )  # fmt: skip
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def theta_gain_in_contact(cfg: np.ndarray, since_engage: float) -> float:
+    """annpftic-robust: Γ_θ's multiplier in contact: 0 during the impact and the onset (the
+    force transient would drive θ̂ away), ``theta_contact_gain`` afterwards."""
+    return 0.0 if since_engage < cfg[C_R_THETA_FREEZE] else cfg[C_R_THETA_CONTACT]
+
+
+@njit(cache=True, error_model="numpy")
+def governed_command(cfg: np.ndarray, st: np.ndarray, xc: float, dxc: float, ddxc: float):
+    """annpftic-robust's x command in free space through the approach governor (R4, R5); in the
+    other modes the governor just follows the command (so it leaves it bumplessly)."""
+    if st[S_MODE] != FREE:
+        st[S_GOV_ACTIVE], st[S_GOV_X], st[S_GOV_V] = 0.0, xc, dxc
+        return xc, dxc, ddxc
+    band = cfg[C_R_APPROACH_BAND]
+    x, v, a, st[S_GOV_X], st[S_GOV_V], active = approach_governor(
+        st[S_GOV_ACTIVE] != 0.0, st[S_GOV_X], st[S_GOV_V], xc, dxc, ddxc, cfg[C_XE] - band,
+        cfg[C_R_APPROACH_SPEED], cfg[C_R_APPROACH_DECEL], band, cfg[C_DT],
+    )  # fmt: skip
+    st[S_GOV_ACTIVE] = 1.0 if active else 0.0
+    return x, v, a
 
 
 @njit(cache=True, error_model="numpy")
@@ -308,6 +386,9 @@ def controller_step(
         xc, dxc, ddxc = xd + d, dxd + v, ddxd + a
         if t - st[S_T_RELEASE] >= cfg[C_RELEASE_TIME]:
             st[S_MODE] = FREE
+    robust = cfg[C_ROBUST] != 0.0
+    if robust:
+        xc, dxc, ddxc = governed_command(cfg, st, xc, dxc, ddxc)
     if st[S_MODE] != CONTACT:
         if path_clear_of_wall(xd, xe, cfg[C_ENGAGE_MARGIN]):
             st[S_ARMED] = 1.0
@@ -318,9 +399,11 @@ def controller_step(
             engage_contact(cfg, st, obs, t, fd, dfd, xc, dxc)
     force, dforce = fd, dfd
     if st[S_MODE] == CONTACT:
-        if cfg[C_USE_ESTIMATOR] != 0.0:
+        force, dforce = desired_force(cfg, st, fd, dfd, t)  # independent of the wall estimate
+        if robust:
+            update_wall_estimate_robust(cfg, st, obs, t, force, dforce)
+        elif cfg[C_USE_ESTIMATOR] != 0.0:
             update_wall_estimate(cfg, st, obs)
-        force, dforce = desired_force(cfg, st, fd, dfd, t)
         xc, dxc, ddxc = contact_command(cfg, st, force, dforce, obs[6])
         if should_release(xd, dxd, xe, cfg[C_RELEASE_MARGIN]):
             st[S_MODE] = RELEASE
@@ -337,10 +420,12 @@ def controller_step(
 
     r1, r2 = work[O_R1], work[O_R2]
     rbf_update(weights, phi, r1, r2, cfg[C_GAMMA_W], dt)
+    gamma_theta = cfg[C_GAMMA_THETA]
+    if robust and st[S_MODE] == CONTACT:
+        gamma_theta *= theta_gain_in_contact(cfg, t - st[S_T_ENGAGE])
     update_theta(
         theta, obs[0], obs[1], obs[2], obs[3], obs[6], obs[7], work[O_EX1], work[O_EX2], r1, r2,
-        cfg[C_LP] + cfg[C_LAM] * cfg[C_LV], cfg[C_GAMMA_THETA], cfg[C_THETA_LO], cfg[C_THETA_HI],
-        dt,
+        cfg[C_LP] + cfg[C_LAM] * cfg[C_LV], gamma_theta, cfg[C_THETA_LO], cfg[C_THETA_HI], dt,
     )  # fmt: skip
     if st[S_MODE] == CONTACT:
         advance_outer_loop(cfg, st, force, dforce, obs[6])

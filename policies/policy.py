@@ -51,6 +51,7 @@ from policies.controller import (
     controller_step,
 )
 from policies.inner_loop import N_INNER_OUT
+from policies.robust import RobustConfig
 
 
 @dataclass
@@ -244,6 +245,36 @@ class ANNPFTICEstimatorPolicy(ANNPFTICPolicy):
     ) -> None:
         config = config or ANNPFTICConfig()
         super().__init__(config.replace(estimation=estimation or EnvironmentEstimation()))
+
+
+def _robust_gains() -> PIDImpedanceGains:
+    # annpftic-retuned's gains (B×2, K/4, K_p×1.5, K_i×400, K_d/2 of §5) at the nominal wall;
+    # the stiffness schedule (R1) moves K_p, K_i, K_d from there.
+    return PIDImpedanceGains(B=140.0, K=82.5, Kp=12.0, Ki=10.0, Kd=0.25)
+
+
+@dataclass(frozen=True)
+class ANNPFTICRobustConfig(ControllerConfig):
+    """``annpftic-robust``: ANNPFTIC with the retuned gains and ``RobustConfig`` (see
+    ``policies.robust``). Its prior is §5's nominal arm and the nominal wall (2000 N/m at 1 m)."""
+
+    outer: PIDImpedanceGains = field(default_factory=_robust_gains)
+    robust: RobustConfig | None = field(default_factory=RobustConfig)
+
+
+class ANNPFTICRobustPolicy(ANNPFTICPolicy):
+    """``annpftic-robust``: force tracking on walls it does not know (``policies.robust``).
+
+    ANNPFTIC's structure and inner loop; the outer loop inverts an online wall estimate with
+    bumpless transfer, schedules its gains on K̂_e, protects θ̂ and the estimator from the impact,
+    and bounds the approach speed near the expected wall.
+    """
+
+    def __init__(self, config: ControllerConfig | None = None) -> None:
+        config = config or ANNPFTICRobustConfig()
+        if config.robust is None:
+            raise ValueError("ANNPFTICRobustPolicy needs config.robust (a RobustConfig)")
+        super().__init__(config)
 
 
 class AFTICPolicy(ImpedancePolicy):

@@ -34,7 +34,13 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from policies import AFTICPolicy, ANNPFTICConfig, ANNPFTICPolicy, PIDImpedanceGains
+from policies import (
+    AFTICPolicy,
+    ANNPFTICConfig,
+    ANNPFTICPolicy,
+    ANNPFTICRobustPolicy,
+    PIDImpedanceGains,
+)
 from train.metrics import FAILURE_FLAGS, compute_metrics, failed
 from train.rollout import Policy, Trajectory, rollout, rollout_batch
 from train.scenarios import DEFAULT_SUITE, NOMINAL_WALL, SUITES, Scenario, get_suite
@@ -64,6 +70,7 @@ def _classical(name: str) -> Callable[[], Policy]:
         "annpftic-literal": lambda: ANNPFTICPolicy(literal=True),
         "annpftic-retuned": _retuned,
         "aftic": AFTICPolicy,
+        "annpftic-robust": ANNPFTICRobustPolicy,
     }
     try:
         from policies import ANNPFTICEstimatorPolicy
@@ -345,8 +352,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--policy",
         nargs="+",
         default=["annpftic", "aftic"],
-        help="names (annpftic, aftic, annpftic-ee, annpftic-literal, annpftic-retuned) or SB3 "
-        "model .zip paths",
+        help="names (annpftic, aftic, annpftic-ee, annpftic-literal, annpftic-retuned, "
+        "annpftic-robust) or SB3 model .zip paths",
     )
     parser.add_argument("--suite", default="default", choices=sorted(SUITES))
     parser.add_argument("--seeds", type=int, default=5)

@@ -5,6 +5,11 @@ A scenario is data: constructor keywords for ``TwoLinkWall-v0`` (``env_kwargs``)
 1 m, K_e = 2000 N/m, §5's nominal arm), so every scenario that changes the true plant is a model
 mismatch for them. To add one, append a ``Scenario`` to ``DEFAULT_SUITE`` (or build your own list
 and pass it to ``train.evaluate.evaluate``).
+
+``wide`` (issue 13) is a 100× range of unknown walls: K_e ∈ {300 … 30,000} N/m × offsets
+{−2, 0, +2} cm × Case 1/2, plus σ = 0.5 N noise and F_d = 20 / 80 N on a few rows (41 scenarios).
+``tuning`` is the same design on *other* walls (400 … 25,000 N/m, ±1.5 cm): ``annpftic-robust``
+was tuned there only, so ``wide`` scores it on walls it was never tuned on.
 """
 
 from __future__ import annotations
@@ -80,15 +85,112 @@ DEFAULT_SUITE: tuple[Scenario, ...] = (
     ),
 )
 
+# ---------------------------------------------------------------------- the wide group
+# A 100× range of walls no controller is told about (issue 13): every stiffness × offset × case,
+# then σ = 0.5 N sensor noise and F_d = 20 / 80 N on a few of them. One table of env options.
+WIDE_STIFFNESS = (300.0, 1000.0, 3000.0, 10000.0, 30000.0)
+WIDE_OFFSETS_CM = (-2.0, 0.0, 2.0)
+WIDE_CASES = (1, 2)
+WIDE_NOISE_STD = 0.5
+# (K_e, offset cm, case) of the rows repeated with σ = 0.5 N noise, and of those with F_d = 20, 80.
+WIDE_NOISY = ((300.0, 0.0, 1), (3000.0, 0.0, 1), (30000.0, 0.0, 1), (1000.0, 2.0, 2),
+              (10000.0, -2.0, 2))  # fmt: skip
+WIDE_FORCES = ((300.0, 0.0), (3000.0, -2.0), (30000.0, 0.0))
+WIDE_FORCE_LEVELS = (20.0, 80.0)
+
+# The walls annpftic-robust was tuned on (never the wide group's values): other stiffnesses,
+# ±1.5 cm, the same cases, noise and force levels. Kept here so the tuning is repeatable.
+TUNING_STIFFNESS = (400.0, 1500.0, 5000.0, 15000.0, 25000.0)
+TUNING_OFFSETS_CM = (-1.5, 0.0, 1.5)
+TUNING_NOISY = ((400.0, 0.0, 1), (5000.0, 1.5, 2), (25000.0, 0.0, 1), (1500.0, -1.5, 2))
+TUNING_FORCES = ((400.0, 1.5), (25000.0, -1.5), (5000.0, 0.0))
+
+
+def wall_scenario(
+    stiffness: float,
+    offset_cm: float,
+    case: int = 1,
+    noise_std: float = 0.0,
+    force_mean: float | None = None,
+    prefix: str = "wide",
+) -> Scenario:
+    """One unknown wall: true K_e, offset from the assumed 1 m, Case 1/2 (or a constant F_d of
+    ``force_mean`` N), σ of the force-sensor noise. Noisy rows carry ``_noise`` in their name.
+    Only the noise-free Case 1 rows at F_d = 50 N are placed on the sweep plots (their axes are
+    stiffness and offset; the plots show the mean and range over the rows sharing a value)."""
+    options: dict[str, Any] = {
+        "wall_stiffness": stiffness,
+        "wall_position": NOMINAL_WALL + offset_cm / 100.0,
+    }
+    name = f"{prefix}_k{stiffness:g}_{offset_cm:+g}cm"
+    text = f"K_e = {stiffness:g} N/m, wall at {NOMINAL_WALL + offset_cm / 100:.3f} m"
+    if force_mean is None:
+        options["case"] = case
+        name += f"_case{case}"
+        text += f", Case {case}"
+    else:
+        options["task"] = SinusoidalTask(force_mean=force_mean)
+        name += f"_fd{force_mean:g}"
+        text += f", F_d = {force_mean:g} N"
+    if noise_std > 0.0:
+        options["force_noise_std"] = noise_std
+        name += f"_noise{noise_std:g}"
+        text += f", σ = {noise_std:g} N noise"
+    plotted = noise_std == 0.0 and force_mean is None and case == 1
+    return Scenario(
+        name,
+        options=options,
+        sweep="wall_stiffness" if plotted else None,
+        value=stiffness if plotted else None,
+        description=text,
+    )
+
+
+def wall_group(
+    stiffness: tuple[float, ...],
+    offsets_cm: tuple[float, ...],
+    noisy: tuple[tuple[float, float, int], ...],
+    forces: tuple[tuple[float, float], ...],
+    prefix: str,
+) -> tuple[Scenario, ...]:
+    """Every stiffness × offset × case, then the noisy rows and the F_d = 20 / 80 N rows."""
+    grid = [
+        wall_scenario(k, cm, case, prefix=prefix)
+        for k in stiffness
+        for cm in offsets_cm
+        for case in WIDE_CASES
+    ]
+    grid += [wall_scenario(k, cm, case, WIDE_NOISE_STD, prefix=prefix) for k, cm, case in noisy]
+    grid += [
+        wall_scenario(k, cm, force_mean=f, prefix=prefix)
+        for k, cm in forces
+        for f in WIDE_FORCE_LEVELS
+    ]
+    return tuple(grid)
+
+
+WIDE_SUITE = wall_group(WIDE_STIFFNESS, WIDE_OFFSETS_CM, WIDE_NOISY, WIDE_FORCES, "wide")
+TUNING_SUITE = wall_group(
+    TUNING_STIFFNESS, TUNING_OFFSETS_CM, TUNING_NOISY, TUNING_FORCES, "tuning"
+)
+
+
+def is_noisy(scenario: Scenario) -> bool:
+    """The scenario has force-sensor noise (its runs are scored against the noisy targets)."""
+    return float(scenario.options.get("force_noise_std", 0.0)) > 0.0
+
+
 SUITES: dict[str, tuple[Scenario, ...]] = {
     "default": DEFAULT_SUITE,
     "nominal": DEFAULT_SUITE[:2],
     "tiny": (DEFAULT_SUITE[0], _stiffness(5000.0)),
+    "wide": WIDE_SUITE,
+    "tuning": TUNING_SUITE,
 }
 
 
 def get_suite(name: str) -> tuple[Scenario, ...]:
-    """A suite by name (``default``, ``nominal``, ``tiny``)."""
+    """A suite by name (``default``, ``nominal``, ``tiny``, ``wide``, ``tuning``)."""
     if name not in SUITES:
         raise ValueError(f"unknown suite {name!r}; known: {sorted(SUITES)}")
     return SUITES[name]
