@@ -233,14 +233,16 @@ OUTER_AFTIC = 1
     C_SCHEDULE_GAINS,
     C_ROBUST,  # 1.0: annpftic-robust (``RobustConfig``); the C_R_* slots below are its tuning
     C_R_SCHEDULE_EXP,
+    C_R_SCHEDULE_EXP_I,
     C_R_ESTIMATOR_DELAY,
     C_R_THETA_FREEZE,
     C_R_THETA_CONTACT,
     C_R_APPROACH_BAND,
     C_R_APPROACH_SPEED,
     C_R_APPROACH_DECEL,
+    C_R_FEEDTHROUGH_FILTER,
     C_ESTIMATOR,  # first of the N_WALL_CONFIG entries of the wall estimator's configuration
-) = range(51)
+) = range(53)
 N_CONFIG = C_ESTIMATOR + N_WALL_CONFIG
 
 
@@ -337,11 +339,13 @@ class ControllerConfig:
             c[C_USE_ESTIMATOR] = c[C_ROBUST] = 1.0
             c[C_BLEND_TIME] = r.blend_time
             c[C_R_SCHEDULE_EXP] = r.schedule_exponent
+            c[C_R_SCHEDULE_EXP_I] = r.integral_schedule_exponent
             c[C_R_ESTIMATOR_DELAY] = r.estimator_delay
             c[C_R_THETA_FREEZE] = r.theta_freeze_time
             c[C_R_THETA_CONTACT] = r.theta_contact_gain
             c[C_R_APPROACH_BAND] = r.approach_band
             c[C_R_APPROACH_SPEED] = r.approach_speed
             c[C_R_APPROACH_DECEL] = r.approach_deceleration
+            c[C_R_FEEDTHROUGH_FILTER] = r.feedthrough_filter_frequency
             c[C_ESTIMATOR:] = r.estimator.to_array()
         return c

@@ -56,7 +56,9 @@ from policies.config import (
     C_R_APPROACH_DECEL,
     C_R_APPROACH_SPEED,
     C_R_ESTIMATOR_DELAY,
+    C_R_FEEDTHROUGH_FILTER,
     C_R_SCHEDULE_EXP,
+    C_R_SCHEDULE_EXP_I,
     C_R_THETA_CONTACT,
     C_R_THETA_FREEZE,
     C_RELEASE_MARGIN,
@@ -88,7 +90,13 @@ from policies.impedance import (
 from policies.inner_loop import N_INNER_OUT, O_EX1, O_EX2, O_R1, O_R2, inner_loop_torque
 from policies.modes import CONTACT, FREE, RELEASE, path_clear_of_wall, should_engage, should_release
 from policies.rbf import rbf_update
-from policies.robust import approach_governor, bumpless_shift, stiffness_schedule, wall_target
+from policies.robust import (
+    approach_governor,
+    bumpless_shift,
+    feedthrough_force,
+    stiffness_schedule,
+    wall_target,
+)
 from policies.wall_estimator import (
     N_WALL_CONFIG,
     N_WALL_STATE,
@@ -142,8 +150,10 @@ from policies.wall_estimator import (
     S_GOV_ACTIVE,  # annpftic-robust's approach governor: active flag, x command and its rate
     S_GOV_X,
     S_GOV_V,
+    S_FEED_FX,  # annpftic-robust: the low-passed force the inner loop feeds through (R6)
+    S_FEED_FY,
     S_ESTIMATOR,  # first of the N_WALL_STATE entries of the wall estimator's state
-) = range(44)
+) = range(46)
 N_STATE = S_ESTIMATOR + N_WALL_STATE
 N_FACTORS = 5  # B, K, K_p, K_i, K_d multipliers (residual RL); 1.0 = the configured gains
 
@@ -189,7 +199,7 @@ def _pid_gains(cfg: np.ndarray, st: np.ndarray):
     elif cfg[C_ROBUST] != 0.0:
         c = stiffness_schedule(cfg[C_KE], st[S_WALL_K], cfg[C_R_SCHEDULE_EXP])
         kp *= c
-        ki *= c
+        ki *= stiffness_schedule(cfg[C_KE], st[S_WALL_K], cfg[C_R_SCHEDULE_EXP_I])
         kd *= min(c, 1.0)
     return cfg[C_IMP_M], cfg[C_IMP_B] * st[S_FACTOR_B], cfg[C_IMP_K] * st[S_FACTOR_K], kp, ki, kd
 
@@ -412,8 +422,15 @@ def controller_step(
             st[S_RELEASE_D0], st[S_RELEASE_V0], st[S_RELEASE_A0] = xc - xd, dxc - dxd, ddxc - ddxd
 
     theta = st[S_THETA1 : S_THETA2 + 1]
+    inner_obs = obs
+    if robust:
+        inner_obs = obs.copy()  # the inner loop and θ̂ see the low-passed force (R6)
+        w = cfg[C_R_FEEDTHROUGH_FILTER]
+        st[S_FEED_FX] = feedthrough_force(st[S_FEED_FX], obs[6], w, dt)
+        st[S_FEED_FY] = feedthrough_force(st[S_FEED_FY], obs[7], w, dt)
+        inner_obs[6], inner_obs[7] = st[S_FEED_FX], st[S_FEED_FY]
     tau1, tau2 = inner_loop_torque(
-        obs, xc, obs[9], dxc, obs[11], ddxc, obs[13], theta, weights, centres,
+        inner_obs, xc, obs[9], dxc, obs[11], ddxc, obs[13], theta, weights, centres,
         inverse_width_squared, phi, cfg[C_LP], cfg[C_LV], cfg[C_LAM], cfg[C_RHO], cfg[C_BL],
         cfg[C_MODEL_USE : C_MODEL_USE + 6], work,
     )  # fmt: skip
@@ -424,8 +441,8 @@ def controller_step(
     if robust and st[S_MODE] == CONTACT:
         gamma_theta *= theta_gain_in_contact(cfg, t - st[S_T_ENGAGE])
     update_theta(
-        theta, obs[0], obs[1], obs[2], obs[3], obs[6], obs[7], work[O_EX1], work[O_EX2], r1, r2,
-        cfg[C_LP] + cfg[C_LAM] * cfg[C_LV], gamma_theta, cfg[C_THETA_LO], cfg[C_THETA_HI], dt,
+        theta, obs[0], obs[1], obs[2], obs[3], inner_obs[6], inner_obs[7], work[O_EX1],
+        work[O_EX2], r1, r2, cfg[C_LP] + cfg[C_LAM] * cfg[C_LV], gamma_theta, cfg[C_THETA_LO], cfg[C_THETA_HI], dt,
     )  # fmt: skip
     if st[S_MODE] == CONTACT:
         advance_outer_loop(cfg, st, force, dforce, obs[6])

@@ -24,7 +24,8 @@ class RobustConfig:
 
     - ``estimator``: the RLS wall estimator (``policies.wall_estimator``).
     - ``blend_time`` (s): time constant with which a ready estimate enters the controller.
-    - ``schedule_exponent`` p ≥ 0: K_p, K_i × c and K_d × min(1, c), c = (K_e,nominal/K̂_e)^p.
+    - ``schedule_exponent`` p ≥ 0: K_p × c and K_d × min(1, c), c = (K_e,nominal/K̂_e)^p;
+      ``integral_schedule_exponent`` p_i: K_i × (K_e,nominal/K̂_e)^p_i.
     - ``estimator_delay`` (s): contact samples of the first instants after engagement (the impact)
       are not given to the estimator.
     - ``theta_freeze_time`` (s): θ̂ (adaptive Jacobian) is frozen for this long after engagement;
@@ -32,17 +33,21 @@ class RobustConfig:
     - ``approach_band`` (m; 0 = off), ``approach_speed`` (m/s), ``approach_deceleration``
       (m/s²): the approach governor, the x command's speed bound from ``approach_band`` before
       the nominal wall on, reached with a braking curve of the given deceleration.
+    - ``feedthrough_filter_frequency`` (rad/s; 0 = raw): the measured force the inner loop feeds
+      through (Ĵᵀ·F_e in eq. 58) and θ̂'s law (64) use is low-passed at this frequency.
     """
 
     estimator: WallEstimatorConfig = field(default_factory=_robust_estimator)
     blend_time: float = 0.03
     schedule_exponent: float = 1.0
+    integral_schedule_exponent: float = 0.5
     estimator_delay: float = 0.0
     theta_freeze_time: float = 0.3
     theta_contact_gain: float = 1.0
     approach_band: float = 0.03
     approach_speed: float = 0.1
     approach_deceleration: float = 5.0
+    feedthrough_filter_frequency: float = 50.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.estimator, WallEstimatorConfig):
@@ -51,12 +56,14 @@ class RobustConfig:
             )
         check_non_negative("robust.blend_time", self.blend_time)
         check_non_negative("robust.schedule_exponent", self.schedule_exponent)
+        check_non_negative("robust.integral_schedule_exponent", self.integral_schedule_exponent)
         check_non_negative("robust.estimator_delay", self.estimator_delay)
         check_non_negative("robust.theta_freeze_time", self.theta_freeze_time)
         check_non_negative("robust.theta_contact_gain", self.theta_contact_gain)
         check_non_negative("robust.approach_band", self.approach_band)
         check_positive("robust.approach_speed", self.approach_speed)
         check_positive("robust.approach_deceleration", self.approach_deceleration)
+        check_non_negative("robust.feedthrough_filter_frequency", self.feedthrough_filter_frequency)
 
 
 # ---------------------------------------------------------------------- the equations
@@ -96,6 +103,16 @@ def approach_speed_limit(
         return math.inf
     gap = start - x
     return math.sqrt(speed * speed + 2.0 * deceleration * gap) if gap > 0.0 else speed
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def feedthrough_force(filtered: float, measured: float, frequency: float, dt: float) -> float:
+    """(R6) The force the inner loop feeds through: F̄̇ = ω_t(F_e − F̄) (exact for a held input);
+    ω_t = 0 passes F_e unchanged. Sensor noise fed through Ĵᵀ·F_e moves the arm, and a stiff
+    wall turns each micrometre into newtons."""
+    if frequency <= 0.0:
+        return measured
+    return measured + (filtered - measured) * math.exp(-frequency * dt)
 
 
 GOVERNOR_FREQUENCY = 50.0  # rad/s: the governed command's return to the path (critically damped)
