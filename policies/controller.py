@@ -442,7 +442,8 @@ def controller_step(
         gamma_theta *= theta_gain_in_contact(cfg, t - st[S_T_ENGAGE])
     update_theta(
         theta, obs[0], obs[1], obs[2], obs[3], inner_obs[6], inner_obs[7], work[O_EX1],
-        work[O_EX2], r1, r2, cfg[C_LP] + cfg[C_LAM] * cfg[C_LV], gamma_theta, cfg[C_THETA_LO], cfg[C_THETA_HI], dt,
+        work[O_EX2], r1, r2, cfg[C_LP] + cfg[C_LAM] * cfg[C_LV], gamma_theta, cfg[C_THETA_LO],
+        cfg[C_THETA_HI], dt,
     )  # fmt: skip
     if st[S_MODE] == CONTACT:
         advance_outer_loop(cfg, st, force, dforce, obs[6])
