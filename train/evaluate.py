@@ -269,6 +269,58 @@ def markdown_summary(rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+def _spread(groups: list[list[dict[str, Any]]], metric: str) -> tuple[np.ndarray, ...]:
+    """Per plotted value: the mean of the scenario means and the error bars below / above it
+    (± std over seeds for a single scenario, the range of the scenario means for several)."""
+    mean, low, high = [], [], []
+    for group in groups:
+        means = np.array([r[f"{metric}_mean"] for r in group])
+        centre = float(np.mean(means))
+        if len(group) == 1:
+            std = group[0][f"{metric}_std"]
+            spread = (std, std)
+        else:
+            spread = (centre - float(np.min(means)), float(np.max(means)) - centre)
+        mean.append(centre)
+        low.append(spread[0])
+        high.append(spread[1])
+    return np.array(mean), np.array(low), np.array(high)
+
+
+def wall_overview(runs: list[dict[str, Any]], suite: Sequence[Scenario]) -> str:
+    """Per policy, over every run of the suite (issue 13's targets): median and worst RMS force
+    error without noise, worst with noise, worst overshoot, y RMS and peak torque, failures."""
+    noisy = {s.name for s in suite if s.noisy}
+    lines = [
+        "| policy | median RMS e_F, noise-free [N] | worst RMS e_F, noise-free [N] | worst RMS "
+        "e_F, σ = 0.5 N [N] | worst overshoot % | worst RMS e_y [mm] | worst peak τ after 0.5 s "
+        "[N·m] | failed runs |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+
+    def stat(values: list[float], reduce: Callable[..., Any]) -> str:
+        finite = [v for v in values if math.isfinite(v)]
+        return "—" if not finite else f"{reduce(finite):.3g}"
+
+    for policy in dict.fromkeys(r["policy"] for r in runs):
+        mine = [r for r in runs if r["policy"] == policy]
+        clean = [r["rms_force_error_N"] for r in mine if r["scenario"] not in noisy]
+        dirty = [r["rms_force_error_N"] for r in mine if r["scenario"] in noisy]
+        # A failed run's metrics may be nan: count it as infinitely bad in the worst cases.
+        cells = [
+            policy_label(policy),
+            stat(clean, np.median),
+            stat(clean, max),
+            stat(dirty, max),
+            stat([r["overshoot_pct"] for r in mine], max),
+            stat([r["rms_y_error_contact_mm"] for r in mine], max),
+            stat([r["peak_torque_after_0.5s_Nm"] for r in mine], max),
+            f"{sum(failed(r) for r in mine)}/{len(mine)}",
+        ]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def _plots(rows: list[dict[str, Any]], suite: Sequence[Scenario], out: Path) -> list[Path]:
     import matplotlib
 
@@ -285,28 +337,27 @@ def _plots(rows: list[dict[str, Any]], suite: Sequence[Scenario], out: Path) -> 
         ),
         ("wall_offset_cm", "true wall offset [cm] (assumed 0)", "vs_wall_offset.png", False),
     ):
-        points = {s.name: s.value for s in suite if s.sweep == sweep}
+        points = {s.name: v for s in suite if (v := s.axis_value(sweep)) is not None}
         if sweep == "wall_offset_cm" and "nominal_case1" in {s.name for s in suite}:
             points["nominal_case1"] = 0.0
-        if len(points) < 2:
+        if len(set(points.values())) < 2:
             continue
         fig, grid = plt.subplots(2, 3, figsize=(13, 7))
         axes = grid.ravel()[: len(SUMMARY_METRICS)]
         grid.ravel()[-1].axis("off")
         for policy in dict.fromkeys(r["policy"] for r in rows):
-            mine = sorted(
-                (points[r["scenario"]], r)
-                for r in rows
-                if r["policy"] == policy and r["scenario"] in points
-            )
-            xs = [x for x, _ in mine]
+            mine = [r for r in rows if r["policy"] == policy and r["scenario"] in points]
+            xs = sorted({points[r["scenario"]] for r in mine})
+            at = [[r for r in mine if points[r["scenario"]] == x] for x in xs]
             for axis, (metric, title, _) in zip(axes, SUMMARY_METRICS, strict=True):
-                mean = np.array([r[f"{metric}_mean"] for _, r in mine])
-                std = np.array([r[f"{metric}_std"] for _, r in mine])
+                mean, low, high = _spread(at, metric)
                 axis.errorbar(
-                    xs, mean, yerr=std, marker="o", ms=4, capsize=2, label=policy_label(policy)
-                )
-                fails = [x for x, r in mine if r["failures"]]
+                    xs, mean, yerr=[low, high], marker="o", ms=4, capsize=2,
+                    label=policy_label(policy),
+                )  # fmt: skip
+                fails = [
+                    x for x, group in zip(xs, at, strict=True) if any(r["failures"] for r in group)
+                ]
                 axis.plot(fails, [axis.get_ylim()[1]] * len(fails), "x", color="red", ms=8)
                 axis.set_title(title)
                 axis.set_xlabel(label, fontsize=8)
@@ -317,13 +368,20 @@ def _plots(rows: list[dict[str, Any]], suite: Sequence[Scenario], out: Path) -> 
                         "symlog", linthresh=0.01 if metric == "rms_force_error_N" else 1
                     )
         axes[0].legend(fontsize=9)
-        fig.suptitle(f"{label}: mean ± std over seeds; red × = at least one failed run")
+        several = any(list(points.values()).count(v) > 1 for v in points.values())
+        spread = "mean and range over the scenarios at each value" if several else "mean ± std"
+        fig.suptitle(f"{label}: {spread} over seeds; red × = at least one failed run")
         fig.tight_layout()
         path = out / filename
         fig.savefig(path, dpi=100)
         plt.close(fig)
         written.append(path)
     return written
+
+
+def _has_sweeps(suite: Sequence[Scenario]) -> bool:
+    """The suite has the default suite's one-parameter sweeps (else: the wall overview)."""
+    return any(s.sweep in ("wall_stiffness", "wall_offset_cm") for s in suite)
 
 
 def write_outputs(
@@ -336,10 +394,13 @@ def write_outputs(
         writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
-    scenario_notes = "\n".join(f"- `{s.name}`: {s.description}" for s in suite)
+    scenario_notes = "\n".join(
+        f"- `{s.name}`: {s.description}" + (" (noisy)" if s.noisy else "") for s in suite
+    )
+    overview = sweep_overview(rows, suite) if _has_sweeps(suite) else wall_overview(runs, suite)
     (out / "summary.md").write_text(
         f"# Evaluation: mean ± std over {rows[0]['seeds']} seeds\n\n"
-        f"{sweep_overview(rows, suite)}\n\n{markdown_summary(rows)}\n\n"
+        f"{overview}\n\n{markdown_summary(rows)}\n\n"
         f"Scenarios:\n\n{scenario_notes}\n"
     )
     if plots:
@@ -378,7 +439,7 @@ def run(args: argparse.Namespace) -> int:
     rows = write_outputs(runs, suite, args.out, plots=not args.no_plots)
     print(markdown_summary(rows))
     print()
-    print(sweep_overview(rows, suite))
+    print(sweep_overview(rows, suite) if _has_sweeps(suite) else wall_overview(runs, suite))
     print(f"\n{len(runs)} rollouts in {time.perf_counter() - start:.1f} s; wrote {args.out}/")
     return 0
 

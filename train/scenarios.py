@@ -24,7 +24,8 @@ NOMINAL_WALL = 1.0
 
 @dataclass(frozen=True)
 class Scenario:
-    """One named condition. ``sweep``/``value`` place it on a plot axis (e.g. stiffness)."""
+    """One named condition. ``sweep``/``value`` place it on a plot axis (e.g. stiffness) and in
+    the default suite's sweep overview; ``axes`` places it on several plot axes at once."""
 
     name: str
     env_kwargs: dict[str, Any] = field(default_factory=dict)
@@ -32,6 +33,18 @@ class Scenario:
     sweep: str | None = None
     value: float | None = None
     description: str = ""
+    axes: dict[str, float] = field(default_factory=dict)
+
+    def axis_value(self, axis: str) -> float | None:
+        """Where this scenario sits on plot axis ``axis`` (None: not on it)."""
+        if axis in self.axes:
+            return self.axes[axis]
+        return self.value if self.sweep == axis else None
+
+    @property
+    def noisy(self) -> bool:
+        """The force sensor is noisy (such runs are scored against the noisy targets)."""
+        return float(self.options.get("force_noise_std", 0.0)) > 0.0
 
 
 def _stiffness(value: float) -> Scenario:
@@ -116,8 +129,8 @@ def wall_scenario(
 ) -> Scenario:
     """One unknown wall: true K_e, offset from the assumed 1 m, Case 1/2 (or a constant F_d of
     ``force_mean`` N), σ of the force-sensor noise. Noisy rows carry ``_noise`` in their name.
-    Only the noise-free Case 1 rows at F_d = 50 N are placed on the sweep plots (their axes are
-    stiffness and offset; the plots show the mean and range over the rows sharing a value)."""
+    Only the noise-free Case 1 rows at F_d = 50 N are placed on the plots over stiffness and
+    offset (the plots show the mean and the range over the rows sharing a value)."""
     options: dict[str, Any] = {
         "wall_stiffness": stiffness,
         "wall_position": NOMINAL_WALL + offset_cm / 100.0,
@@ -137,13 +150,8 @@ def wall_scenario(
         name += f"_noise{noise_std:g}"
         text += f", σ = {noise_std:g} N noise"
     plotted = noise_std == 0.0 and force_mean is None and case == 1
-    return Scenario(
-        name,
-        options=options,
-        sweep="wall_stiffness" if plotted else None,
-        value=stiffness if plotted else None,
-        description=text,
-    )
+    axes = {"wall_stiffness": stiffness, "wall_offset_cm": offset_cm} if plotted else {}
+    return Scenario(name, options=options, description=text, axes=axes)
 
 
 def wall_group(
@@ -173,11 +181,6 @@ WIDE_SUITE = wall_group(WIDE_STIFFNESS, WIDE_OFFSETS_CM, WIDE_NOISY, WIDE_FORCES
 TUNING_SUITE = wall_group(
     TUNING_STIFFNESS, TUNING_OFFSETS_CM, TUNING_NOISY, TUNING_FORCES, "tuning"
 )
-
-
-def is_noisy(scenario: Scenario) -> bool:
-    """The scenario has force-sensor noise (its runs are scored against the noisy targets)."""
-    return float(scenario.options.get("force_noise_std", 0.0)) > 0.0
 
 
 SUITES: dict[str, tuple[Scenario, ...]] = {
