@@ -15,7 +15,10 @@ from policies.wall_estimator import WallEstimatorConfig
 
 
 def _robust_estimator() -> WallEstimatorConfig:
-    return WallEstimatorConfig()
+    # The ready test must be passable at the smallest force asked for: with F_d = 20 N only
+    # 18 N lie above the 2 N threshold, so the default 20 N spread was never reached there and
+    # the controller stayed on the nominal wall for the whole contact (see the docstring).
+    return WallEstimatorConfig(min_force_spread=10.0)
 
 
 @dataclass(frozen=True)
