@@ -1,8 +1,9 @@
 """``annpftic-robust`` (issue 13): its targets on a representative subset of the ``wide`` group,
 its equations, its configuration's validation, and the ``wide`` scenario group itself.
 
-The subset is the group's extremes (300 and 30,000 N/m, −2 and +2 cm, Case 1 and 2), the nominal
-§5 Case 1, and one noisy row, run as one batch; the bounds are the issue's done-when targets.
+The subset is the group's extremes (300 and 30,000 N/m, −2 and +2 cm, Case 1 and 2, F_d = 80 N),
+one noisy row, every noise-free Case 1 row (for the median) and §5's nominal Case 1, run as one
+batch of 22 rollouts; the bounds are the issue's done-when targets.
 """
 
 from __future__ import annotations
@@ -53,7 +54,8 @@ SUBSET = (
 def subset_metrics():
     """The subset and §5's nominal Case 1, one batched rollout of annpftic-robust."""
     by_name = {s.name: s for s in WIDE_SUITE}
-    scenarios = [DEFAULT_SUITE[0], *(by_name[name] for name in SUBSET)]
+    case1 = [s for s in WIDE_SUITE if s.name.endswith("case1") and s.name not in SUBSET]
+    scenarios = [DEFAULT_SUITE[0], *(by_name[name] for name in SUBSET), *case1]
     runs = [(s.env_kwargs, s.options, EVAL_SEED_BASE) for s in scenarios]
     trajectories = rollout_batch(ANNPFTICRobustPolicy(), runs)
     return {
@@ -79,9 +81,13 @@ def test_targets_on_unknown_walls(subset_metrics, name):
     assert m["peak_torque_after_0.5s_Nm"] <= 800.0
 
 
-def test_median_rms_of_the_noise_free_subset(subset_metrics):
-    clean = [m["rms_force_error_N"] for s, m in subset_metrics.values() if not s.noisy]
-    assert np.median(clean) <= 0.05
+def test_median_and_worst_rms_over_the_noise_free_case1_rows(subset_metrics):
+    case1 = [m for name, (_, m) in subset_metrics.items() if name.startswith("wide_") and
+             name.endswith("case1")]  # fmt: skip
+    assert len(case1) == 15
+    assert np.median([m["rms_force_error_N"] for m in case1]) <= 0.05
+    assert max(m["rms_force_error_N"] for m in case1) <= 0.15
+    assert not any(failed(m) for m in case1)
 
 
 def test_build_policy_and_batch_equals_single_rollout():
