@@ -1,6 +1,93 @@
-"""``annpftic-robust``: ANNPFTIC for walls it does not know (issue 13). DESIGN NOTE BELOW.
+"""``annpftic-robust``: one classical force-tracking controller for a 100× range of unknown walls.
 
-(The design note is completed in the module docstring at the end of the work.)
+ANNPFTIC (``policies.controller``) with five additions, each an equation in a named function
+below (R1–R6), that let it hold walls from 300 to 30,000 N/m within ±2 cm of where it assumes
+them, knowing only §5's nominal arm and the nominal wall (2000 N/m, B_e = 5 N·s/m, at 1 m).
+
+Model
+-----
+Along the wall normal the force loop is X_c = X_f + G(s)(F_d* − F_e) with
+G(s) = (K_d s² + K_p s + K_i)/(s(M s² + B s + K)) (``policies.impedance``), closed through the
+inner loop (which tracks X_c like a spring of some thousand N/m) and the wall F = K_e(x − x_e) +
+B_e ẋ. Two things go wrong when the wall is not the assumed one: X_f (the feed-forward, the
+inverse of the assumed wall) is off by Δx_e + F_d(1/K_e − 1/K̂_e), which only the integral
+removes; and the loop gain grows with K_e until the loop rings or diverges (§5 gains: divergence
+from ~18,000 N/m). Measured with the true wall handed to the retuned gains (an oracle): median RMS
+0.025 N, worst 0.084 N (``/work/shared/findings.md``): the gap is estimation.
+
+Algorithm
+---------
+- **Wall estimate.** The RLS estimator with directional forgetting (``policies.wall_estimator``)
+  runs in contact (from ``estimator_delay`` after engagement) and its ready estimate is blended
+  into (K̂_e, B̂_e, x̂_e) with time constant ``blend_time``.
+- **(R2) Algebraic wall inverse with feed-forward.** X_f = x̂_e + (F_d* − B̂_e·Ḟ_d*/K̂_e)/K̂_e,
+  Ẋ_f = Ḟ_d*/K̂_e (Case 2's moving reference fed forward rather than left to the integral).
+- **(R3) Bumpless transfer.** Each change of the estimate moves X_f by Δ; ξ ← ξ − Δ and
+  η ← η − K·Δ/K_i keep X_c and ξ's equilibrium where they were, and η is rescaled when the
+  schedule changes K_i (K_i·η, the integral force, is kept). The estimate thus never kicks the
+  arm; it hands the offset the integral had found to the feed-forward.
+- **(R1) Gain schedule** on K̂_e: K_p × c, K_d × min(1, c), c = K_e,nom/K̂_e (p = 1), and
+  K_i × (K_e,nom/K̂_e)^0.5. Outer gains at the nominal wall: ``annpftic-retuned``'s.
+- **Protecting the adaptation.** θ̂ (adaptive Jacobian, eq. 64) is frozen for
+  ``theta_freeze_time`` = 0.3 s after each engagement: the impact's force transient drove θ̂
+  away (θ̂₂ 1.0 → 0.8 within 0.1 s on 15,000 N/m with ``annpftic-ee``, y error 4 mm).
+- **(R4, R5) Approach governor.** From 3 cm before the nominal wall on (``approach_band``), the
+  free-space x command's speed is bounded by v_lim(x) = √(v_a² + 2a(x_b − x)), braking at
+  a = 5 m/s² to v_a = 0.1 m/s at x_b: the wall is met at ≤ 0.1 m/s wherever it is in the band or
+  beyond, instead of the path's 0.49 m/s. Outside the band (and in y) the command is the path.
+- **(R6) Force feed-through filter.** The measured force the inner loop feeds through (Ĵᵀ·F_e)
+  and θ̂'s law use is low-passed at 50 rad/s.
+
+Why (measured on the tuning group, before the final evaluation)
+---------------------------------------------------------------
+With ``annpftic-ee``'s structure on the retuned gains, 15,000–25,000 N/m walls failed: its X_f is
+a first-order filter whose target jumps when K̂_e does (Ẋ_f = (F − K̂(X_f − x_e))/B_e: −6 m/s when
+K̂_e went 2000 → 3200), torques ±2000 N·m. R2 + R3 removed every failure. The governor is what
+holds the impact: without it (``approach_band = 0``) the worst overshoot was 70 % and peak τ
+745 N·m; v_a = 0.2 m/s gave 4.2 %, 0.1 m/s 1.8 %. Schedule exponents: p = 0 (no schedule) gave
+0.70 N RMS under σ = 0.5 N on 25,000 N/m, p = 1 on all gains 0.21 N noisy but 0.43 N clean
+(the integral too slow on stiff walls: the arm, not the wall, then limits the loop's stiffness);
+p = 1 with K_i at p_i = 0.5: 0.093 N clean worst, 0.174 N noisy worst. Freezing θ̂: y RMS 0.77 →
+0.45 mm. R6: worst clean RMS 0.106 → 0.093 N (y 0.33 → 0.45 mm, within target).
+
+Rejected alternatives
+---------------------
+- ``annpftic-ee``'s filtered inverse with a blended estimate (above: the blend drives Ẋ_f, Ẍ_f).
+- Scheduling K_i like K_p (p_i = 1): noise-robust but 0.2–0.4 N on stiff, offset walls.
+- Removing K_d (its K_d·ω_f(u − u_f) passes raw noise into ξ̈): the loop loses its phase lead and
+  diverges on every wall (28 of 48 tuning runs failed).
+- A lower force-error filter (ω_f = 20 rad/s): less noise (0.23 N) but 4.4 % overshoot.
+- Withholding the impact's samples from the estimator (``estimator_delay`` = 20 ms): no gain
+  once the governor makes the impact mild; kept as an option, default 0.
+
+Honest method
+-------------
+Everything above was tuned on ``train.scenarios.TUNING_SUITE`` (400, 1500, 5000, 15,000, 25,000
+N/m × −1.5, 0, +1.5 cm × Case 1/2, σ = 0.5 N and F_d = 20 / 80 N rows, seeds 2000+), never on the
+``wide`` group. One change came after a first ``wide`` evaluation: the estimator's ready test
+needs ``min_force_spread`` of force spread, and the default 20 N is never passed at F_d = 20 N
+(18 N above the 2 N threshold), so on 30,000 N/m at 20 N the controller ran on the nominal wall
+throughout and overshot 9.2 %. It is 10 N here (chosen from that argument, checked on the tuning
+group: worst overshoot there 1.8 → 4.6 %, everything else unchanged), then ``wide`` was rerun.
+
+Measured on ``wide`` (41 scenarios × 5 seeds, ``results/eval_wide``)
+-------------------------------------------------------------------
+No failure in 205 runs; RMS force error median 0.038 N, worst 0.109 N without noise, worst
+0.185 N with σ = 0.5 N; worst overshoot 2.8 %; worst y RMS 0.61 mm; worst peak torque after
+0.5 s 220 N·m. Nominal §5 Case 1 (``results/eval``): overshoot 0.1 %, settle 0.197 s, RMS
+0.019 N.
+
+Limits
+------
+- The governor costs free-space tracking inside the band: the command lags the path by up to
+  2.5 cm before contact (free-space RMS error 1.9 mm instead of 0.43 mm on the nominal run, max
+  25 mm), and contact starts ~0.25 s later (3.42 s instead of 3.16 s). A wall more than
+  ``approach_band`` before the nominal one is met at full speed.
+- K̂_e and x̂_e come from the contact onset (``policies.wall_estimator``, Limits): a wall that
+  changes during contact is followed only by the integral.
+- B_e is not estimated (fixed at 5 N·s/m); the estimator needs F_d ≳ 12 N to become ready.
+- θ̂(0) = [1, 1] as printed in §5 (NOTES 9), like every controller here.
+- The tuning stopped at 25,000 N/m; 30,000 N/m in ``wide`` is an extrapolation that held.
 """
 
 from __future__ import annotations
