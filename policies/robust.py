@@ -30,7 +30,8 @@ Algorithm
   K_i × (K_e,nom/K̂_e)^0.5. Outer gains at the nominal wall: ``annpftic-retuned``'s.
 - **Protecting the adaptation.** θ̂ (adaptive Jacobian, eq. 64) is frozen for
   ``theta_freeze_time`` = 0.3 s after each engagement: the impact's force transient drove θ̂
-  away (θ̂₂ 1.0 → 0.8 within 0.1 s on 15,000 N/m with ``annpftic-ee``, y error 4 mm).
+  away (θ̂₂ 1.0 → 0.8 within 0.1 s on 15,000 N/m with ``annpftic-ee``'s structure on the
+  retuned gains, y error 4 mm).
 - **(R4, R5) Approach governor.** From 3 cm before the nominal wall on (``approach_band``), the
   free-space x command's speed is bounded by v_lim(x) = √(v_a² + 2a(x_b − x)), braking at
   a = 5 m/s² to v_a = 0.1 m/s at x_b: the wall is met at ≤ 0.1 m/s wherever it is in the band or
@@ -68,7 +69,8 @@ N/m × −1.5, 0, +1.5 cm × Case 1/2, σ = 0.5 N and F_d = 20 / 80 N rows, seed
 needs ``min_force_spread`` of force spread, and the default 20 N is never passed at F_d = 20 N
 (18 N above the 2 N threshold), so on 30,000 N/m at 20 N the controller ran on the nominal wall
 throughout and overshot 9.2 %. It is 10 N here (chosen from that argument, checked on the tuning
-group: worst overshoot there 1.8 → 4.6 %, everything else unchanged), then ``wide`` was rerun.
+group: worst overshoot there 1.8 → 4.6 %, worst RMS 0.093 → 0.096 N clean, 0.174 → 0.178 N
+noisy, y 0.45 → 0.51 mm), then ``wide`` was rerun.
 
 Measured on ``wide`` (41 scenarios × 5 seeds, ``results/eval_wide``)
 -------------------------------------------------------------------
