@@ -1,6 +1,6 @@
 """Train a residual agent on ``TwoLinkWallResidual-v0`` (stable-baselines3), CleanRL-style.
 
-    python -m train.residual --algo ppo --timesteps 1200000 --seed 0 --out runs/ppo_s0  # ≈ 21 min
+    python -m train.residual --algo ppo --timesteps 1200000 --seed 0 --out runs/ppo_s0  # ≈ 4 min
     python -m train.residual --algo ppo --timesteps 1500000 --out runs/ppo_s0 \
         --resume runs/ppo_s0/checkpoints/ppo_1200000_steps.zip
     python -m train.residual --check-gains          # the stability check of the gain box
@@ -11,25 +11,26 @@ layer zero-initialized, so training starts exactly at a = 0 = plain ANNPFTIC), c
 training loop, then the artefacts. ``--out`` receives:
 
 - ``model.zip`` and ``vecnormalize.pkl`` (the observation statistics, needed to run the agent):
-  the EvalCallback's best model on the validation walls (``VALIDATION_WALLS``), with the
+  the EvalCallback's best model on the validation set (``train.splits.VALIDATION``), with the
   statistics of that moment; ``final_model.zip``/``final_vecnormalize.pkl`` are the last ones;
 - ``residual_config.json`` (agent period, scope, gain bounds, observation layout, algorithm) read
   by ``policies.residual.ResidualANNPFTICPolicy``;
 - ``command.txt`` (the exact command, the git commit and versions), ``config.json``;
-- ``evaluations.npz`` (EvalCallback on the validation walls), ``suite_curve.json`` (RMS force
-  error of the agent on the suite's stiffness and wall-offset sweeps at every evaluation, next to
-  plain ANNPFTIC), ``training_curve.png``, ``monitor/part<k>/`` (episode returns, one part per run),
-  ``checkpoints/``, ``best/best_model.zip`` and ``tb/`` (TensorBoard, with ``--tensorboard``).
+- ``evaluations.npz`` (EvalCallback on the validation set), ``training_curve.png``,
+  ``monitor/part<k>/`` (episode returns, one part per run), ``checkpoints/``,
+  ``best/best_model.zip`` and ``tb/`` (TensorBoard, with ``--tensorboard``).
 
-Seeds: the training envs use ``TRAIN_SEED_BASE + 100·seed + i``; the EvalCallback's env is
-seeded ``EVAL_SEED_BASE + seed`` before every evaluation and runs the 12 ``VALIDATION_WALLS``
-(stiffnesses and offsets that are not the suite's); both seed ranges are far from the small
-seeds the evaluation suite uses.
+The training episodes are draws of ``train.splits.TRAINING`` (``--distribution broad``, the
+default) or of the first agent's distribution (``suite``). Seeds: the training envs use
+``TRAIN_SEED_BASE + 100·seed + i``; the validation set runs as one native vector env, re-seeded
+``VALIDATION_SEED_BASE + k`` before every evaluation. Nothing here looks at the test set.
 
-Throughput on this 2-core machine (measured in the pilots): PPO ≈ 1,000 agent steps/s with
-2 envs in a ``DummyVecEnv`` (one agent step = 20 simulated 1 ms steps; with ``scope="contact"``
-an episode is ≈ 155 agent steps). SAC learns in ~10k steps but runs at only ~55 steps/s (one
-gradient update per step), so PPO gets both more and steadier progress per minute.
+A folder that holds another run is refused unless ``--overwrite`` (or ``--resume``); options are
+validated before any file is written; Ctrl-C saves a checkpoint and says how to resume.
+
+Throughput (``bench/bench_residual.py``): PPO on the native vector env (64 sub-envs, one numba
+call per agent step) runs at ≈ 5,000–7,000 agent steps/s end to end on 2 cores, against ≈ 1,000
+with 2 Python envs in a ``DummyVecEnv`` (``--vec-env dummy``).
 """
 
 from __future__ import annotations
@@ -633,60 +634,46 @@ def _monitor_episodes(folder: Path) -> np.ndarray:
 
 
 def plot_training_curve(out: str | Path) -> Path | None:
-    """``training_curve.png`` from ``monitor/``, ``evaluations.npz`` and ``suite_curve.json``."""
+    """``training_curve.png``: training episodes (``monitor/``), validation (``evaluations.npz``).
+
+    Two panels, each drawn from what exists (a short run may have no evaluation yet: that panel
+    says so instead of staying empty).
+    """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     out = Path(out)
-    panels = 0
+    episodes = _monitor_episodes(out / "monitor")
+    evaluations = out / "evaluations.npz"
+    if not episodes.size and not evaluations.is_file():
+        return None
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     ax = axes[0]
-    episodes = _monitor_episodes(out / "monitor")
     if episodes.size:
         r, x = episodes[:, 0], np.cumsum(episodes[:, 1])
         window = max(1, min(50, r.size // 10))
         smooth = np.convolve(r, np.ones(window) / window, mode="valid")
         ax.plot(x, r, ".", ms=1, alpha=0.3, color="gray", label="training episodes")
         ax.plot(x[window - 1 :], smooth, color="C0", label=f"mean of {window}")
-        panels += 1
-    evaluations = out / "evaluations.npz"
+        ax.legend(fontsize=8)
+    ax.set_xlabel("agent steps")
+    ax.set_ylabel("episode return")
+    ax.set_title("training (the training distribution)")
+    ax = axes[1]
     if evaluations.is_file():
         data = np.load(evaluations)
         mean, std = data["results"].mean(axis=1), data["results"].std(axis=1)
         ax.errorbar(data["timesteps"], mean, yerr=std, color="C3", marker="o", ms=3,
-                    label="eval (held-out seeds)")  # fmt: skip
-        panels += 1
-    ax.set_xlabel("agent steps")
-    ax.set_ylabel("episode return")
-    ax.set_title("TwoLinkWallResidual-v0 (randomized wall)")
-    if ax.get_legend_handles_labels()[0]:
+                    label=f"validation set ({data['results'].shape[1]} episodes)")  # fmt: skip
         ax.legend(fontsize=8)
-    ax = axes[1]
-    curve_file = out / "suite_curve.json"
-    if curve_file.is_file():
-        curve = json.loads(curve_file.read_text())
-        agent = curve.get("agent") or []
-        if agent:
-            x = [c["timesteps"] for c in agent]
-            base = curve.get("annpftic")
-            for i, part in enumerate(("sweep", "nominal")):
-                key = f"{part}_mean_rms_force_error_N"
-                ax.semilogy(x, [c[key] for c in agent], "os"[i] + "-", color=f"C{i}",
-                            label=f"agent: {part}")  # fmt: skip
-                if base:
-                    ax.axhline(base[key], color=f"C{i}", ls="--", label=f"ANNPFTIC: {part}")
-            panels += 1
+    else:
+        ax.text(0.5, 0.5, "no validation evaluation yet", ha="center", transform=ax.transAxes)
     ax.set_xlabel("agent steps")
-    ax.set_ylabel("mean RMS force error (N)")
-    ax.set_title("suite: stiffness + wall-offset sweeps, nominal cases")
-    if ax.get_legend_handles_labels()[0]:
-        ax.legend(fontsize=8)
+    ax.set_ylabel("mean episode return ± std")
+    ax.set_title("validation (train.splits.VALIDATION)")
     fig.tight_layout()
-    if panels == 0:
-        plt.close(fig)
-        return None
     path = out / "training_curve.png"
     fig.savefig(path, dpi=120)
     plt.close(fig)

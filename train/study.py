@@ -1,0 +1,229 @@
+"""The residual-RL study, once the methods are frozen: test-set scores, statistics, the release.
+
+    python -m train.study --runs runs/ray/study/runs --out results/residual_study --release
+
+Reads the seeds' runs (``forcetrack sweep seeds``), then
+
+1. **releases** the agent of the seed with the best validation score (mean RMS force error on
+   ``train.splits.VALIDATION``, failures first) into ``results/residual/`` (with ``--release``);
+   the test set plays no part in that choice;
+2. scores every classical method (``annpftic``, ``aftic``, ``annpftic-ee``, ``annpftic-retuned``,
+   ``annpftic-robust``, ``annpftic-tuned``) and every seed's agent on the held-out test set
+   (``train.splits.TEST_GROUPS``, ``--episodes`` episode seeds from 1000);
+3. writes ``test_runs.json`` (every run), ``summary.json`` and ``summary.md``: per method and test
+   group the mean RMS force error; for the agent the mean over seeds, their standard deviation
+   and a bootstrap 95 % interval over seeds (10,000 resamples), failures per seed; the headline
+   ratio agent / ``annpftic-tuned`` over the headline groups; ``learning_curves.png`` (validation
+   return, mean and range over seeds).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import shutil
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from train.evaluate import evaluate
+from train.metrics import failed
+from train.splits import HEADLINE_GROUPS, TEST_GROUPS, TEST_SET, group_of
+
+CLASSICAL = (
+    "annpftic", "aftic", "annpftic-ee", "annpftic-retuned", "annpftic-robust", "annpftic-tuned",
+)  # fmt: skip
+RELEASE_FILES = (
+    "model.zip", "vecnormalize.pkl", "residual_config.json", "train_summary.json",
+    "training_curve.png", "evaluations.npz", "config.json", "command.txt", "validation.json",
+)  # fmt: skip
+BOOTSTRAP_RESAMPLES = 10_000
+
+
+def seed_folders(runs_root: Path) -> dict[int, Path]:
+    """The finished seeds (a ``validation.json`` next to the model) under ``runs_root``."""
+    found = {}
+    for folder in sorted(runs_root.glob("seed_*")):
+        if (folder / "validation.json").is_file() and (folder / "model.zip").is_file():
+            found[int(folder.name.split("_")[1])] = folder
+    if not found:
+        raise ValueError(f"no finished seed (seed_*/validation.json) under {runs_root}")
+    return found
+
+
+def choose_release(folders: dict[int, Path]) -> int:
+    """The seed with the fewest validation failures, then the lowest validation RMS error."""
+
+    def key(seed: int) -> tuple[int, float]:
+        score = json.loads((folders[seed] / "validation.json").read_text())
+        return score["failures"], score["mean_rms_force_error_N"]
+
+    return min(folders, key=key)
+
+
+def release(folder: Path, target: Path) -> None:
+    target.mkdir(parents=True, exist_ok=True)
+    for name in RELEASE_FILES:
+        if (folder / name).is_file():
+            tmp = target / f".{name}.tmp"
+            shutil.copyfile(folder / name, tmp)
+            tmp.replace(target / name)
+
+
+def bootstrap_interval(values: Sequence[float], seed: int = 0) -> tuple[float, float]:
+    """95 % percentile-bootstrap interval of the mean of ``values`` (resampling them)."""
+    data = np.asarray(values, dtype=float)
+    if data.size < 2:
+        return math.nan, math.nan
+    rng = np.random.default_rng(seed)
+    means = rng.choice(data, size=(BOOTSTRAP_RESAMPLES, data.size), replace=True).mean(axis=1)
+    low, high = np.percentile(means, [2.5, 97.5])
+    return float(low), float(high)
+
+
+def group_means(runs: list[dict[str, Any]], policy: str) -> dict[str, dict[str, float]]:
+    """Mean RMS force error and failures of ``policy`` per test group and over the headline."""
+    mine = [r for r in runs if r["policy"] == policy]
+    result = {}
+    for group in (*TEST_GROUPS, "headline"):
+        members = [
+            r for r in mine
+            if (group_of(r["scenario"]) in HEADLINE_GROUPS if group == "headline"
+                else group_of(r["scenario"]) == group)
+        ]  # fmt: skip
+        rms = [r["rms_force_error_N"] for r in members]
+        result[group] = {
+            "mean_rms_force_error_N": float(np.mean(rms)) if rms else math.nan,
+            "median_rms_force_error_N": float(np.median(rms)) if rms else math.nan,
+            "failures": int(sum(failed(r) for r in members)),
+            "runs": len(members),
+        }
+    return result
+
+
+def summarize_study(runs: list[dict[str, Any]], agents: dict[int, str]) -> dict[str, Any]:
+    classical = {p: group_means(runs, p) for p in CLASSICAL if any(r["policy"] == p for r in runs)}
+    per_seed = {seed: group_means(runs, spec) for seed, spec in agents.items()}
+    agent: dict[str, Any] = {}
+    for group in (*TEST_GROUPS, "headline"):
+        values = [per_seed[s][group]["mean_rms_force_error_N"] for s in sorted(per_seed)]
+        agent[group] = {
+            "mean_over_seeds": float(np.mean(values)),
+            "std_over_seeds": float(np.std(values, ddof=1)) if len(values) > 1 else math.nan,
+            "ci95": bootstrap_interval(values),
+            "per_seed": values,
+            "failures_per_seed": [per_seed[s][group]["failures"] for s in sorted(per_seed)],
+        }
+    tuned = classical.get("annpftic-tuned", {}).get("headline", {}).get("mean_rms_force_error_N")
+    ratio = agent["headline"]["mean_over_seeds"] / tuned if tuned else math.nan
+    return {"classical": classical, "agent": agent, "headline_ratio_agent_over_tuned": ratio,
+            "seeds": sorted(agents)}  # fmt: skip
+
+
+def summary_markdown(summary: dict[str, Any], released: int | None) -> str:
+    groups = (*TEST_GROUPS, "headline")
+    head = "| method | " + " | ".join(groups) + " | failed runs (headline) |"
+    lines = [
+        "# Residual RL study: held-out test set",
+        "",
+        "Mean RMS force error [N] per test group (`train.splits`); the agent: mean over "
+        f"{len(summary['seeds'])} training seeds ± std [bootstrap 95 % CI over seeds].",
+        "",
+        head,
+        "|" + "---|" * (len(groups) + 2),
+    ]
+    for name, means in summary["classical"].items():
+        cells = [f"{means[g]['mean_rms_force_error_N']:.3f}" for g in groups]
+        lines.append(f"| {name} | " + " | ".join(cells) + f" | {means['headline']['failures']} |")
+    cells = []
+    for g in groups:
+        a = summary["agent"][g]
+        low, high = a["ci95"]
+        cells.append(
+            f"{a['mean_over_seeds']:.3f} ± {a['std_over_seeds']:.3f} [{low:.3f}, {high:.3f}]"
+        )
+    fails = summary["agent"]["headline"]["failures_per_seed"]
+    lines.append("| residual agent (PPO) | " + " | ".join(cells) + f" | {fails} per seed |")
+    ratio = summary["headline_ratio_agent_over_tuned"]
+    lines += ["", f"Headline ratio agent / annpftic-tuned: **{ratio:.2f}** (goal ≤ 0.8).", ""]
+    lines.append("Per seed (headline mean RMS [N]): " + ", ".join(
+        f"seed {s}: {v:.3f}" for s, v in zip(summary["seeds"],
+                                             summary["agent"]["headline"]["per_seed"], strict=True)
+    ))  # fmt: skip
+    if released is not None:
+        lines.append(
+            f"\nReleased agent (`results/residual/`): seed {released}, chosen by validation."
+        )
+    return "\n".join(lines) + "\n"
+
+
+def plot_learning_curves(folders: dict[int, Path], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    curves = []
+    for folder in folders.values():
+        data = np.load(folder / "evaluations.npz")
+        curves.append((data["timesteps"], data["results"].mean(axis=1)))
+    length = min(len(t) for t, _ in curves)
+    steps = curves[0][0][:length]
+    values = np.array([v[:length] for _, v in curves])
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.fill_between(steps, values.min(axis=0), values.max(axis=0), alpha=0.25, color="C0",
+                    label=f"range over {len(curves)} seeds")  # fmt: skip
+    ax.plot(steps, values.mean(axis=0), color="C0", label="mean over seeds")
+    ax.set_xlabel("agent steps")
+    ax.set_ylabel("validation return (mean over the validation set)")
+    ax.set_title("Residual PPO on the training distribution")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m train.study", description=__doc__.split("\n")[0],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )  # fmt: skip
+    parser.add_argument("--runs", default="runs/ray/study/runs", help="the seeds' run folders")
+    parser.add_argument("--out", default="runs/residual_study", help="study output folder")
+    parser.add_argument("--episodes", type=int, default=5, help="episode seeds per scenario")
+    parser.add_argument("--release", default=None, metavar="FOLDER",
+                        help="copy the validation-chosen agent here: results/residual")  # fmt: skip
+    parser.add_argument("--backend", default="processes", choices=("processes", "ray"))
+    args = parser.parse_args(argv)
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        parser.error(f"--out {out} is not a folder")
+    try:
+        folders = seed_folders(Path(args.runs))
+    except ValueError as error:
+        parser.error(str(error))
+    released = choose_release(folders)
+    agents = {seed: str(folder / "model.zip") for seed, folder in folders.items()}
+    classical = evaluate(list(CLASSICAL), TEST_SET, seeds=args.episodes, backend="vector")
+    learned = evaluate(list(agents.values()), TEST_SET, seeds=args.episodes,
+                       backend=args.backend)  # fmt: skip
+    runs = classical + learned
+    summary = summarize_study(runs, agents)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "test_runs.json").write_text(json.dumps(runs, indent=1, allow_nan=True) + "\n")
+    (out / "summary.json").write_text(json.dumps({**summary, "released_seed": released},
+                                                 indent=1, allow_nan=True) + "\n")  # fmt: skip
+    (out / "summary.md").write_text(summary_markdown(summary, released))
+    plot_learning_curves(folders, out / "learning_curves.png")
+    if args.release:
+        release(folders[released], Path(args.release))
+    print((out / "summary.md").read_text())
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
