@@ -69,10 +69,8 @@ from policies.policy import ANNPFTICConfig, ANNPFTICPolicy, ControllerTrace
 GAIN_NAMES = ("B", "K", "Kp", "Ki", "Kd")
 AGENT_SCOPES = ("always", "contact")
 
-# Failure thresholds of the residual env; they mirror ``train.metrics`` (LOST_CONTACT_TOLERANCE,
-# ONSET_GRACE) so that what the env terminates on is what the evaluation calls a failure.
-# Kept here (not imported) so ``envs``/``policies`` never depend on ``train``; a test checks
-# they agree.
+# Failure thresholds: what the residual env terminates on is what ``train.metrics`` (which
+# imports them from here, the lowest layer that needs them) calls a failure.
 LOST_CONTACT_TOLERANCE = 0.010  # s of zero true force (cumulated) in contact mode
 ONSET_GRACE = 0.1  # s after engagement during which impacts may bounce
 

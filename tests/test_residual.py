@@ -14,8 +14,6 @@ from policies import ANNPFTICPolicy
 from policies.residual import (
     DEFAULT_ACTION,
     GAIN_NAMES,
-    LOST_CONTACT_TOLERANCE,
-    ONSET_GRACE,
     ResidualActionConfig,
     ResidualANNPFTICPolicy,
     observation_fields,
@@ -273,13 +271,6 @@ def test_failure_terminates_with_a_large_penalty():
     reason = info["failure_reason"]
     assert reason in ("force_limit", "lost_contact") or reason.startswith("diverged")
     assert info["reward_failure"] < -100.0 and r < -100.0
-
-
-def test_failure_thresholds_mirror_the_metrics():
-    from train import metrics
-
-    assert LOST_CONTACT_TOLERANCE == metrics.LOST_CONTACT_TOLERANCE
-    assert ONSET_GRACE == metrics.ONSET_GRACE
 
 
 def test_end_on_release_truncates_at_release():

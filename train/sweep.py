@@ -203,6 +203,7 @@ def sweep_baseline(args: argparse.Namespace) -> dict[str, Any]:
             tune_config=tune.TuneConfig(
                 search_alg=ConcurrencyLimiter(searcher, max_concurrent=args.num_cpus or 2),
                 num_samples=args.trials,
+                reuse_actors=True,  # a trial is ~1 s of simulation: skip the actor start-up
             ),
             run_config=tune.RunConfig(name=args.name, storage_path=str(storage), verbose=1),
         )
