@@ -293,14 +293,22 @@ def run_config(args: argparse.Namespace) -> RunConfig:
     return from_namespace(RunConfig, args, hyperparameters=_parse_overrides(args.hp))
 
 
+_REPO = Path(__file__).resolve().parents[1]  # git runs here: Ray trials run in their own cwd
+
+
 def _provenance(command: str) -> str:
     lines = [command]
     try:
         commit = subprocess.run(
-            ["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True, timeout=10
+            ["git", "rev-parse", "HEAD"],
+            capture_output=True,
+            text=True,
+            check=True,
+            timeout=10,
+            cwd=_REPO,
         ).stdout.strip()
         dirty = subprocess.run(
-            ["git", "status", "--porcelain"], capture_output=True, text=True, timeout=10
+            ["git", "status", "--porcelain"], capture_output=True, text=True, timeout=10, cwd=_REPO
         ).stdout.strip()
         lines.append(f"# git {commit}{' (with uncommitted changes)' if dirty else ''}")
     except (OSError, subprocess.SubprocessError):

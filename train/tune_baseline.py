@@ -119,7 +119,7 @@ class TuningResult:
             "factors": dict(zip(GAIN_NAMES, map(float, factors), strict=True)),
             "gains": {k: getattr(gains, k) for k in ("M", "B", "K", "Kp", "Ki", "Kd")},
             "training_cost_N": self.training_cost,
-            "plain_annpftic_training_cost_N": self.history[0] if self.history else None,
+            "plain_annpftic_training_cost_N": objective([0.0] * len(GAIN_NAMES)),
             "trials": self.trials,
             "episodes_per_trial": EPISODES_PER_TRIAL,
             "wall_time_s": round(self.wall_time_s, 1),
