@@ -10,13 +10,13 @@ from envs.config import ArmParams, PlantParams, RandomizationConfig, RewardWeigh
 from envs.jit_cache import invalidate_stale_caches
 from envs.observation import OBS_DIM, Observation, unpack_obs
 from envs.task import CallableTask, Reference, SinusoidalTask, Task, paper_task
-from envs.two_link_wall import TwoLinkWallEnv
+from envs.two_link_wall import TwoLinkWallEnv, episode_steps
 from envs.wrappers import Float32Observation
 
 # Numba loads a kernel's cache at its first call, not at import: this runs before any of that.
 invalidate_stale_caches()
 
-MAX_EPISODE_STEPS = 10_000
+MAX_EPISODE_STEPS = episode_steps()  # 10 s at the default dt of 1 ms
 
 if "TwoLinkWall-v0" not in registry:
     register(
@@ -40,6 +40,7 @@ __all__ = [
     "Task",
     "TwoLinkWallEnv",
     "WallParams",
+    "episode_steps",
     "paper_task",
     "unpack_obs",
 ]

@@ -9,6 +9,7 @@ Every invalid value raises ``ValueError`` naming the field, at construction time
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 
 import numpy as np
@@ -21,12 +22,20 @@ P_NOISE = 10  # force-sensor noise standard deviation, N
 N_PLANT_PARAMS = 11
 
 
+def _is_real_scalar(value: object) -> bool:
+    # A bool is an int to Python and a string converts with float(): both are almost always a
+    # mistake (dt=True is 1 s, m1='2' a typo), so only genuine numbers pass.
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
+        value, (bool, np.bool_)
+    )
+
+
 def check_finite(name: str, value: float) -> float:
-    """Return ``value`` as a float, or raise ``ValueError`` naming ``name`` if it is not finite."""
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a real number, got {value!r}") from None
+    """Return ``value`` as a float, or raise ``ValueError`` naming ``name`` if it is not a finite
+    real number (bools, strings and complex numbers are refused, not converted)."""
+    if not _is_real_scalar(value):
+        raise ValueError(f"{name} must be a real number, got {value!r}")
+    number = float(value)
     if not math.isfinite(number):
         raise ValueError(f"{name} must be finite, got {value!r}")
     return number
@@ -55,17 +64,35 @@ def check_positive_int(name: str, value: object) -> int:
     return int(value)
 
 
+def check_real_array(name: str, value: object) -> np.ndarray:
+    """``value`` as a float64 array; ``ValueError`` naming ``name`` unless its entries are real
+    numbers (ints or floats: strings, bools, complex and objects are refused, not converted)."""
+    try:
+        array = np.asarray(value)
+    except (TypeError, ValueError):  # ragged
+        raise ValueError(f"{name} must be an array of real numbers, got {value!r}") from None
+    if array.dtype.kind not in "iuf":
+        raise ValueError(f"{name} must hold real numbers, got dtype {array.dtype}: {value!r}")
+    return array.astype(np.float64, copy=False)
+
+
 def check_vector(name: str, value: object, size: int = 2) -> np.ndarray:
     """Return ``value`` as a finite float64 vector of ``size`` entries, or raise ``ValueError``."""
-    try:
-        array = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a sequence of {size} numbers, got {value!r}") from None
+    array = check_real_array(name, value)
     if array.shape != (size,):
         raise ValueError(f"{name} must have shape ({size},), got shape {array.shape}")
     if not np.all(np.isfinite(array)):
         raise ValueError(f"{name} must be finite, got {array.tolist()}")
     return array.copy()
+
+
+def check_mapping(name: str, value: object) -> dict:
+    """``None`` as ``{}``, a mapping as a new dict; ``ValueError`` naming ``name`` otherwise."""
+    if value is None:
+        return {}
+    if not isinstance(value, Mapping):
+        raise ValueError(f"{name} must be a dict or None, got {value!r}")
+    return dict(value)
 
 
 def check_bool(name: str, value: object) -> bool:

@@ -26,6 +26,7 @@ State vector layout: ``[q1, q2, q̇1, q̇2]``. Parameter vector: ``envs.config.P
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -53,6 +54,33 @@ from envs.config import (
 from envs.contact import wall_force
 
 _MAX_EVENT_ITERATIONS = 60
+# RK4 substep size, as a fraction of the wall's fastest time scale, that ``auto_substeps`` keeps:
+# ω·h ≤ 0.1 gives a passive bouncing arm an energy error below 1e-6 in 10 s at K_e = 1e7 N/m,
+# and keeps the default wall (ω·dt ≈ 0.03) and walls up to ~25 kN/m at one substep per 1 ms.
+MAX_STEP_PER_TIME_SCALE = 0.1
+MAX_AUTO_SUBSTEPS = 1000  # beyond this the wall is too stiff (or the tip too light) to simulate
+
+
+def auto_substeps(stiffness: Any, damping: Any, tip_mass: Any, dt: float) -> Any:
+    """Enough RK4 substeps per control period ``dt`` to resolve the wall's dynamics.
+
+    In contact the end-effector is a mass on the wall's spring-damper. Its effective mass along
+    any direction is at least the tip mass m2 (the tip's own kinetic energy alone is ½m2·v²), so
+    the contact's eigenvalues satisfy |s| ≤ √(K_e/m2) + B_e/m2: the bound used here. Scalars give
+    an int, arrays (one plant per row) an int64 array. Refuses (``ValueError``) a plant that needs
+    more than ``MAX_AUTO_SUBSTEPS``: pass ``substeps`` explicitly to simulate it anyway.
+    """
+    rate = np.sqrt(np.divide(stiffness, tip_mass)) + np.divide(damping, tip_mass)
+    needed = np.maximum(1.0, np.ceil(rate * dt / MAX_STEP_PER_TIME_SCALE))
+    too_many = ~(needed <= MAX_AUTO_SUBSTEPS)
+    if np.any(too_many):
+        where = "" if needed.ndim == 0 else f" (sub-envs {np.flatnonzero(too_many).tolist()})"
+        raise ValueError(
+            f"wall_stiffness, wall_damping and m2 need more than {MAX_AUTO_SUBSTEPS} RK4 substeps "
+            f"per control step{where} to be accurate; pass substeps=... explicitly to accept that"
+        )
+    count = needed.astype(np.int64)
+    return int(count) if count.ndim == 0 else count
 
 
 @njit(cache=True, error_model="numpy", inline="always")

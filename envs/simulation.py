@@ -33,14 +33,18 @@ A_TAU1, A_TAU2, A_SATURATED = 0, 1, 2
 A_VX, A_VY, A_FX, A_FY, A_IN_CONTACT = 3, 4, 5, 6, 7
 A_R_FORCE, A_R_X, A_R_Y, A_R_EFFORT, A_REWARD = 8, 9, 10, 11, 12
 A_EVENTS = 13
-N_AUX = 14
+A_OBS_BACKUP = 14  # the last finite observation, restored if a step's outputs are not finite
+N_INFO_AUX = A_OBS_BACKUP  # the entries ``info`` is built from
+N_AUX = A_OBS_BACKUP + OBS_DIM
 
 STATUS_OK = 0
 STATUS_NON_FINITE = 1
 STATUS_JOINT_SPEED = 2
+STATUS_NON_FINITE_OUTPUT = 3
 TERMINATION_REASONS = {
     STATUS_NON_FINITE: "non_finite_state",
     STATUS_JOINT_SPEED: "joint_speed_limit",
+    STATUS_NON_FINITE_OUTPUT: "non_finite_output",
 }
 
 
@@ -132,9 +136,29 @@ def step_arm(
         return status
     if task_p.size > 0:
         write_sinusoidal_reference(task_p, t + dt, ref, 0)
+    for i in range(OBS_DIM):
+        aux[A_OBS_BACKUP + i] = obs[i]
     measure(state, t + dt, p, noise_x, noise_y, ref, obs, aux)
-    reward(obs, aux, weights)
+    if not outputs_finite(obs, reward(obs, aux, weights)):
+        # A finite state whose observation or reward overflows (extreme but finite plant or task
+        # values, e.g. l1 = 1e300): end the episode as for a non-finite state, with its reason.
+        for i in range(OBS_DIM):
+            obs[i] = aux[A_OBS_BACKUP + i]
+        state[0], state[1], state[2], state[3] = saved0, saved1, saved2, saved3
+        reward(obs, aux, weights)
+        return STATUS_NON_FINITE_OUTPUT
     return status
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def outputs_finite(obs: np.ndarray, total_reward: float) -> bool:
+    """Whether an observation and its reward are all finite."""
+    if not math.isfinite(total_reward):
+        return False
+    for i in range(OBS_DIM):  # noqa: SIM110  (numba compiles no generator inside all())
+        if not math.isfinite(obs[i]):
+            return False
+    return True
 
 
 assert OBS_DIM == TIME + 1

@@ -16,6 +16,7 @@ The path enters the wall (x_d ≥ 1 m) at t ≈ 3.16 s and leaves at t ≈ 6.26 
 
 from __future__ import annotations
 
+import inspect
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -97,6 +98,24 @@ class SinusoidalTask:
         object.__setattr__(self, "force_mean", check_finite("task.force_mean", self.force_mean))
         for name in ("force_amplitude", "force_omega", "force_phase"):
             object.__setattr__(self, name, check_finite(f"task.{name}", getattr(self, name)))
+        self._check_reference_bounds()
+
+    def _check_reference_bounds(self) -> None:
+        """Refuse finite values whose reference overflows (e.g. ``omega=1e300``: ẍ_d = −inf)."""
+        amp = np.abs(self.amplitude)
+        bounds = {
+            "x_des (task.center, task.amplitude)": np.abs(self.center) + amp,
+            "dx_des (task.amplitude·task.omega)": amp * self.omega,
+            "ddx_des (task.amplitude·task.omega²)": amp * self.omega * self.omega,
+            "force_des (task.force_mean, task.force_amplitude)": abs(self.force_mean)
+            + abs(self.force_amplitude),
+            "dforce_des (task.force_amplitude·task.force_omega)": abs(
+                self.force_amplitude * self.force_omega
+            ),
+        }
+        for name, bound in bounds.items():
+            if not np.all(np.isfinite(bound)):
+                raise ValueError(f"task reference {name} overflows: the values are too large")
 
     def to_array(self) -> np.ndarray:
         """Parameter vector for ``write_sinusoidal_reference`` (layout: the ``T_*`` constants)."""
@@ -131,14 +150,23 @@ class CallableTask:
     force: Callable[[float], tuple[object, object]]
 
     def __post_init__(self) -> None:
-        if not callable(self.path):
-            raise ValueError(f"task.path must be callable, got {self.path!r}")
-        if not callable(self.force):
-            raise ValueError(f"task.force must be callable, got {self.force!r}")
+        for name in ("path", "force"):
+            function = getattr(self, name)
+            if not callable(function):
+                raise ValueError(f"task.{name} must be callable, got {function!r}")
+            try:
+                inspect.signature(function).bind(0.0)
+            except TypeError:
+                raise ValueError(
+                    f"task.{name} must take one argument, the time t, got {function!r} with "
+                    f"signature {inspect.signature(function)}"
+                ) from None
+            except ValueError:  # no signature (some builtins): checked at the first call
+                pass
 
     def reference(self, t: float) -> Reference:
-        x, dx, ddx = self.path(t)
-        f, df = self.force(t)
+        x, dx, ddx = _unpack("task.path(t)", self.path(t), ("x", "dx", "ddx"))
+        f, df = _unpack("task.force(t)", self.force(t), ("f", "df"))
         return Reference(
             check_vector("task.path x", x),
             check_vector("task.path dx", dx),
@@ -148,11 +176,22 @@ class CallableTask:
         )
 
 
+def _unpack(name: str, value: object, parts: tuple[str, ...]) -> tuple:
+    """``value`` as a tuple of ``len(parts)`` items, or ``ValueError`` naming the callable."""
+    try:
+        items = tuple(value)  # type: ignore[arg-type]
+    except TypeError:
+        items = ()
+    if len(items) != len(parts):
+        raise ValueError(f"{name} must return ({', '.join(parts)}), got {value!r}")
+    return items
+
+
 PAPER_CASES = (1, 2)
 
 
 def paper_task(case: int) -> SinusoidalTask:
     """The paper's §5 task: Case 1 (constant 50 N) or Case 2 (50 + 20·sin 2t N)."""
-    if isinstance(case, bool) or case not in PAPER_CASES:
+    if not isinstance(case, (int, np.integer)) or isinstance(case, bool) or case not in PAPER_CASES:
         raise ValueError(f"case must be 1 or 2, got {case!r}")
     return SinusoidalTask(force_amplitude=0.0 if case == 1 else 20.0)

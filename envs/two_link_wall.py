@@ -16,11 +16,14 @@ from envs.config import (
     RandomizationConfig,
     RewardWeights,
     WallParams,
+    check_mapping,
     check_positive,
     check_positive_int,
+    check_real_array,
     check_vector,
 )
-from envs.observation import OBS_DIM
+from envs.observation import FIELDS, OBS_DIM
+from envs.plant import auto_substeps
 from envs.simulation import (
     A_FX,
     A_FY,
@@ -45,6 +48,7 @@ from envs.simulation import (
 from envs.task import SinusoidalTask, Task, paper_task
 
 DEFAULT_Q0 = (math.pi / 2, math.pi / 3)
+EPISODE_SECONDS = 10.0  # the paper's horizon
 DEFAULT_TORQUE_LIMIT = 5000.0
 NOISE_CHUNK = 4096
 
@@ -67,6 +71,11 @@ PLANT_KEYS = (
 RESET_KEYS = frozenset(PLANT_KEYS) | {"q0", "dq0", "case", "task"}
 
 
+def episode_steps(dt: float = 0.001) -> int:
+    """Control steps in the paper's 10 s horizon at control period ``dt`` (10,000 at 1 ms)."""
+    return round(EPISODE_SECONDS / check_positive("dt", dt))
+
+
 def build_plant(values: dict[str, Any]) -> PlantParams:
     """A validated ``PlantParams`` from flat keywords (the names in ``PLANT_KEYS``)."""
     return PlantParams(
@@ -80,13 +89,52 @@ def build_plant(values: dict[str, Any]) -> PlantParams:
     )
 
 
-def resolve_task(case: int | None, task: Task | None) -> Task:
-    """``task`` if given (validated), else the paper's task for ``case``."""
+def resolve_task(case: int, task: Task | None) -> Task:
+    """``task`` if given (validated), else the paper's task for ``case`` (1 or 2)."""
     if task is None:
-        return paper_task(case if case is not None else 1)
+        return paper_task(case)
     if not isinstance(task, Task):
         raise ValueError(f"task must have a reference(t) method, got {task!r}")
     return task
+
+
+def episode_task(options: dict[str, Any], default: Task) -> Task:
+    """The task a reset's ``options`` ask for (``task`` wins over ``case``), else ``default``."""
+    if options.get("task") is not None:
+        return resolve_task(1, options["task"])
+    if "case" in options:
+        return paper_task(options["case"])
+    return default
+
+
+def check_substeps(value: int | str | None) -> int | None:
+    """An explicit substep count, or ``None`` for "auto" (``resolve_substeps``)."""
+    if value is None or (isinstance(value, str) and value == "auto"):
+        return None
+    return check_positive_int("substeps", value)
+
+
+def resolve_substeps(setting: int | None, plant: PlantParams, dt: float) -> int:
+    """``setting``, or (auto) enough substeps for this plant's wall (``envs.plant``)."""
+    if setting is not None:
+        return setting
+    return auto_substeps(plant.wall.stiffness, plant.wall.damping, plant.arm.m2, dt)
+
+
+def check_initial_outputs(obs: np.ndarray, reward_value: float) -> None:
+    """``ValueError`` naming the fields if a reset's observation or reward is not finite."""
+    fields = zip(_OBS_FIELD_OF_INDEX, obs, strict=True)
+    bad = [name for name, value in fields if not np.isfinite(value)]
+    if bad or not math.isfinite(reward_value):
+        raise ValueError(
+            "the plant and task give a non-finite "
+            + (f"observation ({', '.join(dict.fromkeys(bad))})" if bad else "reward")
+            + " at reset: some plant or task value is too extreme"
+        )
+
+
+# The observation field of each index (for error messages).
+_OBS_FIELD_OF_INDEX = tuple(name for name in FIELDS for _ in range(1 if name == "time" else 2))
 
 
 class TwoLinkWallEnv(gym.Env):
@@ -151,8 +199,9 @@ class TwoLinkWallEnv(gym.Env):
 
     ## Episode End
 
-    - Truncation: after 10,000 steps (10 s, the paper's horizon) through ``gym.make``'s
-      ``TimeLimit``.
+    - Truncation: after 10,000 steps (10 s at the default ``dt``, the paper's horizon) through
+      ``gym.make``'s ``TimeLimit``. At another ``dt`` pass ``max_episode_steps=round(10 / dt)``
+      to ``gym.make`` for 10 s (``envs.episode_steps(dt)``; the limit counts steps, not seconds).
     - Termination: if the state becomes non-finite or a joint speed exceeds ``max_joint_speed``,
       the episode ends with ``terminated=True`` and ``info["termination_reason"]``
       (``"non_finite_state"`` or ``"joint_speed_limit"``); the returned observation is the last
@@ -174,7 +223,9 @@ class TwoLinkWallEnv(gym.Env):
     - ``m1``, ``m2``, ``l1``, ``l2``, ``g``: the true arm.
     - ``force_noise_std`` (N): white Gaussian noise on the measured force (0 by default).
     - ``torque_limit`` (N·m): actuator limit, default 5000 (well above the paper's controllers).
-    - ``substeps``: RK4 substeps per 1 ms control step (default 1; energy error < 1e-9 over 10 s).
+    - ``substeps``: RK4 substeps per control step; ``"auto"`` (the default) picks, at every reset,
+      enough for that episode's wall (√(K_e/m2)·h ≤ 0.1, ``envs.plant.auto_substeps``): 1 for
+      walls up to ~25 kN/m at 1 ms, 6 at 1e6 N/m; an integer is used as given.
     - ``dt`` (s): control period, 0.001.
     - ``q0``, ``dq0``: initial joint state.
     - ``randomization``: a ``RandomizationConfig`` (off by default).
@@ -210,7 +261,7 @@ class TwoLinkWallEnv(gym.Env):
         g: float = 9.8,
         force_noise_std: float = 0.0,
         torque_limit: float = DEFAULT_TORQUE_LIMIT,
-        substeps: int = 1,
+        substeps: int | str | None = "auto",
         dt: float = 0.001,
         q0: tuple[float, float] = DEFAULT_Q0,
         dq0: tuple[float, float] = (0.0, 0.0),
@@ -238,8 +289,10 @@ class TwoLinkWallEnv(gym.Env):
         self._default_task = resolve_task(case, task)
         self.task: Task = self._default_task
         self.torque_limit = check_positive("torque_limit", torque_limit)
-        self.substeps = check_positive_int("substeps", substeps)
+        self._substeps_setting = check_substeps(substeps)
         self.dt = check_positive("dt", dt)
+        # RK4 substeps of the current episode (auto: from its wall; see ``resolve_substeps``).
+        self.substeps = resolve_substeps(self._substeps_setting, self.plant, self.dt)
         self.max_joint_speed = check_positive("max_joint_speed", max_joint_speed)
         self._default_q0 = check_vector("q0", q0)
         self._default_dq0 = check_vector("dq0", dq0)
@@ -278,38 +331,22 @@ class TwoLinkWallEnv(gym.Env):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
-        super().reset(seed=seed)
-        options = dict(options or {})
+        options = check_mapping("options", options)
         unknown = set(options) - RESET_KEYS
         if unknown:
             raise ValueError(
                 f"unknown reset option(s) {sorted(unknown)}; known: {sorted(RESET_KEYS)}"
             )
-        values = dict(self._plant_defaults)
-        if self.randomization is not None:
-            values.update(self.randomization.sample(self.np_random))
-        values.update({k: v for k, v in options.items() if k in PLANT_KEYS})
-        self.plant = build_plant(values)
-        self.plant.to_array(self._p)
-        if "case" in options or "task" in options:
-            self.task = resolve_task(options.get("case"), options.get("task"))
-        else:
-            self.task = self._default_task
-        self._task_p = (
-            self.task.to_array() if isinstance(self.task, SinusoidalTask) else np.empty(0)
-        )
-        self._state[:2] = check_vector("q0", options.get("q0", self._default_q0))
-        self._state[2:] = check_vector("dq0", options.get("dq0", self._default_dq0))
-        self._noise = np.zeros((0, 2))
-        self._noise_index = 0
-        self._step_index = 0
-        self._needs_reset = False
-
-        self._write_reference(0.0)
-        noise_x, noise_y = self._next_noise()
-        measure(self._state, 0.0, self._p, noise_x, noise_y, self._ref, self._obs, self._aux)
-        self._aux[A_TAU1] = self._aux[A_TAU2] = self._aux[A_SATURATED] = 0.0
-        reward(self._obs, self._aux, self._weights)
+        # A reset that raises must change nothing, the generator included: everything is built
+        # and checked first and written only once it all succeeded.
+        saved_rng = self._save_rng()
+        try:
+            super().reset(seed=seed)
+            episode = self._new_episode(options)
+        except BaseException:
+            self._restore_rng(saved_rng)
+            raise
+        self._start(*episode)
         if self.render_mode == "human":
             self.render()
         return self._obs.copy(), self._info()
@@ -317,8 +354,9 @@ class TwoLinkWallEnv(gym.Env):
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self._needs_reset:
             raise RuntimeError("call reset() before step()")
-        if np.shape(action) != (2,):
-            raise ValueError(f"action must have shape (2,), got shape {np.shape(action)}")
+        action = check_real_array("action", action)
+        if action.shape != (2,):
+            raise ValueError(f"action must have shape (2,), got shape {action.shape}")
         tau1 = float(action[0])
         tau2 = float(action[1])
         if not (math.isfinite(tau1) and math.isfinite(tau2)):
@@ -379,10 +417,56 @@ class TwoLinkWallEnv(gym.Env):
         """Simulation time of the current state (s)."""
         return self._step_index * self.dt
 
-    def _write_reference(self, t: float) -> None:
+    def _write_reference(self, t: float, task: Task | None = None, ref: np.ndarray | None = None):
         """Copy the task reference at ``t`` into the kernel's buffer (Python tasks only, or t=0)."""
-        for i, part in enumerate(self.task.reference(t)):
-            self._ref[2 * i : 2 * i + 2] = part
+        ref = self._ref if ref is None else ref
+        for i, part in enumerate((task or self.task).reference(t)):
+            ref[2 * i : 2 * i + 2] = part
+
+    def _save_rng(self) -> tuple[Any, Any, Any]:
+        rng = self._np_random
+        return rng, self._np_random_seed, None if rng is None else rng.bit_generator.state
+
+    def _restore_rng(self, saved: tuple[Any, Any, Any]) -> None:
+        rng, self._np_random_seed, state = saved
+        self._np_random = rng
+        if rng is not None:
+            rng.bit_generator.state = state
+
+    def _new_episode(self, options: dict[str, Any]) -> tuple:
+        """Everything a reset writes, built and validated without touching the env."""
+        values = dict(self._plant_defaults)
+        if self.randomization is not None:
+            values.update(self.randomization.sample(self.np_random))
+        values.update({k: v for k, v in options.items() if k in PLANT_KEYS})
+        plant = build_plant(values)
+        task = episode_task(options, self._default_task)
+        state = np.concatenate(
+            (
+                check_vector("q0", options.get("q0", self._default_q0)),
+                check_vector("dq0", options.get("dq0", self._default_dq0)),
+            )
+        )
+        p = plant.to_array()
+        ref, obs, aux = np.zeros(10), np.zeros(OBS_DIM), np.zeros(N_AUX)
+        self._write_reference(0.0, task, ref)
+        std = p[P_NOISE]
+        noise = std * self.np_random.standard_normal((NOISE_CHUNK, 2)) if std else np.zeros((0, 2))
+        noise_x, noise_y = (float(noise[0, 0]), float(noise[0, 1])) if std else (0.0, 0.0)
+        measure(state, 0.0, p, noise_x, noise_y, ref, obs, aux)
+        check_initial_outputs(obs, reward(obs, aux, self._weights))
+        substeps = resolve_substeps(self._substeps_setting, plant, self.dt)
+        return plant, task, state, p, ref, obs, aux, noise, substeps
+
+    def _start(self, plant, task, state, p, ref, obs, aux, noise, substeps) -> None:
+        """Commit a new episode built by ``_new_episode``."""
+        self.plant, self.task, self.substeps = plant, task, substeps
+        self._p, self._state, self._ref, self._obs, self._aux = p, state, ref, obs, aux
+        self._task_p = task.to_array() if isinstance(task, SinusoidalTask) else np.empty(0)
+        self._noise = noise
+        self._noise_index = 1 if len(noise) else 0
+        self._step_index = 0
+        self._needs_reset = False
 
     def _next_noise(self) -> tuple[float, float]:
         std = self._p[P_NOISE]

@@ -30,11 +30,14 @@ from envs.config import (
     RandomizationConfig,
     RewardWeights,
     WallParams,
+    check_mapping,
     check_positive,
     check_positive_int,
+    check_real_array,
     check_vector,
 )
 from envs.observation import OBS_DIM
+from envs.plant import auto_substeps
 from envs.simulation import (
     A_FX,
     A_FY,
@@ -50,6 +53,7 @@ from envs.simulation import (
     A_VX,
     A_VY,
     N_AUX,
+    N_INFO_AUX,
     STATUS_OK,
     TERMINATION_REASONS,
     measure,
@@ -64,6 +68,10 @@ from envs.two_link_wall import (
     PLANT_KEYS,
     RESET_KEYS,
     build_plant,
+    check_initial_outputs,
+    check_substeps,
+    episode_task,
+    resolve_substeps,
     resolve_task,
 )
 
@@ -103,7 +111,7 @@ def _step_row(
     active: np.ndarray,
     torque_limit: float,
     dt: float,
-    substeps: int,
+    substeps: np.ndarray,
     max_steps: int,
     states: np.ndarray,
     step_index: np.ndarray,
@@ -142,7 +150,7 @@ def _step_row(
     task_p = task[i] if has_task[i] else no_task
     code = step_arm(
         states[i], step_index[i] * dt, actions[i, 0], actions[i, 1], torque_limit, plant[i], dt,
-        substeps, max_speed[i], task_p, noise_x, noise_y, weights[i], ref[i], obs[i], aux[i],
+        substeps[i], max_speed[i], task_p, noise_x, noise_y, weights[i], ref[i], obs[i], aux[i],
     )  # fmt: skip
     status[i] = code
     if code == STATUS_OK:
@@ -160,7 +168,7 @@ def _step_parallel(
     active: np.ndarray,
     torque_limit: float,
     dt: float,
-    substeps: int,
+    substeps: np.ndarray,
     max_steps: int,
     states: np.ndarray,
     step_index: np.ndarray,
@@ -196,7 +204,7 @@ def _step_serial(
     active: np.ndarray,
     torque_limit: float,
     dt: float,
-    substeps: int,
+    substeps: np.ndarray,
     max_steps: int,
     states: np.ndarray,
     step_index: np.ndarray,
@@ -306,11 +314,34 @@ def _per_env(name: str, value: Any, n: int) -> list[Any] | None:
     return _per_env_scalar(name, value, n)
 
 
+def _seeds(seed: Any, n: int) -> list[int | None]:
+    """Each sub-env's seed from ``reset(seed=...)`` (``SyncVectorEnv``'s rules), validated."""
+    if seed is None:
+        return [None] * n
+    if isinstance(seed, (int, np.integer)) and not isinstance(seed, (bool, np.bool_)):
+        seeds: list[Any] = [int(seed) + i for i in range(n)]
+    elif isinstance(seed, (list, tuple, np.ndarray)):
+        seeds = list(seed)
+        if len(seeds) != n:
+            raise ValueError(
+                "If seeds are passed as a list the length must match "
+                f"num_envs={n} but got length={len(seeds)}."
+            )
+    else:
+        raise error.Error(
+            f"seed must be None, an int or a list of num_envs={n} ints/None, got {seed!r}"
+        )
+    for s in seeds:
+        _check_seed(s)
+    return [None if s is None else int(s) for s in seeds]
+
+
 def _check_seed(seed: Any) -> None:
     # The checks of gymnasium.utils.seeding.np_random, done now although the generator is made
     # only when first needed.
-    if seed is not None and not (isinstance(seed, int) and seed >= 0):
-        if isinstance(seed, int):
+    integer = isinstance(seed, (int, np.integer)) and not isinstance(seed, (bool, np.bool_))
+    if seed is not None and not (integer and seed >= 0):
+        if integer:
             raise error.Error(f"Seed must be greater or equal to zero, actual value: {seed}")
         raise error.Error(f"Seed must be a python integer, actual type: {type(seed)}")
 
@@ -461,7 +492,7 @@ class TwoLinkWallVectorEnv(VectorEnv):
         g: Any = 9.8,
         force_noise_std: Any = 0.0,
         torque_limit: float = DEFAULT_TORQUE_LIMIT,
-        substeps: int = 1,
+        substeps: int | str | None = "auto",
         dt: float = 0.001,
         q0: Any = DEFAULT_Q0,
         dq0: Any = (0.0, 0.0),
@@ -473,7 +504,7 @@ class TwoLinkWallVectorEnv(VectorEnv):
     ) -> None:
         n = self.num_envs = check_positive_int("num_envs", num_envs)
         self.torque_limit = check_positive("torque_limit", torque_limit)
-        self.substeps = check_positive_int("substeps", substeps)
+        self._substeps_setting = check_substeps(substeps)
         self.dt = check_positive("dt", dt)
         if max_episode_steps is None or (
             not isinstance(max_episode_steps, bool) and max_episode_steps == -1
@@ -535,6 +566,7 @@ class TwoLinkWallVectorEnv(VectorEnv):
             np.arange(n), default_tasks, self._default_task_rows, self._default_has_task
         )
 
+        self._default_substeps = self._row_substeps(self._default_plant)
         self._default_q0 = self._pairs("q0", q0, n)
         self._default_dq0 = self._pairs("dq0", dq0, n)
 
@@ -571,6 +603,9 @@ class TwoLinkWallVectorEnv(VectorEnv):
         # ---- per-env state, preallocated: a step allocates only what it returns
         self._states = np.zeros((n, 4))
         self._plant = self._default_plant.copy()
+        self._substeps = self._default_substeps.copy()
+        self._ever_reset = np.zeros(n, dtype=np.bool_)  # rows that were never reset can't step
+        self._all_reset = False
         self._tasks = self._default_tasks.copy()
         self._task_rows = self._default_task_rows.copy()
         self._has_task = self._default_has_task.copy()
@@ -608,20 +643,8 @@ class TwoLinkWallVectorEnv(VectorEnv):
         options: dict[str, Any] | None = None,
     ) -> tuple[np.ndarray, dict[str, Any]]:
         n = self.num_envs
-        if seed is None:
-            seeds: list[int | None] = [None] * n
-        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
-            seeds = [int(seed) + i for i in range(n)]
-        else:
-            seeds = list(seed)
-            if len(seeds) != n:
-                raise ValueError(
-                    "If seeds are passed as a list the length must match "
-                    f"num_envs={n} but got length={len(seeds)}."
-                )
-        for s in seeds:
-            _check_seed(s)
-        options = dict(options or {})
+        seeds = _seeds(seed, n)
+        options = check_mapping("options", options)
         mask = options.pop("reset_mask", None)
         if mask is not None:
             if not isinstance(mask, np.ndarray):
@@ -660,6 +683,8 @@ class TwoLinkWallVectorEnv(VectorEnv):
             self._needs_reset = True  # some rows may be half reset
             raise
         self._needs_reset = False
+        self._ever_reset[rows] = True
+        self._all_reset = bool(self._ever_reset.all())
         self._terminated[rows] = False
         self._truncated[rows] = False
         self._autoreset[rows] = False
@@ -670,8 +695,14 @@ class TwoLinkWallVectorEnv(VectorEnv):
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         if self._needs_reset:
             raise error.ResetNeeded("Cannot call step() before calling reset()")
+        if not self._all_reset:
+            never = np.flatnonzero(~self._ever_reset).tolist()
+            raise error.ResetNeeded(
+                f"sub-envs {never} were never reset (a reset_mask left them out): reset them "
+                "before step()"
+            )
         n = self.num_envs
-        actions = np.asarray(actions, dtype=np.float64)
+        actions = check_real_array("actions", actions)
         if actions.shape != (n, 2):
             raise ValueError(f"actions must have shape ({n}, 2), got shape {actions.shape}")
         resetting = self._autoreset
@@ -691,7 +722,7 @@ class TwoLinkWallVectorEnv(VectorEnv):
                     self._write_reference(i, float(self._step_index[i] * self.dt) + self.dt)
         kernel = _step_parallel if n >= PARALLEL_MIN_ENVS else _step_serial
         kernel(
-            actions, active, self.torque_limit, self.dt, self.substeps,
+            actions, active, self.torque_limit, self.dt, self._substeps,
             self.max_episode_steps or 0, self._states, self._step_index, self._elapsed,
             self._plant, self._max_speed, self._task_rows, self._has_task, self._no_task,
             self._noise, self._noise_index, self._weights, self._ref, self._obs, self._aux,
@@ -748,6 +779,11 @@ class TwoLinkWallVectorEnv(VectorEnv):
         return self._step_index * self.dt
 
     @property
+    def substeps(self) -> np.ndarray:
+        """RK4 substeps per control step of each sub-env's episode (auto: from its wall)."""
+        return self._substeps.copy()
+
+    @property
     def plant_parameters(self) -> np.ndarray:
         """A copy of the true plant of each sub-env's episode, one ``P_*`` row per sub-env."""
         return self._plant.copy()
@@ -764,6 +800,12 @@ class TwoLinkWallVectorEnv(VectorEnv):
     # ------------------------------------------------------------------ helpers
     def _default_values(self, i: int) -> dict[str, Any]:
         return {k: v[i] for k, v in self._plant_values.items()}
+
+    def _row_substeps(self, plant_rows: np.ndarray) -> np.ndarray:
+        """``resolve_substeps`` of each parameter row (one value when set explicitly)."""
+        if self._substeps_setting is not None:
+            return np.full(len(plant_rows), self._substeps_setting, dtype=np.int64)
+        return auto_substeps(plant_rows[:, P_KE], plant_rows[:, P_BE], plant_rows[:, P_M2], self.dt)
 
     @staticmethod
     def _pairs(name: str, value: Any, n: int) -> np.ndarray:
@@ -832,6 +874,7 @@ class TwoLinkWallVectorEnv(VectorEnv):
         if fast.size:
             # No options and no randomization: the constructor's rows, copied in bulk.
             self._plant[fast] = self._default_plant[fast]
+            self._substeps[fast] = self._default_substeps[fast]
             self._tasks[fast] = self._default_tasks[fast]
             self._task_rows[fast] = self._default_task_rows[fast]
             self._has_task[fast] = self._default_has_task[fast]
@@ -857,6 +900,13 @@ class TwoLinkWallVectorEnv(VectorEnv):
             rows, self._states, self._plant, self._task_rows, self._has_task, self._noise,
             self._noise_index, self._weights, self._ref, self._obs, self._aux,
         )  # fmt: skip
+        finite = np.isfinite(self._obs[rows]).all(axis=1) & np.isfinite(self._aux[rows, A_REWARD])
+        if not finite.all():
+            i = int(rows[np.flatnonzero(~finite)[0]])
+            try:
+                check_initial_outputs(self._obs[i], float(self._aux[i, A_REWARD]))
+            except ValueError as problem:
+                raise ValueError(f"sub-env {i}: {problem}") from None
 
     def _reset_slow(
         self, rows: np.ndarray, options: dict[str, Any], per_env: dict[str, list[Any] | None]
@@ -872,15 +922,13 @@ class TwoLinkWallVectorEnv(VectorEnv):
                 values.update(config.sample(self._rng(i)))
             values.update({k: v for k, v in opts.items() if k in PLANT_KEYS})
             plants.append(build_plant(values))
-            if "case" in opts or "task" in opts:
-                tasks.append(resolve_task(opts.get("case"), opts.get("task")))
-            else:
-                tasks.append(self._default_tasks[i])
+            tasks.append(episode_task(opts, self._default_tasks[i]))
             q0 = check_vector("q0", opts.get("q0", self._default_q0[i]))
             dq0 = check_vector("dq0", opts.get("dq0", self._default_dq0[i]))
             starts.append(np.concatenate((q0, dq0)))
         for i, plant, task, start in zip(rows, plants, tasks, starts, strict=True):
             plant.to_array(self._plant[i])
+            self._substeps[i] = resolve_substeps(self._substeps_setting, plant, self.dt)
             self._tasks[i] = task
             self._states[i] = start
         self._write_task_rows(rows, tasks, self._task_rows, self._has_task)
@@ -893,7 +941,7 @@ class TwoLinkWallVectorEnv(VectorEnv):
         one block of masks) rather than twenty separate arrays.
         """
         n = self.num_envs
-        aux = self._aux.copy()
+        aux = self._aux[:, :N_INFO_AUX].copy()
         flags = aux[:, [A_IN_CONTACT, A_SATURATED]] != 0.0
         masks = np.ones((len(_INFO_KEYS), n), dtype=np.bool_)
         if mask is not None:

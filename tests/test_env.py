@@ -257,7 +257,8 @@ def test_runaway_ends_the_episode_cleanly():
 
 def test_non_finite_state_ends_the_episode_with_a_finite_observation():
     # Masses so small that M(q) is singular in floating point: the accelerations overflow.
-    env = gym.make("envs:TwoLinkWall-v0", m1=1e-300, m2=1e-300, max_joint_speed=1e308)
+    # (substeps given: "auto" would refuse a tip this light.)
+    env = gym.make("envs:TwoLinkWall-v0", m1=1e-300, m2=1e-300, max_joint_speed=1e308, substeps=1)
     obs0, _ = env.reset(seed=0)
     obs, r, terminated, _, info = env.step(np.array([10.0, 10.0]))
     assert terminated and info["termination_reason"] == "non_finite_state"

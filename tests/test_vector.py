@@ -234,13 +234,25 @@ def test_per_env_plants_noise_randomization_termination_and_autoreset_match_sing
         {"m1": 1e-300, "m2": 1e-300, "max_joint_speed": 1e308},  # non-finite at once
         {"friction": False, "disturbance_scale": 2.0, "q0": (1.3, 1.2), "wall_damping": 0.0},
     ]
-    vec = vector_from(per_env, max_episode_steps=700)
-    ref = sync_reference(per_env, max_episode_steps=700)
+    # substeps given: "auto" refuses the 1e-300 kg tip (it would need ~1e150 substeps).
+    vec = vector_from(per_env, max_episode_steps=700, substeps=1)
+    ref = sync_reference(per_env, max_episode_steps=700, substeps=1)
     seen = assert_same_rollout(vec, ref, steps=1600, seed=11)
     assert seen["truncated"] >= 8  # rows 0–2 and 5 truncated at steps 700 and 1401
     assert seen["terminated"] >= 10
     assert seen["reasons"] == {"joint_speed_limit", "non_finite_state"}
     assert seen["autoreset"] >= 18
+
+
+def test_auto_substeps_per_sub_env_match_single_envs():
+    # Each row picks its own substeps from its wall (1, 6 and 19 here), as the single env does.
+    per_env = [{}, {"wall_stiffness": 1e6}, {"wall_stiffness": 1e7, "wall_damping": 0.0}]
+    vec = vector_from(per_env, max_episode_steps=300)
+    ref = sync_reference(per_env, max_episode_steps=300)
+    vec.reset(seed=0)
+    assert vec.unwrapped.substeps.tolist() == [1, 6, 19]
+    assert_same_rollout(vec, ref, steps=400, seed=3)
+    assert [e.unwrapped.substeps for e in ref.envs] == [1, 6, 19]
 
 
 @pytest.mark.parametrize("n", [1, 2])
