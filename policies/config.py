@@ -12,7 +12,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from envs.config import check_finite, check_non_negative, check_positive, check_vector
+from envs.config import (
+    check_bool,
+    check_finite,
+    check_non_negative,
+    check_positive,
+    check_range,
+    check_vector,
+)
 from policies.rbf import RBFConfig
 from policies.wall_estimator import N_WALL_CONFIG, WallEstimatorConfig
 
@@ -95,6 +102,7 @@ class InnerLoopGains:
     def __post_init__(self) -> None:
         for name in ("Lp", "Lv", "Lambda", "rho", "boundary_layer"):
             check_non_negative(f"inner.{name}", getattr(self, name))
+        check_bool("inner.use_nominal_model", self.use_nominal_model)
 
 
 @dataclass(frozen=True)
@@ -113,9 +121,9 @@ class AdaptationConfig:
 
     def __post_init__(self) -> None:
         check_non_negative("adaptation.gamma_theta", self.gamma_theta)
-        low, high = (check_positive("adaptation.theta_bounds", b) for b in self.theta_bounds)
-        if low > high:
-            raise ValueError("adaptation.theta_bounds must be (low, high) with low <= high")
+        if self.theta_bounds is None:
+            raise ValueError("adaptation.theta_bounds must be a (low, high) pair, got None")
+        low, high = check_range("adaptation.theta_bounds", self.theta_bounds, positive=True)
         theta0 = check_vector("adaptation.theta0", self.theta0)
         if np.any(theta0 < low) or np.any(theta0 > high):
             raise ValueError("adaptation.theta0 must lie inside adaptation.theta_bounds")
@@ -157,6 +165,7 @@ class ContactLogicConfig:
         check_positive("contact.onset_rate", self.onset_rate)
         check_non_negative("contact.detect_time_constant", self.detect_time_constant)
         check_positive("contact.force_filter_frequency", self.force_filter_frequency)
+        check_bool("contact.literal", self.literal)
 
 
 @dataclass(frozen=True)
@@ -181,6 +190,7 @@ class EnvironmentEstimation:
                 f"estimation.estimator must be a WallEstimatorConfig, got {self.estimator!r}"
             )
         check_non_negative("estimation.blend_time", self.blend_time)
+        check_bool("estimation.schedule_gains", self.schedule_gains)
 
 
 OUTER_PID_IMPEDANCE = 0

@@ -3,7 +3,7 @@
 One call of ``controller_step`` maps one observation to one torque and advances the controller's
 own state by one control period (1 ms):
 
-1. reset the row's state if it is fresh or the observed time went backwards (a new episode);
+1. reset the row's state if it is fresh or the observed time did not advance (a new episode);
 2. mode logic (``policies.modes``) and the x command: x_d in free space, the outer loop in contact
    (``policies.impedance``), x_d plus a decaying offset after release;
 3. the inner loop's torque (``policies.inner_loop``);
@@ -289,7 +289,8 @@ def controller_step(
 ) -> tuple[float, float]:
     """One control period of one controller: the torque for ``obs``; ``st`` etc. advance."""
     t = obs[18]
-    if st[S_INITIALIZED] == 0.0 or t < st[S_T_LAST]:
+    # A clock that does not advance is a new episode too (one that ended at its first step).
+    if st[S_INITIALIZED] == 0.0 or t <= st[S_T_LAST]:
         reset_controller(cfg, st, weights, obs[6])
     dt = cfg[C_DT]
     xe = cfg[C_XE]

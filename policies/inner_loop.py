@@ -25,6 +25,11 @@ and F_e, with Ĵ = J(q, θ̂):
    N·m) far too slowly: the free-space error stays at centimetres. ``use_nominal_model=False``
    gives the printed structure (reported as an ablation).
 4. ``boundary_layer`` ε > 0 replaces r_q/‖r_q‖ by r_q/max(‖r_q‖, ε) to remove chattering.
+5. Near a singularity (|det Ĵ| = l̂1·l̂2·|sin q2| below ``SINGULAR_SIN_Q2``·l̂1·l̂2, the arm
+   within ~3° of straight or folded) Ĵ⁻¹ is replaced by the damped least-squares inverse
+   Ĵᵀ(ĴĴᵀ + λ²I)⁻¹ with λ² = λ0²(1 − (det/det_0)²): equal to Ĵ⁻¹ at the threshold (continuous)
+   and bounded at the singularity (‖·‖ ≤ 1/(2λ0)), where Ĵ⁻¹ gave NaN torques. Away from it the
+   exact inverse is used, so every result outside that band is unchanged bit for bit.
 """
 
 from __future__ import annotations
@@ -40,6 +45,31 @@ from policies.rbf import rbf_features, rbf_output
 # Layout of the inner loop's output buffer (for adaptation and diagnostics).
 O_R1, O_R2, O_EX1, O_EX2, O_CHI = 0, 1, 2, 3, 4
 N_INNER_OUT = 14  # r_q (2), E_x (2), χ (10)
+SINGULAR_SIN_Q2 = 0.05  # damped least squares below this |sin q2| (about 2.9° from singular)
+DLS_DAMPING = 0.05  # λ0 (m): bounds the inverse's gain by 1/(2λ0) = 10 per metre
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def jacobian_inverse(
+    j11: float, j12: float, j21: float, j22: float, l1: float, l2: float
+) -> tuple[float, float, float, float]:
+    """Ĵ⁻¹ away from singularities, the damped least-squares inverse near them (row-major)."""
+    det = j11 * j22 - j12 * j21
+    threshold = SINGULAR_SIN_Q2 * abs(l1 * l2)
+    if abs(det) >= threshold:
+        return j22 / det, -j12 / det, -j21 / det, j11 / det
+    damping = DLS_DAMPING * DLS_DAMPING * (1.0 - (det / threshold) ** 2)
+    a11 = j11 * j11 + j12 * j12 + damping  # ĴĴᵀ + λ²I, symmetric
+    a12 = j11 * j21 + j12 * j22
+    a22 = j21 * j21 + j22 * j22 + damping
+    d = a11 * a22 - a12 * a12
+    b11, b12, b22 = a22 / d, -a12 / d, a11 / d
+    return (
+        j11 * b11 + j21 * b12,
+        j11 * b12 + j21 * b22,
+        j12 * b11 + j22 * b12,
+        j12 * b12 + j22 * b22,
+    )
 
 
 @njit(cache=True, error_model="numpy")
@@ -72,8 +102,7 @@ def inner_loop_torque(
     q1, q2, dq1, dq2 = obs[0], obs[1], obs[2], obs[3]
     l1h, l2h = theta[0], theta[1]
     j11, j12, j21, j22 = jacobian(q1, q2, l1h, l2h)
-    det = j11 * j22 - j12 * j21
-    i11, i12, i21, i22 = j22 / det, -j12 / det, -j21 / det, j11 / det
+    i11, i12, i21, i22 = jacobian_inverse(j11, j12, j21, j22, l1h, l2h)
 
     ex1, ex2 = xc1 - obs[4], xc2 - obs[5]
     eh1 = dxc1 - (j11 * dq1 + j12 * dq2)

@@ -14,8 +14,10 @@ Usage::
     action, _ = policy.predict(obs)
 
 ``predict`` accepts one observation (shape (19,)) or a batch (n, 19) with one independent
-controller per row; rows flagged in ``episode_start`` (or whose observed time goes backwards)
-start afresh. It returns ``(action, None)``: the controller's state is kept inside the object,
+controller per row; rows flagged in ``episode_start`` (or whose observed time does not advance)
+start afresh; a batch of another size, or one observation after a batch, needs ``reset(n)``
+first, and observations whose clock runs at another period than the controller's ``dt`` are
+refused. It returns ``(action, None)``: the controller's state is kept inside the object,
 as in SB3's non-recurrent policies, so ``stable_baselines3.common.evaluation.evaluate_policy``
 and VecEnvs work unchanged.
 """
@@ -27,7 +29,8 @@ from typing import Any
 
 import numpy as np
 
-from envs.observation import OBS_DIM
+from envs.config import check_positive_int, check_real_array
+from envs.observation import OBS_DIM, TIME
 from policies.batch import controller_step_rows
 from policies.config import (
     AFTICGains,
@@ -86,9 +89,7 @@ class ImpedancePolicy:
     def reset(self, n_envs: int | None = None) -> None:
         """Forget everything: every row starts afresh at its next ``predict``."""
         if n_envs is not None:
-            if n_envs < 1:
-                raise ValueError(f"n_envs must be positive, got {n_envs}")
-            self._allocate(n_envs)
+            self._allocate(check_positive_int("n_envs", n_envs))
         self._forget(slice(None))
 
     def predict(
@@ -103,30 +104,26 @@ class ImpedancePolicy:
         ``state`` and ``deterministic`` exist for SB3 compatibility: the controller is
         deterministic and keeps its state internally.
         """
-        obs = np.asarray(observation, dtype=np.float64)
+        obs = check_real_array("observation", observation)
         single = obs.ndim == 1
         if obs.shape[-1:] != (OBS_DIM,) or obs.ndim > 2:
             raise ValueError(f"observation must have shape (19,) or (n, 19), got {obs.shape}")
         if not np.isfinite(obs).all():
             raise ValueError("observation must be finite")
+        batch = obs.reshape(-1, OBS_DIM)
+        n = batch.shape[0]
+        starts = _episode_starts(episode_start, n)
+        if n != self._n:
+            self._resize(n, single)
+        if starts is not None:
+            self._forget(starts)
+        self._check_period(batch[:, TIME])
         if single:
-            if self._n != 1:
-                self._allocate(1)
-            if episode_start is not None and np.any(episode_start):
-                self._forget(0)
             tau = controller_step(
                 obs, self._cfg, self._states[0], self._weights[0], self._phi[0], self._work[0],
                 self._centres, self._inverse_width_squared,
             )  # fmt: skip
             return np.array(tau), None
-        n = obs.shape[0]
-        if n != self._n:
-            self._allocate(n)
-        if episode_start is not None:
-            starts = np.asarray(episode_start, dtype=bool).reshape(-1)
-            if starts.shape != (n,):
-                raise ValueError(f"episode_start must have {n} entries, got {starts.shape}")
-            self._forget(starts)
         actions = np.empty((n, 2))
         # Parallel over rows (serial below a few rows); bit-identical to the serial loop.
         controller_step_rows(
@@ -174,6 +171,35 @@ class ImpedancePolicy:
         return self._weights[row].copy()
 
     # ------------------------------------------------------------------ internals
+    def _resize(self, n: int, single: bool) -> None:
+        """A new number of rows; refused while controllers are running (their state would go)."""
+        if self._states[:, S_INITIALIZED].any():
+            got = "one observation" if single else f"a batch of {n}"
+            raise ValueError(
+                f"predict got {got} but the policy holds {self._n} running controller(s): call "
+                f"reset(n_envs={n}) first to start {n} new one(s)"
+            )
+        self._allocate(n)
+
+    def _check_period(self, t: np.ndarray) -> None:
+        """Refuse observations whose clock runs at another period than the controller's dt.
+
+        A controller built for 1 ms and stepped at 4 ms still runs, badly (its filters and
+        integrators assume dt): flag it at the second step of an episode. A time that does not
+        advance is a new episode (the kernel resets that row) and is not checked.
+        """
+        running = t > self._last_time  # False where last is NaN (a fresh row)
+        if running.any():
+            gap = t[running] - self._last_time[running]
+            dt = self.config.dt
+            if np.any(np.abs(gap - dt) > 1e-6 * dt):
+                raise ValueError(
+                    f"observations are {float(gap[np.argmax(np.abs(gap - dt))]):g} s apart but "
+                    f"the controller's dt is {dt:g} s: build it with ControllerConfig(dt=...) "
+                    "equal to the env's dt"
+                )
+        self._last_time[:] = t
+
     def _allocate(self, n: int) -> None:
         neurons = self._centres.shape[0]
         self._n = n
@@ -181,6 +207,7 @@ class ImpedancePolicy:
         self._weights = np.zeros((n, neurons, 2))
         self._phi = np.zeros((n, neurons))
         self._work = np.zeros((n, N_INNER_OUT))
+        self._last_time = np.full(n, np.nan)  # observed time of each row's last step
         self._forget(slice(None))
 
     def _forget(self, rows: int | slice | np.ndarray) -> None:
@@ -188,6 +215,20 @@ class ImpedancePolicy:
         self._states[rows, S_INITIALIZED] = 0.0
         self._states[rows, S_FACTOR_B : S_FACTOR_B + N_FACTORS] = 1.0
         self._states[rows, S_FORCE_OFFSET] = 0.0
+        self._last_time[rows] = np.nan
+
+
+def _episode_starts(episode_start: Any, n: int) -> np.ndarray | None:
+    """``episode_start`` as ``n`` bools (``None`` stays ``None``); ``ValueError`` otherwise."""
+    if episode_start is None:
+        return None
+    starts = np.asarray(episode_start)
+    if starts.dtype.kind not in "biu":
+        raise ValueError(f"episode_start must be bools, got {episode_start!r}")
+    starts = starts.astype(bool).reshape(-1)
+    if starts.shape != (n,):
+        raise ValueError(f"episode_start must have {n} entries, got {starts.shape}")
+    return starts
 
 
 @dataclass(frozen=True)

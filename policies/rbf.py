@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from envs.config import check_non_negative, check_positive, check_positive_int
+from envs.config import check_finite, check_non_negative, check_positive, check_positive_int
 
 N_INPUTS = 10
 N_OUTPUTS = 2
@@ -47,8 +47,12 @@ class RBFConfig:
 
     def __post_init__(self) -> None:
         check_positive_int("rbf.n_neurons", self.n_neurons)
-        if not self.centre_low <= self.centre_high:
-            raise ValueError("rbf.centre_low must not exceed rbf.centre_high")
+        low = check_finite("rbf.centre_low", self.centre_low)
+        if low > check_finite("rbf.centre_high", self.centre_high):
+            raise ValueError(
+                f"rbf.centre_low must not exceed rbf.centre_high, got {self.centre_low!r} > "
+                f"{self.centre_high!r}"
+            )
         check_positive("rbf.width", self.width)
         check_non_negative("rbf.learning_rate", self.learning_rate)
 
