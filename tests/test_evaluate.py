@@ -9,6 +9,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
+from envs.config import PlantParams
+from envs.two_link_wall import PLANT_KEYS, build_plant
 from train.evaluate import evaluate, main, summarize, write_outputs
 from train.metrics import compute_metrics
 from train.rollout import Trajectory
@@ -20,16 +22,16 @@ def test_every_scenario_builds_a_valid_env(scenario):
     env = gym.make("envs:TwoLinkWall-v0", **scenario.env_kwargs)
     obs, _ = env.reset(seed=1000, options=scenario.options)
     assert obs.shape == (19,) and np.all(np.isfinite(obs))
-    plant = env.unwrapped.plant
-    for key, value in scenario.options.items():
-        if key == "wall_stiffness":
-            assert plant.wall.stiffness == value
-        elif key == "wall_position":
-            assert plant.wall.position == value
-        elif key == "m2":
-            assert plant.arm.m2 == value
-        elif key == "task":
-            assert obs[14] == value.force_mean
+    # Every plant option reaches the plant (not just the few this test used to look at).
+    unwrapped = env.unwrapped
+    plant_options = {k: v for k, v in scenario.options.items() if k in PLANT_KEYS}
+    if scenario.name != "randomized":
+        assert unwrapped.plant == build_plant({**unwrapped._plant_defaults, **plant_options})
+    assert unwrapped.plant != PlantParams() or not plant_options
+    expected_force = {"task": lambda task: task.force_mean, "case": lambda case: 50.0}
+    for key, force in expected_force.items():
+        if key in scenario.options:
+            assert obs[14] == force(scenario.options[key])
     if scenario.name == "randomized":
         draws = set()
         for seed in range(1000, 1005):
@@ -38,7 +40,8 @@ def test_every_scenario_builds_a_valid_env(scenario):
             assert 500.0 <= wall.stiffness <= 20000.0 and abs(wall.position - 1.0) <= 0.02
             draws.add(wall.stiffness)
         assert len(draws) == 5
-    env.step(np.zeros(2))
+    obs, *_ = env.step(np.zeros(2))
+    assert obs[18] == pytest.approx(0.001) and np.all(np.isfinite(obs))
 
 
 def test_suite_names_are_unique_and_sweeps_have_values():
@@ -132,6 +135,7 @@ def test_vector_and_process_backends_give_identical_metrics():
         evaluate(["annpftic"], suite, seeds=1, backend="gpu")
 
 
-def test_evaluate_cli_rejects_unknown_policies(tmp_path):
-    with pytest.raises(ValueError, match="unknown policy"):
+def test_evaluate_cli_rejects_unknown_policies(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exit_info:
         main(["--policy", "pid", "--suite", "tiny", "--seeds", "1", "--out", str(tmp_path)])
+    assert exit_info.value.code == 2 and "unknown policy 'pid'" in capsys.readouterr().err

@@ -1,4 +1,8 @@
-"""The ``forcetrack`` command: one subcommand per job."""
+"""The ``forcetrack`` command: one subcommand per job.
+
+Jobs write into ``runs/`` (ignored by git) unless ``--out`` says otherwise. Bad input is reported
+as ``forcetrack <job>: error: …`` with exit status 2.
+"""
 
 from __future__ import annotations
 
@@ -6,6 +10,8 @@ import argparse
 import shlex
 import sys
 from collections.abc import Sequence
+
+from train.jobs import HelpFormatter, run_cli
 
 
 def _rollout(args: argparse.Namespace) -> int:
@@ -27,28 +33,41 @@ def _rollout(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="forcetrack", description=__doc__)
+    parser = argparse.ArgumentParser(
+        prog="forcetrack", description=__doc__, formatter_class=HelpFormatter
+    )
     commands = parser.add_subparsers(dest="command", required=True)
-    rollout = commands.add_parser("rollout", help="roll out the env with zero torque")
-    rollout.add_argument("--case", type=int, default=1, choices=(1, 2))
-    rollout.add_argument("--seed", type=int, default=0)
+
+    def add_job(name: str, help_text: str, description: str | None = None):
+        job = commands.add_parser(
+            name,
+            help=help_text,
+            description=description or help_text,
+            formatter_class=HelpFormatter,
+        )
+        job.set_defaults(parser=job)  # so that run_cli reports errors with the job's usage
+        return job
+
+    rollout = add_job("rollout", "roll out the env with zero torque")
+    rollout.add_argument("--case", type=int, default=1, choices=(1, 2), help="the paper's case")
+    rollout.add_argument("--seed", type=int, default=0, help="reset seed")
     rollout.set_defaults(func=_rollout)
 
     from train import reproduce
 
-    job = commands.add_parser("reproduce", help="the paper's §5 simulation into results/")
+    job = add_job("reproduce", "the paper's §5 simulation (into runs/reproduce)", reproduce.__doc__)
     reproduce.add_arguments(job)
     job.set_defaults(func=reproduce.run)
 
     from train import evaluate
 
-    job = commands.add_parser("evaluate", help="score policies on the scenario suite")
+    job = add_job("evaluate", "score policies on the scenario suite", evaluate.__doc__)
     evaluate.add_arguments(job)
     job.set_defaults(func=evaluate.run)
 
     from train import residual
 
-    job = commands.add_parser("train", help="train the residual RL agent (stable-baselines3)")
+    job = add_job("train", "train the residual RL agent (stable-baselines3)")
     residual.add_arguments(job)
     job.set_defaults(
         func=lambda a: residual.run_from_args(a, "forcetrack " + shlex.join(sys.argv[1:]))
@@ -57,8 +76,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    return int(args.func(args))
+    return run_cli(build_parser(), argv)
 
 
 if __name__ == "__main__":

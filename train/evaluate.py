@@ -1,7 +1,11 @@
 """Score policies on the scenario suite: where does each controller hold, and where does it break?
 
     forcetrack evaluate --policy annpftic aftic annpftic-ee [path/to/model.zip] \\
-        --suite default --seeds 5 --out results/eval          # also: python -m train.evaluate
+        --suite default --seeds 5 --out runs/eval             # also: python -m train.evaluate
+
+The output goes to ``runs/eval`` (ignored by git) unless ``--out`` says otherwise; the committed
+evaluation is ``--out results/eval``. ``--out`` is checked before any rollout, the files are
+written atomically, and a run that would not fit in memory is refused before it starts.
 
 Every (policy, scenario, seed) is one episode scored by ``train.metrics`` — the same definitions
 as ``forcetrack reproduce``. A classical policy's whole suite runs as one batch: one native vector
@@ -34,12 +38,30 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from envs.config import check_positive_int
 from policies import AFTICPolicy, ANNPFTICConfig, ANNPFTICPolicy, PIDImpedanceGains
+from train.jobs import (
+    RUNS,
+    HelpFormatter,
+    available_memory,
+    check_out_dir,
+    out_path,
+    positive_int,
+    run_cli,
+    staged_output,
+)
 from train.metrics import FAILURE_FLAGS, compute_metrics, failed
-from train.rollout import Policy, Trajectory, rollout, rollout_batch
+from train.rollout import N_COLUMNS, Policy, Trajectory, rollout, rollout_batch
 from train.scenarios import DEFAULT_SUITE, NOMINAL_WALL, SUITES, Scenario, get_suite
 
 EVAL_SEED_BASE = 1000
+DEFAULT_POLICIES = ("annpftic", "aftic")
+# A classical policy's suite runs as vector batches of at most this many rollouts, so memory stays
+# bounded (each rollout records 10,000 steps × N_COLUMNS floats, 1.8 MB) however many seeds.
+BATCH_ROLLOUTS = 128
+# Memory kept per run until the end (its metrics dict, its runs.json text, the summary), with a
+# margin: what the estimate in ``check_memory`` counts.
+RUN_RESULT_BYTES = 16 * 1024
 
 # Metrics reported in the summary: (key, column title, format).
 SUMMARY_METRICS = (
@@ -116,10 +138,27 @@ def run_job(job: Job) -> dict[str, Any]:
 
 
 def run_batch(jobs: Sequence[Job]) -> list[dict[str, Any]]:
-    """Jobs of one classical policy as one native vector env and one batched controller."""
-    runs = [(j.scenario.env_kwargs, j.scenario.options, j.seed) for j in jobs]
-    trajectories = rollout_batch(build_policy(jobs[0].policy), runs)
-    return [_scored(job, traj) for job, traj in zip(jobs, trajectories, strict=True)]
+    """Jobs of one classical policy as native vector envs and batched controllers, in chunks of
+    ``BATCH_ROLLOUTS`` (rows are independent: chunking changes no result)."""
+    scored: list[dict[str, Any]] = []
+    for start in range(0, len(jobs), BATCH_ROLLOUTS):
+        chunk = jobs[start : start + BATCH_ROLLOUTS]
+        runs = [(j.scenario.env_kwargs, j.scenario.options, j.seed) for j in chunk]
+        trajectories = rollout_batch(build_policy(chunk[0].policy), runs)
+        scored += [_scored(job, traj) for job, traj in zip(chunk, trajectories, strict=True)]
+    return scored
+
+
+def check_memory(n_runs: int, workers: int = 1) -> None:
+    """Refuse (``ValueError``) a run whose results and buffers would not fit in memory."""
+    trajectory = 10_000 * N_COLUMNS * 8 * 2  # one recorded episode and the env/policy around it
+    needed = n_runs * RUN_RESULT_BYTES + trajectory * max(BATCH_ROLLOUTS, workers)
+    available = available_memory()
+    if available is not None and needed > 0.8 * available:
+        raise ValueError(
+            f"{n_runs:,} rollouts need about {needed / 2**30:.1f} GiB of memory, "
+            f"{available / 2**30:.1f} GiB is available: use fewer --seeds or policies"
+        )
 
 
 BACKENDS = ("auto", "vector", "processes")
@@ -142,6 +181,10 @@ def evaluate(
     """
     if backend not in BACKENDS:
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    seeds = check_positive_int("seeds", seeds)
+    if workers is not None:
+        workers = check_positive_int("workers", workers)
+    check_memory(len(policies) * len(suite) * seeds, workers or 1)
     for spec in policies:  # fail fast, before spawning workers
         build_policy(spec)
     if backend == "vector" and any(_is_model(spec) for spec in policies):
@@ -322,8 +365,20 @@ def _plots(rows: list[dict[str, Any]], suite: Sequence[Scenario], out: Path) -> 
 def write_outputs(
     runs: list[dict[str, Any]], suite: Sequence[Scenario], out: Path, plots: bool = True
 ) -> list[dict[str, Any]]:
-    out.mkdir(parents=True, exist_ok=True)
+    """Write the summaries (and plots) into ``out``, atomically: all new files or none."""
     rows = summarize(runs)
+    with staged_output(out) as stage:
+        _write_files(runs, rows, suite, stage, plots)
+    return rows
+
+
+def _write_files(
+    runs: list[dict[str, Any]],
+    rows: list[dict[str, Any]],
+    suite: Sequence[Scenario],
+    out: Path,
+    plots: bool,
+) -> None:
     (out / "runs.json").write_text(json.dumps(runs, indent=1, allow_nan=True) + "\n")
     with open(out / "summary.csv", "w", newline="") as handle:
         writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
@@ -337,37 +392,50 @@ def write_outputs(
     )
     if plots:
         _plots(rows, suite, out)
-    return rows
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--policy",
         nargs="+",
-        default=["annpftic", "aftic"],
+        action="extend",
+        default=None,
         help="names (annpftic, aftic, annpftic-ee, annpftic-literal, annpftic-retuned) or SB3 "
-        "model .zip paths",
+        "model .zip paths; repeat the option or list several "
+        f"(default: {' '.join(DEFAULT_POLICIES)})",
     )
-    parser.add_argument("--suite", default="default", choices=sorted(SUITES))
-    parser.add_argument("--seeds", type=int, default=5)
-    parser.add_argument("--out", type=Path, default=Path("results/eval"))
-    parser.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    parser.add_argument(
+        "--suite", default="default", choices=sorted(SUITES), help="scenario suite to run"
+    )
+    parser.add_argument("--seeds", type=positive_int, default=5, help="seeds per scenario")
+    parser.add_argument(
+        "--out",
+        type=out_path,
+        default=RUNS / "eval",
+        help="output folder (the committed evaluation is results/eval)",
+    )
+    parser.add_argument(
+        "--workers",
+        type=positive_int,
+        default=None,
+        help="processes for SB3 models (default: all cores)",
+    )
     parser.add_argument(
         "--backend",
         choices=BACKENDS,
         default="auto",
         help="vector: a policy's suite as one batch; processes: one env per rollout",
     )
-    parser.add_argument("--no-plots", action="store_true")
+    parser.add_argument("--no-plots", action="store_true", help="summaries only")
 
 
 def run(args: argparse.Namespace) -> int:
     """The job, from parsed arguments (``forcetrack evaluate`` calls this)."""
-    if args.seeds < 1:
-        raise ValueError(f"--seeds must be positive, got {args.seeds}")
+    policies = list(args.policy or DEFAULT_POLICIES)
     suite = get_suite(args.suite)
+    check_out_dir(args.out)
     start = time.perf_counter()
-    runs = evaluate(args.policy, suite, args.seeds, args.workers, backend=args.backend)
+    runs = evaluate(policies, suite, args.seeds, args.workers, backend=args.backend)
     rows = write_outputs(runs, suite, args.out, plots=not args.no_plots)
     print(markdown_summary(rows))
     print()
@@ -377,9 +445,11 @@ def run(args: argparse.Namespace) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m train.evaluate", description=__doc__, formatter_class=HelpFormatter
+    )
     add_arguments(parser)
-    return run(parser.parse_args(argv))
+    return run_cli(parser, argv, run)
 
 
 if __name__ == "__main__":

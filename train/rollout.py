@@ -20,7 +20,7 @@ import envs  # noqa: F401  (registers the env)
 from envs.config import P_XE
 from envs.observation import DX_DES, FORCE, FORCE_DES, TIME, X_DES, Q, X
 from envs.task import paper_task
-from envs.two_link_wall import TwoLinkWallEnv
+from envs.two_link_wall import TwoLinkWallEnv, episode_steps
 
 N_COLUMNS = 22  # of the per-step record (see _record)
 
@@ -110,8 +110,15 @@ def rollout(
     options: dict[str, Any] | None = None,
     env_id: str = "envs:TwoLinkWall-v0",
 ) -> Trajectory:
-    """Run one episode of ``policy`` from ``env.reset(seed=seed, options=options)``."""
-    env = gym.make(env_id, **(env_kwargs or {}))
+    """Run one episode of ``policy`` from ``env.reset(seed=seed, options=options)``.
+
+    With a ``dt`` in ``env_kwargs`` the episode lasts the paper's 10 s at that ``dt``
+    (``envs.episode_steps``), not 10,000 steps.
+    """
+    env_kwargs = dict(env_kwargs or {})
+    if "dt" in env_kwargs:
+        env_kwargs.setdefault("max_episode_steps", episode_steps(env_kwargs["dt"]))
+    env = gym.make(env_id, **env_kwargs)
     obs, _ = env.reset(seed=seed, options=options)
     if hasattr(policy, "reset"):
         policy.reset()
