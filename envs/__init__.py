@@ -7,7 +7,7 @@ package by itself.
 from gymnasium.envs.registration import register, registry
 
 from envs.config import ArmParams, PlantParams, RandomizationConfig, RewardWeights, WallParams
-from envs.jit_cache import invalidate_stale_caches
+from envs.jit_cache import announce_compilation, invalidate_stale_caches
 from envs.observation import OBS_DIM, Observation, unpack_obs
 from envs.task import CallableTask, Reference, SinusoidalTask, Task, paper_task
 from envs.two_link_wall import TwoLinkWallEnv, episode_steps
@@ -15,6 +15,7 @@ from envs.wrappers import Float32Observation
 
 # Numba loads a kernel's cache at its first call, not at import: this runs before any of that.
 invalidate_stale_caches()
+announce_compilation()  # the first run compiles the kernels for ~10 s: say so rather than hang
 
 MAX_EPISODE_STEPS = episode_steps()  # 10 s at the default dt of 1 ms
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import sys
 from pathlib import Path
 
 PACKAGES = ("envs", "policies")
@@ -50,3 +51,20 @@ def invalidate_stale_caches(root: Path | None = None) -> bool:
         stamp.parent.mkdir(exist_ok=True)
         stamp.write_text(fingerprint)
     return removed
+
+
+COMPILING_MESSAGE = "forcetrack: compiling kernels (first run only)…"
+
+
+def caches_missing(root: Path | None = None) -> bool:
+    """True if the packages hold no numba cache yet: the first kernel calls will compile."""
+    root = root or Path(__file__).resolve().parent.parent
+    return not any(any((root / p / "__pycache__").glob("*.nbi")) for p in PACKAGES)
+
+
+def announce_compilation(root: Path | None = None) -> bool:
+    """Say on stderr that the kernels are about to compile (~10 s, once); True if it did."""
+    if not caches_missing(root):
+        return False
+    print(COMPILING_MESSAGE, file=sys.stderr, flush=True)
+    return True

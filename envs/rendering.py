@@ -6,15 +6,43 @@ extra (``pip install forcetrack[render]``), as in Gymnasium's classic-control en
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 from gymnasium.error import DependencyNotInstalled
 
 from envs.config import PlantParams
-from envs.observation import FORCE, FORCE_DES, X_DES, Q, X
+from envs.observation import FORCE, FORCE_DES, TIME, X_DES, Q, X
 
 SCREEN_SIZE = 500
 WORLD_HALF_WIDTH = 2.4  # m shown either side of the base
 FORCE_ARROW_SCALE = 0.01  # m of arrow per N
+MEASURED_COLOUR = (220, 40, 40)  # measured force arrow
+DESIRED_COLOUR = (240, 160, 40)  # desired force arrow
+TARGET_COLOUR = (40, 170, 60)  # desired position
+TEXT_COLOUR = (30, 30, 30)
+LEGEND = (
+    ("measured force", MEASURED_COLOUR),
+    ("desired force", DESIRED_COLOUR),
+    ("target X_d", TARGET_COLOUR),
+)
+# SDL's video drivers that draw nowhere: pygame falls back to them when there is no display.
+HEADLESS_DRIVERS = ("offscreen", "dummy")
+
+
+def _open_window(pygame):
+    """A window, or a clear error if there is no display (instead of drawing off-screen)."""
+    # Only the display: pygame.init() would also start audio, and print ALSA errors without one.
+    pygame.display.init()
+    driver = pygame.display.get_driver()
+    if driver in HEADLESS_DRIVERS and os.environ.get("SDL_VIDEODRIVER") != driver:
+        pygame.display.quit()
+        raise RuntimeError(
+            'render_mode="human" needs a display, and none was found (SDL video driver '
+            f'{driver!r}; DISPLAY={os.environ.get("DISPLAY")!r}); use render_mode="rgb_array" '
+            "to get frames as arrays"
+        )
+    return pygame.display.set_mode((SCREEN_SIZE, SCREEN_SIZE))
 
 
 class ArmRenderer:
@@ -31,12 +59,9 @@ class ArmRenderer:
         self.render_mode = render_mode
         self.render_fps = render_fps
         self._clock = pygame.time.Clock()
-        if render_mode == "human":
-            pygame.init()
-            pygame.display.init()
-            self._window = pygame.display.set_mode((SCREEN_SIZE, SCREEN_SIZE))
-        else:
-            self._window = None
+        self._window = _open_window(pygame) if render_mode == "human" else None
+        pygame.font.init()
+        self._font = pygame.font.Font(None, 20)
 
     def _to_pixels(self, x: float, y: float) -> tuple[int, int]:
         scale = SCREEN_SIZE / (2.0 * WORLD_HALF_WIDTH)
@@ -63,16 +88,17 @@ class ArmRenderer:
         pygame.draw.circle(surface, (200, 60, 40), tip, 6)
 
         target = self._to_pixels(*obs[X_DES])
-        pygame.draw.circle(surface, (40, 170, 60), target, 6, 2)
+        pygame.draw.circle(surface, TARGET_COLOUR, target, 6, 2)
 
         force_x = float(obs[FORCE][0])
         if force_x > 0.0:
             end = self._to_pixels(obs[X][0] + FORCE_ARROW_SCALE * force_x, obs[X][1])
-            pygame.draw.line(surface, (220, 40, 40), tip, end, 4)
+            pygame.draw.line(surface, MEASURED_COLOUR, tip, end, 4)
         wanted = self._to_pixels(
             obs[X][0] + FORCE_ARROW_SCALE * obs[FORCE_DES][0], obs[X][1] + 0.05
         )
-        pygame.draw.line(surface, (240, 160, 40), (tip[0], wanted[1]), wanted, 2)
+        pygame.draw.line(surface, DESIRED_COLOUR, (tip[0], wanted[1]), wanted, 2)
+        self._draw_text(surface, obs)
 
         if self._window is not None:
             self._window.blit(surface, (0, 0))
@@ -82,8 +108,20 @@ class ArmRenderer:
             return None
         return np.transpose(np.array(pygame.surfarray.pixels3d(surface)), axes=(1, 0, 2))
 
+    def _draw_text(self, surface, obs: np.ndarray) -> None:
+        """The readout (time, measured and desired force) and the colour legend, top left."""
+        pygame = self._pygame
+        readout = (
+            f"t = {float(obs[TIME]):6.3f} s   F = {float(obs[FORCE][0]):7.2f} N   "
+            f"F_d = {float(obs[FORCE_DES][0]):7.2f} N"
+        )
+        surface.blit(self._font.render(readout, True, TEXT_COLOUR), (8, 8))
+        for row, (label, colour) in enumerate(LEGEND):
+            y = 30 + 18 * row
+            pygame.draw.line(surface, colour, (8, y + 6), (28, y + 6), 4)
+            surface.blit(self._font.render(label, True, TEXT_COLOUR), (34, y))
+
     def close(self) -> None:
         if self._window is not None:
             self._pygame.display.quit()
-            self._pygame.quit()
             self._window = None

@@ -26,7 +26,7 @@ and F_e, with Ĵ = J(q, θ̂):
    gives the printed structure (reported as an ablation).
 4. ``boundary_layer`` ε > 0 replaces r_q/‖r_q‖ by r_q/max(‖r_q‖, ε) to remove chattering.
 5. Near a singularity (|det Ĵ| = l̂1·l̂2·|sin q2| below ``SINGULAR_SIN_Q2``·l̂1·l̂2, the arm
-   within ~3° of straight or folded) Ĵ⁻¹ is replaced by the damped least-squares inverse
+   within 0.06° of straight or folded) Ĵ⁻¹ is replaced by the damped least-squares inverse
    Ĵᵀ(ĴĴᵀ + λ²I)⁻¹ with λ² = λ0²(1 − (det/det_0)²): equal to Ĵ⁻¹ at the threshold (continuous)
    and bounded at the singularity (‖·‖ ≤ 1/(2λ0)), where Ĵ⁻¹ gave NaN torques. Away from it the
    exact inverse is used, so every result outside that band is unchanged bit for bit.
@@ -45,7 +45,10 @@ from policies.rbf import rbf_features, rbf_output
 # Layout of the inner loop's output buffer (for adaptation and diagnostics).
 O_R1, O_R2, O_EX1, O_EX2, O_CHI = 0, 1, 2, 3, 4
 N_INNER_OUT = 14  # r_q (2), E_x (2), χ (10)
-SINGULAR_SIN_Q2 = 0.05  # damped least squares below this |sin q2| (about 2.9° from singular)
+# Damped least squares below this |sin q2| (0.06° from singular). Small on purpose: a diverging
+# run of the committed evaluation (ANNPFTIC, K_e = 20 kN/m) passes |sin q2| = 0.0034 once, and
+# every committed result must stay bit for bit what it was.
+SINGULAR_SIN_Q2 = 1e-3
 DLS_DAMPING = 0.05  # λ0 (m): bounds the inverse's gain by 1/(2λ0) = 10 per metre
 
 

@@ -191,3 +191,31 @@ def test_callable_tasks_of_the_wrong_arity_or_return_are_named():
 def test_episode_steps_gives_ten_seconds_at_any_dt():
     assert envs.episode_steps() == 10_000 == gym.spec("TwoLinkWall-v0").max_episode_steps
     assert envs.episode_steps(0.0005) == 20_000
+
+
+def test_human_rendering_without_a_display_is_a_clear_error_and_starts_no_audio(monkeypatch):
+    pygame = pytest.importorskip("pygame")
+    for variable in ("DISPLAY", "WAYLAND_DISPLAY", "SDL_VIDEODRIVER"):
+        monkeypatch.delenv(variable, raising=False)
+    env = gym.make("envs:TwoLinkWall-v0", render_mode="human")
+    with pytest.raises(RuntimeError, match="needs a display"):
+        env.reset(seed=0)
+    assert pygame.mixer.get_init() is None  # only the display was initialized
+
+
+def test_rgb_frames_carry_a_legend_and_a_time_and_force_readout():
+    pytest.importorskip("pygame")
+    from envs.rendering import DESIRED_COLOUR, MEASURED_COLOUR, TARGET_COLOUR
+
+    env = gym.make("envs:TwoLinkWall-v0", render_mode="rgb_array")
+    env.reset(seed=0)
+    first = env.render()
+    for _ in range(500):
+        env.step(np.zeros(2))
+    later = env.render()
+    legend = first[30:90, 8:30].reshape(-1, 3)
+    for colour in (MEASURED_COLOUR, DESIRED_COLOUR, TARGET_COLOUR):
+        assert (legend == colour).all(axis=1).any()
+    readout = (slice(8, 24), slice(8, 400))
+    assert (first[readout] != 255).any()  # text drawn on the white background
+    assert not np.array_equal(first[readout], later[readout])  # the time changed

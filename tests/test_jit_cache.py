@@ -26,3 +26,17 @@ def test_caches_survive_while_sources_are_unchanged_and_go_when_one_changes(tmp_
     assert invalidate_stale_caches(root)
     assert not list((root / "envs" / "__pycache__").glob("*.nb?"))  # … both packages' caches go
     assert not list((root / "policies" / "__pycache__").glob("*.nb?"))
+
+
+def test_the_first_compilation_is_announced_and_later_runs_are_quiet(tmp_path, capsys):
+    from envs.jit_cache import COMPILING_MESSAGE, announce_compilation
+
+    root = _project(tmp_path)
+    invalidate_stale_caches(root)  # caches dropped: the next kernel calls compile
+    assert announce_compilation(root)
+    assert (
+        "compiling kernels (first run only)…" in capsys.readouterr().err == COMPILING_MESSAGE + "\n"
+    )
+    (root / "envs" / "__pycache__" / "kernel.step-1.py311.nbi").write_text("index")
+    assert not announce_compilation(root)
+    assert capsys.readouterr().err == ""

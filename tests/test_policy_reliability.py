@@ -47,9 +47,9 @@ def test_controllers_stay_finite_and_bounded_at_singular_arms(policy_class, q2):
 
 def test_the_singularity_safeguard_is_continuous_at_its_threshold():
     q2 = math.asin(SINGULAR_SIN_Q2)
-    inside = first_torque(ANNPFTICPolicy, (math.pi / 2, q2 * (1 - 1e-9)))
-    outside = first_torque(ANNPFTICPolicy, (math.pi / 2, q2 * (1 + 1e-9)))
-    np.testing.assert_allclose(inside, outside, rtol=1e-5)
+    inside = first_torque(ANNPFTICPolicy, (math.pi / 2, q2 * (1 - 1e-12)))
+    outside = first_torque(ANNPFTICPolicy, (math.pi / 2, q2 * (1 + 1e-12)))
+    np.testing.assert_allclose(inside, outside, rtol=1e-6)
 
 
 def test_a_singular_episode_runs_without_nan():
