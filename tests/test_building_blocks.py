@@ -9,6 +9,7 @@ import pytest
 
 from envs.arm import jacobian
 from policies.adaptive_jacobian import force_regressor, update_theta, velocity_regressor
+from policies.config import EnvironmentModel, PIDImpedanceGains
 from policies.impedance import (
     aftic_step,
     environment_inverse_quasi_steady,
@@ -143,12 +144,17 @@ def test_state_space_realization_has_the_transfer_function_g_times_filter():
 
 
 def test_unfiltered_pid_impedance_loop_has_no_gain_margin():
-    """Erratum: |G(jω)(K_e + B_e jω)| → K_d·B_e/M = 2.5 > 1 as ω → ∞: any delay destabilizes it."""
-    p = PAPER
-    for omega in (1e3, 1e4, 1e5):
-        s = 1j * omega
-        assert abs(_g(s) * (p["Ke"] + p["Be"] * s)) > 2.4
-    assert p["Kd"] * p["Be"] / p["M"] == pytest.approx(2.5)
+    """Erratum: |G(jω)(K_e + B_e jω)| → K_d·B_e/M = 2.5 > 1 as ω → ∞: any delay destabilizes it.
+
+    The gains are the package's defaults (what the controller runs), not constants of this test.
+    """
+    gains, wall = PIDImpedanceGains(), EnvironmentModel()
+    p = dict(M=gains.M, B=gains.B, K=gains.K, Kp=gains.Kp, Ki=gains.Ki, Kd=gains.Kd)
+    assert p == {k: PAPER[k] for k in p}  # §5's values
+    limit = gains.Kd * wall.damping / gains.M
+    loop = [abs(_g(1j * w, p) * (wall.stiffness + wall.damping * 1j * w)) for w in (1e3, 1e5, 1e7)]
+    assert all(gain > 2.4 for gain in loop)
+    assert loop[-1] == pytest.approx(limit, rel=1e-4) and limit > 1.0  # the asymptote is K_d·B_e/M
 
 
 def test_environment_inverse_filter_is_exact_and_quasi_steady_starts_without_transient():

@@ -13,7 +13,11 @@ import pytest
 
 import envs
 from envs import CallableTask, RandomizationConfig, SinusoidalTask, unpack_obs
+from envs.arm import mechanical_energy
+from envs.config import PlantParams
 from envs.observation import OBS_DIM
+from envs.simulation import N_AUX, measure
+from policies import ANNPFTICPolicy
 
 DEFAULT_RANDOMIZATION = RandomizationConfig(
     wall_stiffness=(500.0, 20000.0),
@@ -122,6 +126,26 @@ def test_reaching_the_wall_gives_a_consistent_contact_force():
     np.testing.assert_array_equal(force, obs.force)  # a perfect sensor by default
     assert np.all(force[~in_contact] == 0.0)
     assert np.all(force[:, 0] >= 0.0) and np.all(force[:, 1] == 0.0)
+    # F_y = 0 is not just what the sensor reports: the simulated wall is frictionless. A passive
+    # arm that hits it while sliding along it (ẏ = 0.5 m/s at impact) keeps its energy, which a
+    # tangential force would dissipate.
+    passive = gym.make(
+        "envs:TwoLinkWall-v0", g=0.0, friction=False, disturbance=False, wall_damping=0.0,
+        wall_position=0.99, q0=(0.0, math.pi / 2), dq0=(0.5, 0.0),
+    ).unwrapped  # fmt: skip
+    passive.reset(seed=0)
+
+    def energy() -> float:
+        q1, q2, dq1, dq2 = passive._state
+        spring = 0.5 * 2000.0 * max(0.0, math.cos(q1) + math.cos(q1 + q2) - 0.99) ** 2
+        return mechanical_energy(q1, q2, dq1, dq2, 2.0, 3.0, 1.0, 1.0, 0.0) + spring
+
+    start, slid = energy(), 0.0
+    for _ in range(200):
+        _, _, _, _, step_info = passive.step(np.zeros(2))
+        if step_info["in_contact"]:
+            slid += abs(step_info["ee_velocity"][1]) * passive.dt
+    assert slid > 5e-3 and abs(energy() - start) < 1e-9 * start
     # Eq. (20), clamped: F = max(0, K_e(x − x_e) + B_e·ẋ) in the wall.
     velocity = np.array([i["ee_velocity"][0] for i in infos])
     expected = np.maximum(0.0, 2000.0 * (obs.x[:, 0] - 1.0) + 5.0 * velocity)
@@ -163,9 +187,21 @@ def test_unpack_obs_works_on_batches_and_rejects_wrong_shapes():
 
 
 def test_masses_are_not_observed():
-    base, _ = gym.make("envs:TwoLinkWall-v0").reset(seed=0)
-    heavy, _ = gym.make("envs:TwoLinkWall-v0", m1=7.0, m2=9.0).reset(seed=0)
-    np.testing.assert_array_equal(base, heavy)
+    """The masses change the motion but never enter the observation: the heavy arm's observation
+    is exactly what the measurement of its state gives with any other masses."""
+    base = gym.make("envs:TwoLinkWall-v0").unwrapped
+    heavy = gym.make("envs:TwoLinkWall-v0", m1=7.0, m2=9.0).unwrapped
+    obs_base, _ = base.reset(seed=0)
+    obs_heavy, _ = heavy.reset(seed=0)
+    on_base, on_heavy = ANNPFTICPolicy(), ANNPFTICPolicy()
+    for _ in range(4000):  # into the wall: the force reading is part of the check
+        obs_base, *_ = base.step(on_base.predict(obs_base)[0])
+        obs_heavy, _, _, _, info = heavy.step(on_heavy.predict(obs_heavy)[0])
+    assert info["in_contact"] and np.abs(obs_heavy[:4] - obs_base[:4]).max() > 1e-4
+    remeasured = np.zeros(OBS_DIM)
+    light = PlantParams().to_array()  # m1 = 2, m2 = 3, same wall
+    measure(heavy._state, heavy.time, light, 0.0, 0.0, heavy._ref, remeasured, np.zeros(N_AUX))
+    np.testing.assert_array_equal(remeasured, obs_heavy)
 
 
 def test_callable_task_matches_the_builtin_sinusoid():
