@@ -432,7 +432,10 @@ class TwoLinkWallVectorEnv(VectorEnv):
       ``friction_scale``, ``disturbance``, ``disturbance_scale``, ``force_noise_std``),
       ``max_joint_speed``, ``randomization``, ``reward_weights``, and ``q0``/``dq0`` (shape (2,)
       shared or (num_envs, 2)). ``torque_limit``, ``substeps`` and ``dt`` are shared (they fix the
-      action space and the clock).
+      action space and the clock); with ``substeps="auto"`` (the default) each sub-env's episode
+      gets the substeps its own wall needs, as the single env picks them (``substeps``
+      property). A sub-env left out of every reset so far (``reset_mask``) cannot be stepped:
+      ``step`` raises ``ResetNeeded`` naming it.
     - ``max_episode_steps``: see Episode End.
     - ``render_mode``: ``"rgb_array"`` (``render()`` returns one frame per sub-env) or ``None``.
 
