@@ -354,7 +354,8 @@ class TwoLinkWallEnv(gym.Env):
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self._needs_reset:
             raise RuntimeError("call reset() before step()")
-        action = check_real_array("action", action)
+        if not (isinstance(action, np.ndarray) and action.dtype == np.float64):  # fast path
+            action = check_real_array("action", action)
         if action.shape != (2,):
             raise ValueError(f"action must have shape (2,), got shape {action.shape}")
         tau1 = float(action[0])

@@ -104,26 +104,22 @@ class ImpedancePolicy:
         ``state`` and ``deterministic`` exist for SB3 compatibility: the controller is
         deterministic and keeps its state internally.
         """
-        obs = check_real_array("observation", observation)
-        single = obs.ndim == 1
+        obs = observation
+        if not (isinstance(obs, np.ndarray) and obs.dtype == np.float64):  # fast path: as is
+            obs = check_real_array("observation", observation)
         if obs.shape[-1:] != (OBS_DIM,) or obs.ndim > 2:
             raise ValueError(f"observation must have shape (19,) or (n, 19), got {obs.shape}")
         if not np.isfinite(obs).all():
             raise ValueError("observation must be finite")
-        batch = obs.reshape(-1, OBS_DIM)
-        n = batch.shape[0]
+        if obs.ndim == 1:
+            return self._predict_one(obs, episode_start), None
+        n = obs.shape[0]
         starts = _episode_starts(episode_start, n)
         if n != self._n:
-            self._resize(n, single)
+            self._resize(n, single=False)
         if starts is not None:
             self._forget(starts)
-        self._check_period(batch[:, TIME])
-        if single:
-            tau = controller_step(
-                obs, self._cfg, self._states[0], self._weights[0], self._phi[0], self._work[0],
-                self._centres, self._inverse_width_squared,
-            )  # fmt: skip
-            return np.array(tau), None
+        self._check_period(obs[:, TIME])
         actions = np.empty((n, 2))
         # Parallel over rows (serial below a few rows); bit-identical to the serial loop.
         controller_step_rows(
@@ -131,6 +127,22 @@ class ImpedancePolicy:
             self._inverse_width_squared, actions,
         )  # fmt: skip
         return actions, None
+
+    def _predict_one(self, obs: np.ndarray, episode_start: Any) -> np.ndarray:
+        """``predict`` for one observation, with scalar checks (it runs every control step)."""
+        if episode_start is not None and _episode_starts(episode_start, 1)[0]:
+            self._forget(0)
+        if self._n != 1:
+            self._resize(1, single=True)
+        t, last = float(obs[TIME]), self._last_time[0]
+        if t > last and abs(t - last - self.config.dt) > 1e-6 * self.config.dt:
+            self._check_period(obs[TIME : TIME + 1])  # raises, with the message
+        self._last_time[0] = t
+        tau = controller_step(
+            obs, self._cfg, self._states[0], self._weights[0], self._phi[0], self._work[0],
+            self._centres, self._inverse_width_squared,
+        )  # fmt: skip
+        return np.array(tau)
 
     def __call__(self, observation: np.ndarray) -> np.ndarray:
         """``predict(observation)[0]``: the torque alone."""
