@@ -674,6 +674,10 @@ class TwoLinkWallVectorEnv(VectorEnv):
                 f"unknown reset option(s) {sorted(unknown)}; known: {sorted(RESET_KEYS)}"
             )
         per_env = {k: _per_env(k, v, n) for k, v in options.items()}
+        if options:
+            # A reset that raises must change nothing: check the options before seeds and noise
+            # are touched (randomized draws come from validated ranges and cannot fail).
+            self._build_rows(rows, options, per_env, randomize=False)
 
         for i in rows:
             if seeds[i] is not None:
@@ -916,25 +920,38 @@ class TwoLinkWallVectorEnv(VectorEnv):
     ) -> None:
         """Options or randomization: the single env's reset logic, row by row."""
         # Everything is validated before a row is written, so a bad option leaves the state alone.
-        plants, tasks, starts = [], [], []
-        for i in rows:
-            opts = {k: (v if per_env[k] is None else per_env[k][i]) for k, v in options.items()}
-            values = self._default_values(i)
-            config = self._randomization[i]
-            if config is not None:
-                values.update(config.sample(self._rng(i)))
-            values.update({k: v for k, v in opts.items() if k in PLANT_KEYS})
-            plants.append(build_plant(values))
-            tasks.append(episode_task(opts, self._default_tasks[i]))
-            q0 = check_vector("q0", opts.get("q0", self._default_q0[i]))
-            dq0 = check_vector("dq0", opts.get("dq0", self._default_dq0[i]))
-            starts.append(np.concatenate((q0, dq0)))
+        plants, tasks, starts = self._build_rows(rows, options, per_env, randomize=True)
         for i, plant, task, start in zip(rows, plants, tasks, starts, strict=True):
             plant.to_array(self._plant[i])
             self._substeps[i] = resolve_substeps(self._substeps_setting, plant, self.dt)
             self._tasks[i] = task
             self._states[i] = start
         self._write_task_rows(rows, tasks, self._task_rows, self._has_task)
+
+    def _build_rows(
+        self,
+        rows: np.ndarray,
+        options: dict[str, Any],
+        per_env: dict[str, list[Any] | None],
+        randomize: bool,
+    ) -> tuple[list[PlantParams], list[Task], list[np.ndarray]]:
+        """Each row's validated plant, task and start; writes nothing (draws only if randomize)."""
+        plants, tasks, starts = [], [], []
+        for i in rows:
+            opts = {k: (v if per_env[k] is None else per_env[k][i]) for k, v in options.items()}
+            values = self._default_values(i)
+            config = self._randomization[i]
+            if config is not None and randomize:
+                values.update(config.sample(self._rng(i)))
+            values.update({k: v for k, v in opts.items() if k in PLANT_KEYS})
+            plant = build_plant(values)
+            resolve_substeps(self._substeps_setting, plant, self.dt)  # refuses impossible walls
+            plants.append(plant)
+            tasks.append(episode_task(opts, self._default_tasks[i]))
+            q0 = check_vector("q0", opts.get("q0", self._default_q0[i]))
+            dq0 = check_vector("dq0", opts.get("dq0", self._default_dq0[i]))
+            starts.append(np.concatenate((q0, dq0)))
+        return plants, tasks, starts
 
     def _info(self, mask: np.ndarray | None, status: np.ndarray | None = None) -> dict[str, Any]:
         """The info dict ``SyncVectorEnv`` would build from the sub-envs' infos.

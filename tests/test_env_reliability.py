@@ -219,3 +219,20 @@ def test_rgb_frames_carry_a_legend_and_a_time_and_force_readout():
     readout = (slice(8, 24), slice(8, 400))
     assert (first[readout] != 255).any()  # text drawn on the white background
     assert not np.array_equal(first[readout], later[readout])  # the time changed
+
+
+def test_a_vector_reset_with_a_bad_option_changes_nothing():
+    vec = gym.make_vec("TwoLinkWall-v0", num_envs=2, force_noise_std=0.5)
+    vec.reset(seed=0)
+    for _ in range(5):
+        vec.step(np.full((2, 2), 30.0))
+    seeds, times = vec.unwrapped.np_random_seed, vec.unwrapped.time.copy()
+    states = [rng.bit_generator.state for rng in vec.unwrapped.np_random]
+    with pytest.raises(ValueError, match="q0"):
+        vec.reset(seed=7, options={"wall_stiffness": 9999.0, "q0": [[0.1, 0.2], [math.nan, 0]]})
+    assert vec.unwrapped.np_random_seed == seeds
+    assert [rng.bit_generator.state for rng in vec.unwrapped.np_random] == states
+    np.testing.assert_array_equal(vec.unwrapped.time, times)
+    assert np.all(vec.unwrapped.plant_parameters[:, 5] == 2000.0)
+    obs, *_ = vec.step(np.full((2, 2), 30.0))  # the episode goes on
+    np.testing.assert_allclose(obs[:, TIME], times + 0.001)
