@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from envs.config import check_positive_int, check_real_array
+from envs.config import check_bool, check_positive_int, check_real_array
 from envs.observation import OBS_DIM, TIME
 from policies.batch import controller_step_rows
 from policies.config import (
@@ -275,7 +275,7 @@ class ANNPFTICPolicy(ImpedancePolicy):
         config = config or ANNPFTICConfig()
         if not isinstance(config.outer, PIDImpedanceGains):
             raise ValueError("ANNPFTICPolicy needs config.outer to be PIDImpedanceGains")
-        if literal:
+        if check_bool("literal", literal):
             from dataclasses import replace
 
             config = config.replace(contact=replace(config.contact, literal=True))

@@ -123,6 +123,7 @@ def test_episode_start_must_be_bools():
         (lambda: AdaptationConfig(theta_bounds=(0.5, math.inf)), "theta_bounds"),
         (lambda: ContactLogicConfig(literal="no"), "literal"),
         (lambda: InnerLoopGains(use_nominal_model=1), "use_nominal_model"),
+        (lambda: ANNPFTICPolicy(literal="no"), "literal"),
     ],
 )
 def test_bad_controller_configs_are_refused_by_name(build, field):
