@@ -110,6 +110,7 @@ class ArmBatch(NamedTuple):
     ref: np.ndarray  # (n, 10) the reference at the current time
     obs: np.ndarray  # (n, OBS_DIM)
     aux: np.ndarray  # (n, N_AUX) ground truth and reward terms (envs.simulation.A_*)
+    substeps: np.ndarray  # (n,) int64: RK4 substeps per control step of each row's episode
 
 
 # The single env's info keys, in its order (SyncVectorEnv keeps that order).
@@ -809,7 +810,7 @@ class TwoLinkWallVectorEnv(VectorEnv):
         return ArmBatch(
             self._states, self._step_index, self._plant, self._max_speed, self._task_rows,
             self._has_task, self._noise, self._noise_index, self._weights, self._ref, self._obs,
-            self._aux,
+            self._aux, self._substeps,
         )  # fmt: skip
 
     def refill_noise(self, rows: np.ndarray) -> None:

@@ -441,9 +441,18 @@ class _Normalizer:
 
 
 def load_vecnormalize(path: str | Path) -> _Normalizer:
-    """The observation normalization of a pickled SB3 ``VecNormalize`` (no env needed)."""
-    with open(path, "rb") as handle:
-        stats = pickle.load(handle)
+    """The observation normalization of a pickled SB3 ``VecNormalize`` (no env needed).
+
+    Raises ``ValueError`` naming the file if it is missing, not a pickle, or not a VecNormalize.
+    """
+    path = Path(path)
+    try:
+        with open(path, "rb") as handle:
+            stats = pickle.load(handle)
+    except FileNotFoundError:
+        raise ValueError(f"vecnormalize file {path} does not exist") from None
+    except Exception as error:  # a corrupt pickle raises anything from EOFError to TypeError
+        raise ValueError(f"vecnormalize file {path} is not a readable pickle: {error!r}") from None
     for name in ("obs_rms", "epsilon", "clip_obs", "norm_obs"):
         if not hasattr(stats, name):
             raise ValueError(f"vecnormalize file {path} has no {name}: not an SB3 VecNormalize")
@@ -457,18 +466,23 @@ def load_vecnormalize(path: str | Path) -> _Normalizer:
 
 
 def load_sb3_model(path: str | Path, algo: str | None = None) -> Any:
-    """An SB3 PPO or SAC model from ``path`` (the algorithm from ``algo`` or tried in turn)."""
+    """An SB3 PPO or SAC model from ``path`` (the algorithm from ``algo`` or tried in turn).
+
+    Raises ``ValueError`` naming the file if it is missing, truncated or not an SB3 model.
+    """
     from stable_baselines3 import PPO, SAC
 
     classes = {"ppo": PPO, "sac": SAC}
     if algo is not None and algo not in classes:
         raise ValueError(f"algo must be one of {sorted(classes)}, got {algo!r}")
+    if not Path(path).is_file():
+        raise ValueError(f"model file {path} does not exist")
     errors = []
     for name in [algo] if algo else list(classes):
         try:
             return classes[name].load(str(path), device="cpu")
-        except (KeyError, ValueError, TypeError, AttributeError) as error:
-            errors.append(f"{name}: {error}")
+        except Exception as error:  # zipfile.BadZipFile, KeyError, pickle errors, …
+            errors.append(f"{name}: {error!r}")
     raise ValueError(f"could not load an SB3 model from {path}: {errors}")
 
 
@@ -479,14 +493,43 @@ class _RunFiles:
     config: dict[str, Any] = field(default_factory=dict)
 
 
-def _locate(model_path: str | Path, vecnormalize_path: str | Path | None) -> _RunFiles:
+def _locate(
+    model_path: str | Path, vecnormalize_path: str | Path | None, unnormalized: bool
+) -> _RunFiles:
+    """The run's files next to ``model_path``; every missing or unreadable one is an error.
+
+    The agent was trained on normalized observations and with a saved schedule: running it
+    without either would silently run another policy (2–3× worse in a measurement).
+    """
     model = Path(model_path)
     if not model.is_file():
         raise ValueError(f"model_path {model} does not exist")
-    stats = Path(vecnormalize_path) if vecnormalize_path else model.parent / VECNORMALIZE_FILE
+    stats: Path | None = None
+    if not unnormalized:
+        stats = Path(vecnormalize_path) if vecnormalize_path else model.parent / VECNORMALIZE_FILE
+        if not stats.is_file():
+            raise ValueError(
+                f"vecnormalize file {stats} does not exist: the agent needs the observation "
+                "statistics it was trained with (pass vecnormalize_path, or unnormalized=True to "
+                "run it on raw observations on purpose)"
+            )
     config_file = model.parent / CONFIG_FILE
-    config = json.loads(config_file.read_text()) if config_file.is_file() else {}
-    return _RunFiles(model, stats if stats.is_file() else None, config)
+    try:
+        config = json.loads(config_file.read_text())
+    except FileNotFoundError:
+        raise ValueError(
+            f"{config_file} does not exist: the agent's schedule (agent period, scope, gain box) "
+            "is unknown; pass agent_period, scope and action_config to give it"
+        ) from None
+    except json.JSONDecodeError as error:
+        raise ValueError(f"{config_file} is not valid JSON: {error}") from None
+    if not isinstance(config, dict):
+        raise ValueError(f"{config_file} must hold a JSON object, got {type(config).__name__}")
+    return _RunFiles(model, stats, config)
+
+
+def _schedule_given(agent_period: Any, scope: Any, action_config: Any) -> bool:
+    return None not in (agent_period, scope, action_config)
 
 
 class ResidualANNPFTICPolicy:
@@ -514,13 +557,21 @@ class ResidualANNPFTICPolicy:
         scope: str | None = None,
         controller_config: ControllerConfig | None = None,
         normalize: Callable[[np.ndarray], np.ndarray] | None = None,
+        unnormalized: bool = False,
     ) -> None:
         saved: dict[str, Any] = {}
         self.normalize: Callable[[np.ndarray], np.ndarray] = normalize or (lambda obs: obs)
+        model = None
         if callable(agent):
             self._agent = agent
         else:
-            files = _locate(agent, vecnormalize_path)
+            given = _schedule_given(agent_period, scope, action_config)
+            try:
+                files = _locate(agent, vecnormalize_path, unnormalized)
+            except ValueError:
+                if not given:
+                    raise
+                files = _RunFiles(Path(agent), None)  # a schedule given in full needs no file
             saved = files.config
             model = load_sb3_model(files.model, algo or saved.get("algo"))
             if files.vecnormalize is not None:
@@ -538,8 +589,27 @@ class ResidualANNPFTICPolicy:
             scope if scope is not None else saved.get("scope", "always"),
             controller_config,
         )
+        if model is not None:
+            self._check_model(model, agent)
         self._t_last = -math.inf
         self._fresh = True
+
+    def _check_model(self, model: Any, path: str | Path) -> None:
+        """The model and its statistics must fit this schedule's observation and action."""
+        obs_dim, action_dim = self.core.observation_dim, self.core.action_dim
+        obs_shape = getattr(model.observation_space, "shape", None)
+        action_shape = getattr(model.action_space, "shape", None)
+        if obs_shape != (obs_dim,) or action_shape != (action_dim,):
+            raise ValueError(
+                f"model {path} maps observations {obs_shape} to actions {action_shape}; this "
+                f"residual schedule needs ({obs_dim},) to ({action_dim},)"
+            )
+        mean = getattr(self.normalize, "mean", None)
+        if mean is not None and mean.shape != (obs_dim,):
+            raise ValueError(
+                f"the vecnormalize statistics of {path} are for observations of shape "
+                f"{mean.shape}, not ({obs_dim},): a VecNormalize of another env"
+            )
 
     def reset(self) -> None:
         """Forget the episode: the next ``predict`` starts a new one."""

@@ -60,7 +60,6 @@ class ResidualModel(NamedTuple):
     end_on_release: bool
     dt: float
     torque_limit: float
-    substeps: int
     force_margin: float  # N above F_d that ends the episode ("force_limit")
     force_weight: float
     force_scale: float
@@ -231,7 +230,7 @@ def _control_period(
     task = arm.task[i] if arm.has_task[i] else m.no_task
     code = step_arm(
         arm.state[i], arm.step_index[i] * m.dt, tau1, tau2, m.torque_limit, arm.plant[i], m.dt,
-        m.substeps, arm.max_speed[i], task, noise_x, noise_y, arm.weights[i], arm.ref[i], obs,
+        arm.substeps[i], arm.max_speed[i], task, noise_x, noise_y, arm.weights[i], arm.ref[i], obs,
         arm.aux[i],
     )  # fmt: skip
     if code == STATUS_OK:

@@ -179,7 +179,7 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
         s, inner = self.settings, self.inner
         return ResidualModel(
             s.agent_period, self.horizon, s.scope == "contact", s.end_on_release, inner.dt,
-            inner.torque_limit, inner.substeps, s.force_margin, s.force_weight, s.force_scale,
+            inner.torque_limit, s.force_margin, s.force_weight, s.force_scale,
             s.y_weight, s.y_scale, s.cost_cap, controller.config.environment.position,
             derivative_lag_gain(inner.dt), controller._cfg, controller._centres,
             controller._inverse_width_squared, np.empty(0),

@@ -321,7 +321,9 @@ def test_smoke_training_saves_loads_and_predicts(tmp_path, algo):
         obs, _, terminated, _, _ = env.step(torque)
         assert not terminated
     assert policy.trace().mode[0] == 1.0
-    assert np.all(policy.gain_factors > 0)
+    low, high = DEFAULT_ACTION.factor_bounds()
+    factors = policy.gain_factors
+    assert np.all(factors >= low) and np.all(factors <= high)  # inside the checked box
 
     if algo == "ppo":  # forcetrack evaluate with a batched classical policy and the model
         from train.evaluate import evaluate
@@ -331,7 +333,12 @@ def test_smoke_training_saves_loads_and_predicts(tmp_path, algo):
             ["annpftic", str(out / "model.zip")], get_suite("tiny"), seeds=1, workers=2,
             progress=False,
         )  # fmt: skip
-        assert len(runs) == 4 and all(np.isfinite(r["rms_force_error_N"]) for r in runs)
+        assert len(runs) == 4
+        by = {(r["policy"], r["scenario"]): r["rms_force_error_N"] for r in runs}
+        for scenario in {r["scenario"] for r in runs}:
+            # A barely trained agent (actor mean started at exactly 0) is still ≈ ANNPFTIC.
+            plain, agent = by[("annpftic", scenario)], by[(str(out / "model.zip"), scenario)]
+            assert abs(agent - plain) <= 0.25 * plain + 0.01, (scenario, agent, plain)
 
 
 def test_the_initial_actor_is_exactly_annpftic():
@@ -394,3 +401,78 @@ def test_resume_refuses_another_schedule_or_an_older_target(tmp_path, capsys):
     assert "algo='ppo'" in capsys.readouterr().err
     assert residual.main([*common, "--timesteps", "4096"]) == 2
     assert "not beyond the checkpoint's 4096 steps" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------------- residual model files
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    """A tiny trained run folder (model.zip, vecnormalize.pkl, residual_config.json)."""
+    from train import residual
+
+    out = tmp_path_factory.mktemp("tiny") / "run"
+    argv = [
+        "--out", str(out), "--timesteps", "256", "--no-progress-bar", "--eval-freq", "100000",
+        "--checkpoint-freq", "100000", "--hp", "n_envs=2", "--hp", "n_steps=64",
+        "--hp", "batch_size=64", "--hp", "n_epochs=1",
+    ]  # fmt: skip
+    assert residual.main(argv) == 0
+    return out
+
+
+def _copy_run(tiny_run, tmp_path, drop=()):
+    import shutil
+
+    target = tmp_path / "copy"
+    shutil.copytree(tiny_run, target, ignore=shutil.ignore_patterns("checkpoints", "monitor"))
+    for name in drop:
+        (target / name).unlink()
+    return target
+
+
+def test_a_run_folder_loads_and_its_missing_files_are_errors(tiny_run, tmp_path):
+    ResidualANNPFTICPolicy(tiny_run / "model.zip")  # complete: loads
+    no_stats = _copy_run(tiny_run, tmp_path, drop=["vecnormalize.pkl"])
+    with pytest.raises(ValueError, match="vecnormalize.pkl does not exist"):
+        ResidualANNPFTICPolicy(no_stats / "model.zip")
+    ResidualANNPFTICPolicy(no_stats / "model.zip", unnormalized=True)  # the explicit opt-out
+    with pytest.raises(ValueError, match="typo.pkl does not exist"):
+        ResidualANNPFTICPolicy(tiny_run / "model.zip", vecnormalize_path=tmp_path / "typo.pkl")
+    (no_stats / "vecnormalize.pkl").write_bytes(b"\x80\x04 not a pickle")
+    with pytest.raises(ValueError, match="not a readable pickle"):
+        ResidualANNPFTICPolicy(no_stats / "model.zip")
+
+
+def test_a_missing_or_bad_schedule_file_is_an_error(tiny_run, tmp_path):
+    run = _copy_run(tiny_run, tmp_path, drop=["residual_config.json"])
+    with pytest.raises(ValueError, match="residual_config.json does not exist"):
+        ResidualANNPFTICPolicy(run / "model.zip")
+    # The schedule given in full needs no file.
+    ResidualANNPFTICPolicy(
+        run / "model.zip", agent_period=20, scope="contact", action_config=DEFAULT_ACTION
+    )
+    (run / "residual_config.json").write_text("{not json")
+    with pytest.raises(ValueError, match="not valid JSON"):
+        ResidualANNPFTICPolicy(run / "model.zip")
+
+
+def test_truncated_mismatched_or_foreign_model_files_fail_at_load(tiny_run, tmp_path):
+    import json
+
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    run = _copy_run(tiny_run, tmp_path)
+    data = (run / "model.zip").read_bytes()
+    (run / "model.zip").write_bytes(data[: len(data) // 2])
+    with pytest.raises(ValueError, match="could not load an SB3 model"):
+        ResidualANNPFTICPolicy(run / "model.zip")
+    (run / "model.zip").write_bytes(data)
+    config = json.loads((run / "residual_config.json").read_text())
+    config["action"]["force_offset_limit"] = 5.0  # a 6-entry action: not this model's
+    (run / "residual_config.json").write_text(json.dumps(config))
+    with pytest.raises(ValueError, match=r"needs \(19,\) to \(6,\)"):
+        ResidualANNPFTICPolicy(run / "model.zip")
+    (run / "residual_config.json").write_text((tiny_run / "residual_config.json").read_text())
+    foreign = VecNormalize(DummyVecEnv([lambda: gym.make("envs:TwoLinkWall-v0")]))
+    foreign.save(str(run / "vecnormalize.pkl"))
+    with pytest.raises(ValueError, match="another env"):
+        ResidualANNPFTICPolicy(run / "model.zip")

@@ -525,7 +525,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="extend",
         default=None,
         help="names (annpftic, aftic, annpftic-ee, annpftic-literal, annpftic-retuned, "
-        "annpftic-robust, annpftic-tuned) or SB3 model .zip paths; repeat the option or list several "
+        "annpftic-robust, annpftic-tuned) or SB3 model .zip paths; repeat the option or list "
+        "several "
         f"(default: {' '.join(DEFAULT_POLICIES)})",
     )
     parser.add_argument(
