@@ -83,23 +83,34 @@ class ResidualActionConfig:
     ``up[i]`` and ``down[i]`` (≥ 1) bound the factor of gain ``GAIN_NAMES[i]`` to
     [1/down[i], up[i]]; ``force_offset_limit`` (N, ≥ 0) adds a sixth action entry, a force
     setpoint offset of ``force_offset_limit·a_5`` (0 disables it: the action has 5 entries).
+    ``center`` (inside the box) is the factor set of a = 0: 1 (plain ANNPFTIC) by default, or a
+    tuned constant set (``annpftic-tuned``) so that the agent is a residual on the best fixed
+    controller; each half of a_i then spans [center_i, up_i] or [1/down_i, center_i].
     """
 
     up: tuple[float, ...] = (2.0, 2.0, 1.5, 400.0, 1.0)
     down: tuple[float, ...] = (1.0, 4.0, 4.0, 4.0, 2.0)
     force_offset_limit: float = 0.0
+    center: tuple[float, ...] = (1.0, 1.0, 1.0, 1.0, 1.0)
 
     def __post_init__(self) -> None:
-        for name in ("up", "down"):
+        for name in ("up", "down", "center"):
             try:
                 values = tuple(float(v) for v in getattr(self, name))
             except (TypeError, ValueError):
                 raise ValueError(f"action.{name} must be {N_FACTORS} numbers") from None
             if len(values) != N_FACTORS:
                 raise ValueError(f"action.{name} must have {N_FACTORS} entries, got {values}")
-            if not all(math.isfinite(v) and v >= 1.0 for v in values):
+            if name != "center" and not all(math.isfinite(v) and v >= 1.0 for v in values):
                 raise ValueError(f"action.{name} must be finite and >= 1, got {values}")
             object.__setattr__(self, name, values)
+        low, high = self.factor_bounds()
+        center = np.array(self.center)
+        if not (np.all(np.isfinite(center)) and np.all(center >= low) and np.all(center <= high)):
+            raise ValueError(
+                f"action.center must lie in the box [1/down, up] = [{low.tolist()}, "
+                f"{high.tolist()}], got {list(self.center)}"
+            )
         limit = float(self.force_offset_limit)
         if not (math.isfinite(limit) and limit >= 0.0):
             raise ValueError(f"action.force_offset_limit must be finite and >= 0, got {limit}")
@@ -120,6 +131,7 @@ class ResidualActionConfig:
             up=tuple(values["up"]),
             down=tuple(values["down"]),
             force_offset_limit=values.get("force_offset_limit", 0.0),
+            center=tuple(values.get("center", (1.0,) * N_FACTORS)),
         )
 
 
@@ -167,8 +179,12 @@ def parse_residual_actions(
         raise ValueError(f"action must be finite, got {detail}")
     a = np.clip(a, -1.0, 1.0)
     gains = a[:, :N_FACTORS]
-    log_r = np.where(gains >= 0.0, np.log(config.up), np.log(config.down))
-    factors = np.exp(gains * log_r)
+    # g = c·(up/c)^a for a ≥ 0 and c·(c·down)^a for a < 0 (c = center); with c = 1 these are
+    # exactly up^a and down^a (log 1 = 0 and 1·x = x), the first agent's map.
+    log_center = np.log(config.center)
+    log_up, log_down = np.log(config.up) - log_center, np.log(config.down) + log_center
+    log_r = np.where(gains >= 0.0, log_up, log_down)
+    factors = np.asarray(config.center) * np.exp(gains * log_r)
     if config.dim > N_FACTORS:
         offsets = config.force_offset_limit * a[:, N_FACTORS]
     else:

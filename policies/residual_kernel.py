@@ -68,6 +68,7 @@ class ResidualModel(NamedTuple):
     cost_cap: float
     assumed_wall: float  # the controller's x_e (m), the features' reference
     lag_gain: float  # 1 − exp(−ω dt) of the features' dirty derivatives
+    neutral_factors: np.ndarray  # (5,) the factors of a = 0 (``ResidualActionConfig.center``)
     controller_config: np.ndarray  # policies.config C_* row
     centres: np.ndarray  # RBF centres
     inverse_width_squared: np.ndarray
@@ -258,10 +259,10 @@ def _control_period(
 
 
 @njit(cache=True, error_model="numpy")
-def apply_neutral(i: int, c: ControllerBatch, ep: EpisodeBatch) -> None:
-    """a = 0 for row ``i``: unit factors, no offset (``ResidualController.apply_neutral``)."""
+def apply_neutral(i: int, m: ResidualModel, c: ControllerBatch, ep: EpisodeBatch) -> None:
+    """a = 0 for row ``i``: the center factors, no offset (``ResidualController.apply_neutral``)."""
     for k in range(N_FACTORS):
-        c.state[i, S_FACTOR_B + k] = 1.0
+        c.state[i, S_FACTOR_B + k] = m.neutral_factors[k]
     c.state[i, S_FORCE_OFFSET] = 0.0
     for k in range(ep.prev_action.shape[1]):
         ep.prev_action[i, k] = 0.0
@@ -291,7 +292,7 @@ def advance_row(
         if ep.outcome[i] != RUNNING or not m.contact_scope or f.in_contact[i]:
             ep.paused[i] = False
             return
-        apply_neutral(i, c, ep)
+        apply_neutral(i, m, c, ep)
 
 
 @njit(parallel=True, cache=True, error_model="numpy")

@@ -177,11 +177,13 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
 
     def _build_model(self, controller: ANNPFTICPolicy) -> ResidualModel:
         s, inner = self.settings, self.inner
+        zero = np.zeros((1, s.action_config.dim))
+        neutral = parse_residual_actions(zero, s.action_config)[0][0]  # a = 0, as the single env
         return ResidualModel(
             s.agent_period, self.horizon, s.scope == "contact", s.end_on_release, inner.dt,
             inner.torque_limit, s.force_margin, s.force_weight, s.force_scale,
             s.y_weight, s.y_scale, s.cost_cap, controller.config.environment.position,
-            derivative_lag_gain(inner.dt), controller._cfg, controller._centres,
+            derivative_lag_gain(inner.dt), neutral, controller._cfg, controller._centres,
             controller._inverse_width_squared, np.empty(0),
         )  # fmt: skip
 
@@ -333,7 +335,7 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
             observe_row(f, i, arm.obs[i], FREE, self._model)
         if self.settings.scope == "contact":
             for i in rows:
-                apply_neutral(i, c, ep)
+                apply_neutral(i, self._model, c, ep)
             self._run(rows)
         self._write_observations()
 

@@ -476,3 +476,22 @@ def test_truncated_mismatched_or_foreign_model_files_fail_at_load(tiny_run, tmp_
     foreign.save(str(run / "vecnormalize.pkl"))
     with pytest.raises(ValueError, match="another env"):
         ResidualANNPFTICPolicy(run / "model.zip")
+
+
+def test_a_center_moves_a_zero_and_keeps_the_box():
+    center = (1.99, 0.34, 1.04, 195.0, 0.5)
+    config = ResidualActionConfig(center=center)
+    low, high = config.factor_bounds()
+    assert np.allclose(parse_residual_action(np.zeros(5), config)[0], center, rtol=1e-15)
+    assert np.allclose(parse_residual_action(np.ones(5), config)[0], high)
+    assert np.allclose(parse_residual_action(-np.ones(5), config)[0], low)
+    grid = np.linspace(-1, 1, 41)
+    for i in range(5):
+        values = [parse_residual_action(np.eye(5)[i] * a, config)[0][i] for a in grid]
+        assert np.all(np.diff(values) >= 0)  # non-decreasing in a_i
+    with pytest.raises(ValueError, match="center must lie in the box"):
+        ResidualActionConfig(center=(3.0, 1.0, 1.0, 1.0, 1.0))
+    # The default center (1) is the first agent's map, bit for bit.
+    a = np.random.default_rng(0).uniform(-1, 1, 5)
+    log_r = np.where(a >= 0, np.log(DEFAULT_ACTION.up), np.log(DEFAULT_ACTION.down))
+    assert np.array_equal(parse_residual_action(a)[0], np.exp(a * log_r))

@@ -142,3 +142,15 @@ def test_callable_tasks_are_refused_with_a_clear_error():
     vec = gym.make_vec(ENV_ID, num_envs=2, task=task)
     with pytest.raises(ValueError, match="CallableTask"):
         vec.reset(seed=0)
+
+
+def test_vector_matches_single_envs_with_a_tuned_center():
+    from policies.residual import ResidualActionConfig
+
+    center = ResidualActionConfig(center=(1.99, 0.34, 1.04, 195.0, 0.5))
+    per_env = {"wall_stiffness": [900.0, 22000.0]}
+    ends = _compare(
+        2, 200, per_env, scope="contact", end_on_release=True, episode_time=4.0,
+        action_config=center, randomization=None,
+    )  # fmt: skip
+    assert ends >= 2

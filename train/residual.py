@@ -62,6 +62,9 @@ VEC_ENVS = ("native", "dummy", "subproc")
 # Training distributions: "broad" is the study's (``train.splits.TRAINING``); "suite" is the first
 # agent's (Case 1 on the suite's randomized walls, 500–20000 N/m, ±2 cm), kept to reproduce it.
 DISTRIBUTIONS = ("broad", "suite")
+# What a = 0 is: plain ANNPFTIC (the first agent's) or annpftic-tuned, the best constant gains of
+# the same box — then the agent is a residual on the strongest fixed controller and starts there.
+BASES = ("tuned", "plain")
 
 
 # ------------------------------------------------------------------------------ hyperparameters
@@ -129,10 +132,19 @@ class EnvConfig:
         default="broad",
         metadata={"choices": DISTRIBUTIONS, "help": "training distribution (train.splits)"},
     )
+    base: str = field(
+        default="tuned",
+        metadata={
+            "choices": BASES,
+            "help": "a = 0 is plain ANNPFTIC or annpftic-tuned (results/annpftic_tuned.json)",
+        },
+    )
 
     def __post_init__(self) -> None:
         from policies.residual_env import ResidualEnvSettings
 
+        if self.base not in BASES:
+            raise ValueError(f"base must be one of {BASES}, got {self.base!r}")
         if self.distribution not in DISTRIBUTIONS:
             raise ValueError(
                 f"distribution must be one of {DISTRIBUTIONS}, got {self.distribution!r}"
@@ -142,7 +154,14 @@ class EnvConfig:
     def env_kwargs(self) -> dict[str, Any]:
         from policies.residual import DEFAULT_ACTION
 
-        action = dataclasses.replace(DEFAULT_ACTION, force_offset_limit=self.force_offset_limit)
+        center = DEFAULT_ACTION.center
+        if self.base == "tuned":
+            from train.tune_baseline import load_tuned_factors
+
+            center = load_tuned_factors()
+        action = dataclasses.replace(
+            DEFAULT_ACTION, force_offset_limit=self.force_offset_limit, center=center
+        )
         kwargs: dict[str, Any] = {
             "agent_period": self.agent_period,
             "scope": self.scope,

@@ -107,7 +107,10 @@ def _latest_checkpoint(out: Path) -> Path | None:
 def _init_ray(address: str | None, num_cpus: int | None) -> None:
     import ray
 
-    runtime_env = {"env_vars": TRIAL_ENV}
+    env_vars = dict(TRIAL_ENV)
+    if os.environ.get("PYTHONPATH"):  # a source checkout on the path: the trials use it too
+        env_vars["PYTHONPATH"] = os.environ["PYTHONPATH"]
+    runtime_env = {"env_vars": env_vars}
     if address:
         ray.init(address=address, runtime_env=runtime_env)
     else:
@@ -138,6 +141,7 @@ def sweep_seeds(args: argparse.Namespace) -> dict[str, Any]:
         "eval_freq": args.eval_freq,
         "checkpoint_freq": args.checkpoint_freq,
         "hyperparameters": dict(args.hp),
+        "env": {"base": args.base, "distribution": args.distribution},
     }
 
     def make() -> Any:
@@ -243,6 +247,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument("--checkpoint-freq", type=int, default=100_000)
     parser.add_argument("--hp", type=_hp, action="append", default=[], metavar="KEY=VALUE",
                         help="a PPO hyperparameter override for every seed")  # fmt: skip
+    parser.add_argument("--base", choices=("tuned", "plain"), default="tuned",
+                        help="seeds: a = 0 is annpftic-tuned or plain ANNPFTIC")  # fmt: skip
+    parser.add_argument("--distribution", choices=("broad", "suite"), default="broad",
+                        help="seeds: the training distribution")  # fmt: skip
     parser.add_argument("--trials", type=int, default=96, help="baseline: Optuna trials")
     parser.add_argument("--seed", type=int, default=0, help="baseline: sampler seed")
     return parser

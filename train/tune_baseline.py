@@ -178,6 +178,12 @@ def load_tuned_gains(path: str | Path = TUNED_GAINS_FILE) -> PIDImpedanceGains:
         raise ValueError(f"{path} is not a tuned-gains file: {error}") from None
 
 
+def load_tuned_factors(path: str | Path = TUNED_GAINS_FILE) -> tuple[float, ...]:
+    """The tuned gains as factors of §5's (B, K, K_p, K_i, K_d): the residual box's center."""
+    gains = load_tuned_gains(path)
+    return tuple(getattr(gains, k) / getattr(_BASE, k) for k in ("B", "K", "Kp", "Ki", "Kd"))
+
+
 def write_result(result: TuningResult, out: Path) -> dict[str, Any]:
     payload = result.to_dict()
     out.parent.mkdir(parents=True, exist_ok=True)
