@@ -432,10 +432,10 @@ def _copy_run(tiny_run, tmp_path, drop=()):
 def test_a_run_folder_loads_and_its_missing_files_are_errors(tiny_run, tmp_path):
     ResidualANNPFTICPolicy(tiny_run / "model.zip")  # complete: loads
     no_stats = _copy_run(tiny_run, tmp_path, drop=["vecnormalize.pkl"])
-    with pytest.raises(ValueError, match="vecnormalize.pkl does not exist"):
+    with pytest.raises(ValueError, match=r"vecnormalize\.pkl does not exist"):
         ResidualANNPFTICPolicy(no_stats / "model.zip")
     ResidualANNPFTICPolicy(no_stats / "model.zip", unnormalized=True)  # the explicit opt-out
-    with pytest.raises(ValueError, match="typo.pkl does not exist"):
+    with pytest.raises(ValueError, match=r"typo\.pkl does not exist"):
         ResidualANNPFTICPolicy(tiny_run / "model.zip", vecnormalize_path=tmp_path / "typo.pkl")
     (no_stats / "vecnormalize.pkl").write_bytes(b"\x80\x04 not a pickle")
     with pytest.raises(ValueError, match="not a readable pickle"):
@@ -444,7 +444,7 @@ def test_a_run_folder_loads_and_its_missing_files_are_errors(tiny_run, tmp_path)
 
 def test_a_missing_or_bad_schedule_file_is_an_error(tiny_run, tmp_path):
     run = _copy_run(tiny_run, tmp_path, drop=["residual_config.json"])
-    with pytest.raises(ValueError, match="residual_config.json does not exist"):
+    with pytest.raises(ValueError, match=r"residual_config\.json does not exist"):
         ResidualANNPFTICPolicy(run / "model.zip")
     # The schedule given in full needs no file.
     ResidualANNPFTICPolicy(
