@@ -330,14 +330,15 @@ def test_smoke_training_saves_loads_and_predicts(tmp_path, algo):
         from train.scenarios import get_suite
 
         runs = evaluate(
-            ["annpftic", str(out / "model.zip")], get_suite("tiny"), seeds=1, workers=2,
+            ["annpftic-tuned", str(out / "model.zip")], get_suite("tiny"), seeds=1, workers=2,
             progress=False,
         )  # fmt: skip
         assert len(runs) == 4
         by = {(r["policy"], r["scenario"]): r["rms_force_error_N"] for r in runs}
         for scenario in {r["scenario"] for r in runs}:
-            # A barely trained agent (actor mean started at exactly 0) is still ≈ ANNPFTIC.
-            plain, agent = by[("annpftic", scenario)], by[(str(out / "model.zip"), scenario)]
+            # A barely trained agent (actor mean started at exactly 0) is still ≈ its base,
+            # annpftic-tuned (``--base tuned``, the default).
+            plain, agent = by[("annpftic-tuned", scenario)], by[(str(out / "model.zip"), scenario)]
             assert abs(agent - plain) <= 0.25 * plain + 0.01, (scenario, agent, plain)
 
 
