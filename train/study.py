@@ -1,20 +1,21 @@
 """The residual-RL study, once the methods are frozen: test-set scores, statistics, the release.
 
-    python -m train.study --runs runs/ray/study/runs --out results/residual_study --release
+    python -m train.study --runs tuned=runs/ray/study_tuned/runs plain=runs/ray/study/runs \
+        --out results/residual_study --release tuned:results/residual
 
-Reads the seeds' runs (``forcetrack sweep seeds``), then
+Reads one or more groups of seeds' runs (``forcetrack sweep seeds``; a group is one method, e.g.
+the residual on annpftic-tuned and the residual on plain ANNPFTIC), then
 
-1. **releases** the agent of the seed with the best validation score (mean RMS force error on
-   ``train.splits.VALIDATION``, failures first) into ``results/residual/`` (with ``--release``);
-   the test set plays no part in that choice;
-2. scores every classical method (``annpftic``, ``aftic``, ``annpftic-ee``, ``annpftic-retuned``,
-   ``annpftic-robust``, ``annpftic-tuned``) and every seed's agent on the held-out test set
+1. picks per group the seed with the best validation score (fewest failures, then the lowest
+   mean RMS force error on ``train.splits.VALIDATION``) and, with ``--release NAME:FOLDER``,
+   copies that agent into FOLDER; the test set plays no part in that choice;
+2. scores every classical method (``CLASSICAL``) and every seed's agent on the held-out test set
    (``train.splits.TEST_GROUPS``, ``--episodes`` episode seeds from 1000);
 3. writes ``test_runs.json`` (every run), ``summary.json`` and ``summary.md``: per method and test
-   group the mean RMS force error; for the agent the mean over seeds, their standard deviation
-   and a bootstrap 95 % interval over seeds (10,000 resamples), failures per seed; the headline
-   ratio agent / ``annpftic-tuned`` over the headline groups; ``learning_curves.png`` (validation
-   return, mean and range over seeds).
+   group the mean RMS force error; per agent group the mean over seeds, their standard deviation
+   and a bootstrap 95 % interval over seeds (10,000 resamples), failures per seed, and the
+   headline ratio to ``annpftic-tuned``; ``learning_curves_<group>.png`` (validation return,
+   mean and range over seeds).
 """
 
 from __future__ import annotations
@@ -105,63 +106,72 @@ def group_means(runs: list[dict[str, Any]], policy: str) -> dict[str, dict[str, 
     return result
 
 
-def summarize_study(runs: list[dict[str, Any]], agents: dict[int, str]) -> dict[str, Any]:
-    classical = {p: group_means(runs, p) for p in CLASSICAL if any(r["policy"] == p for r in runs)}
+def agent_statistics(runs: list[dict[str, Any]], agents: dict[int, str]) -> dict[str, Any]:
+    """Per test group: the seeds' group means, their mean, std and bootstrap CI, failures."""
     per_seed = {seed: group_means(runs, spec) for seed, spec in agents.items()}
-    agent: dict[str, Any] = {}
+    stats: dict[str, Any] = {"seeds": sorted(agents)}
     for group in (*TEST_GROUPS, "headline"):
         values = [per_seed[s][group]["mean_rms_force_error_N"] for s in sorted(per_seed)]
-        agent[group] = {
+        stats[group] = {
             "mean_over_seeds": float(np.mean(values)),
             "std_over_seeds": float(np.std(values, ddof=1)) if len(values) > 1 else math.nan,
             "ci95": bootstrap_interval(values),
             "per_seed": values,
             "failures_per_seed": [per_seed[s][group]["failures"] for s in sorted(per_seed)],
         }
+    return stats
+
+
+def summarize_study(
+    runs: list[dict[str, Any]], agent_groups: dict[str, dict[int, str]]
+) -> dict[str, Any]:
+    classical = {p: group_means(runs, p) for p in CLASSICAL if any(r["policy"] == p for r in runs)}
+    agents = {name: agent_statistics(runs, specs) for name, specs in agent_groups.items()}
     tuned = classical.get("annpftic-tuned", {}).get("headline", {}).get("mean_rms_force_error_N")
-    ratio = agent["headline"]["mean_over_seeds"] / tuned if tuned else math.nan
-    return {"classical": classical, "agent": agent, "headline_ratio_agent_over_tuned": ratio,
-            "seeds": sorted(agents)}  # fmt: skip
+    ratios = {
+        name: (a["headline"]["mean_over_seeds"] / tuned if tuned else math.nan)
+        for name, a in agents.items()
+    }
+    return {"classical": classical, "agents": agents, "headline_ratio_over_tuned": ratios}
 
 
-def summary_markdown(summary: dict[str, Any], released: int | None) -> str:
+def summary_markdown(summary: dict[str, Any], released: dict[str, int]) -> str:
     groups = (*TEST_GROUPS, "headline")
-    head = "| method | " + " | ".join(groups) + " | failed runs (headline) |"
     lines = [
         "# Residual RL study: held-out test set",
         "",
-        "Mean RMS force error [N] per test group (`train.splits`); the agent: mean over "
-        f"{len(summary['seeds'])} training seeds ± std [bootstrap 95 % CI over seeds].",
+        "Mean RMS force error [N] per test group (`train.splits`); agents: mean over training "
+        "seeds ± std [bootstrap 95 % CI over seeds].",
         "",
-        head,
+        "| method | " + " | ".join(groups) + " | failed runs (all groups) |",
         "|" + "---|" * (len(groups) + 2),
     ]
     for name, means in summary["classical"].items():
         cells = [f"{means[g]['mean_rms_force_error_N']:.3f}" for g in groups]
-        lines.append(f"| {name} | " + " | ".join(cells) + f" | {means['headline']['failures']} |")
-    cells = []
-    for g in groups:
-        a = summary["agent"][g]
-        low, high = a["ci95"]
-        cells.append(
-            f"{a['mean_over_seeds']:.3f} ± {a['std_over_seeds']:.3f} [{low:.3f}, {high:.3f}]"
-        )
-    fails = summary["agent"]["headline"]["failures_per_seed"]
-    lines.append("| residual agent (PPO) | " + " | ".join(cells) + f" | {fails} per seed |")
-    ratio = summary["headline_ratio_agent_over_tuned"]
-    lines += ["", f"Headline ratio agent / annpftic-tuned: **{ratio:.2f}** (goal ≤ 0.8).", ""]
-    lines.append("Per seed (headline mean RMS [N]): " + ", ".join(
-        f"seed {s}: {v:.3f}" for s, v in zip(summary["seeds"],
-                                             summary["agent"]["headline"]["per_seed"], strict=True)
-    ))  # fmt: skip
-    if released is not None:
-        lines.append(
-            f"\nReleased agent (`results/residual/`): seed {released}, chosen by validation."
-        )
+        failures = sum(means[g]["failures"] for g in TEST_GROUPS)
+        lines.append(f"| {name} | " + " | ".join(cells) + f" | {failures} |")
+    for name, a in summary["agents"].items():
+        cells = []
+        for g in groups:
+            low, high = a[g]["ci95"]
+            mean, std = a[g]["mean_over_seeds"], a[g]["std_over_seeds"]
+            cells.append(f"{mean:.3f} ± {std:.3f} [{low:.3f}, {high:.3f}]")
+        fails = [sum(a[g]["failures_per_seed"][k] for g in TEST_GROUPS)
+                 for k in range(len(a["seeds"]))]  # fmt: skip
+        lines.append(f"| {name} | " + " | ".join(cells) + f" | {fails} per seed |")
+    lines.append("")
+    for name, ratio in summary["headline_ratio_over_tuned"].items():
+        per_seed = ", ".join(
+            f"seed {s}: {v:.3f}"
+            for s, v in zip(summary["agents"][name]["seeds"],
+                            summary["agents"][name]["headline"]["per_seed"], strict=True)
+        )  # fmt: skip
+        lines.append(f"- **{name}**: headline / annpftic-tuned = **{ratio:.2f}** (goal ≤ 0.8); "
+                     f"per seed {per_seed}; released: seed {released.get(name)}")  # fmt: skip
     return "\n".join(lines) + "\n"
 
 
-def plot_learning_curves(folders: dict[int, Path], path: Path) -> None:
+def plot_learning_curves(folders: dict[int, Path], path: Path, name: str = "residual") -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -180,11 +190,21 @@ def plot_learning_curves(folders: dict[int, Path], path: Path) -> None:
     ax.plot(steps, values.mean(axis=0), color="C0", label="mean over seeds")
     ax.set_xlabel("agent steps")
     ax.set_ylabel("validation return (mean over the validation set)")
-    ax.set_title("Residual PPO on the training distribution")
+    ax.set_title(f"{name}: PPO on the training distribution")
     ax.legend()
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def _agent_groups(items: Sequence[str]) -> dict[str, Path]:
+    groups = {}
+    for item in items:
+        name, sep, path = item.partition("=")
+        if not sep or not name or not path:
+            raise ValueError(f"--runs must be NAME=FOLDER, got {item!r}")
+        groups[name] = Path(path)
+    return groups
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -192,35 +212,41 @@ def main(argv: Sequence[str] | None = None) -> int:
         prog="python -m train.study", description=__doc__.split("\n")[0],
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )  # fmt: skip
-    parser.add_argument("--runs", default="runs/ray/study/runs", help="the seeds' run folders")
+    parser.add_argument(
+        "--runs", nargs="+", default=["residual=runs/ray/study/runs"], metavar="NAME=FOLDER",
+        help="agent groups: the seeds' run folders",
+    )  # fmt: skip
     parser.add_argument("--out", default="runs/residual_study", help="study output folder")
     parser.add_argument("--episodes", type=int, default=5, help="episode seeds per scenario")
-    parser.add_argument("--release", default=None, metavar="FOLDER",
-                        help="copy the validation-chosen agent here: results/residual")  # fmt: skip
+    parser.add_argument("--release", default=None, metavar="NAME:FOLDER",
+                        help="copy group NAME's validation-chosen agent to FOLDER")  # fmt: skip
     parser.add_argument("--backend", default="processes", choices=("processes", "ray"))
     args = parser.parse_args(argv)
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         parser.error(f"--out {out} is not a folder")
     try:
-        folders = seed_folders(Path(args.runs))
+        folders = {name: seed_folders(path) for name, path in _agent_groups(args.runs).items()}
     except ValueError as error:
         parser.error(str(error))
-    released = choose_release(folders)
-    agents = {seed: str(folder / "model.zip") for seed, folder in folders.items()}
+    released = {name: choose_release(group) for name, group in folders.items()}
+    agents = {name: {seed: str(f / "model.zip") for seed, f in group.items()}
+              for name, group in folders.items()}  # fmt: skip
     classical = evaluate(list(CLASSICAL), TEST_SET, seeds=args.episodes, backend="vector")
-    learned = evaluate(list(agents.values()), TEST_SET, seeds=args.episodes,
-                       backend=args.backend)  # fmt: skip
+    specs = [spec for group in agents.values() for spec in group.values()]
+    learned = evaluate(specs, TEST_SET, seeds=args.episodes, backend=args.backend)
     runs = classical + learned
     summary = summarize_study(runs, agents)
     out.mkdir(parents=True, exist_ok=True)
     (out / "test_runs.json").write_text(json.dumps(runs, indent=1, allow_nan=True) + "\n")
-    (out / "summary.json").write_text(json.dumps({**summary, "released_seed": released},
-                                                 indent=1, allow_nan=True) + "\n")  # fmt: skip
+    payload = {**summary, "released_seed": released}
+    (out / "summary.json").write_text(json.dumps(payload, indent=1, allow_nan=True) + "\n")
     (out / "summary.md").write_text(summary_markdown(summary, released))
-    plot_learning_curves(folders, out / "learning_curves.png")
+    for name, group in folders.items():
+        plot_learning_curves(group, out / f"learning_curves_{name}.png", name)
     if args.release:
-        release(folders[released], Path(args.release))
+        name, _, target = args.release.partition(":")
+        release(folders[name][released[name]], Path(target))
     print((out / "summary.md").read_text())
     return 0
 
