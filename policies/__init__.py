@@ -1,5 +1,7 @@
-"""Classical force-tracking controllers as policy objects: ANNPFTIC, its AFTIC baseline, and
-ANNPFTIC variants for unknown walls (``annpftic-ee``, ``annpftic-robust``)."""
+"""Classical force-tracking controllers as policy objects: ANNPFTIC, its AFTIC and admittance
+baselines, and ANNPFTIC variants for unknown walls (``annpftic-ee``, ``annpftic-robust``).
+
+``policies.protocol.Policy`` is what the jobs call; ``docs/architecture.md`` shows the layers."""
 
 from policies.config import (
     AdaptationConfig,
@@ -10,8 +12,10 @@ from policies.config import (
     EnvironmentModel,
     InnerLoopGains,
     NominalModel,
+    OuterGains,
     PIDImpedanceGains,
 )
+from policies.outer_admittance import AdmittanceGains
 from policies.policy import (
     AFTICConfig,
     AFTICPolicy,
@@ -23,6 +27,7 @@ from policies.policy import (
     ControllerTrace,
     ImpedancePolicy,
 )
+from policies.protocol import Policy
 from policies.rbf import RBFConfig
 from policies.robust import RobustConfig
 from policies.wall_estimator import WallEstimatorConfig
@@ -37,6 +42,7 @@ __all__ = [
     "ANNPFTICRobustConfig",
     "ANNPFTICRobustPolicy",
     "AdaptationConfig",
+    "AdmittanceGains",
     "ContactLogicConfig",
     "ControllerConfig",
     "ControllerTrace",
@@ -45,7 +51,9 @@ __all__ = [
     "ImpedancePolicy",
     "InnerLoopGains",
     "NominalModel",
+    "OuterGains",
     "PIDImpedanceGains",
+    "Policy",
     "RBFConfig",
     "RobustConfig",
     "WallEstimatorConfig",

@@ -9,12 +9,12 @@ and the controller uses Ĵ = J(q, θ̂), X̂̇ = Ĵq̇ = Yθ̂ (eq. 36). The est
 
     θ̂̇ = −Γ_θ·[Yᵀ(q, q̇)(L_p + ΛL_v)E_x − Y_fᵀ(q, F_e)r_q],
 
-whose sign we re-derived: with the corrected control law (58, plus sign, NOTES 5) the Lyapunov
+whose sign we re-derived: with the corrected control law (58, plus sign, errata E2) the Lyapunov
 derivative (71) contains −[E_xᵀ(L_p + ΛL_v)Y − r_qᵀY_f]θ̃ + θ̃ᵀΓ_θ⁻¹θ̃̇ with θ̃̇ = −θ̂̇, and (64) as
-printed cancels it (NOTES 7).
+printed cancels it (errata D4).
 
 **Deviation from the paper.** The paper says "by the projection algorithm" but gives none
-(NOTES 7). Without one θ̂ can drift until Ĵ is singular (det Ĵ = l̂1·l̂2·sin q2). We project onto
+(errata D4). Without one θ̂ can drift until Ĵ is singular (det Ĵ = l̂1·l̂2·sin q2). We project onto
 the box [θ_min, θ_max]² with θ_min > 0 after each Euler step; for a box, the Euclidean projection
 is the componentwise clip, and it can only decrease ‖θ̃‖ when θ lies in the box, so the Lyapunov
 argument survives. Ĵ then stays as well-conditioned as the true J at the same q.

@@ -1,9 +1,10 @@
 """A batch of independent controllers in parallel: ``controller_step`` per row under ``prange``.
 
-Rows share nothing but the read-only configuration and RBF centres, so they can run on all cores
-with no synchronization, and each row computes exactly what ``controller_step`` computes alone:
-the results are bit-identical to the serial ``controller_step_batch`` (``tests/test_vector.py``).
-Numba uses as many threads as there are cores unless ``NUMBA_NUM_THREADS`` says otherwise.
+Rows share nothing but the read-only model (configuration, RBF centres), so they can run on all
+cores with no synchronization, and each row computes exactly what ``controller_step`` computes
+alone: the results are bit-identical to the serial ``controller_step_batch``
+(``tests/test_vector.py``). Numba uses as many threads as there are cores unless
+``NUMBA_NUM_THREADS`` says otherwise.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ import numpy as np
 from numba import njit, prange
 
 from policies.controller import controller_step, controller_step_batch
+from policies.model import ControllerData, ControllerModel
 
 # Below this many rows the thread pool's wake-up costs more than it saves (a controller step is
 # ~0.5 µs; waking the pool ~2 µs on an idle machine, up to a scheduler time slice on a busy one),
@@ -21,37 +23,20 @@ PARALLEL_MIN_ROWS = 16
 
 @njit(parallel=True, cache=True, error_model="numpy")
 def controller_step_parallel(
-    obs: np.ndarray,
-    cfg: np.ndarray,
-    states: np.ndarray,
-    weights: np.ndarray,
-    phi: np.ndarray,
-    work: np.ndarray,
-    centres: np.ndarray,
-    inverse_width_squared: np.ndarray,
-    actions: np.ndarray,
+    obs: np.ndarray, m: ControllerModel, d: ControllerData, actions: np.ndarray
 ) -> None:
     """``controller_step`` for every row of a batch, rows spread over the cores."""
     for i in prange(obs.shape[0]):
-        tau1, tau2 = controller_step(
-            obs[i], cfg, states[i], weights[i], phi[i], work[i], centres, inverse_width_squared
-        )
+        tau1, tau2 = controller_step(obs[i], m, d, i)
         actions[i, 0] = tau1
         actions[i, 1] = tau2
 
 
 def controller_step_rows(
-    obs: np.ndarray,
-    cfg: np.ndarray,
-    states: np.ndarray,
-    weights: np.ndarray,
-    phi: np.ndarray,
-    work: np.ndarray,
-    centres: np.ndarray,
-    inverse_width_squared: np.ndarray,
-    actions: np.ndarray,
+    obs: np.ndarray, m: ControllerModel, d: ControllerData, actions: np.ndarray
 ) -> None:
     """The parallel kernel for large batches, the serial one for small ones (same results)."""
-    parallel = obs.shape[0] >= PARALLEL_MIN_ROWS
-    kernel = controller_step_parallel if parallel else controller_step_batch
-    kernel(obs, cfg, states, weights, phi, work, centres, inverse_width_squared, actions)
+    kernel = (
+        controller_step_parallel if obs.shape[0] >= PARALLEL_MIN_ROWS else controller_step_batch
+    )
+    kernel(obs, m, d, actions)

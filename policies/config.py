@@ -2,7 +2,7 @@
 
 A controller carries its own **nominal model** (``NominalModel``) and **environment model**
 (``EnvironmentModel``), like a real controller: nothing here is ever read from the simulator.
-``ControllerConfig.to_array()`` packs it for the numba kernel (layout: the ``C_*`` constants).
+``policies.model.build_model`` packs it into the kernels' configuration record.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import numpy as np
 from envs.config import check_finite, check_non_negative, check_positive, check_vector
 from policies.rbf import RBFConfig
 from policies.robust import RobustConfig
-from policies.wall_estimator import N_WALL_CONFIG, WallEstimatorConfig
+from policies.wall_estimator import WallEstimatorConfig
 
 
 @dataclass(frozen=True)
@@ -48,8 +48,12 @@ class EnvironmentModel:
         check_finite("environment.position", self.position)
 
 
+class OuterGains:
+    """Base of every outer loop's gains: the type selects the loop (``policies.outer_loop``)."""
+
+
 @dataclass(frozen=True)
-class PIDImpedanceGains:
+class PIDImpedanceGains(OuterGains):
     """Eq. (18): M, B, K and the PID-like K_p, K_i, K_d (§5 step 2)."""
 
     M: float = 1.0
@@ -66,8 +70,8 @@ class PIDImpedanceGains:
 
 
 @dataclass(frozen=True)
-class AFTICGains:
-    """AFTIC (NOTES 15): impedance m, b (the paper's M, B, for a fair comparison) and the update
+class AFTICGains(OuterGains):
+    """AFTIC (errata D7): impedance m, b (the paper's M, B, for a fair comparison) and the update
     rate η of Φ, bounded by η < b·T/m = 0.07 for stability; η = 0.02 is *ours* (tuned in that
     range, see docs/errata.md)."""
 
@@ -102,7 +106,7 @@ class InnerLoopGains:
 class AdaptationConfig:
     """Adaptive Jacobian (eq. 64, §5 step 3) and RBFNN (eq. 65, §5 step 4).
 
-    ``theta0`` = [1, 1] as printed (NOTES 9: these equal the *true* link lengths; pass the nominal
+    ``theta0`` = [1, 1] as printed (errata D6: these equal the *true* link lengths; pass the nominal
     (1.1, 0.9) for a controller that does not know them). ``theta_bounds`` is the projection box
     (*ours*: [0.5, 1.5] m per link).
     """
@@ -126,7 +130,7 @@ class AdaptationConfig:
 
 @dataclass(frozen=True)
 class ContactLogicConfig:
-    """Free space ↔ contact switching and the smooth onset (NOTES 13, 14); all *ours*.
+    """Free space ↔ contact switching and the smooth onset (errata D2, D3); all *ours*.
 
     - Engage when the filtered measured force (time constant ``detect_time_constant``) reaches
       ``engage_force`` while the path is within ``engage_margin`` of the assumed wall or beyond.
@@ -184,73 +188,12 @@ class EnvironmentEstimation:
         check_non_negative("estimation.blend_time", self.blend_time)
 
 
-OUTER_PID_IMPEDANCE = 0
-OUTER_AFTIC = 1
-
-# Layout of the packed configuration vector.
-(
-    C_DT,
-    C_OUTER,
-    C_LITERAL,
-    C_MODEL_USE,
-    C_M1,
-    C_M2,
-    C_L1,
-    C_L2,
-    C_G,
-    C_KE,
-    C_BE,
-    C_XE,
-    C_IMP_M,
-    C_IMP_B,
-    C_IMP_K,
-    C_KP,
-    C_KI,
-    C_KD,
-    C_AF_M,
-    C_AF_B,
-    C_AF_ETA,
-    C_WF,
-    C_ONSET_RATE,
-    C_ENGAGE_FORCE,
-    C_ENGAGE_MARGIN,
-    C_RELEASE_MARGIN,
-    C_RELEASE_TIME,
-    C_DETECT_TAU,
-    C_LP,
-    C_LV,
-    C_LAM,
-    C_RHO,
-    C_BL,
-    C_GAMMA_THETA,
-    C_THETA_LO,
-    C_THETA_HI,
-    C_THETA0_1,
-    C_THETA0_2,
-    C_GAMMA_W,
-    C_USE_ESTIMATOR,
-    C_BLEND_TIME,
-    C_SCHEDULE_GAINS,
-    C_ROBUST,  # 1.0: annpftic-robust (``RobustConfig``); the C_R_* slots below are its tuning
-    C_R_SCHEDULE_EXP,
-    C_R_SCHEDULE_EXP_I,
-    C_R_ESTIMATOR_DELAY,
-    C_R_THETA_FREEZE,
-    C_R_THETA_CONTACT,
-    C_R_APPROACH_BAND,
-    C_R_APPROACH_SPEED,
-    C_R_APPROACH_DECEL,
-    C_R_FEEDTHROUGH_FILTER,
-    C_ESTIMATOR,  # first of the N_WALL_CONFIG entries of the wall estimator's configuration
-) = range(53)
-N_CONFIG = C_ESTIMATOR + N_WALL_CONFIG
-
-
 @dataclass(frozen=True)
 class ControllerConfig:
-    """A whole controller: outer loop (PID impedance or AFTIC), the shared inner loop, models."""
+    """A whole controller: an outer loop (its gains' type picks it: PID impedance, AFTIC,
+    admittance), the shared inner loop, the contact logic and the controller's models."""
 
-    outer: PIDImpedanceGains | AFTICGains = field(default_factory=PIDImpedanceGains)
+    outer: OuterGains = field(default_factory=PIDImpedanceGains)
     inner: InnerLoopGains = field(default_factory=InnerLoopGains)
     adaptation: AdaptationConfig = field(default_factory=AdaptationConfig)
     contact: ContactLogicConfig = field(default_factory=ContactLogicConfig)
@@ -262,7 +205,7 @@ class ControllerConfig:
 
     def __post_init__(self) -> None:
         expected = {
-            "outer": (PIDImpedanceGains, AFTICGains),
+            "outer": OuterGains,
             "inner": InnerLoopGains,
             "adaptation": AdaptationConfig,
             "contact": ContactLogicConfig,
@@ -284,68 +227,3 @@ class ControllerConfig:
     def replace(self, **changes: object) -> ControllerConfig:
         """A copy with some top-level fields replaced (``dataclasses.replace``)."""
         return dataclasses.replace(self, **changes)
-
-    def to_array(self) -> np.ndarray:
-        """The packed vector read by ``policies.controller`` (layout: the ``C_*`` constants)."""
-        c = np.zeros(N_CONFIG)
-        c[C_DT] = self.dt
-        c[C_LITERAL] = float(self.contact.literal)
-        n = self.nominal
-        c[C_MODEL_USE : C_G + 1] = [
-            float(self.inner.use_nominal_model),
-            n.m1,
-            n.m2,
-            n.l1,
-            n.l2,
-            n.g,
-        ]
-        e = self.environment
-        c[C_KE], c[C_BE], c[C_XE] = e.stiffness, e.damping, e.position
-        if isinstance(self.outer, PIDImpedanceGains):
-            c[C_OUTER] = OUTER_PID_IMPEDANCE
-            o = self.outer
-            c[C_IMP_M : C_KD + 1] = [o.M, o.B, o.K, o.Kp, o.Ki, o.Kd]
-        else:
-            c[C_OUTER] = OUTER_AFTIC
-            c[C_AF_M], c[C_AF_B], c[C_AF_ETA] = self.outer.m, self.outer.b, self.outer.eta
-        k = self.contact
-        c[C_WF] = k.force_filter_frequency
-        c[C_ONSET_RATE] = k.onset_rate
-        c[C_ENGAGE_FORCE], c[C_ENGAGE_MARGIN] = k.engage_force, k.engage_margin
-        c[C_RELEASE_MARGIN], c[C_RELEASE_TIME] = k.release_margin, k.release_time
-        c[C_DETECT_TAU] = k.detect_time_constant
-        i = self.inner
-        c[C_LP], c[C_LV], c[C_LAM], c[C_RHO], c[C_BL] = (
-            i.Lp,
-            i.Lv,
-            i.Lambda,
-            i.rho,
-            i.boundary_layer,
-        )
-        a = self.adaptation
-        c[C_GAMMA_THETA] = a.gamma_theta
-        c[C_THETA_LO], c[C_THETA_HI] = a.theta_bounds
-        c[C_THETA0_1], c[C_THETA0_2] = a.theta0
-        c[C_GAMMA_W] = a.rbf.learning_rate
-        if self.estimation is not None:
-            if not isinstance(self.outer, PIDImpedanceGains):
-                raise ValueError("estimation needs the PID-impedance outer loop (ANNPFTIC)")
-            c[C_USE_ESTIMATOR] = 1.0
-            c[C_BLEND_TIME] = self.estimation.blend_time
-            c[C_SCHEDULE_GAINS] = float(self.estimation.schedule_gains)
-            c[C_ESTIMATOR:] = self.estimation.estimator.to_array()
-        if self.robust is not None:
-            r = self.robust
-            c[C_USE_ESTIMATOR] = c[C_ROBUST] = 1.0
-            c[C_BLEND_TIME] = r.blend_time
-            c[C_R_SCHEDULE_EXP] = r.schedule_exponent
-            c[C_R_SCHEDULE_EXP_I] = r.integral_schedule_exponent
-            c[C_R_ESTIMATOR_DELAY] = r.estimator_delay
-            c[C_R_THETA_FREEZE] = r.theta_freeze_time
-            c[C_R_THETA_CONTACT] = r.theta_contact_gain
-            c[C_R_APPROACH_BAND] = r.approach_band
-            c[C_R_APPROACH_SPEED] = r.approach_speed
-            c[C_R_APPROACH_DECEL] = r.approach_deceleration
-            c[C_R_FEEDTHROUGH_FILTER] = r.feedthrough_filter_frequency
-            c[C_ESTIMATOR:] = r.estimator.to_array()
-        return c

@@ -15,7 +15,7 @@ numerically. F_d* is the desired force with the smooth contact onset of ``onset_
 ANNPFTIC (PID-like impedance)
 -----------------------------
 Eq. (30) and (33) each contain a ramp K_i·∫F dt/K that grows without bound; they cancel in
-X_c = X_r − Z (NOTES 11). Combining (30), (31) and (33):
+X_c = X_r − Z (errata E5). Combining (30), (31) and (33):
 
     X_c = X_f + G(s)·(F_d − F_e),
     B_e·Ẋ_f + K_e·X_f = K_e·x_e + F_d,                                   (the environment inverse)
@@ -33,7 +33,7 @@ integrated exactly (a first-order filter whose input is linear over the step).
 
 AFTIC
 -----
-Position-based impedance with zero stiffness and an adaptive term (NOTES 15):
+Position-based impedance with zero stiffness and an adaptive term (errata D7):
 
     m ẍ_c + b(ẋ_c − Φ) = u_f,   Φ(t) = Φ(t − T) + η·u_f(t − T)/b.
 

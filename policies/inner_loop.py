@@ -6,21 +6,21 @@ and F_e, with Ĵ = J(q, θ̂):
     E_x = X_c − X,   Ê_x = Ẋ_c − Ĵq̇           (eq. 40–42; Ẋ estimated as Ĵq̇, eq. 36)
     ν = Ẋ_c + ΛE_x,  ν̂ = Ẍ_c + ΛÊ_x            (eq. 40, 51)
     q̇_v = Ĵ⁻¹ν,      r_q = q̇_v − q̇              (eq. 47, 48)
-    q̈̂_v = Ĵ⁻¹(ν̂ − (dĴ/dt)·q̇_v)                 (eq. 52, = Ĵ⁻¹ν̂ − Ĵ⁻¹ĴdĴ⁻¹ν; NOTES 8)
+    q̈̂_v = Ĵ⁻¹(ν̂ − (dĴ/dt)·q̇_v)                 (eq. 52, = Ĵ⁻¹ν̂ − Ĵ⁻¹ĴdĴ⁻¹ν; errata E4)
     τ = +Ĵᵀ(L_p E_x + L_v Ê_x + F_e) + Ĥ_0(χ) + Ŵᵀφ(χ) + u_rss           (eq. 58, corrected)
     u_rss = ρ·r_q/‖r_q‖                          (eq. 63; optional boundary layer ε)
 
 **Deviations from the paper.**
 
-1. Sign of eq. (58) (NOTES 5). Substituting τ into eq. (55), M ṙ_q = −τ + τ_e − C r_q + τ_d + H,
+1. Sign of eq. (58) (errata E2). Substituting τ into eq. (55), M ṙ_q = −τ + τ_e − C r_q + τ_d + H,
    gives the closed loop (59)/(61) only with τ = **+**Ĵᵀ(…); with the printed minus sign the
    task-space PD is positive feedback and the arm diverges within tens of milliseconds
-   (``tests/test_inner_loop.py``).
+   (``tests/test_policies.py::test_sign_of_the_task_space_pd_in_eq58``).
 2. dĴ/dt is taken at fixed θ̂ (the θ̂̇ term is Γ_θ = 0.01 times small quantities).
 3. Ĥ_0 (optional, on by default): the controller's *nominal* model (``NominalModel``, §5's
    "parameters of robot for simulation" m1 = 1.6, m2 = 3.3, l1 = 1.1, l2 = 0.9) evaluated as
    Ĥ_0 = M̂(q)q̈̂_v + Ĉ(q, q̇)q̇_v + Ĝ(q), the model part of eq. (56). The RBFNN then learns the
-   residual H − Ĥ_0 instead of all of H. As printed the controller uses no model at all (NOTES 9)
+   residual H − Ĥ_0 instead of all of H. As printed the controller uses no model at all (errata D6)
    and the RBFNN, with Γ_W = 0.2 and φ nearly constant over the workspace, learns gravity (tens of
    N·m) far too slowly: the free-space error stays at centimetres. ``use_nominal_model=False``
    gives the printed structure (reported as an ablation).
@@ -36,46 +36,36 @@ from numba import njit
 
 from envs.arm import coriolis_matrix, gravity_vector, jacobian, jacobian_dot, mass_matrix
 from policies.rbf import rbf_features, rbf_output
-
-# Layout of the inner loop's output buffer (for adaptation and diagnostics).
-O_R1, O_R2, O_EX1, O_EX2, O_CHI = 0, 1, 2, 3, 4
-N_INNER_OUT = 14  # r_q (2), E_x (2), χ (10)
+from policies.reading import Reading
 
 
 @njit(cache=True, error_model="numpy")
 def inner_loop_torque(
-    obs: np.ndarray,
-    xc1: float,
-    xc2: float,
-    dxc1: float,
-    dxc2: float,
-    ddxc1: float,
-    ddxc2: float,
+    r: Reading,
+    command: tuple[float, float, float, float, float, float],
+    cfg,
     theta: np.ndarray,
+    chi: np.ndarray,
     weights: np.ndarray,
+    phi: np.ndarray,
     centres: np.ndarray,
     inverse_width_squared: np.ndarray,
-    phi: np.ndarray,
-    lp: float,
-    lv: float,
-    lam: float,
-    rho: float,
-    boundary_layer: float,
-    model: np.ndarray,
-    out: np.ndarray,
-) -> tuple[float, float]:
-    """The joint torque of eq. (58) for one observation; r_q, E_x and χ go into ``out``.
+) -> tuple[float, float, float, float, float, float]:
+    """The joint torque of eq. (58) for one reading, then r_q and E_x (for the adaptive laws).
 
-    ``model`` is ``[use, m1, m2, l1, l2, g]`` of the nominal model (use = 0 disables Ĥ_0).
-    ``phi`` receives φ(χ) (reused by the weight update).
+    ``command`` is (X_c, Y_c, Ẋ_c, Ẏ_c, Ẍ_c, Ÿ_c); ``cfg`` the configuration record (the gains
+    ``lp lv lam rho bl`` and the nominal model ``use_model m1 m2 l1 l2 g``). ``chi`` receives the
+    RBFNN's input χ, ``phi`` φ(χ) (reused by the weight update).
     """
-    q1, q2, dq1, dq2 = obs[0], obs[1], obs[2], obs[3]
+    xc1, xc2, dxc1, dxc2, ddxc1, ddxc2 = command
+    lp, lv, lam, rho, boundary_layer = cfg.lp, cfg.lv, cfg.lam, cfg.rho, cfg.bl
+    q1, q2, dq1, dq2 = r.q1, r.q2, r.dq1, r.dq2
     l1h, l2h = theta[0], theta[1]
     j11, j12, j21, j22 = jacobian(q1, q2, l1h, l2h)
     det = j11 * j22 - j12 * j21
     i11, i12, i21, i22 = j22 / det, -j12 / det, -j21 / det, j11 / det
 
-    ex1, ex2 = xc1 - obs[4], xc2 - obs[5]
+    ex1, ex2 = xc1 - r.x, xc2 - r.y
     eh1 = dxc1 - (j11 * dq1 + j12 * dq2)
     eh2 = dxc2 - (j21 * dq1 + j22 * dq2)
     nu1, nu2 = dxc1 + lam * ex1, dxc2 + lam * ex2
@@ -86,7 +76,6 @@ def inner_loop_torque(
     a2 = ddxc2 + lam * eh2 - (d21 * qv1 + d22 * qv2)
     qa1, qa2 = i11 * a1 + i12 * a2, i21 * a1 + i22 * a2
 
-    chi = out[O_CHI : O_CHI + 10]
     chi[0], chi[1], chi[2], chi[3] = q1, q2, dq1, dq2
     chi[4], chi[5], chi[6], chi[7] = qv1, qv2, qa1, qa2
     chi[8], chi[9] = l1h, l2h
@@ -95,13 +84,8 @@ def inner_loop_torque(
 
     h1 = 0.0
     h2 = 0.0
-    if model[0] != 0.0:
-        m1, m2, l1, l2, g = model[1], model[2], model[3], model[4], model[5]
-        m11, m12, m22 = mass_matrix(q2, m1, m2, l1, l2)
-        c11, c12, c21, _ = coriolis_matrix(q2, dq1, dq2, m2, l1, l2)
-        g1, g2 = gravity_vector(q1, q2, m1, m2, l1, l2, g)
-        h1 = m11 * qa1 + m12 * qa2 + c11 * qv1 + c12 * qv2 + g1
-        h2 = m12 * qa1 + m22 * qa2 + c21 * qv1 + g2
+    if cfg.use_model:
+        h1, h2 = nominal_model_torque(cfg, q1, q2, dq1, dq2, qv1, qv2, qa1, qa2)
 
     norm = math.sqrt(r1 * r1 + r2 * r2)
     scale = 0.0
@@ -110,10 +94,29 @@ def inner_loop_torque(
     elif norm > 0.0:
         scale = rho / norm
 
-    f1 = lp * ex1 + lv * eh1 + obs[6]
-    f2 = lp * ex2 + lv * eh2 + obs[7]
-    out[O_R1], out[O_R2], out[O_EX1], out[O_EX2] = r1, r2, ex1, ex2
+    f1 = lp * ex1 + lv * eh1 + r.fx
+    f2 = lp * ex2 + lv * eh2 + r.fy
     return (
         j11 * f1 + j21 * f2 + h1 + nn1 + scale * r1,
         j12 * f1 + j22 * f2 + h2 + nn2 + scale * r2,
+        r1,
+        r2,
+        ex1,
+        ex2,
+    )
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def nominal_model_torque(
+    cfg, q1: float, q2: float, dq1: float, dq2: float, qv1: float, qv2: float, qa1: float,
+    qa2: float,
+) -> tuple[float, float]:  # fmt: skip
+    """Ĥ_0 = M̂(q)q̈̂_v + Ĉ(q, q̇)q̇_v + Ĝ(q) of the nominal model (deviation 3 above)."""
+    m1, m2, l1, l2, g = cfg.m1, cfg.m2, cfg.l1, cfg.l2, cfg.g
+    m11, m12, m22 = mass_matrix(q2, m1, m2, l1, l2)
+    c11, c12, c21, _ = coriolis_matrix(q2, dq1, dq2, m2, l1, l2)
+    g1, g2 = gravity_vector(q1, q2, m1, m2, l1, l2, g)
+    return (
+        m11 * qa1 + m12 * qa2 + c11 * qv1 + c12 * qv2 + g1,
+        m12 * qa1 + m22 * qa2 + c21 * qv1 + g2,
     )

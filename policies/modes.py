@@ -1,4 +1,4 @@
-"""Free-space ↔ contact mode logic (NOTES 13–14; the paper gives none beyond eq. 31).
+"""Free-space ↔ contact mode logic (errata D2, D3; the paper gives none beyond eq. 31).
 
 Three modes along the wall normal x (y always tracks y_d; the wall is frictionless):
 

@@ -4,7 +4,7 @@ Both share the inner loop (adaptive Jacobian + RBFNN + robust term); they differ
 outer loop, so a comparison isolates it:
 
 - ``ANNPFTICPolicy``: the paper's PID-like impedance outer loop (eq. 18–33).
-- ``AFTICPolicy``: Jung, Hsia & Bonitz's adaptive force-tracking impedance (NOTES 15).
+- ``AFTICPolicy``: Jung, Hsia & Bonitz's adaptive force-tracking impedance (errata D7).
 
 Usage::
 
@@ -36,21 +36,13 @@ from policies.config import (
     EnvironmentEstimation,
     PIDImpedanceGains,
 )
-from policies.controller import (
-    N_FACTORS,
-    N_STATE,
-    S_FACTOR_B,
-    S_FORCE_DES,
-    S_FORCE_OFFSET,
-    S_INITIALIZED,
-    S_MODE,
-    S_THETA1,
-    S_THETA2,
-    S_XC1,
-    S_XC2,
-    controller_step,
+from policies.controller import controller_step
+from policies.model import (
+    allocate_data,
+    build_model,
+    forget_rows,
+    set_gain_factors,
 )
-from policies.inner_loop import N_INNER_OUT
 from policies.robust import RobustConfig
 
 
@@ -71,11 +63,7 @@ class ImpedancePolicy:
         if not isinstance(config, ControllerConfig):
             raise ValueError(f"config must be a ControllerConfig, got {config!r}")
         self.config = config
-        self._cfg = config.to_array()
-        rbf = config.adaptation.rbf
-        self._centres = rbf.centres()
-        self._inverse_width_squared = rbf.inverse_width_squared()
-        self._n = 0
+        self.model = build_model(config)
         self._allocate(1)
 
     # ------------------------------------------------------------------ public API
@@ -115,10 +103,7 @@ class ImpedancePolicy:
                 self._allocate(1)
             if episode_start is not None and np.any(episode_start):
                 self._forget(0)
-            tau = controller_step(
-                obs, self._cfg, self._states[0], self._weights[0], self._phi[0], self._work[0],
-                self._centres, self._inverse_width_squared,
-            )  # fmt: skip
+            tau = controller_step(obs, self.model, self.data, 0)
             return np.array(tau), None
         n = obs.shape[0]
         if n != self._n:
@@ -130,10 +115,7 @@ class ImpedancePolicy:
             self._forget(starts)
         actions = np.empty((n, 2))
         # Parallel over rows (serial below a few rows); bit-identical to the serial loop.
-        controller_step_rows(
-            obs, self._cfg, self._states, self._weights, self._phi, self._work, self._centres,
-            self._inverse_width_squared, actions,
-        )  # fmt: skip
+        controller_step_rows(obs, self.model, self.data, actions)
         return actions, None
 
     def __call__(self, observation: np.ndarray) -> np.ndarray:
@@ -142,12 +124,9 @@ class ImpedancePolicy:
 
     def trace(self) -> ControllerTrace:
         """Mode (0 free, 1 contact, 2 release), command X_c, F_d* and θ̂ of the last step."""
-        s = self._states
+        s = self.data.state
         return ControllerTrace(
-            s[:, S_MODE].copy(),
-            s[:, [S_XC1, S_XC2]].copy(),
-            s[:, S_FORCE_DES].copy(),
-            s[:, [S_THETA1, S_THETA2]].copy(),
+            s["mode"].copy(), s["xc"].copy(), s["force_des"].copy(), s["theta"].copy()
         )
 
     def set_gain_factors(
@@ -166,29 +145,20 @@ class ImpedancePolicy:
         offset = np.asarray(force_offset, dtype=np.float64)
         if not np.all(np.isfinite(offset)):
             raise ValueError("force_offset must be finite")
-        target = self._states[rows if rows is not None else slice(None)]
-        target[:, S_FACTOR_B : S_FACTOR_B + N_FACTORS] = factors
-        target[:, S_FORCE_OFFSET] = offset
+        set_gain_factors(self.data, rows if rows is not None else slice(None), factors, offset)
 
     def rbf_weights(self, row: int = 0) -> np.ndarray:
         """A copy of Ŵ (n_neurons, 2) for one row."""
-        return self._weights[row].copy()
+        return self.data.rbf_weights[row].copy()
 
     # ------------------------------------------------------------------ internals
     def _allocate(self, n: int) -> None:
-        neurons = self._centres.shape[0]
         self._n = n
-        self._states = np.zeros((n, N_STATE))
-        self._weights = np.zeros((n, neurons, 2))
-        self._phi = np.zeros((n, neurons))
-        self._work = np.zeros((n, N_INNER_OUT))
-        self._forget(slice(None))
+        self.data = allocate_data(self.model, n)
 
     def _forget(self, rows: int | slice | np.ndarray) -> None:
         """Mark rows fresh (reset at their next step) with unit gain factors and no offset."""
-        self._states[rows, S_INITIALIZED] = 0.0
-        self._states[rows, S_FACTOR_B : S_FACTOR_B + N_FACTORS] = 1.0
-        self._states[rows, S_FORCE_OFFSET] = 0.0
+        forget_rows(self.data, rows)
 
 
 @dataclass(frozen=True)

@@ -9,13 +9,13 @@ online with
     Ŵ̇ = +Γ_W·φ(χ)·r_qᵀ                                                 (eq. 65, sign corrected)
 
 **Deviation from the paper.** Eq. (65) is printed with a minus sign. From eq. (60),
-H − Ŵᵀφ = W*ᵀφ + ε − Ŵᵀφ = +W̃ᵀφ + ε (the printed −W̃ᵀφ is a slip, NOTES 6); the Lyapunov term
+H − Ŵᵀφ = W*ᵀφ + ε − Ŵᵀφ = +W̃ᵀφ + ε (the printed −W̃ᵀφ is a slip, errata E3); the Lyapunov term
 r_qᵀW̃ᵀφ is then cancelled by tr(W̃ᵀΓ_W⁻¹W̃̇) only if Ŵ̇ = +Γ_W φ r_qᵀ (W̃̇ = −Ŵ̇). This is the usual
-sign in NN control of manipulators; ``tests/test_rbf.py`` shows the printed sign makes the
-network push the error up instead of down.
+sign in NN control of manipulators; with the printed sign the network pushes the error up instead
+of down (``tests/test_building_blocks.py``: ``test_corrected_weight_law_learns_and_printed…``).
 
 §5's network: 20 neurons with centres "chosen as 20 points of uniform distribution in [−5, 5]",
-i.e. c_j = (s_j, …, s_j) with s_j evenly spaced on [−5, 5] (NOTES 10), widths δ_j = 5, Ŵ(0) = 0,
+i.e. c_j = (s_j, …, s_j) with s_j evenly spaced on [−5, 5] (errata D5), widths δ_j = 5, Ŵ(0) = 0,
 Γ_W = 0.2.
 """
 

@@ -62,7 +62,7 @@ import numpy as np
 from envs.config import check_positive_int
 from envs.observation import OBS_DIM
 from policies.config import ControllerConfig
-from policies.controller import N_FACTORS, S_MODE
+from policies.model import N_FACTORS
 from policies.modes import CONTACT, FREE
 from policies.policy import ANNPFTICConfig, ANNPFTICPolicy, ControllerTrace
 
@@ -355,7 +355,7 @@ class ResidualController:
     def mode(self) -> float:
         """The controller's mode after its last step (0 free, 1 contact, 2 release)."""
         # Read in place: ``trace()`` copies four arrays, too slow for every 1 ms step.
-        return float(self.controller._states[0, S_MODE])
+        return float(self.controller.data.state[0]["mode"])
 
     @property
     def decision_due(self) -> bool:

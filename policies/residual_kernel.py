@@ -13,11 +13,11 @@ and, with ``scope="contact"``, the blocks after it with a = 0 until the controll
 again. The operations are the single env's, in the same order, so each row reproduces a single
 env bit for bit (``tests/test_residual_vector.py``).
 
-State is named (Pinocchio's model/data split): ``ResidualModel`` holds the constants shared by
-all rows; ``ArmBatch`` (``envs.vector``), ``ControllerBatch``, ``FeatureBatch`` and
-``EpisodeBatch`` hold the per-row data. A row whose force-sensor noise block runs out pauses
-(``EpisodeBatch.paused``) and resumes where it stopped after Python drew the next block, so the
-noise stream is exactly the single env's.
+State is named (Pinocchio's model/data split): ``ResidualModel`` and ``ControllerModel``
+(``policies.model``) hold the constants shared by all rows; ``ArmBatch`` (``envs.vector``),
+``ControllerData``, ``FeatureBatch`` and ``EpisodeBatch`` hold the per-row data. A row whose
+force-sensor noise block runs out pauses (``EpisodeBatch.paused``) and resumes where it stopped
+after Python drew the next block, so the noise stream is exactly the single env's.
 """
 
 from __future__ import annotations
@@ -31,7 +31,8 @@ from numba import njit, prange
 from envs.config import P_NOISE
 from envs.simulation import A_FX, STATUS_OK, step_arm
 from envs.vector import NOISE_BLOCK, ArmBatch
-from policies.controller import N_FACTORS, S_FACTOR_B, S_FORCE_OFFSET, S_MODE, controller_step
+from policies.controller import controller_step
+from policies.model import ControllerData, ControllerModel
 from policies.modes import CONTACT
 from policies.residual import (
     DERIVATIVE_FREQUENCY,
@@ -52,7 +53,8 @@ PARALLEL_MIN_ROWS = 8
 
 
 class ResidualModel(NamedTuple):
-    """Constants shared by every row: the schedule, the reward, the controller's configuration."""
+    """Constants shared by every row: the schedule and the reward (the controller's constants are
+    a ``ControllerModel`` beside it: numba's ``prange`` takes no NamedTuple inside a NamedTuple)."""
 
     agent_period: int  # 1 ms steps per agent step
     horizon: int  # 1 ms steps per episode
@@ -69,19 +71,7 @@ class ResidualModel(NamedTuple):
     cost_cap: float
     assumed_wall: float  # the controller's x_e (m), the features' reference
     lag_gain: float  # 1 − exp(−ω dt) of the features' dirty derivatives
-    controller_config: np.ndarray  # policies.config C_* row
-    centres: np.ndarray  # RBF centres
-    inverse_width_squared: np.ndarray
     no_task: np.ndarray  # empty: tells step_arm that the reference is written already
-
-
-class ControllerBatch(NamedTuple):
-    """Per-row controller data (``policies.policy.ImpedancePolicy``'s arrays)."""
-
-    state: np.ndarray  # (n, N_STATE) policies.controller S_* rows
-    rbf_weights: np.ndarray  # (n, neurons, 2)
-    phi: np.ndarray  # (n, neurons)
-    work: np.ndarray  # (n, N_INNER_OUT)
 
 
 class FeatureBatch(NamedTuple):
@@ -211,15 +201,12 @@ def write_features_rows(
 # ------------------------------------------------------------------------------- the schedule
 @njit(cache=True, error_model="numpy")
 def _control_period(
-    i: int, m: ResidualModel, arm: ArmBatch, c: ControllerBatch, f: FeatureBatch,
-    ep: EpisodeBatch,
+    i: int, m: ResidualModel, cm: ControllerModel, arm: ArmBatch, c: ControllerData,
+    f: FeatureBatch, ep: EpisodeBatch,
 ) -> None:  # fmt: skip
     """One 1 ms step of row ``i``: ``TwoLinkWallResidualEnv._run_block``'s loop body."""
     obs = arm.obs[i]
-    tau1, tau2 = controller_step(
-        obs, m.controller_config, c.state[i], c.rbf_weights[i], c.phi[i], c.work[i], m.centres,
-        m.inverse_width_squared,
-    )  # fmt: skip
+    tau1, tau2 = controller_step(obs, cm, c, i)
     ep.steps[i] += 1
     noise_x = 0.0
     noise_y = 0.0
@@ -236,7 +223,7 @@ def _control_period(
     )  # fmt: skip
     if code == STATUS_OK:
         arm.step_index[i] += 1
-    observe_row(f, i, obs, c.state[i, S_MODE], m)
+    observe_row(f, i, obs, c.state[i].mode, m)
     force = arm.aux[i, A_FX]
     fd = obs[14]
     if f.in_contact[i]:
@@ -259,19 +246,19 @@ def _control_period(
 
 
 @njit(cache=True, error_model="numpy")
-def apply_neutral(i: int, c: ControllerBatch, ep: EpisodeBatch) -> None:
+def apply_neutral(i: int, c: ControllerData, ep: EpisodeBatch) -> None:
     """a = 0 for row ``i``: unit factors, no offset (``ResidualController.apply_neutral``)."""
-    for k in range(N_FACTORS):
-        c.state[i, S_FACTOR_B + k] = 1.0
-    c.state[i, S_FORCE_OFFSET] = 0.0
+    st = c.state[i]
+    st.factor_b = st.factor_k = st.factor_kp = st.factor_ki = st.factor_kd = 1.0
+    st.force_offset = 0.0
     for k in range(ep.prev_action.shape[1]):
         ep.prev_action[i, k] = 0.0
 
 
 @njit(cache=True, error_model="numpy")
 def advance_row(
-    i: int, m: ResidualModel, arm: ArmBatch, c: ControllerBatch, f: FeatureBatch,
-    ep: EpisodeBatch,
+    i: int, m: ResidualModel, cm: ControllerModel, arm: ArmBatch, c: ControllerData,
+    f: FeatureBatch, ep: EpisodeBatch,
 ) -> None:  # fmt: skip
     """Row ``i``'s agent block, then (scope "contact") a = 0 blocks until contact; resumable."""
     noisy = arm.plant[i, P_NOISE] != 0.0
@@ -280,7 +267,7 @@ def advance_row(
             if noisy and arm.noise_index[i] >= NOISE_BLOCK:
                 ep.paused[i] = True
                 return
-            _control_period(i, m, arm, c, f, ep)
+            _control_period(i, m, cm, arm, c, f, ep)
             ep.block_step[i] += 1
             if ep.outcome[i] != RUNNING:
                 break
@@ -297,26 +284,26 @@ def advance_row(
 
 @njit(parallel=True, cache=True, error_model="numpy")
 def _advance_parallel(
-    rows: np.ndarray, m: ResidualModel, arm: ArmBatch, c: ControllerBatch, f: FeatureBatch,
-    ep: EpisodeBatch,
+    rows: np.ndarray, m: ResidualModel, cm: ControllerModel, arm: ArmBatch, c: ControllerData,
+    f: FeatureBatch, ep: EpisodeBatch,
 ) -> None:  # fmt: skip
     for r in prange(rows.shape[0]):
-        advance_row(rows[r], m, arm, c, f, ep)
+        advance_row(rows[r], m, cm, arm, c, f, ep)
 
 
 @njit(cache=True, error_model="numpy")
 def _advance_serial(
-    rows: np.ndarray, m: ResidualModel, arm: ArmBatch, c: ControllerBatch, f: FeatureBatch,
-    ep: EpisodeBatch,
+    rows: np.ndarray, m: ResidualModel, cm: ControllerModel, arm: ArmBatch, c: ControllerData,
+    f: FeatureBatch, ep: EpisodeBatch,
 ) -> None:  # fmt: skip
     for r in range(rows.shape[0]):
-        advance_row(rows[r], m, arm, c, f, ep)
+        advance_row(rows[r], m, cm, arm, c, f, ep)
 
 
 def advance_rows(
-    rows: np.ndarray, m: ResidualModel, arm: ArmBatch, c: ControllerBatch, f: FeatureBatch,
-    ep: EpisodeBatch,
+    rows: np.ndarray, m: ResidualModel, cm: ControllerModel, arm: ArmBatch, c: ControllerData,
+    f: FeatureBatch, ep: EpisodeBatch,
 ) -> None:  # fmt: skip
     """``advance_row`` for each of ``rows`` (parallel for large batches; the same results)."""
     kernel = _advance_parallel if rows.shape[0] >= PARALLEL_MIN_ROWS else _advance_serial
-    kernel(rows, m, arm, c, f, ep)
+    kernel(rows, m, cm, arm, c, f, ep)

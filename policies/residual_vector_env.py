@@ -15,7 +15,7 @@ from envs.config import SUITE_RANDOMIZATION, RandomizationConfig
 from envs.simulation import TERMINATION_REASONS
 from envs.vector import TwoLinkWallVectorEnv
 from policies.config import ControllerConfig
-from policies.controller import N_FACTORS, S_FACTOR_B, S_FORCE_OFFSET, S_INITIALIZED, S_MODE
+from policies.model import forget_rows, gain_factors, set_gain_factors
 from policies.modes import FREE
 from policies.policy import ANNPFTICConfig, ANNPFTICPolicy
 from policies.residual import (
@@ -33,7 +33,6 @@ from policies.residual_kernel import (
     OUTCOME_REASONS,
     RUNNING,
     TRUNCATED,
-    ControllerBatch,
     ResidualModel,
     advance_rows,
     allocate_episodes,
@@ -155,10 +154,9 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
                 f"({self.inner.dt})"
             )
         controller.reset(n)  # one controller row per sub-env, SB3's batch layout
-        self._controllers = ControllerBatch(
-            controller._states, controller._weights, controller._phi, controller._work
-        )
+        self._controllers = controller.data
         self._model = self._build_model(controller)
+        self._controller_model = controller.model
         self._features = allocate_features(n)
         k = settings.action_config.dim
         self._episodes = allocate_episodes(n, k)
@@ -181,8 +179,7 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
             s.agent_period, self.horizon, s.scope == "contact", s.end_on_release, inner.dt,
             inner.torque_limit, inner.substeps, s.force_margin, s.force_weight, s.force_scale,
             s.y_weight, s.y_scale, s.cost_cap, controller.config.environment.position,
-            derivative_lag_gain(inner.dt), controller._cfg, controller._centres,
-            controller._inverse_width_squared, np.empty(0),
+            derivative_lag_gain(inner.dt), np.empty(0),
         )  # fmt: skip
 
     # ------------------------------------------------------------------ Gymnasium API
@@ -233,8 +230,7 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
         ep = self._episodes
         factors, offsets = parse_residual_actions(actions[stepped], self.settings.action_config)
         prev = ep.prev_action[stepped].astype(np.float64)
-        self._controllers.state[stepped, S_FACTOR_B : S_FACTOR_B + N_FACTORS] = factors
-        self._controllers.state[stepped, S_FORCE_OFFSET] = offsets
+        set_gain_factors(self._controllers, stepped, factors, offsets)
         ep.prev_action[stepped] = np.clip(actions[stepped], -1.0, 1.0)
         rate = np.mean((ep.prev_action[stepped] - prev) ** 2, axis=1)
         ep.reward_force[stepped] = 0.0
@@ -289,7 +285,7 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
     @property
     def gain_factors(self) -> np.ndarray:
         """The factors (B, K, K_p, K_i, K_d) in effect, (n, 5)."""
-        return self._controllers.state[:, S_FACTOR_B : S_FACTOR_B + N_FACTORS].copy()
+        return gain_factors(self._controllers)
 
     # ------------------------------------------------------------------ internals
     def _draw_tasks(
@@ -321,9 +317,7 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
                 "residual vector env needs SinusoidalTask or case (use gym.make for the others)"
             )
         c, f, ep = self._controllers, self._features, self._episodes
-        c.state[rows, S_INITIALIZED] = 0.0  # ImpedancePolicy._forget
-        c.state[rows, S_FACTOR_B : S_FACTOR_B + N_FACTORS] = 1.0
-        c.state[rows, S_FORCE_OFFSET] = 0.0
+        forget_rows(c, rows)  # as ImpedancePolicy._forget
         for field in f:
             field[rows] = 0
         for field in ep:
@@ -344,8 +338,8 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
             mask = np.zeros(self.num_envs, dtype=np.bool_)
             mask[rows] = True
             self.inner.refill_noise(mask)
-            advance_rows(rows, self._model, self.inner.arm_batch(), self._controllers,
-                         self._features, ep)  # fmt: skip
+            advance_rows(rows, self._model, self._controller_model, self.inner.arm_batch(),
+                         self._controllers, self._features, ep)  # fmt: skip
             rows = rows[ep.paused[rows]]
 
     def _write_observations(self) -> None:
@@ -420,9 +414,9 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
             "reward_failure": failure if failure is not None else np.zeros(n),
             "failure_reason": reasons,
             "gain_factors": self.gain_factors,
-            "force_offset": self._controllers.state[:, S_FORCE_OFFSET].copy(),
+            "force_offset": self._controllers.state["force_offset"].copy(),
             "inner_steps": ep.steps.copy(),
-            "controller_mode": self._controllers.state[:, S_MODE].copy(),
+            "controller_mode": self._controllers.state["mode"].copy(),
         }
         masks = np.ones(n, dtype=np.bool_)
         if rows is not None and rows.size != n:

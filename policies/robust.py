@@ -88,7 +88,7 @@ Limits
 - K̂_e and x̂_e come from the contact onset (``policies.wall_estimator``, Limits): a wall that
   changes during contact is followed only by the integral.
 - B_e is not estimated (fixed at 5 N·s/m); the estimator needs F_d ≳ 12 N to become ready.
-- θ̂(0) = [1, 1] as printed in §5 (NOTES 9), like every controller here.
+- θ̂(0) = [1, 1] as printed in §5 (errata D6), like every controller here.
 - The tuning stopped at 25,000 N/m; 30,000 N/m in ``wide`` is an extrapolation that held.
 """
 

@@ -446,24 +446,21 @@ def test_batched_predict_equals_serial_loop_and_single_policies(policy_class):
     batched = policy_class()
     fresh = policy_class()
     fresh.reset(n)
-    serial = (fresh._states, fresh._weights, fresh._phi, fresh._work)  # the serial loop's rows
+    serial = fresh.data  # the serial loop's rows
     singles = [policy_class() for _ in range(n)]
     obs, _ = vec.reset(seed=0)
     modes = set()
     for _ in range(600):
         actions, _ = batched.predict(obs)
         serial_actions = np.empty((n, 2))
-        controller_step_batch(
-            obs, batched._cfg, *serial, batched._centres, batched._inverse_width_squared,
-            serial_actions,
-        )  # fmt: skip
+        controller_step_batch(obs, batched.model, serial, serial_actions)
         single_actions = np.array([p.predict(o)[0] for p, o in zip(singles, obs, strict=True)])
         assert np.array_equal(actions, serial_actions), STALE_CACHE_HINT
         assert np.array_equal(actions, single_actions), STALE_CACHE_HINT
         modes |= set(batched.trace().mode.tolist())
         obs, *_ = vec.step(actions)
-    for mine, theirs in zip((batched._states, batched._weights), serial[:2], strict=True):
-        assert np.array_equal(mine, theirs), STALE_CACHE_HINT
+    for mine, theirs in zip(batched.data, serial, strict=True):
+        assert mine.tobytes() == theirs.tobytes(), STALE_CACHE_HINT
     assert modes == {0.0, 1.0}  # free space and contact were both exercised
 
 
@@ -474,24 +471,15 @@ def test_parallel_kernel_is_bit_identical_to_the_serial_one_on_random_batches():
     vec = gym.make_vec("TwoLinkWall-v0", num_envs=n)
     obs, _ = vec.reset(seed=0)
     policy.reset(n)
-    a_state = [
-        policy._states.copy(),
-        policy._weights.copy(),
-        policy._phi.copy(),
-        policy._work.copy(),
-    ]
-    b_state = [x.copy() for x in a_state]
+    a_state = type(policy.data)(*(x.copy() for x in policy.data))
+    b_state = type(policy.data)(*(x.copy() for x in policy.data))
     a = np.empty((n, 2))
     b = np.empty((n, 2))
     for _ in range(50):
         noisy = obs + rng.normal(0.0, 1e-3, obs.shape) * (np.arange(19) != 18)
-        controller_step_parallel(
-            noisy, policy._cfg, *a_state, policy._centres, policy._inverse_width_squared, a
-        )
-        controller_step_batch(
-            noisy, policy._cfg, *b_state, policy._centres, policy._inverse_width_squared, b
-        )
+        controller_step_parallel(noisy, policy.model, a_state, a)
+        controller_step_batch(noisy, policy.model, b_state, b)
         assert np.array_equal(a, b), STALE_CACHE_HINT
         for x, y in zip(a_state, b_state, strict=True):
-            assert np.array_equal(x, y), STALE_CACHE_HINT
+            assert x.tobytes() == y.tobytes(), STALE_CACHE_HINT
         obs, *_ = vec.step(a)

@@ -1,6 +1,6 @@
 """Score policies on the scenario suite: where does each controller hold, and where does it break?
 
-    forcetrack evaluate --policy annpftic aftic annpftic-ee [path/to/model.zip] \\
+    forcetrack evaluate --policy annpftic aftic annpftic-ee [mypkg.ctrl:MyPolicy] [model.zip] \\
         --suite default --seeds 5 --out results/eval          # also: python -m train.evaluate
 
 Every (policy, scenario, seed) is one episode scored by ``train.metrics`` — the same definitions
@@ -34,15 +34,9 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from policies import (
-    AFTICPolicy,
-    ANNPFTICConfig,
-    ANNPFTICPolicy,
-    ANNPFTICRobustPolicy,
-    PIDImpedanceGains,
-)
 from train.metrics import FAILURE_FLAGS, compute_metrics, failed
-from train.rollout import Policy, Trajectory, rollout, rollout_batch
+from train.registry import build_policy, is_import_spec, is_model
+from train.rollout import Trajectory, rollout, rollout_batch
 from train.scenarios import DEFAULT_SUITE, NOMINAL_WALL, SUITES, Scenario, get_suite
 from train.splits import TEST_SEED_BASE
 
@@ -58,56 +52,8 @@ SUMMARY_METRICS = (
 )
 
 
-def _retuned() -> Policy:
-    """ANNPFTIC with the residual box's corner a = (+1, −1, +1, +1, −1) held constant: B×2, K/4,
-    K_p×1.5, K_i×400, K_d/2 — the fixed retune a residual agent has to beat to be worth it."""
-    gains = PIDImpedanceGains(B=140.0, K=82.5, Kp=12.0, Ki=10.0, Kd=0.25)
-    return ANNPFTICPolicy(ANNPFTICConfig(outer=gains))
-
-
-def _tuned() -> Policy:
-    """ANNPFTIC with the best constant factors in the residual box, tuned by Optuna on the
-    training distribution (``train.tune_baseline``; gains in ``results/annpftic_tuned.json``)."""
-    from train.tune_baseline import load_tuned_gains
-
-    return ANNPFTICPolicy(ANNPFTICConfig(outer=load_tuned_gains()))
-
-
-def _classical(name: str) -> Callable[[], Policy]:
-    builders: dict[str, Callable[[], Policy]] = {
-        "annpftic": ANNPFTICPolicy,
-        "annpftic-literal": lambda: ANNPFTICPolicy(literal=True),
-        "annpftic-retuned": _retuned,
-        "annpftic-tuned": _tuned,
-        "aftic": AFTICPolicy,
-        "annpftic-robust": ANNPFTICRobustPolicy,
-    }
-    try:
-        from policies import ANNPFTICEstimatorPolicy
-
-        builders["annpftic-ee"] = ANNPFTICEstimatorPolicy
-    except ImportError:
-        pass
-    if name not in builders:
-        raise ValueError(f"unknown policy {name!r}; known: {sorted(builders)} or a model .zip")
-    return builders[name]
-
-
-def _is_model(spec: str) -> bool:
-    return spec.endswith(".zip")
-
-
-def build_policy(spec: str) -> Policy:
-    """A policy from its name (``annpftic``, ``aftic``, …) or the path of an SB3 residual model."""
-    if _is_model(spec):
-        from policies.residual import ResidualANNPFTICPolicy
-
-        return ResidualANNPFTICPolicy(spec)
-    return _classical(spec)()
-
-
 def policy_label(spec: str) -> str:
-    return Path(spec).parent.name + "/" + Path(spec).stem if spec.endswith(".zip") else spec
+    return Path(spec).parent.name + "/" + Path(spec).stem if is_model(spec) else spec
 
 
 @dataclass(frozen=True)
@@ -153,24 +99,27 @@ def evaluate(
 ) -> list[dict[str, Any]]:
     """Every policy on every scenario and seed; returns one metrics dict per run.
 
-    ``backend``: ``vector`` runs each policy's whole suite as one batch (``rollout_batch``: one
-    vector env, the policy predicting on all rows; classical policies only); ``processes`` runs
-    single-env rollouts in ``workers`` processes; ``auto`` picks ``vector`` for classical
-    policies and ``processes`` for SB3 models. Both give identical metrics.
+    ``policies``: specs for ``train.registry.build_policy`` (names, ``package.module:Class``,
+    model ``.zip`` paths). ``backend``: ``vector`` runs each policy's whole suite as one batch
+    (``rollout_batch``: one vector env, the policy predicting on all rows; not for SB3 models);
+    ``processes`` runs single-env rollouts in ``workers`` processes; ``auto`` picks ``vector``
+    for registered names and ``processes`` for the rest (an imported policy need not predict on
+    batches). Both give identical metrics.
     """
     if backend not in BACKENDS:
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
     for spec in policies:  # fail fast, before spawning workers
         build_policy(spec)
-    if backend == "vector" and any(_is_model(spec) for spec in policies):
-        raise ValueError("the vector backend runs classical policies only; use processes")
+    if backend == "vector" and any(is_model(spec) for spec in policies):
+        raise ValueError("the vector backend cannot run SB3 models; use processes")
     jobs = [Job(p, s, seed_base + k) for p in policies for s in suite for k in range(seeds)]
     if backend == "ray":
         return run_with_ray(jobs, workers, progress)
     batched = {
         spec
         for spec in policies
-        if backend == "vector" or (backend == "auto" and not _is_model(spec))
+        if backend == "vector"
+        or (backend == "auto" and not (is_model(spec) or is_import_spec(spec)))
     }
     results: dict[int, dict[str, Any]] = {}
     bar = tqdm(total=len(jobs), disable=not progress, desc="rollouts")
@@ -220,7 +169,7 @@ def run_with_ray(
         pending: dict[Any, list[int]] = {}
         for spec in dict.fromkeys(job.policy for job in jobs):
             mine = [i for i, job in enumerate(jobs) if job.policy == spec]
-            if _is_model(spec):
+            if is_model(spec) or is_import_spec(spec):
                 pending.update({job_task.remote(jobs[i]): [i] for i in mine})
                 continue
             for chunk in np.array_split(np.array(mine), min(workers, len(mine))):
@@ -469,8 +418,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--policy",
         nargs="+",
         default=["annpftic", "aftic"],
-        help="names (annpftic, aftic, annpftic-ee, annpftic-literal, annpftic-retuned, "
-        "annpftic-robust) or SB3 model .zip paths",
+        help="registered names (train.registry.POLICIES: annpftic, aftic, annpftic-ee, "
+        "annpftic-admittance, ...), package.module:Class specs, or SB3 model .zip paths",
     )
     parser.add_argument("--suite", default="default", choices=sorted(SUITES))
     parser.add_argument("--seeds", type=int, default=5)

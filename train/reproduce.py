@@ -21,18 +21,15 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
+from functools import partial
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from policies import (
-    AFTICPolicy,
-    ANNPFTICConfig,
-    ANNPFTICPolicy,
-    ImpedancePolicy,
-)
+from policies import ANNPFTICConfig, ANNPFTICPolicy, ImpedancePolicy
 from train.metrics import compute_metrics, contact_window
+from train.registry import build_policy
 from train.rollout import Trajectory, rollout
 
 
@@ -61,10 +58,14 @@ def _rbf_off() -> ImpedancePolicy:
     return ANNPFTICPolicy(config.replace(adaptation=replace(config.adaptation, rbf=rbf)))
 
 
+# The paper's controllers: their labels here and their names in ``train.registry.POLICIES``.
+PAPER_POLICIES = {
+    "ANNPFTIC": "annpftic",
+    "ANNPFTIC (literal)": "annpftic-literal",
+    "AFTIC": "aftic",
+}
 CONTROLLERS: dict[str, Callable[[], ImpedancePolicy]] = {
-    "ANNPFTIC": ANNPFTICPolicy,
-    "ANNPFTIC (literal)": lambda: ANNPFTICPolicy(literal=True),
-    "AFTIC": AFTICPolicy,
+    label: partial(build_policy, name) for label, name in PAPER_POLICIES.items()
 }
 ABLATIONS: dict[str, Callable[[], ImpedancePolicy]] = {
     "ANNPFTIC, RBFNN off (Γ_W = 0)": _rbf_off,

@@ -1,6 +1,7 @@
 """Roll a policy out on ``TwoLinkWall-v0`` and record trajectories.
 
-- ``rollout``: one episode through ``gym.make`` (any policy with an SB3 ``predict``).
+- ``rollout``: one episode through ``gym.make`` (any ``policies.protocol.Policy``; ``reset``
+  and ``trace`` are called when present, so a bare SB3 model runs too).
 - ``rollout_batch``: the first episode of many (env keywords, reset options, seed) runs at once,
   in one native vector env (``envs.vector``) with the policy predicting on the whole batch —
   for batched policies (the classical controllers). Each row reproduces ``rollout`` exactly.
@@ -11,7 +12,7 @@ from __future__ import annotations
 import inspect
 from collections.abc import Sequence
 from dataclasses import dataclass, fields
-from typing import Any, Protocol
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -21,14 +22,9 @@ from envs.config import P_XE
 from envs.observation import DX_DES, FORCE, FORCE_DES, TIME, X_DES, Q, X
 from envs.task import paper_task
 from envs.two_link_wall import TwoLinkWallEnv
+from policies.protocol import Policy
 
 N_COLUMNS = 22  # of the per-step record (see _record)
-
-
-class Policy(Protocol):
-    """What a rollout needs: SB3's ``predict``; ``reset`` and ``trace`` are used when present."""
-
-    def predict(self, observation: np.ndarray, *args: Any, **kwargs: Any) -> tuple: ...
 
 
 @dataclass

@@ -34,6 +34,8 @@ from train.evaluate import evaluate
 from train.metrics import failed
 from train.splits import HEADLINE_GROUPS, TEST_GROUPS, TEST_SET, group_of
 
+# The classical methods the study scores: names in ``train.registry.POLICIES`` (the literal and
+# admittance baselines are not part of it).
 CLASSICAL = (
     "annpftic", "aftic", "annpftic-ee", "annpftic-retuned", "annpftic-robust", "annpftic-tuned",
 )  # fmt: skip

@@ -1,0 +1,59 @@
+"""The controller's reading of one observation: its fields by name (layout: ``envs.observation``).
+
+``read_observation`` is inlined into the kernels, so a field nobody reads costs nothing; the
+indices come from ``envs.observation``, the one home of the layout.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from envs.observation import DDX_DES, DFORCE_DES, DQ, DX_DES, FORCE, FORCE_DES, TIME, X_DES, Q, X
+
+_Q, _DQ, _X, _F = Q.start, DQ.start, X.start, FORCE.start
+_XD, _DXD, _DDXD = X_DES.start, DX_DES.start, DDX_DES.start
+_FD, _DFD = FORCE_DES.start, DFORCE_DES.start
+
+
+class Reading(NamedTuple):
+    """One observation's scalars: measurements, then the task reference along x and y."""
+
+    q1: float
+    q2: float
+    dq1: float
+    dq2: float
+    x: float  # end-effector position (task-space sensor), m
+    y: float
+    fx: float  # measured contact force, N
+    fy: float
+    xd: float  # desired position, velocity, acceleration
+    yd: float
+    dxd: float
+    dyd: float
+    ddxd: float
+    ddyd: float
+    fd: float  # desired normal force F_d,x and its rate
+    dfd: float
+    t: float
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def read_observation(obs: np.ndarray) -> Reading:
+    """``obs`` (19,) as a ``Reading``."""
+    return Reading(
+        obs[_Q], obs[_Q + 1], obs[_DQ], obs[_DQ + 1], obs[_X], obs[_X + 1], obs[_F], obs[_F + 1],
+        obs[_XD], obs[_XD + 1], obs[_DXD], obs[_DXD + 1], obs[_DDXD], obs[_DDXD + 1], obs[_FD],
+        obs[_DFD], obs[TIME],
+    )  # fmt: skip
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def with_force(r: Reading, fx: float, fy: float) -> Reading:
+    """``r`` with the measured force replaced (annpftic-robust's filtered feed-through, R6)."""
+    return Reading(
+        r.q1, r.q2, r.dq1, r.dq2, r.x, r.y, fx, fy, r.xd, r.yd, r.dxd, r.dyd, r.ddxd, r.ddyd,
+        r.fd, r.dfd, r.t,
+    )  # fmt: skip

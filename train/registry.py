@@ -1,0 +1,98 @@
+"""The one registry of named policies, used by every job (``evaluate``, ``reproduce``, the study).
+
+``build_policy(spec)`` accepts
+
+- a registered name (``POLICIES``: ``annpftic``, ``aftic``, ``annpftic-robust``, …);
+- ``package.module:Class`` — any importable class (or factory) that builds a ``Policy``
+  (``policies.protocol``) with no arguments: ``forcetrack evaluate --policy mypkg.ctrl:MyPolicy``
+  runs a user's controller without touching the project;
+- the path of an SB3 residual model (``*.zip``, ``policies.residual.ResidualANNPFTICPolicy``).
+
+To add a classical controller, add one line to ``POLICIES``.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable
+
+from policies import (
+    AdmittanceGains,
+    AFTICPolicy,
+    ANNPFTICConfig,
+    ANNPFTICEstimatorPolicy,
+    ANNPFTICPolicy,
+    ANNPFTICRobustPolicy,
+    ControllerConfig,
+    ImpedancePolicy,
+    PIDImpedanceGains,
+)
+from policies.protocol import Policy
+
+
+def _retuned() -> Policy:
+    """ANNPFTIC with the residual box's corner a = (+1, −1, +1, +1, −1) held constant: B×2, K/4,
+    K_p×1.5, K_i×400, K_d/2 — the fixed retune a residual agent has to beat to be worth it."""
+    gains = PIDImpedanceGains(B=140.0, K=82.5, Kp=12.0, Ki=10.0, Kd=0.25)
+    return ANNPFTICPolicy(ANNPFTICConfig(outer=gains))
+
+
+def _tuned() -> Policy:
+    """ANNPFTIC with the best constant factors in the residual box, tuned by Optuna on the
+    training distribution (``train.tune_baseline``; gains in ``results/annpftic_tuned.json``)."""
+    from train.tune_baseline import load_tuned_gains
+
+    return ANNPFTICPolicy(ANNPFTICConfig(outer=load_tuned_gains()))
+
+
+POLICIES: dict[str, Callable[[], Policy]] = {
+    "annpftic": ANNPFTICPolicy,
+    "annpftic-literal": lambda: ANNPFTICPolicy(literal=True),
+    "annpftic-retuned": _retuned,
+    "annpftic-tuned": _tuned,
+    "aftic": AFTICPolicy,
+    "annpftic-ee": ANNPFTICEstimatorPolicy,
+    "annpftic-robust": ANNPFTICRobustPolicy,
+    "annpftic-admittance": lambda: ImpedancePolicy(ControllerConfig(outer=AdmittanceGains())),
+}
+
+
+def is_model(spec: str) -> bool:
+    """An SB3 residual model's path."""
+    return spec.endswith(".zip")
+
+
+def is_import_spec(spec: str) -> bool:
+    """A ``package.module:Class`` spec."""
+    return ":" in spec and not is_model(spec)
+
+
+def _import_builder(spec: str) -> Callable[[], Policy]:
+    module_name, _, attribute = spec.partition(":")
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as error:
+        raise ValueError(f"policy {spec!r}: cannot import {module_name!r} ({error})") from None
+    builder = getattr(module, attribute, None)
+    if not callable(builder):
+        raise ValueError(f"policy {spec!r}: {module_name!r} has no callable {attribute!r}")
+    return builder
+
+
+def build_policy(spec: str) -> Policy:
+    """A fresh policy from a name, a ``package.module:Class`` spec or a model ``.zip`` path."""
+    if is_model(spec):
+        from policies.residual import ResidualANNPFTICPolicy
+
+        return ResidualANNPFTICPolicy(spec)
+    if is_import_spec(spec):
+        policy = _import_builder(spec)()
+        if not isinstance(policy, Policy):
+            raise ValueError(f"policy {spec!r} lacks predict/reset (see policies.protocol)")
+        return policy
+    if spec not in POLICIES:
+        raise ValueError(
+            f"unknown policy {spec!r}; known: {sorted(POLICIES)}, package.module:Class or a "
+            "model .zip"
+        )
+    return POLICIES[spec]()
