@@ -34,6 +34,7 @@ import math
 import os
 import time
 from collections.abc import Callable
+from typing import Any
 
 import gymnasium as gym
 import numba
@@ -185,26 +186,42 @@ def numpy_rk4_step(state: np.ndarray, t: float, tau: np.ndarray, p: np.ndarray, 
     state[:, 3] = dq2 + s * (a2 + 2.0 * b2 + 2.0 * c2 + e2)
 
 
-def numpy_experiment(sizes: tuple[int, ...], window: int) -> list[tuple[int, float, float]]:
-    from envs.vector import _step_parallel
+def step_kernel_call(env, actions: np.ndarray) -> tuple[Callable[..., None], tuple]:
+    """The step kernel and the arguments ``env.step(actions)`` passes it, captured from one real
+    step (so this bench does not restate the kernel's signature; it follows ``envs.vector``)."""
+    import envs.vector as vector
 
+    captured: dict[str, Any] = {}
+    originals = vector._step_parallel, vector._step_serial
+
+    def spy(kernel):
+        def call(*args):
+            captured["kernel"], captured["args"] = kernel, args
+            kernel(*args)
+
+        return call
+
+    vector._step_parallel, vector._step_serial = (spy(k) for k in originals)
+    try:
+        env.step(actions)
+    finally:
+        vector._step_parallel, vector._step_serial = originals
+    return captured["kernel"], captured["args"]
+
+
+def numpy_experiment(sizes: tuple[int, ...], window: int) -> list[tuple[int, float, float]]:
     rows = []
     for n in sizes:
         env = gym.make_vec("TwoLinkWall-v0", num_envs=n).unwrapped
         env.reset(seed=0)
         actions = np.tile(HOLD, (n, 1))
-        # The kernel's persistent buffers, exactly as env.step passes them (no time limit).
-        args = (
-            actions, env._active, env.torque_limit, env.dt, env.substeps, 0, env._states,
-            env._step_index, env._elapsed, env._plant, env._max_speed, env._task_rows,
-            env._has_task, env._no_task, env._noise, env._noise_index, env._weights, env._ref,
-            env._obs, env._aux, env._rewards, env._terminated, env._truncated, env._status,
-        )  # fmt: skip
-        _step_parallel(*args)
+        # The kernel on the env's persistent buffers, exactly as env.step calls it.
+        kernel, args = step_kernel_call(env, actions)
+        kernel(*args)
         start = time.perf_counter()
         for _ in range(window):
-            _step_parallel(*args)
-        kernel = (time.perf_counter() - start) / window
+            kernel(*args)
+        kernel_seconds = (time.perf_counter() - start) / window
         state = env._states.copy()
         plant = env._plant
         numpy_rk4_step(state, 0.0, actions, plant, env.dt)
@@ -212,7 +229,7 @@ def numpy_experiment(sizes: tuple[int, ...], window: int) -> list[tuple[int, flo
         for k in range(window):
             numpy_rk4_step(state, k * env.dt, actions, plant, env.dt)
         vectorized = (time.perf_counter() - start) / window
-        rows.append((n, kernel * 1e6, vectorized * 1e6))
+        rows.append((n, kernel_seconds * 1e6, vectorized * 1e6))
     return rows
 
 

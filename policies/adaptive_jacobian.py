@@ -51,26 +51,23 @@ def force_regressor(
 @njit(cache=True, error_model="numpy")
 def update_theta(
     theta: np.ndarray,
-    q1: float,
-    q2: float,
-    dq1: float,
-    dq2: float,
-    fx: float,
-    fy: float,
-    ex1: float,
-    ex2: float,
-    r1: float,
-    r2: float,
+    joints: tuple[float, float, float, float],
+    force: tuple[float, float],
+    errors: tuple[float, float, float, float],
     position_weight: float,
     gain: float,
-    lower: float,
-    upper: float,
+    bounds: tuple[float, float],
     dt: float,
 ) -> None:
-    """One Euler step of eq. (64), then projection onto [lower, upper]².
+    """One Euler step of eq. (64), then projection onto [lower, upper]² = ``bounds``².
 
+    ``joints`` = (q1, q2, q̇1, q̇2), ``force`` = (F_x, F_y), ``errors`` = (E_x1, E_x2, r_q1, r_q2);
     ``position_weight`` is the scalar L_p + Λ·L_v (diagonal gains).
     """
+    q1, q2, dq1, dq2 = joints
+    fx, fy = force
+    ex1, ex2, r1, r2 = errors
+    lower, upper = bounds
     y11, y12, y21, y22 = velocity_regressor(q1, q2, dq1, dq2)
     f11, f12, f21, f22 = force_regressor(q1, q2, fx, fy)
     wx1 = position_weight * ex1

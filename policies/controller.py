@@ -149,7 +149,7 @@ def governed_command(cfg, st, xc: float, dxc: float, ddxc: float) -> tuple[float
         return xc, dxc, ddxc
     band = cfg.r_approach_band
     x, v, a, st.gov_x, st.gov_v, active = approach_governor(
-        st.gov_active, st.gov_x, st.gov_v, xc, dxc, ddxc, cfg.xe - band, cfg.r_approach_speed,
+        st.gov_active, st.gov_x, st.gov_v, (xc, dxc, ddxc), cfg.xe - band, cfg.r_approach_speed,
         cfg.r_approach_decel, band, cfg.dt,
     )  # fmt: skip
     st.gov_active = active
@@ -210,10 +210,9 @@ def adapt(cfg, st, r: Reading, errors: tuple[float, float, float, float], weight
     gamma_theta = cfg.gamma_theta
     if cfg.robust and st.mode == CONTACT:
         gamma_theta *= theta_gain_in_contact(cfg, r.t - st.t_engage)
-    update_theta(
-        st.theta, r.q1, r.q2, r.dq1, r.dq2, r.fx, r.fy, ex1, ex2, r1, r2,
-        cfg.lp + cfg.lam * cfg.lv, gamma_theta, cfg.theta_lo, cfg.theta_hi, dt,
-    )  # fmt: skip
+    joints, force, bounds = (r.q1, r.q2, r.dq1, r.dq2), (r.fx, r.fy), (cfg.theta_lo, cfg.theta_hi)
+    weight = cfg.lp + cfg.lam * cfg.lv
+    update_theta(st.theta, joints, force, (ex1, ex2, r1, r2), weight, gamma_theta, bounds, dt)
 
 
 @njit(cache=True, error_model="numpy")

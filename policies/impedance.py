@@ -48,6 +48,7 @@ b = 70, T = 1 ms).
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 from numba import njit
 
@@ -112,54 +113,41 @@ def environment_inverse_step(
     return target + slope * (h - 1.0 / a) + (xf - target + slope / a) * math.exp(-a * h)
 
 
+class PIDLoop(NamedTuple):
+    """The PID-like impedance's constants: the force filter ω_f and eq. (18)'s M, B, K, K_p, K_i,
+    K_d (after any residual factors and gain schedule)."""
+
+    wf: float
+    M: float
+    B: float
+    K: float
+    Kp: float
+    Ki: float
+    Kd: float
+
+
 @njit(cache=True, error_model="numpy", inline="always")
 def pid_impedance_acceleration(
-    uf: float,
-    u: float,
-    xi: float,
-    dxi: float,
-    eta: float,
-    wf: float,
-    mass: float,
-    damping: float,
-    stiffness: float,
-    kp: float,
-    ki: float,
-    kd: float,
+    uf: float, u: float, xi: float, dxi: float, eta: float, g: PIDLoop
 ) -> float:
     """ξ̈ from M ξ̈ + B ξ̇ + K ξ = K_d u̇_f + K_p u_f + K_i η, with u̇_f = ω_f(u − u_f) exact."""
-    return (kd * wf * (u - uf) + kp * uf + ki * eta - damping * dxi - stiffness * xi) / mass
+    return (g.Kd * g.wf * (u - uf) + g.Kp * uf + g.Ki * eta - g.B * dxi - g.K * xi) / g.M
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _pid_rhs(
-    uf: float, xi: float, dxi: float, eta: float, u: float, g: tuple
+    uf: float, xi: float, dxi: float, eta: float, u: float, g: PIDLoop
 ) -> tuple[float, float, float, float]:
-    """Right-hand side of (u_f, ξ, ξ̇, η); g = (ω_f, M, B, K, K_p, K_i, K_d)."""
-    wf, mass, damping, stiffness, kp, ki, kd = g
-    ddxi = pid_impedance_acceleration(uf, u, xi, dxi, eta, wf, mass, damping, stiffness, kp, ki, kd)
-    return wf * (u - uf), dxi, ddxi, uf
+    """Right-hand side of (u_f, ξ, ξ̇, η)."""
+    return g.wf * (u - uf), dxi, pid_impedance_acceleration(uf, u, xi, dxi, eta, g), uf
 
 
 @njit(cache=True, error_model="numpy")
 def pid_impedance_step(
-    uf: float,
-    xi: float,
-    dxi: float,
-    eta: float,
-    u0: float,
-    du: float,
-    wf: float,
-    mass: float,
-    damping: float,
-    stiffness: float,
-    kp: float,
-    ki: float,
-    kd: float,
-    h: float,
+    state: tuple[float, float, float, float], u0: float, du: float, g: PIDLoop, h: float
 ) -> tuple[float, float, float, float]:
-    """RK4 step of the filter and PID-impedance states with the force error u(τ) = u0 + du·τ."""
-    g = (wf, mass, damping, stiffness, kp, ki, kd)
+    """RK4 step of ``state`` = (u_f, ξ, ξ̇, η) with the force error u(τ) = u0 + du·τ."""
+    uf, xi, dxi, eta = state
     hh = 0.5 * h
     a = _pid_rhs(uf, xi, dxi, eta, u0, g)
     b = _pid_rhs(uf + hh * a[0], xi + hh * a[1], dxi + hh * a[2], eta + hh * a[3], u0 + du * hh, g)
@@ -189,10 +177,7 @@ def aftic_acceleration(uf: float, dxc: float, phi: float, mass: float, damping: 
 
 @njit(cache=True, error_model="numpy")
 def aftic_step(
-    uf: float,
-    xc: float,
-    dxc: float,
-    phi: float,
+    state: tuple[float, float, float, float],
     u0: float,
     du: float,
     wf: float,
@@ -201,11 +186,13 @@ def aftic_step(
     rate: float,
     h: float,
 ) -> tuple[float, float, float, float]:
-    """One sample of AFTIC: filter, impedance over h, then the adaptive term's update.
+    """One sample of AFTIC on ``state`` = (u_f, x_c, ẋ_c, Φ): filter, impedance over h, then the
+    adaptive term's update.
 
     Φ is updated from the error of the previous sample, as in Jung et al.'s Φ(t) = Φ(t − T) +
     η(f_d(t − T) − f_e(t − T))/b, and is held over the step.
     """
+    uf, xc, dxc, phi = state
     new_uf = force_error_filter_step(uf, u0, du, wf, h)
     # m ẍ + b ẋ = u_f + bΦ, solved exactly with the step's mean input (trapezoid on u_f).
     terminal = (0.5 * (uf + new_uf) + damping * phi) / damping

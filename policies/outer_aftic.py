@@ -46,6 +46,7 @@ def advance(cfg, st, force: float, dforce: float, measured: float) -> None:
     """One sample of AFTIC with the error u = F_d* − F_e."""
     s = st.outer.aftic
     g = cfg.outer.aftic
+    state = (s.uf, s.xc, s.dxc, s.phi)
     s.uf, s.xc, s.dxc, s.phi = aftic_step(
-        s.uf, s.xc, s.dxc, s.phi, force - measured, dforce, cfg.wf, g.m, g.b, g.eta, cfg.dt
+        state, force - measured, dforce, cfg.wf, g.m, g.b, g.eta, cfg.dt
     )

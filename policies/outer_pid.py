@@ -12,6 +12,7 @@ import numpy as np
 from numba import njit
 
 from policies.impedance import (
+    PIDLoop,
     environment_inverse_quasi_steady,
     environment_inverse_rates,
     environment_inverse_step,
@@ -31,6 +32,13 @@ def pack(gains, record: np.void) -> None:
     """Write a ``PIDImpedanceGains`` into its configuration record."""
     for name in GAINS.names:
         record[name] = getattr(gains, name)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def pid_loop(cfg, st) -> PIDLoop:
+    """The loop's constants this period (``pid_gains`` with the force filter)."""
+    m, b, k, kp, ki, kd = pid_gains(cfg, st)
+    return PIDLoop(cfg.wf, m, b, k, kp, ki, kd)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -76,7 +84,6 @@ def engage(cfg, st, force: float, dforce: float, xc: float, dxc: float) -> None:
 def command(cfg, st, force: float, dforce: float, measured: float) -> tuple[float, float, float]:
     """X_c = X_f + ξ and its two derivatives."""
     s = st.outer.pid
-    m, b, k, kp, ki, kd = pid_gains(cfg, st)
     ke, be, xe = st.wall_k, st.wall_b, st.wall_x
     if cfg.robust:
         xf, dxf = wall_target(force, dforce, ke, be, xe)
@@ -84,9 +91,7 @@ def command(cfg, st, force: float, dforce: float, measured: float) -> tuple[floa
     else:
         xf = s.xf
         dxf, ddxf = environment_inverse_rates(xf, force, dforce, ke, be, xe)
-    ddxi = pid_impedance_acceleration(
-        s.uf, force - measured, s.xi, s.dxi, s.eta, cfg.wf, m, b, k, kp, ki, kd
-    )
+    ddxi = pid_impedance_acceleration(s.uf, force - measured, s.xi, s.dxi, s.eta, pid_loop(cfg, st))
     return xf + s.xi, dxf + s.dxi, ddxf + ddxi
 
 
@@ -96,10 +101,8 @@ def advance(cfg, st, force: float, dforce: float, measured: float) -> None:
     s = st.outer.pid
     h = cfg.dt
     u0 = force - measured
-    m, b, k, kp, ki, kd = pid_gains(cfg, st)
-    s.uf, s.xi, s.dxi, s.eta = pid_impedance_step(
-        s.uf, s.xi, s.dxi, s.eta, u0, dforce, cfg.wf, m, b, k, kp, ki, kd, h
-    )
+    state = (s.uf, s.xi, s.dxi, s.eta)
+    s.uf, s.xi, s.dxi, s.eta = pid_impedance_step(state, u0, dforce, pid_loop(cfg, st), h)
     if cfg.robust:  # X_f is algebraic (R2): recorded, not integrated
         s.xf, _ = wall_target(force, dforce, st.wall_k, st.wall_b, st.wall_x)
     else:

@@ -16,6 +16,9 @@ from envs.observation import DDX_DES, DFORCE_DES, DQ, DX_DES, FORCE, FORCE_DES, 
 _Q, _DQ, _X, _F = Q.start, DQ.start, X.start, FORCE.start
 _XD, _DXD, _DDXD = X_DES.start, DX_DES.start, DDX_DES.start
 _FD, _DFD = FORCE_DES.start, DFORCE_DES.start
+# Scalar indices for Python code on the hot path (one observation per 1 ms step), where building
+# a ``Reading`` would cost more than the step: x, y, F_x, x_d, y_d, F_d,x and t.
+I_X, I_Y, I_FX, I_XD, I_YD, I_FD, I_T = _X, _X + 1, _F, _XD, _XD + 1, _FD, TIME
 
 
 class Reading(NamedTuple):

@@ -65,6 +65,7 @@ from policies.config import ControllerConfig
 from policies.model import N_FACTORS
 from policies.modes import CONTACT, FREE
 from policies.policy import ANNPFTICConfig, ANNPFTICPolicy, ControllerTrace
+from policies.reading import I_FD, I_FX, I_T, I_X
 
 GAIN_NAMES = ("B", "K", "Kp", "Ki", "Kd")
 AGENT_SCOPES = ("always", "contact")
@@ -248,7 +249,7 @@ class ResidualObservationBuilder:
 
     def observe(self, obs: np.ndarray, mode: float) -> None:
         """Advance the builder's state with one raw observation and the controller's mode."""
-        x, force, fd, t = float(obs[4]), float(obs[6]), float(obs[14]), float(obs[18])
+        x, force, fd, t = float(obs[I_X]), float(obs[I_FX]), float(obs[I_FD]), float(obs[I_T])
         if not self._started:
             self._started = True
             self._x_lag = x
@@ -558,7 +559,7 @@ class ResidualANNPFTICPolicy:
             raise ValueError(f"observation must have shape ({OBS_DIM},), got {obs.shape}")
         if not np.all(np.isfinite(obs)):
             raise ValueError("observation must be finite")
-        t = float(obs[18])
+        t = float(obs[I_T])
         core = self.core
         if self._fresh or t < self._t_last or (episode_start is not None and np.any(episode_start)):
             core.reset(obs)

@@ -21,6 +21,7 @@ from envs.config import (
 from envs.task import SinusoidalTask
 from envs.two_link_wall import TwoLinkWallEnv
 from policies.config import ControllerConfig
+from policies.reading import I_FD, I_T, I_Y, I_YD
 from policies.residual import (
     AGENT_SCOPES,
     DEFAULT_ACTION,
@@ -375,11 +376,11 @@ class TwoLinkWallResidualEnv(gym.Env):
             self._obs, self._inner_info = obs, info
             core.observe(obs)
             force = float(info["contact_force"][0])
-            fd = float(obs[14])
+            fd = float(obs[I_FD])
             if core.builder.in_contact:
                 force_cost += min(math.log1p(abs(force - fd) / scale_f), cap)
-                y_cost += min(math.log1p(abs(float(obs[5]) - float(obs[9])) / scale_y), cap)
-                if force <= 0.0 and float(obs[18]) - core.builder.t_engage >= ONSET_GRACE:
+                y_cost += min(math.log1p(abs(float(obs[I_Y]) - float(obs[I_YD])) / scale_y), cap)
+                if force <= 0.0 and float(obs[I_T]) - core.builder.t_engage >= ONSET_GRACE:
                     self._lost_steps += 1
             elif self._engaged:  # contact mode has ended: the release
                 self._released = True

@@ -34,6 +34,7 @@ from envs.vector import NOISE_BLOCK, ArmBatch
 from policies.controller import controller_step
 from policies.model import ControllerData, ControllerModel
 from policies.modes import CONTACT
+from policies.reading import read_observation
 from policies.residual import (
     DERIVATIVE_FREQUENCY,
     LOST_CONTACT_TOLERANCE,
@@ -127,7 +128,8 @@ def allocate_episodes(n: int, action_dim: int) -> EpisodeBatch:
 @njit(cache=True, error_model="numpy")
 def observe_row(f: FeatureBatch, i: int, obs: np.ndarray, mode: float, m: ResidualModel) -> None:
     """``ResidualObservationBuilder.observe`` for row ``i``: the same operations, in order."""
-    x, force, fd, t = obs[4], obs[6], obs[14], obs[18]
+    r = read_observation(obs)
+    x, force, fd, t = r.x, r.fx, r.fd, r.t
     if not f.started[i]:
         f.started[i] = True
         f.x_lag[i] = x
@@ -162,7 +164,8 @@ def write_features(
     out: np.ndarray,
 ) -> None:  # fmt: skip
     """``ResidualObservationBuilder.features`` for row ``i`` into ``out`` (float32)."""
-    x, y, force = obs[4], obs[5], obs[6]
+    r = read_observation(obs)
+    x, y, force = r.x, r.y, r.fx
     contact = f.in_contact[i]
     stiffness = 0.0
     if contact:
@@ -177,12 +180,12 @@ def write_features(
     out[4] = force / 50.0
     out[5] = (x - wall) / 0.05
     out[6] = f.velocity[i] / 0.5
-    out[7] = (y - obs[9]) / 1e-3
+    out[7] = (y - r.yd) / 1e-3
     out[8] = stiffness
-    out[9] = (obs[8] - m.assumed_wall) / 0.1
-    out[10] = obs[10] / 0.7
-    out[11] = obs[14] / 50.0
-    out[12] = min(obs[18] - f.t_engage[i], 3.0) / 3.0 if contact else 0.0
+    out[9] = (r.xd - m.assumed_wall) / 0.1
+    out[10] = r.dxd / 0.7
+    out[11] = r.fd / 50.0
+    out[12] = min(r.t - f.t_engage[i], 3.0) / 3.0 if contact else 0.0
     for k in range(prev_action.shape[0]):
         out[N_BASE_FEATURES + k] = prev_action[k]
     for k in range(out.shape[0]):
@@ -225,11 +228,12 @@ def _control_period(
         arm.step_index[i] += 1
     observe_row(f, i, obs, c.state[i].mode, m)
     force = arm.aux[i, A_FX]
-    fd = obs[14]
+    r = read_observation(obs)
+    fd = r.fd
     if f.in_contact[i]:
         ep.force_cost[i] += min(math.log1p(abs(force - fd) / m.force_scale), m.cost_cap)
-        ep.y_cost[i] += min(math.log1p(abs(obs[5] - obs[9]) / m.y_scale), m.cost_cap)
-        if force <= 0.0 and obs[18] - f.t_engage[i] >= ONSET_GRACE:
+        ep.y_cost[i] += min(math.log1p(abs(r.y - r.yd) / m.y_scale), m.cost_cap)
+        if force <= 0.0 and r.t - f.t_engage[i] >= ONSET_GRACE:
             ep.lost_steps[i] += 1
     elif ep.engaged[i]:  # contact mode has ended: the release
         ep.released[i] = True

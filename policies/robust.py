@@ -216,9 +216,7 @@ def approach_governor(
     active: bool,
     xg: float,
     vg: float,
-    xd: float,
-    dxd: float,
-    ddxd: float,
+    path: tuple[float, float, float],
     start: float,
     speed: float,
     deceleration: float,
@@ -231,8 +229,10 @@ def approach_governor(
     Inactive (on the path) while the path's speed is within the bound v_lim(x_d) (R4); active:
     ẍ_g = min(ẍ_d + 2ω(ẋ_d − ẋ_g) + ω²(x_d − x_g), (v_lim(x_g) − ẋ_g)/τ_v), i.e. the path,
     critically damped, where the bound allows and the bound followed with time constant τ_v
-    otherwise; back to inactive (exactly the path) once it has caught up with it.
+    otherwise; back to inactive (exactly the path) once it has caught up with it. ``path`` is
+    the ungoverned command (x_d, ẋ_d, ẍ_d).
     """
+    xd, dxd, ddxd = path
     if not active:
         if dxd <= approach_speed_limit(xd, start, speed, deceleration, band):
             return xd, dxd, ddxd, xd, dxd, False

@@ -10,6 +10,7 @@ import pytest
 from envs.arm import jacobian
 from policies.adaptive_jacobian import force_regressor, update_theta, velocity_regressor
 from policies.impedance import (
+    PIDLoop,
     aftic_step,
     environment_inverse_quasi_steady,
     environment_inverse_rates,
@@ -55,11 +56,13 @@ def test_theta_update_is_eq64_and_projects_onto_the_box():
     y = np.array(velocity_regressor(q1, q2, dq1, dq2)).reshape(2, 2)
     yf = np.array(force_regressor(q1, q2, fx, fy)).reshape(2, 2)
     expected = theta - gain * dt * (y.T @ (weight * np.array([ex1, ex2])) - yf.T @ [r1, r2])
-    update_theta(theta, q1, q2, dq1, dq2, fx, fy, ex1, ex2, r1, r2, weight, gain, 0.5, 1.5, dt)
+    joints, errors = (q1, q2, dq1, dq2), (ex1, ex2, r1, r2)
+    update_theta(theta, joints, (fx, fy), errors, weight, gain, (0.5, 1.5), dt)
     np.testing.assert_allclose(theta, expected, rtol=1e-14)
     # A huge error would push θ̂ far away; the projection keeps it in the box.
     for _ in range(100):
-        update_theta(theta, q1, q2, 5.0, 5.0, fx, fy, 10.0, 10.0, r1, r2, weight, 1.0, 0.5, 1.5, dt)
+        big = (10.0, 10.0, r1, r2)
+        update_theta(theta, (q1, q2, 5.0, 5.0), (fx, fy), big, weight, 1.0, (0.5, 1.5), dt)
     assert np.all(theta >= 0.5) and np.all(theta <= 1.5)
     assert np.any(theta == 0.5) or np.any(theta == 1.5)
 
@@ -128,9 +131,8 @@ def test_state_space_realization_has_the_transfer_function_g_times_filter():
         for k in range(steps):
             t = k * h
             u, du = math.sin(omega * t), omega * math.cos(omega * t)
-            state = pid_impedance_step(
-                *state, u, du, wf, p["M"], p["B"], p["K"], p["Kp"], p["Ki"], p["Kd"], h
-            )
+            loop = PIDLoop(wf, p["M"], p["B"], p["K"], p["Kp"], p["Ki"], p["Kd"])
+            state = pid_impedance_step(tuple(state), u, du, loop, h)
             ts.append(t + h)
             xs.append(state[1])
         ts, xs = np.array(ts), np.array(xs)
@@ -215,7 +217,7 @@ def _aftic_ideal_loop(eta: float, seconds: float = 3.0) -> float:
     errors = []
     for _ in range(round(seconds / h)):
         u = fd - ke * max(xc - xe, 0.0)
-        uf, xc, dxc, phi = aftic_step(uf, xc, dxc, phi, u, 0.0, 1e4, 1.0, 70.0, eta, h)
+        uf, xc, dxc, phi = aftic_step((uf, xc, dxc, phi), u, 0.0, 1e4, 1.0, 70.0, eta, h)
         errors.append(u)
     return float(np.abs(errors[-200:]).max())
 

@@ -133,14 +133,14 @@ def test_approach_speed_limit_brakes_to_the_approach_speed():
 
 def test_approach_governor_is_the_path_when_unconstrained_and_bounds_the_speed():
     # Far from the wall and slow: exactly the path, inactive.
-    out = approach_governor(False, 0.0, 0.0, 0.5, 0.2, 0.1, 0.97, 0.1, 5.0, 0.03, 0.001)
+    out = approach_governor(False, 0.0, 0.0, (0.5, 0.2, 0.1), 0.97, 0.1, 5.0, 0.03, 0.001)
     assert out == (0.5, 0.2, 0.1, 0.5, 0.2, False)
     # Into the band at 0.49 m/s: the command's speed falls to the bound and stays there.
     active, xg, vg = False, 0.96, 0.49
     xd, dxd = 0.96, 0.49
     for _ in range(300):
         x, v, _, xg, vg, active = approach_governor(
-            active, xg, vg, xd, dxd, 0.0, 0.97, 0.1, 5.0, 0.03, 0.001
+            active, xg, vg, (xd, dxd, 0.0), 0.97, 0.1, 5.0, 0.03, 0.001
         )
         xd += dxd * 0.001
     assert active and x < xd and v == pytest.approx(0.1, abs=0.01)
