@@ -23,9 +23,11 @@ PARALLEL_MIN_ROWS = 16
 
 @njit(parallel=True, cache=True, error_model="numpy")
 def controller_step_parallel(
-    obs: np.ndarray, m: ControllerModel, d: ControllerData, actions: np.ndarray
+    obs: np.ndarray, model: tuple, data: tuple, actions: np.ndarray
 ) -> None:
-    """``controller_step`` for every row of a batch, rows spread over the cores."""
+    """``controller_step`` for every row of a batch, rows spread over the cores; ``model`` and
+    ``data`` may be plain tuples of their arrays (``controller.controller_step_unpacked``)."""
+    m, d = ControllerModel(*model), ControllerData(*data)
     for i in prange(obs.shape[0]):
         tau1, tau2 = controller_step(obs[i], m, d, i)
         actions[i, 0] = tau1

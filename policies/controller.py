@@ -256,9 +256,20 @@ def controller_step(
 
 
 @njit(cache=True, error_model="numpy")
-def controller_step_batch(
-    obs: np.ndarray, m: ControllerModel, d: ControllerData, actions: np.ndarray
-) -> None:
-    """``controller_step`` for every row of a batch (independent controllers)."""
+def controller_step_unpacked(
+    obs: np.ndarray, model: tuple, data: tuple, i: int
+) -> tuple[float, float]:
+    """``controller_step`` for calls from Python, one row at a time: ``model`` and ``data`` may
+    be plain tuples of the arrays (``tuple(model)``). Numba types a NamedTuple argument in Python
+    on every call (~2 µs, half a controller step); a plain tuple takes its fast path (~0.3 µs).
+    """
+    return controller_step(obs, ControllerModel(*model), ControllerData(*data), i)
+
+
+@njit(cache=True, error_model="numpy")
+def controller_step_batch(obs: np.ndarray, model: tuple, data: tuple, actions: np.ndarray) -> None:
+    """``controller_step`` for every row of a batch (independent controllers); ``model`` and
+    ``data`` as in ``controller_step_unpacked``."""
+    m, d = ControllerModel(*model), ControllerData(*data)
     for i in range(obs.shape[0]):
         actions[i, 0], actions[i, 1] = controller_step(obs[i], m, d, i)

@@ -36,7 +36,7 @@ from policies.config import (
     EnvironmentEstimation,
     PIDImpedanceGains,
 )
-from policies.controller import controller_step
+from policies.controller import controller_step_unpacked
 from policies.model import (
     allocate_data,
     build_model,
@@ -64,6 +64,7 @@ class ImpedancePolicy:
             raise ValueError(f"config must be a ControllerConfig, got {config!r}")
         self.config = config
         self.model = build_model(config)
+        self._model_arrays = tuple(self.model)  # the kernels' fast argument form
         self._allocate(1)
 
     # ------------------------------------------------------------------ public API
@@ -103,7 +104,7 @@ class ImpedancePolicy:
                 self._allocate(1)
             if episode_start is not None and np.any(episode_start):
                 self._forget(0)
-            tau = controller_step(obs, self.model, self.data, 0)
+            tau = controller_step_unpacked(obs, self._model_arrays, self._data_arrays, 0)
             return np.array(tau), None
         n = obs.shape[0]
         if n != self._n:
@@ -115,7 +116,7 @@ class ImpedancePolicy:
             self._forget(starts)
         actions = np.empty((n, 2))
         # Parallel over rows (serial below a few rows); bit-identical to the serial loop.
-        controller_step_rows(obs, self.model, self.data, actions)
+        controller_step_rows(obs, self._model_arrays, self._data_arrays, actions)
         return actions, None
 
     def __call__(self, observation: np.ndarray) -> np.ndarray:
@@ -155,6 +156,7 @@ class ImpedancePolicy:
     def _allocate(self, n: int) -> None:
         self._n = n
         self.data = allocate_data(self.model, n)
+        self._data_arrays = tuple(self.data)
 
     def _forget(self, rows: int | slice | np.ndarray) -> None:
         """Mark rows fresh (reset at their next step) with unit gain factors and no offset."""
