@@ -41,3 +41,12 @@ def test_admittance_gains_are_validated():
         ImpedancePolicy(
             ControllerConfig(outer=AdmittanceGains(), estimation=EnvironmentEstimation())
         )
+
+
+def test_admittance_appears_in_evaluate():
+    from train.evaluate import evaluate
+    from train.scenarios import get_suite
+
+    runs = evaluate(["annpftic-admittance"], get_suite("tiny")[:1], seeds=1, progress=False)
+    assert [run["policy"] for run in runs] == ["annpftic-admittance"]
+    assert runs[0]["rms_force_error_N"] < RMS_BOUND_N
