@@ -86,7 +86,7 @@ def blend_wall_estimate(cfg, st, stiffness: float, damping: float, position: flo
 def update_wall_estimate(cfg, st, r: Reading) -> None:
     """Feed the wall estimator one contact sample; blend a ready estimate into wall_*."""
     est, ecfg = st.estimator, cfg.estimator
-    wall_estimator_update(est, ecfg, r.x, normal_velocity(st, r), r.fx, True, ecfg[0])
+    wall_estimator_update(est, ecfg, r.x, normal_velocity(st, r), r.fx, True, ecfg.forgetting)
     stiffness, damping, position, ready = wall_estimator_values(est, ecfg)
     if ready:
         blend_wall_estimate(cfg, st, stiffness, damping, position)
@@ -98,7 +98,7 @@ def update_wall_estimate_robust(cfg, st, r: Reading, force: float, dforce: float
     wall_*, and move the PID loop's states so that X_c stays continuous (R3)."""
     est, ecfg = st.estimator, cfg.estimator
     if r.t - st.t_engage >= cfg.r_estimator_delay:
-        wall_estimator_update(est, ecfg, r.x, normal_velocity(st, r), r.fx, True, ecfg[0])
+        wall_estimator_update(est, ecfg, r.x, normal_velocity(st, r), r.fx, True, ecfg.forgetting)
     stiffness, damping, position, ready = wall_estimator_values(est, ecfg)
     if not ready:
         return

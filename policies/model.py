@@ -20,7 +20,7 @@ import numpy as np
 from policies.config import ControllerConfig, PIDImpedanceGains
 from policies.modes import FREE
 from policies.outer_loop import OUTER_GAINS_DTYPE, OUTER_STATE_DTYPE, outer_kind, pack_gains
-from policies.wall_estimator import N_WALL_CONFIG, N_WALL_STATE
+from policies.wall_estimator import WALL_CONFIG, WALL_STATE
 
 _F8, _B1 = np.float64, np.bool_
 
@@ -45,7 +45,7 @@ CONFIG_DTYPE = np.dtype(
         ("gamma_w", _F8),
         # The wall estimate (EnvironmentEstimation or RobustConfig).
         ("use_estimator", _B1), ("blend_time", _F8), ("schedule_gains", _B1),
-        ("estimator", _F8, (N_WALL_CONFIG,)),  # WallEstimatorConfig.to_array (WC_* layout)
+        ("estimator", WALL_CONFIG),  # the wall estimator's (WallEstimatorConfig.to_record)
         # annpftic-robust (RobustConfig).
         ("robust", _B1), ("r_schedule_exp", _F8), ("r_schedule_exp_i", _F8),
         ("r_estimator_delay", _F8), ("r_theta_freeze", _F8), ("r_theta_contact", _F8),
@@ -79,7 +79,7 @@ STATE_DTYPE = np.dtype(
         ("gov_active", _B1), ("gov_x", _F8), ("gov_v", _F8),  # annpftic-robust's governor
         ("feed_fx", _F8), ("feed_fy", _F8),  # annpftic-robust's fed-through force (R6)
         ("chi", _F8, (10,)),  # the RBFNN's input χ (scratch of the inner loop)
-        ("estimator", _F8, (N_WALL_STATE,)),  # the wall estimator (W_* layout)
+        ("estimator", WALL_STATE),  # the wall estimator's (policies.wall_estimator)
         ("outer", OUTER_STATE_DTYPE),  # every outer loop's state
     ],
     align=True,
@@ -133,7 +133,7 @@ def pack_config(config: ControllerConfig) -> np.ndarray:
         r["use_estimator"] = True
         r["blend_time"] = config.estimation.blend_time
         r["schedule_gains"] = config.estimation.schedule_gains
-        r["estimator"] = config.estimation.estimator.to_array()
+        r["estimator"] = config.estimation.estimator.to_record()
     if config.robust is not None:
         _pack_robust(config, r)
     return c
@@ -152,7 +152,7 @@ def _pack_robust(config: ControllerConfig, r: np.void) -> None:
     r["r_approach_speed"] = rb.approach_speed
     r["r_approach_decel"] = rb.approach_deceleration
     r["r_feedthrough_filter"] = rb.feedthrough_filter_frequency
-    r["estimator"] = rb.estimator.to_array()
+    r["estimator"] = rb.estimator.to_record()
 
 
 def build_model(config: ControllerConfig) -> ControllerModel:

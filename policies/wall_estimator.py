@@ -107,7 +107,7 @@ Reset at engagement with the nominal wall; update every period with the measured
 the controller's ẋ estimate; use ``wall_estimator_values`` for K_e, B_e, x_e. The switch from the
 nominal to the estimated wall at ``ready`` moves the inverse's target x_e + F/K_e in one step
 (by up to several cm for a soft wall), so blend it in (e.g. low-pass the parameters over
-~20–50 ms) rather than switching. ``W_ERROR_VAR`` (≈ σ_F² when the model fits) and
+~20–50 ms) rather than switching. ``error_var`` (≈ σ_F² when the model fits) and
 ``wall_estimator_stiffness_std`` tell how far to trust the estimate; μ = 0.999 (1 s of memory
 along the regressor) is a good default: smaller μ only makes the force-level part noisier.
 
@@ -132,48 +132,47 @@ from numba import njit
 
 from envs.config import check_finite, check_non_negative, check_positive, check_positive_int
 
-# Layout of the estimator's state vector (one flat float64 vector per estimator).
-W_THETA = 0  # θ = [K_e, B_e, c'] at W_THETA … W_THETA + 2
-W_P = 3  # P, 3×3 row-major, at W_P … W_P + 8
-W_X_REF = 12  # the assumed (nominal) wall position, also the centre of the regressor
-W_K_NOM = 13  # nominal K_e, B_e, x_e: reported until ready
-W_B_NOM = 14
-W_XE_NOM = 15
-W_COUNT = 16  # samples used since the reset
-W_X_MIN = 17  # running extremes of x and F over the samples used (the excitation test)
-W_X_MAX = 18
-W_F_MIN = 19
-W_F_MAX = 20
-W_READY = 21  # 1.0 once the excitation test has passed (latched until reset)
-W_ERROR = 22  # last a-priori error ε = F − φᵀθ, N
-W_ERROR_VAR = 23  # mean of ε² since ready, exponentially weighted (1 − μ), N²: residual monitor
-W_READY_COUNT = 24  # samples used since ready (the residual monitor's count)
-N_WALL_STATE = 25
+# The estimator's state record (one per estimator; all float64).
+WALL_STATE = np.dtype(
+    [
+        ("theta", np.float64, (3,)),  # θ = [K_e, B_e, c']
+        ("P", np.float64, (9,)),  # P, 3×3 row-major
+        ("x_ref", np.float64),  # the assumed (nominal) wall position, the regressor's centre
+        ("k_nom", np.float64),  # nominal K_e, B_e, x_e: reported until ready
+        ("b_nom", np.float64),
+        ("xe_nom", np.float64),
+        ("count", np.float64),  # samples used since the reset
+        ("x_min", np.float64),  # running extremes of x and F over the samples used (excitation)
+        ("x_max", np.float64),
+        ("f_min", np.float64),
+        ("f_max", np.float64),
+        ("ready", np.float64),  # 1.0 once the excitation test has passed (latched until reset)
+        ("error", np.float64),  # last a-priori error ε = F − φᵀθ, N
+        ("error_var", np.float64),  # mean of ε² since ready, weighted (1 − μ), N²: residual monitor
+        ("ready_count", np.float64),  # samples used since ready (the residual monitor's count)
+    ],
+    align=True,
+)
 
-# Layout of the packed configuration vector (``WallEstimatorConfig.to_array``).
-(
-    WC_FORGETTING,
-    WC_FORCE_THRESHOLD,
-    WC_MIN_SAMPLES,
-    WC_MIN_FORCE_SPREAD,
-    WC_MIN_POSITION_SPREAD,
-    WC_K_MIN,
-    WC_K_MAX,
-    WC_B_MIN,
-    WC_B_MAX,
-    WC_POSITION_RANGE,
-    WC_VAR_K,
-    WC_VAR_B,
-    WC_VAR_C,
-) = range(13)
-N_WALL_CONFIG = 13
+# The estimator's configuration record (``WallEstimatorConfig.to_record``).
+WALL_CONFIG = np.dtype(
+    [
+        (name, np.float64)
+        for name in (
+            "forgetting", "force_threshold", "min_samples", "min_force_spread",
+            "min_position_spread", "k_min", "k_max", "b_min", "b_max", "position_range",
+            "var_k", "var_b", "var_c",
+        )
+    ],
+    align=True,
+)  # fmt: skip
 
 _R_TINY = 1e-300  # φᵀPφ below this: Pφ ≈ 0, the sample carries no information
 
 
 @dataclass(frozen=True)
 class WallEstimatorConfig:
-    """Tuning of the wall estimator (all *ours*); ``to_array()`` packs it (``WC_*`` layout).
+    """Tuning of the wall estimator (all *ours*); ``to_record()`` packs it for the kernels.
 
     - ``forgetting`` μ ∈ (0, 1]: directional forgetting factor per sample (memory 1/(1 − μ)
       samples along the current regressor; 0.999 = 1 s at 1 kHz). 1 = no forgetting.
@@ -214,29 +213,29 @@ class WallEstimatorConfig:
         check_non_negative("wall_estimator.initial_damping_std", self.initial_damping_std)
         check_positive("wall_estimator.initial_offset_std", self.initial_offset_std)
 
-    def to_array(self) -> np.ndarray:
-        """The packed vector read by the kernels (layout: the ``WC_*`` constants)."""
-        c = np.zeros(N_WALL_CONFIG)
-        c[WC_FORGETTING] = self.forgetting
-        c[WC_FORCE_THRESHOLD] = self.force_threshold
-        c[WC_MIN_SAMPLES] = float(self.min_samples)
-        c[WC_MIN_FORCE_SPREAD] = self.min_force_spread
-        c[WC_MIN_POSITION_SPREAD] = self.min_position_spread
-        c[WC_K_MIN], c[WC_K_MAX] = self.stiffness_bounds
-        c[WC_B_MIN], c[WC_B_MAX] = self.damping_bounds
-        c[WC_POSITION_RANGE] = self.position_range
-        c[WC_VAR_K] = self.initial_stiffness_std**2
-        c[WC_VAR_B] = self.initial_damping_std**2
-        c[WC_VAR_C] = self.initial_offset_std**2
+    def to_record(self) -> np.void:
+        """The configuration record read by the kernels (``WALL_CONFIG``)."""
+        c = np.zeros(1, WALL_CONFIG)[0]
+        c["forgetting"] = self.forgetting
+        c["force_threshold"] = self.force_threshold
+        c["min_samples"] = float(self.min_samples)
+        c["min_force_spread"] = self.min_force_spread
+        c["min_position_spread"] = self.min_position_spread
+        c["k_min"], c["k_max"] = self.stiffness_bounds
+        c["b_min"], c["b_max"] = self.damping_bounds
+        c["position_range"] = self.position_range
+        c["var_k"] = self.initial_stiffness_std**2
+        c["var_b"] = self.initial_damping_std**2
+        c["var_c"] = self.initial_offset_std**2
         return c
 
-    def new_state(self, stiffness: float, damping: float, position: float) -> np.ndarray:
-        """A freshly reset state vector for a nominal wall (convenience for Python callers)."""
+    def new_state(self, stiffness: float, damping: float, position: float) -> np.void:
+        """A freshly reset state record for a nominal wall (convenience for Python callers)."""
         check_positive("stiffness", stiffness)
         check_non_negative("damping", damping)
         check_finite("position", position)
-        est = np.zeros(N_WALL_STATE)
-        wall_estimator_reset(est, self.to_array(), stiffness, damping, position)
+        est = np.zeros(1, WALL_STATE)[0]
+        wall_estimator_reset(est, self.to_record(), stiffness, damping, position)
         return est
 
 
@@ -254,28 +253,34 @@ def _check_bounds(name: str, bounds: object, positive: bool) -> None:
 
 @njit(cache=True, error_model="numpy")
 def wall_estimator_reset(
-    est: np.ndarray, cfg: np.ndarray, stiffness: float, damping: float, position: float
+    est: np.void, cfg: np.void, stiffness: float, damping: float, position: float
 ) -> None:
     """Start from the nominal wall: θ = [K_e, B_e, 0], P = diag(var_K, var_B, var_c).
 
     ``position`` becomes x_ref, the centre of the regressor. The prior variances come from
-    ``cfg`` (``WC_VAR_*``); var_B = 0 keeps B_e fixed at ``damping`` for good.
+    ``cfg`` (``var_k``, ``var_b``, ``var_c``); var_B = 0 keeps B_e fixed at ``damping`` for good.
     """
-    est[:] = 0.0
-    est[W_THETA] = stiffness
-    est[W_THETA + 1] = damping
-    est[W_THETA + 2] = 0.0  # x_e = x_ref
-    est[W_P + 0] = cfg[WC_VAR_K]
-    est[W_P + 4] = cfg[WC_VAR_B]
-    est[W_P + 8] = cfg[WC_VAR_C]
-    est[W_X_REF] = position
-    est[W_K_NOM] = stiffness
-    est[W_B_NOM] = damping
-    est[W_XE_NOM] = position
-    est[W_X_MIN] = np.inf
-    est[W_X_MAX] = -np.inf
-    est[W_F_MIN] = np.inf
-    est[W_F_MAX] = -np.inf
+    est.theta[0] = stiffness
+    est.theta[1] = damping
+    est.theta[2] = 0.0  # x_e = x_ref
+    for k in range(9):
+        est.P[k] = 0.0
+    est.P[0] = cfg.var_k
+    est.P[4] = cfg.var_b
+    est.P[8] = cfg.var_c
+    est.x_ref = position
+    est.k_nom = stiffness
+    est.b_nom = damping
+    est.xe_nom = position
+    est.count = 0.0
+    est.x_min = np.inf
+    est.x_max = -np.inf
+    est.f_min = np.inf
+    est.f_max = -np.inf
+    est.ready = 0.0
+    est.error = 0.0
+    est.error_var = 0.0
+    est.ready_count = 0.0
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -285,32 +290,32 @@ def _clip(value: float, low: float, high: float) -> float:
 
 @njit(cache=True, error_model="numpy")
 def wall_estimator_update(
-    est: np.ndarray,
-    cfg: np.ndarray,
+    est: np.void,
+    cfg: np.void,
     x: float,
     dx: float,
     force: float,
     in_contact: bool,
     forgetting: float,
 ) -> bool:
-    """One RLS step with directional forgetting ``forgetting`` (μ; pass ``cfg[WC_FORGETTING]``
+    """One RLS step with directional forgetting ``forgetting`` (μ; pass ``cfg.forgetting``
     unless scheduling it). Returns whether the sample was used (in contact, F ≥ threshold,
     finite). No allocation: P is updated in place from scalars.
     """
-    if not in_contact or not force >= cfg[WC_FORCE_THRESHOLD]:
+    if not in_contact or not force >= cfg.force_threshold:
         return False
     if not (np.isfinite(x) and np.isfinite(dx) and np.isfinite(force)):
         return False
     mu = min(max(forgetting, 1e-6), 1.0)
-    p = est[W_P : W_P + 9]
-    f0 = x - est[W_X_REF]
+    p = est.P
+    f0 = x - est.x_ref
     f1 = dx
     # Pφ (P is symmetric; its row-major layout is read directly).
     h0 = p[0] * f0 + p[1] * f1 + p[2]
     h1 = p[3] * f0 + p[4] * f1 + p[5]
     h2 = p[6] * f0 + p[7] * f1 + p[8]
     r = f0 * h0 + f1 * h1 + h2
-    theta = est[W_THETA : W_THETA + 3]
+    theta = est.theta
     error = force - (theta[0] * f0 + theta[1] * f1 + theta[2])
     # r ≈ 0: Pφ ≈ 0, nothing to learn. Overflowing data would poison P for good: skip them.
     if not (r > _R_TINY and np.isfinite(r) and np.isfinite(error)):
@@ -327,54 +332,54 @@ def wall_estimator_update(
             value = p[3 * i + j] - a * h[i] * h[j]
             p[3 * i + j] = value
             p[3 * j + i] = value  # keep P exactly symmetric
-    est[W_COUNT] += 1.0
-    est[W_X_MIN] = min(est[W_X_MIN], x)
-    est[W_X_MAX] = max(est[W_X_MAX], x)
-    est[W_F_MIN] = min(est[W_F_MIN], force)
-    est[W_F_MAX] = max(est[W_F_MAX], force)
-    est[W_ERROR] = error
-    if est[W_READY] != 0.0:
+    est.count += 1.0
+    est.x_min = min(est.x_min, x)
+    est.x_max = max(est.x_max, x)
+    est.f_min = min(est.f_min, force)
+    est.f_max = max(est.f_max, force)
+    est.error = error
+    if est.ready != 0.0:
         # Residual monitor, only once ready: before that the a-priori errors measure the distance
         # from the nominal wall, not the noise. A plain mean until 1/(1 − μ) samples.
-        est[W_READY_COUNT] += 1.0
-        weight = max(1.0 - mu, 1.0 / est[W_READY_COUNT])
-        est[W_ERROR_VAR] += weight * (error * error - est[W_ERROR_VAR])
+        est.ready_count += 1.0
+        weight = max(1.0 - mu, 1.0 / est.ready_count)
+        est.error_var += weight * (error * error - est.error_var)
     elif (
-        est[W_COUNT] >= cfg[WC_MIN_SAMPLES]
-        and est[W_F_MAX] - est[W_F_MIN] >= cfg[WC_MIN_FORCE_SPREAD]
-        and est[W_X_MAX] - est[W_X_MIN] >= cfg[WC_MIN_POSITION_SPREAD]
+        est.count >= cfg.min_samples
+        and est.f_max - est.f_min >= cfg.min_force_spread
+        and est.x_max - est.x_min >= cfg.min_position_spread
     ):
-        est[W_READY] = 1.0
+        est.ready = 1.0
     return True
 
 
 @njit(cache=True, error_model="numpy")
-def wall_estimator_values(est: np.ndarray, cfg: np.ndarray) -> tuple[float, float, float, bool]:
+def wall_estimator_values(est: np.void, cfg: np.void) -> tuple[float, float, float, bool]:
     """(K_e, B_e, x_e, ready): the estimate within the bounds, or the nominal wall if not ready."""
-    if est[W_READY] == 0.0:
-        return est[W_K_NOM], est[W_B_NOM], est[W_XE_NOM], False
-    stiffness = _clip(est[W_THETA], cfg[WC_K_MIN], cfg[WC_K_MAX])
-    damping = _clip(est[W_THETA + 1], cfg[WC_B_MIN], cfg[WC_B_MAX])
-    x_ref = est[W_X_REF]
-    span = cfg[WC_POSITION_RANGE]
-    position = _clip(x_ref - est[W_THETA + 2] / stiffness, x_ref - span, x_ref + span)
+    if est.ready == 0.0:
+        return est.k_nom, est.b_nom, est.xe_nom, False
+    stiffness = _clip(est.theta[0], cfg.k_min, cfg.k_max)
+    damping = _clip(est.theta[1], cfg.b_min, cfg.b_max)
+    x_ref = est.x_ref
+    span = cfg.position_range
+    position = _clip(x_ref - est.theta[2] / stiffness, x_ref - span, x_ref + span)
     return stiffness, damping, position, True
 
 
 @njit(cache=True, error_model="numpy")
-def wall_estimator_stiffness_std(est: np.ndarray) -> float:
+def wall_estimator_stiffness_std(est: np.void) -> float:
     """Approximate standard deviation of K̂_e: √(P₀₀·σ̂²) with σ̂² the residual monitor.
 
     Only meaningful after the onset (P is the covariance per unit noise variance, and the
     residual monitor needs a few dozen samples); a diagnostic, not part of the ready test.
     """
-    return np.sqrt(max(est[W_P], 0.0) * est[W_ERROR_VAR])
+    return np.sqrt(max(est.P[0], 0.0) * est.error_var)
 
 
 @njit(cache=True, error_model="numpy")
 def wall_estimator_run(
-    est: np.ndarray,
-    cfg: np.ndarray,
+    est: np.void,
+    cfg: np.void,
     x: np.ndarray,
     dx: np.ndarray,
     force: np.ndarray,
@@ -383,7 +388,7 @@ def wall_estimator_run(
 ) -> None:
     """Feed a whole trace (offline analysis, tests): ``out[k] = (K_e, B_e, x_e, ready)`` after
     sample k, with the forgetting factor of ``cfg``."""
-    mu = cfg[WC_FORGETTING]
+    mu = cfg.forgetting
     for k in range(x.shape[0]):
         wall_estimator_update(est, cfg, x[k], dx[k], force[k], in_contact[k], mu)
         stiffness, damping, position, ready = wall_estimator_values(est, cfg)

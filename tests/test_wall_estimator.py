@@ -31,30 +31,8 @@ import pytest
 import policies
 from envs import unpack_obs
 from policies.wall_estimator import (
-    N_WALL_CONFIG,
-    N_WALL_STATE,
-    W_B_NOM,
-    W_COUNT,
-    W_ERROR_VAR,
-    W_K_NOM,
-    W_P,
-    W_READY,
-    W_THETA,
-    W_X_REF,
-    W_XE_NOM,
-    WC_B_MAX,
-    WC_B_MIN,
-    WC_FORCE_THRESHOLD,
-    WC_FORGETTING,
-    WC_K_MAX,
-    WC_K_MIN,
-    WC_MIN_FORCE_SPREAD,
-    WC_MIN_POSITION_SPREAD,
-    WC_MIN_SAMPLES,
-    WC_POSITION_RANGE,
-    WC_VAR_B,
-    WC_VAR_C,
-    WC_VAR_K,
+    WALL_CONFIG,
+    WALL_STATE,
     WallEstimatorConfig,
     wall_estimator_reset,
     wall_estimator_run,
@@ -111,7 +89,7 @@ def estimate(config: WallEstimatorConfig, trace: Trace) -> tuple[np.ndarray, np.
     est = config.new_state(*NOMINAL)
     out = np.zeros((trace.t.size, 4))
     in_contact = trace.force > 2.0
-    wall_estimator_run(est, config.to_array(), trace.x, trace.dx, trace.force, in_contact, out)
+    wall_estimator_run(est, config.to_record(), trace.x, trace.dx, trace.force, in_contact, out)
     return out, est
 
 
@@ -160,15 +138,15 @@ def test_converges_with_force_noise(stiffness, position):
     assert k_err[hold].max() < 0.015
     assert x_err[hold].max() < 5e-4
 
-    p = est[W_P : W_P + 9].reshape(3, 3) * sigma**2
-    k, c = est[W_THETA], est[W_THETA + 2]
+    p = est["P"].reshape(3, 3) * sigma**2
+    k, c = est["theta"][0], est["theta"][2]
     grad_xe = np.array([c / k**2, 0.0, -1.0 / k])  # x_e = x_ref − c'/K_e
     std_k, std_xe = np.sqrt(p[0, 0]), np.sqrt(grad_xe @ p @ grad_xe)
     assert abs(out[-1, 0] - stiffness) < 4.0 * std_k
     assert abs(out[-1, 2] - position) < 4.0 * std_xe
     assert std_k < 0.005 * stiffness  # the onset really pins K_e down
     # The residual monitor sees the sensor noise, and the built-in σ_K diagnostic agrees.
-    assert np.sqrt(est[W_ERROR_VAR]) == pytest.approx(sigma, rel=0.1)
+    assert np.sqrt(est["error_var"]) == pytest.approx(sigma, rel=0.1)
     assert wall_estimator_stiffness_std(est) == pytest.approx(std_k, rel=0.1)
 
 
@@ -188,21 +166,21 @@ def exponential_forgetting_p_kk(trace: Trace, forgetting: float) -> np.ndarray:
 def test_directional_forgetting_does_not_wind_up_in_the_hold():
     trace = contact_trace(2000.0, 1.0, noise=0.5, seed=3, hold=30.0)
     config = WallEstimatorConfig()
-    cfg = config.to_array()
+    cfg = config.to_record()
     est = config.new_state(*NOMINAL)
     p_kk, k_hat = np.empty(trace.t.size), np.empty(trace.t.size)
     for k in range(trace.t.size):
         wall_estimator_update(
             est, cfg, trace.x[k], trace.dx[k], trace.force[k], trace.force[k] > 2.0, cfg[0]
         )
-        p_kk[k] = est[W_P]
+        p_kk[k] = est["P"][0]
         k_hat[k] = wall_estimator_values(est, cfg)[0]
     hold = trace.t >= HOLD_START
     onset_end = p_kk[np.argmax(hold)]
     # Directional forgetting: the K_e variance never grows again once the onset is over ...
     assert p_kk[hold].max() <= 1.001 * onset_end
     # ... and P stays a bounded, positive semi-definite covariance over 30 s (30,000 updates).
-    p = est[W_P : W_P + 9].reshape(3, 3)
+    p = est["P"].reshape(3, 3)
     np.testing.assert_array_equal(p, p.T)
     assert np.linalg.eigvalsh(p).min() > -1e-12
     assert np.all(np.abs(k_hat[hold] / 2000.0 - 1.0) < 0.015)
@@ -243,13 +221,13 @@ def test_estimated_damping_recovers_a_wrong_nominal_without_noise():
 def test_fixed_damping_stays_fixed():
     out, est = estimate(WallEstimatorConfig(), contact_trace(500.0, 1.0, noise=0.5))
     assert np.all(out[:, 1] == NOMINAL[1])
-    p = est[W_P : W_P + 9].reshape(3, 3)
+    p = est["P"].reshape(3, 3)
     assert np.all(p[1, :] == 0.0) and np.all(p[:, 1] == 0.0)
 
 
 def test_fallback_reports_the_nominal_wall_before_enough_data():
     config = WallEstimatorConfig()
-    cfg = config.to_array()
+    cfg = config.to_record()
     est = config.new_state(*NOMINAL)
     assert wall_estimator_values(est, cfg) == (*NOMINAL, False)
     # A few informative samples of a very different wall: still fewer than min_samples.
@@ -257,7 +235,7 @@ def test_fallback_reports_the_nominal_wall_before_enough_data():
     for k in range(1, n):
         x = 1.0 + 1e-3 * k
         assert wall_estimator_update(est, cfg, x, 0.0, 30.0 * k, True, config.forgetting)
-    assert est[W_COUNT] == n - 1
+    assert est["count"] == n - 1
     assert wall_estimator_values(est, cfg) == (*NOMINAL, False)
     assert wall_estimator_update(est, cfg, 1.0 + 1e-3 * n, 0.0, 30.0 * n, True, 0.999)
     stiffness, damping, position, ready = wall_estimator_values(est, cfg)
@@ -271,13 +249,13 @@ def test_hold_without_onset_never_becomes_ready():
     # Already pressing when the estimator starts: 5000 samples of a constant contact are not
     # informative (no spread of x or F), whatever their number.
     config = WallEstimatorConfig()
-    cfg = config.to_array()
+    cfg = config.to_record()
     est = config.new_state(*NOMINAL)
     rng = np.random.default_rng(0)
     for _ in range(5000):
         force = 50.0 + 0.5 * rng.standard_normal()
         wall_estimator_update(est, cfg, 1.01, 0.0, force, True, config.forgetting)
-    assert est[W_COUNT] == 5000
+    assert est["count"] == 5000
     assert wall_estimator_values(est, cfg) == (*NOMINAL, False)
 
 
@@ -294,19 +272,19 @@ def test_hold_without_onset_never_becomes_ready():
 )
 def test_rejected_samples_leave_the_state_untouched(x, dx, force, in_contact):
     config = WallEstimatorConfig()
-    cfg = config.to_array()
+    cfg = config.to_record()
     est = config.new_state(*NOMINAL)
     wall_estimator_update(est, cfg, 1.005, 0.1, 10.0, True, config.forgetting)
     before = est.copy()
     assert not wall_estimator_update(est, cfg, x, dx, force, in_contact, config.forgetting)
-    np.testing.assert_array_equal(est, before)
+    assert est.tobytes() == before.tobytes()
 
 
 def run_samples(config: WallEstimatorConfig, x, dx, force) -> tuple[np.ndarray, np.ndarray]:
     est = config.new_state(*NOMINAL)
     out = np.zeros((len(x), 4))
     contact = np.ones(len(x), dtype=np.bool_)
-    wall_estimator_run(est, config.to_array(), np.asarray(x), np.asarray(dx), force, contact, out)
+    wall_estimator_run(est, config.to_record(), np.asarray(x), np.asarray(dx), force, contact, out)
     return out, est
 
 
@@ -337,7 +315,7 @@ def test_bounds_hold_with_absurd_data(damping_std):
     for name, (xs, dxs, forces) in cases.items():
         out, est = run_samples(config, xs, dxs, forces)
         assert np.all(np.isfinite(out)), name
-        assert np.all(np.isfinite(est)), name
+        assert np.all(np.isfinite(np.frombuffer(est.tobytes()))), name
         assert np.all((out[:, 0] >= k_lo) & (out[:, 0] <= k_hi)), name
         assert np.all((out[:, 1] >= b_lo) & (out[:, 1] <= b_hi)), name
         assert np.all(np.abs(out[:, 2] - NOMINAL[2]) <= span + 1e-15), name
@@ -351,21 +329,19 @@ def test_bounds_hold_with_absurd_data(damping_std):
 
 def test_reset_restores_the_nominal_state():
     config = WallEstimatorConfig(initial_damping_std=3.0)
-    cfg = config.to_array()
+    cfg = config.to_record()
     out, est = estimate(config, contact_trace(500.0, 1.02))
     assert out[-1, 3] == 1.0
     wall_estimator_reset(est, cfg, 3000.0, 7.0, 0.99)
-    assert est.shape == (N_WALL_STATE,)
+    assert est.dtype == WALL_STATE
     assert wall_estimator_values(est, cfg) == (3000.0, 7.0, 0.99, False)
-    assert est[W_K_NOM] == 3000.0 and est[W_B_NOM] == 7.0 and est[W_XE_NOM] == 0.99
-    assert est[W_X_REF] == 0.99 and est[W_READY] == 0.0 and est[W_COUNT] == 0.0
-    np.testing.assert_array_equal(est[W_THETA : W_THETA + 3], [3000.0, 7.0, 0.0])
-    np.testing.assert_array_equal(
-        est[W_P : W_P + 9].reshape(3, 3), np.diag([1e4**2, 3.0**2, 500.0**2])
-    )
+    assert est["k_nom"] == 3000.0 and est["b_nom"] == 7.0 and est["xe_nom"] == 0.99
+    assert est["x_ref"] == 0.99 and est["ready"] == 0.0 and est["count"] == 0.0
+    np.testing.assert_array_equal(est["theta"], [3000.0, 7.0, 0.0])
+    np.testing.assert_array_equal(est["P"].reshape(3, 3), np.diag([1e4**2, 3.0**2, 500.0**2]))
 
 
-def test_to_array_layout():
+def test_to_record_fields():
     config = WallEstimatorConfig(
         forgetting=0.995,
         force_threshold=3.0,
@@ -379,26 +355,26 @@ def test_to_array_layout():
         initial_damping_std=10.0,
         initial_offset_std=300.0,
     )
-    c = config.to_array()
-    assert c.shape == (N_WALL_CONFIG,)
+    c = config.to_record()
+    assert c.dtype == WALL_CONFIG
     expected = {
-        WC_FORGETTING: 0.995,
-        WC_FORCE_THRESHOLD: 3.0,
-        WC_MIN_SAMPLES: 40.0,
-        WC_MIN_FORCE_SPREAD: 15.0,
-        WC_MIN_POSITION_SPREAD: 1e-4,
-        WC_K_MIN: 200.0,
-        WC_K_MAX: 5e4,
-        WC_B_MIN: 1.0,
-        WC_B_MAX: 100.0,
-        WC_POSITION_RANGE: 0.03,
-        WC_VAR_K: 5e3**2,
-        WC_VAR_B: 100.0,
-        WC_VAR_C: 300.0**2,
+        "forgetting": 0.995,
+        "force_threshold": 3.0,
+        "min_samples": 40.0,
+        "min_force_spread": 15.0,
+        "min_position_spread": 1e-4,
+        "k_min": 200.0,
+        "k_max": 5e4,
+        "b_min": 1.0,
+        "b_max": 100.0,
+        "position_range": 0.03,
+        "var_k": 5e3**2,
+        "var_b": 100.0,
+        "var_c": 300.0**2,
     }
-    assert sorted(expected) == list(range(N_WALL_CONFIG))
-    for index, value in expected.items():
-        assert c[index] == value
+    assert sorted(expected) == sorted(WALL_CONFIG.names)
+    for name, value in expected.items():
+        assert c[name] == value
 
 
 @pytest.mark.parametrize(
