@@ -1,10 +1,15 @@
-"""ANNPFTIC and AFTIC as policy objects with an SB3-compatible ``predict``.
+"""The classical controllers as policy objects with an SB3-compatible ``predict``.
 
-Both share the inner loop (adaptive Jacobian + RBFNN + robust term); they differ only in the
-outer loop, so a comparison isolates it:
+All share the inner loop (adaptive Jacobian + RBFNN + robust term); they differ only in the
+outer loop (``ControllerConfig.outer``'s type, ``policies.outer_loop``), so a comparison
+isolates it:
 
 - ``ANNPFTICPolicy``: the paper's PID-like impedance outer loop (eq. 18–33).
 - ``AFTICPolicy``: Jung, Hsia & Bonitz's adaptive force-tracking impedance (errata D7).
+- ``ImpedancePolicy(ControllerConfig(outer=AdmittanceGains()))``: ``annpftic-admittance``, a PI
+  force feedback (``policies.outer_admittance``, errata D9).
+
+They satisfy ``policies.protocol.Policy``; ``train.registry`` names them for the jobs.
 
 Usage::
 
