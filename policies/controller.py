@@ -3,7 +3,7 @@
 One call of ``controller_step`` maps one observation to one torque and advances one row of the
 controller's data by one control period (1 ms):
 
-1. reset the row's state if it is fresh or the observed time went backwards (a new episode);
+1. reset the row's state if it is fresh or the observed time did not advance (a new episode);
 2. mode logic (``policies.modes``) and the x command: x_d in free space, the outer loop in contact
    (``policies.outer_loop``: PID impedance, AFTIC or admittance), x_d plus a decaying offset
    after release;
@@ -223,7 +223,8 @@ def controller_step(
     cfg = m.config[0]
     st = d.state[i]
     r = read_observation(obs)
-    if not st.initialized or r.t < st.t_last:
+    # A clock that does not advance is a new episode too (one that ended at its first step).
+    if not st.initialized or r.t <= st.t_last:
         reset_controller(m, d, i, r.fx)
     dt = cfg.dt
     st.force_detect += dt / (cfg.detect_tau + dt) * (r.fx - st.force_detect)

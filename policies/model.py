@@ -63,7 +63,7 @@ N_FACTORS = len(FACTOR_FIELDS)
 STATE_DTYPE = np.dtype(
     [
         ("initialized", _B1),  # False: reset at the next step
-        ("t_last", _F8),  # time of the last step (a time going back means a new episode)
+        ("t_last", _F8),  # time of the last step (a time not advancing means a new episode)
         ("mode", _F8),  # policies.modes FREE, CONTACT, RELEASE
         ("armed", _B1),  # contact may engage (the path has been clear of the wall)
         ("force_detect", _F8),  # low-passed measured force, for the engage test

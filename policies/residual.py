@@ -84,23 +84,34 @@ class ResidualActionConfig:
     ``up[i]`` and ``down[i]`` (≥ 1) bound the factor of gain ``GAIN_NAMES[i]`` to
     [1/down[i], up[i]]; ``force_offset_limit`` (N, ≥ 0) adds a sixth action entry, a force
     setpoint offset of ``force_offset_limit·a_5`` (0 disables it: the action has 5 entries).
+    ``center`` (inside the box) is the factor set of a = 0: 1 (plain ANNPFTIC) by default, or a
+    tuned constant set (``annpftic-tuned``) so that the agent is a residual on the best fixed
+    controller; each half of a_i then spans [center_i, up_i] or [1/down_i, center_i].
     """
 
     up: tuple[float, ...] = (2.0, 2.0, 1.5, 400.0, 1.0)
     down: tuple[float, ...] = (1.0, 4.0, 4.0, 4.0, 2.0)
     force_offset_limit: float = 0.0
+    center: tuple[float, ...] = (1.0, 1.0, 1.0, 1.0, 1.0)
 
     def __post_init__(self) -> None:
-        for name in ("up", "down"):
+        for name in ("up", "down", "center"):
             try:
                 values = tuple(float(v) for v in getattr(self, name))
             except (TypeError, ValueError):
                 raise ValueError(f"action.{name} must be {N_FACTORS} numbers") from None
             if len(values) != N_FACTORS:
                 raise ValueError(f"action.{name} must have {N_FACTORS} entries, got {values}")
-            if not all(math.isfinite(v) and v >= 1.0 for v in values):
+            if name != "center" and not all(math.isfinite(v) and v >= 1.0 for v in values):
                 raise ValueError(f"action.{name} must be finite and >= 1, got {values}")
             object.__setattr__(self, name, values)
+        low, high = self.factor_bounds()
+        center = np.array(self.center)
+        if not (np.all(np.isfinite(center)) and np.all(center >= low) and np.all(center <= high)):
+            raise ValueError(
+                f"action.center must lie in the box [1/down, up] = [{low.tolist()}, "
+                f"{high.tolist()}], got {list(self.center)}"
+            )
         limit = float(self.force_offset_limit)
         if not (math.isfinite(limit) and limit >= 0.0):
             raise ValueError(f"action.force_offset_limit must be finite and >= 0, got {limit}")
@@ -121,6 +132,7 @@ class ResidualActionConfig:
             up=tuple(values["up"]),
             down=tuple(values["down"]),
             force_offset_limit=values.get("force_offset_limit", 0.0),
+            center=tuple(values.get("center", (1.0,) * N_FACTORS)),
         )
 
 
@@ -168,8 +180,12 @@ def parse_residual_actions(
         raise ValueError(f"action must be finite, got {detail}")
     a = np.clip(a, -1.0, 1.0)
     gains = a[:, :N_FACTORS]
-    log_r = np.where(gains >= 0.0, np.log(config.up), np.log(config.down))
-    factors = np.exp(gains * log_r)
+    # g = c·(up/c)^a for a ≥ 0 and c·(c·down)^a for a < 0 (c = center); with c = 1 these are
+    # exactly up^a and down^a (log 1 = 0 and 1·x = x), the first agent's map.
+    log_center = np.log(config.center)
+    log_up, log_down = np.log(config.up) - log_center, np.log(config.down) + log_center
+    log_r = np.where(gains >= 0.0, log_up, log_down)
+    factors = np.asarray(config.center) * np.exp(gains * log_r)
     if config.dim > N_FACTORS:
         offsets = config.force_offset_limit * a[:, N_FACTORS]
     else:
@@ -442,9 +458,18 @@ class _Normalizer:
 
 
 def load_vecnormalize(path: str | Path) -> _Normalizer:
-    """The observation normalization of a pickled SB3 ``VecNormalize`` (no env needed)."""
-    with open(path, "rb") as handle:
-        stats = pickle.load(handle)
+    """The observation normalization of a pickled SB3 ``VecNormalize`` (no env needed).
+
+    Raises ``ValueError`` naming the file if it is missing, not a pickle, or not a VecNormalize.
+    """
+    path = Path(path)
+    try:
+        with open(path, "rb") as handle:
+            stats = pickle.load(handle)
+    except FileNotFoundError:
+        raise ValueError(f"vecnormalize file {path} does not exist") from None
+    except Exception as error:  # a corrupt pickle raises anything from EOFError to TypeError
+        raise ValueError(f"vecnormalize file {path} is not a readable pickle: {error!r}") from None
     for name in ("obs_rms", "epsilon", "clip_obs", "norm_obs"):
         if not hasattr(stats, name):
             raise ValueError(f"vecnormalize file {path} has no {name}: not an SB3 VecNormalize")
@@ -458,18 +483,23 @@ def load_vecnormalize(path: str | Path) -> _Normalizer:
 
 
 def load_sb3_model(path: str | Path, algo: str | None = None) -> Any:
-    """An SB3 PPO or SAC model from ``path`` (the algorithm from ``algo`` or tried in turn)."""
+    """An SB3 PPO or SAC model from ``path`` (the algorithm from ``algo`` or tried in turn).
+
+    Raises ``ValueError`` naming the file if it is missing, truncated or not an SB3 model.
+    """
     from stable_baselines3 import PPO, SAC
 
     classes = {"ppo": PPO, "sac": SAC}
     if algo is not None and algo not in classes:
         raise ValueError(f"algo must be one of {sorted(classes)}, got {algo!r}")
+    if not Path(path).is_file():
+        raise ValueError(f"model file {path} does not exist")
     errors = []
     for name in [algo] if algo else list(classes):
         try:
             return classes[name].load(str(path), device="cpu")
-        except (KeyError, ValueError, TypeError, AttributeError) as error:
-            errors.append(f"{name}: {error}")
+        except Exception as error:  # zipfile.BadZipFile, KeyError, pickle errors, …
+            errors.append(f"{name}: {error!r}")
     raise ValueError(f"could not load an SB3 model from {path}: {errors}")
 
 
@@ -480,14 +510,43 @@ class _RunFiles:
     config: dict[str, Any] = field(default_factory=dict)
 
 
-def _locate(model_path: str | Path, vecnormalize_path: str | Path | None) -> _RunFiles:
+def _locate(
+    model_path: str | Path, vecnormalize_path: str | Path | None, unnormalized: bool
+) -> _RunFiles:
+    """The run's files next to ``model_path``; every missing or unreadable one is an error.
+
+    The agent was trained on normalized observations and with a saved schedule: running it
+    without either would silently run another policy (2–3× worse in a measurement).
+    """
     model = Path(model_path)
     if not model.is_file():
         raise ValueError(f"model_path {model} does not exist")
-    stats = Path(vecnormalize_path) if vecnormalize_path else model.parent / VECNORMALIZE_FILE
+    stats: Path | None = None
+    if not unnormalized:
+        stats = Path(vecnormalize_path) if vecnormalize_path else model.parent / VECNORMALIZE_FILE
+        if not stats.is_file():
+            raise ValueError(
+                f"vecnormalize file {stats} does not exist: the agent needs the observation "
+                "statistics it was trained with (pass vecnormalize_path, or unnormalized=True to "
+                "run it on raw observations on purpose)"
+            )
     config_file = model.parent / CONFIG_FILE
-    config = json.loads(config_file.read_text()) if config_file.is_file() else {}
-    return _RunFiles(model, stats if stats.is_file() else None, config)
+    try:
+        config = json.loads(config_file.read_text())
+    except FileNotFoundError:
+        raise ValueError(
+            f"{config_file} does not exist: the agent's schedule (agent period, scope, gain box) "
+            "is unknown; pass agent_period, scope and action_config to give it"
+        ) from None
+    except json.JSONDecodeError as error:
+        raise ValueError(f"{config_file} is not valid JSON: {error}") from None
+    if not isinstance(config, dict):
+        raise ValueError(f"{config_file} must hold a JSON object, got {type(config).__name__}")
+    return _RunFiles(model, stats, config)
+
+
+def _schedule_given(agent_period: Any, scope: Any, action_config: Any) -> bool:
+    return None not in (agent_period, scope, action_config)
 
 
 class ResidualANNPFTICPolicy:
@@ -515,13 +574,21 @@ class ResidualANNPFTICPolicy:
         scope: str | None = None,
         controller_config: ControllerConfig | None = None,
         normalize: Callable[[np.ndarray], np.ndarray] | None = None,
+        unnormalized: bool = False,
     ) -> None:
         saved: dict[str, Any] = {}
         self.normalize: Callable[[np.ndarray], np.ndarray] = normalize or (lambda obs: obs)
+        model = None
         if callable(agent):
             self._agent = agent
         else:
-            files = _locate(agent, vecnormalize_path)
+            given = _schedule_given(agent_period, scope, action_config)
+            try:
+                files = _locate(agent, vecnormalize_path, unnormalized)
+            except ValueError:
+                if not given:
+                    raise
+                files = _RunFiles(Path(agent), None)  # a schedule given in full needs no file
             saved = files.config
             model = load_sb3_model(files.model, algo or saved.get("algo"))
             if files.vecnormalize is not None:
@@ -539,8 +606,27 @@ class ResidualANNPFTICPolicy:
             scope if scope is not None else saved.get("scope", "always"),
             controller_config,
         )
+        if model is not None:
+            self._check_model(model, agent)
         self._t_last = -math.inf
         self._fresh = True
+
+    def _check_model(self, model: Any, path: str | Path) -> None:
+        """The model and its statistics must fit this schedule's observation and action."""
+        obs_dim, action_dim = self.core.observation_dim, self.core.action_dim
+        obs_shape = getattr(model.observation_space, "shape", None)
+        action_shape = getattr(model.action_space, "shape", None)
+        if obs_shape != (obs_dim,) or action_shape != (action_dim,):
+            raise ValueError(
+                f"model {path} maps observations {obs_shape} to actions {action_shape}; this "
+                f"residual schedule needs ({obs_dim},) to ({action_dim},)"
+            )
+        mean = getattr(self.normalize, "mean", None)
+        if mean is not None and mean.shape != (obs_dim,):
+            raise ValueError(
+                f"the vecnormalize statistics of {path} are for observations of shape "
+                f"{mean.shape}, not ({obs_dim},): a VecNormalize of another env"
+            )
 
     def reset(self) -> None:
         """Forget the episode: the next ``predict`` starts a new one."""

@@ -63,7 +63,6 @@ class ResidualModel(NamedTuple):
     end_on_release: bool
     dt: float
     torque_limit: float
-    substeps: int
     force_margin: float  # N above F_d that ends the episode ("force_limit")
     force_weight: float
     force_scale: float
@@ -72,6 +71,7 @@ class ResidualModel(NamedTuple):
     cost_cap: float
     assumed_wall: float  # the controller's x_e (m), the features' reference
     lag_gain: float  # 1 − exp(−ω dt) of the features' dirty derivatives
+    neutral_factors: np.ndarray  # (5,) the factors of a = 0 (``ResidualActionConfig.center``)
     no_task: np.ndarray  # empty: tells step_arm that the reference is written already
 
 
@@ -221,7 +221,7 @@ def _control_period(
     task = arm.task[i] if arm.has_task[i] else m.no_task
     code = step_arm(
         arm.state[i], arm.step_index[i] * m.dt, tau1, tau2, m.torque_limit, arm.plant[i], m.dt,
-        m.substeps, arm.max_speed[i], task, noise_x, noise_y, arm.weights[i], arm.ref[i], obs,
+        arm.substeps[i], arm.max_speed[i], task, noise_x, noise_y, arm.weights[i], arm.ref[i], obs,
         arm.aux[i],
     )  # fmt: skip
     if code == STATUS_OK:
@@ -250,10 +250,12 @@ def _control_period(
 
 
 @njit(cache=True, error_model="numpy")
-def apply_neutral(i: int, c: ControllerData, ep: EpisodeBatch) -> None:
-    """a = 0 for row ``i``: unit factors, no offset (``ResidualController.apply_neutral``)."""
+def apply_neutral(i: int, m: ResidualModel, c: ControllerData, ep: EpisodeBatch) -> None:
+    """a = 0 for row ``i``: the center factors, no offset (``ResidualController.apply_neutral``)."""
     st = c.state[i]
-    st.factor_b = st.factor_k = st.factor_kp = st.factor_ki = st.factor_kd = 1.0
+    f = m.neutral_factors  # FACTOR_FIELDS' order
+    st.factor_b, st.factor_k, st.factor_kp = f[0], f[1], f[2]
+    st.factor_ki, st.factor_kd = f[3], f[4]
     st.force_offset = 0.0
     for k in range(ep.prev_action.shape[1]):
         ep.prev_action[i, k] = 0.0
@@ -283,7 +285,7 @@ def advance_row(
         if ep.outcome[i] != RUNNING or not m.contact_scope or f.in_contact[i]:
             ep.paused[i] = False
             return
-        apply_neutral(i, c, ep)
+        apply_neutral(i, m, c, ep)
 
 
 @njit(parallel=True, cache=True, error_model="numpy")

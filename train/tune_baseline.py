@@ -19,7 +19,7 @@ g_i = r_i^{a_i}) and both are tuned on the training distribution only (``train.s
   plain ANNPFTIC; the test set is never looked at.
 
 The result is data, ``results/annpftic_tuned.json`` (``forcetrack evaluate --policy
-annpftic-tuned`` and ``train.evaluate.build_policy`` read it).
+annpftic-tuned`` and ``train.registry.build_policy`` read it).
 """
 
 from __future__ import annotations
@@ -46,7 +46,8 @@ from train.splits import TRAINING, TUNING_SEED_BASE, VALIDATION, VALIDATION_SEED
 EPISODES_PER_TRIAL = 48
 TRIALS = 96
 FAILURE_COST = 10.0  # N: a failed episode costs more than any RMS error of a held contact
-TUNED_GAINS_FILE = Path("results/annpftic_tuned.json")
+# In the repository, wherever the job runs (Ray trials run in their own folders).
+TUNED_GAINS_FILE = Path(__file__).resolve().parents[1] / "results" / "annpftic_tuned.json"
 _BASE = PIDImpedanceGains()
 
 
@@ -119,7 +120,7 @@ class TuningResult:
             "factors": dict(zip(GAIN_NAMES, map(float, factors), strict=True)),
             "gains": {k: getattr(gains, k) for k in ("M", "B", "K", "Kp", "Ki", "Kd")},
             "training_cost_N": self.training_cost,
-            "plain_annpftic_training_cost_N": self.history[0] if self.history else None,
+            "plain_annpftic_training_cost_N": objective([0.0] * len(GAIN_NAMES)),
             "trials": self.trials,
             "episodes_per_trial": EPISODES_PER_TRIAL,
             "wall_time_s": round(self.wall_time_s, 1),
@@ -176,6 +177,12 @@ def load_tuned_gains(path: str | Path = TUNED_GAINS_FILE) -> PIDImpedanceGains:
         ) from None
     except (json.JSONDecodeError, KeyError, TypeError, ValueError) as error:
         raise ValueError(f"{path} is not a tuned-gains file: {error}") from None
+
+
+def load_tuned_factors(path: str | Path = TUNED_GAINS_FILE) -> tuple[float, ...]:
+    """The tuned gains as factors of §5's (B, K, K_p, K_i, K_d): the residual box's center."""
+    gains = load_tuned_gains(path)
+    return tuple(getattr(gains, k) / getattr(_BASE, k) for k in ("B", "K", "Kp", "Ki", "Kd"))
 
 
 def write_result(result: TuningResult, out: Path) -> dict[str, Any]:
