@@ -9,12 +9,12 @@ and the controller uses Ĵ = J(q, θ̂), X̂̇ = Ĵq̇ = Yθ̂ (eq. 36). The est
 
     θ̂̇ = −Γ_θ·[Yᵀ(q, q̇)(L_p + ΛL_v)E_x − Y_fᵀ(q, F_e)r_q],
 
-whose sign we re-derived: with the corrected control law (58, plus sign, NOTES 5) the Lyapunov
+whose sign we re-derived: with the corrected control law (58, plus sign, errata E2) the Lyapunov
 derivative (71) contains −[E_xᵀ(L_p + ΛL_v)Y − r_qᵀY_f]θ̃ + θ̃ᵀΓ_θ⁻¹θ̃̇ with θ̃̇ = −θ̂̇, and (64) as
-printed cancels it (NOTES 7).
+printed cancels it (errata D4).
 
 **Deviation from the paper.** The paper says "by the projection algorithm" but gives none
-(NOTES 7). Without one θ̂ can drift until Ĵ is singular (det Ĵ = l̂1·l̂2·sin q2). We project onto
+(errata D4). Without one θ̂ can drift until Ĵ is singular (det Ĵ = l̂1·l̂2·sin q2). We project onto
 the box [θ_min, θ_max]² with θ_min > 0 after each Euler step; for a box, the Euclidean projection
 is the componentwise clip, and it can only decrease ‖θ̃‖ when θ lies in the box, so the Lyapunov
 argument survives. Ĵ then stays as well-conditioned as the true J at the same q.
@@ -51,26 +51,23 @@ def force_regressor(
 @njit(cache=True, error_model="numpy")
 def update_theta(
     theta: np.ndarray,
-    q1: float,
-    q2: float,
-    dq1: float,
-    dq2: float,
-    fx: float,
-    fy: float,
-    ex1: float,
-    ex2: float,
-    r1: float,
-    r2: float,
+    joints: tuple[float, float, float, float],
+    force: tuple[float, float],
+    errors: tuple[float, float, float, float],
     position_weight: float,
     gain: float,
-    lower: float,
-    upper: float,
+    bounds: tuple[float, float],
     dt: float,
 ) -> None:
-    """One Euler step of eq. (64), then projection onto [lower, upper]².
+    """One Euler step of eq. (64), then projection onto [lower, upper]² = ``bounds``².
 
+    ``joints`` = (q1, q2, q̇1, q̇2), ``force`` = (F_x, F_y), ``errors`` = (E_x1, E_x2, r_q1, r_q2);
     ``position_weight`` is the scalar L_p + Λ·L_v (diagonal gains).
     """
+    q1, q2, dq1, dq2 = joints
+    fx, fy = force
+    ex1, ex2, r1, r2 = errors
+    lower, upper = bounds
     y11, y12, y21, y22 = velocity_regressor(q1, q2, dq1, dq2)
     f11, f12, f21, f22 = force_regressor(q1, q2, fx, fy)
     wx1 = position_weight * ex1

@@ -62,9 +62,10 @@ import numpy as np
 from envs.config import check_positive_int
 from envs.observation import OBS_DIM
 from policies.config import ControllerConfig
-from policies.controller import N_FACTORS, S_MODE
+from policies.model import N_FACTORS
 from policies.modes import CONTACT, FREE
 from policies.policy import ANNPFTICConfig, ANNPFTICPolicy, ControllerTrace
+from policies.reading import I_FD, I_FX, I_T, I_X
 
 GAIN_NAMES = ("B", "K", "Kp", "Ki", "Kd")
 AGENT_SCOPES = ("always", "contact")
@@ -264,7 +265,7 @@ class ResidualObservationBuilder:
 
     def observe(self, obs: np.ndarray, mode: float) -> None:
         """Advance the builder's state with one raw observation and the controller's mode."""
-        x, force, fd, t = float(obs[4]), float(obs[6]), float(obs[14]), float(obs[18])
+        x, force, fd, t = float(obs[I_X]), float(obs[I_FX]), float(obs[I_FD]), float(obs[I_T])
         if not self._started:
             self._started = True
             self._x_lag = x
@@ -371,7 +372,7 @@ class ResidualController:
     def mode(self) -> float:
         """The controller's mode after its last step (0 free, 1 contact, 2 release)."""
         # Read in place: ``trace()`` copies four arrays, too slow for every 1 ms step.
-        return float(self.controller._states[0, S_MODE])
+        return float(self.controller.data.state[0]["mode"])
 
     @property
     def decision_due(self) -> bool:
@@ -644,7 +645,7 @@ class ResidualANNPFTICPolicy:
             raise ValueError(f"observation must have shape ({OBS_DIM},), got {obs.shape}")
         if not np.all(np.isfinite(obs)):
             raise ValueError("observation must be finite")
-        t = float(obs[18])
+        t = float(obs[I_T])
         core = self.core
         if self._fresh or t < self._t_last or (episode_start is not None and np.any(episode_start)):
             core.reset(obs)

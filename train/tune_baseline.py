@@ -19,7 +19,7 @@ g_i = r_i^{a_i}) and both are tuned on the training distribution only (``train.s
   plain ANNPFTIC; the test set is never looked at.
 
 The result is data, ``results/annpftic_tuned.json`` (``forcetrack evaluate --policy
-annpftic-tuned`` and ``train.evaluate.build_policy`` read it).
+annpftic-tuned`` and ``train.registry.build_policy`` read it).
 """
 
 from __future__ import annotations
