@@ -496,3 +496,62 @@ def test_a_center_moves_a_zero_and_keeps_the_box():
     a = np.random.default_rng(0).uniform(-1, 1, 5)
     log_r = np.where(a >= 0, np.log(DEFAULT_ACTION.up), np.log(DEFAULT_ACTION.down))
     assert np.array_equal(parse_residual_action(a)[0], np.exp(a * log_r))
+
+
+def test_ctrl_c_saves_a_checkpoint_and_says_how_to_resume(tmp_path, monkeypatch, capsys):
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from train import residual
+
+    class Interrupt(BaseCallback):
+        def _on_step(self) -> bool:
+            if self.num_timesteps >= 128:
+                raise KeyboardInterrupt
+            return True
+
+    original = residual._make_callbacks
+    monkeypatch.setattr(
+        residual, "_make_callbacks", lambda *a, **k: [*original(*a, **k), Interrupt()]
+    )
+    out = tmp_path / "run"
+    common = [
+        "--out", str(out), "--no-progress-bar", "--eval-freq", "100000",
+        "--checkpoint-freq", "100000", "--hp", "n_envs=2", "--hp", "n_steps=64",
+        "--hp", "batch_size=64", "--hp", "n_epochs=1",
+    ]  # fmt: skip
+    with pytest.raises(KeyboardInterrupt):
+        residual.main(["--timesteps", "100000", *common])
+    saved = sorted((out / "checkpoints").glob("ppo_*_steps.zip"))
+    assert len(saved) == 1
+    steps = residual._checkpoint_steps(saved[0])
+    assert steps is not None and steps >= 128
+    assert (out / "checkpoints" / f"ppo_vecnormalize_{steps}_steps.pkl").is_file()
+    assert f"--resume {saved[0]}" in capsys.readouterr().out
+    monkeypatch.setattr(residual, "_make_callbacks", original)
+    assert residual.main(["--timesteps", str(steps + 128), "--resume", str(saved[0]), *common]) == 0
+    assert (out / "model.zip").is_file()
+
+
+def test_failure_rate_logger_counts_finished_episodes_by_reason():
+    from train.callbacks import FailureRateLogger
+
+    class Recorder:  # SB3's logger, as far as the callback uses it
+        def __init__(self) -> None:
+            self.values: dict[str, float] = {}
+
+        def record(self, key: str, value: float) -> None:
+            self.values[key] = value
+
+    class Model:
+        logger = Recorder()
+
+    callback = FailureRateLogger()
+    callback.model = Model()  # BaseCallback.logger is the model's logger
+    infos = [{"failure_reason": "force_limit"}, {"failure_reason": None}, {}, {}]
+    callback.locals = {"dones": np.array([True, True, False, True]), "infos": infos}
+    callback._on_step()
+    callback._on_rollout_end()
+    assert Model.logger.values == {
+        "rollout/failure_rate": 1 / 3,
+        "rollout/failures_force_limit": 1 / 3,
+    }

@@ -554,72 +554,20 @@ def _schedule(run: RunConfig) -> dict[str, Any]:
 def _make_callbacks(
     run: RunConfig, n_envs: int, venv: Any, eval_env: Any, start_steps: int = 0
 ) -> list:
-    from stable_baselines3.common.callbacks import (
-        BaseCallback,
-        CheckpointCallback,
-        EvalCallback,
-    )
+    """Validation (with the best model's VecNormalize), checkpoints, failure rates."""
+    from stable_baselines3.common.callbacks import CheckpointCallback
+
+    from train.callbacks import FailureRateLogger, SaveVecNormalizeOnBest, ValidationEvalCallback
 
     out = Path(run.out)
-
-    class HeldOutEvalCallback(EvalCallback):
-        """EvalCallback that re-seeds its env before every evaluation: the same held-out walls."""
-
-        def _init_callback(self) -> None:
-            super()._init_callback()
-            previous = out / "evaluations.npz"
-            if run.resume and previous.is_file():  # continue the history (and the best so far)
-                data = np.load(previous)
-                keep = data["timesteps"] <= start_steps
-                self.evaluations_timesteps = data["timesteps"][keep].tolist()
-                self.evaluations_results = data["results"][keep].tolist()
-                self.evaluations_length = data["ep_lengths"][keep].tolist()
-                if keep.any():
-                    self.best_mean_reward = float(np.max(data["results"][keep].mean(axis=1)))
-
-        def _on_step(self) -> bool:
-            if self.eval_freq > 0 and self.n_calls % self.eval_freq == 0:
-                self.eval_env.seed(VALIDATION_SEED_BASE)
-            return super()._on_step()
-
-    class FailureLogger(BaseCallback):
-        """Logs the fraction of training episodes that ended in a failure, by reason."""
-
-        def __init__(self) -> None:
-            super().__init__()
-            self.episodes = 0
-            self.failures: dict[str, int] = {}
-
-        def _on_step(self) -> bool:
-            for done, info in zip(self.locals["dones"], self.locals["infos"], strict=True):
-                if done:
-                    self.episodes += 1
-                    reason = info.get("failure_reason")
-                    if reason:
-                        self.failures[reason] = self.failures.get(reason, 0) + 1
-            return True
-
-        def _on_rollout_end(self) -> None:
-            if self.episodes:
-                total = sum(self.failures.values())
-                self.logger.record("rollout/failure_rate", total / self.episodes)
-                for reason, count in self.failures.items():
-                    self.logger.record(f"rollout/failures_{reason}", count / self.episodes)
-            self.episodes, self.failures = 0, {}
-
-    class SaveBestVecNormalize(BaseCallback):
-        """Saves the VecNormalize statistics that go with EvalCallback's new best model."""
-
-        def _on_step(self) -> bool:
-            (out / "best").mkdir(parents=True, exist_ok=True)
-            venv.save(str(out / "best" / "vecnormalize.pkl"))
-            return True
-
     per_env = max(1, run.eval_freq // n_envs)  # callbacks count calls = steps per env
     return [
-        HeldOutEvalCallback(
+        ValidationEvalCallback(
             eval_env,
-            callback_on_new_best=SaveBestVecNormalize(),
+            seed=VALIDATION_SEED_BASE,
+            resume_from=out / "evaluations.npz" if run.resume else None,
+            start_steps=start_steps,
+            callback_on_new_best=SaveVecNormalizeOnBest(venv, out / "best" / "vecnormalize.pkl"),
             n_eval_episodes=len(VALIDATION),
             eval_freq=per_env,
             log_path=str(out),
@@ -634,7 +582,7 @@ def _make_callbacks(
             save_vecnormalize=True,
             save_replay_buffer=run.algo == "sac",
         ),
-        FailureLogger(),
+        FailureRateLogger(),
     ]
 
 
