@@ -77,8 +77,8 @@ Measured on ``wide`` (41 scenarios × 5 seeds, ``results/eval_wide``)
 No failure in 205 runs; RMS force error median 0.038 N, worst 0.113 N without noise, worst
 0.185 N with σ = 0.5 N; worst overshoot 2.8 %; worst y RMS 0.61 mm; worst peak torque after
 0.5 s 221 N·m (the 30,000 N/m rows with the env's automatic 2 substeps; 0.109 N and 220 N·m with
-the single substep of the first run). Nominal §5 Case 1 (``results/eval``): overshoot 0.1 %, settle 0.197 s, RMS
-0.019 N.
+the single substep of the first run). Nominal §5 Case 1 (``results/eval``): overshoot 0.1 %,
+settle 0.197 s, RMS 0.019 N.
 
 Limits
 ------
