@@ -58,3 +58,19 @@ def test_tiny_baseline_search_writes_the_tuned_gains(tmp_path, no_ray_left, monk
     assert 70.0 <= gains.B <= 140.0 and 330.0 / 4 <= gains.K <= 660.0
     with pytest.raises(ValueError, match="not found"):
         tune_baseline.load_tuned_gains(tmp_path / "missing.json")
+
+
+@pytest.mark.slow
+def test_evaluate_on_ray_tasks_gives_the_vector_backends_metrics(no_ray_left):
+    from train.evaluate import evaluate
+    from train.scenarios import get_suite
+
+    suite = get_suite("tiny")
+    on_ray = evaluate(["annpftic", "aftic"], suite, seeds=2, workers=2, progress=False,
+                      backend="ray")  # fmt: skip
+    local = evaluate(["annpftic", "aftic"], suite, seeds=2, progress=False, backend="vector")
+    assert not ray.is_initialized()  # the local Ray it started is shut down
+    assert [(r["policy"], r["scenario"], r["seed"]) for r in on_ray] == [
+        (r["policy"], r["scenario"], r["seed"]) for r in local
+    ]
+    assert [r["rms_force_error_N"] for r in on_ray] == [r["rms_force_error_N"] for r in local]
