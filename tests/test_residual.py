@@ -121,6 +121,17 @@ def test_invalid_configuration_raises_value_error():
         gym.make(ENV_ID, agent_period=0)
     with pytest.raises(ValueError, match="randomization"):
         gym.make(ENV_ID, randomization="everything")
+    # Wrong types and impossible ranges are refused by name (not silently coerced), in the
+    # single and the vector env alike.
+    for make in (lambda **kw: gym.make(ENV_ID, **kw), lambda **kw: gym.make_vec(ENV_ID, 2, **kw)):
+        with pytest.raises(ValueError, match="end_on_release"):
+            make(end_on_release="no")
+        with pytest.raises(ValueError, match="force_mean_range"):
+            make(force_mean_range=(-100.0, -50.0))
+        with pytest.raises(ValueError, match="force_amplitude_range"):
+            make(force_amplitude_range=(-5.0, 5.0))
+        with pytest.raises(ValueError, match="agent_period"):
+            make(agent_period=2.5)
 
 
 # ---------------------------------------------------------------------------------- the env
