@@ -193,13 +193,8 @@ def numpy_experiment(sizes: tuple[int, ...], window: int) -> list[tuple[int, flo
         env = gym.make_vec("TwoLinkWall-v0", num_envs=n).unwrapped
         env.reset(seed=0)
         actions = np.tile(HOLD, (n, 1))
-        # The kernel's persistent buffers, exactly as env.step passes them (no time limit).
-        args = (
-            actions, env._active, env.torque_limit, env.dt, env.substeps, 0, env._states,
-            env._step_index, env._elapsed, env._plant, env._max_speed, env._task_rows,
-            env._has_task, env._no_task, env._noise, env._noise_index, env._weights, env._ref,
-            env._obs, env._aux, env._rewards, env._terminated, env._truncated, env._status,
-        )  # fmt: skip
+        # The kernel's persistent bundles, as env.step passes them (but no time limit).
+        args = (env._model._replace(max_steps=0), env._arm, env._outputs, actions, env._active)
         _step_parallel(*args)
         start = time.perf_counter()
         for _ in range(window):

@@ -17,7 +17,9 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import sys
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 PACKAGES = ("envs", "policies")
 STAMP = "forcetrack-sources.sha1"
@@ -68,3 +70,15 @@ def announce_compilation(root: Path | None = None) -> bool:
         return False
     print(COMPILING_MESSAGE, file=sys.stderr, flush=True)
     return True
+
+
+def entry_point(kernel: Any, *args: Any) -> Callable[..., Any]:
+    """``kernel``'s compiled entry for the numba types of ``args`` (compiled or loaded if needed).
+
+    Calling a dispatcher types every argument on each call; for a NamedTuple numba does that in
+    Python (~1.5 µs per call), more than a whole ``env.step`` may take. The entry point skips the
+    dispatch, so every later call must pass arguments of exactly these types (same dtypes, ranks,
+    layouts and tuple classes): hot paths build their argument bundles once and keep them.
+    """
+    signature = tuple(kernel.typeof_pyval(arg) for arg in args)
+    return kernel.compile(signature)

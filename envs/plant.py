@@ -192,19 +192,18 @@ def rk4_step(
 @njit(cache=True, error_model="numpy")
 def _crossing_time(
     t: float,
-    q1: float,
-    q2: float,
-    dq1: float,
-    dq2: float,
-    tau1: float,
-    tau2: float,
+    start: tuple[float, float, float, float],
+    torque: tuple[float, float],
     p: np.ndarray,
     in_contact: bool,
     h: float,
     g_start: float,
     g_end: float,
 ) -> float:
-    """Time in [0, h] at which the RK4 solution reaches γ = 0 (Illinois method)."""
+    """Time in [0, h] at which the RK4 solution from ``start`` (q1, q2, q̇1, q̇2) under ``torque``
+    reaches γ = 0 (Illinois method); ``g_start``, ``g_end``: γ at both ends of the substep."""
+    q1, q2, dq1, dq2 = start
+    tau1, tau2 = torque
     a, fa, b, fb = 0.0, g_start, h, g_end
     side = 0
     c = h
@@ -246,7 +245,8 @@ def integrate(
         n1, n2, n3, n4 = rk4_step(tk, q1, q2, dq1, dq2, tau1, tau2, p, in_contact, h)
         g_end = contact_gap(n1, n2, n3, n4, p)
         if (g_end >= 0.0) != in_contact:
-            tc = _crossing_time(tk, q1, q2, dq1, dq2, tau1, tau2, p, in_contact, h, g_start, g_end)
+            start = (q1, q2, dq1, dq2)
+            tc = _crossing_time(tk, start, (tau1, tau2), p, in_contact, h, g_start, g_end)
             m1, m2, m3, m4 = rk4_step(tk, q1, q2, dq1, dq2, tau1, tau2, p, in_contact, tc)
             n1, n2, n3, n4 = rk4_step(
                 tk + tc, m1, m2, m3, m4, tau1, tau2, p, not in_contact, h - tc

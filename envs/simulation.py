@@ -4,21 +4,28 @@ One call of ``step_arm`` is one 1 ms control period of one arm. It does all the 
 in compiled code with no allocation, so that ``env.step`` costs a few microseconds and the batched
 vector env can run the same kernel per row.
 
-Buffers (float64):
+One arm's data is an ``ArmData`` (named per-row buffers, float64 unless said):
 
 - ``state``: ``[q1, q2, q̇1, q̇2]``, advanced in place;
-- ``p``: plant parameters (``envs.config.P_*``);
+- ``plant``: plant parameters (``envs.config.P_*``);
+- ``task``: a ``SinusoidalTask`` row (``envs.task.T_*``), or empty when Python writes ``ref``
+  (a ``CallableTask``);
+- ``weights``: the reward weights (``RewardWeights.to_array``);
 - ``ref``: the task reference at the *new* time, 10 floats ``[x_d, ẋ_d, ẍ_d, F_d, Ḟ_d]``;
-  written here for a ``SinusoidalTask`` (``task_p`` non-empty), or beforehand by Python for a
-  ``CallableTask``;
+  written here for a ``SinusoidalTask``, or beforehand by Python for a ``CallableTask``;
 - ``obs``: the observation (``envs.observation`` layout), written only if the step succeeded, so
   a failed step leaves the last finite observation in place;
-- ``aux``: ground truth and reward terms (``A_*`` layout) for ``info``.
+- ``aux``: ground truth and reward terms (``A_*`` layout) for ``info``;
+- ``substeps``, ``max_joint_speed``: the episode's RK4 substeps and runaway threshold.
+
+The constants of a step (``dt``, ``torque_limit``) and its inputs (time, torque, sensor noise) are
+plain arguments.
 """
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -36,6 +43,21 @@ A_EVENTS = 13
 A_OBS_BACKUP = 14  # the last finite observation, restored if a step's outputs are not finite
 N_INFO_AUX = A_OBS_BACKUP  # the entries ``info`` is built from
 N_AUX = A_OBS_BACKUP + OBS_DIM
+
+
+class ArmData(NamedTuple):
+    """The per-arm data ``step_arm`` reads and writes (views into an env's buffers)."""
+
+    state: np.ndarray  # (4,) q1, q2, q̇1, q̇2
+    plant: np.ndarray  # (N_PLANT_PARAMS,) envs.config.P_*
+    task: np.ndarray  # (N_TASK_PARAMS,) SinusoidalTask row, or (0,): Python wrote ``ref``
+    weights: np.ndarray  # (3,) pre-divided reward weights
+    ref: np.ndarray  # (10,) the reference at the current time
+    obs: np.ndarray  # (OBS_DIM,)
+    aux: np.ndarray  # (N_AUX,) A_* ground truth and reward terms
+    substeps: int  # RK4 substeps per control period
+    max_joint_speed: float  # rad/s: above it the episode terminates
+
 
 STATUS_OK = 0
 STATUS_NON_FINITE = 1
@@ -98,24 +120,22 @@ def reward(obs: np.ndarray, aux: np.ndarray, weights: np.ndarray) -> float:
 
 @njit(cache=True, error_model="numpy")
 def step_arm(
-    state: np.ndarray,
+    arm: ArmData,
     t: float,
     tau1: float,
     tau2: float,
-    torque_limit: float,
-    p: np.ndarray,
     dt: float,
-    substeps: int,
-    max_joint_speed: float,
-    task_p: np.ndarray,
+    torque_limit: float,
     noise_x: float,
     noise_y: float,
-    weights: np.ndarray,
-    ref: np.ndarray,
-    obs: np.ndarray,
-    aux: np.ndarray,
 ) -> int:
-    """Advance one arm by one control period from time ``t``; return a ``STATUS_*`` code."""
+    """Advance one arm by one control period from time ``t``; return a ``STATUS_*`` code.
+
+    ``noise_x``, ``noise_y``: the force-sensor noise of the new observation.
+    """
+    state, p, task_p, weights = arm.state, arm.plant, arm.task, arm.weights
+    ref, obs, aux = arm.ref, arm.obs, arm.aux
+    substeps, max_joint_speed = arm.substeps, arm.max_joint_speed
     saturated = abs(tau1) > torque_limit or abs(tau2) > torque_limit
     tau1 = min(max(tau1, -torque_limit), torque_limit)
     tau2 = min(max(tau2, -torque_limit), torque_limit)

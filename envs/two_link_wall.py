@@ -22,6 +22,7 @@ from envs.config import (
     check_real_array,
     check_vector,
 )
+from envs.jit_cache import entry_point
 from envs.observation import FIELDS, OBS_DIM
 from envs.plant import auto_substeps
 from envs.simulation import (
@@ -41,6 +42,7 @@ from envs.simulation import (
     N_AUX,
     STATUS_OK,
     TERMINATION_REASONS,
+    ArmData,
     measure,
     reward,
     step_arm,
@@ -320,6 +322,9 @@ class TwoLinkWallEnv(gym.Env):
         self._obs = np.zeros(OBS_DIM)
         self._aux = np.zeros(N_AUX)
         self._task_p = np.empty(0)
+        self._arm = self._arm_data()
+        # The kernel's entry for these buffers' types: no per-step type dispatch (jit_cache).
+        self._step_arm = entry_point(step_arm, self._arm, 0.0, 0.0, 0.0, 1.0, 1.0, 0.0, 0.0)
         self._noise = np.zeros((0, 2))
         self._noise_index = 0
         self._step_index = 0
@@ -366,23 +371,8 @@ class TwoLinkWallEnv(gym.Env):
         if self._task_p.size == 0:  # a Python task; the kernel evaluates a SinusoidalTask itself
             self._write_reference(t + self.dt)
         noise_x, noise_y = self._next_noise()
-        status = step_arm(
-            self._state,
-            t,
-            tau1,
-            tau2,
-            self.torque_limit,
-            self._p,
-            self.dt,
-            self.substeps,
-            self.max_joint_speed,
-            self._task_p,
-            noise_x,
-            noise_y,
-            self._weights,
-            self._ref,
-            self._obs,
-            self._aux,
+        status = self._step_arm(
+            self._arm, t, tau1, tau2, self.dt, self.torque_limit, noise_x, noise_y
         )
         terminated = status != STATUS_OK
         if not terminated:
@@ -464,10 +454,18 @@ class TwoLinkWallEnv(gym.Env):
         self.plant, self.task, self.substeps = plant, task, substeps
         self._p, self._state, self._ref, self._obs, self._aux = p, state, ref, obs, aux
         self._task_p = task.to_array() if isinstance(task, SinusoidalTask) else np.empty(0)
+        self._arm = self._arm_data()
         self._noise = noise
         self._noise_index = 1 if len(noise) else 0
         self._step_index = 0
         self._needs_reset = False
+
+    def _arm_data(self) -> ArmData:
+        """The kernel's view of the current episode's buffers (rebuilt when they are replaced)."""
+        return ArmData(
+            self._state, self._p, self._task_p, self._weights, self._ref, self._obs, self._aux,
+            self.substeps, self.max_joint_speed,
+        )  # fmt: skip
 
     def _next_noise(self) -> tuple[float, float]:
         std = self._p[P_NOISE]

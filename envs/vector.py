@@ -36,6 +36,7 @@ from envs.config import (
     check_real_array,
     check_vector,
 )
+from envs.jit_cache import entry_point
 from envs.observation import OBS_DIM
 from envs.plant import auto_substeps
 from envs.simulation import (
@@ -56,6 +57,7 @@ from envs.simulation import (
     N_INFO_AUX,
     STATUS_OK,
     TERMINATION_REASONS,
+    ArmData,
     measure,
     reward,
     step_arm,
@@ -128,168 +130,114 @@ _INFO_KEYS = (
 )
 
 
+class VectorModel(NamedTuple):
+    """The constants of a vector step, shared by every row (Pinocchio's *model*)."""
+
+    dt: float  # control period (s)
+    torque_limit: float  # N·m
+    max_steps: int  # TimeLimit's max_episode_steps; 0: no limit
+    no_task: np.ndarray  # (0,): tells step_arm that Python wrote the row's reference
+
+
+class StepOutputs(NamedTuple):
+    """Per-row results of a vector step, and the TimeLimit counter they are derived with."""
+
+    elapsed: np.ndarray  # (n,) int64: steps since reset, terminating steps included
+    rewards: np.ndarray  # (n,)
+    terminated: np.ndarray  # (n,) bool
+    truncated: np.ndarray  # (n,) bool
+    status: np.ndarray  # (n,) int64: envs.simulation STATUS_* of the step
+
+
 # ---------------------------------------------------------------------- kernels
 @njit(cache=True, error_model="numpy", inline="always")
+def arm_row(arm: ArmBatch, i: int, no_task: np.ndarray) -> ArmData:
+    """Row ``i`` of the batch as ``step_arm``'s data (views)."""
+    # An empty task row tells step_arm that Python already wrote the reference.
+    task = arm.task[i] if arm.has_task[i] else no_task
+    return ArmData(
+        arm.state[i], arm.plant[i], task, arm.weights[i], arm.ref[i], arm.obs[i], arm.aux[i],
+        arm.substeps[i], arm.max_speed[i],
+    )  # fmt: skip
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def next_noise(arm: ArmBatch, i: int) -> tuple[float, float]:
+    """Row ``i``'s next force-sensor noise (x, y) from its block; (0, 0) for a perfect sensor."""
+    if arm.plant[i, P_NOISE] == 0.0:
+        return 0.0, 0.0
+    k = arm.noise_index[i]
+    arm.noise_index[i] = k + 1
+    return arm.noise[i, k, 0], arm.noise[i, k, 1]
+
+
+# Not inlined into the prange loops: numba (0.68) loses in-place writes through a NamedTuple's
+# array fields (``arm.step_index[i] += 1``) when they are written in a parfor body itself.
+@njit(cache=True, error_model="numpy")
 def _step_row(
     i: int,
+    model: VectorModel,
+    arm: ArmBatch,
+    out: StepOutputs,
     actions: np.ndarray,
     active: np.ndarray,
-    torque_limit: float,
-    dt: float,
-    substeps: np.ndarray,
-    max_steps: int,
-    states: np.ndarray,
-    step_index: np.ndarray,
-    elapsed: np.ndarray,
-    plant: np.ndarray,
-    max_speed: np.ndarray,
-    task: np.ndarray,
-    has_task: np.ndarray,
-    no_task: np.ndarray,
-    noise: np.ndarray,
-    noise_index: np.ndarray,
-    weights: np.ndarray,
-    ref: np.ndarray,
-    obs: np.ndarray,
-    aux: np.ndarray,
-    rewards: np.ndarray,
-    terminated: np.ndarray,
-    truncated: np.ndarray,
-    status: np.ndarray,
 ) -> None:
     """``TwoLinkWallEnv.step`` (and its ``TimeLimit``) for row ``i`` of the batch."""
     if not active[i]:  # autoresetting this step: the reset writes the row
-        rewards[i] = 0.0
-        terminated[i] = False
-        truncated[i] = False
-        status[i] = STATUS_OK
+        out.rewards[i] = 0.0
+        out.terminated[i] = False
+        out.truncated[i] = False
+        out.status[i] = STATUS_OK
         return
-    noise_x = 0.0
-    noise_y = 0.0
-    if plant[i, P_NOISE] != 0.0:
-        k = noise_index[i]
-        noise_x = noise[i, k, 0]
-        noise_y = noise[i, k, 1]
-        noise_index[i] = k + 1
-    # An empty task vector tells step_arm that Python already wrote the reference.
-    task_p = task[i] if has_task[i] else no_task
+    noise_x, noise_y = next_noise(arm, i)
+    t = arm.step_index[i] * model.dt
     code = step_arm(
-        states[i], step_index[i] * dt, actions[i, 0], actions[i, 1], torque_limit, plant[i], dt,
-        substeps[i], max_speed[i], task_p, noise_x, noise_y, weights[i], ref[i], obs[i], aux[i],
+        arm_row(arm, i, model.no_task), t, actions[i, 0], actions[i, 1], model.dt,
+        model.torque_limit, noise_x, noise_y,
     )  # fmt: skip
-    status[i] = code
+    out.status[i] = code
     if code == STATUS_OK:
-        step_index[i] += 1
+        arm.step_index[i] += 1
     # TimeLimit counts every step, the terminating one included, and may truncate with it.
-    elapsed[i] += 1
-    rewards[i] = aux[i, A_REWARD]
-    terminated[i] = code != STATUS_OK
-    truncated[i] = max_steps > 0 and elapsed[i] >= max_steps
+    out.elapsed[i] += 1
+    out.rewards[i] = arm.aux[i, A_REWARD]
+    out.terminated[i] = code != STATUS_OK
+    out.truncated[i] = model.max_steps > 0 and out.elapsed[i] >= model.max_steps
 
 
 @njit(parallel=True, cache=True, error_model="numpy")
 def _step_parallel(
-    actions: np.ndarray,
-    active: np.ndarray,
-    torque_limit: float,
-    dt: float,
-    substeps: np.ndarray,
-    max_steps: int,
-    states: np.ndarray,
-    step_index: np.ndarray,
-    elapsed: np.ndarray,
-    plant: np.ndarray,
-    max_speed: np.ndarray,
-    task: np.ndarray,
-    has_task: np.ndarray,
-    no_task: np.ndarray,
-    noise: np.ndarray,
-    noise_index: np.ndarray,
-    weights: np.ndarray,
-    ref: np.ndarray,
-    obs: np.ndarray,
-    aux: np.ndarray,
-    rewards: np.ndarray,
-    terminated: np.ndarray,
-    truncated: np.ndarray,
-    status: np.ndarray,
+    model: VectorModel, arm: ArmBatch, out: StepOutputs, actions: np.ndarray, active: np.ndarray
 ) -> None:
     """``_step_row`` for every row, rows spread over the cores."""
-    for i in prange(states.shape[0]):
-        _step_row(
-            i, actions, active, torque_limit, dt, substeps, max_steps, states, step_index,
-            elapsed, plant, max_speed, task, has_task, no_task, noise, noise_index, weights, ref,
-            obs, aux, rewards, terminated, truncated, status,
-        )  # fmt: skip
+    for i in prange(arm.state.shape[0]):
+        _step_row(i, model, arm, out, actions, active)
 
 
 @njit(cache=True, error_model="numpy")
 def _step_serial(
-    actions: np.ndarray,
-    active: np.ndarray,
-    torque_limit: float,
-    dt: float,
-    substeps: np.ndarray,
-    max_steps: int,
-    states: np.ndarray,
-    step_index: np.ndarray,
-    elapsed: np.ndarray,
-    plant: np.ndarray,
-    max_speed: np.ndarray,
-    task: np.ndarray,
-    has_task: np.ndarray,
-    no_task: np.ndarray,
-    noise: np.ndarray,
-    noise_index: np.ndarray,
-    weights: np.ndarray,
-    ref: np.ndarray,
-    obs: np.ndarray,
-    aux: np.ndarray,
-    rewards: np.ndarray,
-    terminated: np.ndarray,
-    truncated: np.ndarray,
-    status: np.ndarray,
+    model: VectorModel, arm: ArmBatch, out: StepOutputs, actions: np.ndarray, active: np.ndarray
 ) -> None:
     """``_step_row`` for every row on the calling thread (small batches: no pool wake-up)."""
-    for i in range(states.shape[0]):
-        _step_row(
-            i, actions, active, torque_limit, dt, substeps, max_steps, states, step_index,
-            elapsed, plant, max_speed, task, has_task, no_task, noise, noise_index, weights, ref,
-            obs, aux, rewards, terminated, truncated, status,
-        )  # fmt: skip
+    for i in range(arm.state.shape[0]):
+        _step_row(i, model, arm, out, actions, active)
 
 
 @njit(cache=True, error_model="numpy")
-def _reset_kernel(
-    rows: np.ndarray,
-    states: np.ndarray,
-    plant: np.ndarray,
-    task: np.ndarray,
-    has_task: np.ndarray,
-    noise: np.ndarray,
-    noise_index: np.ndarray,
-    weights: np.ndarray,
-    ref: np.ndarray,
-    obs: np.ndarray,
-    aux: np.ndarray,
-) -> None:
+def _reset_kernel(rows: np.ndarray, arm: ArmBatch) -> None:
     """The observation, ground truth and reward at t = 0 of the freshly reset ``rows``."""
     for r in range(rows.shape[0]):
         i = rows[r]
-        if has_task[i]:
-            write_sinusoidal_reference(task[i], 0.0, ref[i], 0)
-        noise_x = 0.0
-        noise_y = 0.0
-        if plant[i, P_NOISE] != 0.0:
-            k = noise_index[i]
-            noise_x = noise[i, k, 0]
-            noise_y = noise[i, k, 1]
-            noise_index[i] = k + 1
-        measure(states[i], 0.0, plant[i], noise_x, noise_y, ref[i], obs[i], aux[i])
-        aux[i, A_TAU1] = 0.0
-        aux[i, A_TAU2] = 0.0
-        aux[i, A_SATURATED] = 0.0
-        reward(obs[i], aux[i], weights[i])
+        if arm.has_task[i]:
+            write_sinusoidal_reference(arm.task[i], 0.0, arm.ref[i], 0)
+        noise_x, noise_y = next_noise(arm, i)
+        measure(
+            arm.state[i], 0.0, arm.plant[i], noise_x, noise_y, arm.ref[i], arm.obs[i], arm.aux[i]
+        )
+        arm.aux[i, A_TAU1] = 0.0
+        arm.aux[i, A_TAU2] = 0.0
+        arm.aux[i, A_SATURATED] = 0.0
+        reward(arm.obs[i], arm.aux[i], arm.weights[i])
 
 
 # ---------------------------------------------------------------------- numba cache guard
@@ -658,6 +606,18 @@ class TwoLinkWallVectorEnv(VectorEnv):
         self._chunk_drawn = np.zeros(n, dtype=np.int64)  # rows drawn of the virtual 4096 chunk
         # Generators are made on first use from the stored seed: seeding 16384 of them would cost
         # ~0.1 s per reset(seed=...) although most configurations never draw.
+        self._model = VectorModel(
+            self.dt, self.torque_limit, self.max_episode_steps or 0, self._no_task
+        )
+        self._arm = self._arm_batch()
+        self._outputs = StepOutputs(
+            self._elapsed, self._rewards, self._terminated, self._truncated, self._status
+        )
+        kernel = _step_parallel if n >= PARALLEL_MIN_ENVS else _step_serial
+        # The kernel's entry for these bundles' types: no per-step type dispatch (jit_cache).
+        self._step_kernel = entry_point(
+            kernel, self._model, self._arm, self._outputs, np.zeros((n, 2)), self._active
+        )
         self._rngs: list[np.random.Generator | None] = [None] * n
         self._seeds: list[int | None] = [None] * n
         self._needs_reset = True
@@ -752,14 +712,10 @@ class TwoLinkWallVectorEnv(VectorEnv):
                 if active[i]:
                     # t + dt, rounded as the single env rounds it
                     self._write_reference(i, float(self._step_index[i] * self.dt) + self.dt)
-        kernel = _step_parallel if n >= PARALLEL_MIN_ENVS else _step_serial
-        kernel(
-            actions, active, self.torque_limit, self.dt, self._substeps,
-            self.max_episode_steps or 0, self._states, self._step_index, self._elapsed,
-            self._plant, self._max_speed, self._task_rows, self._has_task, self._no_task,
-            self._noise, self._noise_index, self._weights, self._ref, self._obs, self._aux,
-            self._rewards, self._terminated, self._truncated, self._status,
-        )  # fmt: skip
+        # The entry point takes exactly the types it was made for: C-ordered actions.
+        self._step_kernel(
+            self._model, self._arm, self._outputs, np.ascontiguousarray(actions), active
+        )
         if any_resetting:
             self._reset_rows(np.flatnonzero(resetting), {}, {})
         np.logical_or(self._terminated, self._truncated, out=self._autoreset)
@@ -807,11 +763,7 @@ class TwoLinkWallVectorEnv(VectorEnv):
 
     def arm_batch(self) -> ArmBatch:
         """The per-row plant arrays (views) for kernels that step the arms themselves."""
-        return ArmBatch(
-            self._states, self._step_index, self._plant, self._max_speed, self._task_rows,
-            self._has_task, self._noise, self._noise_index, self._weights, self._ref, self._obs,
-            self._aux, self._substeps,
-        )  # fmt: skip
+        return self._arm
 
     def refill_noise(self, rows: np.ndarray) -> None:
         """Draw a fresh noise block for each of ``rows`` (a bool mask) that has used its own."""
@@ -852,6 +804,13 @@ class TwoLinkWallVectorEnv(VectorEnv):
         return tuple(self._tasks)
 
     # ------------------------------------------------------------------ helpers
+    def _arm_batch(self) -> ArmBatch:
+        return ArmBatch(
+            self._states, self._step_index, self._plant, self._max_speed, self._task_rows,
+            self._has_task, self._noise, self._noise_index, self._weights, self._ref, self._obs,
+            self._aux, self._substeps,
+        )  # fmt: skip
+
     def _default_values(self, i: int) -> dict[str, Any]:
         return {k: v[i] for k, v in self._plant_values.items()}
 
@@ -945,15 +904,13 @@ class TwoLinkWallVectorEnv(VectorEnv):
             if not self._noise_allocated:
                 self._noise = np.zeros((self.num_envs, _NOISE_BLOCK, 2))
                 self._noise_allocated = True
+                self._arm = self._arm_batch()  # same types: the step's entry point still fits
                 self._noise_index[:] = _NOISE_BLOCK
             for i in noisy:
                 self._draw_block(i)
         for i in rows[~self._has_task[rows]]:
             self._write_reference(i, 0.0)
-        _reset_kernel(
-            rows, self._states, self._plant, self._task_rows, self._has_task, self._noise,
-            self._noise_index, self._weights, self._ref, self._obs, self._aux,
-        )  # fmt: skip
+        _reset_kernel(rows, self._arm)
         finite = np.isfinite(self._obs[rows]).all(axis=1) & np.isfinite(self._aux[rows, A_REWARD])
         if not finite.all():
             i = int(rows[np.flatnonzero(~finite)[0]])

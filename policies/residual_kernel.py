@@ -30,7 +30,7 @@ from numba import njit, prange
 
 from envs.config import P_NOISE
 from envs.simulation import A_FX, STATUS_OK, step_arm
-from envs.vector import NOISE_BLOCK, ArmBatch
+from envs.vector import NOISE_BLOCK, ArmBatch, arm_row
 from policies.controller import N_FACTORS, S_FACTOR_B, S_FORCE_OFFSET, S_MODE, controller_step
 from policies.modes import CONTACT
 from policies.residual import (
@@ -228,11 +228,9 @@ def _control_period(
         noise_x = arm.noise[i, k, 0]
         noise_y = arm.noise[i, k, 1]
         arm.noise_index[i] = k + 1
-    task = arm.task[i] if arm.has_task[i] else m.no_task
     code = step_arm(
-        arm.state[i], arm.step_index[i] * m.dt, tau1, tau2, m.torque_limit, arm.plant[i], m.dt,
-        arm.substeps[i], arm.max_speed[i], task, noise_x, noise_y, arm.weights[i], arm.ref[i], obs,
-        arm.aux[i],
+        arm_row(arm, i, m.no_task), arm.step_index[i] * m.dt, tau1, tau2, m.dt, m.torque_limit,
+        noise_x, noise_y,
     )  # fmt: skip
     if code == STATUS_OK:
         arm.step_index[i] += 1
