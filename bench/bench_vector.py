@@ -194,7 +194,8 @@ def numpy_experiment(sizes: tuple[int, ...], window: int) -> list[tuple[int, flo
         env.reset(seed=0)
         actions = np.tile(HOLD, (n, 1))
         # The kernel's persistent bundles, as env.step passes them (but no time limit).
-        args = (env._model._replace(max_steps=0), env._arm, env._outputs, actions, env._active)
+        model = env._model._replace(max_steps=0)
+        args = (numba.get_num_threads(), model, env._arm, env._outputs, actions, env._active)
         _step_parallel(*args)
         start = time.perf_counter()
         for _ in range(window):

@@ -9,17 +9,12 @@ Every invalid value raises ``ValueError`` naming the field, at construction time
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, fields
+from operator import attrgetter
+from typing import Any, Literal
 
 import numpy as np
-
-# Layout of the flat parameter vector the numba kernels read (one row per arm in a batch).
-P_M1, P_M2, P_L1, P_L2, P_G = 0, 1, 2, 3, 4
-P_KE, P_BE, P_XE = 5, 6, 7
-P_FRICTION, P_DISTURBANCE = 8, 9  # effective scales: 0 when switched off
-P_NOISE = 10  # force-sensor noise standard deviation, N
-N_PLANT_PARAMS = 11
 
 
 def _is_real_scalar(value: object) -> bool:
@@ -103,22 +98,113 @@ def check_bool(name: str, value: object) -> bool:
 
 
 @dataclass(frozen=True)
+class PlantParameter:
+    """One parameter of the true plant: a keyword of both envs and of ``reset(options)``.
+
+    ``PLANT_PARAMETERS`` is the one table of them: the envs' plant keywords and defaults, their
+    validation, the kernels' parameter row (``P_*``) and back, the reset options and what
+    ``RandomizationConfig`` may draw are all derived from it. A new parameter is one line there
+    (plus a field of the ``PlantParams`` part that holds it, and its physics in the kernels).
+    """
+
+    name: str  # the keyword, and the name in error messages
+    default: float | bool
+    unit: str
+    description: str
+    check: Callable[[str, Any], Any]  # validator: ``check(name, value)`` → value or ValueError
+    attribute: str  # where ``PlantParams`` holds it: "arm.m1", "wall.stiffness", "friction"
+    switch: str | None = None  # a bool parameter that zeroes this one in the kernels' row
+    randomize: Literal["uniform", "log-uniform"] | None = None  # how RandomizationConfig draws it
+
+    @property
+    def in_row(self) -> bool:
+        """Whether it has a slot in the kernels' row (switches only gate another's slot)."""
+        return self.check is not check_bool
+
+
+PLANT_PARAMETERS = (
+    PlantParameter("m1", 2.0, "kg", "true mass of link 1", check_positive, "arm.m1",
+                   randomize="uniform"),
+    PlantParameter("m2", 3.0, "kg", "true mass of link 2 (the tip)", check_positive, "arm.m2",
+                   randomize="uniform"),
+    PlantParameter("l1", 1.0, "m", "true length of link 1", check_positive, "arm.l1"),
+    PlantParameter("l2", 1.0, "m", "true length of link 2", check_positive, "arm.l2"),
+    PlantParameter("g", 9.8, "m/s²", "gravity", check_non_negative, "arm.g"),
+    PlantParameter("wall_stiffness", 2000.0, "N/m", "wall stiffness K_e", check_positive,
+                   "wall.stiffness", randomize="log-uniform"),  # stiffness spans decades
+    PlantParameter("wall_damping", 5.0, "N·s/m", "wall damping B_e", check_non_negative,
+                   "wall.damping"),
+    PlantParameter("wall_position", 1.0, "m", "wall position x_e", check_finite,
+                   "wall.position", randomize="uniform"),
+    PlantParameter("friction", True, "bool", "the §5 joint friction is on", check_bool,
+                   "friction"),
+    PlantParameter("friction_scale", 1.0, "", "scale of the joint friction", check_non_negative,
+                   "friction_scale", switch="friction", randomize="uniform"),
+    PlantParameter("disturbance", True, "bool", "the §5 disturbance torque is on", check_bool,
+                   "disturbance"),
+    PlantParameter("disturbance_scale", 1.0, "", "scale of the disturbance torque",
+                   check_non_negative, "disturbance_scale", switch="disturbance",
+                   randomize="uniform"),
+    PlantParameter("force_noise_std", 0.0, "N", "standard deviation of white Gaussian noise on "
+                   "each measured force component", check_non_negative, "force_noise_std",
+                   randomize="uniform"),
+)  # fmt: skip
+PLANT = {parameter.name: parameter for parameter in PLANT_PARAMETERS}
+PLANT_KEYS = tuple(PLANT)  # the plant keywords of both envs and of reset(options)
+PLANT_DEFAULTS = {parameter.name: parameter.default for parameter in PLANT_PARAMETERS}
+# Layout of the flat parameter row the numba kernels read (one row per arm in a batch): the
+# table's order, switches left out (a switched-off parameter's slot holds 0).
+ROW_PARAMETERS = tuple(parameter for parameter in PLANT_PARAMETERS if parameter.in_row)
+SLOT = {parameter.name: slot for slot, parameter in enumerate(ROW_PARAMETERS)}
+N_PLANT_PARAMS = len(ROW_PARAMETERS)
+P_M1, P_M2, P_L1, P_L2, P_G = (SLOT[name] for name in ("m1", "m2", "l1", "l2", "g"))
+P_KE, P_BE, P_XE = (SLOT[name] for name in ("wall_stiffness", "wall_damping", "wall_position"))
+P_FRICTION, P_DISTURBANCE = SLOT["friction_scale"], SLOT["disturbance_scale"]  # 0 when off
+P_NOISE = SLOT["force_noise_std"]  # force-sensor noise standard deviation, N
+
+
+def plant_keyword_docs(indent: str = "    ") -> str:
+    """The plant keywords as a docstring bullet list (for the envs' Arguments sections)."""
+    lines = []
+    for p in PLANT_PARAMETERS:
+        unit = f"{p.unit}, " if p.unit else ""
+        lines.append(f"{indent}- ``{p.name}`` ({unit}default {p.default!r}): {p.description}.")
+    return "\n".join(lines)
+
+
+def check_plant_keywords(plant: Mapping[str, Any], caller: str) -> dict[str, Any]:
+    """``plant`` with the table's defaults filled in; ``TypeError`` for an unknown keyword, as
+    Python raises for a function's keyword parameters (values are checked by ``PlantParams``)."""
+    for name in plant:
+        if name not in PLANT:
+            raise TypeError(f"{caller}() got an unexpected keyword argument {name!r}")
+    return {**PLANT_DEFAULTS, **plant}
+
+
+def _check_part(part: object, prefix: str) -> None:
+    """Validate (and convert) the table's parameters held by ``part`` (an ``ArmParams``, …)."""
+    for parameter in PLANT_PARAMETERS:
+        owner, _, attribute = parameter.attribute.rpartition(".")
+        if owner == prefix:
+            value = parameter.check(parameter.name, getattr(part, attribute))
+            object.__setattr__(part, attribute, value)
+
+
+@dataclass(frozen=True)
 class ArmParams:
     """Masses (kg), link lengths (m) and gravity (m/s²) of the two-link arm.
 
     Defaults are the *actual* parameters of §5: m1 = 2, m2 = 3, l1 = l2 = 1, g = 9.8.
     """
 
-    m1: float = 2.0
-    m2: float = 3.0
-    l1: float = 1.0
-    l2: float = 1.0
-    g: float = 9.8
+    m1: float = PLANT_DEFAULTS["m1"]
+    m2: float = PLANT_DEFAULTS["m2"]
+    l1: float = PLANT_DEFAULTS["l1"]
+    l2: float = PLANT_DEFAULTS["l2"]
+    g: float = PLANT_DEFAULTS["g"]
 
     def __post_init__(self) -> None:
-        for name in ("m1", "m2", "l1", "l2"):
-            object.__setattr__(self, name, check_positive(name, getattr(self, name)))
-        object.__setattr__(self, "g", check_non_negative("g", self.g))
+        _check_part(self, "arm")
 
 
 @dataclass(frozen=True)
@@ -128,14 +214,12 @@ class WallParams:
     Defaults are §5's K_e = 2000, B_e = 5, x_e = 1.
     """
 
-    stiffness: float = 2000.0
-    damping: float = 5.0
-    position: float = 1.0
+    stiffness: float = PLANT_DEFAULTS["wall_stiffness"]
+    damping: float = PLANT_DEFAULTS["wall_damping"]
+    position: float = PLANT_DEFAULTS["wall_position"]
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "stiffness", check_positive("wall_stiffness", self.stiffness))
-        object.__setattr__(self, "damping", check_non_negative("wall_damping", self.damping))
-        object.__setattr__(self, "position", check_finite("wall_position", self.position))
+        _check_part(self, "wall")
 
 
 @dataclass(frozen=True)
@@ -150,37 +234,50 @@ class PlantParams:
 
     arm: ArmParams = field(default_factory=ArmParams)
     wall: WallParams = field(default_factory=WallParams)
-    friction: bool = True
-    friction_scale: float = 1.0
-    disturbance: bool = True
-    disturbance_scale: float = 1.0
-    force_noise_std: float = 0.0
+    friction: bool = PLANT_DEFAULTS["friction"]
+    friction_scale: float = PLANT_DEFAULTS["friction_scale"]
+    disturbance: bool = PLANT_DEFAULTS["disturbance"]
+    disturbance_scale: float = PLANT_DEFAULTS["disturbance_scale"]
+    force_noise_std: float = PLANT_DEFAULTS["force_noise_std"]
 
     def __post_init__(self) -> None:
         if not isinstance(self.arm, ArmParams):
             raise ValueError(f"arm must be an ArmParams, got {self.arm!r}")
         if not isinstance(self.wall, WallParams):
             raise ValueError(f"wall must be a WallParams, got {self.wall!r}")
-        object.__setattr__(self, "friction", check_bool("friction", self.friction))
-        object.__setattr__(self, "disturbance", check_bool("disturbance", self.disturbance))
-        for name in ("friction_scale", "disturbance_scale", "force_noise_std"):
-            object.__setattr__(self, name, check_non_negative(name, getattr(self, name)))
+        _check_part(self, "")
+
+    @classmethod
+    def from_keywords(cls, values: Mapping[str, Any]) -> PlantParams:
+        """A validated plant from flat keywords (every name of ``PLANT_KEYS``)."""
+        parts: dict[str, dict[str, Any]] = {"arm": {}, "wall": {}, "": {}}
+        for parameter in PLANT_PARAMETERS:
+            owner, _, attribute = parameter.attribute.rpartition(".")
+            parts[owner][attribute] = values[parameter.name]
+        return cls(arm=ArmParams(**parts["arm"]), wall=WallParams(**parts["wall"]), **parts[""])
+
+    @classmethod
+    def from_array(cls, p: np.ndarray) -> PlantParams:
+        """The plant of a kernel row (``to_array``'s inverse; switches on where scales are > 0)."""
+        values: dict[str, Any] = {}
+        for parameter in ROW_PARAMETERS:
+            values[parameter.name] = float(p[SLOT[parameter.name]])
+            if parameter.switch is not None:
+                values[parameter.switch] = bool(p[SLOT[parameter.name]] > 0.0)
+        return cls.from_keywords(values)
+
+    def keywords(self) -> dict[str, Any]:
+        """This plant as flat keywords (``PLANT_KEYS``): ``from_keywords``' inverse."""
+        return {p.name: attrgetter(p.attribute)(self) for p in PLANT_PARAMETERS}
 
     def to_array(self, out: np.ndarray | None = None) -> np.ndarray:
         """The flat parameter vector read by the numba kernels (layout: the ``P_*`` constants)."""
-        p = np.empty(N_PLANT_PARAMS) if out is None else out
-        p[P_M1], p[P_M2], p[P_L1], p[P_L2], p[P_G] = (
-            self.arm.m1,
-            self.arm.m2,
-            self.arm.l1,
-            self.arm.l2,
-            self.arm.g,
-        )
-        p[P_KE], p[P_BE], p[P_XE] = self.wall.stiffness, self.wall.damping, self.wall.position
-        p[P_FRICTION] = self.friction_scale if self.friction else 0.0
-        p[P_DISTURBANCE] = self.disturbance_scale if self.disturbance else 0.0
-        p[P_NOISE] = self.force_noise_std
-        return p
+        row = np.empty(N_PLANT_PARAMS) if out is None else out
+        values = self.keywords()
+        for slot, parameter in enumerate(ROW_PARAMETERS):
+            on = parameter.switch is None or values[parameter.switch]
+            row[slot] = values[parameter.name] if on else 0.0
+        return row
 
 
 def check_range(name: str, value: object, positive: bool = False) -> tuple[float, float] | None:
@@ -220,30 +317,32 @@ class RandomizationConfig:
     disturbance_scale: tuple[float, float] | None = None  # last: earlier fields' draws unchanged
 
     def __post_init__(self) -> None:
-        positive = {"wall_stiffness", "m1", "m2"}
         for f in fields(self):
-            value = check_range(f.name, getattr(self, f.name), positive=f.name in positive)
-            if value is not None and f.name in (
-                "friction_scale",
-                "force_noise_std",
-                "disturbance_scale",
-            ):
-                check_non_negative(f"{f.name}[0]", value[0])
+            check = PLANT[f.name].check
+            value = check_range(f.name, getattr(self, f.name), positive=check is check_positive)
+            if value is not None:
+                check(f"{f.name}[0]", value[0])  # e.g. a noise level can't be drawn below 0
             object.__setattr__(self, f.name, value)
 
     def sample(self, rng: np.random.Generator) -> dict[str, float]:
         """Draw one set of overrides (keys as in ``reset(options=...)``) from ``rng``."""
         draws: dict[str, float] = {}
-        for f in fields(self):
+        for f in fields(self):  # in field order: the order of the draws from ``rng``
             bounds = getattr(self, f.name)
             if bounds is None:
                 continue
             low, high = bounds
-            if f.name == "wall_stiffness":
+            if PLANT[f.name].randomize == "log-uniform":
                 draws[f.name] = float(np.exp(rng.uniform(np.log(low), np.log(high))))
             else:
                 draws[f.name] = float(rng.uniform(low, high))
         return draws
+
+
+# Its fields are the table's randomizable parameters (declared there; drawn in field order).
+assert {f.name for f in fields(RandomizationConfig)} == {
+    p.name for p in PLANT_PARAMETERS if p.randomize
+}, "RandomizationConfig's fields must be PLANT_PARAMETERS' randomizable ones"
 
 
 @dataclass(frozen=True)

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import inspect
 import math
-from typing import Any, ClassVar
+from collections.abc import Callable, Mapping
+from typing import Any, ClassVar, TypeVar
 
 import gymnasium as gym
 import numpy as np
@@ -11,16 +13,18 @@ from gymnasium import spaces
 
 from envs.config import (
     P_NOISE,
-    ArmParams,
+    PLANT_KEYS,
+    PLANT_PARAMETERS,
     PlantParams,
     RandomizationConfig,
     RewardWeights,
-    WallParams,
     check_mapping,
+    check_plant_keywords,
     check_positive,
     check_positive_int,
     check_real_array,
     check_vector,
+    plant_keyword_docs,
 )
 from envs.jit_cache import entry_point
 from envs.observation import FIELDS, OBS_DIM
@@ -49,27 +53,13 @@ from envs.simulation import (
 )
 from envs.task import SinusoidalTask, Task, paper_task
 
+F = TypeVar("F", bound=Callable[..., Any])
 DEFAULT_Q0 = (math.pi / 2, math.pi / 3)
 EPISODE_SECONDS = 10.0  # the paper's horizon
 DEFAULT_TORQUE_LIMIT = 5000.0
 NOISE_CHUNK = 4096
 
-# Keywords that define the plant; accepted by the constructor and, for one episode, by reset().
-PLANT_KEYS = (
-    "m1",
-    "m2",
-    "l1",
-    "l2",
-    "g",
-    "wall_stiffness",
-    "wall_damping",
-    "wall_position",
-    "friction",
-    "friction_scale",
-    "disturbance",
-    "disturbance_scale",
-    "force_noise_std",
-)
+# Keywords accepted by reset(options): the plant's (``envs.config.PLANT_PARAMETERS``) and these.
 RESET_KEYS = frozenset(PLANT_KEYS) | {"q0", "dq0", "case", "task"}
 
 
@@ -78,17 +68,46 @@ def episode_steps(dt: float = 0.001) -> int:
     return round(EPISODE_SECONDS / check_positive("dt", dt))
 
 
-def build_plant(values: dict[str, Any]) -> PlantParams:
+def build_plant(values: Mapping[str, Any]) -> PlantParams:
     """A validated ``PlantParams`` from flat keywords (the names in ``PLANT_KEYS``)."""
-    return PlantParams(
-        arm=ArmParams(values["m1"], values["m2"], values["l1"], values["l2"], values["g"]),
-        wall=WallParams(values["wall_stiffness"], values["wall_damping"], values["wall_position"]),
-        friction=values["friction"],
-        friction_scale=values["friction_scale"],
-        disturbance=values["disturbance"],
-        disturbance_scale=values["disturbance_scale"],
-        force_noise_std=values["force_noise_std"],
-    )
+    return PlantParams.from_keywords(values)
+
+
+def with_plant_keywords(annotation: str | None = None) -> Callable[[F], F]:
+    """Decorate an env's ``__init__(..., task, *, ..., **plant)``: give it the signature that
+    spells out every plant keyword of ``PLANT_PARAMETERS`` (keyword-only, after ``task``) with its
+    default, so ``help()``, ``inspect.signature`` and IDEs show them as real keywords."""
+
+    def decorate(init: F) -> F:
+        signature = inspect.signature(init)
+        params = [p for p in signature.parameters.values() if p.kind is not p.VAR_KEYWORD]
+        after = [p.name for p in params].index("task") + 1
+        plant = [
+            inspect.Parameter(
+                p.name,
+                inspect.Parameter.KEYWORD_ONLY,
+                default=p.default,
+                annotation=annotation or type(p.default).__name__,
+            )
+            for p in PLANT_PARAMETERS
+        ]
+        init.__signature__ = signature.replace(  # type: ignore[attr-defined]
+            parameters=params[:after] + plant + params[after:]
+        )
+        return init
+
+    return decorate
+
+
+def document_plant_keywords(cls: type) -> type:
+    """Fill the ``<plant keywords>`` line of ``cls``'s docstring from ``PLANT_PARAMETERS``."""
+    marker = "<plant keywords>"
+    lines = (cls.__doc__ or "").splitlines()
+    for k, line in enumerate(lines):
+        if line.strip() == marker:
+            lines[k] = plant_keyword_docs(line[: line.index(marker)])
+    cls.__doc__ = "\n".join(lines)
+    return cls
 
 
 def resolve_task(case: int, task: Task | None) -> Task:
@@ -139,6 +158,7 @@ def check_initial_outputs(obs: np.ndarray, reward_value: float) -> None:
 _OBS_FIELD_OF_INDEX = tuple(name for name in FIELDS for _ in range(1 if name == "time" else 2))
 
 
+@document_plant_keywords
 class TwoLinkWallEnv(gym.Env):
     """
     ## Description
@@ -219,11 +239,11 @@ class TwoLinkWallEnv(gym.Env):
     - ``case``: 1 (F_d = 50 N) or 2 (F_d = 50 + 20·sin 2t N); ignored if ``task`` is given.
     - ``task``: a custom task (``envs.SinusoidalTask``, ``envs.CallableTask`` or anything with a
       ``reference(t)`` method).
-    - ``wall_stiffness`` (N/m), ``wall_damping`` (N·s/m), ``wall_position`` (m): the true wall.
-    - ``friction``, ``disturbance`` (bool) and ``friction_scale``, ``disturbance_scale``: the
-      §5 friction and disturbance torques, switched and scaled.
-    - ``m1``, ``m2``, ``l1``, ``l2``, ``g``: the true arm.
-    - ``force_noise_std`` (N): white Gaussian noise on the measured force (0 by default).
+    - The true plant, one keyword each (``envs.config.PLANT_PARAMETERS``; ``friction_scale`` and
+      ``disturbance_scale`` act only while ``friction`` / ``disturbance`` are on):
+
+      <plant keywords>
+
     - ``torque_limit`` (N·m): actuator limit, default 5000 (well above the paper's controllers).
     - ``substeps``: RK4 substeps per control step; ``"auto"`` (the default) picks, at every reset,
       enough for that episode's wall (√(K_e/m2)·h ≤ 0.1, ``envs.plant.auto_substeps``): 1 for
@@ -245,23 +265,12 @@ class TwoLinkWallEnv(gym.Env):
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["human", "rgb_array"], "render_fps": 50}
 
+    @with_plant_keywords()
     def __init__(
         self,
         case: int = 1,
         task: Task | None = None,
-        wall_stiffness: float = 2000.0,
-        wall_damping: float = 5.0,
-        wall_position: float = 1.0,
-        friction: bool = True,
-        friction_scale: float = 1.0,
-        disturbance: bool = True,
-        disturbance_scale: float = 1.0,
-        m1: float = 2.0,
-        m2: float = 3.0,
-        l1: float = 1.0,
-        l2: float = 1.0,
-        g: float = 9.8,
-        force_noise_std: float = 0.0,
+        *,
         torque_limit: float = DEFAULT_TORQUE_LIMIT,
         substeps: int | str | None = "auto",
         dt: float = 0.001,
@@ -271,22 +280,9 @@ class TwoLinkWallEnv(gym.Env):
         reward_weights: RewardWeights | None = None,
         max_joint_speed: float = 100.0,
         render_mode: str | None = None,
+        **plant: Any,
     ) -> None:
-        self._plant_defaults = {
-            "m1": m1,
-            "m2": m2,
-            "l1": l1,
-            "l2": l2,
-            "g": g,
-            "wall_stiffness": wall_stiffness,
-            "wall_damping": wall_damping,
-            "wall_position": wall_position,
-            "friction": friction,
-            "friction_scale": friction_scale,
-            "disturbance": disturbance,
-            "disturbance_scale": disturbance_scale,
-            "force_noise_std": force_noise_std,
-        }
+        self._plant_defaults = check_plant_keywords(plant, "TwoLinkWallEnv.__init__")
         self.plant = build_plant(self._plant_defaults)
         self._default_task = resolve_task(case, task)
         self.task: Task = self._default_task

@@ -10,27 +10,20 @@ from gymnasium import error, spaces
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
-from numba import njit, prange
+from numba import get_num_threads, njit, prange
 
 from envs.config import (
     N_PLANT_PARAMS,
     P_BE,
-    P_DISTURBANCE,
-    P_FRICTION,
-    P_G,
     P_KE,
-    P_L1,
-    P_L2,
-    P_M1,
     P_M2,
     P_NOISE,
-    P_XE,
-    ArmParams,
+    PLANT_KEYS,
     PlantParams,
     RandomizationConfig,
     RewardWeights,
-    WallParams,
     check_mapping,
+    check_plant_keywords,
     check_positive,
     check_positive_int,
     check_real_array,
@@ -67,14 +60,15 @@ from envs.two_link_wall import (
     DEFAULT_Q0,
     DEFAULT_TORQUE_LIMIT,
     NOISE_CHUNK,
-    PLANT_KEYS,
     RESET_KEYS,
     build_plant,
     check_initial_outputs,
     check_substeps,
+    document_plant_keywords,
     episode_task,
     resolve_substeps,
     resolve_task,
+    with_plant_keywords,
 )
 
 DEFAULT_MAX_EPISODE_STEPS = 10_000
@@ -171,56 +165,75 @@ def next_noise(arm: ArmBatch, i: int) -> tuple[float, float]:
     return arm.noise[i, k, 0], arm.noise[i, k, 1]
 
 
-# Not inlined into the prange loops: numba (0.68) loses in-place writes through a NamedTuple's
-# array fields (``arm.step_index[i] += 1``) when they are written in a parfor body itself.
 @njit(cache=True, error_model="numpy")
-def _step_row(
-    i: int,
+def _step_rows(
+    start: int,
+    stop: int,
     model: VectorModel,
     arm: ArmBatch,
     out: StepOutputs,
     actions: np.ndarray,
     active: np.ndarray,
 ) -> None:
-    """``TwoLinkWallEnv.step`` (and its ``TimeLimit``) for row ``i`` of the batch."""
-    if not active[i]:  # autoresetting this step: the reset writes the row
-        out.rewards[i] = 0.0
-        out.terminated[i] = False
-        out.truncated[i] = False
-        out.status[i] = STATUS_OK
-        return
-    noise_x, noise_y = next_noise(arm, i)
-    t = arm.step_index[i] * model.dt
-    code = step_arm(
-        arm_row(arm, i, model.no_task), t, actions[i, 0], actions[i, 1], model.dt,
-        model.torque_limit, noise_x, noise_y,
-    )  # fmt: skip
-    out.status[i] = code
-    if code == STATUS_OK:
-        arm.step_index[i] += 1
-    # TimeLimit counts every step, the terminating one included, and may truncate with it.
-    out.elapsed[i] += 1
-    out.rewards[i] = arm.aux[i, A_REWARD]
-    out.terminated[i] = code != STATUS_OK
-    out.truncated[i] = model.max_steps > 0 and out.elapsed[i] >= model.max_steps
+    """``TwoLinkWallEnv.step`` (and its ``TimeLimit``) for rows ``start`` to ``stop`` − 1."""
+    # Every field is read out of its bundle once per call, not once per row: each read of an
+    # array from a tuple takes a reference (an atomic count), which per row cost ~35 % of a step.
+    state, plant, task, has_task = arm.state, arm.plant, arm.task, arm.has_task
+    weights, ref, obs, aux = arm.weights, arm.ref, arm.obs, arm.aux
+    step_index, substeps, max_speed = arm.step_index, arm.substeps, arm.max_speed
+    noise, noise_index = arm.noise, arm.noise_index
+    elapsed, rewards, status = out.elapsed, out.rewards, out.status
+    terminated, truncated = out.terminated, out.truncated
+    dt, max_steps = model.dt, model.max_steps
+    for i in range(start, stop):
+        if not active[i]:  # autoresetting this step: the reset writes the row
+            rewards[i] = 0.0
+            terminated[i] = False
+            truncated[i] = False
+            status[i] = STATUS_OK
+            continue
+        noise_x = 0.0
+        noise_y = 0.0
+        if plant[i, P_NOISE] != 0.0:
+            k = noise_index[i]
+            noise_x = noise[i, k, 0]
+            noise_y = noise[i, k, 1]
+            noise_index[i] = k + 1
+        # An empty task row tells step_arm that Python already wrote the reference.
+        row = ArmData(
+            state[i], plant[i], task[i] if has_task[i] else model.no_task, weights[i], ref[i],
+            obs[i], aux[i], substeps[i], max_speed[i],
+        )  # fmt: skip
+        code = step_arm(
+            row, step_index[i] * dt, actions[i, 0], actions[i, 1], dt, model.torque_limit,
+            noise_x, noise_y,
+        )  # fmt: skip
+        status[i] = code
+        if code == STATUS_OK:
+            step_index[i] += 1
+        # TimeLimit counts every step, the terminating one included, and may truncate with it.
+        elapsed[i] += 1
+        rewards[i] = aux[i, A_REWARD]
+        terminated[i] = code != STATUS_OK
+        truncated[i] = max_steps > 0 and elapsed[i] >= max_steps
 
 
+# One block of rows per thread (prange's own static split of the rows), each block one call of
+# ``_step_rows``: a parfor body that writes through a NamedTuple's arrays itself loses the writes
+# (numba 0.68), and a call per row would take the bundles' references once per row.
 @njit(parallel=True, cache=True, error_model="numpy")
 def _step_parallel(
-    model: VectorModel, arm: ArmBatch, out: StepOutputs, actions: np.ndarray, active: np.ndarray
+    blocks: int,
+    model: VectorModel,
+    arm: ArmBatch,
+    out: StepOutputs,
+    actions: np.ndarray,
+    active: np.ndarray,
 ) -> None:
-    """``_step_row`` for every row, rows spread over the cores."""
-    for i in prange(arm.state.shape[0]):
-        _step_row(i, model, arm, out, actions, active)
-
-
-@njit(cache=True, error_model="numpy")
-def _step_serial(
-    model: VectorModel, arm: ArmBatch, out: StepOutputs, actions: np.ndarray, active: np.ndarray
-) -> None:
-    """``_step_row`` for every row on the calling thread (small batches: no pool wake-up)."""
-    for i in range(arm.state.shape[0]):
-        _step_row(i, model, arm, out, actions, active)
+    """``_step_rows`` for every row, in ``blocks`` blocks spread over the threads."""
+    n = arm.state.shape[0]
+    for b in prange(blocks):
+        _step_rows(b * n // blocks, (b + 1) * n // blocks, model, arm, out, actions, active)
 
 
 @njit(cache=True, error_model="numpy")
@@ -319,19 +332,7 @@ def _check_seed(seed: Any) -> None:
         raise error.Error(f"Seed must be a python integer, actual type: {type(seed)}")
 
 
-def _plant_from_row(p: np.ndarray) -> PlantParams:
-    """A ``PlantParams`` equivalent to a parameter row (switches on where scales are > 0)."""
-    return PlantParams(
-        arm=ArmParams(p[P_M1], p[P_M2], p[P_L1], p[P_L2], p[P_G]),
-        wall=WallParams(p[P_KE], p[P_BE], p[P_XE]),
-        friction=bool(p[P_FRICTION] > 0.0),
-        friction_scale=float(p[P_FRICTION]),
-        disturbance=bool(p[P_DISTURBANCE] > 0.0),
-        disturbance_scale=float(p[P_DISTURBANCE]),
-        force_noise_std=float(p[P_NOISE]),
-    )
-
-
+@document_plant_keywords
 class TwoLinkWallVectorEnv(VectorEnv):
     """
     ## Description
@@ -400,15 +401,17 @@ class TwoLinkWallVectorEnv(VectorEnv):
     - ``num_envs``: number of sub-envs.
     - Every keyword of ``TwoLinkWallEnv``, each either one value shared by all sub-envs or a
       sequence of ``num_envs`` values, one per sub-env (kept across autoresets, so this is how a
-      sweep persists): ``case``, ``task``, every plant keyword (``m1``, ``m2``, ``l1``, ``l2``,
-      ``g``, ``wall_stiffness``, ``wall_damping``, ``wall_position``, ``friction``,
-      ``friction_scale``, ``disturbance``, ``disturbance_scale``, ``force_noise_std``),
-      ``max_joint_speed``, ``randomization``, ``reward_weights``, and ``q0``/``dq0`` (shape (2,)
-      shared or (num_envs, 2)). ``torque_limit``, ``substeps`` and ``dt`` are shared (they fix the
-      action space and the clock); with ``substeps="auto"`` (the default) each sub-env's episode
-      gets the substeps its own wall needs, as the single env picks them (``substeps``
-      property). A sub-env left out of every reset so far (``reset_mask``) cannot be stepped:
-      ``step`` raises ``ResetNeeded`` naming it.
+      sweep persists): ``case``, ``task``, ``max_joint_speed``, ``randomization``,
+      ``reward_weights``, ``q0``/``dq0`` (shape (2,) shared or (num_envs, 2)) and every plant
+      keyword (``envs.config.PLANT_PARAMETERS``):
+
+      <plant keywords>
+
+      ``torque_limit``, ``substeps`` and ``dt`` are shared (they fix the action space and the
+      clock); with ``substeps="auto"`` (the default) each sub-env's episode gets the substeps its
+      own wall needs, as the single env picks them (``substeps`` property). A sub-env left out
+      of every reset so far (``reset_mask``) cannot be stepped: ``step`` raises ``ResetNeeded``
+      naming it.
     - ``max_episode_steps``: see Episode End.
     - ``render_mode``: ``"rgb_array"`` (``render()`` returns one frame per sub-env) or ``None``.
 
@@ -449,24 +452,13 @@ class TwoLinkWallVectorEnv(VectorEnv):
         "autoreset_mode": AutoresetMode.NEXT_STEP,
     }
 
+    @with_plant_keywords("Any")
     def __init__(
         self,
         num_envs: int = 1,
         case: Any = 1,
         task: Any = None,
-        wall_stiffness: Any = 2000.0,
-        wall_damping: Any = 5.0,
-        wall_position: Any = 1.0,
-        friction: Any = True,
-        friction_scale: Any = 1.0,
-        disturbance: Any = True,
-        disturbance_scale: Any = 1.0,
-        m1: Any = 2.0,
-        m2: Any = 3.0,
-        l1: Any = 1.0,
-        l2: Any = 1.0,
-        g: Any = 9.8,
-        force_noise_std: Any = 0.0,
+        *,
         torque_limit: float = DEFAULT_TORQUE_LIMIT,
         substeps: int | str | None = "auto",
         dt: float = 0.001,
@@ -477,6 +469,7 @@ class TwoLinkWallVectorEnv(VectorEnv):
         max_joint_speed: Any = 100.0,
         max_episode_steps: int | None = DEFAULT_MAX_EPISODE_STEPS,
         render_mode: str | None = None,
+        **plant: Any,
     ) -> None:
         n = self.num_envs = check_positive_int("num_envs", num_envs)
         self.torque_limit = check_positive("torque_limit", torque_limit)
@@ -502,21 +495,7 @@ class TwoLinkWallVectorEnv(VectorEnv):
         self.render_mode = render_mode
 
         # ---- per-env defaults (what a reset without options uses, autoresets included)
-        plant_kwargs = {
-            "m1": m1,
-            "m2": m2,
-            "l1": l1,
-            "l2": l2,
-            "g": g,
-            "wall_stiffness": wall_stiffness,
-            "wall_damping": wall_damping,
-            "wall_position": wall_position,
-            "friction": friction,
-            "friction_scale": friction_scale,
-            "disturbance": disturbance,
-            "disturbance_scale": disturbance_scale,
-            "force_noise_std": force_noise_std,
-        }
+        plant_kwargs = check_plant_keywords(plant, "TwoLinkWallVectorEnv.__init__")
         per_env = {k: _per_env(k, v, n) for k, v in plant_kwargs.items()}
         self._plant_values = {k: per_env[k] or [v] * n for k, v in plant_kwargs.items()}
         self._default_plant = np.empty((n, N_PLANT_PARAMS))
@@ -613,11 +592,10 @@ class TwoLinkWallVectorEnv(VectorEnv):
         self._outputs = StepOutputs(
             self._elapsed, self._rewards, self._terminated, self._truncated, self._status
         )
-        kernel = _step_parallel if n >= PARALLEL_MIN_ENVS else _step_serial
-        # The kernel's entry for these bundles' types: no per-step type dispatch (jit_cache).
-        self._step_kernel = entry_point(
-            kernel, self._model, self._arm, self._outputs, np.zeros((n, 2)), self._active
-        )
+        # The kernels' entries for these bundles' types: no per-step type dispatch (jit_cache).
+        bundles = (self._model, self._arm, self._outputs, np.zeros((n, 2)), self._active)
+        self._step_rows = entry_point(_step_rows, 0, n, *bundles)
+        self._step_parallel = entry_point(_step_parallel, 1, *bundles)
         self._rngs: list[np.random.Generator | None] = [None] * n
         self._seeds: list[int | None] = [None] * n
         self._needs_reset = True
@@ -712,10 +690,12 @@ class TwoLinkWallVectorEnv(VectorEnv):
                 if active[i]:
                     # t + dt, rounded as the single env rounds it
                     self._write_reference(i, float(self._step_index[i] * self.dt) + self.dt)
-        # The entry point takes exactly the types it was made for: C-ordered actions.
-        self._step_kernel(
-            self._model, self._arm, self._outputs, np.ascontiguousarray(actions), active
-        )
+        # The entry points take exactly the types they were made for: C-ordered actions.
+        bundles = (self._model, self._arm, self._outputs, np.ascontiguousarray(actions), active)
+        if n >= PARALLEL_MIN_ENVS:
+            self._step_parallel(min(n, get_num_threads()), *bundles)
+        else:
+            self._step_rows(0, n, *bundles)
         if any_resetting:
             self._reset_rows(np.flatnonzero(resetting), {}, {})
         np.logical_or(self._terminated, self._truncated, out=self._autoreset)
@@ -739,7 +719,7 @@ class TwoLinkWallVectorEnv(VectorEnv):
 
             self._renderer = ArmRenderer(self.render_mode, self.metadata["render_fps"])
         return tuple(
-            self._renderer.draw(self._obs[i], _plant_from_row(self._plant[i]))
+            self._renderer.draw(self._obs[i], PlantParams.from_array(self._plant[i]))
             for i in range(self.num_envs)
         )
 
@@ -796,7 +776,7 @@ class TwoLinkWallVectorEnv(VectorEnv):
 
     def plants(self) -> list[PlantParams]:
         """The true plant of each sub-env's current episode."""
-        return [_plant_from_row(p) for p in self._plant]
+        return [PlantParams.from_array(p) for p in self._plant]
 
     @property
     def tasks(self) -> tuple[Task, ...]:
