@@ -118,7 +118,8 @@ class PlantParameter:
 
     @property
     def in_row(self) -> bool:
-        """Whether it has a slot in the kernels' row (switches only gate another's slot)."""
+        """Whether it has a slot in the kernels' row: a bool parameter is a switch, which has
+        none of its own but zeroes the slot of the parameters that name it as their ``switch``."""
         return self.check is not check_bool
 
 

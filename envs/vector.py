@@ -89,9 +89,11 @@ assert NOISE_CHUNK % _NOISE_BLOCK == 0
 class ArmBatch(NamedTuple):
     """The per-row plant data of a ``TwoLinkWallVectorEnv`` (views, for kernels built on it).
 
-    What a composing env (``policies.residual_vector_env``) hands its own numba kernels so they
-    can call ``envs.simulation.step_arm`` per row exactly as ``_step_row`` does. Valid until the
-    next ``reset`` (the noise buffer is allocated when a first noisy row appears).
+    The vector env's *data* (with ``VectorModel`` its constants and ``StepOutputs`` a step's
+    results), and what a composing env (``policies.residual_vector_env``) hands its own numba
+    kernels so they can call ``envs.simulation.step_arm`` on ``arm_row(batch, i, no_task)`` as
+    ``_step_rows`` does. Valid until the next ``reset`` (the noise buffer is allocated when a
+    first noisy row appears; ``TwoLinkWallVectorEnv.arm_batch`` gives the current one).
     """
 
     state: np.ndarray  # (n, 4) q1, q2, q̇1, q̇2
@@ -146,7 +148,11 @@ class StepOutputs(NamedTuple):
 # ---------------------------------------------------------------------- kernels
 @njit(cache=True, error_model="numpy", inline="always")
 def arm_row(arm: ArmBatch, i: int, no_task: np.ndarray) -> ArmData:
-    """Row ``i`` of the batch as ``step_arm``'s data (views)."""
+    """Row ``i`` of the batch as ``step_arm``'s data (views), for kernels built on the batch.
+
+    ``_step_rows`` builds the same rows from fields it reads once per call (a loop over rows
+    calling this pays one reference count per field and row).
+    """
     # An empty task row tells step_arm that Python already wrote the reference.
     task = arm.task[i] if arm.has_task[i] else no_task
     return ArmData(
