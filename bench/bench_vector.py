@@ -34,7 +34,6 @@ import math
 import os
 import time
 from collections.abc import Callable
-from typing import Any
 
 import gymnasium as gym
 import numba
@@ -186,41 +185,21 @@ def numpy_rk4_step(state: np.ndarray, t: float, tau: np.ndarray, p: np.ndarray, 
     state[:, 3] = dq2 + s * (a2 + 2.0 * b2 + 2.0 * c2 + e2)
 
 
-def step_kernel_call(env, actions: np.ndarray) -> tuple[Callable[..., None], tuple]:
-    """The step kernel and the arguments ``env.step(actions)`` passes it, captured from one real
-    step (so this bench does not restate the kernel's signature; it follows ``envs.vector``)."""
-    import envs.vector as vector
-
-    captured: dict[str, Any] = {}
-    originals = vector._step_parallel, vector._step_serial
-
-    def spy(kernel):
-        def call(*args):
-            captured["kernel"], captured["args"] = kernel, args
-            kernel(*args)
-
-        return call
-
-    vector._step_parallel, vector._step_serial = (spy(k) for k in originals)
-    try:
-        env.step(actions)
-    finally:
-        vector._step_parallel, vector._step_serial = originals
-    return captured["kernel"], captured["args"]
-
-
 def numpy_experiment(sizes: tuple[int, ...], window: int) -> list[tuple[int, float, float]]:
+    from envs.vector import _step_parallel
+
     rows = []
     for n in sizes:
         env = gym.make_vec("TwoLinkWall-v0", num_envs=n).unwrapped
         env.reset(seed=0)
         actions = np.tile(HOLD, (n, 1))
-        # The kernel on the env's persistent buffers, exactly as env.step calls it.
-        kernel, args = step_kernel_call(env, actions)
-        kernel(*args)
+        # The kernel's persistent bundles, as env.step passes them (but no time limit).
+        model = env._model._replace(max_steps=0)
+        args = (numba.get_num_threads(), model, env._arm, env._outputs, actions, env._active)
+        _step_parallel(*args)
         start = time.perf_counter()
         for _ in range(window):
-            kernel(*args)
+            _step_parallel(*args)
         kernel_seconds = (time.perf_counter() - start) / window
         state = env._states.copy()
         plant = env._plant

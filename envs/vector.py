@@ -10,32 +10,26 @@ from gymnasium import error, spaces
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
-from numba import njit, prange
+from numba import get_num_threads, njit, prange
 
 from envs.config import (
     N_PLANT_PARAMS,
     P_BE,
-    P_DISTURBANCE,
-    P_FRICTION,
-    P_G,
     P_KE,
-    P_L1,
-    P_L2,
-    P_M1,
     P_M2,
     P_NOISE,
-    P_XE,
-    ArmParams,
+    PLANT_KEYS,
     PlantParams,
     RandomizationConfig,
     RewardWeights,
-    WallParams,
     check_mapping,
+    check_plant_keywords,
     check_positive,
     check_positive_int,
     check_real_array,
     check_vector,
 )
+from envs.jit_cache import entry_point
 from envs.observation import OBS_DIM
 from envs.plant import auto_substeps
 from envs.simulation import (
@@ -56,6 +50,7 @@ from envs.simulation import (
     N_INFO_AUX,
     STATUS_OK,
     TERMINATION_REASONS,
+    ArmData,
     measure,
     reward,
     step_arm,
@@ -65,14 +60,15 @@ from envs.two_link_wall import (
     DEFAULT_Q0,
     DEFAULT_TORQUE_LIMIT,
     NOISE_CHUNK,
-    PLANT_KEYS,
     RESET_KEYS,
     build_plant,
     check_initial_outputs,
     check_substeps,
+    document_plant_keywords,
     episode_task,
     resolve_substeps,
     resolve_task,
+    with_plant_keywords,
 )
 
 DEFAULT_MAX_EPISODE_STEPS = 10_000
@@ -93,9 +89,11 @@ assert NOISE_CHUNK % _NOISE_BLOCK == 0
 class ArmBatch(NamedTuple):
     """The per-row plant data of a ``TwoLinkWallVectorEnv`` (views, for kernels built on it).
 
-    What a composing env (``policies.residual_vector_env``) hands its own numba kernels so they
-    can call ``envs.simulation.step_arm`` per row exactly as ``_step_row`` does. Valid until the
-    next ``reset`` (the noise buffer is allocated when a first noisy row appears).
+    The vector env's *data* (with ``VectorModel`` its constants and ``StepOutputs`` a step's
+    results), and what a composing env (``policies.residual_vector_env``) hands its own numba
+    kernels so they can call ``envs.simulation.step_arm`` on ``arm_row(batch, i, no_task)`` as
+    ``_step_rows`` does. Valid until the next ``reset`` (the noise buffer is allocated when a
+    first noisy row appears; ``TwoLinkWallVectorEnv.arm_batch`` gives the current one).
     """
 
     state: np.ndarray  # (n, 4) q1, q2, q̇1, q̇2
@@ -128,156 +126,78 @@ _INFO_KEYS = (
 )
 
 
+class VectorModel(NamedTuple):
+    """The constants of a vector step, shared by every row (Pinocchio's *model*)."""
+
+    dt: float  # control period (s)
+    torque_limit: float  # N·m
+    max_steps: int  # TimeLimit's max_episode_steps; 0: no limit
+    no_task: np.ndarray  # (0,): tells step_arm that Python wrote the row's reference
+
+
+class StepOutputs(NamedTuple):
+    """Per-row results of a vector step, and the TimeLimit counter they are derived with."""
+
+    elapsed: np.ndarray  # (n,) int64: steps since reset, terminating steps included
+    rewards: np.ndarray  # (n,)
+    terminated: np.ndarray  # (n,) bool
+    truncated: np.ndarray  # (n,) bool
+    status: np.ndarray  # (n,) int64: envs.simulation STATUS_* of the step
+
+
 # ---------------------------------------------------------------------- kernels
 @njit(cache=True, error_model="numpy", inline="always")
-def _step_row(
-    i: int,
-    actions: np.ndarray,
-    active: np.ndarray,
-    torque_limit: float,
-    dt: float,
-    substeps: np.ndarray,
-    max_steps: int,
-    states: np.ndarray,
-    step_index: np.ndarray,
-    elapsed: np.ndarray,
-    plant: np.ndarray,
-    max_speed: np.ndarray,
-    task: np.ndarray,
-    has_task: np.ndarray,
-    no_task: np.ndarray,
-    noise: np.ndarray,
-    noise_index: np.ndarray,
-    weights: np.ndarray,
-    ref: np.ndarray,
-    obs: np.ndarray,
-    aux: np.ndarray,
-    rewards: np.ndarray,
-    terminated: np.ndarray,
-    truncated: np.ndarray,
-    status: np.ndarray,
-) -> None:
-    """``TwoLinkWallEnv.step`` (and its ``TimeLimit``) for row ``i`` of the batch."""
-    if not active[i]:  # autoresetting this step: the reset writes the row
-        rewards[i] = 0.0
-        terminated[i] = False
-        truncated[i] = False
-        status[i] = STATUS_OK
-        return
-    noise_x = 0.0
-    noise_y = 0.0
-    if plant[i, P_NOISE] != 0.0:
-        k = noise_index[i]
-        noise_x = noise[i, k, 0]
-        noise_y = noise[i, k, 1]
-        noise_index[i] = k + 1
-    # An empty task vector tells step_arm that Python already wrote the reference.
-    task_p = task[i] if has_task[i] else no_task
-    code = step_arm(
-        states[i], step_index[i] * dt, actions[i, 0], actions[i, 1], torque_limit, plant[i], dt,
-        substeps[i], max_speed[i], task_p, noise_x, noise_y, weights[i], ref[i], obs[i], aux[i],
+def arm_row(arm: ArmBatch, i: int, no_task: np.ndarray) -> ArmData:
+    """Row ``i`` of the batch as ``step_arm``'s data (views), for kernels built on the batch.
+
+    ``_step_rows`` builds the same rows from fields it reads once per call (a loop over rows
+    calling this pays one reference count per field and row).
+    """
+    # An empty task row tells step_arm that Python already wrote the reference.
+    task = arm.task[i] if arm.has_task[i] else no_task
+    return ArmData(
+        arm.state[i], arm.plant[i], task, arm.weights[i], arm.ref[i], arm.obs[i], arm.aux[i],
+        arm.substeps[i], arm.max_speed[i],
     )  # fmt: skip
-    status[i] = code
-    if code == STATUS_OK:
-        step_index[i] += 1
-    # TimeLimit counts every step, the terminating one included, and may truncate with it.
-    elapsed[i] += 1
-    rewards[i] = aux[i, A_REWARD]
-    terminated[i] = code != STATUS_OK
-    truncated[i] = max_steps > 0 and elapsed[i] >= max_steps
 
 
-@njit(parallel=True, cache=True, error_model="numpy")
-def _step_parallel(
-    actions: np.ndarray,
-    active: np.ndarray,
-    torque_limit: float,
-    dt: float,
-    substeps: np.ndarray,
-    max_steps: int,
-    states: np.ndarray,
-    step_index: np.ndarray,
-    elapsed: np.ndarray,
-    plant: np.ndarray,
-    max_speed: np.ndarray,
-    task: np.ndarray,
-    has_task: np.ndarray,
-    no_task: np.ndarray,
-    noise: np.ndarray,
-    noise_index: np.ndarray,
-    weights: np.ndarray,
-    ref: np.ndarray,
-    obs: np.ndarray,
-    aux: np.ndarray,
-    rewards: np.ndarray,
-    terminated: np.ndarray,
-    truncated: np.ndarray,
-    status: np.ndarray,
-) -> None:
-    """``_step_row`` for every row, rows spread over the cores."""
-    for i in prange(states.shape[0]):
-        _step_row(
-            i, actions, active, torque_limit, dt, substeps, max_steps, states, step_index,
-            elapsed, plant, max_speed, task, has_task, no_task, noise, noise_index, weights, ref,
-            obs, aux, rewards, terminated, truncated, status,
-        )  # fmt: skip
+@njit(cache=True, error_model="numpy", inline="always")
+def next_noise(arm: ArmBatch, i: int) -> tuple[float, float]:
+    """Row ``i``'s next force-sensor noise (x, y) from its block; (0, 0) for a perfect sensor."""
+    if arm.plant[i, P_NOISE] == 0.0:
+        return 0.0, 0.0
+    k = arm.noise_index[i]
+    arm.noise_index[i] = k + 1
+    return arm.noise[i, k, 0], arm.noise[i, k, 1]
 
 
 @njit(cache=True, error_model="numpy")
-def _step_serial(
+def _step_rows(
+    start: int,
+    stop: int,
+    model: VectorModel,
+    arm: ArmBatch,
+    out: StepOutputs,
     actions: np.ndarray,
     active: np.ndarray,
-    torque_limit: float,
-    dt: float,
-    substeps: np.ndarray,
-    max_steps: int,
-    states: np.ndarray,
-    step_index: np.ndarray,
-    elapsed: np.ndarray,
-    plant: np.ndarray,
-    max_speed: np.ndarray,
-    task: np.ndarray,
-    has_task: np.ndarray,
-    no_task: np.ndarray,
-    noise: np.ndarray,
-    noise_index: np.ndarray,
-    weights: np.ndarray,
-    ref: np.ndarray,
-    obs: np.ndarray,
-    aux: np.ndarray,
-    rewards: np.ndarray,
-    terminated: np.ndarray,
-    truncated: np.ndarray,
-    status: np.ndarray,
 ) -> None:
-    """``_step_row`` for every row on the calling thread (small batches: no pool wake-up)."""
-    for i in range(states.shape[0]):
-        _step_row(
-            i, actions, active, torque_limit, dt, substeps, max_steps, states, step_index,
-            elapsed, plant, max_speed, task, has_task, no_task, noise, noise_index, weights, ref,
-            obs, aux, rewards, terminated, truncated, status,
-        )  # fmt: skip
-
-
-@njit(cache=True, error_model="numpy")
-def _reset_kernel(
-    rows: np.ndarray,
-    states: np.ndarray,
-    plant: np.ndarray,
-    task: np.ndarray,
-    has_task: np.ndarray,
-    noise: np.ndarray,
-    noise_index: np.ndarray,
-    weights: np.ndarray,
-    ref: np.ndarray,
-    obs: np.ndarray,
-    aux: np.ndarray,
-) -> None:
-    """The observation, ground truth and reward at t = 0 of the freshly reset ``rows``."""
-    for r in range(rows.shape[0]):
-        i = rows[r]
-        if has_task[i]:
-            write_sinusoidal_reference(task[i], 0.0, ref[i], 0)
+    """``TwoLinkWallEnv.step`` (and its ``TimeLimit``) for rows ``start`` to ``stop`` − 1."""
+    # Every field is read out of its bundle once per call, not once per row: each read of an
+    # array from a tuple takes a reference (an atomic count), which per row cost ~35 % of a step.
+    state, plant, task, has_task = arm.state, arm.plant, arm.task, arm.has_task
+    weights, ref, obs, aux = arm.weights, arm.ref, arm.obs, arm.aux
+    step_index, substeps, max_speed = arm.step_index, arm.substeps, arm.max_speed
+    noise, noise_index = arm.noise, arm.noise_index
+    elapsed, rewards, status = out.elapsed, out.rewards, out.status
+    terminated, truncated = out.terminated, out.truncated
+    dt, max_steps = model.dt, model.max_steps
+    for i in range(start, stop):
+        if not active[i]:  # autoresetting this step: the reset writes the row
+            rewards[i] = 0.0
+            terminated[i] = False
+            truncated[i] = False
+            status[i] = STATUS_OK
+            continue
         noise_x = 0.0
         noise_y = 0.0
         if plant[i, P_NOISE] != 0.0:
@@ -285,11 +205,58 @@ def _reset_kernel(
             noise_x = noise[i, k, 0]
             noise_y = noise[i, k, 1]
             noise_index[i] = k + 1
-        measure(states[i], 0.0, plant[i], noise_x, noise_y, ref[i], obs[i], aux[i])
-        aux[i, A_TAU1] = 0.0
-        aux[i, A_TAU2] = 0.0
-        aux[i, A_SATURATED] = 0.0
-        reward(obs[i], aux[i], weights[i])
+        # An empty task row tells step_arm that Python already wrote the reference.
+        row = ArmData(
+            state[i], plant[i], task[i] if has_task[i] else model.no_task, weights[i], ref[i],
+            obs[i], aux[i], substeps[i], max_speed[i],
+        )  # fmt: skip
+        code = step_arm(
+            row, step_index[i] * dt, actions[i, 0], actions[i, 1], dt, model.torque_limit,
+            noise_x, noise_y,
+        )  # fmt: skip
+        status[i] = code
+        if code == STATUS_OK:
+            step_index[i] += 1
+        # TimeLimit counts every step, the terminating one included, and may truncate with it.
+        elapsed[i] += 1
+        rewards[i] = aux[i, A_REWARD]
+        terminated[i] = code != STATUS_OK
+        truncated[i] = max_steps > 0 and elapsed[i] >= max_steps
+
+
+# One block of rows per thread (prange's own static split of the rows), each block one call of
+# ``_step_rows``: a parfor body that writes through a NamedTuple's arrays itself loses the writes
+# (numba 0.68), and a call per row would take the bundles' references once per row.
+@njit(parallel=True, cache=True, error_model="numpy")
+def _step_parallel(
+    blocks: int,
+    model: VectorModel,
+    arm: ArmBatch,
+    out: StepOutputs,
+    actions: np.ndarray,
+    active: np.ndarray,
+) -> None:
+    """``_step_rows`` for every row, in ``blocks`` blocks spread over the threads."""
+    n = arm.state.shape[0]
+    for b in prange(blocks):
+        _step_rows(b * n // blocks, (b + 1) * n // blocks, model, arm, out, actions, active)
+
+
+@njit(cache=True, error_model="numpy")
+def _reset_kernel(rows: np.ndarray, arm: ArmBatch) -> None:
+    """The observation, ground truth and reward at t = 0 of the freshly reset ``rows``."""
+    for r in range(rows.shape[0]):
+        i = rows[r]
+        if arm.has_task[i]:
+            write_sinusoidal_reference(arm.task[i], 0.0, arm.ref[i], 0)
+        noise_x, noise_y = next_noise(arm, i)
+        measure(
+            arm.state[i], 0.0, arm.plant[i], noise_x, noise_y, arm.ref[i], arm.obs[i], arm.aux[i]
+        )
+        arm.aux[i, A_TAU1] = 0.0
+        arm.aux[i, A_TAU2] = 0.0
+        arm.aux[i, A_SATURATED] = 0.0
+        reward(arm.obs[i], arm.aux[i], arm.weights[i])
 
 
 # ---------------------------------------------------------------------- numba cache guard
@@ -371,19 +338,7 @@ def _check_seed(seed: Any) -> None:
         raise error.Error(f"Seed must be a python integer, actual type: {type(seed)}")
 
 
-def _plant_from_row(p: np.ndarray) -> PlantParams:
-    """A ``PlantParams`` equivalent to a parameter row (switches on where scales are > 0)."""
-    return PlantParams(
-        arm=ArmParams(p[P_M1], p[P_M2], p[P_L1], p[P_L2], p[P_G]),
-        wall=WallParams(p[P_KE], p[P_BE], p[P_XE]),
-        friction=bool(p[P_FRICTION] > 0.0),
-        friction_scale=float(p[P_FRICTION]),
-        disturbance=bool(p[P_DISTURBANCE] > 0.0),
-        disturbance_scale=float(p[P_DISTURBANCE]),
-        force_noise_std=float(p[P_NOISE]),
-    )
-
-
+@document_plant_keywords
 class TwoLinkWallVectorEnv(VectorEnv):
     """
     ## Description
@@ -452,15 +407,17 @@ class TwoLinkWallVectorEnv(VectorEnv):
     - ``num_envs``: number of sub-envs.
     - Every keyword of ``TwoLinkWallEnv``, each either one value shared by all sub-envs or a
       sequence of ``num_envs`` values, one per sub-env (kept across autoresets, so this is how a
-      sweep persists): ``case``, ``task``, every plant keyword (``m1``, ``m2``, ``l1``, ``l2``,
-      ``g``, ``wall_stiffness``, ``wall_damping``, ``wall_position``, ``friction``,
-      ``friction_scale``, ``disturbance``, ``disturbance_scale``, ``force_noise_std``),
-      ``max_joint_speed``, ``randomization``, ``reward_weights``, and ``q0``/``dq0`` (shape (2,)
-      shared or (num_envs, 2)). ``torque_limit``, ``substeps`` and ``dt`` are shared (they fix the
-      action space and the clock); with ``substeps="auto"`` (the default) each sub-env's episode
-      gets the substeps its own wall needs, as the single env picks them (``substeps``
-      property). A sub-env left out of every reset so far (``reset_mask``) cannot be stepped:
-      ``step`` raises ``ResetNeeded`` naming it.
+      sweep persists): ``case``, ``task``, ``max_joint_speed``, ``randomization``,
+      ``reward_weights``, ``q0``/``dq0`` (shape (2,) shared or (num_envs, 2)) and every plant
+      keyword (``envs.config.PLANT_PARAMETERS``):
+
+      <plant keywords>
+
+      ``torque_limit``, ``substeps`` and ``dt`` are shared (they fix the action space and the
+      clock); with ``substeps="auto"`` (the default) each sub-env's episode gets the substeps its
+      own wall needs, as the single env picks them (``substeps`` property). A sub-env left out
+      of every reset so far (``reset_mask``) cannot be stepped: ``step`` raises ``ResetNeeded``
+      naming it.
     - ``max_episode_steps``: see Episode End.
     - ``render_mode``: ``"rgb_array"`` (``render()`` returns one frame per sub-env) or ``None``.
 
@@ -501,24 +458,13 @@ class TwoLinkWallVectorEnv(VectorEnv):
         "autoreset_mode": AutoresetMode.NEXT_STEP,
     }
 
+    @with_plant_keywords("Any")
     def __init__(
         self,
         num_envs: int = 1,
         case: Any = 1,
         task: Any = None,
-        wall_stiffness: Any = 2000.0,
-        wall_damping: Any = 5.0,
-        wall_position: Any = 1.0,
-        friction: Any = True,
-        friction_scale: Any = 1.0,
-        disturbance: Any = True,
-        disturbance_scale: Any = 1.0,
-        m1: Any = 2.0,
-        m2: Any = 3.0,
-        l1: Any = 1.0,
-        l2: Any = 1.0,
-        g: Any = 9.8,
-        force_noise_std: Any = 0.0,
+        *,
         torque_limit: float = DEFAULT_TORQUE_LIMIT,
         substeps: int | str | None = "auto",
         dt: float = 0.001,
@@ -529,6 +475,7 @@ class TwoLinkWallVectorEnv(VectorEnv):
         max_joint_speed: Any = 100.0,
         max_episode_steps: int | None = DEFAULT_MAX_EPISODE_STEPS,
         render_mode: str | None = None,
+        **plant: Any,
     ) -> None:
         n = self.num_envs = check_positive_int("num_envs", num_envs)
         self.torque_limit = check_positive("torque_limit", torque_limit)
@@ -554,21 +501,7 @@ class TwoLinkWallVectorEnv(VectorEnv):
         self.render_mode = render_mode
 
         # ---- per-env defaults (what a reset without options uses, autoresets included)
-        plant_kwargs = {
-            "m1": m1,
-            "m2": m2,
-            "l1": l1,
-            "l2": l2,
-            "g": g,
-            "wall_stiffness": wall_stiffness,
-            "wall_damping": wall_damping,
-            "wall_position": wall_position,
-            "friction": friction,
-            "friction_scale": friction_scale,
-            "disturbance": disturbance,
-            "disturbance_scale": disturbance_scale,
-            "force_noise_std": force_noise_std,
-        }
+        plant_kwargs = check_plant_keywords(plant, "TwoLinkWallVectorEnv.__init__")
         per_env = {k: _per_env(k, v, n) for k, v in plant_kwargs.items()}
         self._plant_values = {k: per_env[k] or [v] * n for k, v in plant_kwargs.items()}
         self._default_plant = np.empty((n, N_PLANT_PARAMS))
@@ -658,6 +591,17 @@ class TwoLinkWallVectorEnv(VectorEnv):
         self._chunk_drawn = np.zeros(n, dtype=np.int64)  # rows drawn of the virtual 4096 chunk
         # Generators are made on first use from the stored seed: seeding 16384 of them would cost
         # ~0.1 s per reset(seed=...) although most configurations never draw.
+        self._model = VectorModel(
+            self.dt, self.torque_limit, self.max_episode_steps or 0, self._no_task
+        )
+        self._arm = self._arm_batch()
+        self._outputs = StepOutputs(
+            self._elapsed, self._rewards, self._terminated, self._truncated, self._status
+        )
+        # The kernels' entries for these bundles' types: no per-step type dispatch (jit_cache).
+        bundles = (self._model, self._arm, self._outputs, np.zeros((n, 2)), self._active)
+        self._step_rows = entry_point(_step_rows, 0, n, *bundles)
+        self._step_parallel = entry_point(_step_parallel, 1, *bundles)
         self._rngs: list[np.random.Generator | None] = [None] * n
         self._seeds: list[int | None] = [None] * n
         self._needs_reset = True
@@ -752,14 +696,12 @@ class TwoLinkWallVectorEnv(VectorEnv):
                 if active[i]:
                     # t + dt, rounded as the single env rounds it
                     self._write_reference(i, float(self._step_index[i] * self.dt) + self.dt)
-        kernel = _step_parallel if n >= PARALLEL_MIN_ENVS else _step_serial
-        kernel(
-            actions, active, self.torque_limit, self.dt, self._substeps,
-            self.max_episode_steps or 0, self._states, self._step_index, self._elapsed,
-            self._plant, self._max_speed, self._task_rows, self._has_task, self._no_task,
-            self._noise, self._noise_index, self._weights, self._ref, self._obs, self._aux,
-            self._rewards, self._terminated, self._truncated, self._status,
-        )  # fmt: skip
+        # The entry points take exactly the types they were made for: C-ordered actions.
+        bundles = (self._model, self._arm, self._outputs, np.ascontiguousarray(actions), active)
+        if n >= PARALLEL_MIN_ENVS:
+            self._step_parallel(min(n, get_num_threads()), *bundles)
+        else:
+            self._step_rows(0, n, *bundles)
         if any_resetting:
             self._reset_rows(np.flatnonzero(resetting), {}, {})
         np.logical_or(self._terminated, self._truncated, out=self._autoreset)
@@ -783,7 +725,7 @@ class TwoLinkWallVectorEnv(VectorEnv):
 
             self._renderer = ArmRenderer(self.render_mode, self.metadata["render_fps"])
         return tuple(
-            self._renderer.draw(self._obs[i], _plant_from_row(self._plant[i]))
+            self._renderer.draw(self._obs[i], PlantParams.from_array(self._plant[i]))
             for i in range(self.num_envs)
         )
 
@@ -807,11 +749,7 @@ class TwoLinkWallVectorEnv(VectorEnv):
 
     def arm_batch(self) -> ArmBatch:
         """The per-row plant arrays (views) for kernels that step the arms themselves."""
-        return ArmBatch(
-            self._states, self._step_index, self._plant, self._max_speed, self._task_rows,
-            self._has_task, self._noise, self._noise_index, self._weights, self._ref, self._obs,
-            self._aux, self._substeps,
-        )  # fmt: skip
+        return self._arm
 
     def refill_noise(self, rows: np.ndarray) -> None:
         """Draw a fresh noise block for each of ``rows`` (a bool mask) that has used its own."""
@@ -844,7 +782,7 @@ class TwoLinkWallVectorEnv(VectorEnv):
 
     def plants(self) -> list[PlantParams]:
         """The true plant of each sub-env's current episode."""
-        return [_plant_from_row(p) for p in self._plant]
+        return [PlantParams.from_array(p) for p in self._plant]
 
     @property
     def tasks(self) -> tuple[Task, ...]:
@@ -852,6 +790,13 @@ class TwoLinkWallVectorEnv(VectorEnv):
         return tuple(self._tasks)
 
     # ------------------------------------------------------------------ helpers
+    def _arm_batch(self) -> ArmBatch:
+        return ArmBatch(
+            self._states, self._step_index, self._plant, self._max_speed, self._task_rows,
+            self._has_task, self._noise, self._noise_index, self._weights, self._ref, self._obs,
+            self._aux, self._substeps,
+        )  # fmt: skip
+
     def _default_values(self, i: int) -> dict[str, Any]:
         return {k: v[i] for k, v in self._plant_values.items()}
 
@@ -945,15 +890,13 @@ class TwoLinkWallVectorEnv(VectorEnv):
             if not self._noise_allocated:
                 self._noise = np.zeros((self.num_envs, _NOISE_BLOCK, 2))
                 self._noise_allocated = True
+                self._arm = self._arm_batch()  # same types: the step's entry point still fits
                 self._noise_index[:] = _NOISE_BLOCK
             for i in noisy:
                 self._draw_block(i)
         for i in rows[~self._has_task[rows]]:
             self._write_reference(i, 0.0)
-        _reset_kernel(
-            rows, self._states, self._plant, self._task_rows, self._has_task, self._noise,
-            self._noise_index, self._weights, self._ref, self._obs, self._aux,
-        )  # fmt: skip
+        _reset_kernel(rows, self._arm)
         finite = np.isfinite(self._obs[rows]).all(axis=1) & np.isfinite(self._aux[rows, A_REWARD])
         if not finite.all():
             i = int(rows[np.flatnonzero(~finite)[0]])
