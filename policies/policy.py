@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from envs.config import check_bool, check_positive_int, check_real_array
+from envs.jit_cache import entry_point
 from envs.observation import OBS_DIM, TIME
 from policies.batch import controller_step_rows
 from policies.config import (
@@ -130,7 +131,9 @@ class ImpedancePolicy:
         if t > last and abs(t - last - self.config.dt) > 1e-6 * self.config.dt:
             self._check_period(obs[TIME : TIME + 1])  # raises, with the message
         self._last_time[0] = t
-        tau = controller_step_unpacked(obs, self._model_arrays, self._data_arrays, 0)
+        if not obs.flags.c_contiguous:
+            obs = np.ascontiguousarray(obs)
+        tau = self._step_one(obs, self._model_arrays, self._data_arrays, 0)
         return np.array(tau)
 
     def __call__(self, observation: np.ndarray) -> np.ndarray:
@@ -200,6 +203,12 @@ class ImpedancePolicy:
         self._n = n
         self.data = allocate_data(self.model, n)
         self._data_arrays = tuple(self.data)
+        # The compiled entry for one observation: skips numba's per-call typing of the two
+        # argument tuples (~0.5 µs of a ~4 µs predict). Its argument types are fixed here, so
+        # ``_predict_one`` passes a C-contiguous float64 observation and these tuples only.
+        self._step_one = entry_point(
+            controller_step_unpacked, np.zeros(OBS_DIM), self._model_arrays, self._data_arrays, 0
+        )
         self._last_time = np.full(n, np.nan)  # observed time of each row's last step
 
     def _forget(self, rows: int | slice | np.ndarray) -> None:
