@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from envs.observation import OBS_DIM
 from policies.controller import controller_step, controller_step_batch
 from policies.model import ControllerData, ControllerModel
 
@@ -42,3 +43,24 @@ def controller_step_rows(
         controller_step_parallel if obs.shape[0] >= PARALLEL_MIN_ROWS else controller_step_batch
     )
     kernel(obs, m, d, actions)
+
+
+class BatchKernels:
+    """The two batch kernels' compiled entries for one policy's argument tuples.
+
+    Calling a numba dispatcher types every argument on each call; for the policy's two tuples
+    of arrays that is a few µs, as much as a small batch's whole step. The entries are compiled
+    (or loaded) once for the argument types of ``model``/``data`` and a C-contiguous float64
+    batch; ``run`` picks serial or parallel by size exactly as ``controller_step_rows`` does.
+    """
+
+    def __init__(self, model: tuple, data: tuple) -> None:
+        from envs.jit_cache import entry_point
+
+        obs, actions = np.zeros((1, OBS_DIM)), np.zeros((1, 2))
+        self.serial = entry_point(controller_step_batch, obs, model, data, actions)
+        self.parallel = entry_point(controller_step_parallel, obs, model, data, actions)
+
+    def run(self, obs: np.ndarray, model: tuple, data: tuple, actions: np.ndarray) -> None:
+        kernel = self.parallel if obs.shape[0] >= PARALLEL_MIN_ROWS else self.serial
+        kernel(np.ascontiguousarray(obs), model, data, actions)

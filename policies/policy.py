@@ -33,11 +33,12 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 from envs.config import check_bool, check_positive_int, check_real_array
 from envs.jit_cache import entry_point
 from envs.observation import OBS_DIM, TIME
-from policies.batch import controller_step_rows
+from policies.batch import BatchKernels
 from policies.config import (
     AFTICGains,
     ContactLogicConfig,
@@ -63,6 +64,20 @@ class ControllerTrace:
     command: np.ndarray
     force_des: np.ndarray
     theta: np.ndarray
+
+
+@njit(cache=True)
+def _first_period_mismatch(t: np.ndarray, last: np.ndarray, dt: float) -> int:
+    """The first row whose clock advanced by other than ``dt`` (relative 1e-6), else −1.
+
+    A row whose time did not advance (a new episode) or whose last time is NaN (fresh) is not
+    checked. In numba: this runs at every batched ``predict``, where numpy's temporaries cost
+    ~10 µs, more than a small batch's controller step.
+    """
+    for i in range(t.shape[0]):
+        if t[i] > last[i] and abs(t[i] - last[i] - dt) > 1e-6 * dt:
+            return i
+    return -1
 
 
 class ImpedancePolicy:
@@ -118,7 +133,7 @@ class ImpedancePolicy:
         self._check_period(obs[:, TIME])
         actions = np.empty((n, 2))
         # Parallel over rows (serial below a few rows); bit-identical to the serial loop.
-        controller_step_rows(obs, self._model_arrays, self._data_arrays, actions)
+        self._batch.run(obs, self._model_arrays, self._data_arrays, actions)
         return actions, None
 
     def _predict_one(self, obs: np.ndarray, episode_start: Any) -> np.ndarray:
@@ -187,16 +202,14 @@ class ImpedancePolicy:
         integrators assume dt): flag it at the second step of an episode. A time that does not
         advance is a new episode (the kernel resets that row) and is not checked.
         """
-        running = t > self._last_time  # False where last is NaN (a fresh row)
-        if running.any():
-            gap = t[running] - self._last_time[running]
-            dt = self.config.dt
-            if np.any(np.abs(gap - dt) > 1e-6 * dt):
-                raise ValueError(
-                    f"observations are {float(gap[np.argmax(np.abs(gap - dt))]):g} s apart but "
-                    f"the controller's dt is {dt:g} s: build it with ControllerConfig(dt=...) "
-                    "equal to the env's dt"
-                )
+        dt = self.config.dt
+        bad = _first_period_mismatch(np.ascontiguousarray(t), self._last_time, dt)
+        if bad >= 0:
+            gap = float(t[bad] - self._last_time[bad])
+            raise ValueError(
+                f"observations are {gap:g} s apart but the controller's dt is {dt:g} s: build "
+                "it with ControllerConfig(dt=...) equal to the env's dt"
+            )
         self._last_time[:] = t
 
     def _allocate(self, n: int) -> None:
@@ -209,6 +222,7 @@ class ImpedancePolicy:
         self._step_one = entry_point(
             controller_step_unpacked, np.zeros(OBS_DIM), self._model_arrays, self._data_arrays, 0
         )
+        self._batch = BatchKernels(self._model_arrays, self._data_arrays)
         self._last_time = np.full(n, np.nan)  # observed time of each row's last step
 
     def _forget(self, rows: int | slice | np.ndarray) -> None:
