@@ -6,10 +6,10 @@ The equation of motion is eq. (7) of the paper,
 
     M(q) q̈ + C(q, q̇) q̇ + G(q) + τ_f(q̇) + τ_d(t) = τ − Jᵀ(q) F_e,
 
-with M, G from eq. (77) and J from eq. (78), which are consistent with point masses (NOTES 2).
+with M, G from eq. (77) and J from eq. (78), which are consistent with point masses.
 
-**Deviation from the paper.** The Coriolis matrix printed in eq. (77) is wrong (NOTES 1): it gives
-the wrong C·q̇ and Ṁ − 2C is not skew-symmetric. We use the Christoffel form derived from M,
+**Deviation from the paper.** The Coriolis matrix printed in eq. (77) is wrong (errata E1 in
+``docs/errata.md``): it gives the wrong C·q̇ and Ṁ − 2C is not skew-symmetric. We use the Christoffel form derived from M,
 
     h = m2·l1·l2·sin q2,   C = [[−h·q̇2, −h·(q̇1 + q̇2)], [h·q̇1, 0]],
 
@@ -82,7 +82,7 @@ def coriolis_matrix(
 ) -> tuple[float, float, float, float]:
     """Christoffel Coriolis/centrifugal matrix C(q, q̇), row-major (C11, C12, C21, C22).
 
-    Replaces the misprinted C of eq. (77) (NOTES 1); see the module docstring.
+    Replaces the misprinted C of eq. (77) (errata E1); see the module docstring.
     """
     h = m2 * l1 * l2 * math.sin(q2)
     return -h * dq2, -h * (dq1 + dq2), h * dq1, 0.0

@@ -9,7 +9,7 @@ reaction enters the joint dynamics as τ_e = Jᵀ F_e (eq. 8).
 
 **Deviation from the paper.** Eq. (20) is a plain spring-damper. A spring-damper pulls on the arm
 when it retracts faster than K_e(x − x_e)/B_e; a wall cannot pull, so the force is clamped at zero
-(NOTES 4). The wall is frictionless, so F_y = 0 and y is free to track y_d in contact.
+(errata E6). The wall is frictionless, so F_y = 0 and y is free to track y_d in contact.
 
 The integrator (``envs.plant``) decides *whether* the arm is in the wall for a whole RK4 segment and
 locates the crossings of x = x_e, so this kernel takes the contact mode as an argument instead of

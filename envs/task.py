@@ -11,7 +11,7 @@ Two task types share one small interface (``reference(t)``):
 - ``CallableTask``: any user path and force given as Python callables (slower: one Python call
   per step).
 
-The path enters the wall (x_d ≥ 1 m) at t ≈ 3.16 s and leaves at t ≈ 6.26 s (NOTES 14).
+The path enters the wall (x_d ≥ 1 m) at t ≈ 3.16 s and leaves at t ≈ 6.26 s (errata D3).
 """
 
 from __future__ import annotations

@@ -86,7 +86,7 @@ def test_coriolis_vector_matches_christoffel_symbols_of_m():
 
 
 def test_printed_coriolis_of_eq77_is_not_skew_symmetric():
-    """Erratum (NOTES 1): the C printed in eq. (77) breaks Property 3."""
+    """Erratum E1: the C printed in eq. (77) breaks Property 3."""
     q, dq = np.array([0.3, 1.1]), np.array([0.7, -1.3])
     h = M2 * L1 * L2 * math.sin(q[1])
     printed = np.array([[-2 * h * dq[1], h * dq[1]], [h * dq[1], 0.0]])

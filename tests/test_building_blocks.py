@@ -96,7 +96,7 @@ def _learn_constant_bias(sign: float) -> float:
 
 
 def test_corrected_weight_law_learns_and_printed_sign_diverges():
-    """Erratum (NOTES 6): Ŵ̇ = +Γφr_qᵀ drives r_q to 0; the printed minus sign makes it grow."""
+    """Erratum E3: Ŵ̇ = +Γφr_qᵀ drives r_q to 0; the printed minus sign makes it grow."""
     assert _learn_constant_bias(+1.0) < 1e-3
     assert _learn_constant_bias(-1.0) > 1e3
 
@@ -107,7 +107,7 @@ def _g(s: complex, p=PAPER) -> complex:
 
 
 def test_x_c_equals_x_f_plus_g_times_force_error():
-    """NOTES 11: X_r (30) − Z (33) = X_f + G(s)(F_d − F_e), B_e·Ẋ_f + K_e·X_f = K_e·x_e + F_d."""
+    """Errata E5: X_r (30) − Z (33) = X_f + G(s)(F_d − F_e), B_e·Ẋ_f + K_e·X_f = K_e·x_e + F_d."""
     p, xe = PAPER, 1.0
     for s in [0.3 + 2j, 5j, -0.1 + 40j, 300 + 10j]:
         fd, fe = complex(*RNG.normal(size=2)), complex(*RNG.normal(size=2))
@@ -229,7 +229,7 @@ def _aftic_ideal_loop(eta: float, seconds: float = 3.0) -> float:
 
 
 def test_aftic_converges_below_the_routh_bound_and_diverges_above():
-    """NOTES 15: with m = 1, b = 70, T = 1 ms, stability needs η < b·T/m = 0.07 (continuous
+    """Errata D7: with m = 1, b = 70, T = 1 ms, stability needs η < b·T/m = 0.07 (continuous
     analysis); sampled at 1 kHz the boundary is a little lower, between 0.05 and 0.06."""
     assert _aftic_ideal_loop(0.02) < 1e-6
     assert _aftic_ideal_loop(0.05, seconds=10.0) < 1e-3

@@ -82,7 +82,7 @@ def _printed_coriolis_rk4(q0, seconds=10.0):
 
 
 def test_printed_coriolis_does_not_conserve_energy():
-    """Erratum (NOTES 1): with eq. (77)'s C the passive arm's energy is far from conserved."""
+    """Erratum E1: with eq. (77)'s C the passive arm's energy is far from conserved."""
     q0 = (math.pi / 2, math.pi / 3)
     final = _printed_coriolis_rk4(q0)
     e0 = mechanical_energy(*q0, 1.0, -2.0, 2.0, 3.0, 1.0, 1.0, 0.0)

@@ -72,7 +72,7 @@ def test_rollouts_stay_finite_and_in_contact_for_the_whole_window(name, case):
 
 
 def test_literal_onset_overshoots_and_spikes_the_torque():
-    """NOTES 13: with F_d stepped at contact the force overshoots and torques spike."""
+    """Errata D2: with F_d stepped at contact the force overshoots and torques spike."""
     m = metrics("literal", 1)
     assert m["overshoot_pct"] > 10.0
     assert m["peak_torque_after_0.5s_Nm"] > 10 * metrics("annpftic", 1)["peak_torque_after_0.5s_Nm"]
@@ -85,7 +85,7 @@ def test_without_the_force_filter_the_pid_impedance_loop_diverges():
     assert m["diverged"] or m["lost_contact"] or m["rms_force_error_N"] > 10.0
 
 
-# ------------------------------------------------------------------ eq. (58) sign (NOTES 5)
+# ------------------------------------------------------------------ eq. (58) sign (errata E2)
 def _pd_torque(obs: np.ndarray, sign: float) -> np.ndarray:
     """A minimal free-space inner loop, θ̂ = true lengths, no model, no NN: ±Ĵᵀ(L_pE + L_vÊ) + u."""
     o = unpack_obs(obs)
@@ -242,7 +242,7 @@ def test_estimator_variant_matches_annpftic_on_the_nominal_wall():
 def test_estimator_variant_removes_the_steady_error_of_a_wrong_wall_model(options):
     plain = compute_metrics(rollout(ANNPFTICPolicy(), {}, seed=1000, options=options))
     ee = _ee_metrics(**options)
-    assert plain["rms_force_error_N"] > 0.3  # the mismatch hurts plain ANNPFTIC (NOTES 12) …
+    assert plain["rms_force_error_N"] > 0.3  # the mismatch hurts plain ANNPFTIC (errata D8) …
     assert ee["rms_force_error_N"] <= 2 * metrics("annpftic", 1)["rms_force_error_N"]  # … not -ee
 
 
