@@ -9,7 +9,8 @@ The equation of motion is eq. (7) of the paper,
 with M, G from eq. (77) and J from eq. (78), which are consistent with point masses.
 
 **Deviation from the paper.** The Coriolis matrix printed in eq. (77) is wrong (errata E1 in
-``docs/errata.md``): it gives the wrong C·q̇ and Ṁ − 2C is not skew-symmetric. We use the Christoffel form derived from M,
+``docs/errata.md``): it gives the wrong C·q̇ and Ṁ − 2C is not skew-symmetric. We use the
+Christoffel form derived from M,
 
     h = m2·l1·l2·sin q2,   C = [[−h·q̇2, −h·(q̇1 + q̇2)], [h·q̇1, 0]],
 
