@@ -74,3 +74,14 @@ def test_evaluate_on_ray_tasks_gives_the_vector_backends_metrics(no_ray_left):
         (r["policy"], r["scenario"], r["seed"]) for r in local
     ]
     assert [r["rms_force_error_N"] for r in on_ray] == [r["rms_force_error_N"] for r in local]
+
+
+def test_sweep_help_documents_the_local_and_the_cluster_mode(capsys):
+    from train.cli import main
+
+    with pytest.raises(SystemExit) as exit_info:
+        main(["sweep", "--help"])
+    assert exit_info.value.code == 0
+    text = capsys.readouterr().out
+    assert "Local mode (default)" in text and "--address" in text and "ray start --head" in text
+    assert "Resumable" in text

@@ -231,7 +231,6 @@ def _hp(item: str) -> tuple[str, Any]:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    parser.formatter_class = argparse.ArgumentDefaultsHelpFormatter
     parser.add_argument("what", choices=("seeds", "baseline"), help="which sweep")
     parser.add_argument(
         "--address", default=None, help="a running Ray cluster to join (default: a local Ray)"
@@ -276,8 +275,12 @@ def run(args: argparse.Namespace) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = add_arguments(argparse.ArgumentParser(prog="python -m train.sweep",
-                                                   description=__doc__.split("\n")[0]))  # fmt: skip
+    from train.jobs import HelpFormatter
+
+    parser = argparse.ArgumentParser(
+        prog="python -m train.sweep", description=__doc__, formatter_class=HelpFormatter
+    )
+    add_arguments(parser)
     return run(parser.parse_args(argv))
 
 
