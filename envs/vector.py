@@ -306,7 +306,7 @@ def _per_env(name: str, value: Any, n: int) -> list[Any] | None:
     return _per_env_scalar(name, value, n)
 
 
-def _seeds(seed: Any, n: int) -> list[int | None]:
+def seed_list(seed: Any, n: int) -> list[int | None]:
     """Each sub-env's seed from ``reset(seed=...)`` (``SyncVectorEnv``'s rules), validated."""
     if seed is None:
         return [None] * n
@@ -615,7 +615,7 @@ class TwoLinkWallVectorEnv(VectorEnv):
         options: dict[str, Any] | None = None,
     ) -> tuple[np.ndarray, dict[str, Any]]:
         n = self.num_envs
-        seeds = _seeds(seed, n)
+        seeds = seed_list(seed, n)
         options = check_mapping("options", options)
         mask = options.pop("reset_mask", None)
         if mask is not None:

@@ -11,9 +11,9 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from envs.config import SUITE_RANDOMIZATION, RandomizationConfig
+from envs.config import SUITE_RANDOMIZATION, RandomizationConfig, check_mapping
 from envs.simulation import TERMINATION_REASONS
-from envs.vector import TwoLinkWallVectorEnv
+from envs.vector import TwoLinkWallVectorEnv, seed_list
 from policies.config import ControllerConfig
 from policies.model import forget_rows, gain_factors, set_gain_factors
 from policies.modes import FREE
@@ -192,20 +192,26 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
         options: dict[str, Any] | None = None,
     ) -> tuple[np.ndarray, dict[str, Any]]:
         n = self.num_envs
-        options = dict(options or {})
+        options = check_mapping("options", options)
         mask = options.pop("reset_mask", None)
-        seeds = _seed_list(seed, n)
+        seeds = seed_list(seed, n)  # validated, as the plain vector env's
         rows = np.arange(n) if mask is None else None
         if mask is not None:
             rows = np.flatnonzero(np.asarray(mask, dtype=bool))  # the inner env checks it fully
-        # Validate and reset the plant first: if it raises, nothing here has changed either.
-        tasks = self._draw_tasks(rows, seeds, options)
-        inner_options = dict(options)
-        if tasks is not None:
-            inner_options["task"] = tasks
-        if mask is not None:
-            inner_options["reset_mask"] = mask
-        self.inner.reset(seed=seeds, options=inner_options)
+        # The plant's reset validates everything and changes nothing when it raises; the force
+        # profiles drawn before it are put back then, so a reset that raises changes nothing.
+        saved = self._save_generators()
+        try:
+            tasks = self._draw_tasks(rows, seeds, options)
+            inner_options = dict(options)
+            if tasks is not None:
+                inner_options["task"] = tasks
+            if mask is not None:
+                inner_options["reset_mask"] = mask
+            self.inner.reset(seed=seeds, options=inner_options)
+        except BaseException:
+            self._restore_generators(saved)
+            raise
         self._start_episodes(rows)
         self._needs_reset = False
         self._autoreset[rows] = False
@@ -290,6 +296,15 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
         return gain_factors(self._controllers)
 
     # ------------------------------------------------------------------ internals
+    def _save_generators(self) -> list[tuple[np.random.Generator | None, Any]]:
+        return [(r, None if r is None else r.bit_generator.state) for r in self._rngs]
+
+    def _restore_generators(self, saved: list[tuple[np.random.Generator | None, Any]]) -> None:
+        for i, (rng, state) in enumerate(saved):
+            if rng is not None:
+                rng.bit_generator.state = state
+            self._rngs[i] = rng
+
     def _draw_tasks(
         self, rows: np.ndarray, seeds: list[int | None], options: dict[str, Any]
     ) -> list[Any] | None:
@@ -436,17 +451,6 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
             info["termination_reason"] = info["termination_reason"].copy()
             info["_termination_reason"] = info["_termination_reason"].copy()
         return info
-
-
-def _seed_list(seed: int | list[int | None] | None, n: int) -> list[int | None]:
-    if seed is None:
-        return [None] * n
-    if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
-        return [int(seed) + i for i in range(n)]
-    seeds = list(seed)
-    if len(seeds) != n:
-        raise ValueError(f"seed must be an int, None or a list of num_envs={n}, got {len(seeds)}")
-    return seeds
 
 
 __all__ = ["TwoLinkWallResidualVectorEnv", "gym"]

@@ -154,3 +154,19 @@ def test_vector_matches_single_envs_with_a_tuned_center():
         action_config=center, randomization=None,
     )  # fmt: skip
     assert ends >= 2
+
+
+def test_a_reset_that_raises_changes_nothing():
+    kwargs = dict(scope="contact", force_mean_range=(20.0, 80.0), force_amplitude_range=(0.0, 20.0))
+    vec = gym.make_vec(ENV_ID, num_envs=2, **kwargs)
+    fresh = gym.make_vec(ENV_ID, num_envs=2, **kwargs)
+    vec.reset(seed=4)
+    fresh.reset(seed=4)
+    with pytest.raises(ValueError, match="wall_stiffness"):
+        vec.reset(options={"wall_stiffness": -1.0})
+    # The next (unseeded) reset draws the same walls and force profiles as if nothing happened.
+    a, _ = vec.reset()
+    b, _ = fresh.reset()
+    assert np.array_equal(a, b)
+    step = np.full((2, 5), 0.2, dtype=np.float32)
+    assert np.array_equal(vec.step(step)[0], fresh.step(step)[0])
