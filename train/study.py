@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from train.evaluate import evaluate
+from train.jobs import check_out_dir, staged_output
 from train.metrics import failed
 from train.splits import HEADLINE_GROUPS, TEST_GROUPS, TEST_SET, group_of
 
@@ -224,11 +225,12 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="copy group NAME's validation-chosen agent to FOLDER")  # fmt: skip
     parser.add_argument("--backend", default="processes", choices=("processes", "ray"))
     args = parser.parse_args(argv)
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        parser.error(f"--out {out} is not a folder")
-    try:
+    try:  # everything checked before the (long) evaluation starts
+        out = check_out_dir(Path(args.out))
         folders = {name: seed_folders(path) for name, path in _agent_groups(args.runs).items()}
+        if args.episodes < 1:
+            raise ValueError(f"--episodes must be positive, got {args.episodes}")
+        release_to = _release_target(args.release, folders)
     except ValueError as error:
         parser.error(str(error))
     released = {name: choose_release(group) for name, group in folders.items()}
@@ -239,18 +241,30 @@ def main(argv: Sequence[str] | None = None) -> int:
     learned = evaluate(specs, TEST_SET, seeds=args.episodes, backend=args.backend)
     runs = classical + learned
     summary = summarize_study(runs, agents)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "test_runs.json").write_text(json.dumps(runs, indent=1, allow_nan=True) + "\n")
     payload = {**summary, "released_seed": released}
-    (out / "summary.json").write_text(json.dumps(payload, indent=1, allow_nan=True) + "\n")
-    (out / "summary.md").write_text(summary_markdown(summary, released))
-    for name, group in folders.items():
-        plot_learning_curves(group, out / f"learning_curves_{name}.png", name)
-    if args.release:
-        name, _, target = args.release.partition(":")
-        release(folders[name][released[name]], Path(target))
+    with staged_output(out) as stage:  # all files replaced together, or none
+        (stage / "test_runs.json").write_text(json.dumps(runs, indent=1, allow_nan=True) + "\n")
+        (stage / "summary.json").write_text(json.dumps(payload, indent=1, allow_nan=True) + "\n")
+        (stage / "summary.md").write_text(summary_markdown(summary, released))
+        for name, group in folders.items():
+            plot_learning_curves(group, stage / f"learning_curves_{name}.png", name)
+    if release_to is not None:
+        name, target = release_to
+        release(folders[name][released[name]], target)
     print((out / "summary.md").read_text())
     return 0
+
+
+def _release_target(spec: str | None, folders: dict[str, Any]) -> tuple[str, Path] | None:
+    """``NAME:FOLDER`` of ``--release``, checked: a known group and a writable folder."""
+    if spec is None:
+        return None
+    name, sep, target = spec.partition(":")
+    if not sep or name not in folders or not target:
+        raise ValueError(
+            f"--release must be NAME:FOLDER with NAME in {sorted(folders)}, got {spec!r}"
+        )
+    return name, check_out_dir(Path(target))
 
 
 if __name__ == "__main__":

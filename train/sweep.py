@@ -178,7 +178,9 @@ def gather_seeds(runs_root: Path, out: Path, seeds: Sequence[int], finished: int
             if (folder / name).is_file():
                 shutil.copyfile(folder / name, target / name)
     payload = {"runs_root": str(runs_root), "finished": finished, "seeds": per_seed}
-    (out / "seeds.json").write_text(json.dumps(payload, indent=1) + "\n")
+    from train.residual import write_atomic
+
+    write_atomic(out / "seeds.json", json.dumps(payload, indent=1) + "\n")
     print(f"gathered {len(per_seed)} seeds into {out}")
     return payload
 
