@@ -35,23 +35,14 @@ def controller_step_parallel(
         actions[i, 1] = tau2
 
 
-def controller_step_rows(
-    obs: np.ndarray, m: ControllerModel, d: ControllerData, actions: np.ndarray
-) -> None:
-    """The parallel kernel for large batches, the serial one for small ones (same results)."""
-    kernel = (
-        controller_step_parallel if obs.shape[0] >= PARALLEL_MIN_ROWS else controller_step_batch
-    )
-    kernel(obs, m, d, actions)
-
-
 class BatchKernels:
     """The two batch kernels' compiled entries for one policy's argument tuples.
 
     Calling a numba dispatcher types every argument on each call; for the policy's two tuples
     of arrays that is a few µs, as much as a small batch's whole step. The entries are compiled
     (or loaded) once for the argument types of ``model``/``data`` and a C-contiguous float64
-    batch; ``run`` picks serial or parallel by size exactly as ``controller_step_rows`` does.
+    batch; ``run`` picks the serial kernel below ``PARALLEL_MIN_ROWS`` rows, the parallel one above
+    (the same results).
     """
 
     def __init__(self, model: tuple, data: tuple) -> None:

@@ -86,6 +86,17 @@ class ResidualEnvSettings:
         if amplitude is not None and amplitude[0] < 0.0:
             raise ValueError(f"force_amplitude_range must be >= 0, got {amplitude}")
 
+    def failure_reward(self, agent_steps_left: Any) -> Any:
+        """−[P + c·(w_F + w_y)·n_left] of a failure (a float, or an array of them).
+
+        n_left agent steps at the worst capped cost: ending early is never cheaper than any
+        continuation.
+        """
+        return -(
+            self.failure_penalty
+            + self.cost_cap * (self.force_weight + self.y_weight) * agent_steps_left
+        )
+
     @classmethod
     def split(cls, **kwargs: Any) -> tuple[ResidualEnvSettings, dict[str, Any]]:
         """(settings, the remaining keywords for the plant) from a residual env's keywords."""
@@ -270,19 +281,7 @@ class TwoLinkWallResidualEnv(gym.Env):
         )
         self.agent_period = settings.agent_period
         self.scope = settings.scope
-        self.end_on_release = settings.end_on_release
-        self.episode_time = settings.episode_time
-        self.horizon = round(self.episode_time / self.inner.dt)
-        self.force_margin = settings.force_margin
-        self.failure_penalty = settings.failure_penalty
-        self.force_weight = settings.force_weight
-        self.force_scale = settings.force_scale
-        self.y_weight = settings.y_weight
-        self.y_scale = settings.y_scale
-        self.action_rate_weight = settings.action_rate_weight
-        self.cost_cap = settings.cost_cap
-        self.force_mean_range = settings.force_mean_range
-        self.force_amplitude_range = settings.force_amplitude_range
+        self.horizon = round(settings.episode_time / self.inner.dt)
 
         k = self.core.action_dim
         self.action_space = spaces.Box(-1.0, 1.0, shape=(k,), dtype=np.float32)
@@ -333,10 +332,8 @@ class TwoLinkWallResidualEnv(gym.Env):
         failure = 0.0
         if terminated:
             left = max(0, self.horizon - self.core.steps) / self.agent_period
-            failure = -(
-                self.failure_penalty + self.cost_cap * (self.force_weight + self.y_weight) * left
-            )
-        reward_rate = -self.action_rate_weight * rate
+            failure = self.settings.failure_reward(left)
+        reward_rate = -self.settings.action_rate_weight * rate
         reward = terms["force"] + terms["y"] + reward_rate + failure
         if terminated or truncated:
             self._needs_reset = True
@@ -356,7 +353,7 @@ class TwoLinkWallResidualEnv(gym.Env):
 
         Drawn from this env's ``np_random`` (the inner env's draws of the wall are unchanged).
         """
-        ranges = (self.force_mean_range, self.force_amplitude_range)
+        ranges = (self.settings.force_mean_range, self.settings.force_amplitude_range)
         if ranges == (None, None) or (options and ("task" in options or "case" in options)):
             return options
         task = draw_task(self.np_random, *ranges)
@@ -366,7 +363,11 @@ class TwoLinkWallResidualEnv(gym.Env):
         """``agent_period`` inner steps with the current factors; adds the reward terms."""
         core, inner = self.core, self.inner
         dt = inner.dt
-        scale_f, scale_y, cap = self.force_scale, self.y_scale, self.cost_cap
+        scale_f, scale_y, cap = (
+            self.settings.force_scale,
+            self.settings.y_scale,
+            self.settings.cost_cap,
+        )
         force_cost = y_cost = 0.0
         terminated = truncated = False
         reason = None
@@ -387,16 +388,16 @@ class TwoLinkWallResidualEnv(gym.Env):
             self._engaged = self._engaged or core.builder.in_contact
             if inner_terminated:
                 terminated, reason = True, f"diverged:{info.get('termination_reason')}"
-            elif force > fd + self.force_margin:
+            elif force > fd + self.settings.force_margin:
                 terminated, reason = True, "force_limit"
             elif self._lost_steps * dt > LOST_CONTACT_TOLERANCE:
                 terminated, reason = True, "lost_contact"
-            elif core.steps >= self.horizon or (self.end_on_release and self._released):
+            elif core.steps >= self.horizon or (self.settings.end_on_release and self._released):
                 truncated = True
             if terminated or truncated:
                 break
-        terms["force"] -= self.force_weight * force_cost / self.agent_period
-        terms["y"] -= self.y_weight * y_cost / self.agent_period
+        terms["force"] -= self.settings.force_weight * force_cost / self.agent_period
+        terms["y"] -= self.settings.y_weight * y_cost / self.agent_period
         return terminated, truncated, reason
 
     def _skip_inactive(self, terms: dict[str, float]) -> tuple[bool, bool, str | None] | None:

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from typing import Any, ClassVar
 
-import gymnasium as gym
 import numpy as np
 from gymnasium import error, spaces
 from gymnasium.utils import seeding
@@ -254,11 +253,7 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
         failure = np.zeros(n)
         s = self.settings
         left = np.maximum(0, self.horizon - ep.steps[stepped]) / s.agent_period
-        failure[stepped] = np.where(
-            outcome > TRUNCATED,
-            -(s.failure_penalty + s.cost_cap * (s.force_weight + s.y_weight) * left),
-            0.0,
-        )
+        failure[stepped] = np.where(outcome > TRUNCATED, s.failure_reward(left), 0.0)
         reward_rate = np.zeros(n)
         reward_rate[stepped] = -s.action_rate_weight * rate
         rewards[stepped] = (
@@ -451,6 +446,3 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
             info["termination_reason"] = info["termination_reason"].copy()
             info["_termination_reason"] = info["_termination_reason"].copy()
         return info
-
-
-__all__ = ["TwoLinkWallResidualVectorEnv", "gym"]

@@ -55,7 +55,7 @@ def tuned_gains(action: Sequence[float]) -> PIDImpedanceGains:
     """§5's outer-loop gains times the factors of a residual action (the box's map)."""
     factors, _ = parse_residual_action(np.asarray(action, dtype=np.float64), DEFAULT_ACTION)
     values = {name: getattr(_BASE, name) * float(f) for name, f in zip(
-        ("B", "K", "Kp", "Ki", "Kd"), factors, strict=True)}  # fmt: skip
+        GAIN_NAMES, factors, strict=True)}  # fmt: skip
     return PIDImpedanceGains(M=_BASE.M, **values)
 
 
@@ -182,7 +182,7 @@ def load_tuned_gains(path: str | Path = TUNED_GAINS_FILE) -> PIDImpedanceGains:
 def load_tuned_factors(path: str | Path = TUNED_GAINS_FILE) -> tuple[float, ...]:
     """The tuned gains as factors of §5's (B, K, K_p, K_i, K_d): the residual box's center."""
     gains = load_tuned_gains(path)
-    return tuple(getattr(gains, k) / getattr(_BASE, k) for k in ("B", "K", "Kp", "Ki", "Kd"))
+    return tuple(getattr(gains, k) / getattr(_BASE, k) for k in GAIN_NAMES)
 
 
 def write_result(result: TuningResult, out: Path) -> dict[str, Any]:
