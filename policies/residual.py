@@ -70,11 +70,6 @@ from policies.reading import I_FD, I_FX, I_T, I_X
 GAIN_NAMES = ("B", "K", "Kp", "Ki", "Kd")
 AGENT_SCOPES = ("always", "contact")
 
-# Failure thresholds: what the residual env terminates on is what ``train.metrics`` (which
-# imports them from here, the lowest layer that needs them) calls a failure.
-LOST_CONTACT_TOLERANCE = 0.010  # s of zero true force (cumulated) in contact mode
-ONSET_GRACE = 0.1  # s after engagement during which impacts may bounce
-
 
 # ---------------------------------------------------------------------------------------- action
 @dataclass(frozen=True)

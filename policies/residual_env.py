@@ -18,16 +18,15 @@ from envs.config import (
     check_positive_int,
     check_range,
 )
+from envs.failure import DIVERGED, FAILURE_NAMES, OK, allocate_windows, failure, watch_contact
 from envs.task import SinusoidalTask
 from envs.two_link_wall import TwoLinkWallEnv
 from policies.config import ControllerConfig
-from policies.reading import I_FD, I_T, I_Y, I_YD
+from policies.reading import I_FD, I_T, I_XD, I_Y, I_YD
 from policies.residual import (
     AGENT_SCOPES,
     DEFAULT_ACTION,
-    LOST_CONTACT_TOLERANCE,
     OBS_CLIP,
-    ONSET_GRACE,
     ResidualActionConfig,
     ResidualController,
     observation_fields,
@@ -187,11 +186,13 @@ class TwoLinkWallResidualEnv(gym.Env):
     Defaults: w_F = 1, s_F = 0.1 N, w_y = 0.2, s_y = 1 mm, w_Δ = 0.5, P = 100; n_left is the
     number of agent steps left in the episode, so ending early is never cheaper than any
     continuation. The logarithm resolves 0.02 N and 3 N errors alike (the RMS errors of ANNPFTIC
-    on the nominal and on a soft wall). Failures: the contact force exceeds F_d + ``force_margin``
-    (``"force_limit"``); contact is lost for more than 10 ms in total, after the first 0.1 s, while
-    the controller is in contact mode (``"lost_contact"``, as ``train.metrics`` defines it); the
-    inner env terminates (``"diverged:<reason>"``). ``info`` has ``reward_force``, ``reward_y``,
-    ``reward_action_rate`` and ``reward_failure``.
+    on the nominal and on a soft wall). Failures are the failure monitor's (``envs.failure``, the
+    one ``train.metrics`` scores runs with): the inner env terminates (``"diverged:<reason>"``);
+    the contact force exceeds F_d + ``force_margin`` (``"force_limit"``, a stop the evaluation
+    does not have); contact is lost for more than 10 ms in total inside the contact window (from
+    the first true contact until the path leaves the wall) after its first 0.1 s
+    (``"lost_contact"``); a torque is clipped at the limit (``"torque_saturated"``). ``info`` has
+    ``reward_force``, ``reward_y``, ``reward_action_rate`` and ``reward_failure``.
 
     ## Starting State
 
@@ -291,7 +292,7 @@ class TwoLinkWallResidualEnv(gym.Env):
         self.observation_fields = observation_fields(k)
         self._obs = np.zeros(0)
         self._inner_info: dict[str, Any] = {}
-        self._lost_steps = 0
+        self._window = allocate_windows(1)  # the failure monitor's (envs.failure)
         self._engaged = self._released = False
         self._pending: tuple[bool, bool, str | None] | None = None
         self._needs_reset = True
@@ -304,7 +305,7 @@ class TwoLinkWallResidualEnv(gym.Env):
         options = self._draw_task(options)
         self._obs, self._inner_info = self.inner.reset(seed=seed, options=options)
         self.core.reset(self._obs)
-        self._lost_steps = 0
+        self._window = allocate_windows(1)
         self._engaged = self._released = False
         self._pending = None
         self._needs_reset = False
@@ -381,17 +382,22 @@ class TwoLinkWallResidualEnv(gym.Env):
             if core.builder.in_contact:
                 force_cost += min(math.log1p(abs(force - fd) / scale_f), cap)
                 y_cost += min(math.log1p(abs(float(obs[I_Y]) - float(obs[I_YD])) / scale_y), cap)
-                if force <= 0.0 and float(obs[I_T]) - core.builder.t_engage >= ONSET_GRACE:
-                    self._lost_steps += 1
             elif self._engaged:  # contact mode has ended: the release
                 self._released = True
             self._engaged = self._engaged or core.builder.in_contact
-            if inner_terminated:
+            # The batched kernel's monitor functions, run here as Python (``py_func``): the
+            # same code, and no numba call per 1 ms step.
+            window = self._window
+            watch_contact.py_func(
+                window, 0, float(obs[I_T]), force, float(obs[I_XD]), info["torque_saturated"]
+            )
+            code = failure.py_func(
+                window, 0, dt, inner_terminated, force, fd, self.settings.force_margin
+            )
+            if code == DIVERGED:
                 terminated, reason = True, f"diverged:{info.get('termination_reason')}"
-            elif force > fd + self.settings.force_margin:
-                terminated, reason = True, "force_limit"
-            elif self._lost_steps * dt > LOST_CONTACT_TOLERANCE:
-                terminated, reason = True, "lost_contact"
+            elif code != OK:
+                terminated, reason = True, FAILURE_NAMES[code]
             elif core.steps >= self.horizon or (self.settings.end_on_release and self._released):
                 truncated = True
             if terminated or truncated:

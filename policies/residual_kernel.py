@@ -7,7 +7,7 @@ One call of ``advance_rows`` runs, for each listed row (one sub-env of
     torque = controller_step(obs)   ANNPFTIC with the agent's factors (policies.controller)
     obs = step_arm(torque)          the plant (envs.simulation)
     observe_row(obs, mode)          the agent's features (as ResidualObservationBuilder)
-    costs, failure checks           the env's reward and episode end
+    costs, watch_contact, failure   the env's reward and episode end (envs.failure)
 
 and, with ``scope="contact"``, the blocks after it with a = 0 until the controller is in contact
 again. The operations are the single env's, in the same order, so each row reproduces a single
@@ -29,7 +29,8 @@ import numpy as np
 from numba import njit, prange
 
 from envs.config import P_NOISE
-from envs.simulation import A_FX, STATUS_OK, step_arm
+from envs.failure import OK, allocate_windows, failure, watch_contact
+from envs.simulation import A_FX, A_SATURATED, STATUS_OK, step_arm
 from envs.vector import NOISE_BLOCK, ArmBatch, arm_row
 from policies.controller import controller_step
 from policies.model import ControllerData, ControllerModel
@@ -37,18 +38,16 @@ from policies.modes import CONTACT
 from policies.reading import read_observation
 from policies.residual import (
     DERIVATIVE_FREQUENCY,
-    LOST_CONTACT_TOLERANCE,
     N_BASE_FEATURES,
     OBS_CLIP,
-    ONSET_GRACE,
     REFERENCE_STIFFNESS,
     SLOG_NORM,
     STIFFNESS_MIN_FORCE,
 )
 
-# Episode outcomes (``EpisodeBatch.outcome``); failures are the codes ≥ FORCE_LIMIT.
-RUNNING, TRUNCATED, FORCE_LIMIT, LOST_CONTACT, DIVERGED = 0, 1, 2, 3, 4
-OUTCOME_REASONS = {FORCE_LIMIT: "force_limit", LOST_CONTACT: "lost_contact", DIVERGED: "diverged"}
+# Episode outcomes (``EpisodeBatch.outcome``): running, truncated, or the failure monitor's code
+# (``envs.failure``: every code > RUNNING is a failure, named in ``FAILURE_NAMES``).
+RUNNING, TRUNCATED = OK, -1
 # Below this many rows the kernel runs on the calling thread (as ``envs.vector``).
 PARALLEL_MIN_ROWS = 8
 
@@ -92,10 +91,16 @@ class FeatureBatch(NamedTuple):
 
 
 class EpisodeBatch(NamedTuple):
-    """Per-row episode bookkeeping: schedule, costs of the current block, outcome."""
+    """Per-row episode bookkeeping: schedule, costs of the current block, the failure monitor's
+    window (the fields of ``envs.failure.ContactWindow``, read by name), outcome."""
 
     steps: np.ndarray  # int64: control periods run this episode (``ResidualController.steps``)
-    lost_steps: np.ndarray  # int64: steps in contact mode with zero true force, after the grace
+    touched: np.ndarray  # bool  ─┐
+    t_on: np.ndarray  #           │ the failure monitor's
+    entered: np.ndarray  # bool   │ ``ContactWindow``
+    left: np.ndarray  # bool      │
+    lost_steps: np.ndarray  # int64
+    saturated: np.ndarray  # bool ─┘
     engaged: np.ndarray  # bool: contact mode was entered this episode
     released: np.ndarray  # bool: ... and left again
     block_step: np.ndarray  # int64: steps done of the current agent block (resumable)
@@ -116,11 +121,11 @@ def allocate_features(n: int) -> FeatureBatch:
 
 
 def allocate_episodes(n: int, action_dim: int) -> EpisodeBatch:
-    ints = (np.zeros(n, np.int64) for _ in range(2))
+    window = allocate_windows(n)
     return EpisodeBatch(
-        *ints, np.zeros(n, np.bool_), np.zeros(n, np.bool_), np.zeros(n, np.int64),
-        *(np.zeros(n) for _ in range(4)), np.zeros(n, np.int64), np.zeros(n, np.int64),
-        np.zeros(n, np.bool_), np.zeros((n, action_dim), np.float32),
+        np.zeros(n, np.int64), *window, np.zeros(n, np.bool_), np.zeros(n, np.bool_),
+        np.zeros(n, np.int64), *(np.zeros(n) for _ in range(4)), np.zeros(n, np.int64),
+        np.zeros(n, np.int64), np.zeros(n, np.bool_), np.zeros((n, action_dim), np.float32),
     )  # fmt: skip
 
 
@@ -231,18 +236,14 @@ def _control_period(
     if f.in_contact[i]:
         ep.force_cost[i] += min(math.log1p(abs(force - fd) / m.force_scale), m.cost_cap)
         ep.y_cost[i] += min(math.log1p(abs(r.y - r.yd) / m.y_scale), m.cost_cap)
-        if force <= 0.0 and r.t - f.t_engage[i] >= ONSET_GRACE:
-            ep.lost_steps[i] += 1
     elif ep.engaged[i]:  # contact mode has ended: the release
         ep.released[i] = True
     ep.engaged[i] = ep.engaged[i] or f.in_contact[i]
-    if code != STATUS_OK:
-        ep.outcome[i] = DIVERGED
+    watch_contact(ep, i, r.t, force, r.xd, arm.aux[i, A_SATURATED] != 0.0)
+    outcome = failure(ep, i, m.dt, code != STATUS_OK, force, fd, m.force_margin)
+    if outcome != OK:
+        ep.outcome[i] = outcome
         ep.inner_status[i] = code
-    elif force > fd + m.force_margin:
-        ep.outcome[i] = FORCE_LIMIT
-    elif ep.lost_steps[i] * m.dt > LOST_CONTACT_TOLERANCE:
-        ep.outcome[i] = LOST_CONTACT
     elif ep.steps[i] >= m.horizon or (m.end_on_release and ep.released[i]):
         ep.outcome[i] = TRUNCATED
 

@@ -11,6 +11,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from envs.config import SUITE_RANDOMIZATION, RandomizationConfig, check_mapping
+from envs.failure import DIVERGED, FAILURE_NAMES
 from envs.simulation import TERMINATION_REASONS
 from envs.vector import TwoLinkWallVectorEnv, seed_list
 from policies.config import ControllerConfig
@@ -28,8 +29,6 @@ from policies.residual import (
 )
 from policies.residual_env import DEFAULT_RANDOMIZATION, ResidualEnvSettings, draw_task
 from policies.residual_kernel import (
-    DIVERGED,
-    OUTCOME_REASONS,
     RUNNING,
     TRUNCATED,
     ResidualModel,
@@ -248,12 +247,12 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
         terminated = np.zeros(n, dtype=np.bool_)
         truncated = np.zeros(n, dtype=np.bool_)
         outcome = ep.outcome[stepped]
-        terminated[stepped] = outcome > TRUNCATED
+        terminated[stepped] = outcome > RUNNING
         truncated[stepped] = outcome == TRUNCATED
         failure = np.zeros(n)
         s = self.settings
         left = np.maximum(0, self.horizon - ep.steps[stepped]) / s.agent_period
-        failure[stepped] = np.where(outcome > TRUNCATED, s.failure_reward(left), 0.0)
+        failure[stepped] = np.where(outcome > RUNNING, s.failure_reward(left), 0.0)
         reward_rate = np.zeros(n)
         reward_rate[stepped] = -s.action_rate_weight * rate
         rewards[stepped] = (
@@ -413,9 +412,9 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
         info = self.inner.step_info(status)
         reasons = np.full(n, None, dtype=object)
         if stepped_mask is not None:
-            for i in np.flatnonzero(stepped_mask & (ep.outcome > TRUNCATED)):
+            for i in np.flatnonzero(stepped_mask & (ep.outcome > RUNNING)):
                 code = int(ep.outcome[i])
-                reason = OUTCOME_REASONS[code]
+                reason = FAILURE_NAMES[code]
                 if code == DIVERGED:
                     reason = f"diverged:{TERMINATION_REASONS[int(ep.inner_status[i])]}"
                 reasons[i] = reason

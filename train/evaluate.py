@@ -52,7 +52,7 @@ from train.jobs import (
 from train.metrics import FAILURE_FLAGS, compute_metrics, failed
 from train.registry import build_policy, is_import_spec, is_model
 from train.rollout import N_COLUMNS, Trajectory, rollout, rollout_batch
-from train.scenarios import DEFAULT_SUITE, NOMINAL_WALL, SUITES, Scenario, get_suite
+from train.scenarios import DEFAULT_SUITE, SUITES, Scenario, get_suite
 from train.splits import TEST_SEED_BASE
 
 EVAL_SEED_BASE = TEST_SEED_BASE  # 1000: never a training, tuning or validation seed
@@ -86,7 +86,7 @@ class Job:
 
 
 def _scored(job: Job, trajectory: Trajectory) -> dict[str, Any]:
-    metrics = compute_metrics(trajectory, task_wall=NOMINAL_WALL)
+    metrics = compute_metrics(trajectory)
     metrics["true_wall_position"] = trajectory.wall_position
     return {"policy": job.policy, "scenario": job.scenario.name, "seed": job.seed, **metrics}
 

@@ -4,14 +4,16 @@ Windows (all from the trajectory itself, so any policy can be scored):
 
 - **contact onset** t_on: the first step with a true contact force > 0.
 - **release** t_rel: the first time after t_on, and after the path has entered the task's wall,
-  at which the path leaves it (x_d < ``task_wall``, the wall the task was designed for, 1 m in
+  at which the path leaves it (x_d < ``TASK_WALL``, the wall the task was designed for, 1 m in
   the paper). The *contact window* is [t_on, t_rel).
 - **free space**: t ≥ 2 s, path outside the task's wall, no contact force, and not within
   ``release_grace`` (0.5 s) after t_rel.
 
-Failure flags: ``diverged`` (the episode terminated early), ``no_contact`` (never touched),
-``lost_contact`` (no contact force for more than ``lost_contact_tolerance`` (10 ms) in total
-inside the contact window after its first 0.1 s), ``torque_saturated`` (any step).
+The contact window and the failure flags are the failure monitor's (``envs.failure``, shared
+with the residual-RL envs, which end their episodes on it): ``diverged`` (the episode terminated
+early), ``no_contact`` (never touched), ``lost_contact`` (no contact force for more than
+``LOST_CONTACT_TOLERANCE`` (10 ms) in total inside the contact window after its first 0.1 s),
+``torque_saturated`` (any step).
 """
 
 from __future__ import annotations
@@ -21,14 +23,12 @@ from typing import Any
 
 import numpy as np
 
-from policies.residual import LOST_CONTACT_TOLERANCE, ONSET_GRACE
+from envs.failure import TASK_WALL, watch_trajectory
 from train.rollout import Trajectory
 
 SETTLING_BAND = 1.0  # N
 RELEASE_GRACE = 0.5  # s
 FREE_SPACE_START = 2.0  # s
-# LOST_CONTACT_TOLERANCE, ONSET_GRACE: one definition of a lost contact, shared with the
-# residual env's failure check (imported above from ``policies.residual``).
 
 
 def _rms(values: np.ndarray) -> float:
@@ -39,19 +39,10 @@ def _max(values: np.ndarray) -> float:
     return float(np.max(values)) if values.size else math.nan
 
 
-def contact_window(traj: Trajectory, task_wall: float = 1.0) -> tuple[float, float]:
-    """(t_on, t_rel); nan where undefined."""
-    touching = np.flatnonzero(traj.force > 0.0)
-    if touching.size == 0:
-        return math.nan, math.nan
-    k_on = touching[0]
-    # The path must have entered the wall before it can leave it (an arm that touches early,
-    # while the path is still outside, is not released by that).
-    inside = np.flatnonzero(traj.x_des[k_on:, 0] >= task_wall)
-    k_in = k_on + inside[0] if inside.size else k_on
-    out = np.flatnonzero(traj.x_des[k_in:, 0] < task_wall)
-    t_rel = traj.t[k_in + out[0]] if out.size else traj.t[-1] + (traj.t[1] - traj.t[0])
-    return float(traj.t[k_on]), float(t_rel)
+def contact_window(traj: Trajectory) -> tuple[float, float]:
+    """(t_on, t_rel) of the failure monitor's contact window; nan where undefined."""
+    window = watch_trajectory(traj.t, traj.force, traj.x_des[:, 0], traj.saturated)
+    return window.t_on, window.t_release
 
 
 def settling_time(
@@ -69,10 +60,11 @@ def settling_time(
     return float(t[last + 1] - t_on) if last + 1 < t.size else math.nan
 
 
-def compute_metrics(traj: Trajectory, task_wall: float = 1.0) -> dict[str, Any]:
+def compute_metrics(traj: Trajectory) -> dict[str, Any]:
     """All metrics of the reproduction and the evaluation, as a flat dict of floats and bools."""
-    t, dt = traj.t, float(traj.t[1] - traj.t[0]) if traj.t.size > 1 else 0.001
-    t_on, t_rel = contact_window(traj, task_wall)
+    t = traj.t
+    monitor = watch_trajectory(t, traj.force, traj.x_des[:, 0], traj.saturated)
+    t_on, t_rel = monitor.t_on, monitor.t_release
     window = (t >= t_on) & (t < t_rel)
     error_force = traj.force - traj.force_des
     steady = window & (t >= t_on + 1.0)
@@ -80,15 +72,14 @@ def compute_metrics(traj: Trajectory, task_wall: float = 1.0) -> dict[str, Any]:
     error_position = np.linalg.norm(traj.x - traj.x_des, axis=1)
     free = (
         (t >= FREE_SPACE_START)
-        & (traj.x_des[:, 0] < task_wall)
+        & (traj.x_des[:, 0] < TASK_WALL)
         & (traj.force == 0.0)
         & ~((t >= t_rel) & (t < t_rel + RELEASE_GRACE))
     )
     torque = np.abs(traj.torque)
     mean_force_des = float(np.mean(traj.force_des[window])) if window.any() else math.nan
     overshoot = _max(error_force[window])
-    late_window = window & (t >= t_on + ONSET_GRACE)
-    lost = float(np.sum(late_window & (traj.force == 0.0)) * dt)
+    lost = monitor.lost_contact_s
     theta = traj.theta[-1] if traj.theta.size else np.array([math.nan, math.nan])
     return {
         "contact_onset_s": t_on,
@@ -113,8 +104,8 @@ def compute_metrics(traj: Trajectory, task_wall: float = 1.0) -> dict[str, Any]:
         "lost_contact_s": lost,
         "diverged": bool(traj.terminated),
         "no_contact": bool(math.isnan(t_on)),
-        "lost_contact": bool(lost > LOST_CONTACT_TOLERANCE),
-        "torque_saturated": bool(traj.saturated.any()),
+        "lost_contact": monitor.lost_contact,
+        "torque_saturated": monitor.saturated,
     }
 
 

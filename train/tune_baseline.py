@@ -40,7 +40,7 @@ from policies import ANNPFTICConfig, ANNPFTICPolicy, PIDImpedanceGains
 from policies.residual import DEFAULT_ACTION, GAIN_NAMES, parse_residual_action
 from train.metrics import compute_metrics, failed
 from train.rollout import rollout_batch
-from train.scenarios import NOMINAL_WALL, Scenario
+from train.scenarios import Scenario
 from train.splits import TRAINING, TUNING_SEED_BASE, VALIDATION, VALIDATION_SEED_BASE
 
 EPISODES_PER_TRIAL = 48
@@ -75,7 +75,7 @@ def episode_costs(
     """Metrics of each run (one batch), with ``cost`` = RMS force error or ``FAILURE_COST``."""
     scored = []
     for traj in rollout_batch(policy, runs):
-        m = compute_metrics(traj, task_wall=NOMINAL_WALL)
+        m = compute_metrics(traj)
         rms = m["rms_force_error_N"]
         bad = failed(m) or not math.isfinite(rms)
         scored.append({**m, "cost": FAILURE_COST if bad else min(rms, FAILURE_COST)})
