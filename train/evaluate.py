@@ -52,7 +52,7 @@ from train.jobs import (
 from train.metrics import FAILURE_FLAGS, compute_metrics, failed
 from train.registry import build_policy, is_import_spec, is_model
 from train.rollout import N_COLUMNS, Trajectory, rollout, rollout_batch
-from train.scenarios import DEFAULT_SUITE, SUITES, Scenario, get_suite
+from train.scenarios import DEFAULT_SUITE, NOMINAL_SCENARIOS, SUITES, Scenario, get_suite
 from train.splits import TEST_SEED_BASE
 
 EVAL_SEED_BASE = TEST_SEED_BASE  # 1000: never a training, tuning or validation seed
@@ -281,9 +281,8 @@ def _order(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
 def sweep_overview(rows: list[dict[str, Any]], suite: Sequence[Scenario]) -> str:
     """Per policy: mean RMS force error on the nominal cases and over the stiffness and wall-offset
     sweeps (the mismatch the controllers do not know about), and failed runs."""
-    sweep = {s.name for s in suite if s.sweep in ("wall_stiffness", "wall_offset_cm")}
-    sweep.discard("nominal_case1")
-    nominal = {"nominal_case1", "nominal_case2"}
+    nominal = set(NOMINAL_SCENARIOS)
+    sweep = {s.name for s in suite if s.on_sweep} - nominal
     lines = [
         "| policy | mean RMS e_F, nominal [N] | mean RMS e_F, sweeps [N] | median RMS e_F, sweeps "
         "[N] | failed runs, sweeps | failed runs, all |",
@@ -429,7 +428,7 @@ def _plots(rows: list[dict[str, Any]], suite: Sequence[Scenario], out: Path) -> 
 
 def _has_sweeps(suite: Sequence[Scenario]) -> bool:
     """The suite has the default suite's one-parameter sweeps (else: the wall overview)."""
-    return any(s.sweep in ("wall_stiffness", "wall_offset_cm") for s in suite)
+    return any(s.on_sweep for s in suite)
 
 
 def write_outputs(

@@ -21,6 +21,9 @@ from envs import RandomizationConfig, SinusoidalTask
 from envs.config import SUITE_RANDOMIZATION
 
 NOMINAL_WALL = 1.0
+# The one definition of a sweep: a scenario placed on one of these axes by its ``sweep`` field.
+SWEEP_AXES = ("wall_stiffness", "wall_offset_cm")
+NOMINAL_SCENARIOS = ("nominal_case1", "nominal_case2")  # §5's cases, on the axes at K_e = 2000
 
 
 @dataclass(frozen=True)
@@ -41,6 +44,11 @@ class Scenario:
         if axis in self.axes:
             return self.axes[axis]
         return self.value if self.sweep == axis else None
+
+    @property
+    def on_sweep(self) -> bool:
+        """It lies on one of the one-parameter sweeps (``SWEEP_AXES``); the nominal cases too."""
+        return self.sweep in SWEEP_AXES
 
     @property
     def noisy(self) -> bool:
