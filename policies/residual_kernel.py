@@ -48,8 +48,6 @@ from policies.residual import (
 # Episode outcomes (``EpisodeBatch.outcome``): running, truncated, or the failure monitor's code
 # (``envs.failure``: every code > RUNNING is a failure, named in ``FAILURE_NAMES``).
 RUNNING, TRUNCATED = OK, -1
-# Below this many rows the kernel runs on the calling thread (as ``envs.vector``).
-PARALLEL_MIN_ROWS = 8
 
 
 class ResidualModel(NamedTuple):
@@ -287,28 +285,13 @@ def advance_row(
         apply_neutral(i, m, c, ep)
 
 
+# One kernel for every batch size: unlike the plant's 1 µs step, a row's agent block is ~20
+# control periods (tens of µs), so even one row pays nothing measurable for the thread pool.
 @njit(parallel=True, cache=True, error_model="numpy")
-def _advance_parallel(
-    rows: np.ndarray, m: ResidualModel, cm: ControllerModel, arm: ArmBatch, c: ControllerData,
-    f: FeatureBatch, ep: EpisodeBatch,
-) -> None:  # fmt: skip
-    for r in prange(rows.shape[0]):
-        advance_row(rows[r], m, cm, arm, c, f, ep)
-
-
-@njit(cache=True, error_model="numpy")
-def _advance_serial(
-    rows: np.ndarray, m: ResidualModel, cm: ControllerModel, arm: ArmBatch, c: ControllerData,
-    f: FeatureBatch, ep: EpisodeBatch,
-) -> None:  # fmt: skip
-    for r in range(rows.shape[0]):
-        advance_row(rows[r], m, cm, arm, c, f, ep)
-
-
 def advance_rows(
     rows: np.ndarray, m: ResidualModel, cm: ControllerModel, arm: ArmBatch, c: ControllerData,
     f: FeatureBatch, ep: EpisodeBatch,
 ) -> None:  # fmt: skip
-    """``advance_row`` for each of ``rows`` (parallel for large batches; the same results)."""
-    kernel = _advance_parallel if rows.shape[0] >= PARALLEL_MIN_ROWS else _advance_serial
-    kernel(rows, m, cm, arm, c, f, ep)
+    """``advance_row`` for each of ``rows``, spread over the cores (rows share nothing)."""
+    for r in prange(rows.shape[0]):
+        advance_row(rows[r], m, cm, arm, c, f, ep)
