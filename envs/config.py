@@ -8,11 +8,13 @@ Every invalid value raises ``ValueError`` naming the field, at construction time
 
 from __future__ import annotations
 
+import inspect
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, fields
+from functools import cached_property
 from operator import attrgetter
-from typing import Any, Literal
+from typing import Any, Literal, TypeVar
 
 import numpy as np
 
@@ -101,10 +103,18 @@ def check_bool(name: str, value: object) -> bool:
 class PlantParameter:
     """One parameter of the true plant: a keyword of both envs and of ``reset(options)``.
 
-    ``PLANT_PARAMETERS`` is the one table of them: the envs' plant keywords and defaults, their
-    validation, the kernels' parameter row (``P_*``) and back, the reset options and what
-    ``RandomizationConfig`` may draw are all derived from it. A new parameter is one line there
-    (plus a field of the ``PlantParams`` part that holds it, and its physics in the kernels).
+    ``PLANT_PARAMETERS`` is the one table of them, and adding a parameter is one line there (plus
+    its physics in the kernels, which read it from the row as ``p[SLOT["name"]]``). Derived from
+    it: the envs' plant keywords, defaults and docs; the fields of ``ArmParams``, ``WallParams``
+    and ``PlantParams`` (``plant_part``) and their validation; the kernels' parameter row
+    (``SLOT``, ``P_*``) and back; the reset options; and ``RandomizationConfig``'s fields.
+
+    Trade-off: those dataclass fields are added at import, so what reads the running code sees
+    them (``help``, ``inspect.signature``, ``typing.get_type_hints``, ``dataclasses.fields``,
+    ``replace``, pickling, completion on live objects in IPython), but static type checkers and
+    the IDE completion built on them do not (they would flag ``ArmParams(m1=2.0)``; the project
+    runs none). Declaring the fields by hand and checking them against the table at import would
+    please them, at the price of a second edit per parameter: the issue asked for one.
     """
 
     name: str  # the keyword, and the name in error messages
@@ -115,6 +125,10 @@ class PlantParameter:
     attribute: str  # where ``PlantParams`` holds it: "arm.m1", "wall.stiffness", "friction"
     switch: str | None = None  # a bool parameter that zeroes this one in the kernels' row
     randomize: Literal["uniform", "log-uniform"] | None = None  # how RandomizationConfig draws it
+    # Its place in the order of RandomizationConfig's draws from the rng (0, 1, …), which fixes
+    # every seeded trajectory: a new randomizable parameter takes the next number, so the draws
+    # of the others, and the committed results, stay as they were.
+    draw: int | None = None
 
     @property
     def in_row(self) -> bool:
@@ -122,34 +136,68 @@ class PlantParameter:
         none of its own but zeroes the slot of the parameters that name it as their ``switch``."""
         return self.check is not check_bool
 
+    @property
+    def annotation(self) -> str:
+        """Its field's type hint (a string, as ``from __future__ import annotations`` makes)."""
+        return "float" if self.in_row else "bool"
+
+    @cached_property  # read on every plant built: computed once (frozen allows it: no setattr)
+    def owner(self) -> str:
+        """The ``PlantParams`` field of the part that holds it (``"arm"``), ``""`` for itself."""
+        return self.attribute.rpartition(".")[0]
+
+    @cached_property
+    def field_name(self) -> str:
+        """Its field's name in the part that holds it (``"stiffness"`` for ``wall_stiffness``)."""
+        return self.attribute.rpartition(".")[2]
+
 
 PLANT_PARAMETERS = (
     PlantParameter("m1", 2.0, "kg", "true mass of link 1", check_positive, "arm.m1",
-                   randomize="uniform"),
+                   randomize="uniform", draw=2),
     PlantParameter("m2", 3.0, "kg", "true mass of link 2 (the tip)", check_positive, "arm.m2",
-                   randomize="uniform"),
+                   randomize="uniform", draw=3),
     PlantParameter("l1", 1.0, "m", "true length of link 1", check_positive, "arm.l1"),
     PlantParameter("l2", 1.0, "m", "true length of link 2", check_positive, "arm.l2"),
     PlantParameter("g", 9.8, "m/s²", "gravity", check_non_negative, "arm.g"),
     PlantParameter("wall_stiffness", 2000.0, "N/m", "wall stiffness K_e", check_positive,
-                   "wall.stiffness", randomize="log-uniform"),  # stiffness spans decades
+                   "wall.stiffness", randomize="log-uniform", draw=0),  # spans decades
     PlantParameter("wall_damping", 5.0, "N·s/m", "wall damping B_e", check_non_negative,
                    "wall.damping"),
     PlantParameter("wall_position", 1.0, "m", "wall position x_e", check_finite,
-                   "wall.position", randomize="uniform"),
+                   "wall.position", randomize="uniform", draw=1),
     PlantParameter("friction", True, "bool", "the §5 joint friction is on", check_bool,
                    "friction"),
     PlantParameter("friction_scale", 1.0, "", "scale of the joint friction", check_non_negative,
-                   "friction_scale", switch="friction", randomize="uniform"),
+                   "friction_scale", switch="friction", randomize="uniform", draw=4),
     PlantParameter("disturbance", True, "bool", "the §5 disturbance torque is on", check_bool,
                    "disturbance"),
     PlantParameter("disturbance_scale", 1.0, "", "scale of the disturbance torque",
                    check_non_negative, "disturbance_scale", switch="disturbance",
-                   randomize="uniform"),
+                   randomize="uniform", draw=6),
     PlantParameter("force_noise_std", 0.0, "N", "standard deviation of white Gaussian noise on "
                    "each measured force component", check_non_negative, "force_noise_std",
-                   randomize="uniform"),
+                   randomize="uniform", draw=5),
 )  # fmt: skip
+
+
+def check_table(table: tuple[PlantParameter, ...]) -> None:
+    """``ValueError`` for a table the derivations below would get silently wrong."""
+    names = [p.name for p in table]
+    if len(set(names)) != len(names):
+        raise ValueError(f"PLANT_PARAMETERS names a parameter twice: {names}")
+    switches = {p.name for p in table if not p.in_row}
+    for p in table:
+        if p.switch is not None and p.switch not in switches:
+            raise ValueError(f"{p.name}: switch {p.switch!r} is not a bool parameter")
+        if (p.randomize is None) != (p.draw is None):
+            raise ValueError(f"{p.name}: randomize and draw go together")
+    draws = sorted(p.draw for p in table if p.draw is not None)
+    if draws != list(range(len(draws))):
+        raise ValueError(f"PLANT_PARAMETERS' draw numbers must be 0…{len(draws) - 1}: {draws}")
+
+
+check_table(PLANT_PARAMETERS)
 PLANT = {parameter.name: parameter for parameter in PLANT_PARAMETERS}
 PLANT_KEYS = tuple(PLANT)  # the plant keywords of both envs and of reset(options)
 PLANT_DEFAULTS = {parameter.name: parameter.default for parameter in PLANT_PARAMETERS}
@@ -162,15 +210,27 @@ P_M1, P_M2, P_L1, P_L2, P_G = (SLOT[name] for name in ("m1", "m2", "l1", "l2", "
 P_KE, P_BE, P_XE = (SLOT[name] for name in ("wall_stiffness", "wall_damping", "wall_position"))
 P_FRICTION, P_DISTURBANCE = SLOT["friction_scale"], SLOT["disturbance_scale"]  # 0 when off
 P_NOISE = SLOT["force_noise_std"]  # force-sensor noise standard deviation, N
+# The parameters each part of PlantParams holds, by owner ("arm", "wall", "": itself).
+HELD = {
+    owner: tuple(p for p in PLANT_PARAMETERS if p.owner == owner)
+    for owner in dict.fromkeys(p.owner for p in PLANT_PARAMETERS)
+}
+# RandomizationConfig's fields, in the order of its draws from the rng.
+RANDOMIZABLE = tuple(sorted((p for p in PLANT_PARAMETERS if p.randomize), key=attrgetter("draw")))
+
+
+def field_docs(rows: list[tuple[str, str]], indent: str = "    ") -> str:
+    """Docstring bullets ``- ``name`` (note): text.`` (for the table-derived classes)."""
+    return "\n".join(f"{indent}- ``{name}`` {text}." for name, text in rows)
 
 
 def plant_keyword_docs(indent: str = "    ") -> str:
     """The plant keywords as a docstring bullet list (for the envs' Arguments sections)."""
-    lines = []
+    rows = []
     for p in PLANT_PARAMETERS:
         unit = f"{p.unit}, " if p.unit else ""
-        lines.append(f"{indent}- ``{p.name}`` ({unit}default {p.default!r}): {p.description}.")
-    return "\n".join(lines)
+        rows.append((p.name, f"({unit}default {p.default!r}): {p.description}"))
+    return field_docs(rows, indent)
 
 
 def check_plant_keywords(plant: Mapping[str, Any], caller: str) -> dict[str, Any]:
@@ -182,80 +242,110 @@ def check_plant_keywords(plant: Mapping[str, Any], caller: str) -> dict[str, Any
     return {**PLANT_DEFAULTS, **plant}
 
 
-def _check_part(part: object, prefix: str) -> None:
+T = TypeVar("T")
+
+
+def frozen_dataclass_with(
+    cls: type[T], new_fields: list[tuple[str, str, Any]], docs: str
+) -> type[T]:
+    """``cls`` as a frozen dataclass with ``(name, annotation, dataclasses.field)`` appended
+    after its own fields, and ``docs`` after its docstring: the class keeps its name, module,
+    methods and docstring, so it pickles, compares, repr()s and ``replace``s as if written out."""
+    annotations = dict(inspect.get_annotations(cls))  # its own, as strings
+    for name, annotation, spec in new_fields:
+        annotations[name] = annotation
+        setattr(cls, name, spec)
+    cls.__annotations__ = annotations
+    cls.__doc__ = f"{(cls.__doc__ or '').rstrip()}\n\n{docs}\n"
+    return dataclass(frozen=True)(cls)
+
+
+# The parts of PlantParams that hold table parameters ("arm": ArmParams, …), by owner.
+PARTS: dict[str, type] = {}
+
+
+def plant_part(owner: str) -> Callable[[type[T]], type[T]]:
+    """Make a class the frozen dataclass whose fields (after any of its own) are the table's
+    parameters held at ``owner`` (``"arm"`` for ``arm.m1``; ``""``: ``PlantParams`` itself)."""
+
+    def decorate(cls: type[T]) -> type[T]:
+        held = HELD.get(owner, ())
+        new_fields = [
+            (p.field_name, p.annotation, field(default=p.default, metadata={"parameter": p}))
+            for p in held
+        ]
+        docs = field_docs([(p.field_name, _part_field_note(p)) for p in held])
+        part = frozen_dataclass_with(
+            cls, new_fields, f"    Fields from ``PLANT_PARAMETERS``:\n\n{docs}"
+        )
+        if owner:
+            PARTS[owner] = part
+        return part
+
+    return decorate
+
+
+def _part_field_note(p: PlantParameter) -> str:
+    unit = f"{p.unit}, " if p.unit else ""
+    keyword = f", keyword ``{p.name}``" if p.name != p.field_name else ""
+    return f"({unit}default {p.default!r}{keyword}): {p.description}"
+
+
+def _check_part(part: object, owner: str) -> None:
     """Validate (and convert) the table's parameters held by ``part`` (an ``ArmParams``, …)."""
-    for parameter in PLANT_PARAMETERS:
-        owner, _, attribute = parameter.attribute.rpartition(".")
-        if owner == prefix:
-            value = parameter.check(parameter.name, getattr(part, attribute))
-            object.__setattr__(part, attribute, value)
+    for parameter in HELD.get(owner, ()):
+        value = parameter.check(parameter.name, getattr(part, parameter.field_name))
+        object.__setattr__(part, parameter.field_name, value)
 
 
-@dataclass(frozen=True)
+@plant_part("arm")
 class ArmParams:
     """Masses (kg), link lengths (m) and gravity (m/s²) of the two-link arm.
 
     Defaults are the *actual* parameters of §5: m1 = 2, m2 = 3, l1 = l2 = 1, g = 9.8.
     """
 
-    m1: float = PLANT_DEFAULTS["m1"]
-    m2: float = PLANT_DEFAULTS["m2"]
-    l1: float = PLANT_DEFAULTS["l1"]
-    l2: float = PLANT_DEFAULTS["l2"]
-    g: float = PLANT_DEFAULTS["g"]
-
     def __post_init__(self) -> None:
         _check_part(self, "arm")
 
 
-@dataclass(frozen=True)
+@plant_part("wall")
 class WallParams:
     """The wall of eq. (20): stiffness K_e (N/m), damping B_e (N·s/m), position x_e (m).
 
     Defaults are §5's K_e = 2000, B_e = 5, x_e = 1.
     """
 
-    stiffness: float = PLANT_DEFAULTS["wall_stiffness"]
-    damping: float = PLANT_DEFAULTS["wall_damping"]
-    position: float = PLANT_DEFAULTS["wall_position"]
-
     def __post_init__(self) -> None:
         _check_part(self, "wall")
 
 
-@dataclass(frozen=True)
+@plant_part("")
 class PlantParams:
     """Everything that defines the true plant: arm, wall, friction, disturbance, sensor noise.
 
-    - ``friction`` / ``friction_scale``: the joint friction of §5, switched and scaled.
-    - ``disturbance`` / ``disturbance_scale``: the disturbance torque of §5, switched and scaled.
-    - ``force_noise_std``: standard deviation (N) of white Gaussian noise on each component of the
-      measured contact force; 0 (a perfect sensor, as in the paper) by default.
+    ``arm`` and ``wall`` are an ``ArmParams`` and a ``WallParams``; the other fields are the
+    table's parameters held by the plant itself (the sensor noise is 0, a perfect sensor as in the
+    paper, by default).
     """
 
     arm: ArmParams = field(default_factory=ArmParams)
     wall: WallParams = field(default_factory=WallParams)
-    friction: bool = PLANT_DEFAULTS["friction"]
-    friction_scale: float = PLANT_DEFAULTS["friction_scale"]
-    disturbance: bool = PLANT_DEFAULTS["disturbance"]
-    disturbance_scale: float = PLANT_DEFAULTS["disturbance_scale"]
-    force_noise_std: float = PLANT_DEFAULTS["force_noise_std"]
 
     def __post_init__(self) -> None:
-        if not isinstance(self.arm, ArmParams):
-            raise ValueError(f"arm must be an ArmParams, got {self.arm!r}")
-        if not isinstance(self.wall, WallParams):
-            raise ValueError(f"wall must be a WallParams, got {self.wall!r}")
+        for owner, part in PARTS.items():
+            if not isinstance(getattr(self, owner), part):
+                raise ValueError(f"{owner} must be a {part.__name__}, got {getattr(self, owner)!r}")
         _check_part(self, "")
 
     @classmethod
     def from_keywords(cls, values: Mapping[str, Any]) -> PlantParams:
         """A validated plant from flat keywords (every name of ``PLANT_KEYS``)."""
-        parts: dict[str, dict[str, Any]] = {"arm": {}, "wall": {}, "": {}}
+        parts: dict[str, dict[str, Any]] = {owner: {} for owner in ("", *PARTS)}
         for parameter in PLANT_PARAMETERS:
-            owner, _, attribute = parameter.attribute.rpartition(".")
-            parts[owner][attribute] = values[parameter.name]
-        return cls(arm=ArmParams(**parts["arm"]), wall=WallParams(**parts["wall"]), **parts[""])
+            parts[parameter.owner][parameter.field_name] = values[parameter.name]
+        own = parts.pop("")
+        return cls(**{owner: PARTS[owner](**held) for owner, held in parts.items()}, **own)
 
     @classmethod
     def from_array(cls, p: np.ndarray) -> PlantParams:
@@ -272,13 +362,24 @@ class PlantParams:
         return {p.name: attrgetter(p.attribute)(self) for p in PLANT_PARAMETERS}
 
     def to_array(self, out: np.ndarray | None = None) -> np.ndarray:
-        """The flat parameter vector read by the numba kernels (layout: the ``P_*`` constants)."""
+        """The flat parameter vector read by the numba kernels (layout: ``SLOT``, ``P_*``)."""
         row = np.empty(N_PLANT_PARAMS) if out is None else out
         values = self.keywords()
         for slot, parameter in enumerate(ROW_PARAMETERS):
             on = parameter.switch is None or values[parameter.switch]
             row[slot] = values[parameter.name] if on else 0.0
         return row
+
+
+def check_owners(table: tuple[PlantParameter, ...]) -> None:
+    """``ValueError`` for a parameter held by a part PlantParams lacks (``"sensor.x"``: a new
+    part is a ``@plant_part("sensor")`` class and a field of ``PlantParams``)."""
+    for p in table:
+        if p.owner and p.owner not in PARTS:
+            raise ValueError(f"{p.name}: no part of PlantParams holds {p.attribute!r}")
+
+
+check_owners(PLANT_PARAMETERS)
 
 
 def check_range(name: str, value: object, positive: bool = False) -> tuple[float, float] | None:
@@ -296,26 +397,30 @@ def check_range(name: str, value: object, positive: bool = False) -> tuple[float
     return low, high
 
 
-@dataclass(frozen=True)
+def randomization_fields(cls: type[T]) -> type[T]:
+    """Make ``cls`` the frozen dataclass of ``RANDOMIZABLE``'s ranges, in draw order."""
+    new_fields = [
+        (p.name, "tuple[float, float] | None", field(default=None, metadata={"parameter": p}))
+        for p in RANDOMIZABLE
+    ]
+    docs = field_docs([(p.name, _range_field_note(p)) for p in RANDOMIZABLE])
+    return frozen_dataclass_with(cls, new_fields, f"    Fields, in draw order:\n\n{docs}")
+
+
+def _range_field_note(p: PlantParameter) -> str:
+    unit = f"{p.unit}, " if p.unit else ""
+    return f"({unit}{p.randomize}): {p.description}"
+
+
+@randomization_fields
 class RandomizationConfig:
     """Optional domain randomization, drawn at every ``reset`` from the env's ``np_random``.
 
-    Each field is ``None`` (not randomized) or an absolute ``(low, high)`` range:
-
-    - ``wall_stiffness`` (N/m): drawn log-uniformly (stiffness spans decades);
-    - ``wall_position`` (m), ``m1``, ``m2`` (kg), ``friction_scale``, ``force_noise_std`` (N),
-      ``disturbance_scale``: drawn uniformly.
-
-    Explicit ``reset(options=...)`` overrides win over randomized values.
+    Each field is ``None`` (not randomized) or an absolute ``(low, high)`` range of a table
+    parameter marked ``randomize`` (``"log-uniform"`` for the wall stiffness, which spans
+    decades); they are drawn in ``PlantParameter.draw`` order. Explicit ``reset(options=...)``
+    overrides win over randomized values.
     """
-
-    wall_stiffness: tuple[float, float] | None = None
-    wall_position: tuple[float, float] | None = None
-    m1: tuple[float, float] | None = None
-    m2: tuple[float, float] | None = None
-    friction_scale: tuple[float, float] | None = None
-    force_noise_std: tuple[float, float] | None = None
-    disturbance_scale: tuple[float, float] | None = None  # last: earlier fields' draws unchanged
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -338,12 +443,6 @@ class RandomizationConfig:
             else:
                 draws[f.name] = float(rng.uniform(low, high))
         return draws
-
-
-# Its fields are the table's randomizable parameters (declared there; drawn in field order).
-assert {f.name for f in fields(RandomizationConfig)} == {
-    p.name for p in PLANT_PARAMETERS if p.randomize
-}, "RandomizationConfig's fields must be PLANT_PARAMETERS' randomizable ones"
 
 
 @dataclass(frozen=True)

@@ -87,7 +87,7 @@ def with_plant_keywords(annotation: str | None = None) -> Callable[[F], F]:
                 p.name,
                 inspect.Parameter.KEYWORD_ONLY,
                 default=p.default,
-                annotation=annotation or type(p.default).__name__,
+                annotation=annotation or p.annotation,
             )
             for p in PLANT_PARAMETERS
         ]
