@@ -17,7 +17,7 @@ Gains (tuned on the nominal wall, 2000 N/m, only; ``tests/test_admittance.py``):
 (loop gain K_e·K_p = 0.1) and K_i = 0.01 m/(N·s) (integral rate K_e·K_i = 20 1/s, well below
 the inner loop's ~Λ·L_v bandwidth and the force filter's 50 rad/s).
 
-The loop is registered in ``policies.outer_loop`` and the policy in ``policies.registry``.
+The loop is registered in ``policies.outer_loop`` and the policy in ``train.registry``.
 """
 
 from __future__ import annotations
