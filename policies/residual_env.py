@@ -22,7 +22,7 @@ from envs.task import SinusoidalTask
 from envs.two_link_wall import TwoLinkWallEnv
 from policies.config import ControllerConfig
 from policies.reading import I_FD, I_T, I_Y, I_YD
-from policies.residual import (
+from policies.residual_agent import (
     AGENT_SCOPES,
     DEFAULT_ACTION,
     LOST_CONTACT_TOLERANCE,
@@ -135,16 +135,17 @@ class TwoLinkWallResidualEnv(gym.Env):
     log-uniform in [500, 20000] N/m, position 1 ± 0.02 m: the suite's ``randomized`` ranges).
 
     The machinery (action parsing, observation, agent schedule) is
-    ``policies.residual.ResidualController``, shared with ``ResidualANNPFTICPolicy``, which runs a
+    ``policies.residual_agent.ResidualController``, shared with ``ResidualANNPFTICPolicy``, which
+    runs a
     trained agent on the plain env for evaluation.
 
     ## Action Space
 
     ``Box(-1, 1, (k,), float32)``, k = 5 (or 6 with ``force_offset_limit`` > 0), parsed by
-    ``policies.residual.parse_residual_action``: gain factor g_i = r_i^{a_i} for
+    ``policies.residual_agent.parse_residual_action``: gain factor g_i = r_i^{a_i} for
     (B, K, K_p, K_i, K_d), with r_i = ``up[i]`` for a_i ≥ 0 and ``down[i]`` for a_i < 0, so
     g_i ∈ [1/down_i, up_i] = B [1, 2], K [1/4, 2], K_p [1/4, 1.5], K_i [1/4, 400], K_d [1/2, 1]
-    by default (every corner checked stable, see ``policies.residual``); the optional sixth
+    by default (every corner checked stable, see ``policies.residual_agent``); the optional sixth
     entry is a force-setpoint offset ``force_offset_limit·a_5`` N. **a = 0 is plain ANNPFTIC, bit
     for bit.** Entries outside [−1, 1] are clipped; a wrong shape or a non-finite entry raises
     ``ValueError``. The factors hold until the next agent step.
@@ -152,7 +153,7 @@ class TwoLinkWallResidualEnv(gym.Env):
     ## Observation Space
 
     ``Box(-10, 10, (13 + k,), float32)``, fixed physical normalizations
-    (``policies.residual.OBS_FIELDS``; slog(v, s) = sign(v)·ln(1 + |v|/s)):
+    (``policies.residual_agent.OBS_FIELDS``; slog(v, s) = sign(v)·ln(1 + |v|/s)):
 
     | index | field                  | meaning                                              |
     |-------|------------------------|------------------------------------------------------|

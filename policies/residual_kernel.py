@@ -35,7 +35,7 @@ from policies.controller import controller_step
 from policies.model import ControllerData, ControllerModel
 from policies.modes import CONTACT
 from policies.reading import read_observation
-from policies.residual import (
+from policies.residual_agent import (
     DERIVATIVE_FREQUENCY,
     LOST_CONTACT_TOLERANCE,
     N_BASE_FEATURES,

@@ -17,7 +17,7 @@ from policies.config import ControllerConfig
 from policies.model import forget_rows, gain_factors, set_gain_factors
 from policies.modes import FREE
 from policies.policy import ANNPFTICConfig, ANNPFTICPolicy
-from policies.residual import (
+from policies.residual_agent import (
     DEFAULT_ACTION,
     N_BASE_FEATURES,
     OBS_CLIP,

@@ -11,7 +11,7 @@ import pytest
 
 import envs
 from policies import ANNPFTICPolicy
-from policies.residual import (
+from policies.residual_agent import (
     DEFAULT_ACTION,
     GAIN_NAMES,
     ResidualActionConfig,
@@ -299,7 +299,7 @@ def test_end_on_release_truncates_at_release():
 @pytest.mark.slow
 @pytest.mark.parametrize("algo", ["ppo", "sac"])
 def test_smoke_training_saves_loads_and_predicts(tmp_path, algo):
-    from train import residual
+    from train import train_residual as residual
 
     out = tmp_path / algo
     hp = ["--hp", "n_steps=32", "--hp", "batch_size=64"] if algo == "ppo" else [
@@ -356,7 +356,7 @@ def test_smoke_training_saves_loads_and_predicts(tmp_path, algo):
 def test_the_initial_actor_is_exactly_annpftic():
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from train import residual
+    from train import train_residual as residual
 
     run = residual.RunConfig()
     for algo in residual.ALGOS:
@@ -382,7 +382,7 @@ def test_the_initial_actor_is_exactly_annpftic():
     ],
 )
 def test_bad_training_options_are_usage_errors_and_touch_nothing(tmp_path, capsys, argv, message):
-    from train import residual
+    from train import train_residual as residual
 
     out = tmp_path / "run"
     out.mkdir()
@@ -397,7 +397,7 @@ def test_bad_training_options_are_usage_errors_and_touch_nothing(tmp_path, capsy
 def test_resume_refuses_another_schedule_or_an_older_target(tmp_path, capsys):
     import json
 
-    from train import residual
+    from train import train_residual as residual
 
     out = tmp_path / "run"
     (out / "checkpoints").mkdir(parents=True)
@@ -419,7 +419,7 @@ def test_resume_refuses_another_schedule_or_an_older_target(tmp_path, capsys):
 @pytest.fixture(scope="module")
 def tiny_run(tmp_path_factory):
     """A tiny trained run folder (model.zip, vecnormalize.pkl, residual_config.json)."""
-    from train import residual
+    from train import train_residual as residual
 
     out = tmp_path_factory.mktemp("tiny") / "run"
     argv = [
@@ -512,7 +512,7 @@ def test_a_center_moves_a_zero_and_keeps_the_box():
 def test_ctrl_c_saves_a_checkpoint_and_says_how_to_resume(tmp_path, monkeypatch, capsys):
     from stable_baselines3.common.callbacks import BaseCallback
 
-    from train import residual
+    from train import train_residual as residual
 
     class Interrupt(BaseCallback):
         def _on_step(self) -> bool:

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from train import residual, tune_baseline
+from train import train_residual as residual
+from train import tune_baseline
 from train.splits import (
     HEADLINE_GROUPS,
     TEST_GROUPS,

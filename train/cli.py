@@ -65,7 +65,7 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_arguments(job)
     job.set_defaults(func=evaluate.run)
 
-    from train import residual
+    from train import train_residual as residual
 
     job = add_job("train", "train the residual RL agent (stable-baselines3)", residual.__doc__)
     residual.add_arguments(job)

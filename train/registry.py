@@ -6,7 +6,7 @@
 - ``package.module:Class`` — any importable class (or factory) that builds a ``Policy``
   (``policies.protocol``) with no arguments: ``forcetrack evaluate --policy mypkg.ctrl:MyPolicy``
   runs a user's controller without touching the project;
-- the path of an SB3 residual model (``*.zip``, ``policies.residual.ResidualANNPFTICPolicy``).
+- the path of an SB3 residual model (``*.zip``, ``policies.residual_agent.ResidualANNPFTICPolicy``).
 
 To add a classical controller, add one line to ``POLICIES``.
 """
@@ -82,7 +82,7 @@ def _import_builder(spec: str) -> Callable[[], Policy]:
 def build_policy(spec: str) -> Policy:
     """A fresh policy from a name, a ``package.module:Class`` spec or a model ``.zip`` path."""
     if is_model(spec):
-        from policies.residual import ResidualANNPFTICPolicy
+        from policies.residual_agent import ResidualANNPFTICPolicy
 
         return ResidualANNPFTICPolicy(spec)
     if is_import_spec(spec):

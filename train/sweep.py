@@ -1,6 +1,6 @@
 """``forcetrack sweep``: the residual-RL study's runs as Ray Tune trials, local or on a cluster.
 
-    forcetrack sweep seeds --seeds 0 1 2 3 4          # one PPO run per seed (train.residual)
+    forcetrack sweep seeds --seeds 0 1 2 3 4          # one PPO run per seed (train.train_residual)
     forcetrack sweep baseline --trials 96             # annpftic-tuned's Optuna search
     forcetrack sweep seeds --address ray://head:10001 # join an existing Ray cluster
 
@@ -12,7 +12,7 @@ storage path reachable). Trials write into ``--storage``/``--name`` (default ``r
 
 **Resumable**: running the same command again after an interruption restores the experiment
 (``Tuner.restore``): finished trials are kept, unfinished ones continue — a seed's PPO run
-resumes from its last checkpoint (``train.residual``'s ``--resume``), so at most
+resumes from its last checkpoint (``train.train_residual``'s ``--resume``), so at most
 ``checkpoint_freq`` steps are redone.
 
 **Results**: ``seeds`` gathers every seed's ``train_summary.json``, validation score and curve
@@ -37,10 +37,11 @@ TRIAL_ENV = {"NUMBA_NUM_THREADS": "1", "OMP_WAIT_POLICY": "PASSIVE", "OMP_NUM_TH
 
 # ------------------------------------------------------------------------------- trainables
 def seed_trial(config: dict[str, Any]) -> None:
-    """One PPO run (``train.residual.train``) for ``config["seed"]``, resumed if interrupted."""
+    """One PPO run (``train.train_residual.train``) for ``config["seed"]``, resumed if
+    interrupted."""
     from ray import tune
 
-    from train.residual import EnvConfig, RunConfig, train
+    from train.train_residual import EnvConfig, RunConfig, train
 
     out = Path(config["runs_root"]) / f"seed_{config['seed']}"
     resume = _latest_checkpoint(out)
@@ -93,7 +94,7 @@ def validation_score(model: Path) -> dict[str, Any]:
 
 
 def _latest_checkpoint(out: Path) -> Path | None:
-    from train.residual import _checkpoint_steps
+    from train.train_residual import _checkpoint_steps
 
     found = [
         (steps, path)
@@ -178,7 +179,7 @@ def gather_seeds(runs_root: Path, out: Path, seeds: Sequence[int], finished: int
             if (folder / name).is_file():
                 shutil.copyfile(folder / name, target / name)
     payload = {"runs_root": str(runs_root), "finished": finished, "seeds": per_seed}
-    from train.residual import write_atomic
+    from train.train_residual import write_atomic
 
     write_atomic(out / "seeds.json", json.dumps(payload, indent=1) + "\n")
     print(f"gathered {len(per_seed)} seeds into {out}")
@@ -227,7 +228,7 @@ def sweep_baseline(args: argparse.Namespace) -> dict[str, Any]:
 
 # ---------------------------------------------------------------------------------- command
 def _hp(item: str) -> tuple[str, Any]:
-    from train.residual import _parse_overrides
+    from train.train_residual import _parse_overrides
 
     return next(iter(_parse_overrides([item]).items()))
 

@@ -34,7 +34,7 @@ g_i ∈ [1/down_i, up_i]:
 A bound of 1 makes that half of a_i inert (B for a_B < 0, K_d for a_Kd > 0): the box is the
 largest one found whose every corner passed the check below, not a symmetric one.
 
-Stability was checked by simulation (``python -m train.residual --check-gains``, 2 minutes):
+Stability was checked by simulation (``python -m train.train_residual --check-gains``, 2 minutes):
 each of the 2⁵ corners of the box held for a whole episode, and random switching between corners
 every 20 ms, on walls with K_e ∈ {500, 1000, 2000, 5000, 10000, 16000} N/m, ±2 cm offsets,
 Case 2, an 80 N task and 16,000 N/m at −2 cm — the range on which plain ANNPFTIC itself is
@@ -557,7 +557,7 @@ class ResidualANNPFTICPolicy:
     exactly as ``TwoLinkWallResidualEnv`` does during training (``ResidualController``).
     ``reset()`` and ``trace()`` behave as for ``ANNPFTICPolicy``.
 
-    ``agent`` is either the path of a ``model.zip`` written by ``train.residual`` (its
+    ``agent`` is either the path of a ``model.zip`` written by ``train.train_residual`` (its
     ``vecnormalize.pkl`` and ``residual_config.json`` are read from the same folder unless given)
     or a callable ``agent(normalized_obs, deterministic) -> action`` (tests, hand-made agents,
     the training script's evaluation), with ``normalize`` applied to the observation first.

@@ -1,9 +1,9 @@
 """Train a residual agent on ``TwoLinkWallResidual-v0`` (stable-baselines3), CleanRL-style.
 
-    python -m train.residual --algo ppo --timesteps 1200000 --seed 0 --out runs/ppo_s0  # ≈ 4 min
-    python -m train.residual --algo ppo --timesteps 1500000 --out runs/ppo_s0 \
+    python -m train.train_residual --algo ppo --timesteps 1200000 --out runs/ppo_s0  # ≈ 4 min
+    python -m train.train_residual --algo ppo --timesteps 1500000 --out runs/ppo_s0 \
         --resume runs/ppo_s0/checkpoints/ppo_1200000_steps.zip
-    python -m train.residual --check-gains          # the stability check of the gain box
+    python -m train.train_residual --check-gains          # the stability check of the gain box
 
 One file, top to bottom: hyperparameters (a dataclass per algorithm, started from
 rl-baselines3-zoo's continuous-control settings), env construction, the model (the actor's mean
@@ -14,7 +14,7 @@ training loop, then the artefacts. ``--out`` receives:
   the EvalCallback's best model on the validation set (``train.splits.VALIDATION``), with the
   statistics of that moment; ``final_model.zip``/``final_vecnormalize.pkl`` are the last ones;
 - ``residual_config.json`` (agent period, scope, gain bounds, observation layout, algorithm) read
-  by ``policies.residual.ResidualANNPFTICPolicy``;
+  by ``policies.residual_agent.ResidualANNPFTICPolicy``;
 - ``command.txt`` (the exact command, the git commit and versions), ``config.json``;
 - ``evaluations.npz`` (EvalCallback on the validation set), ``training_curve.png``,
   ``monitor/part<k>/`` (episode returns, one part per run), ``checkpoints/``,
@@ -152,7 +152,7 @@ class EnvConfig:
         ResidualEnvSettings.split(**self.env_kwargs())  # validates the env's own options
 
     def env_kwargs(self) -> dict[str, Any]:
-        from policies.residual import DEFAULT_ACTION
+        from policies.residual_agent import DEFAULT_ACTION
 
         center = DEFAULT_ACTION.center
         if self.base == "tuned":
@@ -281,7 +281,7 @@ _STRICTLY_POSITIVE = frozenset(
 
 # ------------------------------------------------------------------------------------- command
 def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    """The training options (shared by ``python -m train.residual`` and ``forcetrack train``)."""
+    """The training options (of ``python -m train.train_residual`` and ``forcetrack train``)."""
     add_dataclass_arguments(parser, RunConfig)
     parser.add_argument(
         "--hp", action="append", default=[], metavar="KEY=VALUE",
@@ -535,7 +535,7 @@ def build_model(run: RunConfig, hp: PPOConfig | SACConfig, venv: Any) -> Any:
 
 def _schedule_record(run: RunConfig) -> dict[str, Any]:
     """``residual_config.json``: what ``ResidualANNPFTICPolicy`` needs to run the agent."""
-    from policies.residual import ResidualController
+    from policies.residual_agent import ResidualController
 
     record = ResidualController(**_schedule(run)).to_dict()
     record["algo"] = run.algo
@@ -669,7 +669,7 @@ def check_gains(seed: int = 0, switching_runs: int = 3) -> bool:
     import itertools
 
     from envs import SinusoidalTask
-    from policies.residual import DEFAULT_ACTION, ResidualANNPFTICPolicy
+    from policies.residual_agent import DEFAULT_ACTION, ResidualANNPFTICPolicy
     from train.metrics import compute_metrics, contact_window, failed
     from train.rollout import rollout
 
@@ -734,7 +734,7 @@ def train(run: RunConfig, command: str) -> dict[str, Any]:
     from stable_baselines3.common.utils import set_random_seed
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from policies.residual import CONFIG_FILE
+    from policies.residual_agent import CONFIG_FILE
 
     hp = algo_config(run.algo, run.hyperparameters)
     out = Path(run.out)
@@ -818,7 +818,7 @@ def check_output(run: RunConfig, schedule: dict[str, Any]) -> Path | None:
     - a resumed checkpoint must exist, belong to the same algorithm, agent period, scope and
       action layout as the run's saved ``residual_config.json``, and be behind ``timesteps``.
     """
-    from policies.residual import CONFIG_FILE
+    from policies.residual_agent import CONFIG_FILE
 
     out = Path(run.out)
     if out.exists() and not out.is_dir():
@@ -889,7 +889,7 @@ def _release(out: Path) -> dict[str, Any]:
     """
     import shutil
 
-    from policies.residual import VECNORMALIZE_FILE
+    from policies.residual_agent import VECNORMALIZE_FILE
 
     best, stats = out / "best" / "best_model.zip", out / "best" / "vecnormalize.pkl"
     if best.is_file() and stats.is_file():
@@ -931,7 +931,7 @@ def run_from_args(
     return 0
 
 
-def build_parser(prog: str = "python -m train.residual") -> argparse.ArgumentParser:
+def build_parser(prog: str = "python -m train.train_residual") -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog=prog,
         description=__doc__.split("\n")[0],
@@ -940,8 +940,8 @@ def build_parser(prog: str = "python -m train.residual") -> argparse.ArgumentPar
     return add_arguments(parser)
 
 
-def main(argv: Sequence[str] | None = None, prog: str = "python -m train.residual") -> int:
-    """``python -m train.residual [options]``; ``prog`` is the command name recorded."""
+def main(argv: Sequence[str] | None = None, prog: str = "python -m train.train_residual") -> int:
+    """``python -m train.train_residual [options]``; ``prog`` is the command name recorded."""
     args = build_parser(prog).parse_args(argv)
     argv_list = list(sys.argv[1:] if argv is None else argv)
     return run_from_args(args, shlex.join([*shlex.split(prog), *argv_list]), prog)
