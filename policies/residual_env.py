@@ -22,18 +22,16 @@ from envs.task import SinusoidalTask
 from envs.two_link_wall import TwoLinkWallEnv
 from policies.config import ControllerConfig
 from policies.reading import I_FD, I_T, I_Y, I_YD
-from policies.residual_agent import (
-    AGENT_SCOPES,
-    DEFAULT_ACTION,
-    LOST_CONTACT_TOLERANCE,
-    OBS_CLIP,
-    ONSET_GRACE,
-    ResidualActionConfig,
-    ResidualController,
-    observation_fields,
-)
+from policies.residual_action import DEFAULT_ACTION, ResidualActionConfig
+from policies.residual_controller import AGENT_SCOPES, ResidualController
+from policies.residual_observation import OBS_CLIP, observation_fields
 
 DEFAULT_RANDOMIZATION = "suite"  # ``envs.config.SUITE_RANDOMIZATION``, the suite's ranges
+# Failure thresholds: what the residual envs terminate on (this env, and the vector env's
+# kernel) is what ``train.metrics`` (which imports them from here, the lowest layer that needs
+# them) calls a failure.
+LOST_CONTACT_TOLERANCE = 0.010  # s of zero true force (cumulated) in contact mode
+ONSET_GRACE = 0.1  # s after engagement during which impacts may bounce
 
 
 @dataclass(frozen=True)
@@ -135,25 +133,24 @@ class TwoLinkWallResidualEnv(gym.Env):
     log-uniform in [500, 20000] N/m, position 1 ± 0.02 m: the suite's ``randomized`` ranges).
 
     The machinery (action parsing, observation, agent schedule) is
-    ``policies.residual_agent.ResidualController``, shared with ``ResidualANNPFTICPolicy``, which
-    runs a
-    trained agent on the plain env for evaluation.
+    ``policies.residual_controller.ResidualController``, shared with ``ResidualANNPFTICPolicy``
+    (``policies.residual_agent``), which runs a trained agent on the plain env for evaluation.
 
     ## Action Space
 
     ``Box(-1, 1, (k,), float32)``, k = 5 (or 6 with ``force_offset_limit`` > 0), parsed by
-    ``policies.residual_agent.parse_residual_action``: gain factor g_i = r_i^{a_i} for
+    ``policies.residual_action.parse_residual_action``: gain factor g_i = r_i^{a_i} for
     (B, K, K_p, K_i, K_d), with r_i = ``up[i]`` for a_i ≥ 0 and ``down[i]`` for a_i < 0, so
     g_i ∈ [1/down_i, up_i] = B [1, 2], K [1/4, 2], K_p [1/4, 1.5], K_i [1/4, 400], K_d [1/2, 1]
-    by default (every corner checked stable, see ``policies.residual_agent``); the optional sixth
-    entry is a force-setpoint offset ``force_offset_limit·a_5`` N. **a = 0 is plain ANNPFTIC, bit
-    for bit.** Entries outside [−1, 1] are clipped; a wrong shape or a non-finite entry raises
-    ``ValueError``. The factors hold until the next agent step.
+    by default (every corner checked stable, see ``policies.residual_action``); the optional
+    sixth entry is a force-setpoint offset ``force_offset_limit·a_5`` N. **a = 0 is plain
+    ANNPFTIC, bit for bit.** Entries outside [−1, 1] are clipped; a wrong shape or a non-finite
+    entry raises ``ValueError``. The factors hold until the next agent step.
 
     ## Observation Space
 
     ``Box(-10, 10, (13 + k,), float32)``, fixed physical normalizations
-    (``policies.residual_agent.OBS_FIELDS``; slog(v, s) = sign(v)·ln(1 + |v|/s)):
+    (``policies.residual_observation.OBS_FIELDS``; slog(v, s) = sign(v)·ln(1 + |v|/s)):
 
     | index | field                  | meaning                                              |
     |-------|------------------------|------------------------------------------------------|

@@ -6,16 +6,18 @@ One call of ``advance_rows`` runs, for each listed row (one sub-env of
 
     torque = controller_step(obs)   ANNPFTIC with the agent's factors (policies.controller)
     obs = step_arm(torque)          the plant (envs.simulation)
-    observe_row(obs, mode)          the agent's features (as ResidualObservationBuilder)
+    observe_row(obs, mode)          the agent's features (policies.residual_observation)
     costs, failure checks           the env's reward and episode end
 
 and, with ``scope="contact"``, the blocks after it with a = 0 until the controller is in contact
-again. The operations are the single env's, in the same order, so each row reproduces a single
-env bit for bit (``tests/test_residual_vector.py``).
+again. The operations are the single env's, in the same order (the controller and the features
+are the very kernels the single env calls), so each row reproduces a single env bit for bit
+(``tests/test_residual_vector.py``).
 
 State is named (Pinocchio's model/data split): ``ResidualModel`` and ``ControllerModel``
 (``policies.model``) hold the constants shared by all rows; ``ArmBatch`` (``envs.vector``),
-``ControllerData``, ``FeatureBatch`` and ``EpisodeBatch`` hold the per-row data. A row whose
+``ControllerData``, the features' records (``policies.residual_observation.FEATURE_DTYPE``) and
+``EpisodeBatch`` hold the per-row data. A row whose
 force-sensor noise block runs out pauses (``EpisodeBatch.paused``) and resumes where it stopped
 after Python drew the next block, so the noise stream is exactly the single env's.
 """
@@ -33,18 +35,9 @@ from envs.simulation import A_FX, STATUS_OK, step_arm
 from envs.vector import NOISE_BLOCK, ArmBatch, arm_row
 from policies.controller import controller_step
 from policies.model import ControllerData, ControllerModel
-from policies.modes import CONTACT
 from policies.reading import read_observation
-from policies.residual_agent import (
-    DERIVATIVE_FREQUENCY,
-    LOST_CONTACT_TOLERANCE,
-    N_BASE_FEATURES,
-    OBS_CLIP,
-    ONSET_GRACE,
-    REFERENCE_STIFFNESS,
-    SLOG_NORM,
-    STIFFNESS_MIN_FORCE,
-)
+from policies.residual_env import LOST_CONTACT_TOLERANCE, ONSET_GRACE
+from policies.residual_observation import observe_row, write_features
 
 # Episode outcomes (``EpisodeBatch.outcome``); failures are the codes ≥ FORCE_LIMIT.
 RUNNING, TRUNCATED, FORCE_LIMIT, LOST_CONTACT, DIVERGED = 0, 1, 2, 3, 4
@@ -75,22 +68,6 @@ class ResidualModel(NamedTuple):
     no_task: np.ndarray  # empty: tells step_arm that the reference is written already
 
 
-class FeatureBatch(NamedTuple):
-    """Per-row state of the agent's observation (``ResidualObservationBuilder``'s fields)."""
-
-    started: np.ndarray  # bool
-    in_contact: np.ndarray  # bool: the controller was in contact mode at the last observation
-    x_lag: np.ndarray
-    velocity: np.ndarray
-    error: np.ndarray
-    error_lag: np.ndarray
-    error_rate: np.ndarray
-    integral: np.ndarray
-    t_engage: np.ndarray
-    x_engage: np.ndarray
-    force_engage: np.ndarray
-
-
 class EpisodeBatch(NamedTuple):
     """Per-row episode bookkeeping: schedule, costs of the current block, outcome."""
 
@@ -109,12 +86,6 @@ class EpisodeBatch(NamedTuple):
     prev_action: np.ndarray  # (n, k) float32: the agent's last (clipped) action
 
 
-def allocate_features(n: int) -> FeatureBatch:
-    return FeatureBatch(
-        np.zeros(n, np.bool_), np.zeros(n, np.bool_), *(np.zeros(n) for _ in range(9))
-    )
-
-
 def allocate_episodes(n: int, action_dim: int) -> EpisodeBatch:
     ints = (np.zeros(n, np.int64) for _ in range(2))
     return EpisodeBatch(
@@ -126,86 +97,19 @@ def allocate_episodes(n: int, action_dim: int) -> EpisodeBatch:
 
 # ------------------------------------------------------------------------------- the features
 @njit(cache=True, error_model="numpy")
-def observe_row(f: FeatureBatch, i: int, obs: np.ndarray, mode: float, m: ResidualModel) -> None:
-    """``ResidualObservationBuilder.observe`` for row ``i``: the same operations, in order."""
-    r = read_observation(obs)
-    x, force, fd, t = r.x, r.fx, r.fd, r.t
-    if not f.started[i]:
-        f.started[i] = True
-        f.x_lag[i] = x
-    f.x_lag[i] += m.lag_gain * (x - f.x_lag[i])
-    f.velocity[i] = DERIVATIVE_FREQUENCY * (x - f.x_lag[i])
-    contact = mode == CONTACT
-    if contact:
-        error = fd - force
-        if not f.in_contact[i]:  # engagement: restart the integral and the rate filter
-            f.t_engage[i], f.x_engage[i], f.force_engage[i] = t, x, force
-            f.integral[i] = 0.0
-            f.error_lag[i] = error
-        f.integral[i] += error * m.dt
-        f.error_lag[i] += m.lag_gain * (error - f.error_lag[i])
-        f.error_rate[i] = DERIVATIVE_FREQUENCY * (error - f.error_lag[i])
-        f.error[i] = error
-    else:
-        f.error[i] = 0.0
-        f.error_rate[i] = 0.0
-        f.integral[i] = 0.0
-    f.in_contact[i] = contact
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _slog(value: float, scale: float) -> float:
-    return math.copysign(math.log1p(abs(value) / scale), value)
-
-
-@njit(cache=True, error_model="numpy")
-def write_features(
-    f: FeatureBatch, i: int, obs: np.ndarray, prev_action: np.ndarray, m: ResidualModel,
-    out: np.ndarray,
-) -> None:  # fmt: skip
-    """``ResidualObservationBuilder.features`` for row ``i`` into ``out`` (float32)."""
-    r = read_observation(obs)
-    x, y, force = r.x, r.y, r.fx
-    contact = f.in_contact[i]
-    stiffness = 0.0
-    if contact:
-        rise, depth = force - f.force_engage[i], x - f.x_engage[i]
-        if rise > STIFFNESS_MIN_FORCE and depth > 1e-6:
-            stiffness = max(-2.0, min(2.0, math.log10(rise / depth / REFERENCE_STIFFNESS)))
-    wall = f.x_engage[i] if contact else m.assumed_wall
-    out[0] = _slog(f.error[i], 0.1) / SLOG_NORM
-    out[1] = _slog(f.error_rate[i], 1.0) / SLOG_NORM
-    out[2] = _slog(f.integral[i], 0.01) / SLOG_NORM
-    out[3] = 1.0 if contact else 0.0
-    out[4] = force / 50.0
-    out[5] = (x - wall) / 0.05
-    out[6] = f.velocity[i] / 0.5
-    out[7] = (y - r.yd) / 1e-3
-    out[8] = stiffness
-    out[9] = (r.xd - m.assumed_wall) / 0.1
-    out[10] = r.dxd / 0.7
-    out[11] = r.fd / 50.0
-    out[12] = min(r.t - f.t_engage[i], 3.0) / 3.0 if contact else 0.0
-    for k in range(prev_action.shape[0]):
-        out[N_BASE_FEATURES + k] = prev_action[k]
-    for k in range(out.shape[0]):
-        out[k] = min(max(out[k], -OBS_CLIP), OBS_CLIP)
-
-
-@njit(cache=True, error_model="numpy")
 def write_features_rows(
-    f: FeatureBatch, arm: ArmBatch, ep: EpisodeBatch, m: ResidualModel, out: np.ndarray
+    f: np.ndarray, arm: ArmBatch, ep: EpisodeBatch, m: ResidualModel, out: np.ndarray
 ) -> None:
     """``write_features`` for every row."""
     for i in range(out.shape[0]):
-        write_features(f, i, arm.obs[i], ep.prev_action[i], m, out[i])
+        write_features(f, i, arm.obs[i], ep.prev_action[i], m.assumed_wall, out[i])
 
 
 # ------------------------------------------------------------------------------- the schedule
 @njit(cache=True, error_model="numpy")
 def _control_period(
     i: int, m: ResidualModel, cm: ControllerModel, arm: ArmBatch, c: ControllerData,
-    f: FeatureBatch, ep: EpisodeBatch,
+    f: np.ndarray, ep: EpisodeBatch,
 ) -> None:  # fmt: skip
     """One 1 ms step of row ``i``: ``TwoLinkWallResidualEnv._run_block``'s loop body."""
     obs = arm.obs[i]
@@ -224,7 +128,7 @@ def _control_period(
     )  # fmt: skip
     if code == STATUS_OK:
         arm.step_index[i] += 1
-    observe_row(f, i, obs, c.state[i].mode, m)
+    observe_row(f, i, obs, c.state[i].mode, m.dt, m.lag_gain)
     force = arm.aux[i, A_FX]
     r = read_observation(obs)
     fd = r.fd
@@ -262,7 +166,7 @@ def apply_neutral(i: int, m: ResidualModel, c: ControllerData, ep: EpisodeBatch)
 @njit(cache=True, error_model="numpy")
 def advance_row(
     i: int, m: ResidualModel, cm: ControllerModel, arm: ArmBatch, c: ControllerData,
-    f: FeatureBatch, ep: EpisodeBatch,
+    f: np.ndarray, ep: EpisodeBatch,
 ) -> None:  # fmt: skip
     """Row ``i``'s agent block, then (scope "contact") a = 0 blocks until contact; resumable."""
     noisy = arm.plant[i, P_NOISE] != 0.0
@@ -289,7 +193,7 @@ def advance_row(
 @njit(parallel=True, cache=True, error_model="numpy")
 def _advance_parallel(
     rows: np.ndarray, m: ResidualModel, cm: ControllerModel, arm: ArmBatch, c: ControllerData,
-    f: FeatureBatch, ep: EpisodeBatch,
+    f: np.ndarray, ep: EpisodeBatch,
 ) -> None:  # fmt: skip
     for r in prange(rows.shape[0]):
         advance_row(rows[r], m, cm, arm, c, f, ep)
@@ -298,7 +202,7 @@ def _advance_parallel(
 @njit(cache=True, error_model="numpy")
 def _advance_serial(
     rows: np.ndarray, m: ResidualModel, cm: ControllerModel, arm: ArmBatch, c: ControllerData,
-    f: FeatureBatch, ep: EpisodeBatch,
+    f: np.ndarray, ep: EpisodeBatch,
 ) -> None:  # fmt: skip
     for r in range(rows.shape[0]):
         advance_row(rows[r], m, cm, arm, c, f, ep)
@@ -306,7 +210,7 @@ def _advance_serial(
 
 def advance_rows(
     rows: np.ndarray, m: ResidualModel, cm: ControllerModel, arm: ArmBatch, c: ControllerData,
-    f: FeatureBatch, ep: EpisodeBatch,
+    f: np.ndarray, ep: EpisodeBatch,
 ) -> None:  # fmt: skip
     """``advance_row`` for each of ``rows`` (parallel for large batches; the same results)."""
     kernel = _advance_parallel if rows.shape[0] >= PARALLEL_MIN_ROWS else _advance_serial

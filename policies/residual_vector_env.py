@@ -17,15 +17,7 @@ from policies.config import ControllerConfig
 from policies.model import forget_rows, gain_factors, set_gain_factors
 from policies.modes import FREE
 from policies.policy import ANNPFTICConfig, ANNPFTICPolicy
-from policies.residual_agent import (
-    DEFAULT_ACTION,
-    N_BASE_FEATURES,
-    OBS_CLIP,
-    ResidualActionConfig,
-    derivative_lag_gain,
-    observation_fields,
-    parse_residual_actions,
-)
+from policies.residual_action import DEFAULT_ACTION, ResidualActionConfig, parse_residual_actions
 from policies.residual_env import DEFAULT_RANDOMIZATION, ResidualEnvSettings, draw_task
 from policies.residual_kernel import (
     DIVERGED,
@@ -35,10 +27,16 @@ from policies.residual_kernel import (
     ResidualModel,
     advance_rows,
     allocate_episodes,
-    allocate_features,
     apply_neutral,
-    observe_row,
     write_features_rows,
+)
+from policies.residual_observation import (
+    N_BASE_FEATURES,
+    OBS_CLIP,
+    allocate_features,
+    derivative_lag_gain,
+    observation_fields,
+    observe_row,
 )
 
 
@@ -330,13 +328,12 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
             )
         c, f, ep = self._controllers, self._features, self._episodes
         forget_rows(c, rows)  # as ImpedancePolicy._forget
-        for field in f:
-            field[rows] = 0
+        f[rows] = 0  # every field of the rows' feature records, as the builder's reset
         for field in ep:
             field[rows] = 0
         arm = self.inner.arm_batch()
         for i in rows:
-            observe_row(f, i, arm.obs[i], FREE, self._model)
+            observe_row(f, i, arm.obs[i], FREE, self._model.dt, self._model.lag_gain)
         if self.settings.scope == "contact":
             for i in rows:
                 apply_neutral(i, self._model, c, ep)

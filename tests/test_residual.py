@@ -11,14 +11,14 @@ import pytest
 
 import envs
 from policies import ANNPFTICPolicy
-from policies.residual_agent import (
+from policies.residual_action import (
     DEFAULT_ACTION,
     GAIN_NAMES,
     ResidualActionConfig,
-    ResidualANNPFTICPolicy,
-    observation_fields,
     parse_residual_action,
 )
+from policies.residual_agent import ResidualANNPFTICPolicy
+from policies.residual_observation import observation_fields
 from train.rollout import rollout
 from train.scenarios import RANDOMIZED
 
@@ -299,7 +299,7 @@ def test_end_on_release_truncates_at_release():
 @pytest.mark.slow
 @pytest.mark.parametrize("algo", ["ppo", "sac"])
 def test_smoke_training_saves_loads_and_predicts(tmp_path, algo):
-    from train import train_residual as residual
+    from train import train_residual
 
     out = tmp_path / algo
     hp = ["--hp", "n_steps=32", "--hp", "batch_size=64"] if algo == "ppo" else [
@@ -311,16 +311,16 @@ def test_smoke_training_saves_loads_and_predicts(tmp_path, algo):
         "--algo", algo, "--out", str(out), "--no-progress-bar", "--eval-freq", "128",
         "--checkpoint-freq", "128", *vec_env, *hp,
     ]  # fmt: skip
-    assert residual.main(["--timesteps", "128", *common]) == 0
+    assert train_residual.main(["--timesteps", "128", *common]) == 0
     files = ("model.zip", "vecnormalize.pkl", "residual_config.json", "command.txt")
     assert all((out / name).is_file() for name in (*files, "training_curve.png"))
     assert "--timesteps 128" in (out / "command.txt").read_text()
     checkpoint = next((out / "checkpoints").glob(f"{algo}_*_steps.zip"))
     before = (out / "config.json").read_text()
     # Another run into the same folder is refused (nothing written); resuming it is not.
-    assert residual.main(["--timesteps", "128", "--seed", "3", *common]) == 2
+    assert train_residual.main(["--timesteps", "128", "--seed", "3", *common]) == 2
     assert (out / "config.json").read_text() == before
-    assert residual.main(["--timesteps", "192", "--resume", str(checkpoint), *common]) == 0
+    assert train_residual.main(["--timesteps", "192", "--resume", str(checkpoint), *common]) == 0
 
     policy = ResidualANNPFTICPolicy(out / "model.zip")
     env = gym.make("envs:TwoLinkWall-v0", wall_stiffness=3000.0)
@@ -356,14 +356,15 @@ def test_smoke_training_saves_loads_and_predicts(tmp_path, algo):
 def test_the_initial_actor_is_exactly_annpftic():
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from train import train_residual as residual
+    from train.residual_config import ALGOS, RunConfig, algo_config
+    from train.residual_model import build_model
 
-    run = residual.RunConfig()
-    for algo in residual.ALGOS:
+    run = RunConfig()
+    for algo in ALGOS:
         run.algo = algo
-        hp = residual.algo_config(algo, {"buffer_size": 100} if algo == "sac" else {})
+        hp = algo_config(algo, {"buffer_size": 100} if algo == "sac" else {})
         venv = DummyVecEnv([lambda: gym.make(ENV_ID)])
-        model = residual.build_model(run, hp, venv)
+        model = build_model(run, hp, venv)
         obs = np.random.default_rng(0).normal(size=(8, 18)).astype(np.float32)
         action, _ = model.predict(obs, deterministic=True)
         assert np.array_equal(action, np.zeros((8, 5), np.float32)), algo
@@ -382,12 +383,12 @@ def test_the_initial_actor_is_exactly_annpftic():
     ],
 )
 def test_bad_training_options_are_usage_errors_and_touch_nothing(tmp_path, capsys, argv, message):
-    from train import train_residual as residual
+    from train import train_residual
 
     out = tmp_path / "run"
     out.mkdir()
     (out / "config.json").write_text("old")
-    code = residual.main(["--out", str(out), "--overwrite", *argv])
+    code = train_residual.main(["--out", str(out), "--overwrite", *argv])
     assert code == 2
     assert message in capsys.readouterr().err
     assert (out / "config.json").read_text() == "old"
@@ -397,21 +398,23 @@ def test_bad_training_options_are_usage_errors_and_touch_nothing(tmp_path, capsy
 def test_resume_refuses_another_schedule_or_an_older_target(tmp_path, capsys):
     import json
 
-    from train import train_residual as residual
+    from train import train_residual
+    from train.residual_config import RunConfig
+    from train.run_folder import schedule_record
 
     out = tmp_path / "run"
     (out / "checkpoints").mkdir(parents=True)
     checkpoint = out / "checkpoints" / "ppo_4096_steps.zip"
     checkpoint.write_bytes(b"zip")
     (out / "checkpoints" / "ppo_vecnormalize_4096_steps.pkl").write_bytes(b"pkl")
-    saved = residual._schedule_record(residual.RunConfig())
+    saved = schedule_record(RunConfig())
     (out / "residual_config.json").write_text(json.dumps(saved))
     common = ["--out", str(out), "--resume", str(checkpoint)]
-    assert residual.main([*common, "--agent-period", "10", "--timesteps", "9000"]) == 2
+    assert train_residual.main([*common, "--agent-period", "10", "--timesteps", "9000"]) == 2
     assert "agent_period=20" in capsys.readouterr().err
-    assert residual.main([*common, "--algo", "sac", "--timesteps", "9000"]) == 2
+    assert train_residual.main([*common, "--algo", "sac", "--timesteps", "9000"]) == 2
     assert "algo='ppo'" in capsys.readouterr().err
-    assert residual.main([*common, "--timesteps", "4096"]) == 2
+    assert train_residual.main([*common, "--timesteps", "4096"]) == 2
     assert "not beyond the checkpoint's 4096 steps" in capsys.readouterr().err
 
 
@@ -419,7 +422,7 @@ def test_resume_refuses_another_schedule_or_an_older_target(tmp_path, capsys):
 @pytest.fixture(scope="module")
 def tiny_run(tmp_path_factory):
     """A tiny trained run folder (model.zip, vecnormalize.pkl, residual_config.json)."""
-    from train import train_residual as residual
+    from train import train_residual
 
     out = tmp_path_factory.mktemp("tiny") / "run"
     argv = [
@@ -427,7 +430,7 @@ def tiny_run(tmp_path_factory):
         "--checkpoint-freq", "100000", "--hp", "n_envs=2", "--hp", "n_steps=64",
         "--hp", "batch_size=64", "--hp", "n_epochs=1",
     ]  # fmt: skip
-    assert residual.main(argv) == 0
+    assert train_residual.main(argv) == 0
     return out
 
 
@@ -512,7 +515,8 @@ def test_a_center_moves_a_zero_and_keeps_the_box():
 def test_ctrl_c_saves_a_checkpoint_and_says_how_to_resume(tmp_path, monkeypatch, capsys):
     from stable_baselines3.common.callbacks import BaseCallback
 
-    from train import train_residual as residual
+    from train import train_residual
+    from train.run_folder import checkpoint_steps
 
     class Interrupt(BaseCallback):
         def _on_step(self) -> bool:
@@ -520,9 +524,9 @@ def test_ctrl_c_saves_a_checkpoint_and_says_how_to_resume(tmp_path, monkeypatch,
                 raise KeyboardInterrupt
             return True
 
-    original = residual._make_callbacks
+    original = train_residual._make_callbacks
     monkeypatch.setattr(
-        residual, "_make_callbacks", lambda *a, **k: [*original(*a, **k), Interrupt()]
+        train_residual, "_make_callbacks", lambda *a, **k: [*original(*a, **k), Interrupt()]
     )
     out = tmp_path / "run"
     common = [
@@ -531,15 +535,16 @@ def test_ctrl_c_saves_a_checkpoint_and_says_how_to_resume(tmp_path, monkeypatch,
         "--hp", "batch_size=64", "--hp", "n_epochs=1",
     ]  # fmt: skip
     with pytest.raises(KeyboardInterrupt):
-        residual.main(["--timesteps", "100000", *common])
+        train_residual.main(["--timesteps", "100000", *common])
     saved = sorted((out / "checkpoints").glob("ppo_*_steps.zip"))
     assert len(saved) == 1
-    steps = residual._checkpoint_steps(saved[0])
+    steps = checkpoint_steps(saved[0])
     assert steps is not None and steps >= 128
     assert (out / "checkpoints" / f"ppo_vecnormalize_{steps}_steps.pkl").is_file()
     assert f"--resume {saved[0]}" in capsys.readouterr().out
-    monkeypatch.setattr(residual, "_make_callbacks", original)
-    assert residual.main(["--timesteps", str(steps + 128), "--resume", str(saved[0]), *common]) == 0
+    monkeypatch.setattr(train_residual, "_make_callbacks", original)
+    resume = ["--timesteps", str(steps + 128), "--resume", str(saved[0])]
+    assert train_residual.main([*resume, *common]) == 0
     assert (out / "model.zip").is_file()
 
 

@@ -145,7 +145,7 @@ def test_callable_tasks_are_refused_with_a_clear_error():
 
 
 def test_vector_matches_single_envs_with_a_tuned_center():
-    from policies.residual_agent import ResidualActionConfig
+    from policies.residual_action import ResidualActionConfig
 
     center = ResidualActionConfig(center=(1.99, 0.34, 1.04, 195.0, 0.5))
     per_env = {"wall_stiffness": [900.0, 22000.0]}

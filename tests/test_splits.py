@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from train import train_residual as residual
-from train import tune_baseline
+from train import residual_venvs, train_residual, tune_baseline
+from train.residual_config import RunConfig
 from train.splits import (
     HEADLINE_GROUPS,
     TEST_GROUPS,
@@ -35,8 +35,9 @@ def test_seed_ranges_are_disjoint():
     tuning = set(range(TUNING_SEED_BASE, TUNING_SEED_BASE + tune_baseline.EPISODES_PER_TRIAL))
     assert not test & train and not test & validation and not test & tuning
     # The jobs use exactly these bases.
-    assert residual.TRAIN_SEED_BASE == TRAIN_SEED_BASE
-    assert residual.VALIDATION_SEED_BASE == VALIDATION_SEED_BASE
+    assert residual_venvs.TRAIN_SEED_BASE == TRAIN_SEED_BASE
+    assert residual_venvs.VALIDATION_SEED_BASE == VALIDATION_SEED_BASE
+    assert train_residual.VALIDATION_SEED_BASE == VALIDATION_SEED_BASE  # the callback's re-seed
 
 
 def test_validation_and_tuning_share_no_scenario_value_with_the_test_set():
@@ -77,7 +78,7 @@ def test_test_groups_cover_the_ranges_and_mark_extrapolation():
 
 
 def test_training_callbacks_see_the_validation_set_only():
-    venv = residual.make_validation_venv(residual.RunConfig())
+    venv = residual_venvs.make_validation_venv(RunConfig())
     plants = venv.venv.inner.plants()
     walls = {p.wall.stiffness for p in plants}
     assert walls == {s.options["wall_stiffness"] for s in VALIDATION}

@@ -65,12 +65,14 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_arguments(job)
     job.set_defaults(func=evaluate.run)
 
-    from train import train_residual as residual
+    from train import train_residual
 
-    job = add_job("train", "train the residual RL agent (stable-baselines3)", residual.__doc__)
-    residual.add_arguments(job)
+    job = add_job(
+        "train", "train the residual RL agent (stable-baselines3)", train_residual.__doc__
+    )
+    train_residual.add_arguments(job)
     job.set_defaults(
-        func=lambda a: residual.run_from_args(a, "forcetrack " + shlex.join(sys.argv[1:]))
+        func=lambda a: train_residual.run_from_args(a, "forcetrack " + shlex.join(sys.argv[1:]))
     )
 
     from train import sweep

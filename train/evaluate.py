@@ -13,8 +13,7 @@ env (``gym.make_vec``, every row its own scenario and seed) and one batched cont
 (``train.rollout.rollout_batch``, bit-identical to single rollouts); SB3 models run single-env
 rollouts in worker processes (all cores by default). A progress bar counts the rollouts.
 Evaluation seeds are 1000, 1001, … so they never coincide with training seeds
-(``train.train_residual``
-trains on seeds below 1000).
+(``train.train_residual`` trains on seeds below 1000).
 
 Writes into ``--out``: ``summary.md`` / ``summary.csv`` (mean ± std over seeds per policy and
 scenario, plus failure counts), ``runs.json`` (every run's metrics), and ``vs_stiffness.png`` /

@@ -21,14 +21,14 @@ from typing import Any
 
 import numpy as np
 
-from policies.residual_agent import LOST_CONTACT_TOLERANCE, ONSET_GRACE
+from policies.residual_env import LOST_CONTACT_TOLERANCE, ONSET_GRACE
 from train.rollout import Trajectory
 
 SETTLING_BAND = 1.0  # N
 RELEASE_GRACE = 0.5  # s
 FREE_SPACE_START = 2.0  # s
 # LOST_CONTACT_TOLERANCE, ONSET_GRACE: one definition of a lost contact, shared with the
-# residual env's failure check (imported above from ``policies.residual_agent``).
+# residual envs' failure check (imported above from ``policies.residual_env``).
 
 
 def _rms(values: np.ndarray) -> float:

@@ -6,7 +6,8 @@
 - ``package.module:Class`` — any importable class (or factory) that builds a ``Policy``
   (``policies.protocol``) with no arguments: ``forcetrack evaluate --policy mypkg.ctrl:MyPolicy``
   runs a user's controller without touching the project;
-- the path of an SB3 residual model (``*.zip``, ``policies.residual_agent.ResidualANNPFTICPolicy``).
+- the path of an SB3 residual model (``*.zip``,
+  ``policies.residual_agent.ResidualANNPFTICPolicy``).
 
 To add a classical controller, add one line to ``POLICIES``.
 """

@@ -21,8 +21,8 @@ How the splits were made (and the rules that keep them apart):
     σ = 0.7 N), marked as such;
   - ``suite``: the existing scenario suite (``train.scenarios.DEFAULT_SUITE``). Its walls predate
     the split and overlap the walls the residual gain box was checked on
-    (``policies.residual_agent``),
-    so it is reported separately and the headline uses the other three groups.
+    (``policies.residual_action``), so it is reported separately and the headline uses the other
+    three groups.
 
 ``tests/test_splits.py`` asserts that no training or validation seed or scenario value appears in
 the test set.

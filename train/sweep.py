@@ -41,7 +41,8 @@ def seed_trial(config: dict[str, Any]) -> None:
     interrupted."""
     from ray import tune
 
-    from train.train_residual import EnvConfig, RunConfig, train
+    from train.residual_config import EnvConfig, RunConfig
+    from train.train_residual import train
 
     out = Path(config["runs_root"]) / f"seed_{config['seed']}"
     resume = _latest_checkpoint(out)
@@ -94,12 +95,12 @@ def validation_score(model: Path) -> dict[str, Any]:
 
 
 def _latest_checkpoint(out: Path) -> Path | None:
-    from train.train_residual import _checkpoint_steps
+    from train.run_folder import checkpoint_steps
 
     found = [
         (steps, path)
         for path in (out / "checkpoints").glob("*_steps.zip")
-        if (steps := _checkpoint_steps(path)) is not None
+        if (steps := checkpoint_steps(path)) is not None
     ]
     return max(found)[1] if found else None
 
@@ -179,7 +180,7 @@ def gather_seeds(runs_root: Path, out: Path, seeds: Sequence[int], finished: int
             if (folder / name).is_file():
                 shutil.copyfile(folder / name, target / name)
     payload = {"runs_root": str(runs_root), "finished": finished, "seeds": per_seed}
-    from train.train_residual import write_atomic
+    from train.jobs import write_atomic
 
     write_atomic(out / "seeds.json", json.dumps(payload, indent=1) + "\n")
     print(f"gathered {len(per_seed)} seeds into {out}")
@@ -228,9 +229,9 @@ def sweep_baseline(args: argparse.Namespace) -> dict[str, Any]:
 
 # ---------------------------------------------------------------------------------- command
 def _hp(item: str) -> tuple[str, Any]:
-    from train.train_residual import _parse_overrides
+    from train.residual_config import parse_overrides
 
-    return next(iter(_parse_overrides([item]).items()))
+    return next(iter(parse_overrides([item]).items()))
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:

@@ -5,9 +5,9 @@
 
 The baseline a residual agent must beat. The agent may set the factors (B, K, K_p, K_i, K_d) of
 ANNPFTIC's outer loop anew every 20 ms from what it observes; this baseline holds one set for
-every wall. Both search the same box (``policies.residual_agent.ResidualActionConfig``:
-a ∈ [−1, 1]^5,
-g_i = r_i^{a_i}) and both are tuned on the training distribution only (``train.splits``):
+every wall. Both search the same box (``policies.residual_action.ResidualActionConfig``:
+a ∈ [−1, 1]^5, g_i = r_i^{a_i}) and both are tuned on the training distribution only
+(``train.splits``):
 
 - **objective**: the mean, over ``EPISODES_PER_TRIAL`` = 48 fixed draws of the training
   distribution (seeds ``TUNING_SEED_BASE + k``), of the episode's RMS force error, a failed
@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 
 from policies import ANNPFTICConfig, ANNPFTICPolicy, PIDImpedanceGains
-from policies.residual_agent import DEFAULT_ACTION, GAIN_NAMES, parse_residual_action
+from policies.residual_action import DEFAULT_ACTION, GAIN_NAMES, parse_residual_action
 from train.metrics import compute_metrics, failed
 from train.rollout import rollout_batch
 from train.scenarios import NOMINAL_WALL, Scenario

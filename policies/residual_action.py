@@ -1,0 +1,171 @@
+"""The residual agent's action: a ∈ [−1, 1]^k → outer-loop gain factors and a force offset.
+
+Residual RL on top of ANNPFTIC (``policies.residual_controller``): the agent only rescales the
+gains of the outer loop (``policies.impedance``: M ξ̈ + B ξ̇ + K ξ = K_d u̇_f + K_p u_f + K_i η)
+and, optionally, offsets the force setpoint. This module is the one definition of that map,
+used identically by the single env, the vector env and ``ResidualANNPFTICPolicy``:
+``parse_residual_action`` (one action) and ``parse_residual_actions`` (a batch) turn a into gain
+factors g_i = r_i^{a_i} and an offset, inside the box of ``ResidualActionConfig``.
+
+**a = 0 is plain ANNPFTIC, bit for bit**: every factor is exactly 1.0 and the offset exactly
+0.0, which ``ImpedancePolicy.set_gain_factors`` guarantees to leave the controller identical.
+
+Gain bounds (``ResidualActionConfig``) and how they were checked
+-----------------------------------------------------------------
+g_i = r_i^{a_i}, with r_i = ``up[i]`` for a_i ≥ 0 and r_i = ``down[i]`` for a_i < 0, so
+g_i ∈ [1/down_i, up_i]:
+
+| gain | factor range | why                                                                   |
+|------|--------------|-----------------------------------------------------------------------|
+| B    | [1, 2]       | more damping restores stability on very stiff walls; any less (even   |
+|      |              | B/1.25) destabilizes K_e = 16,000 N/m, where ANNPFTIC is marginal     |
+| K    | [1/4, 2]     | a softer impedance raises the static loop gain (soft or shifted wall) |
+| K_p  | [1/4, 1.5]   | with K_d/2, K_p×2 oscillates at K_e ≥ 10,000 N/m                      |
+| K_i  | [1/4, 400]   | the paper's K_i = 0.025 barely integrates; ×400 removes the offsets   |
+| K_d  | [1/2, 1]     | K_d·ω_f·B_e/M sets the high-frequency loop gain (``policies.impedance``)|
+|      |              | any increase destabilizes 16,000 N/m; K_d/2 helps very stiff walls    |
+
+A bound of 1 makes that half of a_i inert (B for a_B < 0, K_d for a_Kd > 0): the box is the
+largest one found whose every corner passed the check below, not a symmetric one.
+
+Stability was checked by simulation (``python -m train.gain_box``, 2 minutes):
+each of the 2⁵ corners of the box held for a whole episode, and random switching between corners
+every 20 ms, on walls with K_e ∈ {500, 1000, 2000, 5000, 10000, 16000} N/m, ±2 cm offsets,
+Case 2, an 80 N task and 16,000 N/m at −2 cm — the range on which plain ANNPFTIC itself is
+stable (it goes unstable between 16,000 and 18,000 N/m). Passing means no ``train.metrics``
+failure flag (divergence, saturation, contact loss), peak force ≤ 2·F_d and, for the constant
+corners, no sustained oscillation (RMS of F about its 100 ms moving average < 1 N). Wider boxes
+failed: with B ∈ [1/2, 2] and K_p, K_d ∈ [1/4, 4] the corner (B/2, K_p×4, K_d/4) oscillates
+even on the nominal wall (a large K_p/K_d ratio removes the phase lead of the K_d term near the
+crossover). On K_e = 20,000 N/m plain ANNPFTIC (a = 0) is unstable, so no box containing a = 0 is
+stable there; the box contains gain sets that are (B×2 alone, or K_d/2 alone: 0.9 N RMS).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from policies.model import N_FACTORS
+
+GAIN_NAMES = ("B", "K", "Kp", "Ki", "Kd")  # the factors' order (policies.model.FACTOR_FIELDS)
+
+
+@dataclass(frozen=True)
+class ResidualActionConfig:
+    """Bounds of the residual action (see the module docstring for how they were checked).
+
+    ``up[i]`` and ``down[i]`` (≥ 1) bound the factor of gain ``GAIN_NAMES[i]`` to
+    [1/down[i], up[i]]; ``force_offset_limit`` (N, ≥ 0) adds a sixth action entry, a force
+    setpoint offset of ``force_offset_limit·a_5`` (0 disables it: the action has 5 entries).
+    ``center`` (inside the box) is the factor set of a = 0: 1 (plain ANNPFTIC) by default, or a
+    tuned constant set (``annpftic-tuned``) so that the agent is a residual on the best fixed
+    controller; each half of a_i then spans [center_i, up_i] or [1/down_i, center_i].
+    """
+
+    up: tuple[float, ...] = (2.0, 2.0, 1.5, 400.0, 1.0)
+    down: tuple[float, ...] = (1.0, 4.0, 4.0, 4.0, 2.0)
+    force_offset_limit: float = 0.0
+    center: tuple[float, ...] = (1.0, 1.0, 1.0, 1.0, 1.0)
+
+    def __post_init__(self) -> None:
+        for name in ("up", "down", "center"):
+            try:
+                values = tuple(float(v) for v in getattr(self, name))
+            except (TypeError, ValueError):
+                raise ValueError(f"action.{name} must be {N_FACTORS} numbers") from None
+            if len(values) != N_FACTORS:
+                raise ValueError(f"action.{name} must have {N_FACTORS} entries, got {values}")
+            if name != "center" and not all(math.isfinite(v) and v >= 1.0 for v in values):
+                raise ValueError(f"action.{name} must be finite and >= 1, got {values}")
+            object.__setattr__(self, name, values)
+        low, high = self.factor_bounds()
+        center = np.array(self.center)
+        if not (np.all(np.isfinite(center)) and np.all(center >= low) and np.all(center <= high)):
+            raise ValueError(
+                f"action.center must lie in the box [1/down, up] = [{low.tolist()}, "
+                f"{high.tolist()}], got {list(self.center)}"
+            )
+        limit = float(self.force_offset_limit)
+        if not (math.isfinite(limit) and limit >= 0.0):
+            raise ValueError(f"action.force_offset_limit must be finite and >= 0, got {limit}")
+        object.__setattr__(self, "force_offset_limit", limit)
+
+    @property
+    def dim(self) -> int:
+        """Number of action entries k: 5 gain factors, plus the force offset if enabled."""
+        return N_FACTORS + (1 if self.force_offset_limit > 0.0 else 0)
+
+    def factor_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lowest, highest) reachable factor per gain."""
+        return 1.0 / np.array(self.down), np.array(self.up)
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any]) -> ResidualActionConfig:
+        return cls(
+            up=tuple(values["up"]),
+            down=tuple(values["down"]),
+            force_offset_limit=values.get("force_offset_limit", 0.0),
+            center=tuple(values.get("center", (1.0,) * N_FACTORS)),
+        )
+
+
+DEFAULT_ACTION = ResidualActionConfig()
+
+
+def parse_residual_action(
+    action: np.ndarray | Sequence[float], config: ResidualActionConfig = DEFAULT_ACTION
+) -> tuple[np.ndarray, float]:
+    """Gain factors (5,) and force offset (N) of a residual action (the issue's g_i = g_i0·r_i^a_i).
+
+    Entries are clipped to [−1, 1] (an agent's float32 output may round past the box; clipping
+    keeps every reachable gain set inside the checked box). g_i = exp(a_i·ln r_i) with
+    r_i = up[i] for a_i ≥ 0 and r_i = down[i] for a_i < 0: each factor is continuous and
+    non-decreasing in a_i (strictly increasing on each half whose bound exceeds 1; a bound of 1
+    makes that half inert), and a_i = 0 gives exactly 1.0. The
+    offset is ``force_offset_limit·a_5`` (exactly 0.0 when disabled or for a_5 = 0).
+
+    Raises ``ValueError`` (naming ``action``) for a wrong shape or a non-finite entry.
+    """
+    try:
+        a = np.asarray(action, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"action must be an array of {config.dim} numbers") from None
+    if a.shape != (config.dim,):
+        raise ValueError(f"action must have shape ({config.dim},), got shape {a.shape}")
+    factors, offsets = parse_residual_actions(a[None, :], config)
+    return factors[0], float(offsets[0])
+
+
+def parse_residual_actions(
+    actions: np.ndarray, config: ResidualActionConfig = DEFAULT_ACTION
+) -> tuple[np.ndarray, np.ndarray]:
+    """``parse_residual_action`` for a batch (n, k): factors (n, 5) and offsets (n,).
+
+    The one implementation of the action map: the single env and the vector env both call it,
+    and numpy's elementwise ``exp`` gives each row the same bits whatever the batch size.
+    """
+    a = np.asarray(actions, dtype=np.float64)
+    if a.ndim != 2 or a.shape[1] != config.dim:
+        raise ValueError(f"actions must have shape (n, {config.dim}), got shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        rows = np.flatnonzero(~np.isfinite(a).all(axis=1)).tolist()
+        detail = a.tolist() if a.shape[0] == 1 else f"rows {rows}"
+        raise ValueError(f"action must be finite, got {detail}")
+    a = np.clip(a, -1.0, 1.0)
+    gains = a[:, :N_FACTORS]
+    # g = c·(up/c)^a for a ≥ 0 and c·(c·down)^a for a < 0 (c = center); with c = 1 these are
+    # exactly up^a and down^a (log 1 = 0 and 1·x = x), the first agent's map.
+    log_center = np.log(config.center)
+    log_up, log_down = np.log(config.up) - log_center, np.log(config.down) + log_center
+    log_r = np.where(gains >= 0.0, log_up, log_down)
+    factors = np.asarray(config.center) * np.exp(gains * log_r)
+    if config.dim > N_FACTORS:
+        offsets = config.force_offset_limit * a[:, N_FACTORS]
+    else:
+        offsets = np.zeros(a.shape[0])
+    return factors, offsets + 0.0  # + 0.0 turns a −0.0 offset into 0.0

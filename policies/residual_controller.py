@@ -1,0 +1,143 @@
+"""ANNPFTIC with a residual agent's schedule: when the agent decides, what it may change.
+
+``ResidualController`` is the one code path between an agent and the controller, shared by the
+single training env (``policies.residual_env``) and the evaluation policy
+(``policies.residual_agent.ResidualANNPFTICPolicy``): the classical controller stays in charge
+of every 1 ms step; every ``agent_period`` steps (20, i.e. 50 Hz) the agent's action is parsed
+(``policies.residual_action``) into gain factors for the outer loop, and the agent's observation
+is kept up to date (``policies.residual_observation``). The vector env's kernel
+(``policies.residual_kernel``) runs the same schedule for N rows in numba.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import asdict
+from typing import Any
+
+import numpy as np
+
+from envs.config import check_positive_int
+from policies.config import ControllerConfig
+from policies.model import N_FACTORS
+from policies.modes import FREE
+from policies.policy import ANNPFTICConfig, ANNPFTICPolicy, ControllerTrace
+from policies.residual_action import DEFAULT_ACTION, ResidualActionConfig, parse_residual_action
+from policies.residual_observation import (
+    N_BASE_FEATURES,
+    ResidualObservationBuilder,
+    observation_fields,
+)
+
+AGENT_SCOPES = ("always", "contact")  # when the agent acts (see ``ResidualController``)
+
+
+class ResidualController:
+    """ANNPFTIC whose outer-loop gains an agent rescales every ``agent_period`` steps.
+
+    The call sequence, identical in the training env and in ``ResidualANNPFTICPolicy``:
+
+    1. ``reset(obs0)`` at an episode's first observation (it is observed);
+    2. at every step k: if ``decision_due`` (k a multiple of ``agent_period``), the agent's
+       action is applied with ``apply_action`` (or a = 0 if ``agent_active`` is False); then
+       ``torque = control(obs_k)``; the env steps; ``observe(obs_{k+1})``.
+
+    ``scope``: ``"always"`` lets the agent act at every decision point; ``"contact"`` only while
+    the controller is in contact mode (the only time the outer-loop gains matter) — elsewhere
+    a = 0 is applied, so the gains are the paper's when contact starts.
+    """
+
+    def __init__(
+        self,
+        agent_period: int = 20,
+        action_config: ResidualActionConfig = DEFAULT_ACTION,
+        scope: str = "always",
+        controller_config: ControllerConfig | None = None,
+    ) -> None:
+        check_positive_int("agent_period", agent_period)
+        if not isinstance(action_config, ResidualActionConfig):
+            raise ValueError(f"action_config must be a ResidualActionConfig, got {action_config!r}")
+        if scope not in AGENT_SCOPES:
+            raise ValueError(f"scope must be one of {AGENT_SCOPES}, got {scope!r}")
+        self.agent_period = int(agent_period)
+        self.action_config = action_config
+        self.scope = scope
+        self.controller = ANNPFTICPolicy(controller_config or ANNPFTICConfig())
+        config = self.controller.config
+        self.builder = ResidualObservationBuilder(config.dt, config.environment.position)
+        self.prev_action = np.zeros(action_config.dim, dtype=np.float32)
+        self.factors = np.ones(N_FACTORS)
+        self.force_offset = 0.0
+        self.steps = 0
+
+    @property
+    def action_dim(self) -> int:
+        return self.action_config.dim
+
+    @property
+    def observation_dim(self) -> int:
+        return N_BASE_FEATURES + self.action_config.dim
+
+    @property
+    def mode(self) -> float:
+        """The controller's mode after its last step (0 free, 1 contact, 2 release)."""
+        # Read in place: ``trace()`` copies four arrays, too slow for every 1 ms step.
+        return float(self.controller.data.state[0]["mode"])
+
+    @property
+    def decision_due(self) -> bool:
+        return self.steps % self.agent_period == 0
+
+    @property
+    def agent_active(self) -> bool:
+        return self.scope == "always" or self.builder.in_contact
+
+    def reset(self, obs: np.ndarray) -> None:
+        """Start an episode at its first observation ``obs`` (factors 1, previous action 0)."""
+        self.controller.reset()
+        self.builder.reset()
+        self.prev_action[:] = 0.0
+        self.factors = np.ones(N_FACTORS)
+        self.force_offset = 0.0
+        self.steps = 0
+        # FREE, not ``self.mode``: the controller has not stepped yet, and its state row still
+        # holds the previous episode's mode until its first step resets it.
+        self.builder.observe(obs, FREE)
+
+    def apply_action(self, action: np.ndarray | Sequence[float]) -> tuple[np.ndarray, float]:
+        """Parse ``action`` and hand its factors and offset to the controller; returns them."""
+        factors, offset = parse_residual_action(action, self.action_config)
+        self.controller.set_gain_factors(factors, offset)
+        self.factors, self.force_offset = factors, offset
+        self.prev_action[:] = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+        return factors, offset
+
+    def apply_neutral(self) -> None:
+        """a = 0: the paper's gains (used while the agent is not active)."""
+        self.apply_action(np.zeros(self.action_dim))
+
+    def control(self, obs: np.ndarray) -> np.ndarray:
+        """The torque for ``obs`` from ANNPFTIC with the current factors; advances one step."""
+        torque, _ = self.controller.predict(obs)
+        self.steps += 1
+        return torque
+
+    def observe(self, obs: np.ndarray) -> None:
+        """Feed the next raw observation (after the env stepped) to the observation builder."""
+        self.builder.observe(obs, self.mode)
+
+    def features(self) -> np.ndarray:
+        """The agent's observation now (float32, layout ``observation_fields``)."""
+        return self.builder.features(self.prev_action)
+
+    def trace(self) -> ControllerTrace:
+        return self.controller.trace()
+
+    def to_dict(self) -> dict[str, Any]:
+        """What ``ResidualANNPFTICPolicy`` needs to rebuild this schedule (saved with a model)."""
+        return {
+            "agent_period": self.agent_period,
+            "scope": self.scope,
+            "action": asdict(self.action_config),
+            "observation_fields": list(observation_fields(self.action_dim)),
+        }

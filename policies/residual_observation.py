@@ -1,0 +1,220 @@
+"""The residual agent's observation: its features' equations, once, in numba, for one row or N.
+
+The agent sees 13 normalized features of what the controller measures (``OBS_FIELDS``: force
+error, its filtered rate and integral since engagement, contact flag, force, penetration,
+velocity, y error, a stiffness estimate, path depth and speed, F_d, time in contact) followed by
+its previous action. They need a small state per episode (filters, integral, the engagement
+point): ``FEATURE_DTYPE``, one record per row. Two njit functions are the only definition of the
+equations:
+
+- ``observe_row(state, i, obs, mode, dt, lag_gain)``: advance row ``i`` with one 1 ms raw
+  observation and the controller's mode (filtered rates, integral, engagement);
+- ``write_features(state, i, obs, prev_action, assumed_wall, out)``: the normalized float32
+  vector of row ``i`` (fixed physical scales, every entry clipped to ±``OBS_CLIP``).
+
+The batched residual kernel (``policies.residual_kernel``, behind the vector env) inlines them
+per row; ``ResidualObservationBuilder`` calls them on a one-row record for the single env and
+``ResidualANNPFTICPolicy``. So the single and the vector env compute the same bits by
+construction (``tests/test_residual_vector.py`` checks the whole env on top).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from envs.jit_cache import entry_point
+from envs.observation import OBS_DIM
+from policies.modes import CONTACT
+from policies.reading import read_observation
+
+OBS_FIELDS = (
+    "force_error",  # slog(F_d − F, 0.1 N)/7, 0 outside contact mode
+    "force_error_rate",  # slog(filtered d/dt (F_d − F), 1 N/s)/7
+    "force_error_integral",  # slog(∫(F_d − F) dt since engagement, 0.01 N·s)/7
+    "in_contact",  # 1 while the controller is in contact mode, else 0
+    "force",  # measured F_x / 50 N
+    "penetration",  # (x − x̂_e)/5 cm, x̂_e = x at engagement (else the assumed 1 m)
+    "velocity_x",  # filtered dx/dt / 0.5 m/s
+    "error_y",  # (y − y_d)/1 mm
+    "stiffness_estimate",  # log10(K̂_e/2000 N/m), K̂_e = ΔF/Δx since engagement; 0 until known
+    "path_depth",  # (x_d − assumed x_e)/10 cm: > 0 while the path is inside the assumed wall
+    "path_velocity",  # ẋ_d / 0.7 m/s: with path_depth, says when the path leaves the wall
+    "force_des",  # F_d / 50 N
+    "time_in_contact",  # min(t − t_engage, 3 s)/3 s, 0 outside contact mode
+)
+N_BASE_FEATURES = len(OBS_FIELDS)
+OBS_CLIP = 10.0
+SLOG_NORM = 7.0  # ln(1 + 100 N / 0.1 N) ≈ 6.9: errors up to ~100 N map into [−1, 1]
+DERIVATIVE_FREQUENCY = 50.0  # rad/s, the dirty-derivative filters (as the controller's ω_f)
+STIFFNESS_MIN_FORCE = 5.0  # N of force rise since engagement before K̂_e is trusted
+REFERENCE_STIFFNESS = 2000.0  # N/m, the controller's assumed K_e (features are relative to it)
+
+
+def derivative_lag_gain(dt: float) -> float:
+    """1 − exp(−ω·dt): the per-step gain of the features' first-order lags (ω = 50 rad/s)."""
+    return 1.0 - math.exp(-DERIVATIVE_FREQUENCY * dt)
+
+
+def observation_fields(action_dim: int) -> tuple[str, ...]:
+    """Names of the agent's observation entries: ``OBS_FIELDS`` then ``prev_action_0..k-1``."""
+    return OBS_FIELDS + tuple(f"prev_action_{i}" for i in range(action_dim))
+
+
+# One row's state (what ``observe_row`` carries from one observation to the next).
+FEATURE_DTYPE = np.dtype(
+    [
+        ("started", np.bool_),  # the first observation of the episode has been seen
+        ("in_contact", np.bool_),  # the controller was in contact mode at the last observation
+        ("x_lag", np.float64),  # first-order lag of x (the dirty derivative's)
+        ("velocity", np.float64),  # ẋ, dirty derivative
+        ("error", np.float64),  # F_d − F at the last observation (0 outside contact mode)
+        ("error_lag", np.float64),  # first-order lag of the error
+        ("error_rate", np.float64),  # its dirty derivative
+        ("integral", np.float64),  # ∫(F_d − F) dt since engagement
+        ("t_engage", np.float64),  # t, x and F at engagement
+        ("x_engage", np.float64),
+        ("force_engage", np.float64),
+    ],
+    align=True,
+)
+
+
+def allocate_features(n: int) -> np.ndarray:
+    """``n`` fresh rows (all zero: not started, out of contact) of ``FEATURE_DTYPE``."""
+    return np.zeros(n, FEATURE_DTYPE)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _slog(value: float, scale: float) -> float:
+    """sign(v)·ln(1 + |v|/scale): resolves 0.01 N and 100 N errors alike (multi-scale signals)."""
+    return math.copysign(math.log1p(abs(value) / scale), value)
+
+
+@njit(cache=True, error_model="numpy")
+def observe_row(
+    state: np.ndarray, i: int, obs: np.ndarray, mode: float, dt: float, lag_gain: float
+) -> None:
+    """Advance row ``i`` of ``state`` with one raw observation and the controller's mode.
+
+    ``lag_gain`` is ``derivative_lag_gain(dt)`` (computed once by the caller).
+    """
+    s = state[i]
+    r = read_observation(obs)
+    x, force, fd, t = r.x, r.fx, r.fd, r.t
+    if not s.started:
+        s.started = True
+        s.x_lag = x
+    # Dirty derivative v = ω(x − x_lag), x_lag a first-order lag of x: exact on ramps.
+    s.x_lag += lag_gain * (x - s.x_lag)
+    s.velocity = DERIVATIVE_FREQUENCY * (x - s.x_lag)
+    contact = mode == CONTACT
+    if contact:
+        error = fd - force
+        if not s.in_contact:  # engagement: restart the integral and the rate filter
+            s.t_engage, s.x_engage, s.force_engage = t, x, force
+            s.integral = 0.0
+            s.error_lag = error
+        s.integral += error * dt
+        s.error_lag += lag_gain * (error - s.error_lag)
+        s.error_rate = DERIVATIVE_FREQUENCY * (error - s.error_lag)
+        s.error = error
+    else:
+        s.error = 0.0
+        s.error_rate = 0.0
+        s.integral = 0.0
+    s.in_contact = contact
+
+
+@njit(cache=True, error_model="numpy")
+def write_features(
+    state: np.ndarray, i: int, obs: np.ndarray, prev_action: np.ndarray, assumed_wall: float,
+    out: np.ndarray,
+) -> None:  # fmt: skip
+    """Row ``i``'s normalized observation (layout ``observation_fields``) into ``out`` (float32).
+
+    ``obs`` is the observation last given to ``observe_row``; ``assumed_wall`` the controller's
+    x_e (m). Each entry is computed in float64 and rounded once, on its store into ``out``.
+    """
+    s = state[i]
+    r = read_observation(obs)
+    x, y, force = r.x, r.y, r.fx
+    contact = s.in_contact
+    stiffness = 0.0
+    if contact:
+        rise, depth = force - s.force_engage, x - s.x_engage
+        if rise > STIFFNESS_MIN_FORCE and depth > 1e-6:
+            stiffness = max(-2.0, min(2.0, math.log10(rise / depth / REFERENCE_STIFFNESS)))
+    wall = s.x_engage if contact else assumed_wall
+    out[0] = _slog(s.error, 0.1) / SLOG_NORM
+    out[1] = _slog(s.error_rate, 1.0) / SLOG_NORM
+    out[2] = _slog(s.integral, 0.01) / SLOG_NORM
+    out[3] = 1.0 if contact else 0.0
+    out[4] = force / 50.0
+    out[5] = (x - wall) / 0.05
+    out[6] = s.velocity / 0.5
+    out[7] = (y - r.yd) / 1e-3
+    out[8] = stiffness
+    out[9] = (r.xd - assumed_wall) / 0.1
+    out[10] = r.dxd / 0.7
+    out[11] = r.fd / 50.0
+    out[12] = min(r.t - s.t_engage, 3.0) / 3.0 if contact else 0.0
+    for k in range(prev_action.shape[0]):
+        out[N_BASE_FEATURES + k] = prev_action[k]
+    for k in range(out.shape[0]):
+        out[k] = min(max(out[k], -OBS_CLIP), OBS_CLIP)
+
+
+class ResidualObservationBuilder:
+    """The agent's observation of one episode (layout ``observation_fields``), from raw env
+    observations: ``observe_row`` and ``write_features`` on a one-row ``FEATURE_DTYPE`` record.
+
+    ``observe`` is called once per 1 ms observation with the controller's mode; ``features``
+    assembles the normalized float32 vector with the previous action.
+    """
+
+    def __init__(self, dt: float = 0.001, assumed_wall: float = 1.0) -> None:
+        self.dt = float(dt)
+        self.assumed_wall = float(assumed_wall)
+        self.lag_gain = derivative_lag_gain(self.dt)
+        self.state = allocate_features(1)
+        # Views of the two fields the env reads at every 1 ms step (a record lookup costs more).
+        self._in_contact, self._t_engage = self.state["in_contact"], self.state["t_engage"]
+        # Compiled entries for these argument types: ``observe`` runs at every 1 ms step, and a
+        # dispatcher call would type its arguments each time. Hence the dtype and layout checks
+        # in ``observe`` and ``features``: an entry takes exactly these types.
+        obs = np.zeros(OBS_DIM)
+        self._observe = entry_point(observe_row, self.state, 0, obs, 0.0, self.dt, self.lag_gain)
+        self._write = entry_point(
+            write_features, self.state, 0, obs, np.zeros(1, np.float32), self.assumed_wall,
+            np.zeros(1, np.float32),
+        )  # fmt: skip
+        self.reset()
+
+    def reset(self) -> None:
+        self.state[:] = 0  # every field: not started, out of contact, filters at 0
+        self._obs = np.zeros(OBS_DIM)
+
+    @property
+    def in_contact(self) -> bool:
+        return bool(self._in_contact[0])
+
+    @property
+    def t_engage(self) -> float:
+        return float(self._t_engage[0])
+
+    def observe(self, obs: np.ndarray, mode: float) -> None:
+        """Advance the builder's state with one raw observation and the controller's mode."""
+        if obs.dtype != np.float64 or not obs.flags.c_contiguous:
+            obs = np.ascontiguousarray(obs, dtype=np.float64)
+        self._observe(self.state, 0, obs, float(mode), self.dt, self.lag_gain)
+        self._obs = obs
+
+    def features(self, prev_action: np.ndarray) -> np.ndarray:
+        """The normalized observation (float32, ``N_BASE_FEATURES + len(prev_action)``)."""
+        prev = np.ascontiguousarray(prev_action, dtype=np.float32).reshape(-1)
+        out = np.empty(N_BASE_FEATURES + prev.shape[0], dtype=np.float32)
+        self._write(self.state, 0, self._obs, prev, self.assumed_wall, out)
+        return out
