@@ -96,8 +96,9 @@ def _slog(value: float, scale: float) -> float:
 @njit(cache=True, error_model="numpy")
 def observe_row(
     state: np.ndarray, i: int, obs: np.ndarray, mode: float, dt: float, lag_gain: float
-) -> None:
-    """Advance row ``i`` of ``state`` with one raw observation and the controller's mode.
+) -> bool:
+    """Advance row ``i`` of ``state`` with one raw observation and the controller's mode; returns
+    its ``in_contact`` (what the single env tests at every step, cheaper returned than read).
 
     ``lag_gain`` is ``derivative_lag_gain(dt)`` (computed once by the caller).
     """
@@ -126,6 +127,7 @@ def observe_row(
         s.error_rate = 0.0
         s.integral = 0.0
     s.in_contact = contact
+    return contact
 
 
 @njit(cache=True, error_model="numpy")
@@ -180,8 +182,7 @@ class ResidualObservationBuilder:
         self.assumed_wall = float(assumed_wall)
         self.lag_gain = derivative_lag_gain(self.dt)
         self.state = allocate_features(1)
-        # Views of the two fields the env reads at every 1 ms step (a record lookup costs more).
-        self._in_contact, self._t_engage = self.state["in_contact"], self.state["t_engage"]
+        self._t_engage = self.state["t_engage"]  # a view (a record lookup costs more)
         # Compiled entries for these argument types: ``observe`` runs at every 1 ms step, and a
         # dispatcher call would type its arguments each time. Hence the dtype and layout checks
         # in ``observe`` and ``features``: an entry takes exactly these types.
@@ -196,20 +197,23 @@ class ResidualObservationBuilder:
     def reset(self) -> None:
         self.state[:] = 0  # every field: not started, out of contact, filters at 0
         self._obs = np.zeros(OBS_DIM)
+        self._in_contact = False
 
     @property
     def in_contact(self) -> bool:
-        return bool(self._in_contact[0])
+        """The controller was in contact mode at the last observation."""
+        return self._in_contact
 
     @property
     def t_engage(self) -> float:
+        """Time of the last engagement (s)."""
         return float(self._t_engage[0])
 
     def observe(self, obs: np.ndarray, mode: float) -> None:
         """Advance the builder's state with one raw observation and the controller's mode."""
         if obs.dtype != np.float64 or not obs.flags.c_contiguous:
             obs = np.ascontiguousarray(obs, dtype=np.float64)
-        self._observe(self.state, 0, obs, float(mode), self.dt, self.lag_gain)
+        self._in_contact = self._observe(self.state, 0, obs, float(mode), self.dt, self.lag_gain)
         self._obs = obs
 
     def features(self, prev_action: np.ndarray) -> np.ndarray:
