@@ -35,7 +35,6 @@ from train.metrics import compute_metrics, failed
 from train.rollout import rollout, rollout_batch
 from train.scenarios import (
     DEFAULT_SUITE,
-    NOMINAL_WALL,
     WIDE_SUITE,
     get_suite,
 )
@@ -59,7 +58,7 @@ def subset_metrics():
     runs = [(s.env_kwargs, s.options, EVAL_SEED_BASE) for s in scenarios]
     trajectories = rollout_batch(ANNPFTICRobustPolicy(), runs)
     return {
-        s.name: (s, compute_metrics(traj, task_wall=NOMINAL_WALL))
+        s.name: (s, compute_metrics(traj))
         for s, traj in zip(scenarios, trajectories, strict=True)
     }
 

@@ -1,0 +1,270 @@
+"""A trained residual agent as a policy: its run folder loaded and checked, on raw observations.
+
+``ResidualANNPFTICPolicy`` runs ANNPFTIC plus an agent trained on ``TwoLinkWallResidual-v0``
+(``train.train_residual``) on the plain ``TwoLinkWall-v0`` observations, with the classical
+policies' API, through the same ``ResidualController`` as the training env. A run folder holds
+``model.zip`` (the SB3 model), ``vecnormalize.pkl`` (the observation statistics it was trained
+with) and ``residual_config.json`` (its schedule: agent period, scope, gain box, observation
+layout); every one of them is required, and the model must fit the schedule's observation and
+action shapes: a missing or mismatched file is an error naming it, never a silently different
+policy.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import pickle
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from envs.observation import OBS_DIM
+from policies.config import ControllerConfig
+from policies.policy import ControllerTrace
+from policies.reading import I_T
+from policies.residual_action import DEFAULT_ACTION, ResidualActionConfig
+from policies.residual_controller import ResidualController
+
+CONFIG_FILE = "residual_config.json"
+VECNORMALIZE_FILE = "vecnormalize.pkl"
+
+Agent = Callable[[np.ndarray, bool], np.ndarray]
+
+
+@dataclass
+class _Normalizer:
+    """VecNormalize's observation transform, (obs − mean)/sqrt(var + ε) clipped (SB3's)."""
+
+    mean: np.ndarray
+    var: np.ndarray
+    epsilon: float
+    clip: float
+    enabled: bool = True
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        if not self.enabled:
+            return obs
+        normalized = (obs - self.mean) / np.sqrt(self.var + self.epsilon)
+        return np.clip(normalized, -self.clip, self.clip).astype(np.float32)
+
+
+def load_vecnormalize(path: str | Path) -> _Normalizer:
+    """The observation normalization of a pickled SB3 ``VecNormalize`` (no env needed).
+
+    Raises ``ValueError`` naming the file if it is missing, not a pickle, or not a VecNormalize.
+    """
+    path = Path(path)
+    try:
+        with open(path, "rb") as handle:
+            stats = pickle.load(handle)
+    except FileNotFoundError:
+        raise ValueError(f"vecnormalize file {path} does not exist") from None
+    except Exception as error:  # a corrupt pickle raises anything from EOFError to TypeError
+        raise ValueError(f"vecnormalize file {path} is not a readable pickle: {error!r}") from None
+    for name in ("obs_rms", "epsilon", "clip_obs", "norm_obs"):
+        if not hasattr(stats, name):
+            raise ValueError(f"vecnormalize file {path} has no {name}: not an SB3 VecNormalize")
+    return _Normalizer(
+        np.asarray(stats.obs_rms.mean, dtype=np.float64),
+        np.asarray(stats.obs_rms.var, dtype=np.float64),
+        float(stats.epsilon),
+        float(stats.clip_obs),
+        bool(stats.norm_obs),
+    )
+
+
+def load_sb3_model(path: str | Path, algo: str | None = None) -> Any:
+    """An SB3 PPO or SAC model from ``path`` (the algorithm from ``algo`` or tried in turn).
+
+    Raises ``ValueError`` naming the file if it is missing, truncated or not an SB3 model.
+    """
+    from stable_baselines3 import PPO, SAC
+
+    classes = {"ppo": PPO, "sac": SAC}
+    if algo is not None and algo not in classes:
+        raise ValueError(f"algo must be one of {sorted(classes)}, got {algo!r}")
+    if not Path(path).is_file():
+        raise ValueError(f"model file {path} does not exist")
+    errors = []
+    for name in [algo] if algo else list(classes):
+        try:
+            return classes[name].load(str(path), device="cpu")
+        except Exception as error:  # zipfile.BadZipFile, KeyError, pickle errors, …
+            errors.append(f"{name}: {error!r}")
+    raise ValueError(f"could not load an SB3 model from {path}: {errors}")
+
+
+@dataclass
+class _RunFiles:
+    model: Path
+    vecnormalize: Path | None
+    config: dict[str, Any] = field(default_factory=dict)
+
+
+def _locate(
+    model_path: str | Path, vecnormalize_path: str | Path | None, unnormalized: bool
+) -> _RunFiles:
+    """The run's files next to ``model_path``; every missing or unreadable one is an error.
+
+    The agent was trained on normalized observations and with a saved schedule: running it
+    without either would silently run another policy (2–3× worse in a measurement).
+    """
+    model = Path(model_path)
+    if not model.is_file():
+        raise ValueError(f"model_path {model} does not exist")
+    stats: Path | None = None
+    if not unnormalized:
+        stats = Path(vecnormalize_path) if vecnormalize_path else model.parent / VECNORMALIZE_FILE
+        if not stats.is_file():
+            raise ValueError(
+                f"vecnormalize file {stats} does not exist: the agent needs the observation "
+                "statistics it was trained with (pass vecnormalize_path, or unnormalized=True to "
+                "run it on raw observations on purpose)"
+            )
+    config_file = model.parent / CONFIG_FILE
+    try:
+        config = json.loads(config_file.read_text())
+    except FileNotFoundError:
+        raise ValueError(
+            f"{config_file} does not exist: the agent's schedule (agent period, scope, gain box) "
+            "is unknown; pass agent_period, scope and action_config to give it"
+        ) from None
+    except json.JSONDecodeError as error:
+        raise ValueError(f"{config_file} is not valid JSON: {error}") from None
+    if not isinstance(config, dict):
+        raise ValueError(f"{config_file} must hold a JSON object, got {type(config).__name__}")
+    return _RunFiles(model, stats, config)
+
+
+def _schedule_given(agent_period: Any, scope: Any, action_config: Any) -> bool:
+    return None not in (agent_period, scope, action_config)
+
+
+class ResidualANNPFTICPolicy:
+    """ANNPFTIC + a trained residual agent, with the classical policies' API on raw observations.
+
+    ``predict(obs)`` takes one raw ``TwoLinkWall-v0`` observation (19,) and returns
+    ``(torque, None)``; every ``agent_period`` steps it asks the agent for new gain factors,
+    exactly as ``TwoLinkWallResidualEnv`` does during training (``ResidualController``).
+    ``reset()`` and ``trace()`` behave as for ``ANNPFTICPolicy``.
+
+    ``agent`` is either the path of a ``model.zip`` written by ``train.train_residual`` (its
+    ``vecnormalize.pkl`` and ``residual_config.json`` are read from the same folder unless given)
+    or a callable ``agent(normalized_obs, deterministic) -> action`` (tests, hand-made agents,
+    the training script's evaluation), with ``normalize`` applied to the observation first.
+    """
+
+    def __init__(
+        self,
+        agent: str | Path | Agent,
+        vecnormalize_path: str | Path | None = None,
+        *,
+        algo: str | None = None,
+        agent_period: int | None = None,
+        action_config: ResidualActionConfig | None = None,
+        scope: str | None = None,
+        controller_config: ControllerConfig | None = None,
+        normalize: Callable[[np.ndarray], np.ndarray] | None = None,
+        unnormalized: bool = False,
+    ) -> None:
+        saved: dict[str, Any] = {}
+        self.normalize: Callable[[np.ndarray], np.ndarray] = normalize or (lambda obs: obs)
+        model = None
+        if callable(agent):
+            self._agent = agent
+        else:
+            given = _schedule_given(agent_period, scope, action_config)
+            try:
+                files = _locate(agent, vecnormalize_path, unnormalized)
+            except ValueError:
+                if not given:
+                    raise
+                files = _RunFiles(Path(agent), None)  # a schedule given in full needs no file
+            saved = files.config
+            model = load_sb3_model(files.model, algo or saved.get("algo"))
+            if files.vecnormalize is not None:
+                self.normalize = load_vecnormalize(files.vecnormalize)
+            self._agent = lambda obs, deterministic: model.predict(
+                obs, deterministic=deterministic
+            )[0]
+        if action_config is None:
+            action_config = (
+                ResidualActionConfig.from_dict(saved["action"]) if "action" in saved else None
+            ) or DEFAULT_ACTION
+        self.core = ResidualController(
+            agent_period if agent_period is not None else saved.get("agent_period", 20),
+            action_config,
+            scope if scope is not None else saved.get("scope", "always"),
+            controller_config,
+        )
+        if model is not None:
+            self._check_model(model, agent)
+        self._t_last = -math.inf
+        self._fresh = True
+
+    def _check_model(self, model: Any, path: str | Path) -> None:
+        """The model and its statistics must fit this schedule's observation and action."""
+        obs_dim, action_dim = self.core.observation_dim, self.core.action_dim
+        obs_shape = getattr(model.observation_space, "shape", None)
+        action_shape = getattr(model.action_space, "shape", None)
+        if obs_shape != (obs_dim,) or action_shape != (action_dim,):
+            raise ValueError(
+                f"model {path} maps observations {obs_shape} to actions {action_shape}; this "
+                f"residual schedule needs ({obs_dim},) to ({action_dim},)"
+            )
+        mean = getattr(self.normalize, "mean", None)
+        if mean is not None and mean.shape != (obs_dim,):
+            raise ValueError(
+                f"the vecnormalize statistics of {path} are for observations of shape "
+                f"{mean.shape}, not ({obs_dim},): a VecNormalize of another env"
+            )
+
+    def reset(self) -> None:
+        """Forget the episode: the next ``predict`` starts a new one."""
+        self._fresh = True
+
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, None]:
+        """The torque for one raw observation; returns ``(torque, None)`` like SB3."""
+        obs = np.asarray(observation, dtype=np.float64)
+        if obs.shape != (OBS_DIM,):
+            raise ValueError(f"observation must have shape ({OBS_DIM},), got {obs.shape}")
+        if not np.all(np.isfinite(obs)):
+            raise ValueError("observation must be finite")
+        t = float(obs[I_T])
+        core = self.core
+        if self._fresh or t < self._t_last or (episode_start is not None and np.any(episode_start)):
+            core.reset(obs)
+            self._fresh = False
+        else:
+            core.observe(obs)
+        self._t_last = t
+        if core.decision_due:
+            if core.agent_active:
+                features = self.normalize(core.features()[None, :])
+                action = np.asarray(self._agent(features, deterministic)).reshape(-1)
+                core.apply_action(action)
+            else:
+                core.apply_neutral()
+        return core.control(obs), None
+
+    def __call__(self, observation: np.ndarray) -> np.ndarray:
+        return self.predict(observation)[0]
+
+    def trace(self) -> ControllerTrace:
+        """Mode, command X_c, F_d* and θ̂ of the last step (as ``ANNPFTICPolicy.trace``)."""
+        return self.core.trace()
+
+    @property
+    def gain_factors(self) -> np.ndarray:
+        """The factors (B, K, K_p, K_i, K_d) in effect."""
+        return self.core.factors.copy()
