@@ -1,9 +1,10 @@
 """The failure monitor: one definition of a failed contact task, per step, for every caller.
 
 ``train.metrics`` runs it over a recorded trajectory (``watch_trajectory``); the residual-RL envs
-(``policies.residual_env``, the batched ``policies.residual_kernel``) run it step by step and
-end the episode on what it reports, so an episode the agent trains on ends exactly where the
-evaluation would call the run failed.
+(``policies.residual_env`` through an ``EpisodeMonitor``, the batched
+``policies.residual_kernel`` in numba) run it step by step and end the episode on what it
+reports, so an episode the agent trains on ends exactly where the evaluation would call the run
+failed.
 
 The *contact window* opens at the first step with a true contact force > 0 (t_on) and closes
 at the release: the first step after the path x_d has entered the task's wall (x_d ≥
@@ -34,6 +35,8 @@ from typing import NamedTuple
 
 import numpy as np
 from numba import njit
+
+from envs.jit_cache import entry_point
 
 LOST_CONTACT_TOLERANCE = 0.010  # s of zero true force (cumulated) inside the contact window
 ONSET_GRACE = 0.1  # s after the first contact during which impacts may bounce
@@ -125,6 +128,44 @@ def _watch_all(
         if k_rel < 0 and w.left[0]:
             k_rel = k
     return k_on, k_rel
+
+
+@njit(cache=True, error_model="numpy")
+def _watch_one(
+    w: ContactWindow, t: float, force: float, x_des: float, saturated: bool, diverged: bool,
+    force_des: float, dt: float, force_margin: float,
+) -> int:  # fmt: skip
+    """``watch_contact`` then ``failure`` on row 0: one call per step for ``EpisodeMonitor``."""
+    watch_contact(w, 0, t, force, x_des, saturated)
+    return failure(w, 0, dt, diverged, force, force_des, force_margin)
+
+
+class EpisodeMonitor:
+    """The monitor of one env's episode, stepped from Python (``policies.residual_env``).
+
+    It calls the njit functions' compiled entries (``envs.jit_cache.entry_point``): a dispatcher
+    call would type the window's NamedTuple on every 1 ms step.
+    """
+
+    def __init__(self) -> None:
+        self.window = allocate_windows(1)
+        example = (0.0, 0.0, 0.0, False, False, 0.0, 0.0, 0.0)  # the argument types
+        self._step = entry_point(_watch_one, self.window, *example)
+
+    def reset(self) -> None:
+        """A fresh window (a new episode)."""
+        for field in self.window:
+            field[:] = 0
+
+    def step(
+        self, t: float, force: float, x_des: float, saturated: bool, diverged: bool,
+        force_des: float, dt: float, force_margin: float,
+    ) -> int:  # fmt: skip
+        """``watch_contact`` then ``failure`` for one step: ``OK`` or the failure's code."""
+        return self._step(
+            self.window, float(t), float(force), float(x_des), bool(saturated), bool(diverged),
+            float(force_des), float(dt), float(force_margin),
+        )  # fmt: skip
 
 
 class TrajectoryWindow(NamedTuple):

@@ -18,7 +18,7 @@ from envs.config import (
     check_positive_int,
     check_range,
 )
-from envs.failure import DIVERGED, FAILURE_NAMES, OK, allocate_windows, failure, watch_contact
+from envs.failure import DIVERGED, FAILURE_NAMES, OK, EpisodeMonitor
 from envs.task import SinusoidalTask
 from envs.two_link_wall import TwoLinkWallEnv
 from policies.config import ControllerConfig
@@ -287,7 +287,7 @@ class TwoLinkWallResidualEnv(gym.Env):
         self.observation_fields = observation_fields(k)
         self._obs = np.zeros(0)
         self._inner_info: dict[str, Any] = {}
-        self._window = allocate_windows(1)  # the failure monitor's (envs.failure)
+        self._monitor = EpisodeMonitor()  # the failure monitor (envs.failure)
         self._engaged = self._released = False
         self._pending: tuple[bool, bool, str | None] | None = None
         self._needs_reset = True
@@ -300,7 +300,7 @@ class TwoLinkWallResidualEnv(gym.Env):
         options = self._draw_task(options)
         self._obs, self._inner_info = self.inner.reset(seed=seed, options=options)
         self.core.reset(self._obs)
-        self._window = allocate_windows(1)
+        self._monitor.reset()
         self._engaged = self._released = False
         self._pending = None
         self._needs_reset = False
@@ -380,15 +380,10 @@ class TwoLinkWallResidualEnv(gym.Env):
             elif self._engaged:  # contact mode has ended: the release
                 self._released = True
             self._engaged = self._engaged or core.builder.in_contact
-            # The batched kernel's monitor functions, run here as Python (``py_func``): the
-            # same code, and no numba call per 1 ms step.
-            window = self._window
-            watch_contact.py_func(
-                window, 0, float(obs[I_T]), force, float(obs[I_XD]), info["torque_saturated"]
-            )
-            code = failure.py_func(
-                window, 0, dt, inner_terminated, force, fd, self.settings.force_margin
-            )
+            code = self._monitor.step(
+                obs[I_T], force, obs[I_XD], info["torque_saturated"], inner_terminated, fd, dt,
+                self.settings.force_margin,
+            )  # fmt: skip
             if code == DIVERGED:
                 terminated, reason = True, f"diverged:{info.get('termination_reason')}"
             elif code != OK:

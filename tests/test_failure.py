@@ -86,7 +86,7 @@ def test_no_touch_no_window_and_saturation_is_reported():
 
 def test_failures_are_reported_in_order_and_the_evaluation_has_no_force_limit():
     w = allocate_windows(1)
-    watch_contact.py_func(w, 0, 0.5, 10.0, TASK_WALL + 0.01, False)
+    watch_contact(w, 0, 0.5, 10.0, TASK_WALL + 0.01, False)
     assert failure(w, 0, DT, False, 10.0, 50.0, NO_FORCE_LIMIT) == OK
     assert FAILURE_NAMES[failure(w, 0, DT, False, 101.0, 50.0, 50.0)] == "force_limit"
     assert failure(w, 0, DT, False, 1e9, 50.0, NO_FORCE_LIMIT) == OK

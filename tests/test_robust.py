@@ -58,8 +58,7 @@ def subset_metrics():
     runs = [(s.env_kwargs, s.options, EVAL_SEED_BASE) for s in scenarios]
     trajectories = rollout_batch(ANNPFTICRobustPolicy(), runs)
     return {
-        s.name: (s, compute_metrics(traj))
-        for s, traj in zip(scenarios, trajectories, strict=True)
+        s.name: (s, compute_metrics(traj)) for s, traj in zip(scenarios, trajectories, strict=True)
     }
 
 
