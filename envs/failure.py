@@ -66,11 +66,14 @@ class ContactWindow(NamedTuple):
 
 def allocate_windows(n: int) -> ContactWindow:
     """``n`` fresh windows."""
-    bools = (np.zeros(n, np.bool_) for _ in range(3))
     return ContactWindow(
-        next(bools), np.zeros(n), next(bools), next(bools), np.zeros(n, np.int64),
-        np.zeros(n, np.bool_),
-    )  # fmt: skip
+        touched=np.zeros(n, np.bool_),
+        t_on=np.zeros(n),
+        entered=np.zeros(n, np.bool_),
+        left=np.zeros(n, np.bool_),
+        lost_steps=np.zeros(n, np.int64),
+        saturated=np.zeros(n, np.bool_),
+    )
 
 
 @njit(cache=True, error_model="numpy")
@@ -145,9 +148,13 @@ class EpisodeMonitor:
 
     It calls the njit functions' compiled entries (``envs.jit_cache.entry_point``): a dispatcher
     call would type the window's NamedTuple on every 1 ms step.
+
+    :param dt: the step (s), which counts the zero-force steps in seconds
+    :param force_margin: the force limit, N above F_d (``NO_FORCE_LIMIT``: none)
     """
 
-    def __init__(self) -> None:
+    def __init__(self, dt: float, force_margin: float = NO_FORCE_LIMIT) -> None:
+        self.dt, self.force_margin = float(dt), float(force_margin)
         self.window = allocate_windows(1)
         example = (0.0, 0.0, 0.0, False, False, 0.0, 0.0, 0.0)  # the argument types
         self._step = entry_point(_watch_one, self.window, *example)
@@ -159,12 +166,12 @@ class EpisodeMonitor:
 
     def step(
         self, t: float, force: float, x_des: float, saturated: bool, diverged: bool,
-        force_des: float, dt: float, force_margin: float,
+        force_des: float,
     ) -> int:  # fmt: skip
         """``watch_contact`` then ``failure`` for one step: ``OK`` or the failure's code."""
         return self._step(
             self.window, float(t), float(force), float(x_des), bool(saturated), bool(diverged),
-            float(force_des), float(dt), float(force_margin),
+            float(force_des), self.dt, self.force_margin,
         )  # fmt: skip
 
 
@@ -172,7 +179,9 @@ class TrajectoryWindow(NamedTuple):
     """The monitor's verdict on a whole trajectory (``watch_trajectory``)."""
 
     t_on: float  # s; nan: never touched
-    t_release: float  # s; one step past the end if the path never left the wall
+    # s; one step past the end if the path never left the wall, or never entered it after t_on
+    # (an early touch that ends the episode: the window then runs to the end)
+    t_release: float
     lost_contact_s: float  # zero-force time inside the window, after the grace
     lost_contact: bool
     saturated: bool
@@ -191,5 +200,5 @@ def watch_trajectory(
     verdict = (float(w.lost_steps[0] * dt), bool(contact_lost(w, 0, dt)), bool(w.saturated[0]))
     if k_on < 0:
         return TrajectoryWindow(math.nan, math.nan, *verdict)
-    t_release = float(t[k_rel]) if k_rel >= 0 else float(t[-1] + (t[1] - t[0]))
+    t_release = float(t[k_rel]) if k_rel >= 0 else float(t[-1] + dt)
     return TrajectoryWindow(float(t[k_on]), t_release, *verdict)

@@ -99,6 +99,20 @@ class ResidualEnvSettings:
         return cls(**own), {k: v for k, v in kwargs.items() if k not in names}
 
 
+def resolve_randomization(
+    randomization: RandomizationConfig | str | None,
+) -> RandomizationConfig | None:
+    """A residual env's ``randomization`` keyword as the plant's: ``"suite"`` (the default) is
+    ``envs.config.SUITE_RANDOMIZATION``; ``ValueError`` for anything but those three kinds."""
+    if isinstance(randomization, str) and randomization == DEFAULT_RANDOMIZATION:
+        return SUITE_RANDOMIZATION
+    if randomization is not None and not isinstance(randomization, RandomizationConfig):
+        raise ValueError(
+            f"randomization must be 'suite', None or a RandomizationConfig, got {randomization!r}"
+        )
+    return randomization
+
+
 def draw_task(
     rng: np.random.Generator,
     mean_range: tuple[float, float] | None,
@@ -238,38 +252,16 @@ class TwoLinkWallResidualEnv(gym.Env):
 
     def __init__(
         self,
-        agent_period: int = 20,
-        scope: str = "always",
-        end_on_release: bool = False,
-        action_config: ResidualActionConfig = DEFAULT_ACTION,
+        *,
         randomization: RandomizationConfig | str | None = DEFAULT_RANDOMIZATION,
-        episode_time: float = 10.0,
-        force_margin: float = 50.0,
-        failure_penalty: float = 100.0,
-        force_weight: float = 1.0,
-        force_scale: float = 0.1,
-        y_weight: float = 0.2,
-        y_scale: float = 1e-3,
-        action_rate_weight: float = 0.5,
-        cost_cap: float = 7.0,
-        force_mean_range: tuple[float, float] | None = None,
-        force_amplitude_range: tuple[float, float] | None = None,
         controller_config: ControllerConfig | None = None,
-        **inner_kwargs: Any,
+        **kwargs: Any,
     ) -> None:
-        settings = ResidualEnvSettings(
-            agent_period, scope, end_on_release, action_config, episode_time, force_margin,
-            failure_penalty, force_weight, force_scale, y_weight, y_scale, action_rate_weight,
-            cost_cap, force_mean_range, force_amplitude_range,
-        )  # fmt: skip
+        # The residual options (``ResidualEnvSettings``'s fields, defined and validated there
+        # only); every other keyword goes to the plant.
+        settings, inner_kwargs = ResidualEnvSettings.split(**kwargs)
         self.settings = settings
-        if randomization == DEFAULT_RANDOMIZATION:
-            randomization = SUITE_RANDOMIZATION
-        elif randomization is not None and not isinstance(randomization, RandomizationConfig):
-            raise ValueError(
-                "randomization must be 'suite', None or a RandomizationConfig, "
-                f"got {randomization!r}"
-            )
+        randomization = resolve_randomization(randomization)
         self.inner = TwoLinkWallEnv(randomization=randomization, **inner_kwargs)
         self.render_mode = self.inner.render_mode
         self.core = ResidualController(
@@ -287,7 +279,8 @@ class TwoLinkWallResidualEnv(gym.Env):
         self.observation_fields = observation_fields(k)
         self._obs = np.zeros(0)
         self._inner_info: dict[str, Any] = {}
-        self._monitor = EpisodeMonitor()  # the failure monitor (envs.failure)
+        # The failure monitor (envs.failure), with the force limit of a training episode.
+        self._monitor = EpisodeMonitor(self.inner.dt, settings.force_margin)
         self._engaged = self._released = False
         self._pending: tuple[bool, bool, str | None] | None = None
         self._needs_reset = True
@@ -358,7 +351,6 @@ class TwoLinkWallResidualEnv(gym.Env):
     def _run_block(self, terms: dict[str, float]) -> tuple[bool, bool, str | None]:
         """``agent_period`` inner steps with the current factors; adds the reward terms."""
         core, inner = self.core, self.inner
-        dt = inner.dt
         scale_f, scale_y, cap = (
             self.settings.force_scale,
             self.settings.y_scale,
@@ -381,9 +373,8 @@ class TwoLinkWallResidualEnv(gym.Env):
                 self._released = True
             self._engaged = self._engaged or core.builder.in_contact
             code = self._monitor.step(
-                obs[I_T], force, obs[I_XD], info["torque_saturated"], inner_terminated, fd, dt,
-                self.settings.force_margin,
-            )  # fmt: skip
+                obs[I_T], force, obs[I_XD], info["torque_saturated"], inner_terminated, fd
+            )
             if code == DIVERGED:
                 terminated, reason = True, f"diverged:{info.get('termination_reason')}"
             elif code != OK:

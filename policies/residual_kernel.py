@@ -41,7 +41,9 @@ from policies.residual_observation import observe_row, write_features
 
 # Episode outcomes (``EpisodeBatch.outcome``): running, truncated, or the failure monitor's code
 # (``envs.failure``: every code > RUNNING is a failure, named in ``FAILURE_NAMES``).
+# A reset zeroes the row's fields, so RUNNING must be 0.
 RUNNING, TRUNCATED = OK, -1
+assert RUNNING == 0
 
 
 class ResidualModel(NamedTuple):
@@ -146,7 +148,7 @@ def _control_period(
     outcome = failure(ep, i, m.dt, code != STATUS_OK, force, fd, m.force_margin)
     if outcome != OK:
         ep.outcome[i] = outcome
-        ep.inner_status[i] = code
+        ep.inner_status[i] = code  # the plant's STATUS_*, read for a DIVERGED row only
     elif ep.steps[i] >= m.horizon or (m.end_on_release and ep.released[i]):
         ep.outcome[i] = TRUNCATED
 

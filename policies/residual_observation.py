@@ -12,7 +12,7 @@ equations:
 - ``write_features(state, i, obs, prev_action, assumed_wall, out)``: the normalized float32
   vector of row ``i`` (fixed physical scales, every entry clipped to ±``OBS_CLIP``).
 
-The batched residual kernel (``policies.residual_kernel``, behind the vector env) inlines them
+The batched residual kernel (``policies.residual_kernel``, behind the vector env) calls them
 per row; ``ResidualObservationBuilder`` calls them on a one-row record for the single env and
 ``ResidualANNPFTICPolicy``. So the single and the vector env compute the same bits by
 construction (``tests/test_residual_vector.py`` checks the whole env on top).
@@ -182,7 +182,6 @@ class ResidualObservationBuilder:
         self.assumed_wall = float(assumed_wall)
         self.lag_gain = derivative_lag_gain(self.dt)
         self.state = allocate_features(1)
-        self._t_engage = self.state["t_engage"]  # a view (a record lookup costs more)
         # Compiled entries for these argument types: ``observe`` runs at every 1 ms step, and a
         # dispatcher call would type its arguments each time. Hence the dtype and layout checks
         # in ``observe`` and ``features``: an entry takes exactly these types.
@@ -203,11 +202,6 @@ class ResidualObservationBuilder:
     def in_contact(self) -> bool:
         """The controller was in contact mode at the last observation."""
         return self._in_contact
-
-    @property
-    def t_engage(self) -> float:
-        """Time of the last engagement (s)."""
-        return float(self._t_engage[0])
 
     def observe(self, obs: np.ndarray, mode: float) -> None:
         """Advance the builder's state with one raw observation and the controller's mode."""

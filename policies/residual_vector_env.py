@@ -10,7 +10,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from envs.config import SUITE_RANDOMIZATION, RandomizationConfig, check_mapping
+from envs.config import RandomizationConfig, check_mapping
 from envs.failure import DIVERGED, FAILURE_NAMES
 from envs.simulation import TERMINATION_REASONS
 from envs.vector import TwoLinkWallVectorEnv, seed_list
@@ -19,7 +19,12 @@ from policies.model import forget_rows, gain_factors, set_gain_factors
 from policies.modes import FREE
 from policies.policy import ANNPFTICConfig, ANNPFTICPolicy
 from policies.residual_action import DEFAULT_ACTION, ResidualActionConfig, parse_residual_actions
-from policies.residual_env import DEFAULT_RANDOMIZATION, ResidualEnvSettings, draw_task
+from policies.residual_env import (
+    DEFAULT_RANDOMIZATION,
+    ResidualEnvSettings,
+    draw_task,
+    resolve_randomization,
+)
 from policies.residual_kernel import (
     RUNNING,
     TRUNCATED,
@@ -133,8 +138,7 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
             raise ValueError("autoreset_mode must be NEXT_STEP or SAME_STEP, got DISABLED")
         self.autoreset_mode = mode
         self.metadata = {**self.metadata, "autoreset_mode": mode}
-        if randomization == DEFAULT_RANDOMIZATION:
-            randomization = SUITE_RANDOMIZATION
+        randomization = resolve_randomization(randomization)
         self.inner = TwoLinkWallVectorEnv(
             num_envs, randomization=randomization, max_episode_steps=None,
             render_mode=render_mode, **inner_kwargs,

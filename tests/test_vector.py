@@ -33,7 +33,8 @@ RANDOMIZATION = RandomizationConfig(
 )
 ATOL = 1e-12
 # Numba keys a cache on the function's own file; the batch kernels flush theirs when envs/ or
-# policies/ change (envs.vector.flush_stale_cache), but other cached callers are not tracked.
+# policies/ change (envs.jit_cache.invalidate_stale_caches), but other cached callers are not
+# tracked.
 STALE_CACHE_HINT = (
     "parallel and serial controllers disagree; if a numba cache is stale after an edit, "
     "delete envs/__pycache__/*.nb[ic] and policies/__pycache__/*.nb[ic]"

@@ -5,7 +5,8 @@ Windows (all from the trajectory itself, so any policy can be scored):
 - **contact onset** t_on: the first step with a true contact force > 0.
 - **release** t_rel: the first time after t_on, and after the path has entered the task's wall,
   at which the path leaves it (x_d < ``TASK_WALL``, the wall the task was designed for, 1 m in
-  the paper). The *contact window* is [t_on, t_rel).
+  the paper); one step past the end if it never does (an episode that ends early, after an
+  early touch, is scored to its end). The *contact window* is [t_on, t_rel).
 - **free space**: t ≥ 2 s, path outside the task's wall, no contact force, and not within
   ``release_grace`` (0.5 s) after t_rel.
 

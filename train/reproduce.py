@@ -33,7 +33,7 @@ import numpy as np
 
 from policies import ANNPFTICConfig, ANNPFTICPolicy, ImpedancePolicy
 from train.jobs import RUNS, HelpFormatter, check_out_dir, out_path, run_cli, staged_output
-from train.metrics import compute_metrics, contact_window
+from train.metrics import FAILURE_FLAGS, compute_metrics, contact_window
 from train.registry import build_policy
 from train.rollout import Trajectory, rollout
 
@@ -129,7 +129,7 @@ def markdown_table(metrics: dict[str, dict[str, Any]]) -> str:
     header = ["controller", *(title for _, title, _ in METRIC_COLUMNS), "θ̂ final", "failures"]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for name, m in metrics.items():
-        flags = [f for f in ("diverged", "no_contact", "lost_contact", "torque_saturated") if m[f]]
+        flags = [f for f in FAILURE_FLAGS if m[f]]
         cells = [name, *(_format(m[key], spec) for key, _, spec in METRIC_COLUMNS)]
         cells += ["({:.3f}, {:.3f})".format(*m["theta_final"]), ", ".join(flags) or "none"]
         lines.append("| " + " | ".join(cells) + " |")

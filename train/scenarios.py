@@ -23,7 +23,9 @@ from envs.config import SUITE_RANDOMIZATION
 NOMINAL_WALL = 1.0
 # The one definition of a sweep: a scenario placed on one of these axes by its ``sweep`` field.
 SWEEP_AXES = ("wall_stiffness", "wall_offset_cm")
-NOMINAL_SCENARIOS = ("nominal_case1", "nominal_case2")  # §5's cases, on the axes at K_e = 2000
+# §5's two cases: the sweep overview scores them apart (Case 1 also sits on the stiffness axis,
+# at the assumed 2000 N/m, so the plots have their nominal point).
+NOMINAL_SCENARIOS = ("nominal_case1", "nominal_case2")
 
 
 @dataclass(frozen=True)
@@ -47,7 +49,7 @@ class Scenario:
 
     @property
     def on_sweep(self) -> bool:
-        """It lies on one of the one-parameter sweeps (``SWEEP_AXES``); the nominal cases too."""
+        """It lies on one of the one-parameter sweeps (``SWEEP_AXES``); so does Case 1."""
         return self.sweep in SWEEP_AXES
 
     @property

@@ -39,6 +39,7 @@ import numpy as np
 
 from policies import ANNPFTICConfig, ANNPFTICPolicy, PIDImpedanceGains
 from policies.residual_action import DEFAULT_ACTION, GAIN_NAMES, parse_residual_action
+from train.jobs import write_atomic
 from train.metrics import compute_metrics, failed
 from train.rollout import rollout_batch
 from train.scenarios import Scenario
@@ -189,9 +190,7 @@ def load_tuned_factors(path: str | Path = TUNED_GAINS_FILE) -> tuple[float, ...]
 def write_result(result: TuningResult, out: Path) -> dict[str, Any]:
     payload = result.to_dict()
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.tmp")
-    tmp.write_text(json.dumps(payload, indent=1) + "\n")
-    tmp.replace(out)
+    write_atomic(out, json.dumps(payload, indent=1) + "\n")
     return payload
 
 
