@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from train.residual_config import PPOConfig, RunConfig, SACConfig
+from train.run_folder import vecnormalize_for
 
 
 def zero_init_actor_mean(model: Any, algo: str, log_std_init: float) -> None:
@@ -88,3 +89,24 @@ def build_model(run: RunConfig, hp: PPOConfig | SACConfig, venv: Any) -> Any:
         )
     zero_init_actor_mean(model, run.algo, hp.log_std_init)
     return model
+
+
+def load_for_resume(run: RunConfig, checkpoint: Path, venv: Any) -> tuple[Any, Any]:
+    """(model, VecNormalize) of ``checkpoint`` on the training envs ``venv`` (its VecNormalize
+    wrapper, whose statistics are replaced by the checkpoint's), SAC's replay buffer included."""
+    from stable_baselines3 import PPO, SAC
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    stats = VecNormalize.load(str(vecnormalize_for(checkpoint)), venv.venv)
+    stats.training = True
+    cls = PPO if run.algo == "ppo" else SAC
+    model = cls.load(str(checkpoint), env=stats, device="cpu")
+    if run.tensorboard:
+        model.tensorboard_log = str(Path(run.out) / "tb")
+    if run.algo == "sac":
+        # CheckpointCallback's names: sac_<n>_steps.zip and sac_replay_buffer_<n>_steps.pkl.
+        name = checkpoint.stem.replace("sac_", "sac_replay_buffer_", 1)
+        buffer = checkpoint.with_name(f"{name}.pkl")
+        if buffer.is_file():
+            model.load_replay_buffer(str(buffer))
+    return model, stats

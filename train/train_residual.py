@@ -51,7 +51,7 @@ from policies.residual_agent import CONFIG_FILE
 from train.dataclass_cli import add_dataclass_arguments, from_namespace
 from train.jobs import write_atomic
 from train.residual_config import RunConfig, algo_config, parse_overrides
-from train.residual_model import build_model
+from train.residual_model import build_model, load_for_resume
 from train.residual_venvs import make_envs
 from train.run_folder import (
     check_output,
@@ -59,7 +59,6 @@ from train.run_folder import (
     release,
     save_interrupted,
     schedule_record,
-    vecnormalize_for,
 )
 from train.splits import VALIDATION, VALIDATION_SEED_BASE
 from train.training_curve import plot_training_curve
@@ -124,9 +123,7 @@ def _make_callbacks(
 def train(run: RunConfig, command: str) -> dict[str, Any]:
     """Train (or resume) one agent and write every artefact into ``run.out``."""
     import torch
-    from stable_baselines3 import PPO, SAC
     from stable_baselines3.common.utils import set_random_seed
-    from stable_baselines3.common.vec_env import VecNormalize
 
     hp = algo_config(run.algo, run.hyperparameters)
     out = Path(run.out)
@@ -141,19 +138,7 @@ def train(run: RunConfig, command: str) -> dict[str, Any]:
     )
     venv, eval_env = make_envs(run, hp.n_envs, hp.norm_reward, hp.gamma)
     if checkpoint is not None:
-        stats = VecNormalize.load(str(vecnormalize_for(checkpoint)), venv.venv)
-        stats.training = True
-        venv = stats
-        cls = PPO if run.algo == "ppo" else SAC
-        model = cls.load(str(checkpoint), env=venv, device="cpu")
-        if run.tensorboard:
-            model.tensorboard_log = str(out / "tb")
-        if run.algo == "sac":
-            # CheckpointCallback's names: sac_<n>_steps.zip and sac_replay_buffer_<n>_steps.pkl.
-            name = checkpoint.stem.replace("sac_", "sac_replay_buffer_", 1)
-            buffer = checkpoint.with_name(f"{name}.pkl")
-            if buffer.is_file():
-                model.load_replay_buffer(str(buffer))
+        model, venv = load_for_resume(run, checkpoint, venv)
         remaining = run.timesteps - model.num_timesteps
         print(f"resuming from {checkpoint} at {model.num_timesteps} steps; {remaining} to go")
     else:
