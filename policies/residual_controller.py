@@ -30,6 +30,9 @@ from policies.residual_observation import (
 )
 
 AGENT_SCOPES = ("always", "contact")  # when the agent acts (see ``ResidualController``)
+# The schedule's defaults, for this class and the residual envs (``ResidualEnvSettings``).
+DEFAULT_AGENT_PERIOD = 20  # 1 ms steps per agent step: the agent acts at 50 Hz
+DEFAULT_SCOPE = "always"
 
 
 class ResidualController:
@@ -49,9 +52,9 @@ class ResidualController:
 
     def __init__(
         self,
-        agent_period: int = 20,
+        agent_period: int = DEFAULT_AGENT_PERIOD,
         action_config: ResidualActionConfig = DEFAULT_ACTION,
-        scope: str = "always",
+        scope: str = DEFAULT_SCOPE,
         controller_config: ControllerConfig | None = None,
     ) -> None:
         check_positive_int("agent_period", agent_period)

@@ -24,7 +24,12 @@ from envs.two_link_wall import TwoLinkWallEnv
 from policies.config import ControllerConfig
 from policies.reading import I_FD, I_T, I_XD, I_Y, I_YD
 from policies.residual_action import DEFAULT_ACTION, ResidualActionConfig
-from policies.residual_controller import AGENT_SCOPES, ResidualController
+from policies.residual_controller import (
+    AGENT_SCOPES,
+    DEFAULT_AGENT_PERIOD,
+    DEFAULT_SCOPE,
+    ResidualController,
+)
 from policies.residual_observation import OBS_CLIP, observation_fields
 
 DEFAULT_RANDOMIZATION = "suite"  # ``envs.config.SUITE_RANDOMIZATION``, the suite's ranges
@@ -38,8 +43,8 @@ class ResidualEnvSettings:
     is given goes to the plant.
     """
 
-    agent_period: int = 20
-    scope: str = "always"
+    agent_period: int = DEFAULT_AGENT_PERIOD
+    scope: str = DEFAULT_SCOPE
     end_on_release: bool = False
     action_config: ResidualActionConfig = DEFAULT_ACTION
     episode_time: float = 10.0

@@ -18,7 +18,7 @@ from policies.config import ControllerConfig
 from policies.model import forget_rows, gain_factors, set_gain_factors
 from policies.modes import FREE
 from policies.policy import ANNPFTICConfig, ANNPFTICPolicy
-from policies.residual_action import DEFAULT_ACTION, ResidualActionConfig, parse_residual_actions
+from policies.residual_action import parse_residual_actions
 from policies.residual_env import (
     DEFAULT_RANDOMIZATION,
     ResidualEnvSettings,
@@ -118,20 +118,15 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
         self,
         num_envs: int = 1,
         *,
-        agent_period: int = 20,
-        scope: str = "always",
-        end_on_release: bool = False,
-        action_config: ResidualActionConfig = DEFAULT_ACTION,
         randomization: RandomizationConfig | str | None = DEFAULT_RANDOMIZATION,
         controller_config: ControllerConfig | None = None,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         render_mode: str | None = None,
         **kwargs: Any,
     ) -> None:
-        settings, inner_kwargs = ResidualEnvSettings.split(
-            agent_period=agent_period, scope=scope, end_on_release=end_on_release,
-            action_config=action_config, **kwargs,
-        )  # fmt: skip
+        # The residual options are ``ResidualEnvSettings``' fields (the single env's too); every
+        # other keyword goes to the plant.
+        settings, inner_kwargs = ResidualEnvSettings.split(**kwargs)
         self.settings = settings
         mode = AutoresetMode(autoreset_mode)
         if mode == AutoresetMode.DISABLED:
