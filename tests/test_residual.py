@@ -315,6 +315,7 @@ def test_smoke_training_saves_loads_and_predicts(tmp_path, algo):
     files = ("model.zip", "vecnormalize.pkl", "residual_config.json", "command.txt")
     assert all((out / name).is_file() for name in (*files, "training_curve.png"))
     assert "--timesteps 128" in (out / "command.txt").read_text()
+    assert "# torch cpu capability " in (out / "command.txt").read_text()
     checkpoint = next((out / "checkpoints").glob(f"{algo}_*_steps.zip"))
     before = (out / "config.json").read_text()
     # Another run into the same folder is refused (nothing written); resuming it is not.

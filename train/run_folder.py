@@ -18,6 +18,7 @@ curve's sources.
 from __future__ import annotations
 
 import json
+import platform
 import subprocess
 import sys
 from pathlib import Path
@@ -33,8 +34,8 @@ _REPO = Path(__file__).resolve().parents[1]  # git runs here: Ray trials run in 
 
 
 def provenance(command: str) -> str:
-    """``command.txt``: ``command``, then the git commit (and whether the tree was dirty) and the
-    versions of Python, Gymnasium, stable-baselines3 and torch."""
+    """``command.txt``: ``command``, then the git commit (and whether the tree was dirty), the
+    versions of Python, Gymnasium, stable-baselines3 and torch, and the CPU torch ran on."""
     lines = [command]
     try:
         commit = subprocess.run(
@@ -59,7 +60,21 @@ def provenance(command: str) -> str:
         f"# python {sys.version.split()[0]}, gymnasium {gymnasium.__version__}, "
         f"stable-baselines3 {stable_baselines3.__version__}, torch {torch.__version__}"
     )
+    # torch picks its float32 kernels by CPU, so an agent is bit-reproducible only on the same
+    # kernel family (an AVX2 and an AVX-512 machine train and score different last bits).
+    lines.append(f"# torch cpu capability {torch.backends.cpu.get_cpu_capability()}, {_cpu_name()}")
     return "\n".join(lines) + "\n"
+
+
+def _cpu_name() -> str:
+    """The CPU's model name (Linux), else the platform's processor string."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "cpu unknown"
 
 
 def schedule_record(run: RunConfig) -> dict[str, Any]:
