@@ -134,13 +134,13 @@ def _watch_all(
 
 
 @njit(cache=True, error_model="numpy")
-def _watch_one(
-    w: ContactWindow, t: float, force: float, x_des: float, saturated: bool, diverged: bool,
-    force_des: float, dt: float, force_margin: float,
+def watch_step(
+    w: ContactWindow, i: int, t: float, force: float, x_des: float, saturated: bool,
+    diverged: bool, force_des: float, dt: float, force_margin: float,
 ) -> int:  # fmt: skip
-    """``watch_contact`` then ``failure`` on row 0: one call per step for ``EpisodeMonitor``."""
-    watch_contact(w, 0, t, force, x_des, saturated)
-    return failure(w, 0, dt, diverged, force, force_des, force_margin)
+    """One step of an episode that ends on failure: ``watch_contact``, then ``failure``."""
+    watch_contact(w, i, t, force, x_des, saturated)
+    return failure(w, i, dt, diverged, force, force_des, force_margin)
 
 
 class EpisodeMonitor:
@@ -156,8 +156,8 @@ class EpisodeMonitor:
     def __init__(self, dt: float, force_margin: float = NO_FORCE_LIMIT) -> None:
         self.dt, self.force_margin = float(dt), float(force_margin)
         self.window = allocate_windows(1)
-        example = (0.0, 0.0, 0.0, False, False, 0.0, 0.0, 0.0)  # the argument types
-        self._step = entry_point(_watch_one, self.window, *example)
+        example = (0, 0.0, 0.0, 0.0, False, False, 0.0, 0.0, 0.0)  # the argument types
+        self._step = entry_point(watch_step, self.window, *example)
 
     def reset(self) -> None:
         """A fresh window (a new episode)."""
@@ -170,8 +170,8 @@ class EpisodeMonitor:
     ) -> int:  # fmt: skip
         """``watch_contact`` then ``failure`` for one step: ``OK`` or the failure's code."""
         return self._step(
-            self.window, float(t), float(force), float(x_des), bool(saturated), bool(diverged),
-            float(force_des), self.dt, self.force_margin,
+            self.window, 0, float(t), float(force), float(x_des), bool(saturated),
+            bool(diverged), float(force_des), self.dt, self.force_margin,
         )  # fmt: skip
 
 

@@ -31,7 +31,7 @@ import numpy as np
 from numba import njit, prange
 
 from envs.config import P_NOISE
-from envs.failure import OK, allocate_windows, failure, watch_contact
+from envs.failure import OK, ContactWindow, allocate_windows, watch_step
 from envs.simulation import A_FX, A_SATURATED, STATUS_OK, step_arm
 from envs.vector import NOISE_BLOCK, ArmBatch, arm_row
 from policies.controller import controller_step
@@ -92,6 +92,11 @@ class EpisodeBatch(NamedTuple):
     prev_action: np.ndarray  # (n, k) float32: the agent's last (clipped) action
 
 
+# The window's fields sit in EpisodeBatch in ContactWindow's order (allocate_episodes fills
+# them positionally from allocate_windows).
+assert EpisodeBatch._fields[1 : 1 + len(ContactWindow._fields)] == ContactWindow._fields
+
+
 def allocate_episodes(n: int, action_dim: int) -> EpisodeBatch:
     window = allocate_windows(n)
     return EpisodeBatch(
@@ -144,8 +149,10 @@ def _control_period(
     elif ep.engaged[i]:  # contact mode has ended: the release
         ep.released[i] = True
     ep.engaged[i] = ep.engaged[i] or f.in_contact[i]
-    watch_contact(ep, i, r.t, force, r.xd, arm.aux[i, A_SATURATED] != 0.0)
-    outcome = failure(ep, i, m.dt, code != STATUS_OK, force, fd, m.force_margin)
+    saturated = arm.aux[i, A_SATURATED] != 0.0
+    outcome = watch_step(
+        ep, i, r.t, force, r.xd, saturated, code != STATUS_OK, fd, m.dt, m.force_margin
+    )
     if outcome != OK:
         ep.outcome[i] = outcome
         ep.inner_status[i] = code  # the plant's STATUS_*, read for a DIVERGED row only
