@@ -58,8 +58,8 @@ def vector_rate(n: int, seconds: float, random: bool) -> float:
 
 
 def training_rate(timesteps: int) -> float:
-    from train.residual_config import RunConfig
-    from train.train_residual import train
+    from train.rl.config import RunConfig
+    from train.rl.train_residual import train
 
     with tempfile.TemporaryDirectory() as out:
         run = RunConfig(timesteps=timesteps, out=out, progress_bar=False)

@@ -52,6 +52,6 @@ if "TwoLinkWallResidual-v0" not in registry:
     # imported only by ``gym.make``. It truncates itself at 10 s, so no TimeLimit is needed.
     register(
         id="TwoLinkWallResidual-v0",
-        entry_point="policies.residual_env:TwoLinkWallResidualEnv",
-        vector_entry_point="policies.residual_vector_env:TwoLinkWallResidualVectorEnv",
+        entry_point="policies.residual.env:TwoLinkWallResidualEnv",
+        vector_entry_point="policies.residual.vector_env:TwoLinkWallResidualVectorEnv",
     )

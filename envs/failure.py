@@ -1,8 +1,8 @@
 """The failure monitor: one definition of a failed contact task, per step, for every caller.
 
 ``train.metrics`` runs it over a recorded trajectory (``watch_trajectory``); the residual-RL envs
-(``policies.residual_env`` through an ``EpisodeMonitor``, the batched
-``policies.residual_kernel`` in numba) run it step by step and end the episode on what it
+(``policies.residual.env`` through an ``EpisodeMonitor``, the batched
+``policies.residual.kernel`` in numba) run it step by step and end the episode on what it
 reports, so an episode the agent trains on ends exactly where the evaluation would call the run
 failed.
 
@@ -144,7 +144,7 @@ def watch_step(
 
 
 class EpisodeMonitor:
-    """The monitor of one env's episode, stepped from Python (``policies.residual_env``).
+    """The monitor of one env's episode, stepped from Python (``policies.residual.env``).
 
     It calls the njit functions' compiled entries (``envs.jit_cache.entry_point``): a dispatcher
     call would type the window's NamedTuple on every 1 ms step.

@@ -32,8 +32,8 @@ from numba import njit
 
 from envs.arm import forward_kinematics, jacobian
 from envs.config import P_L1, P_L2, P_XE
+from envs.integrator import contact_force_x, integrate
 from envs.observation import OBS_DIM, REFERENCE_START, TIME
-from envs.plant import contact_force_x, integrate
 from envs.task import write_sinusoidal_reference
 
 A_TAU1, A_TAU2, A_SATURATED = 0, 1, 2

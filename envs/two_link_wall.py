@@ -26,9 +26,9 @@ from envs.config import (
     check_vector,
     plant_keyword_docs,
 )
+from envs.integrator import auto_substeps
 from envs.jit_cache import entry_point
 from envs.observation import FIELDS, OBS_DIM
-from envs.plant import auto_substeps
 from envs.simulation import (
     A_FX,
     A_FY,
@@ -136,7 +136,7 @@ def check_substeps(value: int | str | None) -> int | None:
 
 
 def resolve_substeps(setting: int | None, plant: PlantParams, dt: float) -> int:
-    """``setting``, or (auto) enough substeps for this plant's wall (``envs.plant``)."""
+    """``setting``, or (auto) enough substeps for this plant's wall (``envs.integrator``)."""
     if setting is not None:
         return setting
     return auto_substeps(plant.wall.stiffness, plant.wall.damping, plant.arm.m2, dt)
@@ -173,7 +173,7 @@ class TwoLinkWallEnv(gym.Env):
     while y keeps tracking y_d.
 
     The dynamics are eq. (7) with the Christoffel Coriolis matrix (the printed one is wrong, see
-    ``envs.arm``), integrated by RK4 with contact-event location (``envs.plant``) under a
+    ``envs.arm``), integrated by RK4 with contact-event location (``envs.integrator``) under a
     zero-order hold of the torque over each 1 ms step (1 kHz control).
 
     ## Action Space
@@ -246,7 +246,7 @@ class TwoLinkWallEnv(gym.Env):
 
     - ``torque_limit`` (N·m): actuator limit, default 5000 (well above the paper's controllers).
     - ``substeps``: RK4 substeps per control step; ``"auto"`` (the default) picks, at every reset,
-      enough for that episode's wall (√(K_e/m2)·h ≤ 0.1, ``envs.plant.auto_substeps``): 1 for
+      enough for that episode's wall (√(K_e/m2)·h ≤ 0.1, ``envs.integrator.auto_substeps``): 1 for
       walls up to ~25 kN/m at 1 ms, 6 at 1e6 N/m; an integer is used as given.
     - ``dt`` (s): control period, 0.001.
     - ``q0``, ``dq0``: initial joint state.

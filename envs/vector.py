@@ -29,9 +29,9 @@ from envs.config import (
     check_real_array,
     check_vector,
 )
+from envs.integrator import auto_substeps
 from envs.jit_cache import entry_point
 from envs.observation import OBS_DIM
-from envs.plant import auto_substeps
 from envs.simulation import (
     A_FX,
     A_FY,
@@ -90,7 +90,7 @@ class ArmBatch(NamedTuple):
     """The per-row plant data of a ``TwoLinkWallVectorEnv`` (views, for kernels built on it).
 
     The vector env's *data* (with ``VectorModel`` its constants and ``StepOutputs`` a step's
-    results), and what a composing env (``policies.residual_vector_env``) hands its own numba
+    results), and what a composing env (``policies.residual.vector_env``) hands its own numba
     kernels so they can call ``envs.simulation.step_arm`` on ``arm_row(batch, i, no_task)`` as
     ``_step_rows`` does. Valid until the next ``reset`` (the noise buffer is allocated when a
     first noisy row appears; ``TwoLinkWallVectorEnv.arm_batch`` gives the current one).

@@ -45,7 +45,7 @@ def test_no_committed_file_is_ignored_by_git():
 
 AGENT = ROOT / "results" / "residual" / "model.zip"
 # Where the residual-RL code lived when the agent was saved (now policies.residual_* and
-# train.train_residual, train.residual_*).
+# train.rl.train_residual, train.residual_*).
 OLD_MODULES = ("policies.residual", "train.residual")
 
 
@@ -62,8 +62,8 @@ def test_the_committed_agent_names_an_old_module_but_loads_without_it(monkeypatc
     pickled = base64.b64decode(data["lr_schedule"][":serialized:"])
     assert b"train.residual" in pickled  # the premise: the committed file names the old path
     _without_the_old_modules(monkeypatch)
-    from policies.residual_agent import ResidualANNPFTICPolicy
-    from policies.residual_observation import observation_fields
+    from policies.residual.agent import ResidualANNPFTICPolicy
+    from policies.residual.observation import observation_fields
 
     saved = json.loads((AGENT.parent / "residual_config.json").read_text())
     assert saved["observation_fields"] == list(observation_fields(len(saved["action"]["up"])))
@@ -80,7 +80,7 @@ def test_the_committed_agent_names_an_old_module_but_loads_without_it(monkeypatc
 
 @pytest.mark.slow
 def test_the_committed_agent_still_scores_its_validation_result(monkeypatch):
-    """``results/residual/validation.json`` (``train.sweep.validation_score``), with the old
+    """``results/residual/validation.json`` (``train.study.sweep.validation_score``), with the old
     module paths unimportable. Within 1 %, not bit for bit: the policy network runs in torch's
     float32 kernels, which differ between machines and versions (0.1 % seen)."""
     _without_the_old_modules(monkeypatch)

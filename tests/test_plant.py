@@ -9,7 +9,7 @@ import pytest
 
 from envs.arm import forward_kinematics, jacobian, mechanical_energy
 from envs.config import P_BE, P_KE, P_XE, ArmParams, PlantParams, WallParams
-from envs.plant import contact_force_x, integrate
+from envs.integrator import contact_force_x, integrate
 
 DT = 0.001
 

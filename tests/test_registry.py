@@ -13,7 +13,7 @@ from train.evaluate import evaluate, main
 from train.registry import POLICIES, build_policy
 from train.reproduce import PAPER_POLICIES
 from train.scenarios import get_suite
-from train.study import CLASSICAL
+from train.study.report import CLASSICAL
 
 # A controller outside the project: a constant torque that holds the arm up (bench_vector's
 # HOLD), for one observation or a batch. It has predict and reset, and no trace.

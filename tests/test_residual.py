@@ -11,14 +11,14 @@ import pytest
 
 import envs
 from policies import ANNPFTICPolicy
-from policies.residual_action import (
+from policies.residual.action import (
     DEFAULT_ACTION,
     GAIN_NAMES,
     ResidualActionConfig,
     parse_residual_action,
 )
-from policies.residual_agent import ResidualANNPFTICPolicy
-from policies.residual_observation import observation_fields
+from policies.residual.agent import ResidualANNPFTICPolicy
+from policies.residual.observation import observation_fields
 from train.rollout import rollout
 from train.scenarios import RANDOMIZED
 
@@ -299,7 +299,7 @@ def test_end_on_release_truncates_at_release():
 @pytest.mark.slow
 @pytest.mark.parametrize("algo", ["ppo", "sac"])
 def test_smoke_training_saves_loads_and_predicts(tmp_path, algo):
-    from train import train_residual
+    from train.rl import train_residual
 
     out = tmp_path / algo
     hp = ["--hp", "n_steps=32", "--hp", "batch_size=64"] if algo == "ppo" else [
@@ -357,8 +357,8 @@ def test_smoke_training_saves_loads_and_predicts(tmp_path, algo):
 def test_the_initial_actor_is_exactly_annpftic():
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from train.residual_config import ALGOS, RunConfig, algo_config
-    from train.residual_model import build_model
+    from train.rl.config import ALGOS, RunConfig, algo_config
+    from train.rl.model import build_model
 
     run = RunConfig()
     for algo in ALGOS:
@@ -384,7 +384,7 @@ def test_the_initial_actor_is_exactly_annpftic():
     ],
 )
 def test_bad_training_options_are_usage_errors_and_touch_nothing(tmp_path, capsys, argv, message):
-    from train import train_residual
+    from train.rl import train_residual
 
     out = tmp_path / "run"
     out.mkdir()
@@ -399,9 +399,9 @@ def test_bad_training_options_are_usage_errors_and_touch_nothing(tmp_path, capsy
 def test_resume_refuses_another_schedule_or_an_older_target(tmp_path, capsys):
     import json
 
-    from train import train_residual
-    from train.residual_config import RunConfig
-    from train.run_folder import schedule_record
+    from train.rl import train_residual
+    from train.rl.config import RunConfig
+    from train.rl.run_folder import schedule_record
 
     out = tmp_path / "run"
     (out / "checkpoints").mkdir(parents=True)
@@ -423,7 +423,7 @@ def test_resume_refuses_another_schedule_or_an_older_target(tmp_path, capsys):
 @pytest.fixture(scope="module")
 def tiny_run(tmp_path_factory):
     """A tiny trained run folder (model.zip, vecnormalize.pkl, residual_config.json)."""
-    from train import train_residual
+    from train.rl import train_residual
 
     out = tmp_path_factory.mktemp("tiny") / "run"
     argv = [
@@ -516,8 +516,8 @@ def test_a_center_moves_a_zero_and_keeps_the_box():
 def test_ctrl_c_saves_a_checkpoint_and_says_how_to_resume(tmp_path, monkeypatch, capsys):
     from stable_baselines3.common.callbacks import BaseCallback
 
-    from train import train_residual
-    from train.run_folder import checkpoint_steps
+    from train.rl import train_residual
+    from train.rl.run_folder import checkpoint_steps
 
     class Interrupt(BaseCallback):
         def _on_step(self) -> bool:
@@ -550,7 +550,7 @@ def test_ctrl_c_saves_a_checkpoint_and_says_how_to_resume(tmp_path, monkeypatch,
 
 
 def test_failure_rate_logger_counts_finished_episodes_by_reason():
-    from train.callbacks import FailureRateLogger
+    from train.rl.callbacks import FailureRateLogger
 
     class Recorder:  # SB3's logger, as far as the callback uses it
         def __init__(self) -> None:

@@ -8,7 +8,7 @@ import pytest
 from gymnasium.vector import AutoresetMode
 
 import envs
-from policies.residual_vector_env import TwoLinkWallResidualVectorEnv
+from policies.residual.vector_env import TwoLinkWallResidualVectorEnv
 
 ENV_ID = "envs:TwoLinkWallResidual-v0"
 INFO_KEYS = (
@@ -145,7 +145,7 @@ def test_callable_tasks_are_refused_with_a_clear_error():
 
 
 def test_vector_matches_single_envs_with_a_tuned_center():
-    from policies.residual_action import ResidualActionConfig
+    from policies.residual.action import ResidualActionConfig
 
     center = ResidualActionConfig(center=(1.99, 0.34, 1.04, 195.0, 0.5))
     per_env = {"wall_stiffness": [900.0, 22000.0]}

@@ -1,4 +1,5 @@
-"""``train.sb3_vec_env.NativeVecEnv``: SB3's VecEnv contract over the native residual vector env."""
+"""``train.rl.sb3_vec_env.NativeVecEnv``: SB3's VecEnv contract over the native residual
+vector env."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormalize
 
 import envs  # noqa: F401
-from train.sb3_vec_env import NativeVecEnv
+from train.rl.sb3_vec_env import NativeVecEnv
 
 ENV_ID = "envs:TwoLinkWallResidual-v0"
 KWARGS = {"scope": "contact", "end_on_release": True, "episode_time": 4.0}

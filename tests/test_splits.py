@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from train import residual_venvs, train_residual, tune_baseline
-from train.residual_config import RunConfig
+from train.rl import train_residual, tune_baseline
+from train.rl import venvs as residual_venvs
+from train.rl.config import RunConfig
 from train.splits import (
     HEADLINE_GROUPS,
     TEST_GROUPS,

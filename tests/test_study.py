@@ -1,4 +1,5 @@
-"""``train.study``: the statistics over seeds and the checks made before the long evaluation."""
+"""``train.study.report``: the statistics over seeds and the checks made before the long
+evaluation."""
 
 from __future__ import annotations
 
@@ -7,8 +8,8 @@ import json
 import numpy as np
 import pytest
 
-from train import study
 from train.splits import TEST_GROUPS
+from train.study import report as study
 
 
 def _runs(policy: str, rms: float, failed_scenario: str | None = None) -> list[dict]:

@@ -20,7 +20,7 @@ def no_ray_left():
 
 @pytest.mark.slow
 def test_tiny_seed_sweep_end_to_end_and_resume(tmp_path, no_ray_left):
-    from train import sweep
+    from train.study import sweep
 
     argv = [
         "seeds", "--seeds", "0", "1", "--timesteps", "1024", "--eval-freq", "512",
@@ -43,7 +43,7 @@ def test_tiny_seed_sweep_end_to_end_and_resume(tmp_path, no_ray_left):
 
 @pytest.mark.slow
 def test_tiny_baseline_search_writes_the_tuned_gains(tmp_path, no_ray_left, monkeypatch):
-    from train import sweep, tune_baseline
+    from train.study import sweep, tune_baseline
 
     monkeypatch.setattr(tune_baseline, "EPISODES_PER_TRIAL", 2)
     out = tmp_path / "tuned.json"

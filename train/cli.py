@@ -65,7 +65,7 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_arguments(job)
     job.set_defaults(func=evaluate.run)
 
-    from train import train_residual
+    from train.rl import train_residual
 
     job = add_job(
         "train", "train the residual RL agent (stable-baselines3)", train_residual.__doc__
@@ -75,7 +75,7 @@ def build_parser() -> argparse.ArgumentParser:
         func=lambda a: train_residual.run_from_args(a, "forcetrack " + shlex.join(sys.argv[1:]))
     )
 
-    from train import sweep
+    from train.study import sweep
 
     job = add_job("sweep", "the residual-RL study's runs as Ray Tune trials", sweep.__doc__)
     sweep.add_arguments(job)

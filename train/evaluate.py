@@ -13,7 +13,7 @@ env (``gym.make_vec``, every row its own scenario and seed) and one batched cont
 (``train.rollout.rollout_batch``, bit-identical to single rollouts); SB3 models run single-env
 rollouts in worker processes (all cores by default). A progress bar counts the rollouts.
 Evaluation seeds are 1000, 1001, … so they never coincide with training seeds
-(``train.train_residual`` trains on seeds below 1000).
+(``train.rl.train_residual`` trains on seeds below 1000).
 
 Writes into ``--out``: ``summary.md`` / ``summary.csv`` (mean ± std over seeds per policy and
 scenario, plus failure counts), ``runs.json`` (every run's metrics), and ``vs_stiffness.png`` /
@@ -199,13 +199,12 @@ def run_with_ray(
     ``ray.init(address=...)`` before), else starts a local one on ``workers`` CPUs."""
     import ray
 
-    from train.sweep import TRIAL_ENV
+    from train.distributed import init_ray
 
     workers = workers or os.cpu_count() or 1
     started = not ray.is_initialized()
     if started:
-        ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False,
-                 runtime_env={"env_vars": TRIAL_ENV})  # fmt: skip
+        init_ray(num_cpus=workers)
     try:
         batch_task = ray.remote(num_cpus=1)(run_batch)
         job_task = ray.remote(num_cpus=1)(run_job)

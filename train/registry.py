@@ -7,7 +7,7 @@
   (``policies.protocol``) with no arguments: ``forcetrack evaluate --policy mypkg.ctrl:MyPolicy``
   runs a user's controller without touching the project;
 - the path of an SB3 residual model (``*.zip``,
-  ``policies.residual_agent.ResidualANNPFTICPolicy``).
+  ``policies.residual.agent.ResidualANNPFTICPolicy``).
 
 To add a classical controller, add one line to ``POLICIES``.
 """
@@ -40,8 +40,9 @@ def _retuned() -> Policy:
 
 def _tuned() -> Policy:
     """ANNPFTIC with the best constant factors in the residual box, tuned by Optuna on the
-    training distribution (``train.tune_baseline``; gains in ``results/annpftic_tuned.json``)."""
-    from train.tune_baseline import load_tuned_gains
+    training distribution (``train.study.tune_baseline``; gains in
+    ``results/annpftic_tuned.json``)."""
+    from train.study.tune_baseline import load_tuned_gains
 
     return ANNPFTICPolicy(ANNPFTICConfig(outer=load_tuned_gains()))
 
@@ -83,7 +84,7 @@ def _import_builder(spec: str) -> Callable[[], Policy]:
 def build_policy(spec: str) -> Policy:
     """A fresh policy from a name, a ``package.module:Class`` spec or a model ``.zip`` path."""
     if is_model(spec):
-        from policies.residual_agent import ResidualANNPFTICPolicy
+        from policies.residual.agent import ResidualANNPFTICPolicy
 
         return ResidualANNPFTICPolicy(spec)
     if is_import_spec(spec):

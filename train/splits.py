@@ -21,7 +21,7 @@ How the splits were made (and the rules that keep them apart):
     σ = 0.7 N), marked as such;
   - ``suite``: the existing scenario suite (``train.scenarios.DEFAULT_SUITE``). Its walls predate
     the split and overlap the walls the residual gain box was checked on
-    (``policies.residual_action``), so it is reported separately and the headline uses the other
+    (``policies.residual.action``), so it is reported separately and the headline uses the other
     three groups.
 
 ``tests/test_splits.py`` asserts that no training or validation seed or scenario value appears in
@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from envs import RandomizationConfig, SinusoidalTask
-from policies.residual_env import draw_task
+from policies.residual.env import draw_task
 from train.scenarios import DEFAULT_SUITE, NOMINAL_WALL, Scenario
 
 TRAIN_SEED_BASE = 100_000  # + 100·run seed + sub-env index

@@ -1,11 +1,11 @@
 """``annpftic-tuned``: the best *constant* gain factors in the residual gain box, by Optuna.
 
     forcetrack sweep baseline --trials 96            # Optuna TPE trials as Ray Tune trials
-    python -m train.tune_baseline --trials 96        # the same search with plain Optuna
+    python -m train.study.tune_baseline --trials 96        # the same search with plain Optuna
 
 The baseline a residual agent must beat. The agent may set the factors (B, K, K_p, K_i, K_d) of
 ANNPFTIC's outer loop anew every 20 ms from what it observes; this baseline holds one set for
-every wall. Both search the same box (``policies.residual_action.ResidualActionConfig``:
+every wall. Both search the same box (``policies.residual.action.ResidualActionConfig``:
 a ∈ [−1, 1]^5, g_i = r_i^{a_i}) and both are tuned on the training distribution only
 (``train.splits``):
 
@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 
 from policies import ANNPFTICConfig, ANNPFTICPolicy, PIDImpedanceGains
-from policies.residual_action import DEFAULT_ACTION, GAIN_NAMES, parse_residual_action
+from policies.residual.action import DEFAULT_ACTION, GAIN_NAMES, parse_residual_action
 from train.jobs import write_atomic
 from train.metrics import compute_metrics, failed
 from train.rollout import rollout_batch
@@ -175,7 +175,7 @@ def load_tuned_gains(path: str | Path = TUNED_GAINS_FILE) -> PIDImpedanceGains:
     except FileNotFoundError:
         raise ValueError(
             f"{path} not found: run `forcetrack sweep baseline` (or python -m "
-            "train.tune_baseline) to tune annpftic-tuned"
+            "train.study.tune_baseline) to tune annpftic-tuned"
         ) from None
     except (json.JSONDecodeError, KeyError, TypeError, ValueError) as error:
         raise ValueError(f"{path} is not a tuned-gains file: {error}") from None
@@ -196,7 +196,7 @@ def write_result(result: TuningResult, out: Path) -> dict[str, Any]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog="python -m train.tune_baseline",
+        prog="python -m train.study.tune_baseline",
         description=__doc__.split("\n")[0],
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )

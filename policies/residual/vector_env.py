@@ -18,14 +18,14 @@ from policies.config import ControllerConfig
 from policies.model import forget_rows, gain_factors, set_gain_factors
 from policies.modes import FREE
 from policies.policy import ANNPFTICConfig, ANNPFTICPolicy
-from policies.residual_action import parse_residual_actions
-from policies.residual_env import (
+from policies.residual.action import parse_residual_actions
+from policies.residual.env import (
     DEFAULT_RANDOMIZATION,
     ResidualEnvSettings,
     draw_task,
     resolve_randomization,
 )
-from policies.residual_kernel import (
+from policies.residual.kernel import (
     RUNNING,
     TRUNCATED,
     ResidualModel,
@@ -34,7 +34,7 @@ from policies.residual_kernel import (
     apply_neutral,
     write_features_rows,
 )
-from policies.residual_observation import (
+from policies.residual.observation import (
     N_BASE_FEATURES,
     OBS_CLIP,
     allocate_features,
@@ -49,11 +49,11 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
     ## Description
 
     ``num_envs`` independent copies of ``TwoLinkWallResidual-v0``
-    (``policies.residual_env.TwoLinkWallResidualEnv``: read its docstring for the action,
+    (``policies.residual.env.TwoLinkWallResidualEnv``: read its docstring for the action,
     observation, reward and episode end) stepped together. One ``step`` advances every sub-env
     through its agent period — 20 control periods of arm + ANNPFTIC by default and, with
     ``scope="contact"``, the a = 0 blocks up to the next decision — in one numba call, rows
-    spread over the cores (``policies.residual_kernel``). Per agent step that is ~10–40 µs of
+    spread over the cores (``policies.residual.kernel``). Per agent step that is ~10–40 µs of
     compiled work per row instead of ~270 µs of Python.
 
     Sub-env ``i`` reproduces, bit for bit, ``gym.make("envs:TwoLinkWallResidual-v0", **kw)``
@@ -78,7 +78,7 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
     ``SyncVectorEnv``: the step after a sub-env's episode ended resets it, ignores its action and
     returns reward 0) or ``AutoresetMode.SAME_STEP`` (the finished sub-env is reset within the
     step; its last observation and info are in ``info["final_obs"]`` and ``info["final_info"]``,
-    as ``SyncVectorEnv`` does — what ``train.sb3_vec_env`` uses for SB3).
+    as ``SyncVectorEnv`` does — what ``train.rl.sb3_vec_env`` uses for SB3).
 
     ## Arguments
 

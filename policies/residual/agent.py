@@ -1,7 +1,7 @@
 """A trained residual agent as a policy: its run folder loaded and checked, on raw observations.
 
 ``ResidualANNPFTICPolicy`` runs ANNPFTIC plus an agent trained on ``TwoLinkWallResidual-v0``
-(``train.train_residual``) on the plain ``TwoLinkWall-v0`` observations, with the classical
+(``train.rl.train_residual``) on the plain ``TwoLinkWall-v0`` observations, with the classical
 policies' API, through the same ``ResidualController`` as the training env. A run folder holds
 ``model.zip`` (the SB3 model), ``vecnormalize.pkl`` (the observation statistics it was trained
 with) and ``residual_config.json`` (its schedule: agent period, scope, gain box, observation
@@ -26,8 +26,8 @@ from envs.observation import OBS_DIM
 from policies.config import ControllerConfig
 from policies.policy import ControllerTrace
 from policies.reading import I_T
-from policies.residual_action import DEFAULT_ACTION, ResidualActionConfig
-from policies.residual_controller import ResidualController
+from policies.residual.action import DEFAULT_ACTION, ResidualActionConfig
+from policies.residual.controller import ResidualController
 
 CONFIG_FILE = "residual_config.json"
 VECNORMALIZE_FILE = "vecnormalize.pkl"
@@ -152,7 +152,7 @@ class ResidualANNPFTICPolicy:
     exactly as ``TwoLinkWallResidualEnv`` does during training (``ResidualController``).
     ``reset()`` and ``trace()`` behave as for ``ANNPFTICPolicy``.
 
-    ``agent`` is either the path of a ``model.zip`` written by ``train.train_residual`` (its
+    ``agent`` is either the path of a ``model.zip`` written by ``train.rl.train_residual`` (its
     ``vecnormalize.pkl`` and ``residual_config.json`` are read from the same folder unless given)
     or a callable ``agent(normalized_obs, deterministic) -> action`` (tests, hand-made agents,
     the training script's evaluation), with ``normalize`` applied to the observation first.

@@ -51,7 +51,7 @@ from envs.config import (
     P_M2,
     P_XE,
 )
-from envs.contact import wall_force
+from envs.wall import wall_force
 
 _MAX_EVENT_ITERATIONS = 60
 # RK4 substep size, as a fraction of the wall's fastest time scale, that ``auto_substeps`` keeps:

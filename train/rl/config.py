@@ -76,7 +76,7 @@ class SACConfig:
 
 @dataclass
 class EnvConfig:
-    """How the residual env is built for training (see ``policies.residual_env``)."""
+    """How the residual env is built for training (see ``policies.residual.env``)."""
 
     agent_period: int = field(default=20, metadata={"help": "1 ms steps per agent step"})
     scope: str = field(
@@ -102,7 +102,7 @@ class EnvConfig:
     )
 
     def __post_init__(self) -> None:
-        from policies.residual_env import ResidualEnvSettings
+        from policies.residual.env import ResidualEnvSettings
 
         if self.base not in BASES:
             raise ValueError(f"base must be one of {BASES}, got {self.base!r}")
@@ -113,11 +113,11 @@ class EnvConfig:
         ResidualEnvSettings.split(**self.env_kwargs())  # validates the env's own options
 
     def env_kwargs(self) -> dict[str, Any]:
-        from policies.residual_action import DEFAULT_ACTION
+        from policies.residual.action import DEFAULT_ACTION
 
         center = DEFAULT_ACTION.center
         if self.base == "tuned":
-            from train.tune_baseline import load_tuned_factors
+            from train.study.tune_baseline import load_tuned_factors
 
             center = load_tuned_factors()
         action = dataclasses.replace(

@@ -3,7 +3,7 @@
 A run's ``--out`` holds ``model.zip`` and ``vecnormalize.pkl`` (the released agent: the best
 model on the validation set with the observation statistics of that moment, else the final
 one), ``final_model.zip``/``final_vecnormalize.pkl``, ``residual_config.json`` (the agent's
-schedule, read by ``policies.residual_agent.ResidualANNPFTICPolicy``), ``command.txt`` (the exact
+schedule, read by ``policies.residual.agent.ResidualANNPFTICPolicy``), ``command.txt`` (the exact
 command, the git commit and versions), ``config.json``, ``checkpoints/`` and the training
 curve's sources.
 
@@ -26,8 +26,8 @@ from typing import Any
 
 import numpy as np
 
-from policies.residual_agent import CONFIG_FILE, VECNORMALIZE_FILE
-from train.residual_config import RunConfig
+from policies.residual.agent import CONFIG_FILE, VECNORMALIZE_FILE
+from train.rl.config import RunConfig
 
 RUN_MARKERS = ("config.json", "model.zip", CONFIG_FILE)
 _REPO = Path(__file__).resolve().parents[1]  # git runs here: Ray trials run in their own cwd
@@ -79,7 +79,7 @@ def _cpu_name() -> str:
 
 def schedule_record(run: RunConfig) -> dict[str, Any]:
     """``residual_config.json``: what ``ResidualANNPFTICPolicy`` needs to run the agent."""
-    from policies.residual_controller import ResidualController
+    from policies.residual.controller import ResidualController
 
     record = ResidualController(**_schedule(run)).to_dict()
     record["algo"] = run.algo

@@ -11,9 +11,9 @@ reaction enters the joint dynamics as τ_e = Jᵀ F_e (eq. 8).
 when it retracts faster than K_e(x − x_e)/B_e; a wall cannot pull, so the force is clamped at zero
 (errata E6). The wall is frictionless, so F_y = 0 and y is free to track y_d in contact.
 
-The integrator (``envs.plant``) decides *whether* the arm is in the wall for a whole RK4 segment and
-locates the crossings of x = x_e, so this kernel takes the contact mode as an argument instead of
-testing x ≥ x_e itself: inside one segment the right-hand side stays smooth.
+The integrator (``envs.integrator``) decides *whether* the arm is in the wall for a whole RK4
+segment and locates the crossings of x = x_e, so this kernel takes the contact mode as an argument
+instead of testing x ≥ x_e itself: inside one segment the right-hand side stays smooth.
 """
 
 from __future__ import annotations

@@ -12,7 +12,7 @@ equations:
 - ``write_features(state, i, obs, prev_action, assumed_wall, out)``: the normalized float32
   vector of row ``i`` (fixed physical scales, every entry clipped to ±``OBS_CLIP``).
 
-The batched residual kernel (``policies.residual_kernel``, behind the vector env) calls them
+The batched residual kernel (``policies.residual.kernel``, behind the vector env) calls them
 per row; ``ResidualObservationBuilder`` calls them on a one-row record for the single env and
 ``ResidualANNPFTICPolicy``. So the single and the vector env compute the same bits by
 construction (``tests/test_residual_vector.py`` checks the whole env on top).

@@ -1,6 +1,6 @@
 """``forcetrack sweep``: the residual-RL study's runs as Ray Tune trials, local or on a cluster.
 
-    forcetrack sweep seeds --seeds 0 1 2 3 4          # one PPO run per seed (train.train_residual)
+    forcetrack sweep seeds --seeds 0 1 2 3 4          # one PPO run per seed (train.rl)
     forcetrack sweep baseline --trials 96             # annpftic-tuned's Optuna search
     forcetrack sweep seeds --address ray://head:10001 # join an existing Ray cluster
 
@@ -12,7 +12,7 @@ storage path reachable). Trials write into ``--storage``/``--name`` (default ``r
 
 **Resumable**: running the same command again after an interruption restores the experiment
 (``Tuner.restore``): finished trials are kept, unfinished ones continue — a seed's PPO run
-resumes from its last checkpoint (``train.train_residual``'s ``--resume``), so at most
+resumes from its last checkpoint (``train.rl.train_residual``'s ``--resume``), so at most
 ``checkpoint_freq`` steps are redone.
 
 **Results**: ``seeds`` gathers every seed's ``train_summary.json``, validation score and curve
@@ -25,24 +25,23 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import shutil
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-TRIAL_ENV = {"NUMBA_NUM_THREADS": "1", "OMP_WAIT_POLICY": "PASSIVE", "OMP_NUM_THREADS": "1"}
+from train.distributed import init_ray
 
 
 # ------------------------------------------------------------------------------- trainables
 def seed_trial(config: dict[str, Any]) -> None:
-    """One PPO run (``train.train_residual.train``) for ``config["seed"]``, resumed if
+    """One PPO run (``train.rl.train_residual.train``) for ``config["seed"]``, resumed if
     interrupted."""
     from ray import tune
 
-    from train.residual_config import EnvConfig, RunConfig
-    from train.train_residual import train
+    from train.rl.config import EnvConfig, RunConfig
+    from train.rl.train_residual import train
 
     out = Path(config["runs_root"]) / f"seed_{config['seed']}"
     resume = _latest_checkpoint(out)
@@ -71,7 +70,7 @@ def baseline_trial(config: dict[str, Any]) -> None:
     """One Optuna-suggested constant gain set, scored on the tuning sample."""
     from ray import tune
 
-    from train.tune_baseline import action_of, objective
+    from train.study.tune_baseline import action_of, objective
 
     tune.report({"cost": objective(action_of(config))})
 
@@ -95,7 +94,7 @@ def validation_score(model: Path) -> dict[str, Any]:
 
 
 def _latest_checkpoint(out: Path) -> Path | None:
-    from train.run_folder import checkpoint_steps
+    from train.rl.run_folder import checkpoint_steps
 
     found = [
         (steps, path)
@@ -106,20 +105,6 @@ def _latest_checkpoint(out: Path) -> Path | None:
 
 
 # ------------------------------------------------------------------------------- the sweeps
-def _init_ray(address: str | None, num_cpus: int | None) -> None:
-    import ray
-
-    env_vars = dict(TRIAL_ENV)
-    if os.environ.get("PYTHONPATH"):  # a source checkout on the path: the trials use it too
-        env_vars["PYTHONPATH"] = os.environ["PYTHONPATH"]
-    runtime_env = {"env_vars": env_vars}
-    if address:
-        ray.init(address=address, runtime_env=runtime_env)
-    else:
-        ray.init(num_cpus=num_cpus or os.cpu_count(), include_dashboard=False,
-                 runtime_env=runtime_env, log_to_driver=False)  # fmt: skip
-
-
 def _tuner(trainable: Any, path: Path, make: Any) -> Any:
     """Restore the experiment at ``path`` if there is one, else build it with ``make()``."""
     from ray import tune
@@ -193,7 +178,7 @@ def sweep_baseline(args: argparse.Namespace) -> dict[str, Any]:
     from ray.tune.search import ConcurrencyLimiter
     from ray.tune.search.optuna import OptunaSearch
 
-    from train.tune_baseline import TuningResult, action_of, search_space, write_result
+    from train.study.tune_baseline import TuningResult, action_of, search_space, write_result
 
     storage = Path(args.storage).resolve()
     trainable = tune.with_resources(baseline_trial, {"cpu": 1})
@@ -229,7 +214,7 @@ def sweep_baseline(args: argparse.Namespace) -> dict[str, Any]:
 
 # ---------------------------------------------------------------------------------- command
 def _hp(item: str) -> tuple[str, Any]:
-    from train.residual_config import parse_overrides
+    from train.rl.config import parse_overrides
 
     return next(iter(parse_overrides([item]).items()))
 
@@ -270,7 +255,7 @@ def run(args: argparse.Namespace) -> int:
     args.out = args.out or (
         "runs/residual_study" if args.what == "seeds" else "runs/annpftic_tuned.json"
     )
-    _init_ray(args.address, args.num_cpus)
+    init_ray(args.address, args.num_cpus)
     try:
         (sweep_seeds if args.what == "seeds" else sweep_baseline)(args)
     finally:
@@ -282,7 +267,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     from train.jobs import HelpFormatter
 
     parser = argparse.ArgumentParser(
-        prog="python -m train.sweep", description=__doc__, formatter_class=HelpFormatter
+        prog="python -m train.study.sweep", description=__doc__, formatter_class=HelpFormatter
     )
     add_arguments(parser)
     return run(parser.parse_args(argv))

@@ -1,6 +1,6 @@
 """The residual agent's action: a ∈ [−1, 1]^k → outer-loop gain factors and a force offset.
 
-Residual RL on top of ANNPFTIC (``policies.residual_controller``): the agent only rescales the
+Residual RL on top of ANNPFTIC (``policies.residual.controller``): the agent only rescales the
 gains of the outer loop (``policies.impedance``: M ξ̈ + B ξ̇ + K ξ = K_d u̇_f + K_p u_f + K_i η)
 and, optionally, offsets the force setpoint. This module is the one definition of that map,
 used identically by the single env, the vector env and ``ResidualANNPFTICPolicy``:
@@ -28,7 +28,7 @@ g_i ∈ [1/down_i, up_i]:
 A bound of 1 makes that half of a_i inert (B for a_B < 0, K_d for a_Kd > 0): the box is the
 largest one found whose every corner passed the check below, not a symmetric one.
 
-Stability was checked by simulation (``python -m train.gain_box``, 2 minutes):
+Stability was checked by simulation (``python -m train.rl.gain_box``, 2 minutes):
 each of the 2⁵ corners of the box held for a whole episode, and random switching between corners
 every 20 ms, on walls with K_e ∈ {500, 1000, 2000, 5000, 10000, 16000} N/m, ±2 cm offsets,
 Case 2, an 80 N task and 16,000 N/m at −2 cm — the range on which plain ANNPFTIC itself is

@@ -1,7 +1,7 @@
 """The residual agent's SB3 model, built so that training starts exactly at a = 0.
 
 ``build_model`` makes the PPO or SAC model of a run from its hyperparameters
-(``train.residual_config``); ``zero_init_actor_mean`` zeroes the actor's mean layer, so the
+(``train.rl.config``); ``zero_init_actor_mean`` zeroes the actor's mean layer, so the
 initial policy's mean action is a = 0 for every observation: the controller the agent is a
 residual on (plain ANNPFTIC or annpftic-tuned), while the hidden layers keep their random
 initialization and still learn.
@@ -12,8 +12,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from train.residual_config import PPOConfig, RunConfig, SACConfig
-from train.run_folder import vecnormalize_for
+from train.rl.config import PPOConfig, RunConfig, SACConfig
+from train.rl.run_folder import vecnormalize_for
 
 
 def zero_init_actor_mean(model: Any, algo: str, log_std_init: float) -> None:

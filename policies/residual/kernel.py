@@ -1,12 +1,12 @@
 """The batched residual-RL kernel: arm + ANNPFTIC + the agent's observation, per row, in numba.
 
 One call of ``advance_rows`` runs, for each listed row (one sub-env of
-``policies.residual_vector_env.TwoLinkWallResidualVectorEnv``), what one ``step`` of the single
+``policies.residual.vector_env.TwoLinkWallResidualVectorEnv``), what one ``step`` of the single
 ``TwoLinkWallResidualEnv`` runs in Python: ``agent_period`` control periods of
 
     torque = controller_step(obs)   ANNPFTIC with the agent's factors (policies.controller)
     obs = step_arm(torque)          the plant (envs.simulation)
-    observe_row(obs, mode)          the agent's features (policies.residual_observation)
+    observe_row(obs, mode)          the agent's features (policies.residual.observation)
     costs, watch_contact, failure   the env's reward and episode end (envs.failure)
 
 and, with ``scope="contact"``, the blocks after it with a = 0 until the controller is in contact
@@ -16,7 +16,7 @@ single env bit for bit (``tests/test_residual_vector.py``).
 
 State is named (Pinocchio's model/data split): ``ResidualModel`` and ``ControllerModel``
 (``policies.model``) hold the constants shared by all rows; ``ArmBatch`` (``envs.vector``),
-``ControllerData``, the features' records (``policies.residual_observation.FEATURE_DTYPE``) and
+``ControllerData``, the features' records (``policies.residual.observation.FEATURE_DTYPE``) and
 ``EpisodeBatch`` hold the per-row data. A row whose force-sensor noise block runs out pauses
 (``EpisodeBatch.paused``) and resumes where it stopped after Python drew the next block, so the
 noise stream is exactly the single env's.
@@ -37,7 +37,7 @@ from envs.vector import NOISE_BLOCK, ArmBatch, arm_row
 from policies.controller import controller_step
 from policies.model import ControllerData, ControllerModel
 from policies.reading import read_observation
-from policies.residual_observation import observe_row, write_features
+from policies.residual.observation import observe_row, write_features
 
 # Episode outcomes (``EpisodeBatch.outcome``): running, truncated, or the failure monitor's code
 # (``envs.failure``: every code > RUNNING is a failure, named in ``FAILURE_NAMES``).

@@ -23,14 +23,14 @@ from envs.task import SinusoidalTask
 from envs.two_link_wall import TwoLinkWallEnv
 from policies.config import ControllerConfig
 from policies.reading import I_FD, I_T, I_XD, I_Y, I_YD
-from policies.residual_action import DEFAULT_ACTION, ResidualActionConfig
-from policies.residual_controller import (
+from policies.residual.action import DEFAULT_ACTION, ResidualActionConfig
+from policies.residual.controller import (
     AGENT_SCOPES,
     DEFAULT_AGENT_PERIOD,
     DEFAULT_SCOPE,
     ResidualController,
 )
-from policies.residual_observation import OBS_CLIP, observation_fields
+from policies.residual.observation import OBS_CLIP, observation_fields
 
 DEFAULT_RANDOMIZATION = "suite"  # ``envs.config.SUITE_RANDOMIZATION``, the suite's ranges
 
@@ -148,16 +148,16 @@ class TwoLinkWallResidualEnv(gym.Env):
     log-uniform in [500, 20000] N/m, position 1 ± 0.02 m: the suite's ``randomized`` ranges).
 
     The machinery (action parsing, observation, agent schedule) is
-    ``policies.residual_controller.ResidualController``, shared with ``ResidualANNPFTICPolicy``
-    (``policies.residual_agent``), which runs a trained agent on the plain env for evaluation.
+    ``policies.residual.controller.ResidualController``, shared with ``ResidualANNPFTICPolicy``
+    (``policies.residual.agent``), which runs a trained agent on the plain env for evaluation.
 
     ## Action Space
 
     ``Box(-1, 1, (k,), float32)``, k = 5 (or 6 with ``force_offset_limit`` > 0), parsed by
-    ``policies.residual_action.parse_residual_action``: gain factor g_i = r_i^{a_i} for
+    ``policies.residual.action.parse_residual_action``: gain factor g_i = r_i^{a_i} for
     (B, K, K_p, K_i, K_d), with r_i = ``up[i]`` for a_i ≥ 0 and ``down[i]`` for a_i < 0, so
     g_i ∈ [1/down_i, up_i] = B [1, 2], K [1/4, 2], K_p [1/4, 1.5], K_i [1/4, 400], K_d [1/2, 1]
-    by default (every corner checked stable, see ``policies.residual_action``); the optional
+    by default (every corner checked stable, see ``policies.residual.action``); the optional
     sixth entry is a force-setpoint offset ``force_offset_limit·a_5`` N. **a = 0 is plain
     ANNPFTIC, bit for bit.** Entries outside [−1, 1] are clipped; a wrong shape or a non-finite
     entry raises ``ValueError``. The factors hold until the next agent step.
@@ -165,7 +165,7 @@ class TwoLinkWallResidualEnv(gym.Env):
     ## Observation Space
 
     ``Box(-10, 10, (13 + k,), float32)``, fixed physical normalizations
-    (``policies.residual_observation.OBS_FIELDS``; slog(v, s) = sign(v)·ln(1 + |v|/s)):
+    (``policies.residual.observation.OBS_FIELDS``; slog(v, s) = sign(v)·ln(1 + |v|/s)):
 
     | index | field                  | meaning                                              |
     |-------|------------------------|------------------------------------------------------|

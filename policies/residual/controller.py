@@ -1,12 +1,12 @@
 """ANNPFTIC with a residual agent's schedule: when the agent decides, what it may change.
 
 ``ResidualController`` is the one code path between an agent and the controller, shared by the
-single training env (``policies.residual_env``) and the evaluation policy
-(``policies.residual_agent.ResidualANNPFTICPolicy``): the classical controller stays in charge
+single training env (``policies.residual.env``) and the evaluation policy
+(``policies.residual.agent.ResidualANNPFTICPolicy``): the classical controller stays in charge
 of every 1 ms step; every ``agent_period`` steps (20, i.e. 50 Hz) the agent's action is parsed
-(``policies.residual_action``) into gain factors for the outer loop, and the agent's observation
-is kept up to date (``policies.residual_observation``). The vector env's kernel
-(``policies.residual_kernel``) runs the same schedule for N rows in numba.
+(``policies.residual.action``) into gain factors for the outer loop, and the agent's observation
+is kept up to date (``policies.residual.observation``). The vector env's kernel
+(``policies.residual.kernel``) runs the same schedule for N rows in numba.
 """
 
 from __future__ import annotations
@@ -22,8 +22,8 @@ from policies.config import ControllerConfig
 from policies.model import N_FACTORS
 from policies.modes import FREE
 from policies.policy import ANNPFTICConfig, ANNPFTICPolicy, ControllerTrace
-from policies.residual_action import DEFAULT_ACTION, ResidualActionConfig, parse_residual_action
-from policies.residual_observation import (
+from policies.residual.action import DEFAULT_ACTION, ResidualActionConfig, parse_residual_action
+from policies.residual.observation import (
     N_BASE_FEATURES,
     ResidualObservationBuilder,
     observation_fields,

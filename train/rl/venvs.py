@@ -1,7 +1,7 @@
 """The residual agent's training and validation environments, as SB3 VecEnvs.
 
 - ``make_training_venv``: the training distribution (``RunConfig.env``) as one native
-  ``TwoLinkWallResidualVectorEnv`` behind ``train.sb3_vec_env.NativeVecEnv`` (or SB3's
+  ``TwoLinkWallResidualVectorEnv`` behind ``train.rl.sb3_vec_env.NativeVecEnv`` (or SB3's
   ``DummyVecEnv``/``SubprocVecEnv`` of single Python envs), seeded from the run's seed and
   monitored per episode;
 - ``make_validation_venv``: the validation set (``train.splits.VALIDATION``), one sub-env per
@@ -19,7 +19,7 @@ from typing import Any
 
 import gymnasium as gym
 
-from train.residual_config import RunConfig
+from train.rl.config import RunConfig
 from train.scenarios import Scenario
 from train.splits import TRAIN_SEED_BASE, VALIDATION, VALIDATION_SEED_BASE
 
@@ -47,8 +47,8 @@ def make_validation_venv(run: RunConfig, scenarios: Sequence[Scenario] = VALIDAT
     """
     from gymnasium.vector import AutoresetMode
 
+    from train.rl.sb3_vec_env import NativeVecEnv
     from train.rollout import per_env_keywords
-    from train.sb3_vec_env import NativeVecEnv
 
     runs = [(s.env_kwargs, s.options, VALIDATION_SEED_BASE + k) for k, s in enumerate(scenarios)]
     kwargs = {
@@ -70,7 +70,7 @@ def make_training_venv(run: RunConfig, n_envs: int) -> Any:
     """The training envs as an SB3 VecEnv with episode monitoring, seeded from ``run.seed``.
 
     ``native`` (default): one ``TwoLinkWallResidualVectorEnv`` (all sub-envs in one numba call)
-    behind ``train.sb3_vec_env.NativeVecEnv``; ``dummy``/``subproc``: SB3's
+    behind ``train.rl.sb3_vec_env.NativeVecEnv``; ``dummy``/``subproc``: SB3's
     ``DummyVecEnv``/``SubprocVecEnv`` of single Python envs (the same episodes: sub-env ``i`` is
     seeded ``TRAIN_SEED_BASE + 100·seed + i`` either way). Then one ``VecMonitor``
     (``monitor/part<k>/train.monitor.csv``).
@@ -79,7 +79,7 @@ def make_training_venv(run: RunConfig, n_envs: int) -> Any:
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
 
-    from train.sb3_vec_env import NativeVecEnv
+    from train.rl.sb3_vec_env import NativeVecEnv
 
     monitor = _new_monitor_folder(Path(run.out) / "monitor")
     seed = TRAIN_SEED_BASE + 100 * run.seed

@@ -1,8 +1,8 @@
 """The stability check of the residual agent's gain box: every corner, and switching (~2 min).
 
-    python -m train.gain_box [--seed 0] [--switching-runs 3]
+    python -m train.rl.gain_box [--seed 0] [--switching-runs 3]
 
-The box (``policies.residual_action.ResidualActionConfig``, whose docstring gives the bounds and
+The box (``policies.residual.action.ResidualActionConfig``, whose docstring gives the bounds and
 the reasons for them) is meant to hold only stable gain sets, so that no action an agent may take
 destabilizes the contact. ``check_gains`` simulates every one of its 2⁵ corners held for a whole
 episode, and random switching between corners at every agent step, on the walls where plain
@@ -34,8 +34,8 @@ def check_gains(seed: int = 0, switching_runs: int = 3) -> bool:
     import itertools
 
     from envs import SinusoidalTask
-    from policies.residual_action import DEFAULT_ACTION, GAIN_NAMES
-    from policies.residual_agent import ResidualANNPFTICPolicy
+    from policies.residual.action import DEFAULT_ACTION, GAIN_NAMES
+    from policies.residual.agent import ResidualANNPFTICPolicy
     from train.metrics import compute_metrics, contact_window, failed
     from train.rollout import rollout
 
@@ -93,9 +93,9 @@ def check_gains(seed: int = 0, switching_runs: int = 3) -> bool:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m train.gain_box [--seed S]``: 0 if every run passed, else 1."""
+    """``python -m train.rl.gain_box [--seed S]``: 0 if every run passed, else 1."""
     parser = argparse.ArgumentParser(
-        prog="python -m train.gain_box", description=__doc__.split("\n")[0]
+        prog="python -m train.rl.gain_box", description=__doc__.split("\n")[0]
     )
     parser.add_argument("--seed", type=int, default=0, help="rollout seed")
     parser.add_argument(

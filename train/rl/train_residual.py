@@ -1,22 +1,23 @@
 """Train a residual agent on ``TwoLinkWallResidual-v0`` (stable-baselines3), CleanRL-style.
 
-    python -m train.train_residual --algo ppo --timesteps 1200000 --out runs/ppo_s0  # ≈ 4 min
-    python -m train.train_residual --algo ppo --timesteps 1500000 --out runs/ppo_s0 \
+    python -m train.rl.train_residual --algo ppo --timesteps 1200000 --out runs/ppo_s0  # ≈ 4 min
+    python -m train.rl.train_residual --algo ppo --timesteps 1500000 --out runs/ppo_s0 \
         --resume runs/ppo_s0/checkpoints/ppo_1200000_steps.zip
 
 The training loop and its command. The pieces, one module each: the options
-(``train.residual_config``: a dataclass per algorithm, started from rl-baselines3-zoo's
-continuous-control settings), the environments (``train.residual_venvs``), the model
-(``train.residual_model``: the actor's mean layer zero-initialized, so training starts exactly at
-a = 0), the callbacks (``train.callbacks``), the run folder (``train.run_folder``) and the
-learning curve (``train.training_curve``); the gain box's stability check is ``train.gain_box``.
+(``train.rl.config``: a dataclass per algorithm, started from rl-baselines3-zoo's
+continuous-control settings), the environments (``train.rl.venvs``), the model
+(``train.rl.model``: the actor's mean layer zero-initialized, so training starts exactly at
+a = 0), the callbacks (``train.rl.callbacks``), the run folder (``train.rl.run_folder``) and the
+learning curve (``train.rl.training_curve``); the gain box's stability check is
+``train.rl.gain_box``.
 ``--out`` receives:
 
 - ``model.zip`` and ``vecnormalize.pkl`` (the observation statistics, needed to run the agent):
   the EvalCallback's best model on the validation set (``train.splits.VALIDATION``), with the
   statistics of that moment; ``final_model.zip``/``final_vecnormalize.pkl`` are the last ones;
 - ``residual_config.json`` (agent period, scope, gain bounds, observation layout, algorithm) read
-  by ``policies.residual_agent.ResidualANNPFTICPolicy``;
+  by ``policies.residual.agent.ResidualANNPFTICPolicy``;
 - ``command.txt`` (the exact command, the git commit and versions), ``config.json``;
 - ``evaluations.npz`` (EvalCallback on the validation set), ``training_curve.png``,
   ``monitor/part<k>/`` (episode returns, one part per run), ``checkpoints/``,
@@ -47,26 +48,26 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-from policies.residual_agent import CONFIG_FILE
+from policies.residual.agent import CONFIG_FILE
 from train.dataclass_cli import add_dataclass_arguments, from_namespace
 from train.jobs import write_atomic
-from train.residual_config import RunConfig, algo_config, parse_overrides
-from train.residual_model import build_model, load_for_resume
-from train.residual_venvs import make_envs
-from train.run_folder import (
+from train.rl.config import RunConfig, algo_config, parse_overrides
+from train.rl.model import build_model, load_for_resume
+from train.rl.run_folder import (
     check_output,
     provenance,
     release,
     save_interrupted,
     schedule_record,
 )
+from train.rl.training_curve import plot_training_curve
+from train.rl.venvs import make_envs
 from train.splits import VALIDATION, VALIDATION_SEED_BASE
-from train.training_curve import plot_training_curve
 
 
 # ------------------------------------------------------------------------------------- command
 def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    """The training options (of ``python -m train.train_residual`` and ``forcetrack train``)."""
+    """The training options (of ``python -m train.rl.train_residual`` and ``forcetrack train``)."""
     add_dataclass_arguments(parser, RunConfig)
     parser.add_argument(
         "--hp", action="append", default=[], metavar="KEY=VALUE",
@@ -91,7 +92,7 @@ def _make_callbacks(
     """Validation (with the best model's VecNormalize), checkpoints, failure rates."""
     from stable_baselines3.common.callbacks import CheckpointCallback
 
-    from train.callbacks import FailureRateLogger, SaveVecNormalizeOnBest, ValidationEvalCallback
+    from train.rl.callbacks import FailureRateLogger, SaveVecNormalizeOnBest, ValidationEvalCallback
 
     out = Path(run.out)
     per_env = max(1, run.eval_freq // n_envs)  # callbacks count calls = steps per env
@@ -194,7 +195,7 @@ def run_from_args(
     file is written.
     """
     if args.check_gains:
-        from train.gain_box import check_gains
+        from train.rl.gain_box import check_gains
 
         return 0 if check_gains(args.seed) else 1
     try:
@@ -209,7 +210,7 @@ def run_from_args(
     return 0
 
 
-def build_parser(prog: str = "python -m train.train_residual") -> argparse.ArgumentParser:
+def build_parser(prog: str = "python -m train.rl.train_residual") -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog=prog,
         description=__doc__.split("\n")[0],
@@ -218,8 +219,8 @@ def build_parser(prog: str = "python -m train.train_residual") -> argparse.Argum
     return add_arguments(parser)
 
 
-def main(argv: Sequence[str] | None = None, prog: str = "python -m train.train_residual") -> int:
-    """``python -m train.train_residual [options]``; ``prog`` is the command name recorded."""
+def main(argv: Sequence[str] | None = None, prog: str = "python -m train.rl.train_residual") -> int:
+    """``python -m train.rl.train_residual [options]``; ``prog`` is the command name recorded."""
     args = build_parser(prog).parse_args(argv)
     argv_list = list(sys.argv[1:] if argv is None else argv)
     return run_from_args(args, shlex.join([*shlex.split(prog), *argv_list]), prog)

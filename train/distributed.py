@@ -1,0 +1,35 @@
+"""Starting Ray for the jobs that use it (``forcetrack sweep``, ``evaluate --backend ray``).
+
+One home for the worker environment and the two ways to start: join a running cluster at
+``address``, or start a local Ray of our own. Local mode passes ``address="local"``: without it,
+a stale ``/tmp/ray/ray_current_cluster`` left by any earlier ``ray start`` makes ``ray.init`` try
+to join that (possibly dead) cluster instead.
+"""
+
+from __future__ import annotations
+
+import os
+
+# Each trial or task runs one single-threaded job per CPU Ray gives it: numba's and OpenMP's
+# spinning worker threads would only fight over the cores.
+TRIAL_ENV = {"NUMBA_NUM_THREADS": "1", "OMP_WAIT_POLICY": "PASSIVE", "OMP_NUM_THREADS": "1"}
+
+
+def worker_env() -> dict[str, str]:
+    """The environment variables every Ray worker gets: ``TRIAL_ENV`` and our ``PYTHONPATH``."""
+    env_vars = dict(TRIAL_ENV)
+    if os.environ.get("PYTHONPATH"):  # a source checkout on the path: the trials use it too
+        env_vars["PYTHONPATH"] = os.environ["PYTHONPATH"]
+    return env_vars
+
+
+def init_ray(address: str | None = None, num_cpus: int | None = None) -> None:
+    """Join the cluster at ``address``, or start a local Ray on ``num_cpus`` (default: all)."""
+    import ray
+
+    runtime_env = {"env_vars": worker_env()}
+    if address:
+        ray.init(address=address, runtime_env=runtime_env)
+    else:
+        ray.init(address="local", num_cpus=num_cpus or os.cpu_count(), include_dashboard=False,
+                 runtime_env=runtime_env, log_to_driver=False)  # fmt: skip
