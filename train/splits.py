@@ -195,3 +195,152 @@ def scenario_values(scenario: Scenario) -> dict[str, float]:
         elif isinstance(value, (int, float)) and not isinstance(value, bool) and key != "case":
             values[key] = float(value)
     return values
+
+
+# ------------------------------------------------------------------------------ study v2
+# The first test set above has been seen (its numbers were published and a method, the gain box
+# and the robust controller were developed beside it): from study v2 on it is the *development*
+# set, and the held-out test set is ``TEST_V2_GROUPS``, whose every wall lies — by a tolerance —
+# away from each fixed set any method, box or gain was tuned, checked or developed on
+# (``tests/test_splits.py`` enumerates those sets from the code).
+DEVELOPMENT_GROUPS = TEST_GROUPS
+DEVELOPMENT_SET = TEST_SET
+TEST_V2_SEED_BASE = 5_000  # episode seeds of test_v2: 5000 + k
+VARIATION_KEY = 17  # the variation draws' own stream (numpy SeedSequence entropy (KEY, seed))
+# Tolerance of the disjointness rule: a test wall is too close to a fixed wall when it is within
+# this relative stiffness *and* this offset of it (after the episode variation below).
+DISJOINT_STIFFNESS = 0.10
+DISJOINT_OFFSET = 0.003  # m
+NOMINAL_STIFFNESS = 2000.0  # N/m, the plant's default wall
+
+
+@dataclass(frozen=True)
+class EpisodeVariation:
+    """What each episode seed of a study-v2 scenario draws around the scenario's values.
+
+    Uniform draws: initial joints ± ``joints`` rad (each), wall stiffness × [1 − s, 1 + s], wall
+    position ± ``position`` m; the force sensor's noise σ is at least ``min_noise_std`` N (with
+    its own stream per seed). So two seeds of one scenario are two different episodes, and counts
+    and intervals are over distinct episodes (the first test set's noise-free seeds were inert).
+    """
+
+    joints: float = 0.02
+    stiffness: float = 0.03
+    position: float = 0.001
+    min_noise_std: float = 0.05
+
+    def options(self, scenario: Scenario, seed: int) -> dict[str, Any]:
+        """The reset options of ``scenario``'s episode ``seed`` (its own options, varied)."""
+        from envs.two_link_wall import DEFAULT_Q0
+
+        rng = np.random.default_rng((VARIATION_KEY, seed))
+        values = {**scenario.env_kwargs, **scenario.options}
+        options = dict(scenario.options)
+        q0 = np.asarray(values.get("q0", DEFAULT_Q0), dtype=float)
+        options["q0"] = tuple(float(v) for v in q0 + rng.uniform(-self.joints, self.joints, 2))
+        stiffness = float(values.get("wall_stiffness", NOMINAL_STIFFNESS))
+        options["wall_stiffness"] = stiffness * rng.uniform(1 - self.stiffness, 1 + self.stiffness)
+        position = float(values.get("wall_position", NOMINAL_WALL))
+        options["wall_position"] = position + rng.uniform(-self.position, self.position)
+        noise = float(values.get("force_noise_std", 0.0))
+        options["force_noise_std"] = max(noise, self.min_noise_std)
+        return options
+
+
+EPISODE_VARIATION = EpisodeVariation()
+
+
+def _v2(name: str, stiffness: float, offset_cm: float, case: int = 1, **extra: Any) -> Scenario:
+    options = _wall(stiffness, offset_cm, case, **extra)
+    if "task" in extra:
+        options.pop("case")
+    text = f"K_e = {stiffness:g} N/m, wall {offset_cm:+g} cm" + (
+        f", Case {case}" if "task" not in extra else ""
+    )
+    return Scenario(f"v2_{name}", options=options, description=text)
+
+
+# (K_e N/m, offset cm) of the grid: the training ranges' span, each wall > 10 % (stiffness) or
+# > 3 mm (offset) from every fixed set's, after the episode variation — mostly at ±0.75 to ±1.1 cm,
+# between the fixed sets' offsets (0, ±1, ±1.5, ±2 cm) and away from the validation draws.
+GRID_V2_WALLS = (
+    (350.0, -0.75), (350.0, 0.75), (900.0, -1.0), (900.0, 0.9), (2500.0, -0.75), (2900.0, 0.5),
+    (7000.0, -0.75), (7000.0, 0.75), (21000.0, -0.75), (20000.0, 1.1),
+)  # fmt: skip
+GRID_V2_CENTRE = (575.0, 2400.0, 7500.0)  # on the assumed wall: stiffnesses between the fixed
+
+
+def _grid_v2() -> tuple[Scenario, ...]:
+    rows = [
+        _v2(f"grid_K{k:g}_x{cm:+g}cm_case{case}", k, cm, case)
+        for k, cm in GRID_V2_WALLS
+        for case in (1, 2)
+    ]
+    rows += [_v2(f"grid_K{k:g}_x+0cm_case1", k, 0.0, 1) for k in GRID_V2_CENTRE]
+    return tuple(rows)
+
+
+def _conditions_v2() -> tuple[Scenario, ...]:
+    def task(mean: float, amplitude: float) -> dict[str, Any]:
+        return {"task": SinusoidalTask(force_mean=mean, force_amplitude=amplitude)}
+
+    return (
+        _v2("cond_F35_K1730_x-0.75", 1730.0, -0.75, **task(35.0, 0.0)),
+        _v2("cond_F60sin15_K9000_x+0.75", 9000.0, 0.75, **task(60.0, 15.0)),
+        _v2("cond_noise0.25_K5500_x+0.75", 5500.0, 0.75, force_noise_std=0.25),
+        _v2("cond_payload30_K14000_x-0.75", 14000.0, -0.75, m2=1.3 * NOMINAL_M2),
+        _v2("cond_friction1.7_dist2.5_K600_x-0.6", 600.0, -0.6, friction_scale=1.7,
+            disturbance_scale=2.5),
+        _v2("cond_F75_noise0.4_K27000_x+0.75", 27000.0, 0.75, force_noise_std=0.4,
+            **task(75.0, 0.0)),
+    )  # fmt: skip
+
+
+def _extrapolation_v2() -> tuple[Scenario, ...]:
+    return (
+        _v2("extra_K250_x+0.5", 250.0, 0.5),
+        _v2("extra_K35000_x-0.5", 35000.0, -0.5),
+        _v2("extra_K35000_x+0.5_case2", 35000.0, 0.5, 2),
+        _v2("extra_x-2.5cm_K2500", 2500.0, -2.5),
+        _v2("extra_x+2.5cm_K6000_case2", 6000.0, 2.5, 2),
+        _v2("extra_F95_K3500_x+0.75", 3500.0, 0.75, task=SinusoidalTask(force_mean=95.0)),
+        _v2("extra_noise0.8_K1100_x-0.75", 1100.0, -0.75, force_noise_std=0.8),
+    )
+
+
+TEST_V2_GROUPS: dict[str, tuple[Scenario, ...]] = {
+    "grid": _grid_v2(),
+    "conditions": _conditions_v2(),
+    "extrapolation": _extrapolation_v2(),
+}
+HEADLINE_V2_GROUPS = ("grid", "conditions", "extrapolation")
+TEST_V2: tuple[Scenario, ...] = tuple(s for group in TEST_V2_GROUPS.values() for s in group)
+
+
+def scenario_wall(scenario: Scenario) -> tuple[float, float] | None:
+    """(stiffness N/m, offset m) of a scenario's fixed wall; None for a randomized scenario."""
+    values = {**scenario.env_kwargs, **scenario.options}
+    if values.get("randomization") is not None:
+        return None
+    stiffness = float(values.get("wall_stiffness", NOMINAL_STIFFNESS))
+    return stiffness, float(values.get("wall_position", NOMINAL_WALL)) - NOMINAL_WALL
+
+
+def too_close(
+    test: tuple[float, float], fixed: tuple[float, float], variation: EpisodeVariation
+) -> bool:
+    """Whether a test wall (any of its episodes' variations) is within the disjointness tolerance
+    (``DISJOINT_STIFFNESS`` relative **and** ``DISJOINT_OFFSET``) of a fixed wall."""
+    (k, x), (kf, xf) = test, fixed
+    low, high = k * (1 - variation.stiffness), k * (1 + variation.stiffness)
+    near_k = low <= kf * (1 + DISJOINT_STIFFNESS) and high >= kf * (1 - DISJOINT_STIFFNESS)
+    near_x = abs(x - xf) <= DISJOINT_OFFSET + variation.position
+    return near_k and near_x
+
+
+def test_v2_group_of(name: str) -> str:
+    """The test_v2 group a test_v2 scenario belongs to."""
+    for group, scenarios in TEST_V2_GROUPS.items():
+        if any(s.name == name for s in scenarios):
+            return group
+    raise KeyError(f"{name!r} is not a test_v2 scenario")

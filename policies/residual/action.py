@@ -116,6 +116,17 @@ class ResidualActionConfig:
 
 DEFAULT_ACTION = ResidualActionConfig()
 
+# The box of the residual on ``annpftic-robust`` (``policies.robust``): factors that multiply its
+# *scheduled* gains (``policies.outer_pid.pid_gains``: configured × factor × schedule(K̂_e)), so
+# a = 0 is annpftic-robust bit for bit and the agent moves its gains around the schedule:
+# B and K_d ×/÷ 1.5, K, K_p and K_i ×/÷ 2. Checked like the first box, but on robust's range
+# and on walls of the ``wide`` group (``train.rl.gain_box.ROBUST_CHECK``: 300, 3000 and
+# 30,000 N/m at ±2 cm in Case 2, F_d = 20 N on 300 N/m, 80 N and σ = 0.5 N on 30,000 N/m), never
+# on a test wall: all 32 corners held, without oscillation, worst RMS 0.79 N (K_p×2 with K_i/2
+# on 30,000 N/m, −2 cm; a = 0 there: 0.093 N). ×/÷ 3 on K, K_p, K_i failed (38 of 297 runs:
+# K_p×3 with K_d/2 diverges from 3000 N/m on).
+ROBUST_ACTION = ResidualActionConfig(up=(1.5, 2.0, 2.0, 2.0, 1.5), down=(1.5, 2.0, 2.0, 2.0, 1.5))
+
 
 def parse_residual_action(
     action: np.ndarray | Sequence[float], config: ResidualActionConfig = DEFAULT_ACTION

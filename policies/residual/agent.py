@@ -27,7 +27,8 @@ from policies.config import ControllerConfig
 from policies.policy import ControllerTrace
 from policies.reading import I_T
 from policies.residual.action import DEFAULT_ACTION, ResidualActionConfig
-from policies.residual.controller import ResidualController
+from policies.residual.controller import ResidualController, base_controller_config
+from policies.residual.forward import AgentNetwork, load_network
 
 CONFIG_FILE = "residual_config.json"
 VECNORMALIZE_FILE = "vecnormalize.pkl"
@@ -156,6 +157,11 @@ class ResidualANNPFTICPolicy:
     ``vecnormalize.pkl`` and ``residual_config.json`` are read from the same folder unless given)
     or a callable ``agent(normalized_obs, deterministic) -> action`` (tests, hand-made agents,
     the training script's evaluation), with ``normalize`` applied to the observation first.
+
+    A loaded model runs through ``forward="float64"`` (default): the deterministic float64 pass
+    of ``policies.residual.forward`` on its saved weights and statistics, the same bits on every
+    machine; ``forward="torch"`` runs SB3's own (float32, CPU-dependent) ``predict`` instead.
+    ``batch()`` gives the same agent for a batch of rows (``ResidualBatchPolicy``).
     """
 
     def __init__(
@@ -170,6 +176,7 @@ class ResidualANNPFTICPolicy:
         controller_config: ControllerConfig | None = None,
         normalize: Callable[[np.ndarray], np.ndarray] | None = None,
         unnormalized: bool = False,
+        forward: str = "float64",
     ) -> None:
         saved: dict[str, Any] = {}
         self.normalize: Callable[[np.ndarray], np.ndarray] = normalize or (lambda obs: obs)
@@ -185,12 +192,20 @@ class ResidualANNPFTICPolicy:
                     raise
                 files = _RunFiles(Path(agent), None)  # a schedule given in full needs no file
             saved = files.config
-            model = load_sb3_model(files.model, algo or saved.get("algo"))
-            if files.vecnormalize is not None:
-                self.normalize = load_vecnormalize(files.vecnormalize)
-            self._agent = lambda obs, deterministic: model.predict(
-                obs, deterministic=deterministic
-            )[0]
+            stats = load_vecnormalize(files.vecnormalize) if files.vecnormalize else None
+            if forward == "float64":  # machine-independent (policies.residual.forward)
+                self.network = load_network(files.model, algo or saved.get("algo", "ppo"), stats)
+                model = self.network
+                self._agent = lambda obs, deterministic: self.network(obs)
+            elif forward == "torch":
+                model = load_sb3_model(files.model, algo or saved.get("algo"))
+                if stats is not None:
+                    self.normalize = stats
+                self._agent = lambda obs, deterministic: model.predict(
+                    obs, deterministic=deterministic
+                )[0]
+            else:
+                raise ValueError(f"forward must be 'float64' or 'torch', got {forward!r}")
         if action_config is None:
             action_config = (
                 ResidualActionConfig.from_dict(saved["action"]) if "action" in saved else None
@@ -199,7 +214,7 @@ class ResidualANNPFTICPolicy:
             agent_period if agent_period is not None else saved.get("agent_period", 20),
             action_config,
             scope if scope is not None else saved.get("scope", "always"),
-            controller_config,
+            controller_config or base_controller_config(saved.get("controller", "annpftic")),
         )
         if model is not None:
             self._check_model(model, agent)
@@ -209,8 +224,11 @@ class ResidualANNPFTICPolicy:
     def _check_model(self, model: Any, path: str | Path) -> None:
         """The model and its statistics must fit this schedule's observation and action."""
         obs_dim, action_dim = self.core.observation_dim, self.core.action_dim
-        obs_shape = getattr(model.observation_space, "shape", None)
-        action_shape = getattr(model.action_space, "shape", None)
+        if isinstance(model, AgentNetwork):
+            obs_shape, action_shape = (model.obs_dim,), (model.action_dim,)
+        else:
+            obs_shape = getattr(model.observation_space, "shape", None)
+            action_shape = getattr(model.action_space, "shape", None)
         if obs_shape != (obs_dim,) or action_shape != (action_dim,):
             raise ValueError(
                 f"model {path} maps observations {obs_shape} to actions {action_shape}; this "
@@ -222,6 +240,23 @@ class ResidualANNPFTICPolicy:
                 f"the vecnormalize statistics of {path} are for observations of shape "
                 f"{mean.shape}, not ({obs_dim},): a VecNormalize of another env"
             )
+
+    def batch(self) -> Any:
+        """This agent and schedule as a ``ResidualBatchPolicy`` (n rows scored at once); needs
+        the float64 pass, whose rows do not depend on the batch."""
+        from policies.residual.batch_policy import ResidualBatchPolicy
+
+        network = getattr(self, "network", None)
+        if network is None:
+            raise ValueError("batch() needs a model loaded with forward='float64'")
+        core = self.core
+        return ResidualBatchPolicy(
+            lambda features, rows: network(features),
+            core.agent_period,
+            core.scope,
+            core.action_config,
+            core.controller.config,
+        )
 
     def reset(self) -> None:
         """Forget the episode: the next ``predict`` starts a new one."""

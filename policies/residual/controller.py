@@ -21,7 +21,12 @@ from envs.config import check_positive_int
 from policies.config import ControllerConfig
 from policies.model import N_FACTORS
 from policies.modes import FREE
-from policies.policy import ANNPFTICConfig, ANNPFTICPolicy, ControllerTrace
+from policies.policy import (
+    ANNPFTICConfig,
+    ANNPFTICPolicy,
+    ANNPFTICRobustConfig,
+    ControllerTrace,
+)
 from policies.residual.action import DEFAULT_ACTION, ResidualActionConfig, parse_residual_action
 from policies.residual.observation import (
     N_BASE_FEATURES,
@@ -33,6 +38,27 @@ AGENT_SCOPES = ("always", "contact")  # when the agent acts (see ``ResidualContr
 # The schedule's defaults, for this class and the residual envs (``ResidualEnvSettings``).
 DEFAULT_AGENT_PERIOD = 20  # 1 ms steps per agent step: the agent acts at 50 Hz
 DEFAULT_SCOPE = "always"
+# The classical controllers an agent can be a residual on, by the name its run folder records
+# (``residual_config.json``'s ``controller``; a folder without it is on plain ANNPFTIC).
+BASE_CONTROLLERS: dict[str, type[ControllerConfig]] = {
+    "annpftic": ANNPFTICConfig,
+    "annpftic-robust": ANNPFTICRobustConfig,
+}
+
+
+def base_controller_config(name: str) -> ControllerConfig:
+    """The ``ControllerConfig`` of a base controller named in ``BASE_CONTROLLERS``."""
+    if name not in BASE_CONTROLLERS:
+        raise ValueError(f"controller must be one of {sorted(BASE_CONTROLLERS)}, got {name!r}")
+    return BASE_CONTROLLERS[name]()
+
+
+def base_controller_name(config: ControllerConfig) -> str | None:
+    """The ``BASE_CONTROLLERS`` name of ``config`` (None for any other configuration)."""
+    for name, cls in BASE_CONTROLLERS.items():
+        if config == cls():
+            return name
+    return None
 
 
 class ResidualController:
@@ -138,9 +164,18 @@ class ResidualController:
 
     def to_dict(self) -> dict[str, Any]:
         """What ``ResidualANNPFTICPolicy`` needs to rebuild this schedule (saved with a model)."""
-        return {
+        record = {
             "agent_period": self.agent_period,
             "scope": self.scope,
             "action": asdict(self.action_config),
             "observation_fields": list(observation_fields(self.action_dim)),
         }
+        name = base_controller_name(self.controller.config)
+        if name != "annpftic":  # plain ANNPFTIC is the default: the first agents' files stay as is
+            if name is None:
+                raise ValueError(
+                    "the residual's controller is not one of BASE_CONTROLLERS: its run folder "
+                    "could not rebuild it"
+                )
+            record["controller"] = name
+        return record

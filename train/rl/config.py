@@ -25,7 +25,9 @@ VEC_ENVS = ("native", "dummy", "subproc")
 DISTRIBUTIONS = ("broad", "suite")
 # What a = 0 is: plain ANNPFTIC (the first agent's) or annpftic-tuned, the best constant gains of
 # the same box — then the agent is a residual on the strongest fixed controller and starts there.
-BASES = ("tuned", "plain")
+BASES = ("tuned", "plain", "robust")
+# "robust": a = 0 is annpftic-robust (policies.robust), the agent's factors multiply its
+# scheduled gains inside ``ROBUST_ACTION``'s box (study v2).
 
 
 # ------------------------------------------------------------------------------ hyperparameters
@@ -97,7 +99,8 @@ class EnvConfig:
         default="tuned",
         metadata={
             "choices": BASES,
-            "help": "a = 0 is plain ANNPFTIC or annpftic-tuned (results/annpftic_tuned.json)",
+            "help": "a = 0 is plain ANNPFTIC, annpftic-tuned (results/annpftic_tuned.json) or "
+            "annpftic-robust",
         },
     )
 
@@ -113,22 +116,26 @@ class EnvConfig:
         ResidualEnvSettings.split(**self.env_kwargs())  # validates the env's own options
 
     def env_kwargs(self) -> dict[str, Any]:
-        from policies.residual.action import DEFAULT_ACTION
+        from policies.residual.action import DEFAULT_ACTION, ROBUST_ACTION
 
-        center = DEFAULT_ACTION.center
+        box, center = DEFAULT_ACTION, DEFAULT_ACTION.center
         if self.base == "tuned":
             from train.study.tune_baseline import load_tuned_factors
 
             center = load_tuned_factors()
-        action = dataclasses.replace(
-            DEFAULT_ACTION, force_offset_limit=self.force_offset_limit, center=center
-        )
+        elif self.base == "robust":
+            box, center = ROBUST_ACTION, ROBUST_ACTION.center
+        action = dataclasses.replace(box, force_offset_limit=self.force_offset_limit, center=center)
         kwargs: dict[str, Any] = {
             "agent_period": self.agent_period,
             "scope": self.scope,
             "end_on_release": self.end_on_release,
             "action_config": action,
         }
+        if self.base == "robust":
+            from policies.residual.controller import base_controller_config
+
+            kwargs["controller_config"] = base_controller_config("annpftic-robust")
         if self.distribution == "broad":
             kwargs.update(TRAINING.residual_env_kwargs())
         return kwargs

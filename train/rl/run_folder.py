@@ -92,6 +92,7 @@ def _schedule(run: RunConfig) -> dict[str, Any]:
         "agent_period": kwargs["agent_period"],
         "scope": kwargs["scope"],
         "action_config": kwargs["action_config"],
+        "controller_config": kwargs.get("controller_config"),
     }
 
 

@@ -235,8 +235,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument("--checkpoint-freq", type=int, default=100_000)
     parser.add_argument("--hp", type=_hp, action="append", default=[], metavar="KEY=VALUE",
                         help="a PPO hyperparameter override for every seed")  # fmt: skip
-    parser.add_argument("--base", choices=("tuned", "plain"), default="tuned",
-                        help="seeds: a = 0 is annpftic-tuned or plain ANNPFTIC")  # fmt: skip
+    parser.add_argument("--base", choices=("tuned", "plain", "robust"), default="tuned",
+                        help="seeds: a = 0 is annpftic-tuned, plain ANNPFTIC or "
+                        "annpftic-robust")  # fmt: skip
     parser.add_argument("--distribution", choices=("broad", "suite"), default="broad",
                         help="seeds: the training distribution")  # fmt: skip
     parser.add_argument("--trials", type=int, default=96, help="baseline: Optuna trials")
