@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from train.rl import train_residual, tune_baseline
+from train.rl import train_residual
+from train.study import tune_baseline
 from train.rl import venvs as residual_venvs
 from train.rl.config import RunConfig
 from train.splits import (
@@ -95,3 +96,100 @@ def test_training_distribution_draws_are_reproducible_and_in_range():
     lo, hi = TRAINING.m2
     assert lo <= a["m2"] <= hi
     assert a["task"].force_amplitude <= 0.5 * a["task"].force_mean
+
+
+# ------------------------------------------------------------------------------ study v2
+def fixed_wall_sets() -> dict[str, list[tuple[float, float]]]:
+    """Every fixed set of walls any method, box or gain was tuned, checked or developed on, as
+    (stiffness N/m, offset m), enumerated from the code that defines them."""
+    from train.rl.gain_box import ROBUST_CHECK, plain_check_conditions
+    from train.scenarios import DEFAULT_SUITE, TUNING_SUITE, WIDE_SUITE, Scenario
+    from train.splits import DEVELOPMENT_SET, scenario_wall
+    from train.study.tune_baseline import tuning_sample
+
+    def walls(scenarios) -> list[tuple[float, float]]:
+        return [w for s in scenarios if (w := scenario_wall(s)) is not None]
+
+    by_name = {s.name: s for s in WIDE_SUITE}
+    return {
+        "robust's tuning group": walls(TUNING_SUITE),
+        "wide": walls(WIDE_SUITE),
+        "default suite": walls(DEFAULT_SUITE),
+        "development (first test) set": walls(DEVELOPMENT_SET),
+        "validation": walls(VALIDATION),
+        "baseline's tuning sample": walls(Scenario("t", options=o) for _, o, _ in tuning_sample()),
+        "plain gain box check": walls(Scenario(n, options=o) for n, o in plain_check_conditions()),
+        "robust gain box check": walls(by_name[n] for n in ROBUST_CHECK),
+    }
+
+
+def _clashes(test_scenarios, sets) -> list[tuple[str, str, tuple[float, float]]]:
+    from train.splits import EPISODE_VARIATION, scenario_wall, too_close
+
+    return [
+        (s.name, name, wall)
+        for s in test_scenarios
+        for name, walls in sets.items()
+        for wall in walls
+        if too_close(scenario_wall(s), wall, EPISODE_VARIATION)
+    ]
+
+
+def test_test_v2_keeps_its_distance_from_every_fixed_set():
+    """No test_v2 wall (with every episode's variation) within 10 % in stiffness and 3 mm in
+    offset of any wall of the sets above."""
+    from train.splits import TEST_V2
+
+    sets = fixed_wall_sets()
+    assert all(sets.values()), {k: len(v) for k, v in sets.items()}
+    assert _clashes(TEST_V2, sets) == []
+
+
+def test_the_disjointness_check_catches_a_perturbed_copy_of_any_fixed_wall():
+    """Insert, into the test set, a copy of a wall of each fixed set perturbed by +5 % stiffness
+    and +2 mm: the check must flag it (an exact-float comparison would not)."""
+    from train.scenarios import NOMINAL_WALL, Scenario
+    from train.splits import TEST_V2
+
+    for name, walls in fixed_wall_sets().items():
+        for k, x in (walls[0], walls[-1]):
+            copy = Scenario("v2_copy", options={
+                "wall_stiffness": k * 1.05, "wall_position": NOMINAL_WALL + x + 0.002})  # fmt: skip
+            clashes = _clashes((*TEST_V2, copy), {name: walls})
+            assert clashes and {c[0] for c in clashes} == {"v2_copy"}, name
+
+
+def test_test_v2_seeds_draw_distinct_episodes():
+    """Two episode seeds of one (noise-free) test_v2 scenario give different walls, starts and
+    trajectories; the same seed gives the same episode."""
+    import gymnasium as gym
+
+    from train.splits import EPISODE_VARIATION, TEST_V2, TEST_V2_SEED_BASE
+
+    scenario = TEST_V2[0]
+    a, b = (EPISODE_VARIATION.options(scenario, TEST_V2_SEED_BASE + k) for k in (0, 1))
+    assert a == EPISODE_VARIATION.options(scenario, TEST_V2_SEED_BASE)
+    for key in ("wall_stiffness", "wall_position", "q0"):
+        assert a[key] != b[key]
+    assert a["force_noise_std"] == b["force_noise_std"] == 0.05
+    k0 = scenario.options["wall_stiffness"]
+    assert abs(a["wall_stiffness"] / k0 - 1) <= 0.03 and abs(b["wall_position"] - 0.99) < 0.01
+
+    def first_steps(options, seed):
+        env = gym.make("envs:TwoLinkWall-v0")
+        obs, _ = env.reset(seed=seed, options=options)
+        return [env.step(np.zeros(2))[0] for _ in range(5)]
+
+    one = first_steps(a, TEST_V2_SEED_BASE)
+    assert not np.array_equal(one, first_steps(b, TEST_V2_SEED_BASE + 1))
+    assert np.array_equal(one, first_steps(a, TEST_V2_SEED_BASE))
+
+
+def test_test_v2_seeds_are_disjoint_from_every_other_seed_range():
+    from train.splits import TEST_V2_SEED_BASE
+
+    test = set(range(TEST_V2_SEED_BASE, TEST_V2_SEED_BASE + TEST_EPISODES))
+    others = set(range(TEST_SEED_BASE, TEST_SEED_BASE + TEST_EPISODES)) | set(
+        range(TUNING_SEED_BASE, TUNING_SEED_BASE + tune_baseline.EPISODES_PER_TRIAL)
+    )
+    assert not test & others and max(test) < TRAIN_SEED_BASE

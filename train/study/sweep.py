@@ -178,7 +178,14 @@ def sweep_baseline(args: argparse.Namespace) -> dict[str, Any]:
     from ray.tune.search import ConcurrencyLimiter
     from ray.tune.search.optuna import OptunaSearch
 
-    from train.study.tune_baseline import TuningResult, action_of, search_space, write_result
+    from train.study.tune_baseline import (
+        TuningResult,
+        action_of,
+        search_space,
+        validation_key,
+        validation_scores,
+        write_result,
+    )
 
     storage = Path(args.storage).resolve()
     trainable = tune.with_resources(baseline_trial, {"cpu": 1})
@@ -202,11 +209,15 @@ def sweep_baseline(args: argparse.Namespace) -> dict[str, Any]:
         )
 
     results = _tuner(trainable, storage / args.name, make).fit()
-    best = results.get_best_result(metric="cost", mode="min")
-    history = tuple(float(r.metrics["cost"]) for r in results if r.metrics and "cost" in r.metrics)
+    done = [r for r in results if r.metrics and "cost" in r.metrics]
+    history = tuple(float(r.metrics["cost"]) for r in done)
     wall = sum(float(r.metrics.get("time_total_s", 0.0)) for r in results if r.metrics)
-    result = TuningResult(action_of(best.config), float(best.metrics["cost"]), len(history),
-                          history, wall)  # fmt: skip
+    # One selection rule for every method: the final candidate is chosen on the validation set.
+    actions = tuple(action_of(r.config) for r in done)
+    scores = tuple(validation_scores(actions))
+    chosen = min(range(len(done)), key=lambda k: validation_key(scores[k]))
+    result = TuningResult(actions[chosen], history[chosen], len(history), history, wall,
+                          actions, scores)  # fmt: skip
     payload = write_result(result, Path(args.out))
     print(json.dumps({k: payload[k] for k in ("factors", "training_cost_N", "validation")}))
     return payload

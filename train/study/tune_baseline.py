@@ -49,7 +49,7 @@ EPISODES_PER_TRIAL = 48
 TRIALS = 96
 FAILURE_COST = 10.0  # N: a failed episode costs more than any RMS error of a held contact
 # In the repository, wherever the job runs (Ray trials run in their own folders).
-TUNED_GAINS_FILE = Path(__file__).resolve().parents[1] / "results" / "annpftic_tuned.json"
+TUNED_GAINS_FILE = Path(__file__).resolve().parents[2] / "results" / "annpftic_tuned.json"
 _BASE = PIDImpedanceGains()
 
 
@@ -101,6 +101,47 @@ def validation_report(action: Sequence[float], scenarios: Sequence[Scenario] = V
     }
 
 
+def validation_key(score: dict[str, Any]) -> tuple[int, float]:
+    """The one selection rule of the study (RL seeds, checkpoints, this baseline's trials): fewest
+    failed validation episodes, then the lowest mean RMS force error on them."""
+    return int(score["failures"]), float(score["mean_rms_force_error_N"])
+
+
+def validation_scores(
+    actions: Sequence[Sequence[float]], scenarios: Sequence[Scenario] = VALIDATION
+) -> list[dict[str, Any]]:
+    """``validation_report`` of many constant factor sets, in batches of rows (one row per
+    (factor set, scenario)): each row runs ANNPFTIC with its factors from the first step, the
+    same bits as ``constant_gain_policy`` (the factor multiplies §5's gain as ``tuned_gains``
+    does; ``tests/test_study.py``)."""
+    from policies.residual.batch_policy import ResidualBatchPolicy
+
+    rows = [(k, s) for k in range(len(actions)) for s in scenarios]
+    table = np.array([actions[k] for k, _ in rows], dtype=np.float64)
+    scored: list[dict[str, Any]] = []
+    for start in range(0, len(rows), VALIDATION_BATCH):
+        chunk = rows[start : start + VALIDATION_BATCH]
+        block = table[start : start + len(chunk)]
+        policy = ResidualBatchPolicy(lambda f, r, b=block: b[r], 20, "always", DEFAULT_ACTION)
+        runs = [(s.env_kwargs, s.options, VALIDATION_SEED_BASE) for _, s in chunk]
+        for traj in rollout_batch(policy, runs):
+            scored.append(compute_metrics(traj))
+    reports = []
+    n = len(scenarios)
+    for k in range(len(actions)):
+        mine = scored[k * n : (k + 1) * n]
+        rms = [m["rms_force_error_N"] for m in mine]
+        reports.append({
+            "mean_rms_force_error_N": float(np.mean(rms)),
+            "failures": int(sum(failed(m) for m in mine)),
+            "episodes": n,
+        })  # fmt: skip
+    return reports
+
+
+VALIDATION_BATCH = 128  # rows per vector run (memory: 10,000 steps × 22 floats a row)
+
+
 @dataclass(frozen=True)
 class TuningResult:
     action: tuple[float, ...]
@@ -108,16 +149,37 @@ class TuningResult:
     trials: int
     history: tuple[float, ...]  # objective of each trial, in order
     wall_time_s: float
+    # Every trial's action, in order, and their validation scores (study v2: the final candidate
+    # is the trial with the best ``validation_key``, not the best training cost).
+    trial_actions: tuple[tuple[float, ...], ...] = ()
+    trial_validation: tuple[dict[str, Any], ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
         factors, _ = parse_residual_action(np.asarray(self.action), DEFAULT_ACTION)
         gains = tuned_gains(self.action)
+        selection: dict[str, Any] = {}
+        if self.trial_actions:
+            best = int(np.argmin(self.history))
+            chosen = self.trial_actions.index(tuple(self.action))
+            selection = {
+                "selection": (
+                    "the trial with the fewest validation failures, then the lowest mean RMS force "
+                    "error on train.splits.VALIDATION (the study's one rule for every method)"
+                ),
+                "chosen_trial": chosen,
+                "chosen_training_cost_N": self.history[chosen],
+                "training_best_trial": best,
+                "training_best_action": list(self.trial_actions[best]),
+                "trial_actions": [list(a) for a in self.trial_actions],
+                "trial_validation": list(self.trial_validation),
+            }
         return {
             "method": "Optuna TPESampler(multivariate=True, seed=0) over a in [-1, 1]^5",
             "objective": (
                 f"mean over {EPISODES_PER_TRIAL} training-distribution episodes of the RMS force "
                 f"error, a failure counting {FAILURE_COST} N"
             ),
+            **selection,
             "action": list(self.action),
             "factors": dict(zip(GAIN_NAMES, map(float, factors), strict=True)),
             "gains": {k: getattr(gains, k) for k in ("M", "B", "K", "Kp", "Ki", "Kd")},
@@ -156,12 +218,17 @@ def tune_with_optuna(trials: int = TRIALS, seed: int = 0) -> TuningResult:
         return objective(action_of(params), runs)
 
     study.optimize(run_trial, n_trials=trials)
+    actions = tuple(action_of(t.params) for t in study.trials)
+    scores = tuple(validation_scores(actions))
+    chosen = min(range(len(actions)), key=lambda k: validation_key(scores[k]))
     return TuningResult(
-        action_of(study.best_params),
-        float(study.best_value),
+        actions[chosen],
+        float(study.trials[chosen].value),
         trials,
         tuple(float(t.value) for t in study.trials),
         time.perf_counter() - start,
+        actions,
+        scores,
     )
 
 
