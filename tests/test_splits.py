@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 
 from train.rl import train_residual
-from train.study import tune_baseline
 from train.rl import venvs as residual_venvs
 from train.rl.config import RunConfig
 from train.splits import (
@@ -21,6 +20,7 @@ from train.splits import (
     group_of,
     scenario_values,
 )
+from train.study import tune_baseline
 
 MAX_RUN_SEEDS = 1000  # run seeds 0…999, each with fewer than 100 sub-envs
 TEST_EPISODES = 100  # the test set's episode seeds 1000…1099 at most
@@ -177,7 +177,7 @@ def test_test_v2_seeds_draw_distinct_episodes():
 
     def first_steps(options, seed):
         env = gym.make("envs:TwoLinkWall-v0")
-        obs, _ = env.reset(seed=seed, options=options)
+        env.reset(seed=seed, options=options)
         return [env.step(np.zeros(2))[0] for _ in range(5)]
 
     one = first_steps(a, TEST_V2_SEED_BASE)
