@@ -10,8 +10,10 @@ written atomically, and a run that would not fit in memory is refused before it 
 Every (policy, scenario, seed) is one episode scored by ``train.metrics`` — the same definitions
 as ``forcetrack reproduce``. A classical policy's whole suite runs as one batch: one native vector
 env (``gym.make_vec``, every row its own scenario and seed) and one batched controller
-(``train.rollout.rollout_batch``, bit-identical to single rollouts); SB3 models run single-env
-rollouts in worker processes (all cores by default). A progress bar counts the rollouts.
+(``train.rollout.rollout_batch``, bit-identical to single rollouts); so does a residual agent's
+(``train.agent_scoring``: its float64 forward pass on the whole batch); ``--backend processes``
+runs single-env rollouts in worker processes (all cores by default). A progress bar counts the
+rollouts.
 Evaluation seeds are 1000, 1001, … so they never coincide with training seeds
 (``train.rl.train_residual`` trains on seeds below 1000).
 
@@ -39,6 +41,7 @@ import numpy as np
 from tqdm import tqdm
 
 from envs.config import check_positive_int
+from train.agent_scoring import batch_policy
 from train.jobs import (
     RUNS,
     HelpFormatter,
@@ -107,7 +110,8 @@ def run_batch(jobs: Sequence[Job]) -> list[dict[str, Any]]:
     for start in range(0, len(jobs), BATCH_ROLLOUTS):
         chunk = jobs[start : start + BATCH_ROLLOUTS]
         runs = [(j.scenario.env_kwargs, j.scenario.options, j.seed) for j in chunk]
-        trajectories = rollout_batch(build_policy(chunk[0].policy), runs)
+        # A model runs batched too (train.agent_scoring: the float64 pass, bit-identical rows).
+        trajectories = rollout_batch(batch_policy(chunk[0].policy), runs)
         scored += [_scored(job, traj) for job, traj in zip(chunk, trajectories, strict=True)]
     return scored
 
@@ -140,10 +144,10 @@ def evaluate(
 
     ``policies``: specs for ``train.registry.build_policy`` (names, ``package.module:Class``,
     model ``.zip`` paths). ``backend``: ``vector`` runs each policy's whole suite as one batch
-    (``rollout_batch``: one vector env, the policy predicting on all rows; not for SB3 models);
-    ``processes`` runs single-env rollouts in ``workers`` processes; ``auto`` picks ``vector``
-    for registered names and ``processes`` for the rest (an imported policy need not predict on
-    batches). Both give identical metrics.
+    (``rollout_batch``: one vector env, the policy predicting on all rows; a model through
+    ``train.agent_scoring``); ``processes`` runs single-env rollouts in ``workers`` processes;
+    ``auto`` picks ``vector`` for registered names and models and ``processes`` for imported
+    policies (they need not predict on batches). Both give identical metrics.
     """
     if backend not in BACKENDS:
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
@@ -153,16 +157,13 @@ def evaluate(
     check_memory(len(policies) * len(suite) * seeds, workers or 1)
     for spec in policies:  # fail fast, before spawning workers
         build_policy(spec)
-    if backend == "vector" and any(is_model(spec) for spec in policies):
-        raise ValueError("the vector backend cannot run SB3 models; use processes")
     jobs = [Job(p, s, seed_base + k) for p in policies for s in suite for k in range(seeds)]
     if backend == "ray":
         return run_with_ray(jobs, workers, progress)
     batched = {
         spec
         for spec in policies
-        if backend == "vector"
-        or (backend == "auto" and not (is_model(spec) or is_import_spec(spec)))
+        if backend == "vector" or (backend == "auto" and not is_import_spec(spec))
     }
     results: dict[int, dict[str, Any]] = {}
     bar = tqdm(total=len(jobs), disable=not progress, desc="rollouts")
