@@ -233,11 +233,14 @@ def read_state_dict(model_path: str | Path) -> dict[str, np.ndarray]:
     except FileNotFoundError:
         raise ValueError(f"model file {path} does not exist") from None
     except (zipfile.BadZipFile, KeyError, OSError) as error:
-        raise ValueError(f"model file {path} is not an SB3 model.zip: {error}") from None
+        raise ValueError(f"could not load an SB3 model from {path}: {error!r}") from None
     try:
         state = torch.load(io.BytesIO(raw), map_location="cpu", weights_only=True)
     except Exception as error:  # an unpickling error of weights_only's restricted loader
-        raise ValueError(f"{path}: policy.pth is not a plain state dict: {error}") from None
+        raise ValueError(
+            f"could not load an SB3 model from {path}: policy.pth is not a plain state dict "
+            f"({error!r})"
+        ) from None
     return {k: _as_array(v) for k, v in state.items()}
 
 
