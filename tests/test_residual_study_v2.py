@@ -102,9 +102,8 @@ def test_the_robust_residual_envs_at_zero_run_annpftic_robust():
 
 
 def test_the_robust_base_records_its_controller_and_box():
-    from train.rl.config import EnvConfig
+    from train.rl.config import EnvConfig, RunConfig
     from train.rl.run_folder import schedule_record
-    from train.rl.config import RunConfig
 
     kwargs = EnvConfig(base="robust").env_kwargs()
     assert kwargs["controller_config"] == ANNPFTICRobustConfig()
