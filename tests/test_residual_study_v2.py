@@ -32,9 +32,10 @@ def random_state_dict(seed: int, obs_dim: int = 18, width: int = 16, scale: floa
     """An SB3 PPO actor's state dict with random weights (a stand-in for a trained agent)."""
     rng = np.random.default_rng(seed)
     shapes = {
-        "mlp_extractor.policy_net.0": (width, obs_dim), "mlp_extractor.policy_net.2": (width, width),
+        "mlp_extractor.policy_net.0": (width, obs_dim),
+        "mlp_extractor.policy_net.2": (width, width),
         "action_net": (5, width),
-    }  # fmt: skip
+    }
     state = {}
     for name, shape in shapes.items():
         state[f"{name}.weight"] = rng.normal(0.0, scale, shape).astype(np.float32)
