@@ -186,7 +186,7 @@ def numpy_rk4_step(state: np.ndarray, t: float, tau: np.ndarray, p: np.ndarray, 
 
 
 def numpy_experiment(sizes: tuple[int, ...], window: int) -> list[tuple[int, float, float]]:
-    from envs.vector import _step_parallel
+    from envs.vector_kernel import step_parallel
 
     rows = []
     for n in sizes:
@@ -196,10 +196,10 @@ def numpy_experiment(sizes: tuple[int, ...], window: int) -> list[tuple[int, flo
         # The kernel's persistent bundles, as env.step passes them (but no time limit).
         model = env._model._replace(max_steps=0)
         args = (numba.get_num_threads(), model, env._arm, env._outputs, actions, env._active)
-        _step_parallel(*args)
+        step_parallel(*args)
         start = time.perf_counter()
         for _ in range(window):
-            _step_parallel(*args)
+            step_parallel(*args)
         kernel_seconds = (time.perf_counter() - start) / window
         state = env._states.copy()
         plant = env._plant

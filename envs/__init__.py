@@ -7,10 +7,11 @@ package by itself.
 from gymnasium.envs.registration import register, registry
 
 from envs.config import ArmParams, PlantParams, RandomizationConfig, RewardWeights, WallParams
+from envs.episode import episode_steps
 from envs.jit_cache import announce_compilation, invalidate_stale_caches
 from envs.observation import OBS_DIM, Observation, unpack_obs
 from envs.task import CallableTask, Reference, SinusoidalTask, Task, paper_task
-from envs.two_link_wall import TwoLinkWallEnv, episode_steps
+from envs.two_link_wall import TwoLinkWallEnv
 from envs.wrappers import Float32Observation
 
 # Numba loads a kernel's cache at its first call, not at import: this runs before any of that.

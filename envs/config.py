@@ -3,13 +3,14 @@
 These describe the *true* plant. Controllers never read them: they carry their own nominal model
 (``policies.NominalModel``), as a real controller would.
 
-Every invalid value raises ``ValueError`` naming the field, at construction time.
+Every invalid value raises ``ValueError`` naming the field, at construction time (the
+validators are ``envs.checks``). How the table becomes the envs' keywords (signatures, docs,
+unknown-keyword errors) is ``envs.keywords``.
 """
 
 from __future__ import annotations
 
 import inspect
-import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, fields
 from functools import cached_property
@@ -18,85 +19,7 @@ from typing import Any, Literal, TypeVar
 
 import numpy as np
 
-
-def _is_real_scalar(value: object) -> bool:
-    # A bool is an int to Python and a string converts with float(): both are almost always a
-    # mistake (dt=True is 1 s, m1='2' a typo), so only genuine numbers pass.
-    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
-        value, (bool, np.bool_)
-    )
-
-
-def check_finite(name: str, value: float) -> float:
-    """Return ``value`` as a float, or raise ``ValueError`` naming ``name`` if it is not a finite
-    real number (bools, strings and complex numbers are refused, not converted)."""
-    if not _is_real_scalar(value):
-        raise ValueError(f"{name} must be a real number, got {value!r}")
-    number = float(value)
-    if not math.isfinite(number):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-    return number
-
-
-def check_positive(name: str, value: float) -> float:
-    """``value`` as a float; ``ValueError`` naming ``name`` unless it is finite and > 0."""
-    number = check_finite(name, value)
-    if number <= 0.0:
-        raise ValueError(f"{name} must be positive, got {value!r}")
-    return number
-
-
-def check_non_negative(name: str, value: float) -> float:
-    """``value`` as a float; ``ValueError`` naming ``name`` unless it is finite and ≥ 0."""
-    number = check_finite(name, value)
-    if number < 0.0:
-        raise ValueError(f"{name} must be non-negative, got {value!r}")
-    return number
-
-
-def check_positive_int(name: str, value: object) -> int:
-    """``value`` as an int; ``ValueError`` naming ``name`` unless an integer ≥ 1 (not a bool)."""
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-        raise ValueError(f"{name} must be a positive integer, got {value!r}")
-    return int(value)
-
-
-def check_real_array(name: str, value: object) -> np.ndarray:
-    """``value`` as a float64 array; ``ValueError`` naming ``name`` unless its entries are real
-    numbers (ints or floats: strings, bools, complex and objects are refused, not converted)."""
-    try:
-        array = np.asarray(value)
-    except (TypeError, ValueError):  # ragged
-        raise ValueError(f"{name} must be an array of real numbers, got {value!r}") from None
-    if array.dtype.kind not in "iuf":
-        raise ValueError(f"{name} must hold real numbers, got dtype {array.dtype}: {value!r}")
-    return array.astype(np.float64, copy=False)
-
-
-def check_vector(name: str, value: object, size: int = 2) -> np.ndarray:
-    """Return ``value`` as a finite float64 vector of ``size`` entries, or raise ``ValueError``."""
-    array = check_real_array(name, value)
-    if array.shape != (size,):
-        raise ValueError(f"{name} must have shape ({size},), got shape {array.shape}")
-    if not np.all(np.isfinite(array)):
-        raise ValueError(f"{name} must be finite, got {array.tolist()}")
-    return array.copy()
-
-
-def check_mapping(name: str, value: object) -> dict:
-    """``None`` as ``{}``, a mapping as a new dict; ``ValueError`` naming ``name`` otherwise."""
-    if value is None:
-        return {}
-    if not isinstance(value, Mapping):
-        raise ValueError(f"{name} must be a dict or None, got {value!r}")
-    return dict(value)
-
-
-def check_bool(name: str, value: object) -> bool:
-    """Return ``value`` if it is a bool (numpy bools included), else raise ``ValueError``."""
-    if not isinstance(value, (bool, np.bool_)):
-        raise ValueError(f"{name} must be a bool, got {value!r}")
-    return bool(value)
+from envs.checks import check_bool, check_finite, check_non_negative, check_positive, check_range
 
 
 @dataclass(frozen=True)
@@ -222,24 +145,6 @@ RANDOMIZABLE = tuple(sorted((p for p in PLANT_PARAMETERS if p.randomize), key=at
 def field_docs(rows: list[tuple[str, str]], indent: str = "    ") -> str:
     """Docstring bullets ``- ``name`` (note): text.`` (for the table-derived classes)."""
     return "\n".join(f"{indent}- ``{name}`` {text}." for name, text in rows)
-
-
-def plant_keyword_docs(indent: str = "    ") -> str:
-    """The plant keywords as a docstring bullet list (for the envs' Arguments sections)."""
-    rows = []
-    for p in PLANT_PARAMETERS:
-        unit = f"{p.unit}, " if p.unit else ""
-        rows.append((p.name, f"({unit}default {p.default!r}): {p.description}"))
-    return field_docs(rows, indent)
-
-
-def check_plant_keywords(plant: Mapping[str, Any], caller: str) -> dict[str, Any]:
-    """``plant`` with the table's defaults filled in; ``TypeError`` for an unknown keyword, as
-    Python raises for a function's keyword parameters (values are checked by ``PlantParams``)."""
-    for name in plant:
-        if name not in PLANT:
-            raise TypeError(f"{caller}() got an unexpected keyword argument {name!r}")
-    return {**PLANT_DEFAULTS, **plant}
 
 
 T = TypeVar("T")
@@ -382,21 +287,6 @@ def check_owners(table: tuple[PlantParameter, ...]) -> None:
 check_owners(PLANT_PARAMETERS)
 
 
-def check_range(name: str, value: object, positive: bool = False) -> tuple[float, float] | None:
-    """``None``, or ``value`` as a finite ``(low, high)`` pair with low ≤ high (> 0 if positive)."""
-    if value is None:
-        return None
-    try:
-        low, high = value  # type: ignore[misc]
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be None or a (low, high) pair, got {value!r}") from None
-    check = check_positive if positive else check_finite
-    low, high = check(f"{name}[0]", low), check(f"{name}[1]", high)
-    if low > high:
-        raise ValueError(f"{name} must have low <= high, got {value!r}")
-    return low, high
-
-
 def randomization_fields(cls: type[T]) -> type[T]:
     """Make ``cls`` the frozen dataclass of ``RANDOMIZABLE``'s ranges, in draw order."""
     new_fields = [
@@ -479,11 +369,3 @@ class RewardWeights:
                 self.effort / self.torque_scale**2,
             ]
         )
-
-
-# The walls a residual agent is trained on by default and the suite's ``randomized`` scenario:
-# stiffness log-uniform over 500…20000 N/m, position 1 m ± 2 cm. Defined here, the lowest layer
-# that needs it, so the residual env (``policies``) and the suite (``train``) share one home.
-SUITE_RANDOMIZATION = RandomizationConfig(
-    wall_stiffness=(500.0, 20000.0), wall_position=(0.98, 1.02)
-)

@@ -5,8 +5,8 @@ kernels compile in functions from other files: ``step_arm`` inlines the arm mode
 controller kernel inlines the outer and inner loops. After an edit of ``envs/arm.py`` a cached
 ``step_arm`` would silently keep the old physics. So at import of ``envs`` (which every other
 package of the project imports first) a digest of all ``*.py`` files of ``envs/`` and
-``policies/`` is compared with the one stamped next to the caches; on a mismatch every cache
-file of both packages is removed, and the kernels recompile on first use (a few seconds).
+``policies/``, subpackages included, is compared with the one stamped next to the caches; on a
+mismatch every cache file of both packages is removed, and the kernels recompile on first use.
 
 Only numba's default cache location (``__pycache__`` beside the sources) is handled; with
 ``NUMBA_CACHE_DIR`` set, clear that directory yourself after editing the sources.
@@ -29,8 +29,8 @@ def source_digest(root: Path) -> str:
     """SHA-1 of the names and contents of every ``*.py`` of the project's numba packages."""
     digest = hashlib.sha1()
     for package in PACKAGES:
-        for path in sorted((root / package).glob("*.py")):
-            digest.update(f"{package}/{path.name}".encode())
+        for path in sorted((root / package).rglob("*.py")):  # subpackages too
+            digest.update(path.relative_to(root).as_posix().encode())
             digest.update(path.read_bytes())
     return digest.hexdigest()
 
@@ -45,7 +45,7 @@ def invalidate_stale_caches(root: Path | None = None) -> bool:
             return False
     removed = False
     for package in PACKAGES:
-        for cache_file in (root / package / "__pycache__").glob("*.nb[ic]"):
+        for cache_file in (root / package).rglob("__pycache__/*.nb[ic]"):
             with contextlib.suppress(OSError):
                 cache_file.unlink()
                 removed = True
@@ -61,7 +61,7 @@ COMPILING_MESSAGE = "forcetrack: compiling kernels (first run only)…"
 def caches_missing(root: Path | None = None) -> bool:
     """True if the packages hold no numba cache yet: the first kernel calls will compile."""
     root = root or Path(__file__).resolve().parent.parent
-    return not any(any((root / p / "__pycache__").glob("*.nbi")) for p in PACKAGES)
+    return not any(any((root / p).rglob("__pycache__/*.nbi")) for p in PACKAGES)
 
 
 def announce_compilation(root: Path | None = None) -> bool:

@@ -1,48 +1,42 @@
-"""``TwoLinkWall-v0``: the uncertain two-link arm of the paper's §5 pressing on a stiff wall."""
+"""``TwoLinkWall-v0``: the uncertain two-link arm of the paper's §5 pressing on a stiff wall.
+
+The env itself; what it shares with the vector env (``envs.vector``) about an episode lives in
+``envs.episode`` (arguments, defaults), ``envs.noise`` (sensor noise) and ``envs.info`` (the
+info dict).
+"""
 
 from __future__ import annotations
 
-import inspect
 import math
-from collections.abc import Callable, Mapping
-from typing import Any, ClassVar, TypeVar
+from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from envs.config import (
-    P_NOISE,
-    PLANT_KEYS,
-    PLANT_PARAMETERS,
-    PlantParams,
-    RandomizationConfig,
-    RewardWeights,
-    check_mapping,
-    check_plant_keywords,
-    check_positive,
-    check_positive_int,
-    check_real_array,
-    check_vector,
-    plant_keyword_docs,
+from envs.checks import check_mapping, check_positive, check_real_array, check_vector
+from envs.config import P_NOISE, PLANT_KEYS, RandomizationConfig, RewardWeights
+from envs.episode import (
+    DEFAULT_Q0,
+    DEFAULT_TORQUE_LIMIT,
+    build_plant,
+    check_initial_outputs,
+    check_randomization,
+    check_render_mode,
+    check_reset_options,
+    check_reward_weights,
+    check_substeps,
+    episode_task,
+    resolve_substeps,
+    resolve_task,
 )
-from envs.integrator import auto_substeps
+from envs.info import step_info
 from envs.jit_cache import entry_point
-from envs.observation import FIELDS, OBS_DIM
+from envs.keywords import check_plant_keywords, document_plant_keywords, with_plant_keywords
+from envs.noise import draw_chunk
+from envs.observation import OBS_DIM
 from envs.simulation import (
-    A_FX,
-    A_FY,
-    A_IN_CONTACT,
-    A_R_EFFORT,
-    A_R_FORCE,
-    A_R_X,
-    A_R_Y,
     A_REWARD,
-    A_SATURATED,
-    A_TAU1,
-    A_TAU2,
-    A_VX,
-    A_VY,
     N_AUX,
     STATUS_OK,
     TERMINATION_REASONS,
@@ -51,111 +45,7 @@ from envs.simulation import (
     reward,
     step_arm,
 )
-from envs.task import SinusoidalTask, Task, paper_task
-
-F = TypeVar("F", bound=Callable[..., Any])
-DEFAULT_Q0 = (math.pi / 2, math.pi / 3)
-EPISODE_SECONDS = 10.0  # the paper's horizon
-DEFAULT_TORQUE_LIMIT = 5000.0
-NOISE_CHUNK = 4096
-
-# Keywords accepted by reset(options): the plant's (``envs.config.PLANT_PARAMETERS``) and these.
-RESET_KEYS = frozenset(PLANT_KEYS) | {"q0", "dq0", "case", "task"}
-
-
-def episode_steps(dt: float = 0.001) -> int:
-    """Control steps in the paper's 10 s horizon at control period ``dt`` (10,000 at 1 ms)."""
-    return round(EPISODE_SECONDS / check_positive("dt", dt))
-
-
-def build_plant(values: Mapping[str, Any]) -> PlantParams:
-    """A validated ``PlantParams`` from flat keywords (the names in ``PLANT_KEYS``)."""
-    return PlantParams.from_keywords(values)
-
-
-def with_plant_keywords(annotation: str | None = None) -> Callable[[F], F]:
-    """Decorate an env's ``__init__(..., task, *, ..., **plant)``: give it the signature that
-    spells out every plant keyword of ``PLANT_PARAMETERS`` (keyword-only, after ``task``) with its
-    default, so ``help()``, ``inspect.signature`` and IDEs show them as real keywords."""
-
-    def decorate(init: F) -> F:
-        signature = inspect.signature(init)
-        params = [p for p in signature.parameters.values() if p.kind is not p.VAR_KEYWORD]
-        after = [p.name for p in params].index("task") + 1
-        plant = [
-            inspect.Parameter(
-                p.name,
-                inspect.Parameter.KEYWORD_ONLY,
-                default=p.default,
-                annotation=annotation or p.annotation,
-            )
-            for p in PLANT_PARAMETERS
-        ]
-        init.__signature__ = signature.replace(  # type: ignore[attr-defined]
-            parameters=params[:after] + plant + params[after:]
-        )
-        return init
-
-    return decorate
-
-
-def document_plant_keywords(cls: type) -> type:
-    """Fill the ``<plant keywords>`` line of ``cls``'s docstring from ``PLANT_PARAMETERS``."""
-    marker = "<plant keywords>"
-    lines = (cls.__doc__ or "").splitlines()
-    for k, line in enumerate(lines):
-        if line.strip() == marker:
-            lines[k] = plant_keyword_docs(line[: line.index(marker)])
-    cls.__doc__ = "\n".join(lines)
-    return cls
-
-
-def resolve_task(case: int, task: Task | None) -> Task:
-    """``task`` if given (validated), else the paper's task for ``case`` (1 or 2)."""
-    if task is None:
-        return paper_task(case)
-    if not isinstance(task, Task):
-        raise ValueError(f"task must have a reference(t) method, got {task!r}")
-    return task
-
-
-def episode_task(options: dict[str, Any], default: Task) -> Task:
-    """The task a reset's ``options`` ask for (``task`` wins over ``case``), else ``default``."""
-    if options.get("task") is not None:
-        return resolve_task(1, options["task"])
-    if "case" in options:
-        return paper_task(options["case"])
-    return default
-
-
-def check_substeps(value: int | str | None) -> int | None:
-    """An explicit substep count, or ``None`` for "auto" (``resolve_substeps``)."""
-    if value is None or (isinstance(value, str) and value == "auto"):
-        return None
-    return check_positive_int("substeps", value)
-
-
-def resolve_substeps(setting: int | None, plant: PlantParams, dt: float) -> int:
-    """``setting``, or (auto) enough substeps for this plant's wall (``envs.integrator``)."""
-    if setting is not None:
-        return setting
-    return auto_substeps(plant.wall.stiffness, plant.wall.damping, plant.arm.m2, dt)
-
-
-def check_initial_outputs(obs: np.ndarray, reward_value: float) -> None:
-    """``ValueError`` naming the fields if a reset's observation or reward is not finite."""
-    fields = zip(_OBS_FIELD_OF_INDEX, obs, strict=True)
-    bad = [name for name, value in fields if not np.isfinite(value)]
-    if bad or not math.isfinite(reward_value):
-        raise ValueError(
-            "the plant and task give a non-finite "
-            + (f"observation ({', '.join(dict.fromkeys(bad))})" if bad else "reward")
-            + " at reset: some plant or task value is too extreme"
-        )
-
-
-# The observation field of each index (for error messages).
-_OBS_FIELD_OF_INDEX = tuple(name for name in FIELDS for _ in range(1 if name == "time" else 2))
+from envs.task import SinusoidalTask, Task
 
 
 @document_plant_keywords
@@ -294,15 +184,9 @@ class TwoLinkWallEnv(gym.Env):
         self.max_joint_speed = check_positive("max_joint_speed", max_joint_speed)
         self._default_q0 = check_vector("q0", q0)
         self._default_dq0 = check_vector("dq0", dq0)
-        if randomization is not None and not isinstance(randomization, RandomizationConfig):
-            raise ValueError(f"randomization must be a RandomizationConfig, got {randomization!r}")
-        self.randomization = randomization
-        if reward_weights is not None and not isinstance(reward_weights, RewardWeights):
-            raise ValueError(f"reward_weights must be a RewardWeights, got {reward_weights!r}")
-        self.reward_weights = reward_weights or RewardWeights()
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}")
-        self.render_mode = render_mode
+        self.randomization = check_randomization(randomization)
+        self.reward_weights = check_reward_weights(reward_weights) or RewardWeights()
+        self.render_mode = check_render_mode(render_mode, self.metadata)
 
         self.action_space = spaces.Box(
             -self.torque_limit, self.torque_limit, shape=(2,), dtype=np.float64
@@ -333,11 +217,7 @@ class TwoLinkWallEnv(gym.Env):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
         options = check_mapping("options", options)
-        unknown = set(options) - RESET_KEYS
-        if unknown:
-            raise ValueError(
-                f"unknown reset option(s) {sorted(unknown)}; known: {sorted(RESET_KEYS)}"
-            )
+        check_reset_options(options)
         # A reset that raises must change nothing, the generator included: everything is built
         # and checked first and written only once it all succeeded.
         saved_rng = self._save_rng()
@@ -438,7 +318,7 @@ class TwoLinkWallEnv(gym.Env):
         ref, obs, aux = np.zeros(10), np.zeros(OBS_DIM), np.zeros(N_AUX)
         self._write_reference(0.0, task, ref)
         std = p[P_NOISE]
-        noise = std * self.np_random.standard_normal((NOISE_CHUNK, 2)) if std else np.zeros((0, 2))
+        noise = draw_chunk(std, self.np_random) if std else np.zeros((0, 2))
         noise_x, noise_y = (float(noise[0, 0]), float(noise[0, 1])) if std else (0.0, 0.0)
         measure(state, 0.0, p, noise_x, noise_y, ref, obs, aux)
         check_initial_outputs(obs, reward(obs, aux, self._weights))
@@ -468,23 +348,11 @@ class TwoLinkWallEnv(gym.Env):
         if std == 0.0:
             return 0.0, 0.0
         if self._noise_index >= len(self._noise):
-            self._noise = std * self.np_random.standard_normal((NOISE_CHUNK, 2))
+            self._noise = draw_chunk(std, self.np_random)
             self._noise_index = 0
         row = self._noise[self._noise_index]
         self._noise_index += 1
         return float(row[0]), float(row[1])
 
     def _info(self) -> dict[str, Any]:
-        aux = self._aux
-        return {
-            "time": self._step_index * self.dt,
-            "ee_velocity": aux[A_VX : A_VY + 1].copy(),
-            "contact_force": aux[A_FX : A_FY + 1].copy(),
-            "in_contact": bool(aux[A_IN_CONTACT]),
-            "applied_torque": aux[A_TAU1 : A_TAU2 + 1].copy(),
-            "torque_saturated": bool(aux[A_SATURATED]),
-            "reward_force": float(aux[A_R_FORCE]),
-            "reward_position_x": float(aux[A_R_X]),
-            "reward_position_y": float(aux[A_R_Y]),
-            "reward_effort": float(aux[A_R_EFFORT]),
-        }
+        return step_info(self._aux, self._step_index * self.dt)

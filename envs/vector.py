@@ -1,8 +1,14 @@
-"""``TwoLinkWall-v0`` as a native Gymnasium vector env: N arms advanced by one numba call."""
+"""``TwoLinkWall-v0`` as a native Gymnasium vector env: N arms advanced by one numba call.
+
+The env itself: its constructor's per-env defaults, reset (seeding, options, noise) and step.
+Its kernels and row data are ``envs.vector_kernel``; what it shares with the single env about an
+episode is ``envs.episode`` (arguments), ``envs.noise`` (sensor noise), ``envs.info`` (the info
+dict); per-env values are parsed by ``envs.per_env`` and seeds by ``envs.seeds``.
+"""
 
 from __future__ import annotations
 
-from typing import Any, ClassVar, NamedTuple
+from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
@@ -10,8 +16,15 @@ from gymnasium import error, spaces
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
-from numba import get_num_threads, njit, prange
+from numba import get_num_threads
 
+from envs.checks import (
+    check_mapping,
+    check_positive,
+    check_positive_int,
+    check_real_array,
+    check_vector,
+)
 from envs.config import (
     N_PLANT_PARAMS,
     P_BE,
@@ -20,322 +33,44 @@ from envs.config import (
     P_NOISE,
     PLANT_KEYS,
     PlantParams,
-    RandomizationConfig,
     RewardWeights,
-    check_mapping,
-    check_plant_keywords,
-    check_positive,
-    check_positive_int,
-    check_real_array,
-    check_vector,
 )
-from envs.integrator import auto_substeps
-from envs.jit_cache import entry_point
-from envs.observation import OBS_DIM
-from envs.simulation import (
-    A_FX,
-    A_FY,
-    A_IN_CONTACT,
-    A_R_EFFORT,
-    A_R_FORCE,
-    A_R_X,
-    A_R_Y,
-    A_REWARD,
-    A_SATURATED,
-    A_TAU1,
-    A_TAU2,
-    A_VX,
-    A_VY,
-    N_AUX,
-    N_INFO_AUX,
-    STATUS_OK,
-    TERMINATION_REASONS,
-    ArmData,
-    measure,
-    reward,
-    step_arm,
-)
-from envs.task import N_TASK_PARAMS, SinusoidalTask, Task, write_sinusoidal_reference
-from envs.two_link_wall import (
+from envs.episode import (
+    DEFAULT_MAX_EPISODE_STEPS,
     DEFAULT_Q0,
     DEFAULT_TORQUE_LIMIT,
-    NOISE_CHUNK,
-    RESET_KEYS,
     build_plant,
     check_initial_outputs,
+    check_randomization,
+    check_render_mode,
+    check_reset_options,
+    check_reward_weights,
     check_substeps,
-    document_plant_keywords,
     episode_task,
     resolve_substeps,
     resolve_task,
-    with_plant_keywords,
+)
+from envs.info import batch_info
+from envs.integrator import auto_substeps
+from envs.jit_cache import entry_point
+from envs.keywords import check_plant_keywords, document_plant_keywords, with_plant_keywords
+from envs.noise import NoiseBlocks
+from envs.observation import OBS_DIM
+from envs.per_env import per_env_pairs, per_env_values
+from envs.seeds import seed_list
+from envs.simulation import A_REWARD, N_AUX
+from envs.task import N_TASK_PARAMS, SinusoidalTask, Task
+from envs.vector_kernel import (
+    PARALLEL_MIN_ENVS,
+    ArmBatch,
+    StepOutputs,
+    VectorModel,
+    reset_kernel,
+    step_parallel,
+    step_rows,
 )
 
-DEFAULT_MAX_EPISODE_STEPS = 10_000
-# Sensor noise is drawn per env in blocks of this many rows. The single env draws 4096 rows at a
-# time; a Generator's normal stream does not depend on how it is chunked, so drawing 4096 rows as
-# 16 blocks of 256 gives the same numbers with a buffer of N × 256 × 2 floats instead of
-# N × 4096 × 2 (1 GiB at N = 16384). What matters is that a reset discards the rest of the
-# *virtual* 4096-row chunk, exactly as the single env throws its chunk away (see ``_discard``).
-_NOISE_BLOCK = 256
-NOISE_BLOCK = _NOISE_BLOCK  # public: composing kernels pause a row when its block runs out
-# Below this many sub-envs the step runs on the calling thread: waking the thread pool costs more
-# than it saves (~2 µs on an idle machine, up to a scheduler time slice, ~7 ms, on a busy one),
-# while one arm's step is ~0.3 µs. The results are the same either way.
-PARALLEL_MIN_ENVS = 16
-assert NOISE_CHUNK % _NOISE_BLOCK == 0
-
-
-class ArmBatch(NamedTuple):
-    """The per-row plant data of a ``TwoLinkWallVectorEnv`` (views, for kernels built on it).
-
-    The vector env's *data* (with ``VectorModel`` its constants and ``StepOutputs`` a step's
-    results), and what a composing env (``policies.residual.vector_env``) hands its own numba
-    kernels so they can call ``envs.simulation.step_arm`` on ``arm_row(batch, i, no_task)`` as
-    ``_step_rows`` does. Valid until the next ``reset`` (the noise buffer is allocated when a
-    first noisy row appears; ``TwoLinkWallVectorEnv.arm_batch`` gives the current one).
-    """
-
-    state: np.ndarray  # (n, 4) q1, q2, q̇1, q̇2
-    step_index: np.ndarray  # (n,) int64: steps since reset (time = step_index·dt)
-    plant: np.ndarray  # (n, N_PLANT_PARAMS) envs.config.P_* rows
-    max_speed: np.ndarray  # (n,)
-    task: np.ndarray  # (n, N_TASK_PARAMS) SinusoidalTask rows
-    has_task: np.ndarray  # (n,) bool: the task row is valid (else Python writes ``ref``)
-    noise: np.ndarray  # (n, NOISE_BLOCK, 2), or a (1, 1, 2) dummy while no row is noisy
-    noise_index: np.ndarray  # (n,) int64: next unread row of the noise block
-    weights: np.ndarray  # (n, 3) reward weights
-    ref: np.ndarray  # (n, 10) the reference at the current time
-    obs: np.ndarray  # (n, OBS_DIM)
-    aux: np.ndarray  # (n, N_AUX) ground truth and reward terms (envs.simulation.A_*)
-    substeps: np.ndarray  # (n,) int64: RK4 substeps per control step of each row's episode
-
-
-# The single env's info keys, in its order (SyncVectorEnv keeps that order).
-_INFO_KEYS = (
-    "time",
-    "ee_velocity",
-    "contact_force",
-    "in_contact",
-    "applied_torque",
-    "torque_saturated",
-    "reward_force",
-    "reward_position_x",
-    "reward_position_y",
-    "reward_effort",
-)
-
-
-class VectorModel(NamedTuple):
-    """The constants of a vector step, shared by every row (Pinocchio's *model*)."""
-
-    dt: float  # control period (s)
-    torque_limit: float  # N·m
-    max_steps: int  # TimeLimit's max_episode_steps; 0: no limit
-    no_task: np.ndarray  # (0,): tells step_arm that Python wrote the row's reference
-
-
-class StepOutputs(NamedTuple):
-    """Per-row results of a vector step, and the TimeLimit counter they are derived with."""
-
-    elapsed: np.ndarray  # (n,) int64: steps since reset, terminating steps included
-    rewards: np.ndarray  # (n,)
-    terminated: np.ndarray  # (n,) bool
-    truncated: np.ndarray  # (n,) bool
-    status: np.ndarray  # (n,) int64: envs.simulation STATUS_* of the step
-
-
-# ---------------------------------------------------------------------- kernels
-@njit(cache=True, error_model="numpy", inline="always")
-def arm_row(arm: ArmBatch, i: int, no_task: np.ndarray) -> ArmData:
-    """Row ``i`` of the batch as ``step_arm``'s data (views), for kernels built on the batch.
-
-    ``_step_rows`` builds the same rows from fields it reads once per call (a loop over rows
-    calling this pays one reference count per field and row).
-    """
-    # An empty task row tells step_arm that Python already wrote the reference.
-    task = arm.task[i] if arm.has_task[i] else no_task
-    return ArmData(
-        arm.state[i], arm.plant[i], task, arm.weights[i], arm.ref[i], arm.obs[i], arm.aux[i],
-        arm.substeps[i], arm.max_speed[i],
-    )  # fmt: skip
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def next_noise(arm: ArmBatch, i: int) -> tuple[float, float]:
-    """Row ``i``'s next force-sensor noise (x, y) from its block; (0, 0) for a perfect sensor."""
-    if arm.plant[i, P_NOISE] == 0.0:
-        return 0.0, 0.0
-    k = arm.noise_index[i]
-    arm.noise_index[i] = k + 1
-    return arm.noise[i, k, 0], arm.noise[i, k, 1]
-
-
-@njit(cache=True, error_model="numpy")
-def _step_rows(
-    start: int,
-    stop: int,
-    model: VectorModel,
-    arm: ArmBatch,
-    out: StepOutputs,
-    actions: np.ndarray,
-    active: np.ndarray,
-) -> None:
-    """``TwoLinkWallEnv.step`` (and its ``TimeLimit``) for rows ``start`` to ``stop`` − 1."""
-    # Every field is read out of its bundle once per call, not once per row: each read of an
-    # array from a tuple takes a reference (an atomic count), which per row cost ~35 % of a step.
-    state, plant, task, has_task = arm.state, arm.plant, arm.task, arm.has_task
-    weights, ref, obs, aux = arm.weights, arm.ref, arm.obs, arm.aux
-    step_index, substeps, max_speed = arm.step_index, arm.substeps, arm.max_speed
-    noise, noise_index = arm.noise, arm.noise_index
-    elapsed, rewards, status = out.elapsed, out.rewards, out.status
-    terminated, truncated = out.terminated, out.truncated
-    dt, max_steps = model.dt, model.max_steps
-    for i in range(start, stop):
-        if not active[i]:  # autoresetting this step: the reset writes the row
-            rewards[i] = 0.0
-            terminated[i] = False
-            truncated[i] = False
-            status[i] = STATUS_OK
-            continue
-        noise_x = 0.0
-        noise_y = 0.0
-        if plant[i, P_NOISE] != 0.0:
-            k = noise_index[i]
-            noise_x = noise[i, k, 0]
-            noise_y = noise[i, k, 1]
-            noise_index[i] = k + 1
-        # An empty task row tells step_arm that Python already wrote the reference.
-        row = ArmData(
-            state[i], plant[i], task[i] if has_task[i] else model.no_task, weights[i], ref[i],
-            obs[i], aux[i], substeps[i], max_speed[i],
-        )  # fmt: skip
-        code = step_arm(
-            row, step_index[i] * dt, actions[i, 0], actions[i, 1], dt, model.torque_limit,
-            noise_x, noise_y,
-        )  # fmt: skip
-        status[i] = code
-        if code == STATUS_OK:
-            step_index[i] += 1
-        # TimeLimit counts every step, the terminating one included, and may truncate with it.
-        elapsed[i] += 1
-        rewards[i] = aux[i, A_REWARD]
-        terminated[i] = code != STATUS_OK
-        truncated[i] = max_steps > 0 and elapsed[i] >= max_steps
-
-
-# One block of rows per thread (prange's own static split of the rows), each block one call of
-# ``_step_rows``: a parfor body that writes through a NamedTuple's arrays itself loses the writes
-# (numba 0.68), and a call per row would take the bundles' references once per row.
-@njit(parallel=True, cache=True, error_model="numpy")
-def _step_parallel(
-    blocks: int,
-    model: VectorModel,
-    arm: ArmBatch,
-    out: StepOutputs,
-    actions: np.ndarray,
-    active: np.ndarray,
-) -> None:
-    """``_step_rows`` for every row, in ``blocks`` blocks spread over the threads."""
-    n = arm.state.shape[0]
-    for b in prange(blocks):
-        _step_rows(b * n // blocks, (b + 1) * n // blocks, model, arm, out, actions, active)
-
-
-@njit(cache=True, error_model="numpy")
-def _reset_kernel(rows: np.ndarray, arm: ArmBatch) -> None:
-    """The observation, ground truth and reward at t = 0 of the freshly reset ``rows``."""
-    for r in range(rows.shape[0]):
-        i = rows[r]
-        if arm.has_task[i]:
-            write_sinusoidal_reference(arm.task[i], 0.0, arm.ref[i], 0)
-        noise_x, noise_y = next_noise(arm, i)
-        measure(
-            arm.state[i], 0.0, arm.plant[i], noise_x, noise_y, arm.ref[i], arm.obs[i], arm.aux[i]
-        )
-        arm.aux[i, A_TAU1] = 0.0
-        arm.aux[i, A_TAU2] = 0.0
-        arm.aux[i, A_SATURATED] = 0.0
-        reward(arm.obs[i], arm.aux[i], arm.weights[i])
-
-
-# ---------------------------------------------------------------------- numba cache guard
-# ---------------------------------------------------------------------- per-env values
-def _per_env_scalar(name: str, value: Any, n: int) -> list[Any] | None:
-    """``None`` for one shared scalar, else the ``n`` per-env values of a sequence."""
-    if np.ndim(value) == 0:
-        return None
-    values = list(value) if np.ndim(value) == 1 else None
-    if values is None or len(values) != n:
-        raise ValueError(
-            f"{name} must be a scalar or a sequence of num_envs={n} values, "
-            f"got shape {np.shape(value)}"
-        )
-    return values
-
-
-def _per_env_pair(name: str, value: Any, n: int) -> list[Any] | None:
-    """``None`` for one shared pair (shape (2,)), else the rows of an (n, 2) array."""
-    try:
-        shape = np.shape(value)
-    except ValueError:  # ragged
-        raise ValueError(f"{name} must have shape (2,) or ({n}, 2), got {value!r}") from None
-    if len(shape) <= 1:
-        return None
-    if shape != (n, 2):
-        raise ValueError(f"{name} must have shape (2,) or ({n}, 2), got shape {shape}")
-    return list(np.asarray(value))
-
-
-def _per_env_object(name: str, value: Any, n: int) -> list[Any] | None:
-    """``None`` for one shared object (a task, a config), else a list/tuple of ``n`` of them."""
-    if not isinstance(value, (list, tuple, np.ndarray)):
-        return None
-    if len(value) != n:
-        raise ValueError(
-            f"{name} must be one value or a sequence of num_envs={n}, got {len(value)} values"
-        )
-    return list(value)
-
-
-def _per_env(name: str, value: Any, n: int) -> list[Any] | None:
-    if name in ("q0", "dq0"):
-        return _per_env_pair(name, value, n)
-    if name in ("task", "randomization", "reward_weights"):
-        return _per_env_object(name, value, n)
-    return _per_env_scalar(name, value, n)
-
-
-def seed_list(seed: Any, n: int) -> list[int | None]:
-    """Each sub-env's seed from ``reset(seed=...)`` (``SyncVectorEnv``'s rules), validated."""
-    if seed is None:
-        return [None] * n
-    if isinstance(seed, (int, np.integer)) and not isinstance(seed, (bool, np.bool_)):
-        seeds: list[Any] = [int(seed) + i for i in range(n)]
-    elif isinstance(seed, (list, tuple, np.ndarray)):
-        seeds = list(seed)
-        if len(seeds) != n:
-            raise ValueError(
-                "If seeds are passed as a list the length must match "
-                f"num_envs={n} but got length={len(seeds)}."
-            )
-    else:
-        raise error.Error(
-            f"seed must be None, an int or a list of num_envs={n} ints/None, got {seed!r}"
-        )
-    for s in seeds:
-        _check_seed(s)
-    return [None if s is None else int(s) for s in seeds]
-
-
-def _check_seed(seed: Any) -> None:
-    # The checks of gymnasium.utils.seeding.np_random, done now although the generator is made
-    # only when first needed.
-    integer = isinstance(seed, (int, np.integer)) and not isinstance(seed, (bool, np.bool_))
-    if seed is not None and not (integer and seed >= 0):
-        if integer:
-            raise error.Error(f"Seed must be greater or equal to zero, actual value: {seed}")
-        raise error.Error(f"Seed must be a python integer, actual type: {type(seed)}")
+__all__ = ["PARALLEL_MIN_ENVS", "ArmBatch", "TwoLinkWallVectorEnv"]
 
 
 @document_plant_keywords
@@ -496,13 +231,11 @@ class TwoLinkWallVectorEnv(VectorEnv):
             )
         else:
             self.max_episode_steps = int(max_episode_steps)
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}")
-        self.render_mode = render_mode
+        self.render_mode = check_render_mode(render_mode, self.metadata)
 
         # ---- per-env defaults (what a reset without options uses, autoresets included)
         plant_kwargs = check_plant_keywords(plant, "TwoLinkWallVectorEnv.__init__")
-        per_env = {k: _per_env(k, v, n) for k, v in plant_kwargs.items()}
+        per_env = {k: per_env_values(k, v, n) for k, v in plant_kwargs.items()}
         self._plant_values = {k: per_env[k] or [v] * n for k, v in plant_kwargs.items()}
         self._default_plant = np.empty((n, N_PLANT_PARAMS))
         if not any(per_env.values()):
@@ -511,7 +244,7 @@ class TwoLinkWallVectorEnv(VectorEnv):
             for i in range(n):
                 build_plant(self._default_values(i)).to_array(self._default_plant[i])
 
-        cases, tasks = _per_env("case", case, n), _per_env("task", task, n)
+        cases, tasks = per_env_values("case", case, n), per_env_values("task", task, n)
         if cases is None and tasks is None:
             default_tasks = [resolve_task(case, task)] * n
         else:
@@ -528,24 +261,22 @@ class TwoLinkWallVectorEnv(VectorEnv):
         )
 
         self._default_substeps = self._row_substeps(self._default_plant)
-        self._default_q0 = self._pairs("q0", q0, n)
-        self._default_dq0 = self._pairs("dq0", dq0, n)
+        self._default_q0 = per_env_pairs("q0", q0, n)
+        self._default_dq0 = per_env_pairs("dq0", dq0, n)
 
-        speeds = _per_env("max_joint_speed", max_joint_speed, n) or [max_joint_speed] * n
+        speeds = per_env_values("max_joint_speed", max_joint_speed, n) or [max_joint_speed] * n
         self._max_speed = np.array([check_positive("max_joint_speed", s) for s in speeds])
 
-        configs = _per_env("randomization", randomization, n) or [randomization] * n
+        configs = per_env_values("randomization", randomization, n) or [randomization] * n
         for config in configs:
-            if config is not None and not isinstance(config, RandomizationConfig):
-                raise ValueError(f"randomization must be a RandomizationConfig, got {config!r}")
+            check_randomization(config)
         self._randomization = configs
         self._randomized = np.array([c is not None for c in configs], dtype=np.bool_)
 
-        rewards = _per_env("reward_weights", reward_weights, n) or [reward_weights] * n
+        rewards = per_env_values("reward_weights", reward_weights, n) or [reward_weights] * n
         self._weights = np.empty((n, 3))
         for i, w in enumerate(rewards):
-            if w is not None and not isinstance(w, RewardWeights):
-                raise ValueError(f"reward_weights must be a RewardWeights, got {w!r}")
+            check_reward_weights(w)
             if i > 0 and w is rewards[i - 1]:  # a shared object: one conversion
                 self._weights[i] = self._weights[i - 1]
             else:
@@ -585,10 +316,7 @@ class TwoLinkWallVectorEnv(VectorEnv):
         self._active = np.ones(n, dtype=np.bool_)
         # Noise blocks: allocated when a sub-env first has force_noise_std > 0 (the kernels read
         # them only for such rows, so a dummy stands in until then).
-        self._noise = np.zeros((1, 1, 2))
-        self._noise_allocated = False
-        self._noise_index = np.zeros(n, dtype=np.int64)
-        self._chunk_drawn = np.zeros(n, dtype=np.int64)  # rows drawn of the virtual 4096 chunk
+        self._noise = NoiseBlocks(n)
         # Generators are made on first use from the stored seed: seeding 16384 of them would cost
         # ~0.1 s per reset(seed=...) although most configurations never draw.
         self._model = VectorModel(
@@ -600,8 +328,8 @@ class TwoLinkWallVectorEnv(VectorEnv):
         )
         # The kernels' entries for these bundles' types: no per-step type dispatch (jit_cache).
         bundles = (self._model, self._arm, self._outputs, np.zeros((n, 2)), self._active)
-        self._step_rows = entry_point(_step_rows, 0, n, *bundles)
-        self._step_parallel = entry_point(_step_parallel, 1, *bundles)
+        self._step_rows = entry_point(step_rows, 0, n, *bundles)
+        self._step_parallel = entry_point(step_parallel, 1, *bundles)
         self._rngs: list[np.random.Generator | None] = [None] * n
         self._seeds: list[int | None] = [None] * n
         self._needs_reset = True
@@ -637,12 +365,8 @@ class TwoLinkWallVectorEnv(VectorEnv):
             rows = np.flatnonzero(mask)
         else:
             rows = np.arange(n)
-        unknown = set(options) - RESET_KEYS
-        if unknown:
-            raise ValueError(
-                f"unknown reset option(s) {sorted(unknown)}; known: {sorted(RESET_KEYS)}"
-            )
-        per_env = {k: _per_env(k, v, n) for k, v in options.items()}
+        check_reset_options(options)
+        per_env = {k: per_env_values(k, v, n) for k, v in options.items()}
         if options:
             # A reset that raises must change nothing: check the options before seeds and noise
             # are touched (randomized draws come from validated ranges and cannot fail).
@@ -652,7 +376,7 @@ class TwoLinkWallVectorEnv(VectorEnv):
             if seeds[i] is not None:
                 self._rngs[i] = None
                 self._seeds[i] = seeds[i]
-                self._chunk_drawn[i] = 0  # a new generator: nothing left to discard
+                self._noise.chunk_drawn[i] = 0  # a new generator: nothing left to discard
         try:
             self._reset_rows(rows, options, per_env)
         except BaseException:
@@ -689,8 +413,8 @@ class TwoLinkWallVectorEnv(VectorEnv):
             if bad.any():
                 rows = np.flatnonzero(bad).tolist()
                 raise ValueError(f"actions must be finite; non-finite rows {rows}")
-        if self._noise_allocated:
-            self._refill_noise(active)
+        if self._noise.allocated:
+            self._noise.refill(active, self._plant[:, P_NOISE], self._rng)
         if self._python_task_rows.size:
             for i in self._python_task_rows:
                 if active[i]:
@@ -753,8 +477,8 @@ class TwoLinkWallVectorEnv(VectorEnv):
 
     def refill_noise(self, rows: np.ndarray) -> None:
         """Draw a fresh noise block for each of ``rows`` (a bool mask) that has used its own."""
-        if self._noise_allocated:
-            self._refill_noise(rows)
+        if self._noise.allocated:
+            self._noise.refill(rows, self._plant[:, P_NOISE], self._rng)
 
     @property
     def python_task_rows(self) -> np.ndarray:
@@ -792,9 +516,10 @@ class TwoLinkWallVectorEnv(VectorEnv):
     # ------------------------------------------------------------------ helpers
     def _arm_batch(self) -> ArmBatch:
         return ArmBatch(
-            self._states, self._step_index, self._plant, self._max_speed, self._task_rows,
-            self._has_task, self._noise, self._noise_index, self._weights, self._ref, self._obs,
-            self._aux, self._substeps,
+            state=self._states, step_index=self._step_index, plant=self._plant,
+            max_speed=self._max_speed, task=self._task_rows, has_task=self._has_task,
+            noise=self._noise.buffer, noise_index=self._noise.index, weights=self._weights,
+            ref=self._ref, obs=self._obs, aux=self._aux, substeps=self._substeps,
         )  # fmt: skip
 
     def _default_values(self, i: int) -> dict[str, Any]:
@@ -805,13 +530,6 @@ class TwoLinkWallVectorEnv(VectorEnv):
         if self._substeps_setting is not None:
             return np.full(len(plant_rows), self._substeps_setting, dtype=np.int64)
         return auto_substeps(plant_rows[:, P_KE], plant_rows[:, P_BE], plant_rows[:, P_M2], self.dt)
-
-    @staticmethod
-    def _pairs(name: str, value: Any, n: int) -> np.ndarray:
-        rows = _per_env(name, value, n)
-        if rows is None:
-            return np.tile(check_vector(name, value), (n, 1))
-        return np.array([check_vector(name, row) for row in rows])
 
     @staticmethod
     def _write_task_rows(
@@ -837,33 +555,11 @@ class TwoLinkWallVectorEnv(VectorEnv):
         for k, part in enumerate(self._tasks[i].reference(t)):
             self._ref[i, 2 * k : 2 * k + 2] = part
 
-    def _discard(self, i: int) -> None:
-        """Draw the rest of the virtual 4096-row noise chunk (the single env drew it already)."""
-        drawn = self._chunk_drawn[i]
-        if 0 < drawn < NOISE_CHUNK:
-            self._rng(i).standard_normal((NOISE_CHUNK - drawn, 2))
-        self._chunk_drawn[i] = 0
-
-    def _draw_block(self, i: int) -> None:
-        if self._chunk_drawn[i] >= NOISE_CHUNK:  # the single env would draw a new chunk now
-            self._chunk_drawn[i] = 0
-        self._noise[i] = self._plant[i, P_NOISE] * self._rng(i).standard_normal((_NOISE_BLOCK, 2))
-        self._chunk_drawn[i] += _NOISE_BLOCK
-        self._noise_index[i] = 0
-
-    def _refill_noise(self, active: np.ndarray) -> None:
-        need = (self._noise_index >= _NOISE_BLOCK) & (self._plant[:, P_NOISE] != 0.0) & active
-        if need.any():
-            for i in np.flatnonzero(need):
-                self._draw_block(i)
-
     def _reset_rows(
         self, rows: np.ndarray, options: dict[str, Any], per_env: dict[str, list[Any] | None]
     ) -> None:
         """Start a new episode in ``rows``: the single env's ``reset`` after its seeding."""
-        for i in rows[(self._chunk_drawn[rows] > 0) & (self._chunk_drawn[rows] < NOISE_CHUNK)]:
-            self._discard(i)
-        self._chunk_drawn[rows] = 0
+        self._noise.discard_rows(rows, self._rng)
         randomized = self._randomized[rows]
         if options or randomized.any():
             fast = rows[~randomized] if not options else rows[:0]
@@ -887,16 +583,13 @@ class TwoLinkWallVectorEnv(VectorEnv):
 
         noisy = rows[self._plant[rows, P_NOISE] != 0.0]
         if noisy.size:
-            if not self._noise_allocated:
-                self._noise = np.zeros((self.num_envs, _NOISE_BLOCK, 2))
-                self._noise_allocated = True
+            if self._noise.allocate():
                 self._arm = self._arm_batch()  # same types: the step's entry point still fits
-                self._noise_index[:] = _NOISE_BLOCK
             for i in noisy:
-                self._draw_block(i)
+                self._noise.draw(i, self._plant[i, P_NOISE], self._rng(i))
         for i in rows[~self._has_task[rows]]:
             self._write_reference(i, 0.0)
-        _reset_kernel(rows, self._arm)
+        reset_kernel(rows, self._arm)
         finite = np.isfinite(self._obs[rows]).all(axis=1) & np.isfinite(self._aux[rows, A_REWARD])
         if not finite.all():
             i = int(rows[np.flatnonzero(~finite)[0]])
@@ -944,41 +637,5 @@ class TwoLinkWallVectorEnv(VectorEnv):
         return plants, tasks, starts
 
     def _info(self, mask: np.ndarray | None, status: np.ndarray | None = None) -> dict[str, Any]:
-        """The info dict ``SyncVectorEnv`` would build from the sub-envs' infos.
-
-        Same keys, values, shapes and dtypes; but to keep a step cheap the arrays are views into
-        three blocks allocated afresh for each call (one copy of the aux buffer, one bool block,
-        one block of masks) rather than twenty separate arrays.
-        """
-        n = self.num_envs
-        aux = self._aux[:, :N_INFO_AUX].copy()
-        flags = aux[:, [A_IN_CONTACT, A_SATURATED]] != 0.0
-        masks = np.ones((len(_INFO_KEYS), n), dtype=np.bool_)
-        if mask is not None:
-            masks[:] = mask
-        values = (
-            self._step_index * self.dt,
-            aux[:, A_VX : A_VY + 1],
-            aux[:, A_FX : A_FY + 1],
-            flags[:, 0],
-            aux[:, A_TAU1 : A_TAU2 + 1],
-            flags[:, 1],
-            aux[:, A_R_FORCE],
-            aux[:, A_R_X],
-            aux[:, A_R_Y],
-            aux[:, A_R_EFFORT],
-        )
-        info: dict[str, Any] = {}
-        for k, (key, value) in enumerate(zip(_INFO_KEYS, values, strict=True)):
-            if mask is not None:
-                value[~mask] = 0  # SyncVectorEnv leaves zeros where a sub-env gave no info
-            info[key] = value
-            info["_" + key] = masks[k]
-        if status is not None and status.any():
-            terminated = status != STATUS_OK
-            reasons = np.full(n, None, dtype=object)
-            for i in np.flatnonzero(terminated):
-                reasons[i] = TERMINATION_REASONS[int(status[i])]
-            info["termination_reason"] = reasons
-            info["_termination_reason"] = terminated
-        return info
+        """The info dict ``SyncVectorEnv`` would build from the sub-envs' infos (``batch_info``)."""
+        return batch_info(self._aux, self._step_index * self.dt, mask, status)

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from envs.config import (
+from envs.checks import (
     check_bool,
     check_finite,
     check_non_negative,

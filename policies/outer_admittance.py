@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from envs.config import check_non_negative
+from envs.checks import check_non_negative
 from policies.config import OuterGains
 from policies.impedance import force_error_filter_step
 

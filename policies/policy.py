@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from envs.config import check_bool, check_positive_int, check_real_array
+from envs.checks import check_bool, check_positive_int, check_real_array
 from envs.jit_cache import entry_point
 from envs.observation import OBS_DIM, TIME
 from policies.batch import BatchKernels

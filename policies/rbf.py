@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from envs.config import check_finite, check_non_negative, check_positive, check_positive_int
+from envs.checks import check_finite, check_non_negative, check_positive, check_positive_int
 
 N_INPUTS = 10
 N_OUTPUTS = 2

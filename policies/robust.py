@@ -100,7 +100,7 @@ from dataclasses import dataclass, field
 
 from numba import njit
 
-from envs.config import check_non_negative, check_positive
+from envs.checks import check_non_negative, check_positive
 from policies.wall_estimator import WallEstimatorConfig
 
 

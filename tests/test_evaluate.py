@@ -9,8 +9,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from envs.config import PlantParams
-from envs.two_link_wall import PLANT_KEYS, build_plant
+from envs.config import PLANT_KEYS, PlantParams
+from envs.episode import build_plant
 from train.evaluate import evaluate, main, summarize, write_outputs
 from train.metrics import compute_metrics
 from train.rollout import Trajectory

@@ -27,7 +27,7 @@ from envs.config import (
     WallParams,
     check_table,
 )
-from envs.two_link_wall import RESET_KEYS
+from envs.episode import RESET_KEYS
 from envs.vector import TwoLinkWallVectorEnv
 
 ENVS = Path(__file__).resolve().parent.parent / "envs"
@@ -159,15 +159,21 @@ from pathlib import Path
 path = Path("envs/config.py")
 source, anchor = path.read_text(), '"arm.g"),\n'
 assert source.count(anchor) == 1
+# envs.config imports envs.checks: load the package's modules without running envs/__init__
+# (which imports envs.config) until the edited table is in place.
+package = types.ModuleType("envs")
+package.__path__ = [str(path.parent)]
+sys.modules["envs"] = package
 config = types.ModuleType("envs.config")
 config.__file__ = str(path)
 sys.modules["envs.config"] = config
 exec(compile(source.replace(anchor, anchor + sys.argv[1]), str(path), "exec"), config.__dict__)
+del sys.modules["envs"]  # import the real package now: it finds the edited envs.config
 
 import numpy as np
 from envs import ArmParams, PlantParams, RandomizationConfig, TwoLinkWallEnv
 from envs.config import SLOT
-from envs.two_link_wall import RESET_KEYS
+from envs.episode import RESET_KEYS
 from envs.vector import TwoLinkWallVectorEnv
 
 def refused(make):

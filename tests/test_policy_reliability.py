@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import envs  # noqa: F401  (registers the env)
-from envs.two_link_wall import DEFAULT_TORQUE_LIMIT
+from envs.episode import DEFAULT_TORQUE_LIMIT
 from policies import (
     AdaptationConfig,
     AFTICPolicy,

@@ -18,7 +18,8 @@ from gymnasium.vector.utils import batch_space
 
 import envs
 from envs import CallableTask, RandomizationConfig, SinusoidalTask, unpack_obs
-from envs.vector import PARALLEL_MIN_ENVS, TwoLinkWallVectorEnv
+from envs.vector import TwoLinkWallVectorEnv
+from envs.vector_kernel import PARALLEL_MIN_ENVS
 from policies import AFTICPolicy, ANNPFTICPolicy
 from policies.batch import PARALLEL_MIN_ROWS, controller_step_parallel
 from policies.controller import controller_step_batch

@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from envs.config import check_positive_int
+from envs.checks import check_positive_int
 from train.jobs import (
     RUNS,
     HelpFormatter,

@@ -19,9 +19,10 @@ import numpy as np
 
 import envs  # noqa: F401  (registers the env)
 from envs.config import P_XE
+from envs.episode import episode_steps
 from envs.observation import DX_DES, FORCE, FORCE_DES, TIME, X_DES, Q, X
 from envs.task import paper_task
-from envs.two_link_wall import TwoLinkWallEnv, episode_steps
+from envs.two_link_wall import TwoLinkWallEnv
 from policies.protocol import Policy
 
 N_COLUMNS = 22  # of the per-step record (see _record)

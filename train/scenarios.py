@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from envs import RandomizationConfig, SinusoidalTask
-from envs.config import SUITE_RANDOMIZATION
+from policies.residual.env import SUITE_RANDOMIZATION
 
 NOMINAL_WALL = 1.0
 # The one definition of a sweep: a scenario placed on one of these axes by its ``sweep`` field.

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from envs.config import check_positive_int
+from envs.checks import check_positive_int
 from policies.config import ControllerConfig
 from policies.model import N_FACTORS
 from policies.modes import FREE

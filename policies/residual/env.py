@@ -10,14 +10,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from envs.config import (
-    SUITE_RANDOMIZATION,
-    RandomizationConfig,
-    check_non_negative,
-    check_positive,
-    check_positive_int,
-    check_range,
-)
+from envs.checks import check_non_negative, check_positive, check_positive_int, check_range
+from envs.config import RandomizationConfig
 from envs.failure import DIVERGED, FAILURE_NAMES, OK, EpisodeMonitor
 from envs.task import SinusoidalTask
 from envs.two_link_wall import TwoLinkWallEnv
@@ -32,7 +26,14 @@ from policies.residual.controller import (
 )
 from policies.residual.observation import OBS_CLIP, observation_fields
 
-DEFAULT_RANDOMIZATION = "suite"  # ``envs.config.SUITE_RANDOMIZATION``, the suite's ranges
+# The walls a residual agent is trained on by default, and the suite's ``randomized`` scenario
+# (``train.scenarios.RANDOMIZED`` is this one): stiffness log-uniform over 500…20000 N/m,
+# position 1 m ± 2 cm. A training distribution, so not the plant's (``envs``); defined with the
+# env that defaults to it, the lowest layer that needs it (``train`` imports it from here).
+SUITE_RANDOMIZATION = RandomizationConfig(
+    wall_stiffness=(500.0, 20000.0), wall_position=(0.98, 1.02)
+)
+DEFAULT_RANDOMIZATION = "suite"  # ``SUITE_RANDOMIZATION``, the suite's ranges
 
 
 @dataclass(frozen=True)
@@ -108,7 +109,7 @@ def resolve_randomization(
     randomization: RandomizationConfig | str | None,
 ) -> RandomizationConfig | None:
     """A residual env's ``randomization`` keyword as the plant's: ``"suite"`` (the default) is
-    ``envs.config.SUITE_RANDOMIZATION``; ``ValueError`` for anything but those three kinds."""
+    ``SUITE_RANDOMIZATION``; ``ValueError`` for anything but those three kinds."""
     if isinstance(randomization, str) and randomization == DEFAULT_RANDOMIZATION:
         return SUITE_RANDOMIZATION
     if randomization is not None and not isinstance(randomization, RandomizationConfig):

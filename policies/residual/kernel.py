@@ -32,8 +32,9 @@ from numba import njit, prange
 
 from envs.config import P_NOISE
 from envs.failure import OK, ContactWindow, allocate_windows, watch_step
+from envs.noise import NOISE_BLOCK
 from envs.simulation import A_FX, A_SATURATED, STATUS_OK, step_arm
-from envs.vector import NOISE_BLOCK, ArmBatch, arm_row
+from envs.vector_kernel import ArmBatch, arm_row
 from policies.controller import controller_step
 from policies.model import ControllerData, ControllerModel
 from policies.reading import read_observation

@@ -10,10 +10,12 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from envs.config import RandomizationConfig, check_mapping
+from envs.checks import check_mapping
+from envs.config import RandomizationConfig
 from envs.failure import DIVERGED, FAILURE_NAMES
+from envs.seeds import seed_list
 from envs.simulation import TERMINATION_REASONS
-from envs.vector import TwoLinkWallVectorEnv, seed_list
+from envs.vector import TwoLinkWallVectorEnv
 from policies.config import ControllerConfig
 from policies.model import forget_rows, gain_factors, set_gain_factors
 from policies.modes import FREE

@@ -1,0 +1,191 @@
+"""The native vector env's numba side: the per-row data, the step and reset kernels.
+
+``ArmBatch`` is the rows' plant data (views of ``TwoLinkWallVectorEnv``'s buffers),
+``VectorModel`` the constants shared by every row and ``StepOutputs`` a step's per-row results;
+``step_rows`` is ``TwoLinkWallEnv.step`` (and its ``TimeLimit``) for a range of rows, on
+``envs.simulation.step_arm``. Composing kernels (``policies.residual.kernel``) step the same rows
+through ``arm_row`` and ``next_noise``.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit, prange
+
+from envs.config import P_NOISE
+from envs.simulation import (
+    A_REWARD,
+    A_SATURATED,
+    A_TAU1,
+    A_TAU2,
+    STATUS_OK,
+    ArmData,
+    measure,
+    reward,
+    step_arm,
+)
+from envs.task import write_sinusoidal_reference
+
+# Below this many sub-envs the step runs on the calling thread: waking the thread pool costs more
+# than it saves (~2 µs on an idle machine, up to a scheduler time slice, ~7 ms, on a busy one),
+# while one arm's step is ~0.3 µs. The results are the same either way.
+PARALLEL_MIN_ENVS = 16
+
+
+class ArmBatch(NamedTuple):
+    """The per-row plant data of a ``TwoLinkWallVectorEnv`` (views, for kernels built on it).
+
+    The vector env's *data* (with ``VectorModel`` its constants and ``StepOutputs`` a step's
+    results), and what a composing env (``policies.residual.vector_env``) hands its own numba
+    kernels so they can call ``envs.simulation.step_arm`` on ``arm_row(batch, i, no_task)`` as
+    ``step_rows`` does. Valid until the next ``reset`` (the noise buffer is allocated when a
+    first noisy row appears; ``TwoLinkWallVectorEnv.arm_batch`` gives the current one).
+    """
+
+    state: np.ndarray  # (n, 4) q1, q2, q̇1, q̇2
+    step_index: np.ndarray  # (n,) int64: steps since reset (time = step_index·dt)
+    plant: np.ndarray  # (n, N_PLANT_PARAMS) envs.config.P_* rows
+    max_speed: np.ndarray  # (n,)
+    task: np.ndarray  # (n, N_TASK_PARAMS) SinusoidalTask rows
+    has_task: np.ndarray  # (n,) bool: the task row is valid (else Python writes ``ref``)
+    noise: np.ndarray  # (n, NOISE_BLOCK, 2), or a (1, 1, 2) dummy while no row is noisy
+    noise_index: np.ndarray  # (n,) int64: next unread row of the noise block
+    weights: np.ndarray  # (n, 3) reward weights
+    ref: np.ndarray  # (n, 10) the reference at the current time
+    obs: np.ndarray  # (n, OBS_DIM)
+    aux: np.ndarray  # (n, N_AUX) ground truth and reward terms (envs.simulation.A_*)
+    substeps: np.ndarray  # (n,) int64: RK4 substeps per control step of each row's episode
+
+
+class VectorModel(NamedTuple):
+    """The constants of a vector step, shared by every row (Pinocchio's *model*)."""
+
+    dt: float  # control period (s)
+    torque_limit: float  # N·m
+    max_steps: int  # TimeLimit's max_episode_steps; 0: no limit
+    no_task: np.ndarray  # (0,): tells step_arm that Python wrote the row's reference
+
+
+class StepOutputs(NamedTuple):
+    """Per-row results of a vector step, and the TimeLimit counter they are derived with."""
+
+    elapsed: np.ndarray  # (n,) int64: steps since reset, terminating steps included
+    rewards: np.ndarray  # (n,)
+    terminated: np.ndarray  # (n,) bool
+    truncated: np.ndarray  # (n,) bool
+    status: np.ndarray  # (n,) int64: envs.simulation STATUS_* of the step
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def arm_row(arm: ArmBatch, i: int, no_task: np.ndarray) -> ArmData:
+    """Row ``i`` of the batch as ``step_arm``'s data (views), for kernels built on the batch.
+
+    ``step_rows`` builds the same rows from fields it reads once per call (a loop over rows
+    calling this pays one reference count per field and row).
+    """
+    # An empty task row tells step_arm that Python already wrote the reference.
+    task = arm.task[i] if arm.has_task[i] else no_task
+    return ArmData(
+        arm.state[i], arm.plant[i], task, arm.weights[i], arm.ref[i], arm.obs[i], arm.aux[i],
+        arm.substeps[i], arm.max_speed[i],
+    )  # fmt: skip
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def next_noise(arm: ArmBatch, i: int) -> tuple[float, float]:
+    """Row ``i``'s next force-sensor noise (x, y) from its block; (0, 0) for a perfect sensor."""
+    if arm.plant[i, P_NOISE] == 0.0:
+        return 0.0, 0.0
+    k = arm.noise_index[i]
+    arm.noise_index[i] = k + 1
+    return arm.noise[i, k, 0], arm.noise[i, k, 1]
+
+
+@njit(cache=True, error_model="numpy")
+def step_rows(
+    start: int,
+    stop: int,
+    model: VectorModel,
+    arm: ArmBatch,
+    out: StepOutputs,
+    actions: np.ndarray,
+    active: np.ndarray,
+) -> None:
+    """``TwoLinkWallEnv.step`` (and its ``TimeLimit``) for rows ``start`` to ``stop`` − 1."""
+    # Every field is read out of its bundle once per call, not once per row: each read of an
+    # array from a tuple takes a reference (an atomic count), which per row cost ~35 % of a step.
+    state, plant, task, has_task = arm.state, arm.plant, arm.task, arm.has_task
+    weights, ref, obs, aux = arm.weights, arm.ref, arm.obs, arm.aux
+    step_index, substeps, max_speed = arm.step_index, arm.substeps, arm.max_speed
+    noise, noise_index = arm.noise, arm.noise_index
+    elapsed, rewards, status = out.elapsed, out.rewards, out.status
+    terminated, truncated = out.terminated, out.truncated
+    dt, max_steps = model.dt, model.max_steps
+    for i in range(start, stop):
+        if not active[i]:  # autoresetting this step: the reset writes the row
+            rewards[i] = 0.0
+            terminated[i] = False
+            truncated[i] = False
+            status[i] = STATUS_OK
+            continue
+        noise_x = 0.0
+        noise_y = 0.0
+        if plant[i, P_NOISE] != 0.0:
+            k = noise_index[i]
+            noise_x = noise[i, k, 0]
+            noise_y = noise[i, k, 1]
+            noise_index[i] = k + 1
+        # An empty task row tells step_arm that Python already wrote the reference.
+        row = ArmData(
+            state[i], plant[i], task[i] if has_task[i] else model.no_task, weights[i], ref[i],
+            obs[i], aux[i], substeps[i], max_speed[i],
+        )  # fmt: skip
+        code = step_arm(
+            row, step_index[i] * dt, actions[i, 0], actions[i, 1], dt, model.torque_limit,
+            noise_x, noise_y,
+        )  # fmt: skip
+        status[i] = code
+        if code == STATUS_OK:
+            step_index[i] += 1
+        # TimeLimit counts every step, the terminating one included, and may truncate with it.
+        elapsed[i] += 1
+        rewards[i] = aux[i, A_REWARD]
+        terminated[i] = code != STATUS_OK
+        truncated[i] = max_steps > 0 and elapsed[i] >= max_steps
+
+
+# One block of rows per thread (prange's own static split of the rows), each block one call of
+# ``step_rows``: a parfor body that writes through a NamedTuple's arrays itself loses the writes
+# (numba 0.68), and a call per row would take the bundles' references once per row.
+@njit(parallel=True, cache=True, error_model="numpy")
+def step_parallel(
+    blocks: int,
+    model: VectorModel,
+    arm: ArmBatch,
+    out: StepOutputs,
+    actions: np.ndarray,
+    active: np.ndarray,
+) -> None:
+    """``step_rows`` for every row, in ``blocks`` blocks spread over the threads."""
+    n = arm.state.shape[0]
+    for b in prange(blocks):
+        step_rows(b * n // blocks, (b + 1) * n // blocks, model, arm, out, actions, active)
+
+
+@njit(cache=True, error_model="numpy")
+def reset_kernel(rows: np.ndarray, arm: ArmBatch) -> None:
+    """The observation, ground truth and reward at t = 0 of the freshly reset ``rows``."""
+    for r in range(rows.shape[0]):
+        i = rows[r]
+        if arm.has_task[i]:
+            write_sinusoidal_reference(arm.task[i], 0.0, arm.ref[i], 0)
+        noise_x, noise_y = next_noise(arm, i)
+        measure(
+            arm.state[i], 0.0, arm.plant[i], noise_x, noise_y, arm.ref[i], arm.obs[i], arm.aux[i]
+        )
+        arm.aux[i, A_TAU1] = 0.0
+        arm.aux[i, A_TAU2] = 0.0
+        arm.aux[i, A_SATURATED] = 0.0
+        reward(arm.obs[i], arm.aux[i], arm.weights[i])
