@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from train.rl import train_residual, tune_baseline
+from train.rl import train_residual
 from train.rl import venvs as residual_venvs
 from train.rl.config import RunConfig
 from train.splits import (
@@ -20,6 +20,7 @@ from train.splits import (
     group_of,
     scenario_values,
 )
+from train.study import tune_baseline
 
 MAX_RUN_SEEDS = 1000  # run seeds 0…999, each with fewer than 100 sub-envs
 TEST_EPISODES = 100  # the test set's episode seeds 1000…1099 at most

@@ -30,7 +30,7 @@ from policies.residual.agent import CONFIG_FILE, VECNORMALIZE_FILE
 from train.rl.config import RunConfig
 
 RUN_MARKERS = ("config.json", "model.zip", CONFIG_FILE)
-_REPO = Path(__file__).resolve().parents[1]  # git runs here: Ray trials run in their own cwd
+_REPO = Path(__file__).resolve().parents[2]  # git runs here: Ray trials run in their own cwd
 
 
 def provenance(command: str) -> str:
