@@ -46,7 +46,8 @@ def test_no_committed_file_is_ignored_by_git():
 AGENT = ROOT / "results" / "residual" / "model.zip"
 # Where the residual-RL code lived when the agent was saved (now policies.residual_* and
 # train.rl.train_residual, train.residual_*).
-OLD_MODULES = ("policies.residual", "train.residual")
+# The modules the committed agent was saved from (``policies.residual`` is a package now).
+OLD_MODULES = ("train.residual", "policies.residual_agent", "policies.residual_env")
 
 
 def _without_the_old_modules(monkeypatch: pytest.MonkeyPatch) -> None:
