@@ -25,7 +25,7 @@ import numpy as np
 
 import envs  # noqa: F401
 
-ENV_ID = "envs:TwoLinkWallResidual-v0"
+ENV_ID = "policies.residual:TwoLinkWallResidual-v0"
 SCOPE = {"scope": "contact", "end_on_release": True}
 
 

@@ -1,33 +1,83 @@
 """forcetrack's Gymnasium environments.
 
 ``import envs`` registers ``TwoLinkWall-v0``; ``gym.make("envs:TwoLinkWall-v0")`` imports this
-package by itself.
+package by itself, and an installed forcetrack registers it at ``import gymnasium`` too
+(``envs.registration``, the ``gymnasium.envs`` entry point). The residual envs are registered by
+their own package, ``policies.residual``.
+
+Importing this package is cheap: the names below (the env, its configuration, tasks, wrappers)
+load their modules, and numba, on first access.
 """
 
-from gymnasium.envs.registration import register, registry
+from __future__ import annotations
 
-from envs.config import ArmParams, PlantParams, RandomizationConfig, RewardWeights, WallParams
+import importlib
+import os
+from typing import TYPE_CHECKING, Any
+
 from envs.jit_cache import announce_compilation, invalidate_stale_caches
-from envs.observation import OBS_DIM, Observation, unpack_obs
-from envs.task import CallableTask, Reference, SinusoidalTask, Task, paper_task
-from envs.two_link_wall import TwoLinkWallEnv, episode_steps
-from envs.wrappers import Float32Observation
+from envs.registration import MAX_EPISODE_STEPS, register_envs
+
+# numba's OpenMP threads spin while they wait for work (GNU libgomp's default): beside other busy
+# jobs on a shared machine that starved the native vector env below Gymnasium's sync one (N = 16:
+# 2k against 25k env-steps/s). Passive waiting costs ~35 % on an idle machine and holds under load
+# (bench/bench_make_vec_threads.py). libgomp reads the variable once, when numba first starts its
+# pool, which is after this import (numba's libgomp is not torch's, so importing torch first does
+# not matter); a value the user set wins.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 # Numba loads a kernel's cache at its first call, not at import: this runs before any of that.
 invalidate_stale_caches()
 announce_compilation()  # the first run compiles the kernels for ~10 s: say so rather than hang
+register_envs()
 
-MAX_EPISODE_STEPS = episode_steps()  # 10 s at the default dt of 1 ms
+# Public name -> the module that defines it (loaded on first access, PEP 562).
+_LAZY = {
+    "ArmParams": "envs.config",
+    "PlantParams": "envs.config",
+    "RandomizationConfig": "envs.config",
+    "RewardWeights": "envs.config",
+    "WallParams": "envs.config",
+    "OBS_DIM": "envs.observation",
+    "Observation": "envs.observation",
+    "unpack_obs": "envs.observation",
+    "CallableTask": "envs.task",
+    "Reference": "envs.task",
+    "SinusoidalTask": "envs.task",
+    "Task": "envs.task",
+    "paper_task": "envs.task",
+    "TwoLinkWallEnv": "envs.two_link_wall",
+    "episode_steps": "envs.two_link_wall",
+    "Float32Observation": "envs.wrappers",
+}
 
-if "TwoLinkWall-v0" not in registry:
-    register(
-        id="TwoLinkWall-v0",
-        entry_point="envs.two_link_wall:TwoLinkWallEnv",
-        vector_entry_point="envs.vector:TwoLinkWallVectorEnv",
-        max_episode_steps=MAX_EPISODE_STEPS,
-    )
+if TYPE_CHECKING:
+    from envs.config import ArmParams, PlantParams, RandomizationConfig, RewardWeights, WallParams
+    from envs.observation import OBS_DIM, Observation, unpack_obs
+    from envs.task import CallableTask, Reference, SinusoidalTask, Task, paper_task
+    from envs.two_link_wall import TwoLinkWallEnv, episode_steps
+    from envs.wrappers import Float32Observation
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value
+        return value
+    try:  # a submodule, as `import envs; envs.config` found it when everything loaded eagerly
+        return importlib.import_module(f"envs.{name}")
+    except ModuleNotFoundError as error:
+        if error.name != f"envs.{name}":
+            raise
+        raise AttributeError(f"module 'envs' has no attribute {name!r}") from None
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_LAZY})
+
 
 __all__ = [
+    "MAX_EPISODE_STEPS",
     "OBS_DIM",
     "ArmParams",
     "CallableTask",
@@ -43,15 +93,6 @@ __all__ = [
     "WallParams",
     "episode_steps",
     "paper_task",
+    "register_envs",
     "unpack_obs",
 ]
-
-if "TwoLinkWallResidual-v0" not in registry:
-    # Residual RL of ANNPFTIC's outer-loop gains. The env composes this package's plant with the
-    # controller of ``policies``, the layer above, so it lives there; entry points are strings,
-    # imported only by ``gym.make``. It truncates itself at 10 s, so no TimeLimit is needed.
-    register(
-        id="TwoLinkWallResidual-v0",
-        entry_point="policies.residual.env:TwoLinkWallResidualEnv",
-        vector_entry_point="policies.residual.vector_env:TwoLinkWallResidualVectorEnv",
-    )

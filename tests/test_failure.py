@@ -116,7 +116,7 @@ def test_the_residual_env_ends_where_the_evaluation_sees_the_failure():
     traj = rollout(ANNPFTICPolicy(), seed=0, options=options)
     metrics = compute_metrics(traj)
     assert metrics["lost_contact"] or metrics["torque_saturated"] or metrics["diverged"]
-    env = gym.make("envs:TwoLinkWallResidual-v0", randomization=None)
+    env = gym.make("policies.residual:TwoLinkWallResidual-v0", randomization=None)
     env.reset(seed=0, options=options)
     margin = env.unwrapped.settings.force_margin
     step, code = first_failure(traj, margin)

@@ -22,7 +22,7 @@ from policies.residual.observation import observation_fields
 from train.rollout import rollout
 from train.scenarios import RANDOMIZED
 
-ENV_ID = "envs:TwoLinkWallResidual-v0"
+ENV_ID = "policies.residual:TwoLinkWallResidual-v0"
 RANDOM_WALL_SEED = 7  # a randomized wall far from the nominal one (checked below)
 
 

@@ -10,7 +10,7 @@ from gymnasium.vector import AutoresetMode
 import envs
 from policies.residual.vector_env import TwoLinkWallResidualVectorEnv
 
-ENV_ID = "envs:TwoLinkWallResidual-v0"
+ENV_ID = "policies.residual:TwoLinkWallResidual-v0"
 INFO_KEYS = (
     "reward_force",
     "reward_y",

@@ -13,7 +13,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormali
 import envs  # noqa: F401
 from train.rl.sb3_vec_env import NativeVecEnv
 
-ENV_ID = "envs:TwoLinkWallResidual-v0"
+ENV_ID = "policies.residual:TwoLinkWallResidual-v0"
 KWARGS = {"scope": "contact", "end_on_release": True, "episode_time": 4.0}
 
 

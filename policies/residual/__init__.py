@@ -13,5 +13,30 @@ What lives here, one concern a module:
 
 Imports: ``envs`` and the classical controllers of ``policies`` only — never ``train``, and
 nothing in the rest of ``policies`` imports this package (``tests/test_layers.py``). The envs
-are registered by entry-point strings, so ``import envs`` does not import this package.
+are registered here (``register_envs``), by entry-point strings.
 """
+
+from __future__ import annotations
+
+RESIDUAL_ENV_ID = "TwoLinkWallResidual-v0"
+
+
+def register_envs() -> None:
+    """Register ``TwoLinkWallResidual-v0`` (single and native vector); idempotent.
+
+    This package's ``gymnasium.envs`` entry point (``pyproject.toml``) and what importing it
+    does, so ``gym.make("policies.residual:TwoLinkWallResidual-v0")`` works in a fresh process.
+    Entry points are strings: registering imports none of the env's modules. The env truncates
+    itself at 10 s, so no ``TimeLimit`` is needed.
+    """
+    from gymnasium.envs.registration import register, registry
+
+    if RESIDUAL_ENV_ID not in registry:
+        register(
+            id=RESIDUAL_ENV_ID,
+            entry_point="policies.residual.env:TwoLinkWallResidualEnv",
+            vector_entry_point="policies.residual.vector_env:TwoLinkWallResidualVectorEnv",
+        )
+
+
+register_envs()

@@ -224,7 +224,7 @@ class TwoLinkWallResidualEnv(gym.Env):
     ## Arguments
 
     ```python
-    gym.make("envs:TwoLinkWallResidual-v0", agent_period=20, scope="always",
+    gym.make("policies.residual:TwoLinkWallResidual-v0", agent_period=20, scope="always",
              action_config=ResidualActionConfig(), randomization="suite", end_on_release=False)
     ```
 

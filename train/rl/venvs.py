@@ -23,7 +23,7 @@ from train.rl.config import RunConfig
 from train.scenarios import Scenario
 from train.splits import TRAIN_SEED_BASE, VALIDATION, VALIDATION_SEED_BASE
 
-ENV_ID = "envs:TwoLinkWallResidual-v0"
+ENV_ID = "policies.residual:TwoLinkWallResidual-v0"
 
 
 def make_envs(run: RunConfig, n_envs: int, norm_reward: bool, gamma: float):
