@@ -25,6 +25,7 @@ reproduce: $(STAMP)
 	$(BIN)/forcetrack reproduce --out $(OUT)
 
 test: $(STAMP) lint
+	$(BIN)/python -m train.report --check
 	$(BIN)/python -m pytest -q
 
 lint: $(STAMP)

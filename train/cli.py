@@ -80,6 +80,12 @@ def build_parser() -> argparse.ArgumentParser:
     job = add_job("sweep", "the residual-RL study's runs as Ray Tune trials", sweep.__doc__)
     sweep.add_arguments(job)
     job.set_defaults(func=sweep.run)
+
+    from train import report
+
+    job = add_job("report", "the README's result tables from results/", report.__doc__)
+    report.add_arguments(job)
+    job.set_defaults(func=report.run)
     return parser
 
 
