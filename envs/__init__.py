@@ -47,7 +47,7 @@ _LAZY = {
     "Task": "envs.task",
     "paper_task": "envs.task",
     "TwoLinkWallEnv": "envs.two_link_wall",
-    "episode_steps": "envs.two_link_wall",
+    "episode_steps": "envs.episode",
     "Float32Observation": "envs.wrappers",
 }
 
@@ -55,7 +55,8 @@ if TYPE_CHECKING:
     from envs.config import ArmParams, PlantParams, RandomizationConfig, RewardWeights, WallParams
     from envs.observation import OBS_DIM, Observation, unpack_obs
     from envs.task import CallableTask, Reference, SinusoidalTask, Task, paper_task
-    from envs.two_link_wall import TwoLinkWallEnv, episode_steps
+    from envs.episode import episode_steps
+    from envs.two_link_wall import TwoLinkWallEnv
     from envs.wrappers import Float32Observation
 
 
