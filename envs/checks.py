@@ -106,3 +106,19 @@ def check_range(name: str, value: object, positive: bool = False) -> tuple[float
     if low > high:
         raise ValueError(f"{name} must have low <= high, got {value!r}")
     return low, high
+
+
+def dataclass_from(cls: type, name: str, value: object) -> object:
+    """``value`` if it is a ``cls`` (or ``None``); a plain mapping of its fields (a JSON spec's or
+    a YAML ``env_kwargs``'s form, lists for tuples) is built into one; else ``ValueError``."""
+    import dataclasses
+
+    if value is None or isinstance(value, cls):
+        return value
+    if isinstance(value, Mapping):
+        known = [f.name for f in dataclasses.fields(cls)]
+        unknown = sorted(set(value) - set(known))
+        if unknown:
+            raise ValueError(f"{name}: unknown field(s) {unknown}; known: {known}")
+        return cls(**value)
+    raise ValueError(f"{name} must be a {cls.__name__} or a mapping of its fields, got {value!r}")

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from envs.checks import check_positive, check_positive_int
+from envs.checks import check_positive, check_positive_int, dataclass_from
 from envs.config import PLANT_KEYS, PlantParams, RandomizationConfig, RewardWeights
 from envs.integrator import auto_substeps
 from envs.observation import FIELDS
@@ -51,17 +51,14 @@ def check_render_mode(render_mode: str | None, metadata: Mapping[str, Any]) -> s
 
 
 def check_randomization(config: object) -> RandomizationConfig | None:
-    """``config`` if ``None`` or a ``RandomizationConfig``, else ``ValueError``."""
-    if config is not None and not isinstance(config, RandomizationConfig):
-        raise ValueError(f"randomization must be a RandomizationConfig, got {config!r}")
-    return config
+    """``config`` as a ``RandomizationConfig`` (or ``None``): one, or a mapping of its fields
+    (``EnvSpec.to_json`` writes it as a dict of lists), else ``ValueError``."""
+    return dataclass_from(RandomizationConfig, "randomization", config)  # type: ignore[return-value]
 
 
 def check_reward_weights(weights: object) -> RewardWeights | None:
-    """``weights`` if ``None`` or a ``RewardWeights``, else ``ValueError``."""
-    if weights is not None and not isinstance(weights, RewardWeights):
-        raise ValueError(f"reward_weights must be a RewardWeights, got {weights!r}")
-    return weights
+    """``weights`` as a ``RewardWeights`` (or ``None``): one or a mapping of its fields."""
+    return dataclass_from(RewardWeights, "reward_weights", weights)  # type: ignore[return-value]
 
 
 def build_plant(values: Mapping[str, Any]) -> PlantParams:

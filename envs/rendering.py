@@ -7,6 +7,7 @@ extra (``pip install forcetrack[render]``), as in Gymnasium's classic-control en
 from __future__ import annotations
 
 import os
+import warnings
 
 import numpy as np
 from gymnasium.error import DependencyNotInstalled
@@ -31,17 +32,22 @@ HEADLESS_DRIVERS = ("offscreen", "dummy")
 
 
 def _open_window(pygame):
-    """A window, or a clear error if there is no display (instead of drawing off-screen)."""
+    """A window, or ``None`` (with a warning) if there is no display: drawing then goes nowhere,
+    as in Gymnasium's classic-control envs, so headless checkers (``check_env``, rl-zoo's
+    ``enjoy``) run. ``render_mode="rgb_array"`` gives the frames as arrays."""
     # Only the display: pygame.init() would also start audio, and print ALSA errors without one.
     pygame.display.init()
     driver = pygame.display.get_driver()
     if driver in HEADLESS_DRIVERS and os.environ.get("SDL_VIDEODRIVER") != driver:
         pygame.display.quit()
-        raise RuntimeError(
-            'render_mode="human" needs a display, and none was found (SDL video driver '
-            f'{driver!r}; DISPLAY={os.environ.get("DISPLAY")!r}); use render_mode="rgb_array" '
-            "to get frames as arrays"
+        warnings.warn(
+            'render_mode="human" found no display (SDL video driver '
+            f'{driver!r}; DISPLAY={os.environ.get("DISPLAY")!r}): nothing is shown; use '
+            'render_mode="rgb_array" to get frames as arrays',
+            RuntimeWarning,
+            stacklevel=4,
         )
+        return None
     return pygame.display.set_mode((SCREEN_SIZE, SCREEN_SIZE))
 
 
@@ -100,11 +106,12 @@ class ArmRenderer:
         pygame.draw.line(surface, DESIRED_COLOUR, (tip[0], wanted[1]), wanted, 2)
         self._draw_text(surface, obs)
 
-        if self._window is not None:
-            self._window.blit(surface, (0, 0))
-            pygame.event.pump()
-            self._clock.tick(self.render_fps)
-            pygame.display.flip()
+        if self.render_mode == "human":
+            if self._window is not None:
+                self._window.blit(surface, (0, 0))
+                pygame.event.pump()
+                self._clock.tick(self.render_fps)
+                pygame.display.flip()
             return None
         return np.transpose(np.array(pygame.surfarray.pixels3d(surface)), axes=(1, 0, 2))
 

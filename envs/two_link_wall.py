@@ -47,6 +47,12 @@ from envs.simulation import (
 )
 from envs.task import SinusoidalTask, Task
 
+# Frames per second of simulated time in the drawing modes: a sane video rate (a frame every
+# 40 steps at 1 ms), and 251 frames (~190 MB) for a 10 s episode. Rendering every 1 ms step would
+# be 7.5 GB, and labelled 50 fps it played 20x slow (issue 21).
+RENDER_FPS = 25
+FRAME_MODES = ("human", "rgb_array_list")
+
 
 @document_plant_keywords
 class TwoLinkWallEnv(gym.Env):
@@ -143,7 +149,10 @@ class TwoLinkWallEnv(gym.Env):
     - ``randomization``: a ``RandomizationConfig`` (off by default).
     - ``reward_weights``: a ``RewardWeights``.
     - ``max_joint_speed`` (rad/s): runaway threshold, default 100.
-    - ``render_mode``: ``"rgb_array"`` or ``"human"``.
+    - ``render_mode``: ``"rgb_array"`` (``render()`` draws the current state), ``"rgb_array_list"``
+      (``render()`` returns the frames drawn since the last call, one per 1/25 s of simulated time:
+      the mode for ``gymnasium.wrappers.RecordVideo``, whose videos then play in real time) or
+      ``"human"`` (a window; without a display it warns and draws nowhere).
 
     ``reset(options=...)`` accepts ``q0``, ``dq0``, ``case``, ``task`` and every plant keyword
     above, for that episode only; unknown keys raise ``ValueError``.
@@ -153,7 +162,12 @@ class TwoLinkWallEnv(gym.Env):
     - v0: initial version.
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["human", "rgb_array"], "render_fps": 50}
+    # Frames are drawn at RENDER_FPS of *simulated* time (every 40th 1 ms step): an instance's
+    # metadata["render_fps"] is the exact rate at its dt, so RecordVideo's videos play in real time.
+    metadata: ClassVar[dict[str, Any]] = {
+        "render_modes": ["human", "rgb_array", "rgb_array_list"],
+        "render_fps": RENDER_FPS,
+    }
 
     @with_plant_keywords()
     def __init__(
@@ -210,7 +224,9 @@ class TwoLinkWallEnv(gym.Env):
         self._step_index = 0
         self._needs_reset = True
         self._renderer = None
-        self._render_every = max(1, round(1.0 / (self.metadata["render_fps"] * self.dt)))
+        self._render_every = max(1, round(1.0 / (RENDER_FPS * self.dt)))
+        self.metadata = {**self.metadata, "render_fps": 1.0 / (self._render_every * self.dt)}
+        self._frames: list[np.ndarray] = []  # rgb_array_list: the frames since the last render()
 
     # ------------------------------------------------------------------ Gymnasium API
     def reset(
@@ -228,8 +244,8 @@ class TwoLinkWallEnv(gym.Env):
             self._restore_rng(saved_rng)
             raise
         self._start(*episode)
-        if self.render_mode == "human":
-            self.render()
+        self._frames = []
+        self._render_frame()
         return self._obs.copy(), self._info()
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
@@ -256,11 +272,31 @@ class TwoLinkWallEnv(gym.Env):
         info = self._info()
         if terminated:
             info["termination_reason"] = TERMINATION_REASONS[status]
-        elif self.render_mode == "human" and self._step_index % self._render_every == 0:
-            self.render()
+        if self.render_mode in FRAME_MODES and (
+            terminated or self._step_index % self._render_every == 0
+        ):
+            self._render_frame()
         return self._obs.copy(), float(self._aux[A_REWARD]), terminated, False, info
 
-    def render(self) -> np.ndarray | None:
+    def render(self) -> np.ndarray | list[np.ndarray] | None:
+        """``rgb_array``: the current frame. ``rgb_array_list``: the frames drawn since the last
+        call (or reset), one per 1/``metadata["render_fps"]`` s of simulated time, which is what
+        ``gymnasium.wrappers.RecordVideo`` records (a 10 s episode: 251 frames, ~190 MB, playing
+        in real time). ``human``: draws into the window (the steps draw on their own at the same
+        rate) and returns ``None``."""
+        if self.render_mode == "rgb_array_list":
+            frames, self._frames = self._frames, []
+            return frames
+        return self._draw()
+
+    def _render_frame(self) -> None:
+        """A step's frame in the modes that draw on their own (``human``, ``rgb_array_list``)."""
+        if self.render_mode == "human":
+            self._draw()
+        elif self.render_mode == "rgb_array_list":
+            self._frames.append(self._draw())
+
+    def _draw(self) -> np.ndarray | None:
         if self.render_mode is None:
             gym.logger.warn(
                 "You are calling render() without a render_mode; "
@@ -270,7 +306,7 @@ class TwoLinkWallEnv(gym.Env):
         if self._renderer is None:
             from envs.rendering import ArmRenderer
 
-            self._renderer = ArmRenderer(self.render_mode, self.metadata["render_fps"])
+            self._renderer = ArmRenderer(self.render_mode, round(self.metadata["render_fps"]))
         return self._renderer.draw(self._obs, self.plant)
 
     def close(self) -> None:

@@ -82,7 +82,7 @@ class TwoLinkWallVectorEnv(VectorEnv):
     docstring for the plant, task, observation and reward) stepped together: one ``step`` call
     advances every arm by one 1 ms control period in one parallel numba kernel
     (``envs.simulation.step_arm`` per row, ``prange`` over rows), so the per-env cost is the
-    physics alone (batches under ``PARALLEL_MIN_ENVS`` = 16 run on the calling thread; the thread
+    physics alone (batches under ``PARALLEL_MIN_ENVS`` = 256 run on the calling thread; the thread
     count is numba's, ``NUMBA_NUM_THREADS``, the core count by default). Each sub-env has its own
     plant (masses, wall, friction, noise…), task and random number generator, so one batch can
     hold a whole scenario sweep.
@@ -268,19 +268,17 @@ class TwoLinkWallVectorEnv(VectorEnv):
         self._max_speed = np.array([check_positive("max_joint_speed", s) for s in speeds])
 
         configs = per_env_values("randomization", randomization, n) or [randomization] * n
-        for config in configs:
-            check_randomization(config)
+        configs = [check_randomization(c) for c in configs]  # mappings become configs
         self._randomization = configs
         self._randomized = np.array([c is not None for c in configs], dtype=np.bool_)
 
         rewards = per_env_values("reward_weights", reward_weights, n) or [reward_weights] * n
         self._weights = np.empty((n, 3))
         for i, w in enumerate(rewards):
-            check_reward_weights(w)
             if i > 0 and w is rewards[i - 1]:  # a shared object: one conversion
                 self._weights[i] = self._weights[i - 1]
             else:
-                self._weights[i] = (w or RewardWeights()).to_array()
+                self._weights[i] = (check_reward_weights(w) or RewardWeights()).to_array()
 
         # ---- spaces
         self.single_action_space = spaces.Box(

@@ -28,10 +28,13 @@ from envs.simulation import (
 )
 from envs.task import write_sinusoidal_reference
 
-# Below this many sub-envs the step runs on the calling thread: waking the thread pool costs more
-# than it saves (~2 µs on an idle machine, up to a scheduler time slice, ~7 ms, on a busy one),
-# while one arm's step is ~0.3 µs. The results are the same either way.
-PARALLEL_MIN_ENVS = 16
+# Below this many sub-envs the step runs on the calling thread: waking the thread pool costs ~2 µs
+# on an idle machine but up to a scheduler time slice (~7 ms) on a busy one, where N = 16 fell
+# to 1k env-steps/s against the sync vector env's 10k (passive waiting too, load ~10 on 2 cores);
+# one arm's step is ~0.5 µs, so 256 rows on one thread take ~0.15 ms (still ~20x sync's cost per
+# row) and only larger batches gain enough to risk the wait (bench/bench_make_vec_threads.py).
+# The results are the same either way.
+PARALLEL_MIN_ENVS = 256
 
 
 class ArmBatch(NamedTuple):

@@ -6,7 +6,14 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import warnings
 from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import envs
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -91,3 +98,154 @@ def test_the_entry_points_register_the_ids():
         "print(sorted(k for k in gym.registry if k.startswith('TwoLinkWall')))"
     )
     assert result.stdout.strip() == "['TwoLinkWall-v0', 'TwoLinkWallResidual-v0']", result.stderr
+
+
+# ---------------------------------------------------------------------- item 4: checkers
+def _headless(monkeypatch) -> None:
+    for variable in ("DISPLAY", "WAYLAND_DISPLAY", "SDL_VIDEODRIVER"):
+        monkeypatch.delenv(variable, raising=False)
+
+
+@pytest.mark.parametrize(
+    "env_id", ["envs:TwoLinkWall-v0", "policies.residual:TwoLinkWallResidual-v0"]
+)
+def test_gymnasium_check_env_passes_headless_with_default_arguments(env_id, monkeypatch):
+    pytest.importorskip("pygame")
+    from gymnasium.utils.env_checker import check_env
+
+    _headless(monkeypatch)
+    env = gym.make(env_id)
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", 'render_mode="human" found no display')
+        check_env(env.unwrapped)
+    env.close()
+
+
+@pytest.mark.parametrize(
+    "env_id", ["envs:TwoLinkWall-v0", "policies.residual:TwoLinkWallResidual-v0"]
+)
+def test_sb3_check_env_passes(env_id):
+    sb3_check_env = pytest.importorskip("stable_baselines3.common.env_checker").check_env
+    env = gym.make(env_id)
+    if env_id.startswith("envs:"):  # SB3 wants float32 observations (its warning otherwise)
+        env = envs.Float32Observation(env)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        sb3_check_env(env)
+    advice = [str(w.message) for w in caught if not issubclass(w.category, DeprecationWarning)]
+    if env_id.startswith("envs:"):  # raw float64 torques in N·m: SB3 advises on the action box
+        advice = [m for m in advice if "action space" not in m]
+    assert advice == []
+
+
+# ---------------------------------------------------------------------- item 5: video
+def test_a_recorded_ten_second_episode_is_real_time_and_small():
+    pytest.importorskip("pygame")
+    env = gym.make("envs:TwoLinkWall-v0", render_mode="rgb_array_list")
+    fps = env.metadata["render_fps"]
+    assert fps == pytest.approx(25.0)  # a sane video rate, not 1/dt = 1000
+    env.reset(seed=0)
+    frames = env.render()
+    steps, truncated, terminated = 0, False, False
+    while not (truncated or terminated):
+        _, _, terminated, truncated, _ = env.step(np.array([60.0, 20.0]))
+        steps += 1
+        frames += env.render()  # what RecordVideo does after every step
+    assert steps == 10_000 and not terminated
+    duration = len(frames) / fps  # what the video plays for
+    assert duration == pytest.approx(10.0, abs=1.0 / fps + 1e-9)  # the reset frame + 250
+    assert sum(f.nbytes for f in frames) < 300e6
+    assert len({id(f) for f in frames}) == len(frames)  # distinct frames, each a snapshot
+    assert not np.array_equal(frames[0], frames[-1])
+
+
+def test_record_video_writes_a_real_time_video(tmp_path):
+    pytest.importorskip("moviepy")
+    pytest.importorskip("pygame")
+    from gymnasium.wrappers import RecordVideo
+
+    env = RecordVideo(
+        gym.make("envs:TwoLinkWall-v0", render_mode="rgb_array_list", max_episode_steps=1000),
+        str(tmp_path),
+        episode_trigger=lambda episode: True,
+        disable_logger=True,
+    )
+    env.reset(seed=0)
+    frames = 0
+    for _ in range(1000):  # 1 s of simulated time
+        _, _, terminated, truncated, _ = env.step(np.array([60.0, 20.0]))
+        frames = max(frames, len(env.recorded_frames))
+        if terminated or truncated:
+            break
+    assert frames == 26  # 25 fps of simulated time and the reset's frame
+    assert env.frames_per_sec == pytest.approx(25.0)
+    env.close()
+    assert list(tmp_path.glob("*.mp4"))
+
+
+def test_rgb_array_still_draws_the_current_state_on_every_call():
+    pytest.importorskip("pygame")
+    env = gym.make("envs:TwoLinkWall-v0", render_mode="rgb_array")
+    env.reset(seed=0)
+    first = env.render()
+    env.step(np.array([3000.0, 0.0]))
+    assert isinstance(first, np.ndarray) and first.shape == (500, 500, 3)
+    assert not np.array_equal(first, env.render())
+
+
+# ---------------------------------------------------------------------- item 6: specs
+@pytest.mark.parametrize("env_id", ["TwoLinkWall-v0", "TwoLinkWallResidual-v0"])
+def test_specs_round_trip_through_json_with_configs(env_id):
+    import policies.residual  # noqa: F401  (registers the residual id)
+    from gymnasium.envs.registration import EnvSpec
+
+    randomization = envs.RandomizationConfig(wall_stiffness=(500.0, 20000.0))
+    kwargs: dict = {"randomization": randomization, "q0": (1.5, 1.0)}
+    if env_id == "TwoLinkWall-v0":
+        kwargs["reward_weights"] = envs.RewardWeights(effort=0.01)
+    env = gym.make(env_id, **kwargs)
+    again = gym.make(EnvSpec.from_json(env.spec.to_json()))
+    for name, value in (
+        ("randomization", randomization),
+        ("reward_weights", kwargs.get("reward_weights")),
+    ):
+        if value is not None:
+            inner = again.unwrapped if env_id == "TwoLinkWall-v0" else again.unwrapped.inner
+            assert getattr(inner, name) == value
+    first, _ = env.reset(seed=3)
+    second, _ = again.reset(seed=3)
+    np.testing.assert_array_equal(first, second)
+    action = env.action_space.sample() * 0
+    np.testing.assert_array_equal(env.step(action)[0], again.step(action)[0])
+
+
+def test_plain_mappings_and_lists_are_accepted_where_configs_are():
+    env = gym.make(
+        "envs:TwoLinkWall-v0",
+        randomization={"wall_stiffness": [500, 20000], "wall_position": [0.99, 1.01]},
+        reward_weights={"effort": 0.01},
+        q0=[1.5, 1.0],
+    ).unwrapped
+    assert env.randomization == envs.RandomizationConfig(
+        wall_stiffness=(500.0, 20000.0), wall_position=(0.99, 1.01)
+    )
+    assert env.reward_weights == envs.RewardWeights(effort=0.01)
+    vec = gym.make_vec(
+        "envs:TwoLinkWall-v0", num_envs=2, randomization={"wall_stiffness": [500, 900]}
+    )
+    vec.reset(seed=0)
+    assert all(500.0 <= p.wall.stiffness <= 900.0 for p in vec.unwrapped.plants())
+    residual = gym.make(
+        "policies.residual:TwoLinkWallResidual-v0",
+        randomization={"wall_stiffness": [500, 900]},
+        action_config={"up": [2, 2, 1.5, 400, 1], "down": [1, 4, 4, 4, 2]},
+    ).unwrapped
+    assert residual.inner.randomization.wall_stiffness == (500.0, 900.0)
+    assert residual.settings.action_config.up == (2.0, 2.0, 1.5, 400.0, 1.0)
+
+
+def test_a_mapping_with_an_unknown_field_is_a_clear_error():
+    with pytest.raises(ValueError, match=r"randomization: unknown field\(s\) \['stiffness'\]"):
+        gym.make("envs:TwoLinkWall-v0", randomization={"stiffness": [1, 2]})
+    with pytest.raises(ValueError, match="reward_weights must be a RewardWeights or a mapping"):
+        gym.make("envs:TwoLinkWall-v0", reward_weights=[1, 2])

@@ -193,14 +193,19 @@ def test_episode_steps_gives_ten_seconds_at_any_dt():
     assert envs.episode_steps(0.0005) == 20_000
 
 
-def test_human_rendering_without_a_display_is_a_clear_error_and_starts_no_audio(monkeypatch):
+def test_human_rendering_without_a_display_warns_draws_nowhere_and_starts_no_audio(monkeypatch):
+    # Issue 21: headless checkers (gymnasium's check_env, rl-zoo's enjoy) make every declared
+    # render mode; "human" must not raise there (as in Gymnasium's classic-control envs).
     pygame = pytest.importorskip("pygame")
     for variable in ("DISPLAY", "WAYLAND_DISPLAY", "SDL_VIDEODRIVER"):
         monkeypatch.delenv(variable, raising=False)
     env = gym.make("envs:TwoLinkWall-v0", render_mode="human")
-    with pytest.raises(RuntimeError, match="needs a display"):
+    with pytest.warns(RuntimeWarning, match="found no display"):
         env.reset(seed=0)
+    assert env.render() is None
+    env.step(np.zeros(2))
     assert pygame.mixer.get_init() is None  # only the display was initialized
+    env.close()
 
 
 def test_rgb_frames_carry_a_legend_and_a_time_and_force_readout():

@@ -4,14 +4,22 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+from collections.abc import Mapping
 from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from envs.checks import check_non_negative, check_positive, check_positive_int, check_range
+from envs.checks import (
+    check_non_negative,
+    check_positive,
+    check_positive_int,
+    check_range,
+    dataclass_from,
+)
 from envs.config import RandomizationConfig
+from envs.episode import check_randomization
 from envs.failure import DIVERGED, FAILURE_NAMES, OK, EpisodeMonitor
 from envs.task import SinusoidalTask
 from envs.two_link_wall import TwoLinkWallEnv
@@ -68,6 +76,8 @@ class ResidualEnvSettings:
         if not isinstance(self.end_on_release, (bool, np.bool_)):
             raise ValueError(f"end_on_release must be a bool, got {self.end_on_release!r}")
         set_(self, "end_on_release", bool(self.end_on_release))
+        action = dataclass_from(ResidualActionConfig, "action_config", self.action_config)
+        set_(self, "action_config", action)  # a mapping of its fields too (JSON specs, YAML)
         if not isinstance(self.action_config, ResidualActionConfig):
             raise ValueError(
                 f"action_config must be a ResidualActionConfig, got {self.action_config!r}"
@@ -112,11 +122,11 @@ def resolve_randomization(
     ``SUITE_RANDOMIZATION``; ``ValueError`` for anything but those three kinds."""
     if isinstance(randomization, str) and randomization == DEFAULT_RANDOMIZATION:
         return SUITE_RANDOMIZATION
-    if randomization is not None and not isinstance(randomization, RandomizationConfig):
+    if randomization is not None and not isinstance(randomization, (RandomizationConfig, Mapping)):
         raise ValueError(
             f"randomization must be 'suite', None or a RandomizationConfig, got {randomization!r}"
         )
-    return randomization
+    return check_randomization(randomization)  # a mapping of its fields too (JSON, YAML)
 
 
 def draw_task(
