@@ -53,9 +53,9 @@ _LAZY = {
 
 if TYPE_CHECKING:
     from envs.config import ArmParams, PlantParams, RandomizationConfig, RewardWeights, WallParams
+    from envs.episode import episode_steps
     from envs.observation import OBS_DIM, Observation, unpack_obs
     from envs.task import CallableTask, Reference, SinusoidalTask, Task, paper_task
-    from envs.episode import episode_steps
     from envs.two_link_wall import TwoLinkWallEnv
     from envs.wrappers import Float32Observation
 

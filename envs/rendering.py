@@ -42,7 +42,7 @@ def _open_window(pygame):
         pygame.display.quit()
         warnings.warn(
             'render_mode="human" found no display (SDL video driver '
-            f'{driver!r}; DISPLAY={os.environ.get("DISPLAY")!r}): nothing is shown; use '
+            f"{driver!r}; DISPLAY={os.environ.get('DISPLAY')!r}): nothing is shown; use "
             'render_mode="rgb_array" to get frames as arrays',
             RuntimeWarning,
             stacklevel=4,

@@ -196,8 +196,9 @@ def test_rgb_array_still_draws_the_current_state_on_every_call():
 # ---------------------------------------------------------------------- item 6: specs
 @pytest.mark.parametrize("env_id", ["TwoLinkWall-v0", "TwoLinkWallResidual-v0"])
 def test_specs_round_trip_through_json_with_configs(env_id):
-    import policies.residual  # noqa: F401  (registers the residual id)
     from gymnasium.envs.registration import EnvSpec
+
+    import policies.residual  # noqa: F401  (registers the residual id)
 
     randomization = envs.RandomizationConfig(wall_stiffness=(500.0, 20000.0))
     kwargs: dict = {"randomization": randomization, "q0": (1.5, 1.0)}

@@ -58,7 +58,8 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
     spread over the cores (``policies.residual.kernel``). Per agent step that is ~10–40 µs of
     compiled work per row instead of ~270 µs of Python.
 
-    Sub-env ``i`` reproduces, bit for bit, ``gym.make("policies.residual:TwoLinkWallResidual-v0", **kw)``
+    Sub-env ``i`` reproduces, bit for bit,
+    ``gym.make("policies.residual:TwoLinkWallResidual-v0", **kw)``
     reset with seed ``seed_i`` and stepped with the same actions, through failures,
     truncations and autoresets, force-sensor noise and randomized walls included
     (``tests/test_residual_vector.py``).
@@ -85,7 +86,9 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
     ## Arguments
 
     ```python
-    gym.make_vec("policies.residual:TwoLinkWallResidual-v0", num_envs=N, autoreset_mode=..., **kwargs)
+    gym.make_vec(
+        "policies.residual:TwoLinkWallResidual-v0", num_envs=N, autoreset_mode=..., **kwargs
+    )
     ```
 
     Every keyword of the single env (``agent_period``, ``scope``, ``end_on_release``,
