@@ -105,7 +105,8 @@ def test_reproduce_without_figures_does_not_claim_it_wrote_figures(tmp_path, cap
     reproduce.reproduce(reproduce.ReproduceConfig(out=tmp_path, figures=False))
     said = capsys.readouterr().out.replace(str(tmp_path), "OUT")
     assert "figures" not in said and "metrics.json" in said
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["metrics.json", "metrics.md"]
+    written = sorted(p.name for p in tmp_path.iterdir())
+    assert written == [".forcetrack-outputs.json", "metrics.json", "metrics.md"]
 
 
 def test_a_rollout_at_another_dt_lasts_ten_seconds():

@@ -9,6 +9,11 @@ to join that (possibly dead) cluster instead.
 from __future__ import annotations
 
 import os
+import socket
+
+# How long a cluster's address may take to answer before the job gives up (Ray itself retries
+# for minutes).
+CONNECT_TIMEOUT_S = 10.0
 
 # Each trial or task runs one single-threaded job per CPU Ray gives it: numba's and OpenMP's
 # spinning worker threads would only fight over the cores.
@@ -29,7 +34,22 @@ def init_ray(address: str | None = None, num_cpus: int | None = None) -> None:
 
     runtime_env = {"env_vars": worker_env()}
     if address:
+        check_address(address)
         ray.init(address=address, runtime_env=runtime_env)
     else:
         ray.init(address="local", num_cpus=num_cpus or os.cpu_count(), include_dashboard=False,
                  runtime_env=runtime_env, log_to_driver=False)  # fmt: skip
+
+
+def check_address(address: str, timeout: float = CONNECT_TIMEOUT_S) -> None:
+    """``ValueError`` naming ``address`` unless something listens there (``host:port`` or
+    ``ray://host:port``; ``auto`` is left to Ray)."""
+    if address == "auto":
+        return
+    host, sep, port = address.removeprefix("ray://").rpartition(":")
+    if not sep or not host or not port.isdigit():
+        raise ValueError(f"--address must be HOST:PORT or ray://HOST:PORT, got {address!r}")
+    try:
+        socket.create_connection((host, int(port)), timeout=timeout).close()
+    except OSError as error:
+        raise ValueError(f"--address {address}: no Ray cluster answers there ({error})") from None

@@ -74,8 +74,27 @@ SUMMARY_METRICS = (
 )
 
 
+# What an evaluation writes (a folder written before the outputs list: these were its files).
+OUTPUTS = ("runs.json", "summary.md", "summary.csv", "vs_stiffness.png", "vs_wall_offset.png")
+
+
 def policy_label(spec: str) -> str:
     return Path(spec).parent.name + "/" + Path(spec).stem if is_model(spec) else spec
+
+
+def check_policy_specs(policies: Sequence[str]) -> None:
+    """Each policy once, and no two with the same label in the summaries (``ValueError``)."""
+    seen: dict[str, str] = {}
+    for spec in policies:
+        if spec in seen.values():
+            raise ValueError(f"--policy: {spec} is given twice (each seed would count twice)")
+        label = policy_label(spec)
+        if label in seen:
+            raise ValueError(
+                f"--policy: {seen[label]} and {spec} would both be labelled {label!r} in the "
+                "summaries: give their folders distinct names"
+            )
+        seen[label] = spec
 
 
 @dataclass(frozen=True)
@@ -148,6 +167,7 @@ def evaluate(
     if backend not in BACKENDS:
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
     seeds = check_positive_int("seeds", seeds)
+    check_policy_specs(policies)
     if workers is not None:
         workers = check_positive_int("workers", workers)
     check_memory(len(policies) * len(suite) * seeds, workers or 1)
@@ -435,7 +455,7 @@ def write_outputs(
 ) -> list[dict[str, Any]]:
     """Write the summaries (and plots) into ``out``, atomically: all new files or none."""
     rows = summarize(runs)
-    with staged_output(out) as stage:
+    with staged_output(out, "evaluate", OUTPUTS) as stage:
         _write_files(runs, rows, suite, stage, plots)
     return rows
 
@@ -504,6 +524,7 @@ def run(args: argparse.Namespace) -> int:
     """The job, from parsed arguments (``forcetrack evaluate`` calls this)."""
     policies = list(args.policy or DEFAULT_POLICIES)
     suite = get_suite(args.suite)
+    check_policy_specs(policies)
     check_out_dir(args.out)
     start = time.perf_counter()
     runs = evaluate(policies, suite, args.seeds, args.workers, backend=args.backend)

@@ -3,18 +3,17 @@
 ``ResidualANNPFTICPolicy`` runs ANNPFTIC plus an agent trained on ``TwoLinkWallResidual-v0``
 (``train.rl.train_residual``) on the plain ``TwoLinkWall-v0`` observations, with the classical
 policies' API, through the same ``ResidualController`` as the training env. A run folder holds
-``model.zip`` (the SB3 model), ``vecnormalize.pkl`` (the observation statistics it was trained
+``model.zip`` (the SB3 model), ``vecnormalize.npz`` (the observation statistics it was trained
 with) and ``residual_config.json`` (its schedule: agent period, scope, gain box, observation
-layout); every one of them is required, and the model must fit the schedule's observation and
-action shapes: a missing or mismatched file is an error naming it, never a silently different
-policy.
+layout); every one of them is required (every key of the schedule too), and the model must fit
+the schedule's observation and action shapes: a missing or mismatched file is an error naming
+it, never a silently different policy. No file is unpickled (``policies.residual.saved``).
 """
 
 from __future__ import annotations
 
 import json
 import math
-import pickle
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,10 +26,13 @@ from policies.config import ControllerConfig
 from policies.policy import ControllerTrace
 from policies.reading import I_T
 from policies.residual.action import DEFAULT_ACTION, ResidualActionConfig
-from policies.residual.controller import ResidualController
+from policies.residual.algorithms import ALGORITHMS, algorithm
+from policies.residual.controller import DEFAULT_AGENT_PERIOD, ResidualController
+from policies.residual.saved import load_model, model_data, read_normalization
 
 CONFIG_FILE = "residual_config.json"
-VECNORMALIZE_FILE = "vecnormalize.pkl"
+VECNORMALIZE_FILE = "vecnormalize.npz"
+SCHEDULE_KEYS = ("agent_period", "scope", "action")  # of residual_config.json, all required
 
 Agent = Callable[[np.ndarray, bool], np.ndarray]
 
@@ -53,49 +55,37 @@ class _Normalizer:
 
 
 def load_vecnormalize(path: str | Path) -> _Normalizer:
-    """The observation normalization of a pickled SB3 ``VecNormalize`` (no env needed).
-
-    Raises ``ValueError`` naming the file if it is missing, not a pickle, or not a VecNormalize.
-    """
+    """The observation normalization saved with a model (``policies.residual.saved``; no env
+    needed, nothing unpickled). Raises ``ValueError`` naming the file if it is missing or bad."""
     path = Path(path)
-    try:
-        with open(path, "rb") as handle:
-            stats = pickle.load(handle)
-    except FileNotFoundError:
-        raise ValueError(f"vecnormalize file {path} does not exist") from None
-    except Exception as error:  # a corrupt pickle raises anything from EOFError to TypeError
-        raise ValueError(f"vecnormalize file {path} is not a readable pickle: {error!r}") from None
-    for name in ("obs_rms", "epsilon", "clip_obs", "norm_obs"):
-        if not hasattr(stats, name):
-            raise ValueError(f"vecnormalize file {path} has no {name}: not an SB3 VecNormalize")
+    if path.suffix == ".pkl":
+        raise ValueError(
+            f"vecnormalize file {path} is a pickle, which could run code when loaded: convert it "
+            "once, if you trust it, with policies.residual.saved.convert_pickled_vecnormalize"
+        )
+    stats = read_normalization(path)
     return _Normalizer(
-        np.asarray(stats.obs_rms.mean, dtype=np.float64),
-        np.asarray(stats.obs_rms.var, dtype=np.float64),
-        float(stats.epsilon),
-        float(stats.clip_obs),
-        bool(stats.norm_obs),
-    )
+        stats["obs_mean"], stats["obs_var"], float(stats["epsilon"]), float(stats["clip_obs"]),
+        bool(stats["norm_obs"]),
+    )  # fmt: skip
 
 
 def load_sb3_model(path: str | Path, algo: str | None = None) -> Any:
-    """An SB3 PPO or SAC model from ``path`` (the algorithm from ``algo`` or tried in turn).
+    """The SB3 model of ``path`` as ``algo`` (``policies.residual.algorithms``), else as the
+    method whose policy class the file names; nothing in the file is unpickled.
 
-    Raises ``ValueError`` naming the file if it is missing, truncated or not an SB3 model.
+    Raises ``ValueError`` naming the file if it is missing, truncated or not such a model.
     """
-    from stable_baselines3 import PPO, SAC
-
-    classes = {"ppo": PPO, "sac": SAC}
-    if algo is not None and algo not in classes:
-        raise ValueError(f"algo must be one of {sorted(classes)}, got {algo!r}")
-    if not Path(path).is_file():
-        raise ValueError(f"model file {path} does not exist")
-    errors = []
-    for name in [algo] if algo else list(classes):
-        try:
-            return classes[name].load(str(path), device="cpu")
-        except Exception as error:  # zipfile.BadZipFile, KeyError, pickle errors, …
-            errors.append(f"{name}: {error!r}")
-    raise ValueError(f"could not load an SB3 model from {path}: {errors}")
+    if algo is not None:
+        return load_model(path, algorithm(algo))
+    saved = model_data(path).get("policy_class", {})
+    module = saved.get("__module__") if isinstance(saved, dict) else None
+    for entry in ALGORITHMS.values():
+        if entry.policy_class().__module__ == module:
+            return load_model(path, entry)
+    raise ValueError(
+        f"could not load an SB3 model from {path}: no algorithm has its policy {module}"
+    )
 
 
 @dataclass
@@ -191,16 +181,28 @@ class ResidualANNPFTICPolicy:
             self._agent = lambda obs, deterministic: model.predict(
                 obs, deterministic=deterministic
             )[0]
-        if action_config is None:
-            action_config = (
-                ResidualActionConfig.from_dict(saved["action"]) if "action" in saved else None
-            ) or DEFAULT_ACTION
-        self.core = ResidualController(
-            agent_period if agent_period is not None else saved.get("agent_period", 20),
-            action_config,
-            scope if scope is not None else saved.get("scope", "always"),
-            controller_config,
-        )
+        if callable(agent):  # a hand-made agent: the first agent's schedule unless given
+            agent_period = DEFAULT_AGENT_PERIOD if agent_period is None else agent_period
+            scope = "always" if scope is None else scope
+            action_config = action_config or DEFAULT_ACTION
+        given = {"agent_period": agent_period, "scope": scope, "action": action_config}
+        missing = [key for key in SCHEDULE_KEYS if given[key] is None and key not in saved]
+        if missing:  # a default would silently run another policy
+            raise ValueError(
+                f"{Path(agent).parent / CONFIG_FILE} lacks {missing}: the agent's schedule is "
+                "unknown (pass agent_period, scope and action_config to give it)"
+            )
+        try:
+            if action_config is None:
+                action_config = ResidualActionConfig.from_dict(saved["action"])
+            self.core = ResidualController(
+                agent_period if agent_period is not None else saved["agent_period"],
+                action_config,
+                scope if scope is not None else saved["scope"],
+                controller_config,
+            )
+        except (TypeError, KeyError, AttributeError) as error:
+            raise ValueError(f"{Path(str(agent)).parent / CONFIG_FILE}: {error!r}") from None
         if model is not None:
             self._check_model(model, agent)
         self._t_last = -math.inf

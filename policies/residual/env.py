@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass, fields
 from typing import Any, ClassVar
@@ -294,9 +295,16 @@ class TwoLinkWallResidualEnv(gym.Env):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
-        super().reset(seed=seed)
-        options = self._draw_task(options)
-        self._obs, self._inner_info = self.inner.reset(seed=seed, options=options)
+        generator = (self._np_random, copy.deepcopy(self._np_random), self._np_random_seed)
+        try:
+            super().reset(seed=seed)
+            options = self._draw_task(options)
+            self._obs, self._inner_info = self.inner.reset(seed=seed, options=options)
+        except BaseException:  # a reset that raises changes nothing: not even the generator
+            self._np_random, self._np_random_seed = generator[0], generator[2]
+            if generator[0] is not None:
+                generator[0].bit_generator.state = generator[1].bit_generator.state
+            raise
         self.core.reset(self._obs)
         self._monitor.reset()
         self._engaged = self._released = False

@@ -206,6 +206,9 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
             self.inner.reset(seed=seeds, options=inner_options)
         except BaseException:
             self._restore_generators(saved)
+            # The inner env may have reset some rows: as the plain vector env, this env then
+            # needs a reset before it steps again (never steps on with half-reset rows).
+            self._needs_reset = True
             raise
         self._start_episodes(rows)
         self._needs_reset = False

@@ -3,7 +3,10 @@
 - ``ValidationEvalCallback``: SB3's ``EvalCallback`` on the validation set, re-seeded before every
   evaluation (the same episodes each time) and continuing its history when a run is resumed;
 - ``FailureRateLogger``: the fraction of training episodes that ended in each failure;
-- ``SaveVecNormalizeOnBest``: the ``VecNormalize`` statistics that go with a new best model.
+- ``SaveBestWithStatistics``: a new best model and the ``VecNormalize`` statistics that go with
+  it, statistics first, each file atomic (``best/best_model.zip`` + ``best/vecnormalize.npz``);
+- ``AtomicCheckpointCallback``: checkpoints every ``save_freq`` calls, written atomically with their
+  statistics (and replay buffer) as plain arrays (``train.rl.run_folder.save_checkpoint``).
 """
 
 from __future__ import annotations
@@ -88,11 +91,14 @@ class FailureRateLogger(BaseCallback):
         self.episodes, self.failures = 0, {}
 
 
-class SaveVecNormalizeOnBest(BaseCallback):
-    """Saves the training ``VecNormalize`` next to ``EvalCallback``'s new best model.
+class SaveBestWithStatistics(BaseCallback):
+    """Saves ``EvalCallback``'s new best model with the training ``VecNormalize``'s statistics.
+
+    Used as ``callback_on_new_best`` with ``best_model_save_path=None``: SB3 would save the model
+    non-atomically and before the statistics, so a kill in between paired them wrongly.
 
     :param venv: the training ``VecNormalize``
-    :param path: where to save it (``best/vecnormalize.pkl``)
+    :param path: the model's path (``best/best_model.zip``)
     """
 
     def __init__(self, venv: Any, path: Path) -> None:
@@ -101,6 +107,27 @@ class SaveVecNormalizeOnBest(BaseCallback):
         self.path = Path(path)
 
     def _on_step(self) -> bool:
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.venv.save(str(self.path))
+        from train.rl.run_folder import save_model
+
+        save_model(self.model, self.venv, self.path)
+        return True
+
+
+class AtomicCheckpointCallback(BaseCallback):
+    """A checkpoint every ``save_freq`` calls (SB3's ``CheckpointCallback``'s names, ``.npz``
+    statistics), each file written through a rename: a kill never leaves a half checkpoint."""
+
+    def __init__(self, save_freq: int, folder: Path, prefix: str) -> None:
+        super().__init__()
+        self.save_freq = save_freq
+        self.folder = Path(folder)
+        self.prefix = prefix
+
+    def _on_step(self) -> bool:
+        from train.rl.run_folder import save_checkpoint
+
+        if self.n_calls % self.save_freq == 0:
+            save_checkpoint(
+                self.model, self.model.get_vec_normalize_env(), self.folder, self.prefix
+            )
         return True

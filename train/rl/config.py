@@ -3,22 +3,24 @@
 - ``RunConfig``: one training run (``forcetrack train``; its command-line options are generated
   from it by ``train.dataclass_cli``), with ``EnvConfig`` (how the residual env is built) and
   ``hyperparameters`` (overrides of the algorithm's dataclass, ``--hp key=value``);
-- ``PPOConfig``, ``SACConfig``: the algorithms' hyperparameters, started from rl-baselines3-zoo's
-  continuous-control settings; ``algo_config`` applies and checks the overrides.
+- the algorithms (``PPOConfig``, ``SACConfig``, …: their hyperparameters, defaults and valid
+  ranges) are the table ``policies.residual.algorithms.ALGORITHMS``; ``algo_config`` applies and
+  checks the overrides, ``check_resources`` what a run would need before any file is written.
 """
 
 from __future__ import annotations
 
 import ast
 import dataclasses
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from policies.residual.algorithms import ALGORITHMS, PPOConfig, SACConfig, algorithm
+from train.jobs import available_memory
 from train.splits import TRAINING
 
-ALGOS = ("ppo", "sac")
+__all__ = ["ALGORITHMS", "EnvConfig", "PPOConfig", "RunConfig", "SACConfig", "algo_config"]
 VEC_ENVS = ("native", "dummy", "subproc")
 # Training distributions: "broad" is the study's (``train.splits.TRAINING``); "suite" is the first
 # agent's (Case 1 on the suite's randomized walls, 500–20000 N/m, ±2 cm), kept to reproduce it.
@@ -26,52 +28,6 @@ DISTRIBUTIONS = ("broad", "suite")
 # What a = 0 is: plain ANNPFTIC (the first agent's) or annpftic-tuned, the best constant gains of
 # the same box — then the agent is a residual on the strongest fixed controller and starts there.
 BASES = ("tuned", "plain")
-
-
-# ------------------------------------------------------------------------------ hyperparameters
-@dataclass
-class PPOConfig:
-    """PPO, from rl-baselines3-zoo's continuous-control entries (e.g. the PyBullet tasks: GAE 0.9
-    –0.95, 10–20 epochs, small initial log-std, no entropy bonus), with zoo's many-env layout
-    (the Isaac/Brax-style entries: many envs × short rollouts, large minibatches) so that one
-    native vector env call and one torch call each cover 64 sub-envs."""
-
-    n_envs: int = 64
-    n_steps: int = 64  # per env: 4096 agent steps ≈ 26 episodes per update
-    batch_size: int = 512
-    n_epochs: int = 10
-    learning_rate: float = 3e-4
-    linear_lr: bool = True  # decay to 0 (zoo's "lin_3e-4"): the last policy moves little
-    gamma: float = 0.98  # horizon ≈ 50 agent steps = 1 s, the scale of the force transients
-    gae_lambda: float = 0.95
-    clip_range: float = 0.2
-    ent_coef: float = 0.0
-    vf_coef: float = 0.5
-    max_grad_norm: float = 0.5
-    log_std_init: float = -1.0  # σ ≈ 0.37 in a: explores around ANNPFTIC, not across the box
-    net_arch: tuple[int, ...] = (64, 64)
-    norm_reward: bool = True
-
-
-@dataclass
-class SACConfig:
-    """SAC, from rl-baselines3-zoo's continuous-control entries (τ = 0.02, γ = 0.98), with several
-    envs per step (the native vector env) and 2 gradient steps per 8 transitions (SAC's cost is
-    its updates, ~1 ms each here, not the env)."""
-
-    n_envs: int = 8
-    learning_rate: float = 7.3e-4
-    buffer_size: int = 300_000
-    batch_size: int = 256
-    learning_starts: int = 2_000
-    gamma: float = 0.98
-    tau: float = 0.02
-    train_freq: int = 1  # vector-env steps (of n_envs transitions each) between updates
-    gradient_steps: int = 2
-    ent_coef: str = "auto"
-    log_std_init: float = -2.0  # initial bias of the actor's log-σ layer
-    net_arch: tuple[int, ...] = (256, 256)
-    norm_reward: bool = False
 
 
 @dataclass
@@ -143,7 +99,10 @@ def _positive(name: str, value: int) -> None:
 class RunConfig:
     """One training run (``forcetrack train``): every option, defined once."""
 
-    algo: str = field(default="ppo", metadata={"choices": ALGOS, "help": "the SB3 algorithm"})
+    algo: str = field(
+        default="ppo",
+        metadata={"choices": ALGORITHMS, "help": "the RL method (policies.residual.algorithms)"},
+    )
     timesteps: int = field(default=1_200_000, metadata={"help": "total agent steps"})
     seed: int = field(default=0, metadata={"help": "run seed (envs, torch, SB3)"})
     out: str = field(default="runs/residual", metadata={"help": "output folder"})
@@ -168,8 +127,7 @@ class RunConfig:
     env: EnvConfig = field(default_factory=EnvConfig)
 
     def __post_init__(self) -> None:
-        if self.algo not in ALGOS:
-            raise ValueError(f"algo must be one of {ALGOS}, got {self.algo!r}")
+        algorithm(self.algo)  # a known method
         if self.vec_env not in VEC_ENVS:
             raise ValueError(f"vec_env must be one of {VEC_ENVS}, got {self.vec_env!r}")
         for name in ("timesteps", "eval_freq", "checkpoint_freq", "torch_threads"):
@@ -179,65 +137,47 @@ class RunConfig:
         algo_config(self.algo, self.hyperparameters)  # fail early on a bad override
 
 
-def algo_config(algo: str, overrides: dict[str, Any]) -> PPOConfig | SACConfig:
+def algo_config(algo: str, overrides: dict[str, Any]) -> Any:
     """The algorithm's dataclass with ``overrides`` (``--hp key=value``) applied and checked.
 
-    Each override must have its field's type (an int where the default is an int, a number
-    where it is a float, a tuple of positive ints for ``net_arch``); counts, sizes and rates must
-    be positive. Raises ``ValueError`` naming the hyperparameter.
+    Each override must have its field's type and lie in its range (``policies.residual.
+    algorithms``: e.g. ``gamma`` in (0, 1], ``gae_lambda`` in [0, 1], ``max_grad_norm`` > 0;
+    ``ent_coef="auto"`` only where the method has it); the method's cross-field checks run too
+    (PPO's ``batch_size`` ≤ ``n_envs × n_steps``). Raises ``ValueError`` naming the hyperparameter.
     """
-    cls = {"ppo": PPOConfig, "sac": SACConfig}[algo]
-    defaults = {f.name: f.default for f in dataclasses.fields(cls)}
-    unknown = set(overrides) - set(defaults)
+    entry = algorithm(algo)
+    known = {f.name for f in dataclasses.fields(entry.config)}
+    unknown = set(overrides) - known
     if unknown:
         raise ValueError(
-            f"unknown {algo} hyperparameter(s) {sorted(unknown)}; known: {sorted(defaults)}"
+            f"unknown {algo} hyperparameter(s) {sorted(unknown)}; known: {sorted(known)}"
         )
-    values = {
-        name: _checked_hyperparameter(name, v, defaults[name]) for name, v in overrides.items()
-    }
-    return cls(**values)
+    return entry.config(**overrides)
 
 
-def _checked_hyperparameter(name: str, value: Any, default: Any) -> Any:
-    def fail(expected: str) -> ValueError:
-        return ValueError(f"hyperparameter {name} must be {expected}, got {value!r}")
+def check_resources(run: RunConfig, observation_dim: int, action_dim: int) -> None:
+    """Refuse a run that could not train as asked, before any file is written.
 
-    if isinstance(default, bool):
-        if not isinstance(value, bool):
-            raise fail("True or False")
-        return value
-    if isinstance(default, tuple):
-        if (
-            not isinstance(value, (tuple, list))
-            or not value
-            or not all(isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in value)
-        ):
-            raise fail("a tuple of positive ints, e.g. (64, 64)")
-        return tuple(value)
-    if name == "ent_coef" and value == "auto":
-        return value
-    if isinstance(default, int):
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise fail("an integer")
-    elif isinstance(default, (float, str)):
-        if (
-            isinstance(value, bool)
-            or not isinstance(value, (int, float))
-            or not math.isfinite(value)
-        ):
-            raise fail("a finite number")
-        value = float(value)
-    signed = name in ("log_std_init",)
-    if (not signed and value < 0) or (value == 0 and name in _STRICTLY_POSITIVE):
-        raise fail("positive" if name in _STRICTLY_POSITIVE else "non-negative")
-    return value
-
-
-_STRICTLY_POSITIVE = frozenset(
-    ("n_envs", "n_steps", "batch_size", "n_epochs", "learning_rate", "buffer_size", "train_freq",
-     "gradient_steps", "clip_range", "gamma", "gae_lambda", "tau")
-)  # fmt: skip
+    - ``timesteps`` below one rollout (SB3 would train a whole one anyway: not what was asked);
+    - a replay buffer larger than the memory available (SB3 allocates it at once).
+    """
+    entry = algorithm(run.algo)
+    hp = algo_config(run.algo, run.hyperparameters)
+    rollout = entry.rollout_steps(hp)
+    if run.timesteps < rollout:
+        what = "n_envs × n_steps" if entry.on_policy else "n_envs × train_freq"
+        raise ValueError(
+            f"timesteps {run.timesteps} is less than one {run.algo} rollout ({what} = {rollout} "
+            f"agent steps), which SB3 would train anyway: pass --timesteps ≥ {rollout} or smaller "
+            "--hp n_envs/n_steps"
+        )
+    needed = entry.buffer_bytes(hp, observation_dim, action_dim)
+    available = available_memory()
+    if needed and available is not None and needed > 0.8 * available:
+        raise ValueError(
+            f"hyperparameter buffer_size={hp.buffer_size} needs {needed / 2**30:.1f} GiB for the "
+            f"replay buffer, {available / 2**30:.1f} GiB is available"
+        )
 
 
 def parse_overrides(items: Sequence[str]) -> dict[str, Any]:

@@ -1,36 +1,59 @@
 """A training run's folder: what it holds, what may be written into it, what is released.
 
-A run's ``--out`` holds ``model.zip`` and ``vecnormalize.pkl`` (the released agent: the best
+A run's ``--out`` holds ``model.zip`` and ``vecnormalize.npz`` (the released agent: the best
 model on the validation set with the observation statistics of that moment, else the final
-one), ``final_model.zip``/``final_vecnormalize.pkl``, ``residual_config.json`` (the agent's
+one), ``final_model.zip``/``final_vecnormalize.npz``, ``residual_config.json`` (the agent's
 schedule, read by ``policies.residual.agent.ResidualANNPFTICPolicy``), ``command.txt`` (the exact
 command, the git commit and versions), ``config.json``, ``checkpoints/`` and the training
-curve's sources.
+curve's sources. Every model has its own statistics file, by name (``vecnormalize_for``); none
+is a pickle (``policies.residual.saved``).
 
 - ``check_output``: refuse, before any file is written, what would lose or mix up data (another
-  run's folder without ``--overwrite``, a checkpoint of another schedule, nothing to train);
+  run's folder without ``--overwrite``, a resume with other options than the run's, a checkpoint
+  of another schedule or that does not load, nothing to train);
+- ``clear_run``: ``--overwrite`` removes the previous run's files first, so the folder holds only
+  the new run's (and its release can only pick a model of its own run);
 - ``schedule_record``, ``provenance``: what ``residual_config.json`` and ``command.txt`` hold;
-- ``vecnormalize_for``, ``checkpoint_steps``, ``save_interrupted``: checkpoints and their
-  statistics, by ``CheckpointCallback``'s names;
-- ``release``: copy the model to release into ``model.zip`` + ``vecnormalize.pkl``.
+- ``save_checkpoint``, ``latest_checkpoint``, ``vecnormalize_for``, ``checkpoint_steps``:
+  checkpoints, written atomically (statistics first, the model last, each through a rename),
+  and the newest one that loads;
+- ``release``: copy the model to release into ``model.zip`` + ``vecnormalize.npz``.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import platform
+import shutil
 import subprocess
 import sys
+import tempfile
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from policies.residual.agent import CONFIG_FILE, VECNORMALIZE_FILE
-from train.rl.config import RunConfig
+from policies.residual.saved import model_data, read_normalization, save_normalization
+from train.rl.config import RunConfig, algo_config, check_resources
 
 RUN_MARKERS = ("config.json", "model.zip", CONFIG_FILE)
-_REPO = Path(__file__).resolve().parents[1]  # git runs here: Ray trials run in their own cwd
+# Everything a training run writes into its folder (older runs' pickles included): what
+# ``--overwrite`` removes. Other files in the folder are not the run's and stay.
+RUN_FILES = (
+    *RUN_MARKERS, VECNORMALIZE_FILE, "final_model.zip", "final_vecnormalize.npz", "command.txt",
+    "evaluations.npz", "training_curve.png", "train_summary.json", "validation.json",
+    "vecnormalize.pkl", "final_vecnormalize.pkl",
+)  # fmt: skip
+RUN_FOLDERS = ("best", "checkpoints", "monitor", "tb")
+# Options a resumed run may change: how it runs, not what it trains.
+RESUMABLE_CHANGES = frozenset(
+    ("timesteps", "out", "resume", "overwrite", "tensorboard", "progress_bar", "torch_threads",
+     "eval_freq", "checkpoint_freq", "vec_env")
+)  # fmt: skip
+_REPO = Path(__file__).resolve().parents[2]  # git runs here: Ray trials run in their own cwd
 
 
 def provenance(command: str) -> str:
@@ -100,12 +123,18 @@ def check_output(run: RunConfig, schedule: dict[str, Any]) -> Path | None:
 
     - ``out`` must not be a file, and a folder holding another run (``RUN_MARKERS``) is only
       written into with ``--resume`` (the same run) or ``--overwrite``;
-    - a resumed checkpoint must exist, belong to the same algorithm, agent period, scope and
-      action layout as the run's saved ``residual_config.json``, and be behind ``timesteps``.
+    - a resumed checkpoint must exist and load, belong to the same algorithm, agent period,
+      scope and action layout as the run's saved ``residual_config.json``, be behind
+      ``timesteps``, and the run's other options (hyperparameters, seed, distribution, …: all but
+      ``RESUMABLE_CHANGES``) must be the saved ``config.json``'s: the model was built with those.
     """
     out = Path(run.out)
     if out.exists() and not out.is_dir():
         raise ValueError(f"out {out} exists and is not a folder")
+    from policies.residual.action import ResidualActionConfig
+
+    action_dim = ResidualActionConfig.from_dict(schedule["action"]).dim
+    check_resources(run, len(schedule["observation_fields"]), action_dim)
     holds_run = out.is_dir() and any((out / name).exists() for name in RUN_MARKERS)
     if holds_run and not (run.resume or run.overwrite):
         raise ValueError(
@@ -119,7 +148,7 @@ def check_output(run: RunConfig, schedule: dict[str, Any]) -> Path | None:
         raise ValueError(f"resume checkpoint {checkpoint} does not exist")
     saved_file = out / CONFIG_FILE
     if saved_file.is_file():
-        saved = json.loads(saved_file.read_text())
+        saved = _json_object(saved_file)
         wanted = json.loads(json.dumps(schedule))  # tuples as lists, as saved
         for key in ("algo", "agent_period", "scope", "action"):
             if key in saved and saved[key] != wanted[key]:
@@ -127,14 +156,78 @@ def check_output(run: RunConfig, schedule: dict[str, Any]) -> Path | None:
                     f"--resume: the run in {out} has {key}={saved[key]!r}, this command "
                     f"{key}={schedule[key]!r}"
                 )
+    _check_same_run(run, out / "config.json")
     steps = checkpoint_steps(checkpoint)
     if steps is not None and steps >= run.timesteps:
         raise ValueError(
             f"--timesteps {run.timesteps} is not beyond the checkpoint's {steps} steps: nothing "
             "to train (and the run's newer model.zip would be replaced by an older one)"
         )
-    vecnormalize_for(checkpoint)  # its statistics must be there too
+    problem = checkpoint_problem(checkpoint)
+    if problem:
+        raise ValueError(f"--resume: {problem}")
     return checkpoint
+
+
+def _json_object(path: Path) -> dict[str, Any]:
+    try:
+        value = json.loads(path.read_text())
+    except (OSError, ValueError) as error:
+        raise ValueError(f"{path} is not readable JSON: {error}") from None
+    if not isinstance(value, dict):
+        raise ValueError(f"{path} must hold a JSON object")
+    return value
+
+
+def _check_same_run(run: RunConfig, config_file: Path) -> None:
+    """A resumed run's options must be those its model was built with (``config.json``)."""
+    if not config_file.is_file():
+        return
+    saved = _json_object(config_file)
+    now = json.loads(json.dumps(
+        {"run": asdict(run), "hyperparameters": asdict(algo_config(run.algo, run.hyperparameters))},
+        default=str,
+    ))  # fmt: skip
+    before_run = saved.get("run", {})
+    for key, value in now["run"].items():
+        if key in RESUMABLE_CHANGES or key == "hyperparameters" or key not in before_run:
+            continue
+        if before_run[key] != value:
+            option = "--" + key.replace("_", "-")
+            if key == "env":
+                changed = [k for k in value if before_run[key].get(k) != value[k]]
+                option = "--" + (changed[0] if changed else key).replace("_", "-")
+            raise ValueError(
+                f"--resume: the run in {config_file.parent} was trained with {option} "
+                f"{_shown(before_run[key], key)}, this command gives {_shown(value, key)}: "
+                "resume with the run's options, or start a new run"
+            )
+    before_hp = saved.get("hyperparameters", {})
+    for key, value in now["hyperparameters"].items():
+        if key in before_hp and before_hp[key] != value:
+            raise ValueError(
+                f"--resume: the run in {config_file.parent} was trained with --hp {key}="
+                f"{before_hp[key]!r}, this command gives {key}={value!r}: resume with the run's "
+                "hyperparameters, or start a new run"
+            )
+
+
+def _shown(value: Any, key: str) -> str:
+    return repr(value) if key != "env" else json.dumps(value)
+
+
+def clear_run(out: Path) -> list[str]:
+    """Remove a previous run's files from ``out`` (``RUN_FILES``, ``RUN_FOLDERS``); their names."""
+    removed = []
+    for name in RUN_FILES:
+        if (out / name).is_file():
+            (out / name).unlink()
+            removed.append(name)
+    for name in RUN_FOLDERS:
+        if (out / name).is_dir():
+            shutil.rmtree(out / name)
+            removed.append(name + "/")
+    return removed
 
 
 def checkpoint_steps(checkpoint: Path) -> int | None:
@@ -145,30 +238,131 @@ def checkpoint_steps(checkpoint: Path) -> int | None:
     return None
 
 
-def save_interrupted(model: Any, venv: Any, out: Path) -> Path:
-    folder = out / "checkpoints"
+def _companion(checkpoint: Path, kind: str) -> Path:
+    """``<algo>_<kind>_<n>_steps.npz`` for ``<algo>_<n>_steps.zip``."""
+    prefix, _, steps = checkpoint.stem.removesuffix("_steps").rpartition("_")
+    return checkpoint.with_name(f"{prefix}_{kind}_{steps}_steps.npz")
+
+
+def vecnormalize_for(model: Path) -> Path:
+    """The statistics saved with ``model``, by name, never another model's:
+    ``<algo>_<n>_steps.zip`` → ``<algo>_vecnormalize_<n>_steps.npz``; ``final_model.zip`` →
+    ``final_vecnormalize.npz``; ``model.zip``/``best_model.zip`` → ``vecnormalize.npz`` beside it.
+    """
+    model = Path(model)
+    if checkpoint_steps(model) is not None:
+        candidate = _companion(model, "vecnormalize")
+    elif model.name == "final_model.zip":
+        candidate = model.with_name("final_vecnormalize.npz")
+    else:
+        candidate = model.with_name(VECNORMALIZE_FILE)
+    if not candidate.is_file():
+        raise ValueError(f"no VecNormalize statistics {candidate.name} next to {model}")
+    return candidate
+
+
+def replay_buffer_for(checkpoint: Path) -> Path | None:
+    """The replay buffer saved with an off-policy checkpoint, if any."""
+    if checkpoint_steps(checkpoint) is None:
+        return None
+    candidate = _companion(checkpoint, "replay_buffer")
+    return candidate if candidate.is_file() else None
+
+
+def checkpoint_problem(checkpoint: Path) -> str | None:
+    """Why ``checkpoint`` (and its statistics) cannot be resumed from, or ``None`` if it can."""
+    import zipfile
+
+    try:
+        model_data(checkpoint)
+        with zipfile.ZipFile(checkpoint) as archive:
+            broken = archive.testzip()  # every member's CRC: a truncated save fails here
+        if broken is not None:
+            return f"checkpoint {checkpoint} is damaged ({broken})"
+        read_normalization(vecnormalize_for(checkpoint))
+    except (ValueError, OSError, zipfile.BadZipFile) as error:
+        return str(error)
+    return None
+
+
+def latest_checkpoint(out: Path) -> tuple[Path | None, list[str]]:
+    """The newest checkpoint in ``out/checkpoints`` that loads, and why newer ones were skipped."""
+    found = sorted(
+        ((steps, path) for path in (out / "checkpoints").glob("*_steps.zip")
+         if (steps := checkpoint_steps(path)) is not None),
+        reverse=True,
+    )  # fmt: skip
+    skipped = []
+    for _, path in found:
+        problem = checkpoint_problem(path)
+        if problem is None:
+            return path, skipped
+        skipped.append(problem)
+    return None, skipped
+
+
+def _save_model_atomic(model: Any, path: Path) -> None:
+    handle, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".zip", dir=path.parent)
+    os.close(handle)
+    try:
+        model.save(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def save_checkpoint(model: Any, venv: Any, folder: Path, prefix: str) -> Path:
+    """``<prefix>_<n>_steps.zip`` with its statistics (and replay buffer), each atomic; the
+    model is written last, so a checkpoint that is there has its companions."""
+    from policies.residual.saved import save_replay_buffer
+
     folder.mkdir(parents=True, exist_ok=True)
-    name = f"{type(model).__name__.lower()}_{model.num_timesteps}_steps"
-    model.save(str(folder / f"{name}.zip"))
-    venv.save(
-        str(folder / f"{type(model).__name__.lower()}_vecnormalize_{model.num_timesteps}_steps.pkl")
+    path = folder / f"{prefix}_{model.num_timesteps}_steps.zip"
+    save_normalization(venv, _companion(path, "vecnormalize"))
+    if getattr(model, "replay_buffer", None) is not None:
+        save_replay_buffer(model.replay_buffer, _companion(path, "replay_buffer"))
+    _save_model_atomic(model, path)
+    return path
+
+
+def save_model(model: Any, venv: Any, path: Path) -> None:
+    """A model and its statistics (``vecnormalize_for``'s name), statistics first, atomic."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    stats = path.with_name(
+        "final_vecnormalize.npz" if path.name == "final_model.zip" else VECNORMALIZE_FILE
     )
-    return folder / f"{name}.zip"
+    save_normalization(venv, stats)
+    _save_model_atomic(model, path)
+
+
+def save_interrupted(model: Any, venv: Any, out: Path, prefix: str) -> Path:
+    return save_checkpoint(model, venv, out / "checkpoints", prefix)
+
+
+def _copy_atomic(source: Path, target: Path) -> None:
+    handle, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    os.close(handle)
+    try:
+        shutil.copyfile(source, tmp)
+        os.replace(tmp, target)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
 
 
 def release(out: Path) -> dict[str, Any]:
-    """Copy the model to release into ``model.zip`` + ``vecnormalize.pkl``; say which it is.
+    """Copy the model to release into ``model.zip`` + ``vecnormalize.npz``; say which it is.
 
     The best EvalCallback checkpoint on the validation walls (with the VecNormalize statistics
     saved at that moment) if there is one, else the final model: PPO's policy is not monotone in
-    training, and a late update can lose the stiffest walls (seen in a pilot at 300k steps).
+    training, and a late update can lose the stiffest walls (seen in a pilot at 300k steps). The
+    folder holds only this run's files (``clear_run``), so the best model is of this run.
     """
-    import shutil
-
-    best, stats = out / "best" / "best_model.zip", out / "best" / "vecnormalize.pkl"
-    if best.is_file() and stats.is_file():
-        shutil.copyfile(best, out / "model.zip")
-        shutil.copyfile(stats, out / VECNORMALIZE_FILE)
+    best, stats = out / "best" / "best_model.zip", out / "best" / VECNORMALIZE_FILE
+    if best.is_file() and stats.is_file() and (out / "evaluations.npz").is_file():
+        _copy_atomic(stats, out / VECNORMALIZE_FILE)
+        _copy_atomic(best, out / "model.zip")
         data = np.load(out / "evaluations.npz")
         means = data["results"].mean(axis=1)
         k = int(np.argmax(means))
@@ -177,21 +371,6 @@ def release(out: Path) -> dict[str, Any]:
             "released_timesteps": int(data["timesteps"][k]),
             "released_validation_return": round(float(means[k]), 2),
         }
-    shutil.copyfile(out / "final_model.zip", out / "model.zip")
-    shutil.copyfile(out / "final_vecnormalize.pkl", out / VECNORMALIZE_FILE)
+    _copy_atomic(out / "final_vecnormalize.npz", out / VECNORMALIZE_FILE)
+    _copy_atomic(out / "final_model.zip", out / "model.zip")
     return {"released": "final"}
-
-
-def vecnormalize_for(checkpoint: Path) -> Path:
-    """The VecNormalize file saved with ``checkpoint`` (CheckpointCallback's or ours)."""
-    name = checkpoint.stem
-    if name.endswith("_steps") and "_" in name:
-        prefix = name.rpartition("_")[0]
-        prefix, _, steps = prefix.rpartition("_")
-        candidate = checkpoint.with_name(f"{prefix}_vecnormalize_{steps}_steps.pkl")
-        if candidate.is_file():
-            return candidate
-    candidate = checkpoint.with_name("vecnormalize.pkl")
-    if candidate.is_file():
-        return candidate
-    raise ValueError(f"no VecNormalize statistics found next to {checkpoint}")

@@ -1,39 +1,44 @@
-"""Train a residual agent on ``TwoLinkWallResidual-v0`` (stable-baselines3), CleanRL-style.
+"""Train a residual agent on ``TwoLinkWallResidual-v0`` (stable-baselines3).
 
-    python -m train.rl.train_residual --algo ppo --timesteps 1200000 --out runs/ppo_s0  # ≈ 4 min
-    python -m train.rl.train_residual --algo ppo --timesteps 1500000 --out runs/ppo_s0 \
+    forcetrack train --algo ppo --timesteps 1200000 --out runs/ppo_s0  # about 4 min
+    forcetrack train --algo ppo --timesteps 1500000 --out runs/ppo_s0
         --resume runs/ppo_s0/checkpoints/ppo_1200000_steps.zip
 
-The training loop and its command. The pieces, one module each: the options
-(``train.rl.config``: a dataclass per algorithm, started from rl-baselines3-zoo's
-continuous-control settings), the environments (``train.rl.venvs``), the model
-(``train.rl.model``: the actor's mean layer zero-initialized, so training starts exactly at
-a = 0), the callbacks (``train.rl.callbacks``), the run folder (``train.rl.run_folder``) and the
-learning curve (``train.rl.training_curve``); the gain box's stability check is
-``train.rl.gain_box``.
-``--out`` receives:
+The training loop and its command. The pieces, one module each: the RL methods
+(policies.residual.algorithms: one table, a hyperparameter dataclass per method, started from
+rl-baselines3-zoo's continuous-control settings), the options (train.rl.config), the
+environments (train.rl.venvs), the model (train.rl.model: the actor's mean layer
+zero-initialized, so training starts exactly at a = 0), the callbacks (train.rl.callbacks), the
+run folder (train.rl.run_folder) and the learning curve (train.rl.training_curve); the gain
+box's stability check is train.rl.gain_box.
+--out receives:
 
-- ``model.zip`` and ``vecnormalize.pkl`` (the observation statistics, needed to run the agent):
-  the EvalCallback's best model on the validation set (``train.splits.VALIDATION``), with the
-  statistics of that moment; ``final_model.zip``/``final_vecnormalize.pkl`` are the last ones;
-- ``residual_config.json`` (agent period, scope, gain bounds, observation layout, algorithm) read
-  by ``policies.residual.agent.ResidualANNPFTICPolicy``;
-- ``command.txt`` (the exact command, the git commit and versions), ``config.json``;
-- ``evaluations.npz`` (EvalCallback on the validation set), ``training_curve.png``,
-  ``monitor/part<k>/`` (episode returns, one part per run), ``checkpoints/``,
-  ``best/best_model.zip`` and ``tb/`` (TensorBoard, with ``--tensorboard``).
+- model.zip and vecnormalize.npz (the observation statistics, needed to run the agent):
+  the EvalCallback's best model on the validation set (train.splits.VALIDATION), with the
+  statistics of that moment; final_model.zip/final_vecnormalize.npz are the last ones;
+- residual_config.json (agent period, scope, gain bounds, observation layout, algorithm) read
+  by policies.residual.agent.ResidualANNPFTICPolicy;
+- command.txt (the exact command, the git commit and versions), config.json;
+- evaluations.npz (EvalCallback on the validation set), training_curve.png,
+  monitor/part<k>/ (episode returns, one part per run), checkpoints/ (written atomically),
+  best/best_model.zip and tb/ (TensorBoard, with --tensorboard).
 
-The training episodes are draws of ``train.splits.TRAINING`` (``--distribution broad``, the
-default) or of the first agent's distribution (``suite``). Seeds: the training envs use
-``TRAIN_SEED_BASE + 100·seed + i``; the validation set runs as one native vector env, re-seeded
-``VALIDATION_SEED_BASE + k`` before every evaluation. Nothing here looks at the test set.
+The training episodes are draws of train.splits.TRAINING (--distribution broad, the default) or
+of the first agent's distribution (suite). Seeds: the training envs use
+TRAIN_SEED_BASE + 100*seed + i; the validation set runs as one native vector env, re-seeded
+VALIDATION_SEED_BASE + k before every evaluation. Nothing here looks at the test set.
 
-A folder that holds another run is refused unless ``--overwrite`` (or ``--resume``); options are
-validated before any file is written; Ctrl-C saves a checkpoint and says how to resume.
+A folder that holds another run is refused unless --overwrite (which first removes that run's
+files) or --resume (the same run: its options must be the saved ones, --timesteps and how it
+runs aside); options, hyperparameter ranges and the replay buffer's memory are checked before
+any file is written; Ctrl-C or SIGTERM saves a checkpoint and says how to resume.
 
-Throughput (``bench/bench_residual.py``): PPO on the native vector env (64 sub-envs, one numba
-call per agent step) runs at ≈ 5,000–7,000 agent steps/s end to end on 2 cores, against ≈ 1,000
-with 2 Python envs in a ``DummyVecEnv`` (``--vec-env dummy``).
+Trust: no file of a run folder is unpickled (policies.residual.saved), but a model folder
+decides what the arm does: treat one from elsewhere as you would its author's code.
+
+Throughput (bench/bench_residual.py): PPO on the native vector env (64 sub-envs, one numba call
+per agent step) runs at about 5,000-7,000 agent steps/s end to end on 2 cores, against about
+1,000 with 2 Python envs in a DummyVecEnv (--vec-env dummy).
 """
 
 from __future__ import annotations
@@ -49,15 +54,18 @@ from pathlib import Path
 from typing import Any
 
 from policies.residual.agent import CONFIG_FILE
+from policies.residual.algorithms import algorithm
 from train.dataclass_cli import add_dataclass_arguments, from_namespace
-from train.jobs import write_atomic
+from train.jobs import HelpFormatter, interruptible, lock_out_dir, write_atomic
 from train.rl.config import RunConfig, algo_config, parse_overrides
 from train.rl.model import build_model, load_for_resume
 from train.rl.run_folder import (
     check_output,
+    clear_run,
     provenance,
     release,
     save_interrupted,
+    save_model,
     schedule_record,
 )
 from train.rl.training_curve import plot_training_curve
@@ -90,9 +98,12 @@ def _make_callbacks(
     run: RunConfig, n_envs: int, venv: Any, eval_env: Any, start_steps: int = 0
 ) -> list:
     """Validation (with the best model's VecNormalize), checkpoints, failure rates."""
-    from stable_baselines3.common.callbacks import CheckpointCallback
-
-    from train.rl.callbacks import FailureRateLogger, SaveVecNormalizeOnBest, ValidationEvalCallback
+    from train.rl.callbacks import (
+        AtomicCheckpointCallback,
+        FailureRateLogger,
+        SaveBestWithStatistics,
+        ValidationEvalCallback,
+    )
 
     out = Path(run.out)
     per_env = max(1, run.eval_freq // n_envs)  # callbacks count calls = steps per env
@@ -102,20 +113,16 @@ def _make_callbacks(
             seed=VALIDATION_SEED_BASE,
             resume_from=out / "evaluations.npz" if run.resume else None,
             start_steps=start_steps,
-            callback_on_new_best=SaveVecNormalizeOnBest(venv, out / "best" / "vecnormalize.pkl"),
+            callback_on_new_best=SaveBestWithStatistics(venv, out / "best" / "best_model.zip"),
             n_eval_episodes=len(VALIDATION),
             eval_freq=per_env,
             log_path=str(out),
-            best_model_save_path=str(out / "best"),
+            best_model_save_path=None,  # saved with its statistics by the callback above
             deterministic=True,
             verbose=1,
         ),
-        CheckpointCallback(
-            max(1, run.checkpoint_freq // n_envs),
-            str(out / "checkpoints"),
-            name_prefix=f"{run.algo}",
-            save_vecnormalize=True,
-            save_replay_buffer=run.algo == "sac",
+        AtomicCheckpointCallback(
+            max(1, run.checkpoint_freq // n_envs), out / "checkpoints", prefix=run.algo
         ),
         FailureRateLogger(),
     ]
@@ -130,7 +137,16 @@ def train(run: RunConfig, command: str) -> dict[str, Any]:
     out = Path(run.out)
     schedule = schedule_record(run)
     checkpoint = check_output(run, schedule)  # everything is validated before a file is touched
-    out.mkdir(parents=True, exist_ok=True)
+    lock_out_dir(out)  # one job on a folder at a time
+    if checkpoint is None:
+        removed = clear_run(out)  # --overwrite: the folder holds this run's files only
+        if removed:
+            print(f"--overwrite: removed the previous run's {', '.join(removed)} from {out}")
+    rollout = algorithm(run.algo).rollout_steps(hp)
+    if run.timesteps % rollout:
+        total = -(-run.timesteps // rollout) * rollout
+        print(f"note: SB3 trains whole rollouts of {rollout} agent steps: {total} steps for "
+              f"--timesteps {run.timesteps}")  # fmt: skip
     torch.set_num_threads(run.torch_threads)
     set_random_seed(run.seed)
     # A resumed run appends its command: the artefacts came from both.
@@ -139,7 +155,7 @@ def train(run: RunConfig, command: str) -> dict[str, Any]:
     )
     venv, eval_env = make_envs(run, hp.n_envs, hp.norm_reward, hp.gamma)
     if checkpoint is not None:
-        model, venv = load_for_resume(run, checkpoint, venv)
+        model, venv = load_for_resume(run, hp, checkpoint, venv)
         remaining = run.timesteps - model.num_timesteps
         print(f"resuming from {checkpoint} at {model.num_timesteps} steps; {remaining} to go")
     else:
@@ -164,13 +180,12 @@ def train(run: RunConfig, command: str) -> dict[str, Any]:
             tb_log_name=run.algo,
         )
     except KeyboardInterrupt:
-        saved = save_interrupted(model, venv, out)
+        saved = save_interrupted(model, venv, out, run.algo)
         print(f"\ninterrupted at {model.num_timesteps} steps; saved {saved} and its "
-              f"VecNormalize next to it: continue with --resume {saved}", flush=True)  # fmt: skip
+              f"statistics next to it: continue with --resume {saved}", flush=True)  # fmt: skip
         raise
     elapsed = time.perf_counter() - start
-    model.save(str(out / "final_model.zip"))
-    venv.save(str(out / "final_vecnormalize.pkl"))
+    save_model(model, venv, out / "final_model.zip")
     summary = {
         "timesteps": int(model.num_timesteps),
         "wall_time_s": round(elapsed, 1),
@@ -198,23 +213,27 @@ def run_from_args(
         from train.rl.gain_box import check_gains
 
         return 0 if check_gains(args.seed) else 1
+    if command is None:
+        command = shlex.join([Path(sys.argv[0]).name, *sys.argv[1:]])
     try:
         run = run_config(args)
         check_output(run, schedule_record(run))
-    except ValueError as error:
+        with interruptible():
+            train(run, command)
+    except (ValueError, OSError) as error:
         print(f"{prog}: error: {error}", file=sys.stderr)
         return 2
-    if command is None:
-        command = shlex.join([Path(sys.argv[0]).name, *sys.argv[1:]])
-    train(run, command)
+    except KeyboardInterrupt:  # the checkpoint and how to resume were printed
+        print(f"{prog}: interrupted", file=sys.stderr)
+        return 130
     return 0
 
 
 def build_parser(prog: str = "python -m train.rl.train_residual") -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog=prog,
-        description=__doc__.split("\n")[0],
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        description=__doc__,
+        formatter_class=HelpFormatter,
     )
     return add_arguments(parser)
 

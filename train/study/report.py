@@ -41,8 +41,9 @@ from train.splits import HEADLINE_GROUPS, TEST_GROUPS, TEST_SET, group_of
 CLASSICAL = (
     "annpftic", "aftic", "annpftic-ee", "annpftic-retuned", "annpftic-robust", "annpftic-tuned",
 )  # fmt: skip
+# A release is these files of one seed's run, all of them required (a release never mixes runs).
 RELEASE_FILES = (
-    "model.zip", "vecnormalize.pkl", "residual_config.json", "train_summary.json",
+    "model.zip", "vecnormalize.npz", "residual_config.json", "train_summary.json",
     "training_curve.png", "evaluations.npz", "config.json", "command.txt", "validation.json",
 )  # fmt: skip
 BOOTSTRAP_RESAMPLES = 10_000
@@ -69,13 +70,24 @@ def choose_release(folders: dict[int, Path]) -> int:
     return min(folders, key=key)
 
 
+# What the study report writes (a folder written before the outputs list: these were its files).
+OUTPUTS = ("test_runs.json", "summary.json", "summary.md", "learning_curves_*.png")
+
+
+def check_release(folder: Path) -> None:
+    """A seed's run folder holds every file of a release (``ValueError`` naming the missing)."""
+    missing = [name for name in RELEASE_FILES if not (folder / name).is_file()]
+    if missing:
+        raise ValueError(f"--release: {folder} lacks {missing}; a release needs all its files")
+
+
 def release(folder: Path, target: Path) -> None:
-    target.mkdir(parents=True, exist_ok=True)
-    for name in RELEASE_FILES:
-        if (folder / name).is_file():
-            tmp = target / f".{name}.tmp"
-            shutil.copyfile(folder / name, tmp)
-            tmp.replace(target / name)
+    """Replace the release in ``target`` by ``folder``'s files, all together (``staged_output``):
+    the target then holds this run's release only, never a file of an earlier one."""
+    check_release(folder)
+    with staged_output(target, "release", RELEASE_FILES) as stage:
+        for name in RELEASE_FILES:
+            shutil.copyfile(folder / name, stage / name)
 
 
 def bootstrap_interval(values: Sequence[float], seed: int = 0) -> tuple[float, float]:
@@ -234,6 +246,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError as error:
         parser.error(str(error))
     released = {name: choose_release(group) for name, group in folders.items()}
+    if release_to is not None:  # before the (long) evaluation
+        try:
+            check_release(folders[release_to[0]][released[release_to[0]]])
+        except ValueError as error:
+            parser.error(str(error))
     agents = {name: {seed: str(f / "model.zip") for seed, f in group.items()}
               for name, group in folders.items()}  # fmt: skip
     classical = evaluate(list(CLASSICAL), TEST_SET, seeds=args.episodes, backend="vector")
@@ -242,7 +259,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     runs = classical + learned
     summary = summarize_study(runs, agents)
     payload = {**summary, "released_seed": released}
-    with staged_output(out) as stage:  # all files replaced together, or none
+    with staged_output(out, "study", OUTPUTS) as stage:  # all files replaced together, or none
         (stage / "test_runs.json").write_text(json.dumps(runs, indent=1, allow_nan=True) + "\n")
         (stage / "summary.json").write_text(json.dumps(payload, indent=1, allow_nan=True) + "\n")
         (stage / "summary.md").write_text(summary_markdown(summary, released))

@@ -12,8 +12,14 @@ storage path reachable). Trials write into ``--storage``/``--name`` (default ``r
 
 **Resumable**: running the same command again after an interruption restores the experiment
 (``Tuner.restore``): finished trials are kept, unfinished ones continue — a seed's PPO run
-resumes from its last checkpoint (``train.rl.train_residual``'s ``--resume``), so at most
-``checkpoint_freq`` steps are redone.
+resumes from its last checkpoint that loads (``train.rl.train_residual``'s ``--resume``), so at
+most ``checkpoint_freq`` steps are redone. A restore with other options than the stored ones
+(``<storage>/<name>/forcetrack_sweep.json``) is refused, naming the option: use another
+``--name``.
+
+**All or nothing**: every option is checked before Ray starts; a sweep with a failed, missing or
+interrupted trial exits non-zero and leaves ``--out`` as it was; a results file is never
+replaced by one with fewer results.
 
 **Results**: ``seeds`` gathers every seed's ``train_summary.json``, validation score and curve
 into ``--out`` (default ``runs/residual_study``; ``results/residual_study`` is written only when
@@ -62,7 +68,9 @@ def seed_trial(config: dict[str, Any]) -> None:
     )
     summary = train(run, f"forcetrack sweep seeds (seed {run.seed})")
     score = validation_score(out / "model.zip")
-    (out / "validation.json").write_text(json.dumps(score, indent=1))
+    from train.jobs import write_atomic
+
+    write_atomic(out / "validation.json", json.dumps(score, indent=1))
     tune.report({**summary, **{f"validation_{k}": v for k, v in score.items()}})
 
 
@@ -94,25 +102,68 @@ def validation_score(model: Path) -> dict[str, Any]:
 
 
 def _latest_checkpoint(out: Path) -> Path | None:
-    from train.rl.run_folder import checkpoint_steps
+    """The newest checkpoint that loads; a damaged newer one (a kill mid-save) is reported and
+    skipped, never blocking the seed."""
+    from train.rl.run_folder import latest_checkpoint
 
-    found = [
-        (steps, path)
-        for path in (out / "checkpoints").glob("*_steps.zip")
-        if (steps := checkpoint_steps(path)) is not None
-    ]
-    return max(found)[1] if found else None
+    path, skipped = latest_checkpoint(out)
+    for problem in skipped:
+        print(f"skipping a checkpoint that does not load: {problem}", flush=True)
+    return path
 
 
 # ------------------------------------------------------------------------------- the sweeps
-def _tuner(trainable: Any, path: Path, make: Any) -> Any:
-    """Restore the experiment at ``path`` if there is one, else build it with ``make()``."""
+OPTIONS_FILE = "forcetrack_sweep.json"
+
+
+def _tuner(trainable: Any, path: Path, make: Any, options: dict[str, Any]) -> Any:
+    """Restore the experiment at ``path`` if there is one (its stored ``options`` must be
+    these), else build it with ``make()`` and store the options."""
     from ray import tune
 
+    from train.jobs import write_atomic
+
+    stored_file = path / OPTIONS_FILE
     if tune.Tuner.can_restore(str(path)):
+        stored = json.loads(stored_file.read_text()) if stored_file.is_file() else None
+        if stored is None:
+            raise ValueError(
+                f"--name: {path} holds an experiment without its options ({OPTIONS_FILE}); "
+                "choose another --name"
+            )
+        for key in sorted(set(stored) | set(options)):
+            if stored.get(key) != options.get(key):
+                raise ValueError(
+                    f"--{key.replace('_', '-')}: the experiment in {path} was run with "
+                    f"{stored.get(key)!r}, this command gives {options.get(key)!r}; rerun it "
+                    "with the same options to resume, or choose another --name"
+                )
         print(f"resuming the experiment in {path}")
         return tune.Tuner.restore(str(path), trainable=trainable, resume_errored=True)
+    path.mkdir(parents=True, exist_ok=True)
+    write_atomic(stored_file, json.dumps(options, indent=1) + "\n")
     return make()
+
+
+def _options(args: argparse.Namespace, keys: Sequence[str]) -> dict[str, Any]:
+    """The options that define an experiment, as JSON values."""
+    return json.loads(json.dumps({key: getattr(args, key) for key in keys}, default=str))
+
+
+def _check_complete(results: Any, expected: int, what: str) -> None:
+    """Every trial finished and reported: else ``SweepIncompleteError`` naming the failures."""
+    errors = [r for r in results if r.error is not None]
+    done = [r for r in results if r.error is None and r.metrics]
+    if errors or len(done) < expected:
+        lines = [f"{len(done)} of {expected} {what} finished"]
+        for r in errors[:5]:
+            message = str(r.error).strip().splitlines()
+            lines.append(f"trial {r.config.get('seed', '')}: {message[-1] if message else r.error}")
+        raise SweepIncompleteError("; ".join(lines) + "; --out is unchanged (rerun to resume)")
+
+
+class SweepIncompleteError(RuntimeError):
+    """A sweep that did not finish every trial: nothing is gathered."""
 
 
 def sweep_seeds(args: argparse.Namespace) -> dict[str, Any]:
@@ -138,36 +189,53 @@ def sweep_seeds(args: argparse.Namespace) -> dict[str, Any]:
             run_config=tune.RunConfig(name=args.name, storage_path=str(storage), verbose=1),
         )
 
-    results = _tuner(trainable, storage / args.name, make).fit()
+    options = _options(args, ("seeds", "timesteps", "eval_freq", "checkpoint_freq", "hp", "base",
+                              "distribution"))  # fmt: skip
+    results = _tuner(trainable, storage / args.name, make, options).fit()
+    _check_complete(results, len(args.seeds), "seeds")
     rows = [
         r.metrics for r in results if r.metrics and "validation_mean_rms_force_error_N" in r.metrics
     ]
     return gather_seeds(runs_root, Path(args.out), sorted(args.seeds), len(rows))
 
 
-def gather_seeds(runs_root: Path, out: Path, seeds: Sequence[int], finished: int) -> dict[str, Any]:
-    """Per-seed summaries, validation scores and curves into ``out`` (small files only)."""
-    out.mkdir(parents=True, exist_ok=True)
-    per_seed = {}
-    for seed in seeds:
-        folder = runs_root / f"seed_{seed}"
-        if not (folder / "validation.json").is_file():
-            continue
-        record = {
-            "train_summary": json.loads((folder / "train_summary.json").read_text()),
-            "validation": json.loads((folder / "validation.json").read_text()),
-        }
-        per_seed[str(seed)] = record
-        target = out / f"seed_{seed}"
-        target.mkdir(exist_ok=True)
-        for name in ("evaluations.npz", "training_curve.png", "train_summary.json",
-                     "validation.json", "config.json", "residual_config.json"):  # fmt: skip
-            if (folder / name).is_file():
-                shutil.copyfile(folder / name, target / name)
-    payload = {"runs_root": str(runs_root), "finished": finished, "seeds": per_seed}
-    from train.jobs import write_atomic
+GATHERED = ("evaluations.npz", "training_curve.png", "train_summary.json", "validation.json",
+            "config.json", "residual_config.json")  # fmt: skip
 
-    write_atomic(out / "seeds.json", json.dumps(payload, indent=1) + "\n")
+
+def gather_seeds(runs_root: Path, out: Path, seeds: Sequence[int], finished: int) -> dict[str, Any]:
+    """Per-seed summaries, validation scores and curves into ``out`` (small files only), all
+    together (``train.jobs.staged_output``); refused if a seed is unfinished or if ``out``'s
+    ``seeds.json`` held a seed this one lacks."""
+    from train.jobs import staged_output
+
+    missing = [s for s in seeds if not (runs_root / f"seed_{s}" / "validation.json").is_file()]
+    if missing:
+        raise SweepIncompleteError(f"seeds {missing} have no validation.json; --out is unchanged")
+    previous = out / "seeds.json"
+    if previous.is_file():
+        held = set(json.loads(previous.read_text()).get("seeds", {}))
+        lost = sorted(held - {str(s) for s in seeds})
+        if lost:
+            raise ValueError(
+                f"--out: {previous} holds seeds {lost} this sweep does not have; gather into "
+                "another --out (a results file is never replaced by fewer results)"
+            )
+    per_seed = {}
+    with staged_output(out, "sweep seeds", ("seeds.json", "seed_*/*")) as stage:
+        for seed in seeds:
+            folder = runs_root / f"seed_{seed}"
+            per_seed[str(seed)] = {
+                "train_summary": json.loads((folder / "train_summary.json").read_text()),
+                "validation": json.loads((folder / "validation.json").read_text()),
+            }
+            target = stage / f"seed_{seed}"
+            target.mkdir()
+            for name in GATHERED:
+                if (folder / name).is_file():
+                    shutil.copyfile(folder / name, target / name)
+        payload = {"runs_root": str(runs_root), "finished": finished, "seeds": per_seed}
+        (stage / "seeds.json").write_text(json.dumps(payload, indent=1) + "\n")
     print(f"gathered {len(per_seed)} seeds into {out}")
     return payload
 
@@ -201,7 +269,9 @@ def sweep_baseline(args: argparse.Namespace) -> dict[str, Any]:
             run_config=tune.RunConfig(name=args.name, storage_path=str(storage), verbose=1),
         )
 
-    results = _tuner(trainable, storage / args.name, make).fit()
+    options = _options(args, ("trials", "seed"))
+    results = _tuner(trainable, storage / args.name, make, options).fit()
+    _check_complete(results, args.trials, "trials")
     best = results.get_best_result(metric="cost", mode="min")
     history = tuple(float(r.metrics["cost"]) for r in results if r.metrics and "cost" in r.metrics)
     wall = sum(float(r.metrics.get("time_total_s", 0.0)) for r in results if r.metrics)
@@ -227,12 +297,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument("--num-cpus", type=int, default=None,
                         help="CPUs of the local Ray (default: all cores)")  # fmt: skip
     parser.add_argument("--storage", default="runs/ray", help="Ray Tune storage path")
-    parser.add_argument("--name", default=None, help="experiment name (default: study/baseline)")
-    parser.add_argument("--out", default=None, help="where to gather the results")
-    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
-    parser.add_argument("--timesteps", type=int, default=1_200_000, help="per seed")
-    parser.add_argument("--eval-freq", type=int, default=50_000)
-    parser.add_argument("--checkpoint-freq", type=int, default=100_000)
+    parser.add_argument("--name", default=None,
+                        help="experiment name (default: study, or baseline)")  # fmt: skip
+    parser.add_argument("--out", default=None,
+                        help="where to gather the results (default: runs/residual_study for "
+                        "seeds, runs/annpftic_tuned.json for baseline)")  # fmt: skip
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4],
+                        help="seeds: one training run per seed (distinct, >= 0)")  # fmt: skip
+    parser.add_argument(
+        "--timesteps", type=int, default=1_200_000, help="seeds: agent steps per seed"
+    )
+    parser.add_argument("--eval-freq", type=int, default=50_000,
+                        help="seeds: agent steps between validation evaluations")  # fmt: skip
+    parser.add_argument("--checkpoint-freq", type=int, default=100_000,
+                        help="seeds: agent steps between checkpoints")  # fmt: skip
     parser.add_argument("--hp", type=_hp, action="append", default=[], metavar="KEY=VALUE",
                         help="a PPO hyperparameter override for every seed")  # fmt: skip
     parser.add_argument("--base", choices=("tuned", "plain"), default="tuned",
@@ -244,33 +322,69 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     return parser
 
 
+def check_options(args: argparse.Namespace) -> None:
+    """Every option, checked before Ray starts (``ValueError`` naming it)."""
+    from train.jobs import check_out_dir, check_out_file, check_writable
+
+    for name in ("timesteps", "eval_freq", "checkpoint_freq", "trials", "num_cpus"):
+        value = getattr(args, name)
+        if value is not None and value < 1:
+            raise ValueError(f"--{name.replace('_', '-')} must be a positive integer, got {value}")
+    if args.what == "seeds":
+        bad = [s for s in args.seeds if s < 0]
+        if bad:
+            raise ValueError(f"--seeds must be non-negative, got {bad}")
+        twice = sorted({s for s in args.seeds if args.seeds.count(s) > 1})
+        if twice:
+            raise ValueError(f"--seeds: {twice} given more than once")
+        _check_run_options(args)
+    check_writable(Path(args.storage), option="--storage")
+    if args.what == "seeds":
+        check_out_dir(Path(args.out))
+    else:
+        check_out_file(Path(args.out))
+
+
+def _check_run_options(args: argparse.Namespace) -> None:
+    """The options every seed's ``RunConfig`` will get: hyperparameters, frequencies, memory."""
+    from train.rl.config import EnvConfig, RunConfig
+    from train.rl.run_folder import check_output, schedule_record
+
+    run = RunConfig(
+        timesteps=args.timesteps, eval_freq=args.eval_freq, checkpoint_freq=args.checkpoint_freq,
+        out=str(Path(args.storage) / "unused-by-the-check"), hyperparameters=dict(args.hp),
+        env=EnvConfig(base=args.base, distribution=args.distribution),
+    )  # fmt: skip
+    check_output(run, schedule_record(run))
+
+
 def run(args: argparse.Namespace) -> int:
     import ray
 
-    if args.timesteps < 1 or args.trials < 1 or (args.num_cpus is not None and args.num_cpus < 1):
-        print("forcetrack sweep: error: --timesteps, --trials and --num-cpus must be positive",
-              file=sys.stderr)  # fmt: skip
-        return 2
     args.name = args.name or ("study" if args.what == "seeds" else "baseline")
     args.out = args.out or (
         "runs/residual_study" if args.what == "seeds" else "runs/annpftic_tuned.json"
     )
+    check_options(args)
     init_ray(args.address, args.num_cpus)
     try:
         (sweep_seeds if args.what == "seeds" else sweep_baseline)(args)
+    except SweepIncompleteError as problem:
+        print(f"forcetrack sweep: error: {problem}", file=sys.stderr)
+        return 1
     finally:
         ray.shutdown()
     return 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    from train.jobs import HelpFormatter
+    from train.jobs import HelpFormatter, run_cli
 
     parser = argparse.ArgumentParser(
         prog="python -m train.study.sweep", description=__doc__, formatter_class=HelpFormatter
     )
     add_arguments(parser)
-    return run(parser.parse_args(argv))
+    return run_cli(parser, argv, run)
 
 
 if __name__ == "__main__":

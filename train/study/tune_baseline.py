@@ -49,7 +49,7 @@ EPISODES_PER_TRIAL = 48
 TRIALS = 96
 FAILURE_COST = 10.0  # N: a failed episode costs more than any RMS error of a held contact
 # In the repository, wherever the job runs (Ray trials run in their own folders).
-TUNED_GAINS_FILE = Path(__file__).resolve().parents[1] / "results" / "annpftic_tuned.json"
+TUNED_GAINS_FILE = Path(__file__).resolve().parents[2] / "results" / "annpftic_tuned.json"
 _BASE = PIDImpedanceGains()
 
 
