@@ -10,7 +10,6 @@ import json
 import os
 import pickle
 import shutil
-import signal
 import subprocess
 import sys
 import zipfile
@@ -58,7 +57,16 @@ def test_a1_overwrite_leaves_only_the_new_runs_files(run0, tmp_path):
 
     run1 = _copy(run0, tmp_path / "r1")
     (run1 / "checkpoints" / "ppo_99999_steps.zip").write_bytes(b"an old run's checkpoint")
-    argv = ["--out", str(run1), "--overwrite", "--timesteps", "128", *TINY, "--hp", "net_arch=(16,)"]
+    argv = [
+        "--out",
+        str(run1),
+        "--overwrite",
+        "--timesteps",
+        "128",
+        *TINY,
+        "--hp",
+        "net_arch=(16,)",
+    ]
     assert _train(argv) == 0
     assert not (run1 / "checkpoints" / "ppo_99999_steps.zip").exists()
     steps = {p.name for p in (run1 / "checkpoints").iterdir()}
@@ -118,11 +126,16 @@ def test_a2_results_are_never_replaced_by_fewer(tmp_path):
         (["seeds", "--seeds", "2", "2"], r"--seeds: \[2\] given more than once"),
         (["seeds", "--hp", "gae_lambda=5"], r"gae_lambda must be in \[0, 1\]"),
         (["baseline", "--out", "."], "is a folder, not a file"),
-        (["seeds", "--storage", "/proc/forbidden"], "--storage"),
+        (["seeds", "--storage", "FILE"], "--storage: .* is not a folder"),
     ],
 )
-def test_a3_sweep_options_are_checked_before_ray_starts(options, message, monkeypatch, capsys):
+def test_a3_sweep_options_are_checked_before_ray_starts(
+    options, message, monkeypatch, capsys, tmp_path
+):
     from train.study import sweep
+
+    (tmp_path / "file").write_text("")
+    options = [str(tmp_path / "file") if o == "FILE" else o for o in options]
 
     def no_ray(*args, **kwargs):
         raise AssertionError("Ray started before the options were checked")
@@ -132,8 +145,8 @@ def test_a3_sweep_options_are_checked_before_ray_starts(options, message, monkey
         sweep.main(options)
     assert exit_info.value.code == 2
     err = capsys.readouterr().err
-    assert len(err.strip().splitlines()) <= 2 and "Traceback" not in err  # usage + error
-    assert __import__("re").search(message, err), err
+    assert "Traceback" not in err and "error: " in err.strip().splitlines()[-1]  # usage, error
+    assert __import__("re").search(message, err.strip().splitlines()[-1]), err
 
 
 def test_a3_a_failed_or_missing_trial_gathers_nothing():
@@ -142,7 +155,9 @@ def test_a3_a_failed_or_missing_trial_gathers_nothing():
     from train.study.sweep import SweepIncompleteError, _check_complete
 
     ok = SimpleNamespace(error=None, metrics={"x": 1}, config={"seed": 0})
-    failed = SimpleNamespace(error=RuntimeError("boom\nValueError: bad"), metrics={}, config={"seed": 1})
+    failed = SimpleNamespace(
+        error=RuntimeError("boom\nValueError: bad"), metrics={}, config={"seed": 1}
+    )
     with pytest.raises(SweepIncompleteError, match="1 of 2 seeds finished; trial 1: ValueError"):
         _check_complete([ok, failed], 2, "seeds")
     with pytest.raises(SweepIncompleteError, match="1 of 40 trials"):
@@ -355,7 +370,7 @@ class _Evil:
         self.marker = marker
 
     def __reduce__(self):
-        return (os.system, (f"{sys.executable} -c \"{MARKER_CODE.format(path=str(self.marker))}\"",))
+        return (os.system, (f'{sys.executable} -c "{MARKER_CODE.format(path=str(self.marker))}"',))
 
 
 def _evil_model(source: Path, target: Path, marker: Path, key: str) -> None:
@@ -378,10 +393,11 @@ def test_b_a_pickle_in_model_zip_runs_nothing(run0, tmp_path, key):
     _evil_model(run0 / "model.zip", run / "model.zip", marker, key)
     try:
         ResidualANNPFTICPolicy(run / "model.zip")
-    except ValueError as error:  # an unknown pickled entry is refused, by name
-        assert key == "evil" and "pickled entries ['evil']" in str(error)
+    except ValueError as error:  # refused: an unknown pickled entry, or a space that is no Box
+        assert key in ("evil", "observation_space"), error
+        assert key != "evil" or "pickled entries ['evil']" in str(error)
     else:
-        assert key != "evil"
+        assert key in ("lr_schedule", "clip_range")  # replaced, never unpickled
     assert not marker.exists()
     # The check is not vacuous: SB3's own load runs the payload.
     if key == "lr_schedule":
@@ -399,7 +415,7 @@ def test_b_a_pickle_as_statistics_runs_nothing(run0, tmp_path, capsys):
     evil[0] = _Evil(marker)
     with open(run / "vecnormalize.npz", "wb") as handle:
         np.savez(handle, obs_mean=evil)
-    with pytest.raises(ValueError, match="vecnormalize.npz"):
+    with pytest.raises(ValueError, match=r"vecnormalize\.npz"):
         ResidualANNPFTICPolicy(run / "model.zip")
     # A pickled VecNormalize, as older runs wrote: refused, not loaded.
     (run / "vecnormalize.pkl").write_bytes(pickle.dumps(_Evil(marker)))
@@ -409,7 +425,9 @@ def test_b_a_pickle_as_statistics_runs_nothing(run0, tmp_path, capsys):
     stats = run / "checkpoints" / "ppo_vecnormalize_128_steps.npz"
     shutil.copyfile(run / "vecnormalize.npz", stats)
     checkpoint = run / "checkpoints" / "ppo_128_steps.zip"
-    assert _train(["--out", str(run), "--resume", str(checkpoint), "--timesteps", "384", *TINY]) == 2
+    assert (
+        _train(["--out", str(run), "--resume", str(checkpoint), "--timesteps", "384", *TINY]) == 2
+    )
     assert not marker.exists()
 
 
@@ -438,12 +456,15 @@ def test_b_the_released_agent_acts_as_before_the_conversion():
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
-        (["--hp", "ent_coef=auto"], "ent_coef must be in [0, inf)"),
+        (["--hp", "ent_coef=auto"], "ent_coef must be a finite number, got 'auto'"),
         (["--hp", "gamma=1.5"], "gamma must be in (0, 1]"),
         (["--hp", "gae_lambda=5"], "gae_lambda must be in [0, 1]"),
         (["--hp", "max_grad_norm=0"], "max_grad_norm must be in (0, inf)"),
         (["--hp", "n_envs=1", "--hp", "n_steps=1", "--hp", "batch_size=1"], "batch_size must be"),
-        (["--hp", "n_envs=1", "--hp", "n_steps=1", "--hp", "batch_size=2"], "larger than one rollout"),
+        (
+            ["--hp", "n_envs=1", "--hp", "n_steps=1", "--hp", "batch_size=2"],
+            "larger than one rollout",
+        ),
         (["--timesteps", "100"], "less than one ppo rollout"),
         (["--algo", "sac", "--hp", "buffer_size=100000000000"], "GiB for the replay buffer"),
     ],

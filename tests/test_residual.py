@@ -312,7 +312,7 @@ def test_smoke_training_saves_loads_and_predicts(tmp_path, algo):
         "--checkpoint-freq", "128", *vec_env, *hp,
     ]  # fmt: skip
     assert train_residual.main(["--timesteps", "128", *common]) == 0
-    files = ("model.zip", "vecnormalize.pkl", "residual_config.json", "command.txt")
+    files = ("model.zip", "vecnormalize.npz", "residual_config.json", "command.txt")
     assert all((out / name).is_file() for name in (*files, "training_curve.png"))
     assert "--timesteps 128" in (out / "command.txt").read_text()
     assert "# torch cpu capability " in (out / "command.txt").read_text()
@@ -357,11 +357,11 @@ def test_smoke_training_saves_loads_and_predicts(tmp_path, algo):
 def test_the_initial_actor_is_exactly_annpftic():
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from train.rl.config import ALGOS, RunConfig, algo_config
+    from train.rl.config import ALGORITHMS, RunConfig, algo_config
     from train.rl.model import build_model
 
     run = RunConfig()
-    for algo in ALGOS:
+    for algo in ALGORITHMS:
         run.algo = algo
         hp = algo_config(algo, {"buffer_size": 100} if algo == "sac" else {})
         venv = DummyVecEnv([lambda: gym.make(ENV_ID)])
@@ -376,7 +376,7 @@ def test_the_initial_actor_is_exactly_annpftic():
     ("argv", "message"),
     [
         (["--hp", "learning_rate=abc"], "learning_rate must be a finite number"),
-        (["--hp", "n_envs=0"], "n_envs must be positive"),
+        (["--hp", "n_envs=0"], "n_envs must be in [1, inf)"),
         (["--hp", "net_arch=5"], "net_arch must be a tuple of positive ints"),
         (["--torch-threads", "0"], "torch_threads must be a positive integer"),
         (["--timesteps", "0"], "timesteps must be a positive integer"),
@@ -407,7 +407,7 @@ def test_resume_refuses_another_schedule_or_an_older_target(tmp_path, capsys):
     (out / "checkpoints").mkdir(parents=True)
     checkpoint = out / "checkpoints" / "ppo_4096_steps.zip"
     checkpoint.write_bytes(b"zip")
-    (out / "checkpoints" / "ppo_vecnormalize_4096_steps.pkl").write_bytes(b"pkl")
+    (out / "checkpoints" / "ppo_vecnormalize_4096_steps.npz").write_bytes(b"npz")
     saved = schedule_record(RunConfig())
     (out / "residual_config.json").write_text(json.dumps(saved))
     common = ["--out", str(out), "--resume", str(checkpoint)]
@@ -422,7 +422,7 @@ def test_resume_refuses_another_schedule_or_an_older_target(tmp_path, capsys):
 # ------------------------------------------------------------------- residual model files
 @pytest.fixture(scope="module")
 def tiny_run(tmp_path_factory):
-    """A tiny trained run folder (model.zip, vecnormalize.pkl, residual_config.json)."""
+    """A tiny trained run folder (model.zip, vecnormalize.npz, residual_config.json)."""
     from train.rl import train_residual
 
     out = tmp_path_factory.mktemp("tiny") / "run"
@@ -447,14 +447,14 @@ def _copy_run(tiny_run, tmp_path, drop=()):
 
 def test_a_run_folder_loads_and_its_missing_files_are_errors(tiny_run, tmp_path):
     ResidualANNPFTICPolicy(tiny_run / "model.zip")  # complete: loads
-    no_stats = _copy_run(tiny_run, tmp_path, drop=["vecnormalize.pkl"])
-    with pytest.raises(ValueError, match=r"vecnormalize\.pkl does not exist"):
+    no_stats = _copy_run(tiny_run, tmp_path, drop=["vecnormalize.npz"])
+    with pytest.raises(ValueError, match=r"vecnormalize\.npz does not exist"):
         ResidualANNPFTICPolicy(no_stats / "model.zip")
     ResidualANNPFTICPolicy(no_stats / "model.zip", unnormalized=True)  # the explicit opt-out
-    with pytest.raises(ValueError, match=r"typo\.pkl does not exist"):
-        ResidualANNPFTICPolicy(tiny_run / "model.zip", vecnormalize_path=tmp_path / "typo.pkl")
-    (no_stats / "vecnormalize.pkl").write_bytes(b"\x80\x04 not a pickle")
-    with pytest.raises(ValueError, match="not a readable pickle"):
+    with pytest.raises(ValueError, match=r"typo\.npz does not exist"):
+        ResidualANNPFTICPolicy(tiny_run / "model.zip", vecnormalize_path=tmp_path / "typo.npz")
+    (no_stats / "vecnormalize.npz").write_bytes(b"PK\x03\x04 not an npz")
+    with pytest.raises(ValueError, match=r"not a readable \.npz"):
         ResidualANNPFTICPolicy(no_stats / "model.zip")
 
 
@@ -488,8 +488,10 @@ def test_truncated_mismatched_or_foreign_model_files_fail_at_load(tiny_run, tmp_
     with pytest.raises(ValueError, match=r"needs \(19,\) to \(6,\)"):
         ResidualANNPFTICPolicy(run / "model.zip")
     (run / "residual_config.json").write_text((tiny_run / "residual_config.json").read_text())
+    from policies.residual.saved import save_normalization
+
     foreign = VecNormalize(DummyVecEnv([lambda: gym.make("envs:TwoLinkWall-v0")]))
-    foreign.save(str(run / "vecnormalize.pkl"))
+    save_normalization(foreign, run / "vecnormalize.npz")
     with pytest.raises(ValueError, match="another env"):
         ResidualANNPFTICPolicy(run / "model.zip")
 
@@ -535,13 +537,12 @@ def test_ctrl_c_saves_a_checkpoint_and_says_how_to_resume(tmp_path, monkeypatch,
         "--checkpoint-freq", "100000", "--hp", "n_envs=2", "--hp", "n_steps=64",
         "--hp", "batch_size=64", "--hp", "n_epochs=1",
     ]  # fmt: skip
-    with pytest.raises(KeyboardInterrupt):
-        train_residual.main(["--timesteps", "100000", *common])
+    assert train_residual.main(["--timesteps", "100000", *common]) == 130  # no traceback
     saved = sorted((out / "checkpoints").glob("ppo_*_steps.zip"))
     assert len(saved) == 1
     steps = checkpoint_steps(saved[0])
     assert steps is not None and steps >= 128
-    assert (out / "checkpoints" / f"ppo_vecnormalize_{steps}_steps.pkl").is_file()
+    assert (out / "checkpoints" / f"ppo_vecnormalize_{steps}_steps.npz").is_file()
     assert f"--resume {saved[0]}" in capsys.readouterr().out
     monkeypatch.setattr(train_residual, "_make_callbacks", original)
     resume = ["--timesteps", str(steps + 128), "--resume", str(saved[0])]

@@ -71,10 +71,13 @@ def test_attributes_methods_and_wrappers(tmp_path):
     for _ in range(50):
         obs, _, _, _ = norm.step(np.zeros((2, 5), np.float32))
         assert np.all(np.abs(obs) <= 10.0)
-    path = tmp_path / "vecnormalize.pkl"
-    norm.save(str(path))
-    loaded = VecNormalize.load(str(path), VecMonitor(_native(2)))
+    from policies.residual.saved import restore_normalization, save_normalization
+
+    path = tmp_path / "vecnormalize.npz"  # plain arrays, no pickle (policies.residual.saved)
+    save_normalization(norm, path)
+    loaded = restore_normalization(path, VecMonitor(_native(2)))
     assert np.array_equal(loaded.obs_rms.mean, norm.obs_rms.mean)
     assert np.array_equal(loaded.obs_rms.var, norm.obs_rms.var)
+    assert loaded.ret_rms.count == norm.ret_rms.count and loaded.clip_obs == norm.clip_obs
     norm.close()
     loaded.close()

@@ -202,11 +202,14 @@ def load_model(
         "observation_space": observation_space,
         "action_space": action_space,
         **dict.fromkeys(_STATE),
-        # Schedules: the run's own (to train on), constants for inference; SB3 rebuilds
-        # lr_schedule from learning_rate when it sets the model up.
+        # Schedules and other pickled settings (SAC's train_freq): rebuilt from the run's
+        # hyperparameters (the table's model_kwargs; defaults for inference, where they play no
+        # part); SB3 rebuilds lr_schedule from learning_rate when it sets the model up.
         **{key: _constant(0.0) for key in _SCHEDULES if _pickled(data.get(key))},
-        **({k: v for k, v in kwargs.items() if k in _SCHEDULES} if hyperparameters else {}),
+        **{k: v for k, v in kwargs.items() if _pickled(data.get(k)) or k in _SCHEDULES},
     }
+    if hyperparameters is None:
+        replacements.update({k: _constant(0.0) for k in _SCHEDULES if _pickled(data.get(k))})
     pickled = [key for key, value in data.items() if _pickled(value) and key not in replacements]
     if pickled:
         raise ValueError(
