@@ -273,7 +273,9 @@ class ANNPFTICPolicy(ImpedancePolicy):
     """
 
     def __init__(self, config: ControllerConfig | None = None, *, literal: bool = False) -> None:
-        config = config or ANNPFTICConfig()
+        config = ANNPFTICConfig() if config is None else config  # {} is not "the default"
+        if not isinstance(config, ControllerConfig):
+            raise ValueError(f"config must be a ControllerConfig, got {config!r}")
         if not isinstance(config.outer, PIDImpedanceGains):
             raise ValueError("ANNPFTICPolicy needs config.outer to be PIDImpedanceGains")
         if check_bool("literal", literal):

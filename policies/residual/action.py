@@ -131,6 +131,7 @@ def parse_residual_action(
 
     Raises ``ValueError`` (naming ``action``) for a wrong shape or a non-finite entry.
     """
+    check_numeric_action("action", action)
     try:
         a = np.asarray(action, dtype=np.float64)
     except (TypeError, ValueError):
@@ -139,6 +140,15 @@ def parse_residual_action(
         raise ValueError(f"action must have shape ({config.dim},), got shape {a.shape}")
     factors, offsets = parse_residual_actions(a[None, :], config)
     return factors[0], float(offsets[0])
+
+
+def check_numeric_action(name: str, action: Any) -> None:
+    """Refuse bool (and other non-number) actions, which ``float64`` would silently read as 0/1."""
+    kind = np.asarray(action).dtype.kind
+    if kind not in "iuf":
+        raise ValueError(
+            f"{name} must be numbers (float or int), got dtype {np.asarray(action).dtype}"
+        )
 
 
 def parse_residual_actions(

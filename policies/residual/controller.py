@@ -65,6 +65,10 @@ class ResidualController:
         self.agent_period = int(agent_period)
         self.action_config = action_config
         self.scope = scope
+        if controller_config is not None and not isinstance(controller_config, ControllerConfig):
+            raise ValueError(
+                f"controller_config must be a ControllerConfig, got {controller_config!r}"
+            )
         self.controller = ANNPFTICPolicy(controller_config or ANNPFTICConfig())
         config = self.controller.config
         self.builder = ResidualObservationBuilder(config.dt, config.environment.position)

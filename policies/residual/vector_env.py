@@ -18,7 +18,7 @@ from policies.config import ControllerConfig
 from policies.model import forget_rows, gain_factors, set_gain_factors
 from policies.modes import FREE
 from policies.policy import ANNPFTICConfig, ANNPFTICPolicy
-from policies.residual.action import parse_residual_actions
+from policies.residual.action import check_numeric_action, parse_residual_actions
 from policies.residual.env import (
     DEFAULT_RANDOMIZATION,
     ResidualEnvSettings,
@@ -128,7 +128,13 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
         # other keyword goes to the plant.
         settings, inner_kwargs = ResidualEnvSettings.split(**kwargs)
         self.settings = settings
-        mode = AutoresetMode(autoreset_mode)
+        try:
+            mode = AutoresetMode(autoreset_mode)
+        except ValueError:
+            names = [m.value for m in AutoresetMode if m != AutoresetMode.DISABLED]
+            raise ValueError(
+                f"autoreset_mode must be an AutoresetMode or one of {names}, got {autoreset_mode!r}"
+            ) from None
         if mode == AutoresetMode.DISABLED:
             raise ValueError("autoreset_mode must be NEXT_STEP or SAME_STEP, got DISABLED")
         self.autoreset_mode = mode
@@ -141,6 +147,10 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
         n = self.num_envs = self.inner.num_envs
         self.render_mode = render_mode
         self.horizon = round(settings.episode_time / self.inner.dt)
+        if controller_config is not None and not isinstance(controller_config, ControllerConfig):
+            raise ValueError(
+                f"controller_config must be a ControllerConfig, got {controller_config!r}"
+            )
         controller = ANNPFTICPolicy(controller_config or ANNPFTICConfig())
         self.controller_config = controller.config
         if self.controller_config.dt != self.inner.dt:
@@ -224,6 +234,7 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
         if self._needs_reset:
             raise error.ResetNeeded("Cannot call step() before calling reset()")
         n, k = self.num_envs, self.settings.action_config.dim
+        check_numeric_action("actions", actions)
         try:
             actions = np.asarray(actions, dtype=np.float64)
         except (TypeError, ValueError):
