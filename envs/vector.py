@@ -58,7 +58,7 @@ from envs.noise import NoiseBlocks
 from envs.observation import OBS_DIM
 from envs.per_env import per_env_pairs, per_env_values
 from envs.seeds import seed_list
-from envs.simulation import A_REWARD, N_AUX
+from envs.simulation import A_REWARD, N_AUX, STATUS_OK
 from envs.task import N_TASK_PARAMS, SinusoidalTask, Task
 from envs.vector_kernel import (
     PARALLEL_MIN_ENVS,
@@ -70,7 +70,12 @@ from envs.vector_kernel import (
     step_rows,
 )
 
-__all__ = ["PARALLEL_MIN_ENVS", "ArmBatch", "TwoLinkWallVectorEnv"]
+__all__ = ["PARALLEL_MIN_ENVS", "ArmBatch", "AutoresetDisabledError", "TwoLinkWallVectorEnv"]
+
+
+class AutoresetDisabledError(error.ResetNeeded, AssertionError):
+    """A finished sub-env was stepped with ``autoreset_mode=DISABLED`` (``SyncVectorEnv``
+    asserts there, hence also an ``AssertionError``)."""
 
 
 @document_plant_keywords
@@ -128,10 +133,15 @@ class TwoLinkWallVectorEnv(VectorEnv):
       ``truncated`` may be true together with ``terminated``). ``None`` or ``-1``: no limit.
     - Termination: per row, as the single env (non-finite state or joint speed above
       ``max_joint_speed``), with ``info["termination_reason"]`` for the terminated rows.
-    - Autoreset: ``AutoresetMode.NEXT_STEP`` (``metadata["autoreset_mode"]``, as
-      ``SyncVectorEnv``'s default): the step after a sub-env's episode ends resets that sub-env
-      without seed or options, ignores its action, returns its first observation with reward 0,
-      ``terminated = truncated = False`` and the reset's info.
+    - Autoreset (``autoreset_mode``, also in ``metadata["autoreset_mode"]``), exactly as
+      ``SyncVectorEnv``: ``NEXT_STEP`` (the default): the step after a sub-env's episode ends
+      resets that sub-env without seed or options, ignores its action, returns its first
+      observation with reward 0, ``terminated = truncated = False`` and the reset's info.
+      ``SAME_STEP``: the step that ends an episode resets the sub-env at once and returns the new
+      episode's observation and reset info, with the last observation and step info in
+      ``info["final_obs"]`` / ``info["final_info"]`` (masks ``_final_obs`` / ``_final_info``).
+      ``DISABLED``: nothing resets by itself; stepping a finished sub-env before
+      ``reset(options={"reset_mask": ...})`` raises ``AutoresetDisabledError``.
 
     ## Arguments
 
@@ -210,9 +220,18 @@ class TwoLinkWallVectorEnv(VectorEnv):
         max_joint_speed: Any = 100.0,
         max_episode_steps: int | None = DEFAULT_MAX_EPISODE_STEPS,
         render_mode: str | None = None,
+        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         **plant: Any,
     ) -> None:
         n = self.num_envs = check_positive_int("num_envs", num_envs)
+        try:
+            self.autoreset_mode = AutoresetMode(autoreset_mode)
+        except ValueError:
+            modes = [m.value for m in AutoresetMode]
+            raise ValueError(
+                f"autoreset_mode must be one of {modes}, got {autoreset_mode!r}"
+            ) from None
+        self.metadata = {**self.metadata, "autoreset_mode": self.autoreset_mode}
         self.torque_limit = check_positive("torque_limit", torque_limit)
         self._substeps_setting = check_substeps(substeps)
         self.dt = check_positive("dt", dt)
@@ -405,6 +424,13 @@ class TwoLinkWallVectorEnv(VectorEnv):
             raise ValueError(f"actions must have shape ({n}, 2), got shape {actions.shape}")
         resetting = self._autoreset
         any_resetting = bool(resetting.any())
+        if any_resetting and self.autoreset_mode != AutoresetMode.NEXT_STEP:
+            # SAME_STEP never leaves a finished row; DISABLED leaves it to the user.
+            rows = np.flatnonzero(resetting).tolist()
+            raise AutoresetDisabledError(
+                f"sub-envs {rows} have finished their episodes and autoreset is disabled: "
+                'reset them first (reset(options={"reset_mask": ...}))'
+            )
         active = ~resetting if any_resetting else self._active
         if not np.isfinite(actions).all():
             bad = ~np.isfinite(actions).all(axis=1) & active
@@ -427,12 +453,37 @@ class TwoLinkWallVectorEnv(VectorEnv):
         if any_resetting:
             self._reset_rows(np.flatnonzero(resetting), {}, {})
         np.logical_or(self._terminated, self._truncated, out=self._autoreset)
+        if self.autoreset_mode == AutoresetMode.SAME_STEP and self._autoreset.any():
+            return self._same_step_autoreset()
         return (
             self._obs.copy(),
             self._rewards.copy(),
             self._terminated.copy(),
             self._truncated.copy(),
             self._info(None, self._status),
+        )
+
+    def _same_step_autoreset(
+        self,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        """SAME_STEP: reset the rows that just finished, within this step, as ``SyncVectorEnv``
+        does: their last observation and step info go to ``final_obs`` / ``final_info``, the
+        returned observation and info are the new episode's."""
+        done = self._autoreset.copy()
+        final_obs = np.full(self.num_envs, None, dtype=object)
+        for i in np.flatnonzero(done):
+            final_obs[i] = self._obs[i].copy()
+        final_info = self._info(done, np.where(done, self._status, STATUS_OK))
+        self._reset_rows(np.flatnonzero(done), {}, {})
+        self._autoreset[:] = False
+        info = self._info(None, np.where(done, STATUS_OK, self._status))
+        info.update(final_obs=final_obs, _final_obs=done, final_info=final_info, _final_info=done)
+        return (
+            self._obs.copy(),
+            self._rewards.copy(),
+            self._terminated.copy(),
+            self._truncated.copy(),
+            info,
         )
 
     def render(self) -> tuple[np.ndarray | None, ...] | None:

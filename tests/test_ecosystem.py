@@ -250,3 +250,67 @@ def test_a_mapping_with_an_unknown_field_is_a_clear_error():
         gym.make("envs:TwoLinkWall-v0", randomization={"stiffness": [1, 2]})
     with pytest.raises(ValueError, match="reward_weights must be a RewardWeights or a mapping"):
         gym.make("envs:TwoLinkWall-v0", reward_weights=[1, 2])
+
+
+# ---------------------------------------------------------------------- item 7: autoreset modes
+def _assert_same(native, reference, where: str) -> None:
+    if isinstance(reference, tuple):
+        assert len(native) == len(reference), where
+        for k, (a, b) in enumerate(zip(native, reference, strict=True)):
+            _assert_same(a, b, f"{where}[{k}]")
+    elif isinstance(reference, dict):
+        assert sorted(native) == sorted(reference), where
+        for key in reference:
+            _assert_same(native[key], reference[key], f"{where}[{key!r}]")
+    elif isinstance(reference, np.ndarray) and reference.dtype == object:
+        assert native.dtype == object and native.shape == reference.shape, where
+        for a, b in zip(native, reference, strict=True):
+            _assert_same(a, b, where)
+    elif isinstance(reference, np.ndarray):
+        assert native.dtype == reference.dtype, where
+        np.testing.assert_array_equal(native, reference, err_msg=where)
+    else:
+        assert native == reference, where
+
+
+@pytest.mark.parametrize("mode", ["NEXT_STEP", "SAME_STEP", "DISABLED"])
+def test_the_native_vector_env_autoresets_as_sync_vector_env(mode):
+    from gymnasium.vector import AutoresetMode
+
+    autoreset = AutoresetMode[mode]
+    # Row 1 runs away (joint-speed limit, a termination); every row truncates at 60 steps.
+    kwargs = {"max_joint_speed": [100.0, 2.0, 100.0], "force_noise_std": [0.0, 0.2, 0.1]}
+    native = gym.make_vec(
+        "envs:TwoLinkWall-v0", num_envs=3, max_episode_steps=60, autoreset_mode=autoreset, **kwargs
+    )
+    reference = gym.vector.SyncVectorEnv(
+        [
+            (lambda i=i: gym.make("envs:TwoLinkWall-v0", max_episode_steps=60,
+                                  **{k: v[i] for k, v in kwargs.items()}))
+            for i in range(3)
+        ],
+        autoreset_mode=autoreset,
+    )  # fmt: skip
+    assert native.metadata["autoreset_mode"] == autoreset
+    results = [env.reset(seed=[1, 2, 3]) for env in (native, reference)]
+    _assert_same(*results, "reset")
+    rng = np.random.default_rng(0)
+    finished = 0
+    done = np.zeros(3, dtype=bool)
+    for step in range(150):
+        actions = rng.uniform(-200.0, 200.0, (3, 2))
+        if autoreset == AutoresetMode.DISABLED and done.any():
+            for env in (native, reference):
+                with pytest.raises(AssertionError):
+                    env.step(actions)
+            results = [env.reset(options={"reset_mask": done}) for env in (native, reference)]
+            _assert_same(*results, f"reset_mask at {step}")
+            done[:] = False
+            continue
+        results = [env.step(actions) for env in (native, reference)]
+        names = ("obs", "reward", "terminated", "truncated", "info")
+        for name, a, b in zip(names, *results, strict=True):
+            _assert_same(a, b, f"{name} at step {step}")
+        done = results[1][2] | results[1][3]
+        finished += int(done.sum())
+    assert finished >= 6  # truncations and the runaway's terminations, each compared
