@@ -36,7 +36,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from envs.jit_cache import entry_point
+from envs.jit_cache import KernelEntries, entry_point
 
 LOST_CONTACT_TOLERANCE = 0.010  # s of zero true force (cumulated) inside the contact window
 ONSET_GRACE = 0.1  # s after the first contact during which impacts may bounce
@@ -143,7 +143,7 @@ def watch_step(
     return failure(w, i, dt, diverged, force, force_des, force_margin)
 
 
-class EpisodeMonitor:
+class EpisodeMonitor(KernelEntries):
     """The monitor of one env's episode, stepped from Python (``policies.residual.env``).
 
     It calls the njit functions' compiled entries (``envs.jit_cache.entry_point``): a dispatcher

@@ -16,10 +16,12 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import importlib
 import sys
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 PACKAGES = ("envs", "policies")
 STAMP = "forcetrack-sources.sha1"
@@ -81,4 +83,53 @@ def entry_point(kernel: Any, *args: Any) -> Callable[..., Any]:
     layouts and tuple classes): hot paths build their argument bundles once and keep them.
     """
     signature = tuple(kernel.typeof_pyval(arg) for arg in args)
-    return kernel.compile(signature)
+    compiled = kernel.compile(signature)
+    _ENTRIES[id(compiled)] = (kernel.py_func.__module__, kernel.py_func.__qualname__, signature)
+    return compiled
+
+
+# Every compiled entry handed out, by id: (module, qualified name, signature) of its kernel, enough
+# to compile it again in another process. Numba keeps compiled overloads alive for the life of
+# the dispatcher, so an id here never belongs to another object.
+_ENTRIES: dict[int, tuple[str, str, tuple[Any, ...]]] = {}
+
+
+@dataclass(frozen=True)
+class _Recompile:
+    """A compiled entry in a pickle: the kernel's import path and signature."""
+
+    module: str
+    qualname: str
+    signature: tuple[Any, ...]
+
+    def entry(self) -> Callable[..., Any]:
+        kernel: Any = importlib.import_module(self.module)
+        for part in self.qualname.split("."):
+            kernel = getattr(kernel, part)
+        return kernel.compile(self.signature)
+
+
+class KernelEntries:
+    """Mixin for objects that hold ``entry_point``s: ``pickle`` and ``copy.deepcopy`` store each
+    entry as its kernel's name and signature and compile it again on load (a compiled entry is a
+    C function numba cannot pickle), so a copy continues bit for bit. Attributes named in
+    ``_TRANSIENT`` (e.g. a pygame renderer) are dropped and set to ``None``: rebuilt on demand."""
+
+    _TRANSIENT: ClassVar[tuple[str, ...]] = ()
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = dict(self.__dict__)
+        for name, value in state.items():
+            known = _ENTRIES.get(id(value))
+            if known is not None:
+                state[name] = _Recompile(*known)
+        for name in self._TRANSIENT:
+            if name in state:
+                state[name] = None
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        for name, value in state.items():
+            if isinstance(value, _Recompile):
+                state[name] = value.entry()
+        self.__dict__.update(state)

@@ -31,7 +31,7 @@ from envs.episode import (
     resolve_task,
 )
 from envs.info import step_info
-from envs.jit_cache import entry_point
+from envs.jit_cache import KernelEntries, entry_point
 from envs.keywords import check_plant_keywords, document_plant_keywords, with_plant_keywords
 from envs.noise import draw_chunk
 from envs.observation import OBS_DIM
@@ -55,7 +55,7 @@ FRAME_MODES = ("human", "rgb_array_list")
 
 
 @document_plant_keywords
-class TwoLinkWallEnv(gym.Env):
+class TwoLinkWallEnv(KernelEntries, gym.Env):
     """
     ## Description
 
@@ -164,6 +164,7 @@ class TwoLinkWallEnv(gym.Env):
 
     # Frames are drawn at RENDER_FPS of *simulated* time (every 40th 1 ms step): an instance's
     # metadata["render_fps"] is the exact rate at its dt, so RecordVideo's videos play in real time.
+    _TRANSIENT = ("_renderer",)  # pygame surfaces do not pickle: drawn again on demand
     metadata: ClassVar[dict[str, Any]] = {
         "render_modes": ["human", "rgb_array", "rgb_array_list"],
         "render_fps": RENDER_FPS,

@@ -52,7 +52,7 @@ from envs.episode import (
 )
 from envs.info import batch_info
 from envs.integrator import auto_substeps
-from envs.jit_cache import entry_point
+from envs.jit_cache import KernelEntries, entry_point
 from envs.keywords import check_plant_keywords, document_plant_keywords, with_plant_keywords
 from envs.noise import NoiseBlocks
 from envs.observation import OBS_DIM
@@ -79,7 +79,7 @@ class AutoresetDisabledError(error.ResetNeeded, AssertionError):
 
 
 @document_plant_keywords
-class TwoLinkWallVectorEnv(VectorEnv):
+class TwoLinkWallVectorEnv(KernelEntries, VectorEnv):
     """
     ## Description
 
@@ -197,6 +197,7 @@ class TwoLinkWallVectorEnv(VectorEnv):
     - v0: initial version.
     """
 
+    _TRANSIENT = ("_renderer",)  # pygame surfaces do not pickle: drawn again on demand
     metadata: ClassVar[dict[str, Any]] = {
         "render_modes": ["rgb_array"],
         "render_fps": 50,

@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from envs.jit_cache import KernelEntries
 from envs.observation import OBS_DIM
 from policies.controller import controller_step, controller_step_batch
 from policies.model import ControllerData, ControllerModel
@@ -35,7 +36,7 @@ def controller_step_parallel(
         actions[i, 1] = tau2
 
 
-class BatchKernels:
+class BatchKernels(KernelEntries):
     """The two batch kernels' compiled entries for one policy's argument tuples.
 
     Calling a numba dispatcher types every argument on each call; for the policy's two tuples

@@ -36,7 +36,7 @@ import numpy as np
 from numba import njit
 
 from envs.checks import check_bool, check_positive_int, check_real_array
-from envs.jit_cache import entry_point
+from envs.jit_cache import KernelEntries, entry_point
 from envs.observation import OBS_DIM, TIME
 from policies.batch import BatchKernels
 from policies.config import (
@@ -80,7 +80,7 @@ def _first_period_mismatch(t: np.ndarray, last: np.ndarray, dt: float) -> int:
     return -1
 
 
-class ImpedancePolicy:
+class ImpedancePolicy(KernelEntries):
     """A batch of independent two-loop impedance controllers sharing one ``ControllerConfig``."""
 
     def __init__(self, config: ControllerConfig) -> None:

@@ -314,3 +314,85 @@ def test_the_native_vector_env_autoresets_as_sync_vector_env(mode):
         done = results[1][2] | results[1][3]
         finished += int(done.sum())
     assert finished >= 6  # truncations and the runaway's terminations, each compared
+
+
+# ---------------------------------------------------------------------- item 3: pickle, deepcopy
+def _copies(env):
+    import copy
+    import pickle
+
+    return {"pickle": pickle.loads(pickle.dumps(env)), "deepcopy": copy.deepcopy(env)}
+
+
+def _continue(env, steps: int, seed: int, n: int | None = None) -> list:
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(steps):
+        shape = env.action_space.shape
+        action = rng.uniform(-1.0, 1.0, shape).astype(env.action_space.dtype)
+        if not np.issubdtype(env.action_space.dtype, np.float32):  # torques: around the hold
+            action = 60.0 + 40.0 * action
+        result = env.step(action)
+        out.append(result[:4])
+        if n is None and (result[2] or result[3]):
+            env.reset()
+    return out
+
+
+@pytest.mark.parametrize(
+    "make",
+    [
+        pytest.param(lambda: gym.make("envs:TwoLinkWall-v0", force_noise_std=0.3), id="wrapped"),
+        pytest.param(
+            lambda: gym.make("envs:TwoLinkWall-v0", force_noise_std=0.3).unwrapped, id="unwrapped"
+        ),
+        pytest.param(
+            lambda: envs.Float32Observation(
+                gym.make("envs:TwoLinkWall-v0", randomization={"wall_stiffness": [500, 5000]})
+            ),
+            id="float32",
+        ),
+        pytest.param(
+            lambda: gym.make("policies.residual:TwoLinkWallResidual-v0", force_noise_std=0.2),
+            id="residual",
+        ),
+    ],
+)
+def test_single_envs_pickle_and_deepcopy_mid_episode_and_continue_bit_for_bit(make):
+    env = make()
+    env.reset(seed=5)
+    _continue(env, 30, seed=1)  # mid-episode, noise and generators advanced
+    copies = _copies(env)
+    original = _continue(env, 40, seed=3)
+    for how, copy in copies.items():  # each copy continues exactly as the original does
+        for x, y in zip(original, _continue(copy, 40, seed=3), strict=True):
+            np.testing.assert_array_equal(x[0], y[0], err_msg=how)
+            assert x[1:] == y[1:], how
+
+
+@pytest.mark.parametrize(
+    "env_id", ["envs:TwoLinkWall-v0", "policies.residual:TwoLinkWallResidual-v0"]
+)
+def test_vector_envs_pickle_and_deepcopy_mid_episode_and_continue_bit_for_bit(env_id):
+    env = gym.make_vec(env_id, num_envs=3, force_noise_std=[0.0, 0.2, 0.4])
+    env.reset(seed=[1, 2, 3])
+    _continue(env, 25, seed=1, n=3)
+    copies = _copies(env)
+    original = _continue(env, 30, 5, 3)
+    for how, copy in copies.items():
+        for x, y in zip(original, _continue(copy, 30, 5, 3), strict=True):
+            for u, v in zip(x, y, strict=True):
+                np.testing.assert_array_equal(u, v, err_msg=how)
+
+
+def test_an_env_that_rendered_still_pickles_and_deepcopies():
+    pytest.importorskip("pygame")
+    for mode in ("rgb_array", "rgb_array_list"):
+        env = gym.make("envs:TwoLinkWall-v0", render_mode=mode)
+        env.reset(seed=0)
+        env.step(np.array([60.0, 20.0]))
+        env.render()
+        for copy in _copies(env).values():
+            copy.step(np.array([60.0, 20.0]))
+            frame = copy.render()
+            assert frame is not None

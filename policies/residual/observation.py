@@ -25,7 +25,7 @@ import math
 import numpy as np
 from numba import njit
 
-from envs.jit_cache import entry_point
+from envs.jit_cache import KernelEntries, entry_point
 from envs.observation import OBS_DIM
 from policies.modes import CONTACT
 from policies.reading import read_observation
@@ -169,7 +169,7 @@ def write_features(
         out[k] = min(max(out[k], -OBS_CLIP), OBS_CLIP)
 
 
-class ResidualObservationBuilder:
+class ResidualObservationBuilder(KernelEntries):
     """The agent's observation of one episode (layout ``observation_fields``), from raw env
     observations: ``observe_row`` and ``write_features`` on a one-row ``FEATURE_DTYPE`` record.
 
