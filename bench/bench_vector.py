@@ -228,31 +228,36 @@ def main() -> None:
     )
 
     # (label, kind, N, seconds per vector step); kind pairs native rows with their sync row.
+    # Each row is printed as soon as it is measured (the whole run takes minutes on a loaded
+    # machine); the native-vs-sync ratios follow once the sync rows are in.
     rows: list[tuple[str, str, int, float]] = []
+    print(f"\n{'setup':<42} {'N':>6} {'µs/step':>10} {'env-steps/s':>13}", flush=True)
+
+    def row(label: str, kind: str, n: int, seconds: float) -> None:
+        rows.append((label, kind, n, seconds))
+        print(f"{label:<42} {n:>6} {seconds * 1e6:10.1f} {n / seconds:13,.0f}", flush=True)
+
     for n in (1, 64, 1024, 16384):
-        seconds = bench_native(n, w, r, controller=True)
-        rows.append(("native vector + ANNPFTIC", "ctrl", n, seconds))
+        row("native vector + ANNPFTIC", "ctrl", n, bench_native(n, w, r, controller=True))
     for n in (1, 64, 1024, 16384):
-        seconds = bench_native(n, w, r, controller=False)
-        rows.append(("native vector, sim alone", "sim", n, seconds))
-    seconds = bench_whole_episode(1024)
-    rows.append(("native vector + ANNPFTIC, whole episode", "", 1024, seconds))
+        row("native vector, sim alone", "sim", n, bench_native(n, w, r, controller=False))
+    row("native vector + ANNPFTIC, whole episode", "", 1024, bench_whole_episode(1024))
     for n in (1, 64, 1024):
-        rows.append(("SyncVectorEnv + ANNPFTIC", "sync ctrl", n, bench_sync(n, w, r, True)))
+        row("SyncVectorEnv + ANNPFTIC", "sync ctrl", n, bench_sync(n, w, r, True))
     for n in (1, 64, 1024):
-        rows.append(("SyncVectorEnv, sim alone", "sync sim", n, bench_sync(n, w, r, False)))
+        row("SyncVectorEnv, sim alone", "sync sim", n, bench_sync(n, w, r, False))
     try:
-        rows.append(("Reacher-v5 make_vec (sync), sim alone", "", 8, bench_reacher(8, w, r)))
+        row("Reacher-v5 make_vec (sync), sim alone", "", 8, bench_reacher(8, w, r))
     except (gym.error.DependencyNotInstalled, ImportError) as error:
         print(f"skipping Reacher-v5: {error}")
 
     print(f"numba threading layer used: {numba.threading_layer()}")
     sync = {(kind, n): seconds for _, kind, n, seconds in rows if kind.startswith("sync")}
-    print(f"\n{'setup':<42} {'N':>6} {'µs/step':>10} {'env-steps/s':>13} {'vs sync':>8}")
+    print(f"\n{'native vs SyncVectorEnv':<42} {'N':>6} {'speed-up':>10}")
     for label, kind, n, seconds in rows:
         reference = sync.get(("sync " + kind, n)) if kind in ("ctrl", "sim") else None
-        ratio = f"{reference / seconds:7.1f}×" if reference else ""
-        print(f"{label:<42} {n:>6} {seconds * 1e6:10.1f} {n / seconds:13,.0f} {ratio:>8}")
+        if reference:
+            print(f"{label:<42} {n:>6} {reference / seconds:9.1f}×")
 
     if args.numpy:
         print(f"\n{'sim step, µs per batch step':<30} {'N':>6} {'numba prange':>13} {'numpy':>10}")

@@ -64,11 +64,16 @@ def caches_missing(root: Path | None = None) -> bool:
     return not any(any((root / p).rglob("__pycache__/*.nbi")) for p in PACKAGES)
 
 
+_progress = {"on": False, "done": 0}  # a first run: each entry kernel says when it compiles
+
+
 def announce_compilation(root: Path | None = None) -> bool:
-    """Say on stderr that the kernels are about to compile (~10 s, once); True if it did."""
+    """Say on stderr that the kernels are about to compile (10 s to minutes, once); True if it
+    did. Each kernel compiled then says which it is and how long it took (``entry_point``)."""
     if not caches_missing(root):
         return False
     print(COMPILING_MESSAGE, file=sys.stderr, flush=True)
+    _progress["on"] = True
     return True
 
 
@@ -81,4 +86,15 @@ def entry_point(kernel: Any, *args: Any) -> Callable[..., Any]:
     layouts and tuple classes): hot paths build their argument bundles once and keep them.
     """
     signature = tuple(kernel.typeof_pyval(arg) for arg in args)
-    return kernel.compile(signature)
+    if not _progress["on"] or signature in kernel.overloads:
+        return kernel.compile(signature)
+    import time
+
+    _progress["done"] += 1
+    name = f"{kernel.py_func.__module__}.{kernel.__name__}"
+    print(f"forcetrack: compiling kernel {_progress['done']} ({name})…", file=sys.stderr, end="",
+          flush=True)  # fmt: skip
+    start = time.perf_counter()
+    entry = kernel.compile(signature)
+    print(f" {time.perf_counter() - start:.0f} s", file=sys.stderr, flush=True)
+    return entry

@@ -38,3 +38,10 @@ def check_seed(seed: Any) -> None:
         if integer:
             raise error.Error(f"Seed must be greater or equal to zero, actual value: {seed}")
         raise error.Error(f"Seed must be a python integer, actual type: {type(seed)}")
+
+
+def single_seed(seed: Any) -> int | None:
+    """A single env's ``reset(seed=...)`` by the vector env's rule: numpy integers are ints,
+    bools are refused (gymnasium alone takes ``True`` and refuses ``np.int64``)."""
+    check_seed(seed)
+    return None if seed is None else int(seed)

@@ -35,6 +35,7 @@ from envs.jit_cache import entry_point
 from envs.keywords import check_plant_keywords, document_plant_keywords, with_plant_keywords
 from envs.noise import draw_chunk
 from envs.observation import OBS_DIM
+from envs.seeds import single_seed
 from envs.simulation import (
     A_REWARD,
     N_AUX,
@@ -220,6 +221,7 @@ class TwoLinkWallEnv(gym.Env):
         check_reset_options(options)
         # A reset that raises must change nothing, the generator included: everything is built
         # and checked first and written only once it all succeeded.
+        seed = single_seed(seed)
         saved_rng = self._save_rng()
         try:
             super().reset(seed=seed)

@@ -7,6 +7,7 @@ from __future__ import annotations
 import base64
 import fcntl
 import json
+import math
 import os
 import pickle
 import shutil
@@ -574,3 +575,165 @@ def test_the_table_is_read_by_every_consumer():
         text = (ROOT / path).read_text()
         for literal in ('"ppo"', '"sac"', "PPO(", "SAC(", "import PPO", "import SAC"):
             assert literal not in text.replace('default="ppo"', ""), (path, literal)
+
+
+# ========================================================= C. one-line errors (jobs, envs)
+PLUGINS = """
+import numpy as np
+
+
+class Raises:
+    def __init__(self):
+        raise RuntimeError("no licence")
+
+
+class NeedsArgs:
+    def __init__(self, gain):
+        self.gain = gain
+
+
+class _Base:
+    def reset(self, n_envs=None):
+        pass
+
+
+class ReturnsNone(_Base):
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        return None, None
+
+
+class ReturnsNaN(_Base):
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        return np.full(np.shape(observation)[:-1] + (2,), np.nan), None
+
+
+class NoBatchReset:
+    def reset(self):
+        pass
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        return np.zeros(np.shape(observation)[:-1] + (2,)), None
+"""
+
+
+@pytest.fixture
+def plugins(tmp_path, monkeypatch):
+    (tmp_path / "relplugins.py").write_text(PLUGINS)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    return "relplugins"
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["rollout", "--seed", "-1"], "--seed: must be an integer >= 0"),
+        (["reproduce", "--seed", "-5"], "--seed: must be an integer >= 0"),
+        (["evaluate", "--policy", ":"], "policy ':' must be package.module:Class"),
+        (["evaluate", "--policy", ".rel:X"], "policy '.rel:X' must be package.module:Class"),
+        (["evaluate", "--policy", "relplugins:Raises"], "RuntimeError('no licence')"),
+        (["evaluate", "--policy", "relplugins:NeedsArgs"], "building it with no arguments failed"),
+    ],
+)
+def test_c_bad_seeds_and_policy_specs_are_one_line_errors(plugins, tmp_path, capsys, argv, message):
+    from train import cli
+
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main([*argv, "--out", str(tmp_path / "o")] if argv[0] != "rollout" else argv)
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err, err
+
+
+@pytest.mark.parametrize(
+    ("policy", "backend", "message"),
+    [
+        ("relplugins:ReturnsNone", "processes", "predict returned None"),
+        ("relplugins:ReturnsNaN", "processes", "non-finite torque"),
+        ("relplugins:ReturnsNaN", "vector", "non-finite torque"),
+        ("relplugins:NoBatchReset", "vector", "reset() takes no n_envs"),
+    ],
+)
+def test_c_a_bad_plugin_is_named_with_its_scenario_and_seed(plugins, policy, backend, message):
+    from train.evaluate import evaluate
+    from train.scenarios import get_suite
+
+    with pytest.raises(ValueError, match=__import__("re").escape(message)) as error:
+        evaluate([policy], get_suite("tiny"), seeds=1, workers=1, progress=False, backend=backend)
+    assert policy in str(error.value)
+    if "reset()" not in message:
+        assert "scenario " in str(error.value) and "seed 1000" in str(error.value)
+
+
+def test_c_residual_env_options_are_checked_naming_the_field():
+    from policies import ANNPFTICPolicy
+
+    for bad in ("x", {}):
+        with pytest.raises(ValueError, match="controller_config must be a ControllerConfig"):
+            gym.make("envs:TwoLinkWallResidual-v0", controller_config=bad)
+        with pytest.raises(ValueError, match="controller_config must be a ControllerConfig"):
+            gym.make_vec("envs:TwoLinkWallResidual-v0", num_envs=2, controller_config=bad)
+    with pytest.raises(ValueError, match="config must be a ControllerConfig"):
+        ANNPFTICPolicy({})
+    with pytest.raises(ValueError, match="autoreset_mode must be"):
+        gym.make_vec("envs:TwoLinkWallResidual-v0", num_envs=2, autoreset_mode="same")
+    single = gym.make("envs:TwoLinkWallResidual-v0")
+    single.reset(seed=0)
+    with pytest.raises(ValueError, match="action must be numbers"):
+        single.step(np.ones(5, dtype=bool))
+    vector = gym.make_vec("envs:TwoLinkWallResidual-v0", num_envs=2)
+    vector.reset(seed=0)
+    with pytest.raises(ValueError, match="actions must be numbers"):
+        vector.step(np.ones((2, 5), dtype=bool))
+    # Seeds: one rule for the single and the vector envs (numpy ints yes, bools no).
+    for env in (single, vector, gym.make("envs:TwoLinkWall-v0")):
+        env.reset(seed=np.int64(3))
+        with pytest.raises(gym.error.Error, match=r"[Ss]eed must be"):
+            env.reset(seed=True)
+
+
+# ================================================================== D. first contact
+def test_d_help_texts_show_no_rst_markup():
+    from train import cli
+
+    parser = cli.build_parser()
+    jobs = parser._subparsers._group_actions[0].choices
+    for name, job in jobs.items():
+        text = job.format_help()
+        assert "``" not in text, name
+    sweep_help = jobs["sweep"].format_help()
+    undocumented = [a.dest for a in jobs["sweep"]._actions if not a.help]
+    assert not undocumented  # every option of sweep says what it does
+    assert "(default: [0, 1, 2, 3, 4])" in sweep_help.replace("\n", " ").replace("  ", " ")
+
+
+def test_d_one_seed_is_singular_and_no_contact_is_a_dash(tmp_path):
+    from train.evaluate import summarize, sweep_overview, write_outputs
+    from train.scenarios import get_suite
+
+    run = {"policy": "p", "scenario": "nominal_case1", "seed": 1000, "rms_force_error_N": math.nan}
+    run.update(dict.fromkeys(
+        ("overshoot_pct", "settling_time_s", "rms_y_error_contact_mm",
+         "peak_torque_after_0.5s_Nm"), math.nan,
+    ))  # fmt: skip
+    from train.metrics import FAILURE_FLAGS
+
+    run.update(dict.fromkeys(FAILURE_FLAGS, False))
+    assert "nan" not in sweep_overview(summarize([run]), get_suite("default"))
+    write_outputs([run], get_suite("tiny"), tmp_path, plots=False)
+    assert "over 1 seed\n" in (tmp_path / "summary.md").read_text()
+
+
+def test_d_the_first_compilation_names_each_kernel(capsys, monkeypatch):
+    import numba
+
+    from envs import jit_cache
+
+    @numba.njit
+    def fresh_kernel(x):
+        return x + 1.0
+
+    monkeypatch.setitem(jit_cache._progress, "on", True)
+    entry = jit_cache.entry_point(fresh_kernel, 1.0)
+    assert entry(1.0) == 2.0
+    err = capsys.readouterr().err
+    assert "compiling kernel" in err and "fresh_kernel" in err

@@ -11,7 +11,7 @@ import shlex
 import sys
 from collections.abc import Sequence
 
-from train.jobs import HelpFormatter, run_cli
+from train.jobs import HelpFormatter, non_negative_int, run_cli
 
 
 def _rollout(args: argparse.Namespace) -> int:
@@ -50,7 +50,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     rollout = add_job("rollout", "roll out the env with zero torque")
     rollout.add_argument("--case", type=int, default=1, choices=(1, 2), help="the paper's case")
-    rollout.add_argument("--seed", type=int, default=0, help="reset seed")
+    rollout.add_argument("--seed", type=non_negative_int, default=0, help="reset seed")
     rollout.set_defaults(func=_rollout)
 
     from train import reproduce

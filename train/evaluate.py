@@ -51,7 +51,7 @@ from train.jobs import (
 )
 from train.metrics import FAILURE_FLAGS, compute_metrics, failed
 from train.registry import build_policy, is_import_spec, is_model
-from train.rollout import N_COLUMNS, Trajectory, rollout, rollout_batch
+from train.rollout import N_COLUMNS, BadActionError, Trajectory, rollout, rollout_batch
 from train.scenarios import DEFAULT_SUITE, NOMINAL_SCENARIOS, SUITES, Scenario, get_suite
 from train.splits import TEST_SEED_BASE
 
@@ -114,9 +114,15 @@ def run_job(job: Job) -> dict[str, Any]:
     """One rollout through ``gym.make``, scored (runs in a worker process)."""
     scenario = job.scenario
     policy = build_policy(job.policy)
-    return _scored(
-        job, rollout(policy, scenario.env_kwargs, seed=job.seed, options=scenario.options)
-    )
+    try:
+        trajectory = rollout(policy, scenario.env_kwargs, seed=job.seed, options=scenario.options)
+    except BadActionError as error:
+        raise ValueError(f"{_where(job)}: {error}") from None
+    return _scored(job, trajectory)
+
+
+def _where(job: Job) -> str:
+    return f"policy {job.policy!r}, scenario {job.scenario.name}, seed {job.seed}"
 
 
 def run_batch(jobs: Sequence[Job]) -> list[dict[str, Any]]:
@@ -126,9 +132,27 @@ def run_batch(jobs: Sequence[Job]) -> list[dict[str, Any]]:
     for start in range(0, len(jobs), BATCH_ROLLOUTS):
         chunk = jobs[start : start + BATCH_ROLLOUTS]
         runs = [(j.scenario.env_kwargs, j.scenario.options, j.seed) for j in chunk]
-        trajectories = rollout_batch(build_policy(chunk[0].policy), runs)
+        try:
+            trajectories = rollout_batch(build_policy(chunk[0].policy), runs)
+        except BadActionError as error:
+            where = _where(chunk[error.row]) if error.row is not None else repr(chunk[0].policy)
+            raise ValueError(f"{where}: {error}") from None
         scored += [_scored(job, traj) for job, traj in zip(chunk, trajectories, strict=True)]
     return scored
+
+
+def _check_batchable(spec: str) -> None:
+    """The vector backend calls ``reset(n_envs)``: a policy whose ``reset`` takes no argument
+    cannot hold a batch, and is refused here rather than failing mid-run."""
+    import inspect
+
+    try:
+        inspect.signature(build_policy(spec).reset).bind(1)
+    except TypeError:
+        raise ValueError(
+            f"policy {spec!r}: its reset() takes no n_envs, so it cannot run batched; use "
+            "--backend processes (or give reset an n_envs=None parameter, see policies.protocol)"
+        ) from None
 
 
 def check_memory(n_runs: int, workers: int = 1) -> None:
@@ -175,6 +199,9 @@ def evaluate(
         build_policy(spec)
     if backend == "vector" and any(is_model(spec) for spec in policies):
         raise ValueError("the vector backend cannot run SB3 models; use processes")
+    if backend == "vector":
+        for spec in policies:
+            _check_batchable(spec)
     jobs = [Job(p, s, seed_base + k) for p in policies for s in suite for k in range(seeds)]
     if backend == "ray":
         return run_with_ray(jobs, workers, progress)
@@ -242,7 +269,13 @@ def run_with_ray(
             while pending:
                 done, _ = ray.wait(list(pending), num_returns=1)
                 ids = pending.pop(done[0])
-                value = ray.get(done[0])
+                try:
+                    value = ray.get(done[0])
+                except ray.exceptions.RayTaskError as error:  # one line, not Ray's dump
+                    cause = error.cause if hasattr(error, "cause") else error
+                    raise ValueError(
+                        f"a Ray task failed: {type(cause).__name__}: {cause}"
+                    ) from None
                 for i, result in zip(ids, value if isinstance(value, list) else [value],
                                      strict=True):  # fmt: skip
                     results[i] = result
@@ -311,7 +344,9 @@ def sweep_overview(rows: list[dict[str, Any]], suite: Sequence[Scenario]) -> str
         mine = [r for r in rows if r["policy"] == policy]
 
         def rms(names: set[str], stat=np.mean, rows_: list[dict[str, Any]] = mine) -> str:
+            # A controller that never touches the wall has no contact RMS: "—", not "nan".
             values = [r["rms_force_error_N_mean"] for r in rows_ if r["scenario"] in names]
+            values = [v for v in values if math.isfinite(v)]
             return "—" if not values else f"{stat(values):.3f}"
 
         fails_sweep = sum(r["failures"] for r in mine if r["scenario"] in sweep)
@@ -445,6 +480,10 @@ def _plots(rows: list[dict[str, Any]], suite: Sequence[Scenario], out: Path) -> 
     return written
 
 
+def _seeds(n: int) -> str:
+    return "1 seed" if n == 1 else f"{n} seeds"
+
+
 def _has_sweeps(suite: Sequence[Scenario]) -> bool:
     """The suite has the default suite's one-parameter sweeps (else: the wall overview)."""
     return any(s.on_sweep for s in suite)
@@ -477,7 +516,7 @@ def _write_files(
     )
     overview = sweep_overview(rows, suite) if _has_sweeps(suite) else wall_overview(runs, suite)
     (out / "summary.md").write_text(
-        f"# Evaluation: mean ± std over {rows[0]['seeds']} seeds\n\n"
+        f"# Evaluation: mean ± std over {_seeds(rows[0]['seeds'])}\n\n"
         f"{overview}\n\n{markdown_summary(rows)}\n\n"
         f"Scenarios:\n\n{scenario_notes}\n"
     )

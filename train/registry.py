@@ -15,6 +15,9 @@ To add a classical controller, add one line to ``POLICIES``.
 from __future__ import annotations
 
 import importlib
+import os
+import re
+import sys
 from collections.abc import Callable
 
 from policies import (
@@ -69,12 +72,22 @@ def is_import_spec(spec: str) -> bool:
     return ":" in spec and not is_model(spec)
 
 
+_DOTTED = re.compile(r"[A-Za-z_]\w*(\.[A-Za-z_]\w*)*")
+
+
 def _import_builder(spec: str) -> Callable[[], Policy]:
     module_name, _, attribute = spec.partition(":")
+    if not _DOTTED.fullmatch(module_name) or not attribute.isidentifier():
+        raise ValueError(
+            f"policy {spec!r} must be package.module:Class (an absolute module path, importable "
+            "from the working directory or PYTHONPATH, and a name in it)"
+        )
+    if os.getcwd() not in sys.path and "" not in sys.path:
+        sys.path.insert(0, os.getcwd())  # a module in the working directory, as `python -m` finds
     try:
         module = importlib.import_module(module_name)
-    except ImportError as error:
-        raise ValueError(f"policy {spec!r}: cannot import {module_name!r} ({error})") from None
+    except Exception as error:  # ImportError, or anything the module raises while importing
+        raise ValueError(f"policy {spec!r}: cannot import {module_name!r} ({error!r})") from None
     builder = getattr(module, attribute, None)
     if not callable(builder):
         raise ValueError(f"policy {spec!r}: {module_name!r} has no callable {attribute!r}")
@@ -88,7 +101,13 @@ def build_policy(spec: str) -> Policy:
 
         return ResidualANNPFTICPolicy(spec)
     if is_import_spec(spec):
-        policy = _import_builder(spec)()
+        builder = _import_builder(spec)
+        try:
+            policy = builder()
+        except Exception as error:  # needs arguments (TypeError), or its __init__ raised
+            raise ValueError(
+                f"policy {spec!r}: building it with no arguments failed ({error!r})"
+            ) from None
         if not isinstance(policy, Policy):
             raise ValueError(f"policy {spec!r} lacks predict/reset (see policies.protocol)")
         return policy

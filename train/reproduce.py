@@ -32,7 +32,15 @@ from typing import Any
 import numpy as np
 
 from policies import ANNPFTICConfig, ANNPFTICPolicy, ImpedancePolicy
-from train.jobs import RUNS, HelpFormatter, check_out_dir, out_path, run_cli, staged_output
+from train.jobs import (
+    RUNS,
+    HelpFormatter,
+    check_out_dir,
+    non_negative_int,
+    out_path,
+    run_cli,
+    staged_output,
+)
 from train.metrics import FAILURE_FLAGS, compute_metrics, contact_window
 from train.registry import build_policy
 from train.rollout import Trajectory, rollout
@@ -344,7 +352,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=RUNS / "reproduce",
         help="output folder (the committed reproduction is results)",
     )
-    parser.add_argument("--seed", type=int, default=0, help="reset seed of every rollout")
+    parser.add_argument(
+        "--seed", type=non_negative_int, default=0, help="reset seed of every rollout"
+    )
     parser.add_argument("--no-figures", action="store_true", help="metrics only")
 
 

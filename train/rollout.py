@@ -100,6 +100,34 @@ def _trajectory(
     )
 
 
+class BadActionError(ValueError):
+    """A policy's ``predict`` returned no torque, a wrong shape or a non-finite one; ``row`` is
+    the batch row (``None`` for a single rollout)."""
+
+    def __init__(self, message: str, row: int | None = None) -> None:
+        super().__init__(message)
+        self.row = row
+
+
+def checked_action(action: Any, shape: tuple[int, ...]) -> np.ndarray:
+    """``action`` as a float array of ``shape``, finite; else ``BadActionError``."""
+    if action is None:
+        raise BadActionError("predict returned None instead of a torque")
+    try:
+        array = np.asarray(action, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise BadActionError(f"predict returned {type(action).__name__}, not a torque") from None
+    if array.shape != shape:
+        raise BadActionError(f"predict returned shape {array.shape}, expected {shape}")
+    finite = np.isfinite(array).reshape(array.shape[0], -1).all(axis=1) if array.ndim > 1 else None
+    if finite is not None and not finite.all():
+        row = int(np.flatnonzero(~finite)[0])
+        raise BadActionError(f"predict returned a non-finite torque {array[row].tolist()}", row)
+    if finite is None and not np.all(np.isfinite(array)):
+        raise BadActionError(f"predict returned a non-finite torque {array.tolist()}")
+    return array
+
+
 def rollout(
     policy: Policy,
     env_kwargs: dict[str, Any] | None = None,
@@ -128,7 +156,7 @@ def rollout(
     terminated = truncated = False
     while not (terminated or truncated) and k < horizon:
         action, _ = policy.predict(obs, deterministic=True)
-        obs, _, terminated, truncated, info = env.step(action)
+        obs, _, terminated, truncated, info = env.step(checked_action(action, (2,)))
         _record(rows[k], obs, info)
         saturated[k] = info["torque_saturated"]
         if has_trace:
@@ -177,7 +205,7 @@ def rollout_batch(
     for k in range(horizon):
         actions, _ = policy.predict(obs, episode_start=starts, deterministic=True)
         starts[:] = False
-        obs, _, term, trunc, info = vector.step(actions)
+        obs, _, term, trunc, info = vector.step(checked_action(actions, (n, 2)))
         # Rows past their first episode are recorded too (autoreset) but cut off by ``length``.
         _record(rows[k], obs, info)
         saturated[k] = info["torque_saturated"]

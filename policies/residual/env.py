@@ -14,6 +14,7 @@ from gymnasium import spaces
 from envs.checks import check_non_negative, check_positive, check_positive_int, check_range
 from envs.config import RandomizationConfig
 from envs.failure import DIVERGED, FAILURE_NAMES, OK, EpisodeMonitor
+from envs.seeds import single_seed
 from envs.task import SinusoidalTask
 from envs.two_link_wall import TwoLinkWallEnv
 from policies.config import ControllerConfig
@@ -296,6 +297,7 @@ class TwoLinkWallResidualEnv(gym.Env):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
+        seed = single_seed(seed)  # the vector env's rule (np.int64 yes, True no)
         generator = (self._np_random, copy.deepcopy(self._np_random), self._np_random_seed)
         try:
             super().reset(seed=seed)

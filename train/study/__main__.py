@@ -2,6 +2,13 @@
 
 import sys
 
+from train.jobs import INTERRUPTED, interruptible
 from train.study.report import main
 
-sys.exit(main())
+try:
+    with interruptible():
+        code = main()
+except KeyboardInterrupt:  # Ctrl-C or SIGTERM: the staged files are gone, say so in one line
+    print("python -m train.study: interrupted", file=sys.stderr)
+    code = INTERRUPTED
+sys.exit(code)

@@ -318,7 +318,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument("--distribution", choices=("broad", "suite"), default="broad",
                         help="seeds: the training distribution")  # fmt: skip
     parser.add_argument("--trials", type=int, default=96, help="baseline: Optuna trials")
-    parser.add_argument("--seed", type=int, default=0, help="baseline: sampler seed")
+    parser.add_argument("--seed", type=int, default=0, help="baseline: the sampler's seed")
     return parser
 
 
