@@ -22,6 +22,7 @@ from envs.checks import (
 from envs.config import RandomizationConfig
 from envs.episode import check_randomization
 from envs.failure import DIVERGED, FAILURE_NAMES, OK, EpisodeMonitor
+from envs.seeds import single_seed
 from envs.task import SinusoidalTask
 from envs.two_link_wall import TwoLinkWallEnv
 from policies.config import ControllerConfig
@@ -306,6 +307,7 @@ class TwoLinkWallResidualEnv(gym.Env):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
+        seed = single_seed(seed)  # the vector env's rule (np.int64 yes, True no)
         generator = (self._np_random, copy.deepcopy(self._np_random), self._np_random_seed)
         try:
             super().reset(seed=seed)
