@@ -45,7 +45,8 @@ from envs.simulation import (
     reward,
     step_arm,
 )
-from envs.task import SinusoidalTask, Task
+from envs.task import N_TASK_PARAMS, SinusoidalTask, Task
+from envs.vector_kernel import ArmBatch
 
 
 @document_plant_keywords
@@ -207,6 +208,7 @@ class TwoLinkWallEnv(gym.Env):
         self._step_arm = entry_point(step_arm, self._arm, 0.0, 0.0, 0.0, 1.0, 1.0, 0.0, 0.0)
         self._noise = np.zeros((0, 2))
         self._noise_index = 0
+        self._batch: ArmBatch | None = None
         self._step_index = 0
         self._needs_reset = True
         self._renderer = None
@@ -278,6 +280,49 @@ class TwoLinkWallEnv(gym.Env):
             self._renderer.close()
             self._renderer = None
 
+    # ------------------------------------------------------------------ composing kernels
+    def arm_batch(self) -> ArmBatch:
+        """The current episode as a one-row ``ArmBatch`` for kernels that step the arm
+        themselves (``policies.residual.env``), as ``TwoLinkWallVectorEnv.arm_batch`` gives its
+        rows. Views of the episode's buffers, but the step index and the noise cursor are
+        copies: hand the batch back to ``adopt_batch`` once the kernel has stepped it. Valid
+        until the next ``reset`` or ``refill_noise``.
+        """
+        if self._batch is None:
+            task = np.zeros((1, N_TASK_PARAMS))
+            task[0, : self._task_p.size] = self._task_p
+            self._batch = ArmBatch(
+                state=self._state[None], step_index=np.zeros(1, dtype=np.int64),
+                plant=self._p[None], max_speed=np.array([self.max_joint_speed]), task=task,
+                has_task=np.array([self._task_p.size > 0]), noise=self._noise[None],
+                noise_index=np.zeros(1, dtype=np.int64), weights=self._weights[None],
+                ref=self._ref[None], obs=self._obs[None], aux=self._aux[None],
+                substeps=np.array([self.substeps], dtype=np.int64),
+            )  # fmt: skip
+        self._batch.step_index[0] = self._step_index
+        self._batch.noise_index[0] = self._noise_index
+        return self._batch
+
+    def adopt_batch(self, batch: ArmBatch) -> None:
+        """Take the step index and noise cursor of ``arm_batch()``'s batch after a kernel ran."""
+        self._step_index = int(batch.step_index[0])
+        self._noise_index = int(batch.noise_index[0])
+
+    def refill_noise(self) -> None:
+        """Draw the next noise chunk if the sensor is noisy and the chunk is used up (what
+        ``step`` does before its sample; a kernel pauses for it where the buffer ends)."""
+        std = self._p[P_NOISE]
+        if std != 0.0 and self._noise_index >= len(self._noise):
+            self._noise = draw_chunk(std, self.np_random)
+            self._noise_index = 0
+            self._batch = None
+
+    def write_next_reference(self) -> None:
+        """A Python task's reference at the next step's time, as ``step`` writes it first (a
+        ``SinusoidalTask`` is evaluated in the kernel: nothing to do)."""
+        if self._task_p.size == 0:
+            self._write_reference(self._step_index * self.dt + self.dt)
+
     # ------------------------------------------------------------------ helpers
     @property
     def time(self) -> float:
@@ -331,6 +376,7 @@ class TwoLinkWallEnv(gym.Env):
         self._p, self._state, self._ref, self._obs, self._aux = p, state, ref, obs, aux
         self._task_p = task.to_array() if isinstance(task, SinusoidalTask) else np.empty(0)
         self._arm = self._arm_data()
+        self._batch = None  # arm_batch() builds it when asked
         self._noise = noise
         self._noise_index = 1 if len(noise) else 0
         self._step_index = 0
@@ -348,8 +394,7 @@ class TwoLinkWallEnv(gym.Env):
         if std == 0.0:
             return 0.0, 0.0
         if self._noise_index >= len(self._noise):
-            self._noise = draw_chunk(std, self.np_random)
-            self._noise_index = 0
+            self.refill_noise()
         row = self._noise[self._noise_index]
         self._noise_index += 1
         return float(row[0]), float(row[1])

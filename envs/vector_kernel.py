@@ -94,13 +94,40 @@ def arm_row(arm: ArmBatch, i: int, no_task: np.ndarray) -> ArmData:
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def next_noise(arm: ArmBatch, i: int) -> tuple[float, float]:
-    """Row ``i``'s next force-sensor noise (x, y) from its block; (0, 0) for a perfect sensor."""
-    if arm.plant[i, P_NOISE] == 0.0:
+def read_noise(
+    std: float, noise: np.ndarray, noise_index: np.ndarray, i: int
+) -> tuple[float, float]:
+    """Row ``i``'s next force-sensor noise (x, y) from its block, its cursor advanced; (0, 0)
+    for a perfect sensor (``std`` = 0). The one place a kernel consumes noise."""
+    if std == 0.0:
         return 0.0, 0.0
-    k = arm.noise_index[i]
-    arm.noise_index[i] = k + 1
-    return arm.noise[i, k, 0], arm.noise[i, k, 1]
+    k = noise_index[i]
+    noise_index[i] = k + 1
+    return noise[i, k, 0], noise[i, k, 1]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def next_noise(arm: ArmBatch, i: int) -> tuple[float, float]:
+    """``read_noise`` of row ``i`` of the batch."""
+    return read_noise(arm.plant[i, P_NOISE], arm.noise, arm.noise_index, i)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def step_row(
+    row: ArmData, i: int, step_index: np.ndarray, noise: np.ndarray, noise_index: np.ndarray,
+    tau1: float, tau2: float, dt: float, torque_limit: float,
+) -> int:  # fmt: skip
+    """One control period of row ``i`` (``TwoLinkWallEnv.step``'s physics): its next noise,
+    ``step_arm`` at the row's clock, the clock advanced unless the step failed; the status.
+
+    The per-row step of both batched kernels, the plain one (``step_rows``) and the residual one
+    (``policies.residual.kernel``): noise and step-index bookkeeping written once.
+    """
+    noise_x, noise_y = read_noise(row.plant[P_NOISE], noise, noise_index, i)
+    code = step_arm(row, step_index[i] * dt, tau1, tau2, dt, torque_limit, noise_x, noise_y)
+    if code == STATUS_OK:
+        step_index[i] += 1
+    return code
 
 
 @njit(cache=True, error_model="numpy")
@@ -130,25 +157,16 @@ def step_rows(
             truncated[i] = False
             status[i] = STATUS_OK
             continue
-        noise_x = 0.0
-        noise_y = 0.0
-        if plant[i, P_NOISE] != 0.0:
-            k = noise_index[i]
-            noise_x = noise[i, k, 0]
-            noise_y = noise[i, k, 1]
-            noise_index[i] = k + 1
         # An empty task row tells step_arm that Python already wrote the reference.
         row = ArmData(
             state[i], plant[i], task[i] if has_task[i] else model.no_task, weights[i], ref[i],
             obs[i], aux[i], substeps[i], max_speed[i],
         )  # fmt: skip
-        code = step_arm(
-            row, step_index[i] * dt, actions[i, 0], actions[i, 1], dt, model.torque_limit,
-            noise_x, noise_y,
+        code = step_row(
+            row, i, step_index, noise, noise_index, actions[i, 0], actions[i, 1], dt,
+            model.torque_limit,
         )  # fmt: skip
         status[i] = code
-        if code == STATUS_OK:
-            step_index[i] += 1
         # TimeLimit counts every step, the terminating one included, and may truncate with it.
         elapsed[i] += 1
         rewards[i] = aux[i, A_REWARD]

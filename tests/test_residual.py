@@ -206,11 +206,11 @@ def test_zero_action_reproduces_plain_annpftic_bit_for_bit(scope):
     wall = env.unwrapped.inner.plant.wall
     assert abs(wall.position - 1.0) > 0.005 or abs(math.log(wall.stiffness / 2000.0)) > 0.5
     inner = env.unwrapped
-    assert np.array_equal(inner._obs, plain[inner.core.steps])
+    assert np.array_equal(inner.plant_observation, plain[inner.core.steps])
     done, steps = False, 0
     while not done:
         _, _, terminated, truncated, info = env.step(np.zeros(5, np.float32))
-        assert np.array_equal(inner._obs, plain[info["inner_steps"]])  # every agent step
+        assert np.array_equal(inner.plant_observation, plain[info["inner_steps"]])  # each step
         done, steps = terminated or truncated, steps + 1
     assert info["inner_steps"] == len(plain) - 1 == 10_000 and truncated and not terminated
     if scope == "always":
@@ -238,7 +238,7 @@ def test_env_and_evaluation_policy_share_one_code_path():
     inner_obs, done = {}, False
     while not done:
         obs, _, terminated, truncated, info = env.step(wobbly_agent(obs)[0])
-        inner_obs[info["inner_steps"]] = env.unwrapped._obs.copy()
+        inner_obs[info["inner_steps"]] = env.unwrapped.plant_observation
         done = terminated or truncated
     traj = rollout(ResidualANNPFTICPolicy(wobbly_agent), seed=0, options=options)
     for k, obs_k in inner_obs.items():

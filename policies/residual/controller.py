@@ -19,7 +19,7 @@ import numpy as np
 
 from envs.checks import check_positive_int
 from policies.config import ControllerConfig
-from policies.model import N_FACTORS
+from policies.model import gain_factors
 from policies.modes import FREE
 from policies.policy import ANNPFTICConfig, ANNPFTICPolicy, ControllerTrace
 from policies.residual.action import DEFAULT_ACTION, ResidualActionConfig, parse_residual_action
@@ -69,8 +69,6 @@ class ResidualController:
         config = self.controller.config
         self.builder = ResidualObservationBuilder(config.dt, config.environment.position)
         self.prev_action = np.zeros(action_config.dim, dtype=np.float32)
-        self.factors = np.ones(N_FACTORS)
-        self.force_offset = 0.0
         self.steps = 0
 
     @property
@@ -80,6 +78,17 @@ class ResidualController:
     @property
     def observation_dim(self) -> int:
         return N_BASE_FEATURES + self.action_config.dim
+
+    @property
+    def factors(self) -> np.ndarray:
+        """The gain factors (B, K, K_p, K_i, K_d) in effect: read from the controller's state,
+        their one home (a kernel stepping the controller may set them too)."""
+        return gain_factors(self.controller.data)[0]
+
+    @property
+    def force_offset(self) -> float:
+        """The force-setpoint offset in effect (N), from the controller's state."""
+        return float(self.controller.data.state[0]["force_offset"])
 
     @property
     def mode(self) -> float:
@@ -100,8 +109,6 @@ class ResidualController:
         self.controller.reset()
         self.builder.reset()
         self.prev_action[:] = 0.0
-        self.factors = np.ones(N_FACTORS)
-        self.force_offset = 0.0
         self.steps = 0
         # FREE, not ``self.mode``: the controller has not stepped yet, and its state row still
         # holds the previous episode's mode until its first step resets it.
@@ -111,7 +118,6 @@ class ResidualController:
         """Parse ``action`` and hand its factors and offset to the controller; returns them."""
         factors, offset = parse_residual_action(action, self.action_config)
         self.controller.set_gain_factors(factors, offset)
-        self.factors, self.force_offset = factors, offset
         self.prev_action[:] = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
         return factors, offset
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, fields
 from typing import Any, ClassVar
 
@@ -12,19 +11,28 @@ from gymnasium import spaces
 
 from envs.checks import check_non_negative, check_positive, check_positive_int, check_range
 from envs.config import RandomizationConfig
-from envs.failure import DIVERGED, FAILURE_NAMES, OK, EpisodeMonitor
+from envs.failure import DIVERGED, FAILURE_NAMES
+from envs.info import step_info
+from envs.jit_cache import entry_point
+from envs.simulation import STATUS_OK, TERMINATION_REASONS
 from envs.task import SinusoidalTask
 from envs.two_link_wall import TwoLinkWallEnv
 from policies.config import ControllerConfig
-from policies.reading import I_FD, I_T, I_XD, I_Y, I_YD
-from policies.residual.action import DEFAULT_ACTION, ResidualActionConfig
+from policies.residual.action import DEFAULT_ACTION, ResidualActionConfig, parse_residual_actions
 from policies.residual.controller import (
     AGENT_SCOPES,
     DEFAULT_AGENT_PERIOD,
     DEFAULT_SCOPE,
     ResidualController,
 )
-from policies.residual.observation import OBS_CLIP, observation_fields
+from policies.residual.kernel import (
+    RUNNING,
+    TRUNCATED,
+    ResidualModel,
+    advance_row,
+    allocate_episodes,
+)
+from policies.residual.observation import OBS_CLIP, derivative_lag_gain, observation_fields
 
 # The walls a residual agent is trained on by default, and the suite's ``randomized`` scenario
 # (``train.scenarios.RANDOMIZED`` is this one): stiffness log-uniform over 500…20000 N/m,
@@ -96,6 +104,21 @@ class ResidualEnvSettings:
             self.failure_penalty
             + self.cost_cap * (self.force_weight + self.y_weight) * agent_steps_left
         )
+
+    def kernel_model(self, dt: float, torque_limit: float, assumed_wall: float) -> ResidualModel:
+        """The kernel's constants (``policies.residual.kernel``) for a plant of control period
+        ``dt`` and a controller that assumes the wall at ``assumed_wall`` (m)."""
+        zero = np.zeros((1, self.action_config.dim))
+        neutral = parse_residual_actions(zero, self.action_config)[0][0]  # a = 0
+        return ResidualModel(
+            agent_period=self.agent_period, horizon=round(self.episode_time / dt),
+            contact_scope=self.scope == "contact", end_on_release=self.end_on_release, dt=dt,
+            torque_limit=torque_limit, force_margin=self.force_margin,
+            force_weight=self.force_weight, force_scale=self.force_scale,
+            y_weight=self.y_weight, y_scale=self.y_scale, cost_cap=self.cost_cap,
+            assumed_wall=assumed_wall, lag_gain=derivative_lag_gain(dt),
+            neutral_factors=neutral, no_task=np.empty(0),
+        )  # fmt: skip
 
     @classmethod
     def split(cls, **kwargs: Any) -> tuple[ResidualEnvSettings, dict[str, Any]]:
@@ -283,11 +306,22 @@ class TwoLinkWallResidualEnv(gym.Env):
             -OBS_CLIP, OBS_CLIP, shape=(self.core.observation_dim,), dtype=np.float32
         )
         self.observation_fields = observation_fields(k)
-        self._obs = np.zeros(0)
-        self._inner_info: dict[str, Any] = {}
-        # The failure monitor (envs.failure), with the force limit of a training episode.
-        self._monitor = EpisodeMonitor(self.inner.dt, settings.force_margin)
-        self._engaged = self._released = False
+        # The schedule runs on the vector env's kernel (``policies.residual.kernel``) over a
+        # one-row batch: the plant's buffers (``TwoLinkWallEnv.arm_batch``), the controller's
+        # and the features' records, and the episode's bookkeeping (costs, the failure monitor's
+        # window, the outcome), whose previous action is the controller's.
+        config = self.core.controller.config
+        self._model = settings.kernel_model(
+            self.inner.dt, self.inner.torque_limit, config.environment.position
+        )
+        self._episode = allocate_episodes(1, k)
+        self.core.prev_action = self._episode.prev_action[0]
+        # The kernel's entry for these records' types: no per-call typing of six NamedTuples.
+        controller = self.core.controller
+        self._advance = entry_point(
+            advance_row, 0, self._model, controller.model, self.inner.arm_batch(),
+            controller.data, self.core.builder.state, self._episode,
+        )  # fmt: skip
         self._pending: tuple[bool, bool, str | None] | None = None
         self._needs_reset = True
 
@@ -297,17 +331,18 @@ class TwoLinkWallResidualEnv(gym.Env):
     ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
         options = self._draw_task(options)
-        self._obs, self._inner_info = self.inner.reset(seed=seed, options=options)
-        self.core.reset(self._obs)
-        self._monitor.reset()
-        self._engaged = self._released = False
+        obs, _ = self.inner.reset(seed=seed, options=options)
+        self.core.reset(obs)
+        for field in self._episode:
+            field[:] = 0  # as the vector env's reset of a row
         self._pending = None
         self._needs_reset = False
-        terms = {"force": 0.0, "y": 0.0}
         if self.scope == "contact":
             # Run the classical loop (a = 0) until the agent has something to do.
-            self._pending = self._skip_inactive(terms)
-        return self.core.features(), self._info(terms, 0.0, 0.0, None)
+            terminated, truncated, reason = self._run()
+            if terminated or truncated:
+                self._pending = terminated, truncated, reason
+        return self.core.features(), self._info(0.0, 0.0, None)
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self._needs_reset:
@@ -315,25 +350,27 @@ class TwoLinkWallResidualEnv(gym.Env):
         prev = self.core.prev_action.astype(np.float64)
         self.core.apply_action(action)  # validates (ValueError) and clips
         rate = float(np.mean((self.core.prev_action - prev) ** 2))
-        terms = {"force": 0.0, "y": 0.0}
+        ep = self._episode
+        ep.reward_force[0] = ep.reward_y[0] = 0.0
         if self._pending is not None:  # the episode ended while reset() skipped ahead
             terminated, truncated, reason = self._pending
         else:
-            terminated, truncated, reason = self._run_block(terms)
-            if not (terminated or truncated) and self.scope == "contact":
-                ended = self._skip_inactive(terms)
-                if ended is not None:
-                    terminated, truncated, reason = ended
+            terminated, truncated, reason = self._run()
         failure = 0.0
         if terminated:
             left = max(0, self.horizon - self.core.steps) / self.agent_period
             failure = self.settings.failure_reward(left)
         reward_rate = -self.settings.action_rate_weight * rate
-        reward = terms["force"] + terms["y"] + reward_rate + failure
+        reward = float(ep.reward_force[0]) + float(ep.reward_y[0]) + reward_rate + failure
         if terminated or truncated:
             self._needs_reset = True
-        info = self._info(terms, reward_rate, failure, reason)
+        info = self._info(reward_rate, failure, reason)
         return self.core.features(), float(reward), terminated, truncated, info
+
+    @property
+    def plant_observation(self) -> np.ndarray:
+        """A copy of the plant's last observation (19,): what the controller saw last."""
+        return self.inner.arm_batch().obs[0].copy()
 
     def render(self) -> np.ndarray | None:
         """The inner env's rendering (``render_mode`` is passed to it)."""
@@ -354,66 +391,48 @@ class TwoLinkWallResidualEnv(gym.Env):
         task = draw_task(self.np_random, *ranges)
         return {**(options or {}), "task": task}
 
-    def _run_block(self, terms: dict[str, float]) -> tuple[bool, bool, str | None]:
-        """``agent_period`` inner steps with the current factors; adds the reward terms."""
-        core, inner = self.core, self.inner
-        scale_f, scale_y, cap = (
-            self.settings.force_scale,
-            self.settings.y_scale,
-            self.settings.cost_cap,
-        )
-        force_cost = y_cost = 0.0
-        terminated = truncated = False
-        reason = None
-        for _ in range(self.agent_period):
-            torque = core.control(self._obs)
-            obs, _, inner_terminated, _, info = inner.step(torque)
-            self._obs, self._inner_info = obs, info
-            core.observe(obs)
-            force = float(info["contact_force"][0])
-            fd = float(obs[I_FD])
-            if core.builder.in_contact:
-                force_cost += min(math.log1p(abs(force - fd) / scale_f), cap)
-                y_cost += min(math.log1p(abs(float(obs[I_Y]) - float(obs[I_YD])) / scale_y), cap)
-            elif self._engaged:  # contact mode has ended: the release
-                self._released = True
-            self._engaged = self._engaged or core.builder.in_contact
-            code = self._monitor.step(
-                obs[I_T], force, obs[I_XD], info["torque_saturated"], inner_terminated, fd
+    def _run(self) -> tuple[bool, bool, str | None]:
+        """The agent block, then (scope "contact") a = 0 blocks until contact: ``advance_row``
+        on the one-row batch, resumed until it no longer pauses (a new noise chunk, a Python
+        task's reference); the episode's end, if it ended."""
+        inner, core, ep = self.inner, self.core, self._episode
+        controller = core.controller
+        while True:
+            inner.write_next_reference()
+            arm = inner.arm_batch()
+            self._advance(
+                0, self._model, controller.model, arm, controller.data, core.builder.state, ep
             )
-            if code == DIVERGED:
-                terminated, reason = True, f"diverged:{info.get('termination_reason')}"
-            elif code != OK:
-                terminated, reason = True, FAILURE_NAMES[code]
-            elif core.steps >= self.horizon or (self.settings.end_on_release and self._released):
-                truncated = True
-            if terminated or truncated:
+            inner.adopt_batch(arm)
+            if not ep.paused[0]:
                 break
-        terms["force"] -= self.settings.force_weight * force_cost / self.agent_period
-        terms["y"] -= self.settings.y_weight * y_cost / self.agent_period
-        return terminated, truncated, reason
+            inner.refill_noise()
+        core.steps = int(ep.steps[0])
+        core.builder.adopt(arm.obs[0])
+        if self.render_mode == "human":
+            inner.render()
+        outcome = int(ep.outcome[0])
+        if outcome == TRUNCATED:
+            return False, True, None
+        if outcome == DIVERGED:
+            return True, False, f"diverged:{TERMINATION_REASONS[int(ep.inner_status[0])]}"
+        if outcome != RUNNING:
+            return True, False, FAILURE_NAMES[outcome]
+        return False, False, None
 
-    def _skip_inactive(self, terms: dict[str, float]) -> tuple[bool, bool, str | None] | None:
-        """Run blocks with a = 0 while the agent is inactive (``scope="contact"``)."""
-        while not self.core.agent_active:
-            self.core.apply_neutral()
-            terminated, truncated, reason = self._run_block(terms)
-            if terminated or truncated:
-                return terminated, truncated, reason
-        return None
-
-    def _info(
-        self, terms: dict[str, float], rate: float, failure: float, reason: str | None
-    ) -> dict[str, Any]:
-        info = dict(self._inner_info)
+    def _info(self, rate: float, failure: float, reason: str | None) -> dict[str, Any]:
+        inner, ep = self.inner, self._episode
+        info = step_info(inner.arm_batch().aux[0], inner.time)  # the plant's, as its step gives
+        if ep.inner_status[0] != STATUS_OK:
+            info["termination_reason"] = TERMINATION_REASONS[int(ep.inner_status[0])]
         info.update(
             {
-                "reward_force": terms["force"],
-                "reward_y": terms["y"],
+                "reward_force": float(ep.reward_force[0]),
+                "reward_y": float(ep.reward_y[0]),
                 "reward_action_rate": rate,
                 "reward_failure": failure,
                 "failure_reason": reason,
-                "gain_factors": self.core.factors.copy(),
+                "gain_factors": self.core.factors,
                 "force_offset": self.core.force_offset,
                 "inner_steps": self.core.steps,
                 "controller_mode": self.core.mode,

@@ -1,25 +1,27 @@
-"""The batched residual-RL kernel: arm + ANNPFTIC + the agent's observation, per row, in numba.
+"""The residual-RL schedule, once: arm + ANNPFTIC + the agent's observation, per row, in numba.
 
-One call of ``advance_rows`` runs, for each listed row (one sub-env of
-``policies.residual.vector_env.TwoLinkWallResidualVectorEnv``), what one ``step`` of the single
-``TwoLinkWallResidualEnv`` runs in Python: ``agent_period`` control periods of
+One call of ``advance_row`` runs, for one row, one agent step of a residual env:
+``agent_period`` control periods of
 
     torque = controller_step(obs)   ANNPFTIC with the agent's factors (policies.controller)
-    obs = step_arm(torque)          the plant (envs.simulation)
+    obs = step_row(torque)          the plant (envs.vector_kernel, envs.simulation)
     observe_row(obs, mode)          the agent's features (policies.residual.observation)
-    costs, watch_contact, failure   the env's reward and episode end (envs.failure)
+    costs, watch_step               the env's reward and episode end (envs.failure)
 
 and, with ``scope="contact"``, the blocks after it with a = 0 until the controller is in contact
-again. The operations are the single env's, in the same order (the controller, the features and
-the failure monitor are the very functions the single env calls), so each row reproduces a
-single env bit for bit (``tests/test_residual_vector.py``).
+again. Both residual envs run on it: the native vector env
+(``policies.residual.vector_env.TwoLinkWallResidualVectorEnv``, ``advance_rows`` over its rows)
+and the single ``TwoLinkWallResidualEnv`` (``advance_row`` on a one-row batch of its plant's
+buffers), so each row of the one reproduces the other bit for bit
+(``tests/test_residual_vector.py``).
 
 State is named (Pinocchio's model/data split): ``ResidualModel`` and ``ControllerModel``
-(``policies.model``) hold the constants shared by all rows; ``ArmBatch`` (``envs.vector``),
-``ControllerData``, the features' records (``policies.residual.observation.FEATURE_DTYPE``) and
-``EpisodeBatch`` hold the per-row data. A row whose force-sensor noise block runs out pauses
-(``EpisodeBatch.paused``) and resumes where it stopped after Python drew the next block, so the
-noise stream is exactly the single env's.
+(``policies.model``) hold the constants shared by all rows; ``ArmBatch``
+(``envs.vector_kernel``), ``ControllerData``, the features' records
+(``policies.residual.observation.FEATURE_DTYPE``) and ``EpisodeBatch`` hold the per-row data. A
+row pauses (``EpisodeBatch.paused``) where Python must act first — its force-sensor noise block
+runs out, or (single env) its task has no numba kernel — and resumes where it stopped, so the
+noise stream and the reference are exactly the plain env's.
 """
 
 from __future__ import annotations
@@ -32,9 +34,8 @@ from numba import njit, prange
 
 from envs.config import P_NOISE
 from envs.failure import OK, ContactWindow, allocate_windows, watch_step
-from envs.noise import NOISE_BLOCK
-from envs.simulation import A_FX, A_SATURATED, STATUS_OK, step_arm
-from envs.vector_kernel import ArmBatch, arm_row
+from envs.simulation import A_FX, A_SATURATED, STATUS_OK
+from envs.vector_kernel import ArmBatch, arm_row, step_row
 from policies.controller import controller_step
 from policies.model import ControllerData, ControllerModel
 from policies.reading import read_observation
@@ -127,19 +128,10 @@ def _control_period(
     obs = arm.obs[i]
     tau1, tau2 = controller_step(obs, cm, c, i)
     ep.steps[i] += 1
-    noise_x = 0.0
-    noise_y = 0.0
-    if arm.plant[i, P_NOISE] != 0.0:
-        k = arm.noise_index[i]
-        noise_x = arm.noise[i, k, 0]
-        noise_y = arm.noise[i, k, 1]
-        arm.noise_index[i] = k + 1
-    code = step_arm(
-        arm_row(arm, i, m.no_task), arm.step_index[i] * m.dt, tau1, tau2, m.dt, m.torque_limit,
-        noise_x, noise_y,
+    code = step_row(
+        arm_row(arm, i, m.no_task), i, arm.step_index, arm.noise, arm.noise_index, tau1, tau2,
+        m.dt, m.torque_limit,
     )  # fmt: skip
-    if code == STATUS_OK:
-        arm.step_index[i] += 1
     observe_row(f, i, obs, c.state[i].mode, m.dt, m.lag_gain)
     force = arm.aux[i, A_FX]
     r = read_observation(obs)
@@ -178,14 +170,23 @@ def advance_row(
     i: int, m: ResidualModel, cm: ControllerModel, arm: ArmBatch, c: ControllerData,
     f: np.ndarray, ep: EpisodeBatch,
 ) -> None:  # fmt: skip
-    """Row ``i``'s agent block, then (scope "contact") a = 0 blocks until contact; resumable."""
+    """Row ``i``'s agent block, then (scope "contact") a = 0 blocks until contact; resumable.
+
+    The row pauses (``ep.paused``) before a control period that Python must prepare: when its
+    noise block is used up (the vector env's ``NOISE_BLOCK`` rows, the single env's 4096-row
+    chunk: the buffer's length), and, for a task without a numba kernel (the single env's
+    ``CallableTask``), before every period but the call's first (Python writes its reference).
+    """
     noisy = arm.plant[i, P_NOISE] != 0.0
+    python_task = not arm.has_task[i]
+    ran = False
     while True:
         while ep.block_step[i] < m.agent_period:
-            if noisy and arm.noise_index[i] >= NOISE_BLOCK:
+            if (noisy and arm.noise_index[i] >= arm.noise.shape[1]) or (python_task and ran):
                 ep.paused[i] = True
                 return
             _control_period(i, m, cm, arm, c, f, ep)
+            ran = True
             ep.block_step[i] += 1
             if ep.outcome[i] != RUNNING:
                 break

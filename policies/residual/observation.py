@@ -210,6 +210,12 @@ class ResidualObservationBuilder:
         self._in_contact = self._observe(self.state, 0, obs, float(mode), self.dt, self.lag_gain)
         self._obs = obs
 
+    def adopt(self, obs: np.ndarray) -> None:
+        """A kernel advanced ``state`` itself (``observe_row`` per step): take ``obs``, the raw
+        observation it last observed, and the contact flag it left in the record."""
+        self._obs = obs
+        self._in_contact = bool(self.state["in_contact"][0])
+
     def features(self, prev_action: np.ndarray) -> np.ndarray:
         """The normalized observation (float32, ``N_BASE_FEATURES + len(prev_action)``)."""
         prev = np.ascontiguousarray(prev_action, dtype=np.float32).reshape(-1)

@@ -30,7 +30,6 @@ from policies.residual.env import (
 from policies.residual.kernel import (
     RUNNING,
     TRUNCATED,
-    ResidualModel,
     advance_rows,
     allocate_episodes,
     apply_neutral,
@@ -40,7 +39,6 @@ from policies.residual.observation import (
     N_BASE_FEATURES,
     OBS_CLIP,
     allocate_features,
-    derivative_lag_gain,
     observation_fields,
     observe_row,
 )
@@ -152,7 +150,9 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
             )
         controller.reset(n)  # one controller row per sub-env, SB3's batch layout
         self._controllers = controller.data
-        self._model = self._build_model(controller)
+        self._model = settings.kernel_model(
+            self.inner.dt, self.inner.torque_limit, self.controller_config.environment.position
+        )
         self._controller_model = controller.model
         self._features = allocate_features(n)
         k = settings.action_config.dim
@@ -169,17 +169,6 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
         )
         self.observation_space = batch_space(self.single_observation_space, n)
         self.observation_fields = observation_fields(k)
-
-    def _build_model(self, controller: ANNPFTICPolicy) -> ResidualModel:
-        s, inner = self.settings, self.inner
-        zero = np.zeros((1, s.action_config.dim))
-        neutral = parse_residual_actions(zero, s.action_config)[0][0]  # a = 0, as the single env
-        return ResidualModel(
-            s.agent_period, self.horizon, s.scope == "contact", s.end_on_release, inner.dt,
-            inner.torque_limit, s.force_margin, s.force_weight, s.force_scale,
-            s.y_weight, s.y_scale, s.cost_cap, controller.config.environment.position,
-            derivative_lag_gain(inner.dt), neutral, np.empty(0),
-        )  # fmt: skip
 
     # ------------------------------------------------------------------ Gymnasium API
     def reset(
