@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import copy
+from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any, ClassVar
 
@@ -9,14 +11,21 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from envs.checks import check_non_negative, check_positive, check_positive_int, check_range
+from envs.checks import (
+    check_non_negative,
+    check_positive,
+    check_positive_int,
+    check_range,
+    dataclass_from,
+)
 from envs.config import RandomizationConfig
+from envs.episode import check_randomization
 from envs.failure import DIVERGED, FAILURE_NAMES
 from envs.info import step_info
 from envs.jit_cache import entry_point
 from envs.simulation import STATUS_OK, TERMINATION_REASONS
 from envs.task import SinusoidalTask
-from envs.two_link_wall import TwoLinkWallEnv
+from envs.two_link_wall import FRAME_MODES, TwoLinkWallEnv
 from policies.config import ControllerConfig
 from policies.residual.action import DEFAULT_ACTION, ResidualActionConfig, parse_residual_actions
 from policies.residual.controller import (
@@ -76,6 +85,8 @@ class ResidualEnvSettings:
         if not isinstance(self.end_on_release, (bool, np.bool_)):
             raise ValueError(f"end_on_release must be a bool, got {self.end_on_release!r}")
         set_(self, "end_on_release", bool(self.end_on_release))
+        action = dataclass_from(ResidualActionConfig, "action_config", self.action_config)
+        set_(self, "action_config", action)  # a mapping of its fields too (JSON specs, YAML)
         if not isinstance(self.action_config, ResidualActionConfig):
             raise ValueError(
                 f"action_config must be a ResidualActionConfig, got {self.action_config!r}"
@@ -105,9 +116,12 @@ class ResidualEnvSettings:
             + self.cost_cap * (self.force_weight + self.y_weight) * agent_steps_left
         )
 
-    def kernel_model(self, dt: float, torque_limit: float, assumed_wall: float) -> ResidualModel:
+    def kernel_model(
+        self, dt: float, torque_limit: float, assumed_wall: float, step_by_step: bool = False
+    ) -> ResidualModel:
         """The kernel's constants (``policies.residual.kernel``) for a plant of control period
-        ``dt`` and a controller that assumes the wall at ``assumed_wall`` (m)."""
+        ``dt`` and a controller that assumes the wall at ``assumed_wall`` (m); ``step_by_step``:
+        rows pause after every control period (a single env that draws frames)."""
         zero = np.zeros((1, self.action_config.dim))
         neutral = parse_residual_actions(zero, self.action_config)[0][0]  # a = 0
         return ResidualModel(
@@ -117,7 +131,7 @@ class ResidualEnvSettings:
             force_weight=self.force_weight, force_scale=self.force_scale,
             y_weight=self.y_weight, y_scale=self.y_scale, cost_cap=self.cost_cap,
             assumed_wall=assumed_wall, lag_gain=derivative_lag_gain(dt),
-            neutral_factors=neutral, no_task=np.empty(0),
+            neutral_factors=neutral, no_task=np.empty(0), step_by_step=step_by_step,
         )  # fmt: skip
 
     @classmethod
@@ -135,11 +149,11 @@ def resolve_randomization(
     ``SUITE_RANDOMIZATION``; ``ValueError`` for anything but those three kinds."""
     if isinstance(randomization, str) and randomization == DEFAULT_RANDOMIZATION:
         return SUITE_RANDOMIZATION
-    if randomization is not None and not isinstance(randomization, RandomizationConfig):
+    if randomization is not None and not isinstance(randomization, (RandomizationConfig, Mapping)):
         raise ValueError(
             f"randomization must be 'suite', None or a RandomizationConfig, got {randomization!r}"
         )
-    return randomization
+    return check_randomization(randomization)  # a mapping of its fields too (JSON, YAML)
 
 
 def draw_task(
@@ -248,7 +262,7 @@ class TwoLinkWallResidualEnv(gym.Env):
     ## Arguments
 
     ```python
-    gym.make("envs:TwoLinkWallResidual-v0", agent_period=20, scope="always",
+    gym.make("policies.residual:TwoLinkWallResidual-v0", agent_period=20, scope="always",
              action_config=ResidualActionConfig(), randomization="suite", end_on_release=False)
     ```
 
@@ -311,8 +325,11 @@ class TwoLinkWallResidualEnv(gym.Env):
         # and the features' records, and the episode's bookkeeping (costs, the failure monitor's
         # window, the outcome), whose previous action is the controller's.
         config = self.core.controller.config
+        # In the drawing modes the plant draws a frame every 40th step: the kernel pauses after
+        # each step for it (slow, as drawing is).
+        self._frames = self.render_mode in FRAME_MODES
         self._model = settings.kernel_model(
-            self.inner.dt, self.inner.torque_limit, config.environment.position
+            self.inner.dt, self.inner.torque_limit, config.environment.position, self._frames
         )
         self._episode = allocate_episodes(1, k)
         self.core.prev_action = self._episode.prev_action[0]
@@ -329,9 +346,16 @@ class TwoLinkWallResidualEnv(gym.Env):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
-        super().reset(seed=seed)
-        options = self._draw_task(options)
-        obs, _ = self.inner.reset(seed=seed, options=options)
+        generator = (self._np_random, copy.deepcopy(self._np_random), self._np_random_seed)
+        try:
+            super().reset(seed=seed)
+            options = self._draw_task(options)
+            obs, _ = self.inner.reset(seed=seed, options=options)
+        except BaseException:  # a reset that raises changes nothing: not even the generator
+            self._np_random, self._np_random_seed = generator[0], generator[2]
+            if generator[0] is not None:
+                generator[0].bit_generator.state = generator[1].bit_generator.state
+            raise
         self.core.reset(obs)
         for field in self._episode:
             field[:] = 0  # as the vector env's reset of a row
@@ -400,17 +424,18 @@ class TwoLinkWallResidualEnv(gym.Env):
         while True:
             inner.write_next_reference()
             arm = inner.arm_batch()
+            steps = ep.steps[0]
             self._advance(
                 0, self._model, controller.model, arm, controller.data, core.builder.state, ep
             )
             inner.adopt_batch(arm)
+            if self._frames and ep.steps[0] > steps:  # one period ran (step_by_step)
+                inner.frame_after_step(terminated=ep.inner_status[0] != STATUS_OK)
             if not ep.paused[0]:
                 break
             inner.refill_noise()
         core.steps = int(ep.steps[0])
         core.builder.adopt(arm.obs[0])
-        if self.render_mode == "human":
-            inner.render()
         outcome = int(ep.outcome[0])
         if outcome == TRUNCATED:
             return False, True, None

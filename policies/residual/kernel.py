@@ -68,6 +68,7 @@ class ResidualModel(NamedTuple):
     lag_gain: float  # 1 − exp(−ω dt) of the features' dirty derivatives
     neutral_factors: np.ndarray  # (5,) the factors of a = 0 (``ResidualActionConfig.center``)
     no_task: np.ndarray  # empty: tells step_arm that the reference is written already
+    step_by_step: bool  # every row pauses after each control period (Python draws a frame)
 
 
 class EpisodeBatch(NamedTuple):
@@ -175,14 +176,15 @@ def advance_row(
     The row pauses (``ep.paused``) before a control period that Python must prepare: when its
     noise block is used up (the vector env's ``NOISE_BLOCK`` rows, the single env's 4096-row
     chunk: the buffer's length), and, for a task without a numba kernel (the single env's
-    ``CallableTask``), before every period but the call's first (Python writes its reference).
+    ``CallableTask``: Python writes its reference) or with ``m.step_by_step`` (Python draws a
+    frame), before every period but the call's first.
     """
     noisy = arm.plant[i, P_NOISE] != 0.0
-    python_task = not arm.has_task[i]
+    one_step = m.step_by_step or not arm.has_task[i]  # not: a Python task
     ran = False
     while True:
         while ep.block_step[i] < m.agent_period:
-            if (noisy and arm.noise_index[i] >= arm.noise.shape[1]) or (python_task and ran):
+            if (noisy and arm.noise_index[i] >= arm.noise.shape[1]) or (one_step and ran):
                 ep.paused[i] = True
                 return
             _control_period(i, m, cm, arm, c, f, ep)
