@@ -31,8 +31,9 @@ import numpy as np
 from numba import njit
 
 from envs.arm import forward_kinematics, jacobian
-from envs.config import P_L1, P_L2, P_XE
-from envs.integrator import contact_force_x, integrate
+from envs.config import P_L1, P_L2
+from envs.integrator import contact_force, integrate
+from envs.wall import wall_motion
 from envs.observation import OBS_DIM, REFERENCE_START, TIME
 from envs.task import write_sinusoidal_reference
 
@@ -87,18 +88,18 @@ def measure(
     l2 = p[P_L2]
     x, y = forward_kinematics(q1, q2, l1, l2)
     j11, j12, j21, j22 = jacobian(q1, q2, l1, l2)
-    fx = contact_force_x(q1, q2, dq1, dq2, p)
+    fx, fy = contact_force(t, q1, q2, dq1, dq2, p)
     obs[0], obs[1], obs[2], obs[3] = q1, q2, dq1, dq2
     obs[4], obs[5] = x, y
-    obs[6], obs[7] = fx + noise_x, noise_y
+    obs[6], obs[7] = fx + noise_x, fy + noise_y
     for i in range(10):
         obs[REFERENCE_START + i] = ref[i]
     obs[TIME] = t
     aux[A_VX] = j11 * dq1 + j12 * dq2
     aux[A_VY] = j21 * dq1 + j22 * dq2
     aux[A_FX] = fx
-    aux[A_FY] = 0.0
-    aux[A_IN_CONTACT] = 1.0 if x >= p[P_XE] else 0.0
+    aux[A_FY] = fy
+    aux[A_IN_CONTACT] = 1.0 if x >= wall_motion(t, p)[0] else 0.0
 
 
 @njit(cache=True, error_model="numpy")

@@ -43,16 +43,25 @@ class NominalModel:
 
 @dataclass(frozen=True)
 class EnvironmentModel:
-    """What ANNPFTIC assumes about the wall (§5 step 1): K_e, B_e (must be > 0), x_e."""
+    """What ANNPFTIC assumes about the wall (§5 step 1): K_e, B_e (must be > 0), x_e.
+
+    ``privileged=True`` (PRIVILEGED, a bound, not a deployable controller): in contact the wall
+    the outer loop inverts is, at every step, the *true* local wall read from the privileged
+    observation (``envs.privileged``: K_e(y), x_e(t), ẋ_e(t); B_e stays ``damping``) instead of
+    ``stiffness``/``position`` or an estimate; the policy then takes (22,) observations. With
+    ``RobustConfig`` this is ``annpftic-oracle``.
+    """
 
     stiffness: float = 2000.0
     damping: float = 5.0
     position: float = 1.0
+    privileged: bool = False
 
     def __post_init__(self) -> None:
         check_positive("environment.stiffness", self.stiffness)
         check_positive("environment.damping", self.damping)
         check_finite("environment.position", self.position)
+        check_bool("environment.privileged", self.privileged)
 
 
 class OuterGains:

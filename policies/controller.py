@@ -26,6 +26,7 @@ import numpy as np
 from numba import njit
 
 from envs.arm import jacobian
+from envs.privileged import WALL_POSITION_NOW, WALL_STIFFNESS_LOCAL, WALL_VELOCITY_NOW
 from policies.adaptive_jacobian import update_theta
 from policies.impedance import min_jerk_decay, onset_initial_slope, onset_transient
 from policies.inner_loop import inner_loop_torque
@@ -112,13 +113,26 @@ def update_wall_estimate_robust(cfg, st, r: Reading, force: float, dforce: float
     pid.xi, pid.eta = bumpless_shift(pid.xi, pid.eta, xf_new - xf_old, k, ki_new)
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def read_privileged_wall(cfg, st, obs: np.ndarray) -> None:
+    """PRIVILEGED (``EnvironmentModel.privileged``, annpftic-oracle): the wall the outer loop
+    inverts is the true local one of the privileged observation (``envs.privileged``)."""
+    st.wall_k = obs[WALL_STIFFNESS_LOCAL]
+    st.wall_b = cfg.be
+    st.wall_x = obs[WALL_POSITION_NOW]
+    st.wall_v = obs[WALL_VELOCITY_NOW]
+
+
 @njit(cache=True, error_model="numpy")
 def engage_contact(cfg, st, r: Reading, fd: float, dfd: float, xc: float, dxc: float) -> None:
     """Enter contact mode, bumpless from the current free-space command (xc, ẋc)."""
     st.mode = CONTACT
     st.t_engage = r.t
     ke, be, xe = cfg.ke, cfg.be, cfg.xe
-    st.wall_k, st.wall_b, st.wall_x = ke, be, xe  # each contact starts from the model
+    if cfg.privileged:  # the true wall, read this step (read_privileged_wall)
+        ke = st.wall_k
+    else:
+        st.wall_k, st.wall_b, st.wall_x = ke, be, xe  # each contact starts from the model
     if cfg.use_estimator:
         wall_estimator_reset(st.estimator, cfg.estimator, ke, be, xe)
     if cfg.literal:
@@ -188,7 +202,9 @@ def contact_command(
     force, dforce = fd, dfd
     if st.mode == CONTACT:
         force, dforce = desired_force(cfg, st, fd, dfd, r.t)  # independent of the wall estimate
-        if cfg.robust:
+        if cfg.privileged:
+            pass  # the true wall, read this step: nothing to estimate
+        elif cfg.robust:
             update_wall_estimate_robust(cfg, st, r, force, dforce)
         elif cfg.use_estimator:
             update_wall_estimate(cfg, st, r)
@@ -226,6 +242,8 @@ def controller_step(
     # A clock that does not advance is a new episode too (one that ended at its first step).
     if not st.initialized or r.t <= st.t_last:
         reset_controller(m, d, i, r.fx)
+    if cfg.privileged:
+        read_privileged_wall(cfg, st, obs)
     dt = cfg.dt
     st.force_detect += dt / (cfg.detect_tau + dt) * (r.fx - st.force_detect)
     fd = r.fd + st.force_offset

@@ -68,11 +68,15 @@ def engage(cfg, st, force: float, dforce: float, xc: float, dxc: float) -> None:
     s = st.outer.pid
     s.uf = s.xi = s.dxi = s.eta = 0.0
     ke, be, xe = cfg.ke, cfg.be, cfg.xe
+    if cfg.privileged:  # the true wall of this step (policies.controller.read_privileged_wall)
+        ke, be, xe = st.wall_k, st.wall_b, st.wall_x
     if cfg.literal:
         s.xf = xe  # eq. (30)'s filter at rest before contact; X_c jumps to it
         return
     if cfg.robust:
         s.xf, dxf = wall_target(force, dforce, ke, be, xe)
+        if cfg.privileged:
+            dxf += st.wall_v  # a moving wall: X_f moves with it
     else:
         s.xf = environment_inverse_quasi_steady(force, dforce, ke, be, xe)
         dxf, _ = environment_inverse_rates(s.xf, force, dforce, ke, be, xe)
@@ -87,6 +91,8 @@ def command(cfg, st, force: float, dforce: float, measured: float) -> tuple[floa
     ke, be, xe = st.wall_k, st.wall_b, st.wall_x
     if cfg.robust:
         xf, dxf = wall_target(force, dforce, ke, be, xe)
+        if cfg.privileged:
+            dxf += st.wall_v  # a moving wall: X_f moves with it
         ddxf = 0.0  # F̈_d* is not observed; the PID part absorbs it
     else:
         xf = s.xf

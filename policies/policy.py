@@ -38,6 +38,7 @@ from numba import njit
 from envs.config import check_bool, check_positive_int, check_real_array
 from envs.jit_cache import entry_point
 from envs.observation import OBS_DIM, TIME
+from envs.privileged import PRIVILEGED_OBS_DIM
 from policies.batch import BatchKernels
 from policies.config import (
     AFTICGains,
@@ -93,6 +94,17 @@ class ImpedancePolicy:
 
     # ------------------------------------------------------------------ public API
     @property
+    def privileged(self) -> bool:
+        """PRIVILEGED: it reads the true wall (``envs.privileged``; ``train.rollout`` wraps the
+        env for it). Such a policy is a bound, never a deployable controller."""
+        return self.config.environment.privileged
+
+    @property
+    def observation_dim(self) -> int:
+        """The observation it takes: 19, or 22 with the privileged wall."""
+        return PRIVILEGED_OBS_DIM if self.privileged else OBS_DIM
+
+    @property
     def n_envs(self) -> int:
         """Number of independent controllers (rows) currently held."""
         return self._n
@@ -118,8 +130,9 @@ class ImpedancePolicy:
         obs = observation
         if not (isinstance(obs, np.ndarray) and obs.dtype == np.float64):  # fast path: as is
             obs = check_real_array("observation", observation)
-        if obs.shape[-1:] != (OBS_DIM,) or obs.ndim > 2:
-            raise ValueError(f"observation must have shape (19,) or (n, 19), got {obs.shape}")
+        dim = self.observation_dim
+        if obs.shape[-1:] != (dim,) or obs.ndim > 2:
+            raise ValueError(f"observation must have shape ({dim},) or (n, {dim}), got {obs.shape}")
         if not np.isfinite(obs).all():
             raise ValueError("observation must be finite")
         if obs.ndim == 1:
