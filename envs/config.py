@@ -19,7 +19,15 @@ from typing import Any, Literal, TypeVar
 
 import numpy as np
 
-from envs.checks import check_bool, check_finite, check_non_negative, check_positive, check_range
+from envs.checks import (
+    check_bool,
+    check_finite,
+    check_non_negative,
+    check_positive,
+    check_range,
+    check_real_array,
+    check_vector,
+)
 
 
 @dataclass(frozen=True)
@@ -47,11 +55,21 @@ class PlantParameter:
     check: Callable[[str, Any], Any]  # validator: ``check(name, value)`` → value or ValueError
     attribute: str  # where ``PlantParams`` holds it: "arm.m1", "wall.stiffness", "friction"
     switch: str | None = None  # a bool parameter that zeroes this one in the kernels' row
-    randomize: Literal["uniform", "log-uniform"] | None = None  # how RandomizationConfig draws it
+    # How RandomizationConfig draws it ("interpolate": one u, low + u·(high − low), for a tuple).
+    randomize: Literal["uniform", "log-uniform", "interpolate"] | None = None
     # Its place in the order of RandomizationConfig's draws from the rng (0, 1, …), which fixes
     # every seeded trajectory: a new randomizable parameter takes the next number, so the draws
     # of the others, and the committed results, stay as they were.
     draw: int | None = None
+    # A parameter whose value is not one float (a tuple, or None for "off") takes ``size`` fixed
+    # slots of the row: ``pack(value)`` gives them (``size`` floats) and ``unpack(slots)`` inverts
+    # it; ``hint`` is its type hint; ``check_range(name, value)`` validates a randomization range
+    # ``(low, high)`` of two values whose packed slots are drawn uniformly one by one.
+    size: int = 1
+    pack: Callable[[Any], list[float]] | None = None
+    unpack: Callable[[np.ndarray], Any] | None = None
+    hint: str | None = None
+    check_range: Callable[[str, Any], Any] | None = None
 
     @property
     def in_row(self) -> bool:
@@ -62,6 +80,8 @@ class PlantParameter:
     @property
     def annotation(self) -> str:
         """Its field's type hint (a string, as ``from __future__ import annotations`` makes)."""
+        if self.hint is not None:
+            return self.hint
         return "float" if self.in_row else "bool"
 
     @cached_property  # read on every plant built: computed once (frozen allows it: no setattr)
@@ -73,6 +93,92 @@ class PlantParameter:
     def field_name(self) -> str:
         """Its field's name in the part that holds it (``"stiffness"`` for ``wall_stiffness``)."""
         return self.attribute.rpartition(".")[2]
+
+
+PROFILE_MAX = 8  # breakpoints of a stiffness profile (its fixed slots in the row)
+
+
+def check_profile(name: str, value: object) -> tuple[tuple[float, float], ...] | None:
+    """``None``, or a stiffness profile: 1 … ``PROFILE_MAX`` (y [m], K_e [N/m]) breakpoints with y
+    non-decreasing (at most two at one y: a step) and K_e > 0, as a tuple of float pairs."""
+    if value is None:
+        return None
+    table = check_real_array(name, value)
+    if table.ndim != 2 or table.shape[1] != 2 or not 1 <= len(table) <= PROFILE_MAX:
+        raise ValueError(f"{name} must be None or 1 to {PROFILE_MAX} (y, K_e) pairs, got {value!r}")
+    if not np.all(np.isfinite(table)):
+        raise ValueError(f"{name} must be finite, got {table.tolist()}")
+    y, k = table[:, 0], table[:, 1]
+    if np.any(np.diff(y) < 0.0) or np.any(y[2:] == y[:-2]):
+        raise ValueError(
+            f"{name}: y must increase (a step is two breakpoints at one y), got {value!r}"
+        )
+    if np.any(k <= 0.0):
+        raise ValueError(f"{name}: every K_e must be positive, got {value!r}")
+    return tuple((float(a), float(b)) for a, b in table)
+
+
+def pack_profile(value: tuple[tuple[float, float], ...] | None) -> list[float]:
+    """[n, y_1 … y_8, K_1 … K_8] (zero-padded; n = 0: no profile)."""
+    pairs = value or ()
+    pad = [0.0] * (PROFILE_MAX - len(pairs))
+    return [float(len(pairs)), *(y for y, _ in pairs), *pad, *(k for _, k in pairs), *pad]
+
+
+def unpack_profile(slots: np.ndarray) -> tuple[tuple[float, float], ...] | None:
+    n = int(slots[0])
+    if n == 0:
+        return None
+    return tuple((float(slots[1 + i]), float(slots[1 + PROFILE_MAX + i])) for i in range(n))
+
+
+def check_profile_range(name: str, value: object) -> tuple[Any, Any]:
+    """A (low, high) pair of profiles with as many breakpoints; a draw is low + u·(high − low)
+    for one uniform u (``randomize="interpolate"``), a valid profile whenever both ends are (a
+    step in both stays a step, e.g. one that moves along the surface)."""
+    low, high = _pair(name, value)
+    low, high = check_profile(f"{name}[0]", low), check_profile(f"{name}[1]", high)
+    if low is None or high is None or len(low) != len(high):
+        raise ValueError(f"{name} must be two profiles with as many breakpoints, got {value!r}")
+    return low, high
+
+
+def check_motion(name: str, value: object) -> tuple[float, float, float] | None:
+    """``None`` (a still wall), or (A [m] ≥ 0, f [Hz] ≥ 0, φ [rad]); A = 0 is ``None``."""
+    if value is None:
+        return None
+    motion = check_vector(name, value, 3)
+    if motion[0] < 0.0 or motion[1] < 0.0:
+        raise ValueError(f"{name}: amplitude and frequency must be non-negative, got {value!r}")
+    if motion[0] == 0.0:
+        return None
+    return float(motion[0]), float(motion[1]), float(motion[2])
+
+
+def pack_motion(value: tuple[float, float, float] | None) -> list[float]:
+    """[A, f, φ] (zeros: a still wall)."""
+    return [0.0, 0.0, 0.0] if value is None else [float(v) for v in value]
+
+
+def unpack_motion(slots: np.ndarray) -> tuple[float, float, float] | None:
+    return check_motion("wall_motion", slots)
+
+
+def check_motion_range(name: str, value: object) -> tuple[Any, Any]:
+    """A (low, high) pair of motions, low ≤ high entry by entry (A, f, φ drawn uniformly)."""
+    low, high = _pair(name, value)
+    low, high = check_vector(f"{name}[0]", low, 3), check_vector(f"{name}[1]", high, 3)
+    if np.any(low > high) or low[0] < 0.0 or low[1] < 0.0:
+        raise ValueError(f"{name} must have 0 <= low <= high (A, f), low <= high (φ): {value!r}")
+    return tuple(low.tolist()), tuple(high.tolist())
+
+
+def _pair(name: str, value: object) -> tuple[Any, Any]:
+    try:
+        low, high = value  # type: ignore[misc]
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be None or a (low, high) pair, got {value!r}") from None
+    return low, high
 
 
 PLANT_PARAMETERS = (
@@ -101,6 +207,20 @@ PLANT_PARAMETERS = (
     PlantParameter("force_noise_std", 0.0, "N", "standard deviation of white Gaussian noise on "
                    "each measured force component", check_non_negative, "force_noise_std",
                    randomize="uniform", draw=5),
+    # Surfaces that change under the tool (issue 20; envs.wall, docs/surfaces.md).
+    PlantParameter("wall_friction", 0.0, "", "Coulomb friction coefficient μ of the wall's "
+                   "surface (smoothed below 5 cm/s)", check_non_negative, "wall.friction",
+                   randomize="uniform", draw=7),
+    PlantParameter("wall_motion", None, "m, Hz, rad", "(A, f, φ): the wall moves as x_e(t) = x_e "
+                   "+ A·sin(2πft + φ); None: still", check_motion, "wall.motion",
+                   randomize="uniform", draw=8, size=3, pack=pack_motion, unpack=unpack_motion,
+                   hint="tuple[float, float, float] | None", check_range=check_motion_range),
+    PlantParameter("wall_stiffness_profile", None, "m, N/m", "up to 8 (y, K_e) breakpoints: K_e "
+                   "piecewise linear in the contact point's y, constant beyond the ends "
+                   "(replaces wall_stiffness); None: uniform", check_profile,
+                   "wall.stiffness_profile", randomize="interpolate", draw=9,
+                   size=1 + 2 * PROFILE_MAX, pack=pack_profile, unpack=unpack_profile,
+                   hint="tuple[tuple[float, float], ...] | None", check_range=check_profile_range),
 )  # fmt: skip
 
 
@@ -127,12 +247,19 @@ PLANT_DEFAULTS = {parameter.name: parameter.default for parameter in PLANT_PARAM
 # Layout of the flat parameter row the numba kernels read (one row per arm in a batch): the
 # table's order, switches left out (a switched-off parameter's slot holds 0).
 ROW_PARAMETERS = tuple(parameter for parameter in PLANT_PARAMETERS if parameter.in_row)
-SLOT = {parameter.name: slot for slot, parameter in enumerate(ROW_PARAMETERS)}
-N_PLANT_PARAMS = len(ROW_PARAMETERS)
+# Each parameter's first slot (a multi-slot parameter's take ``size`` consecutive slots).
+SLOT = {
+    parameter.name: sum(p.size for p in ROW_PARAMETERS[:k])
+    for k, parameter in enumerate(ROW_PARAMETERS)
+}
+N_PLANT_PARAMS = sum(parameter.size for parameter in ROW_PARAMETERS)
 P_M1, P_M2, P_L1, P_L2, P_G = (SLOT[name] for name in ("m1", "m2", "l1", "l2", "g"))
 P_KE, P_BE, P_XE = (SLOT[name] for name in ("wall_stiffness", "wall_damping", "wall_position"))
 P_FRICTION, P_DISTURBANCE = SLOT["friction_scale"], SLOT["disturbance_scale"]  # 0 when off
 P_NOISE = SLOT["force_noise_std"]  # force-sensor noise standard deviation, N
+P_MU = SLOT["wall_friction"]  # the wall's Coulomb coefficient μ
+P_MOTION = SLOT["wall_motion"]  # A, f, φ of x_e(t) (A = 0: a still wall)
+P_PROFILE = SLOT["wall_stiffness_profile"]  # n, y_1 … y_8, K_1 … K_8 (n = 0: uniform K_e)
 # The parameters each part of PlantParams holds, by owner ("arm", "wall", "": itself).
 HELD = {
     owner: tuple(p for p in PLANT_PARAMETERS if p.owner == owner)
@@ -216,9 +343,10 @@ class ArmParams:
 
 @plant_part("wall")
 class WallParams:
-    """The wall of eq. (20): stiffness K_e (N/m), damping B_e (N·s/m), position x_e (m).
+    """The wall of eq. (20): stiffness K_e (N/m), damping B_e (N·s/m), position x_e (m), and the
+    surface options of ``envs.wall``: friction μ, motion (A, f, φ), stiffness profile.
 
-    Defaults are §5's K_e = 2000, B_e = 5, x_e = 1.
+    Defaults are §5's K_e = 2000, B_e = 5, x_e = 1: a still, frictionless, uniform wall.
     """
 
     def __post_init__(self) -> None:
@@ -257,7 +385,11 @@ class PlantParams:
         """The plant of a kernel row (``to_array``'s inverse; switches on where scales are > 0)."""
         values: dict[str, Any] = {}
         for parameter in ROW_PARAMETERS:
-            values[parameter.name] = float(p[SLOT[parameter.name]])
+            slot = SLOT[parameter.name]
+            if parameter.unpack is not None:
+                values[parameter.name] = parameter.unpack(p[slot : slot + parameter.size])
+                continue
+            values[parameter.name] = float(p[slot])
             if parameter.switch is not None:
                 values[parameter.switch] = bool(p[SLOT[parameter.name]] > 0.0)
         return cls.from_keywords(values)
@@ -270,7 +402,11 @@ class PlantParams:
         """The flat parameter vector read by the numba kernels (layout: ``SLOT``, ``P_*``)."""
         row = np.empty(N_PLANT_PARAMS) if out is None else out
         values = self.keywords()
-        for slot, parameter in enumerate(ROW_PARAMETERS):
+        for parameter in ROW_PARAMETERS:
+            slot = SLOT[parameter.name]
+            if parameter.pack is not None:
+                row[slot : slot + parameter.size] = parameter.pack(values[parameter.name])
+                continue
             on = parameter.switch is None or values[parameter.switch]
             row[slot] = values[parameter.name] if on else 0.0
         return row
@@ -290,9 +426,10 @@ check_owners(PLANT_PARAMETERS)
 def randomization_fields(cls: type[T]) -> type[T]:
     """Make ``cls`` the frozen dataclass of ``RANDOMIZABLE``'s ranges, in draw order."""
     new_fields = [
-        (p.name, "tuple[float, float] | None", field(default=None, metadata={"parameter": p}))
+        (p.name, f"tuple[{p.hint or 'float'}, {p.hint or 'float'}] | None",
+         field(default=None, metadata={"parameter": p}))
         for p in RANDOMIZABLE
-    ]
+    ]  # fmt: skip
     docs = field_docs([(p.name, _range_field_note(p)) for p in RANDOMIZABLE])
     return frozen_dataclass_with(cls, new_fields, f"    Fields, in draw order:\n\n{docs}")
 
@@ -308,27 +445,42 @@ class RandomizationConfig:
 
     Each field is ``None`` (not randomized) or an absolute ``(low, high)`` range of a table
     parameter marked ``randomize`` (``"log-uniform"`` for the wall stiffness, which spans
-    decades); they are drawn in ``PlantParameter.draw`` order. Explicit ``reset(options=...)``
-    overrides win over randomized values.
+    decades); they are drawn in ``PlantParameter.draw`` order. A tuple-valued parameter
+    takes a (low, high) pair of its values: ``wall_motion`` draws A, f, φ uniformly one by one
+    (e.g. the phase), ``wall_stiffness_profile`` one u ∈ [0, 1) and takes low + u·(high − low)
+    (e.g. where a step lies, which stays a step). Explicit
+    ``reset(options=...)`` overrides win over randomized values.
     """
 
     def __post_init__(self) -> None:
         for f in fields(self):
             check = PLANT[f.name].check
+            if PLANT[f.name].check_range is not None:
+                bounds = getattr(self, f.name)
+                value = None if bounds is None else PLANT[f.name].check_range(f.name, bounds)
+                object.__setattr__(self, f.name, value)
+                continue
             value = check_range(f.name, getattr(self, f.name), positive=check is check_positive)
             if value is not None:
                 check(f"{f.name}[0]", value[0])  # e.g. a noise level can't be drawn below 0
             object.__setattr__(self, f.name, value)
 
-    def sample(self, rng: np.random.Generator) -> dict[str, float]:
+    def sample(self, rng: np.random.Generator) -> dict[str, Any]:
         """Draw one set of overrides (keys as in ``reset(options=...)``) from ``rng``."""
-        draws: dict[str, float] = {}
+        draws: dict[str, Any] = {}
         for f in fields(self):  # in field order: the order of the draws from ``rng``
             bounds = getattr(self, f.name)
             if bounds is None:
                 continue
             low, high = bounds
-            if PLANT[f.name].randomize == "log-uniform":
+            parameter = PLANT[f.name]
+            if parameter.randomize == "interpolate":  # one u for the whole value
+                lo, hi = np.array(parameter.pack(low)), np.array(parameter.pack(high))
+                draws[f.name] = parameter.unpack(lo + rng.uniform() * (hi - lo))
+            elif parameter.pack is not None:  # every slot uniformly, in slot order
+                slots = rng.uniform(parameter.pack(low), parameter.pack(high))
+                draws[f.name] = parameter.unpack(slots)
+            elif parameter.randomize == "log-uniform":
                 draws[f.name] = float(np.exp(rng.uniform(np.log(low), np.log(high))))
             else:
                 draws[f.name] = float(rng.uniform(low, high))

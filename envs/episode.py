@@ -16,7 +16,7 @@ import numpy as np
 
 from envs.checks import check_positive, check_positive_int
 from envs.config import PLANT_KEYS, PlantParams, RandomizationConfig, RewardWeights
-from envs.integrator import auto_substeps
+from envs.integrator import auto_substeps, stiffness_bound
 from envs.observation import FIELDS
 from envs.task import Task, paper_task
 
@@ -98,7 +98,8 @@ def resolve_substeps(setting: int | None, plant: PlantParams, dt: float) -> int:
     """``setting``, or (auto) enough substeps for this plant's wall (``envs.integrator``)."""
     if setting is not None:
         return setting
-    return auto_substeps(plant.wall.stiffness, plant.wall.damping, plant.arm.m2, dt)
+    stiffness = stiffness_bound(plant.to_array())  # a profile's stiffest part counts
+    return auto_substeps(stiffness, plant.wall.damping, plant.arm.m2, dt)
 
 
 def check_initial_outputs(obs: np.ndarray, reward_value: float) -> None:

@@ -139,7 +139,9 @@ def contact_gap(
     l2 = p[P_L2]
     position, velocity = wall_motion(t, p)
     penetration = l1 * math.cos(q1) + l2 * math.cos(q1 + q2) - position
-    stiffness = p[P_KE] if segment == NO_SEGMENT else segment_stiffness(tip_y(q1, q2, p), segment, p)
+    stiffness = (
+        p[P_KE] if segment == NO_SEGMENT else segment_stiffness(tip_y(q1, q2, p), segment, p)
+    )
     j11, j12, _, _ = jacobian(q1, q2, l1, l2)
     separation = penetration + p[P_BE] / stiffness * (j11 * dq1 + j12 * dq2 - velocity)
     return min(penetration, separation)
@@ -357,10 +359,14 @@ def integrate(
             when = rest
             if contact_event:
                 ends = (g_start, g_end)
-                when = _crossing_time(now, start, torque, p, mode, rest, ends, (_CONTACT_EVENT, 0.0))
+                when = _crossing_time(
+                    now, start, torque, p, mode, rest, ends, (_CONTACT_EVENT, 0.0)
+                )
             if crossed:
                 ends = (tip_y(q1, q2, p) - boundary, tip_y(n1, n2, p) - boundary)
-                at = _crossing_time(now, start, torque, p, mode, rest, ends, (_BOUNDARY_EVENT, boundary))
+                at = _crossing_time(
+                    now, start, torque, p, mode, rest, ends, (_BOUNDARY_EVENT, boundary)
+                )
                 crossed = not contact_event or at < when
                 when = at if crossed else when
             q1, q2, dq1, dq2 = rk4_step(now, q1, q2, dq1, dq2, tau1, tau2, p, mode, when)

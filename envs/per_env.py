@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from envs.checks import check_vector
+from envs.config import PLANT_PARAMETERS
 
 
 def _per_env_scalar(name: str, value: Any, n: int) -> list[Any] | None:
@@ -51,8 +52,32 @@ def _per_env_object(name: str, value: Any, n: int) -> list[Any] | None:
     return list(value)
 
 
+def _per_env_tuple(name: str, value: Any, n: int, depth: int) -> list[Any] | None:
+    """``None`` for one shared tuple-valued plant parameter (``None``, or nested ``depth`` deep:
+    (A, f, φ) is 1, a profile's pairs 2), else the ``n`` per-env values of a sequence of them."""
+    if value is None or _numeric_depth(value) == depth:
+        return None
+    return _per_env_object(name, value, n)
+
+
+def _numeric_depth(value: Any) -> int:
+    """The nesting depth of a regular array of numbers; −1 for anything else (None, ragged)."""
+    try:
+        array = np.asarray(value)
+    except (TypeError, ValueError):  # ragged
+        return -1
+    return array.ndim if array.dtype.kind in "iuf" else -1
+
+
+# Tuple-valued plant parameters (``PlantParameter.size`` > 1): the nesting of one value.
+_TUPLE_DEPTH = {"wall_motion": 1, "wall_stiffness_profile": 2}
+assert set(_TUPLE_DEPTH) == {p.name for p in PLANT_PARAMETERS if p.size > 1}
+
+
 def per_env_values(name: str, value: Any, n: int) -> list[Any] | None:
     """``None`` for one value shared by the ``n`` sub-envs, else the list of their own values."""
+    if name in _TUPLE_DEPTH:
+        return _per_env_tuple(name, value, n, _TUPLE_DEPTH[name])
     if name in ("q0", "dq0"):
         return _per_env_pair(name, value, n)
     if name in ("task", "randomization", "reward_weights"):

@@ -81,7 +81,9 @@ class PrivilegedWall(gym.Wrapper):
 
     def _extend(self, obs: np.ndarray) -> np.ndarray:
         out = np.empty((1, PRIVILEGED_OBS_DIM))
-        write_privileged_wall(np.ascontiguousarray(obs, dtype=np.float64)[None, :], self._plant_row, out)
+        write_privileged_wall(
+            np.ascontiguousarray(obs, dtype=np.float64)[None, :], self._plant_row, out
+        )
         return out[0]
 
 

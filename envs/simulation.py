@@ -33,9 +33,9 @@ from numba import njit
 from envs.arm import forward_kinematics, jacobian
 from envs.config import P_L1, P_L2
 from envs.integrator import contact_force, integrate
-from envs.wall import wall_motion
 from envs.observation import OBS_DIM, REFERENCE_START, TIME
 from envs.task import write_sinusoidal_reference
+from envs.wall import wall_motion
 
 A_TAU1, A_TAU2, A_SATURATED = 0, 1, 2
 A_VX, A_VY, A_FX, A_FY, A_IN_CONTACT = 3, 4, 5, 6, 7

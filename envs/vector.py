@@ -28,7 +28,6 @@ from envs.checks import (
 from envs.config import (
     N_PLANT_PARAMS,
     P_BE,
-    P_KE,
     P_M2,
     P_NOISE,
     PLANT_KEYS,
@@ -51,7 +50,7 @@ from envs.episode import (
     resolve_task,
 )
 from envs.info import batch_info
-from envs.integrator import auto_substeps
+from envs.integrator import auto_substeps, stiffness_bound
 from envs.jit_cache import entry_point
 from envs.keywords import check_plant_keywords, document_plant_keywords, with_plant_keywords
 from envs.noise import NoiseBlocks
@@ -529,7 +528,8 @@ class TwoLinkWallVectorEnv(VectorEnv):
         """``resolve_substeps`` of each parameter row (one value when set explicitly)."""
         if self._substeps_setting is not None:
             return np.full(len(plant_rows), self._substeps_setting, dtype=np.int64)
-        return auto_substeps(plant_rows[:, P_KE], plant_rows[:, P_BE], plant_rows[:, P_M2], self.dt)
+        stiffness = stiffness_bound(plant_rows)  # a profile's stiffest part counts
+        return auto_substeps(stiffness, plant_rows[:, P_BE], plant_rows[:, P_M2], self.dt)
 
     @staticmethod
     def _write_task_rows(

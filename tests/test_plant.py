@@ -9,7 +9,7 @@ import pytest
 
 from envs.arm import forward_kinematics, jacobian, mechanical_energy
 from envs.config import P_BE, P_KE, P_XE, ArmParams, PlantParams, WallParams
-from envs.integrator import contact_force_x, integrate
+from envs.integrator import contact_force, integrate
 
 DT = 0.001
 
@@ -133,7 +133,7 @@ def test_contact_force_is_zero_in_free_space_and_never_negative():
     for _ in range(5000):
         q1, q2 = rng.uniform(-np.pi, np.pi, 2)
         dq1, dq2 = rng.uniform(-20.0, 20.0, 2)
-        force = contact_force_x(q1, q2, dq1, dq2, p)
+        force = contact_force(0.0, q1, q2, dq1, dq2, p)[0]
         x = forward_kinematics(q1, q2, 1.0, 1.0)[0]
         assert force >= 0.0
         if x < p[P_XE]:
@@ -147,9 +147,9 @@ def test_wall_pushes_but_never_pulls():
     q1, q2 = -0.8, 1.0
     p = plant()
     p[P_XE] = forward_kinematics(q1, q2, 1.0, 1.0)[0] - 0.01  # 1 cm into the wall
-    assert contact_force_x(q1, q2, 0.0, 0.0, p) == pytest.approx(p[P_KE] * 0.01)
+    assert contact_force(0.0, q1, q2, 0.0, 0.0, p)[0] == pytest.approx(p[P_KE] * 0.01)
     # Retracting fast: the spring-damper formula would pull (negative); the wall gives zero.
     j11 = jacobian(q1, q2, 1.0, 1.0)[0]
     dq1 = -2.0 * p[P_KE] * 0.01 / p[P_BE] / j11
     assert p[P_KE] * 0.01 + p[P_BE] * j11 * dq1 < 0.0
-    assert contact_force_x(q1, q2, dq1, 0.0, p) == 0.0
+    assert contact_force(0.0, q1, q2, dq1, 0.0, p)[0] == 0.0

@@ -126,6 +126,7 @@ def test_randomization_draws_in_the_committed_order():
     assert [f.name for f in dataclasses.fields(RandomizationConfig)] == [
         "wall_stiffness", "wall_position", "m1", "m2",
         "friction_scale", "force_noise_std", "disturbance_scale",
+        "wall_friction", "wall_motion", "wall_stiffness_profile",  # issue 20: appended
     ]  # fmt: skip
 
 
@@ -139,7 +140,9 @@ def test_randomization_draws_in_the_committed_order():
 )
 def test_a_table_that_would_derive_wrongly_is_refused(change, message):
     table = list(PLANT_PARAMETERS)
-    table[-1] = dataclasses.replace(table[-1], **change)  # force_noise_std, draw 5
+    table[-1] = dataclasses.replace(
+        table[-1], **change
+    )  # the last line (wall_stiffness_profile, draw 9)
     with pytest.raises(ValueError, match=message):
         check_table(tuple(table))
 
@@ -148,7 +151,7 @@ def test_a_table_that_would_derive_wrongly_is_refused(change, message):
 # executed as ``envs.config`` before ``envs`` is imported: nothing else of the project changes.
 NEW_PARAMETER = (
     '    PlantParameter("joint_damping", 0.0, "N·m·s/rad", "viscous damping of the joints",\n'
-    '                   check_non_negative, "arm.joint_damping", randomize="uniform", draw=7),\n'
+    '                   check_non_negative, "arm.joint_damping", randomize="uniform", draw=10),\n'
 )
 # The arm starts at x ≈ −0.87 m, in a wall at −0.9 m: every moved slot shapes the trajectory.
 IN_CONTACT = {"wall_position": -0.9, "friction_scale": 0.5, "disturbance_scale": 2.0}

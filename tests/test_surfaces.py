@@ -21,7 +21,6 @@ from envs.privileged import PRIVILEGED_OBS_DIM, PrivilegedWall, PrivilegedWallVe
 from envs.wall import FRICTION_SPEED
 
 DT = 0.001
-STEP_PROFILE = ((0.0, 2000.0), (0.0, 20000.0))  # a 10× step at y = 0
 
 
 def _row(**wall) -> np.ndarray:
@@ -179,12 +178,11 @@ def test_moving_wall_energy_balance_locates_contact_at_the_moving_surface():
 
 
 def _slide_across(p, substeps, seconds=0.2):
-    """The tip pressed into the wall by a constant torque, sliding across y = 0."""
+    """The tip pressed into the wall by a constant torque, sliding along +y at 0.4 m/s."""
     q = np.array([0.0, 1.2])
-    x, y = forward_kinematics(*q, 1.0, 1.0)
+    _, y_start = forward_kinematics(*q, 1.0, 1.0)
     j = np.array(jacobian(*q, 1.0, 1.0)).reshape(2, 2)
     dq = np.linalg.solve(j, [0.0, 0.4])
-    y_start = y
     state = np.array([*q, *dq])
     torque = j.T @ np.array([60.0, 0.0])  # push along +x (no gravity in this plant)
     events = 0
@@ -291,7 +289,7 @@ def test_reset_options_randomization_and_the_vector_env_agree():
         obs_single, *_ = single.step(actions[1])
     assert obs_vector[1].tolist() == obs_single.tolist()
     options = {"wall_motion": (0.004, 2.0, 0.0), "wall_friction": 0.5}
-    obs, _ = single.reset(seed=0, options=options)
+    single.reset(seed=0, options=options)
     assert single.unwrapped.plant.wall.motion == (0.004, 2.0, 0.0)
 
 
