@@ -49,7 +49,12 @@ from train.jobs import (
     run_cli,
     staged_output,
 )
-from train.metrics import FAILURE_FLAGS, compute_metrics, failed
+from train.metrics import (
+    FAILURE_FLAGS,
+    compute_metrics,
+    failed,
+    peak_force_error_after_change,
+)
 from train.registry import build_policy, is_import_spec, is_model
 from train.rollout import N_COLUMNS, Trajectory, rollout, rollout_batch
 from train.scenarios import DEFAULT_SUITE, NOMINAL_SCENARIOS, SUITES, Scenario, get_suite
@@ -88,6 +93,9 @@ class Job:
 def _scored(job: Job, trajectory: Trajectory) -> dict[str, Any]:
     metrics = compute_metrics(trajectory)
     metrics["true_wall_position"] = trajectory.wall_position
+    if job.scenario.change_y is not None:  # a stiffness change along the surface (issue 20)
+        change = peak_force_error_after_change(trajectory, job.scenario.change_y)
+        metrics["peak_force_error_after_change_N"] = change
     return {"policy": job.policy, "scenario": job.scenario.name, "seed": job.seed, **metrics}
 
 

@@ -110,6 +110,26 @@ def compute_metrics(traj: Trajectory) -> dict[str, Any]:
     }
 
 
+CHANGE_AFTERMATH = 0.5  # s: how long after leaving a stiffness change its transient is counted
+
+
+def peak_force_error_after_change(traj: Trajectory, change_y: tuple[float, float]) -> float:
+    """max |F − F_d| from the contact point's entry into the y range ``change_y`` (where a
+    stiffness change lies, issue 20) until ``CHANGE_AFTERMATH`` after it left it, inside the
+    contact window (the tool slides towards −y there); nan if it never got there in contact."""
+    t_on, t_rel = contact_window(traj)
+    y = traj.x[:, 1]
+    window = (traj.t >= t_on) & (traj.t < t_rel)
+    entered = np.flatnonzero(window & (y <= change_y[1]))
+    if entered.size == 0:
+        return math.nan
+    start = traj.t[entered[0]]
+    left = np.flatnonzero(window & (y < change_y[0]))
+    end = traj.t[left[0]] + CHANGE_AFTERMATH if left.size else t_rel
+    after = window & (traj.t >= start) & (traj.t <= end)
+    return _max(np.abs(traj.force - traj.force_des)[after])
+
+
 FAILURE_FLAGS = ("diverged", "no_contact", "lost_contact", "torque_saturated")
 
 

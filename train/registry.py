@@ -23,8 +23,10 @@ from policies import (
     ANNPFTICConfig,
     ANNPFTICEstimatorPolicy,
     ANNPFTICPolicy,
+    ANNPFTICRobustConfig,
     ANNPFTICRobustPolicy,
     ControllerConfig,
+    EnvironmentModel,
     ImpedancePolicy,
     PIDImpedanceGains,
 )
@@ -47,6 +49,13 @@ def _tuned() -> Policy:
     return ANNPFTICPolicy(ANNPFTICConfig(outer=load_tuned_gains()))
 
 
+def _oracle() -> Policy:
+    """PRIVILEGED, a bound and not a controller: ``annpftic-robust`` whose wall estimate is
+    replaced, at every step, by the true local wall (K_e(y), x_e(t), ẋ_e(t)) read from the
+    privileged observation (``envs.privileged``; the jobs wrap the env for it)."""
+    return ANNPFTICRobustPolicy(ANNPFTICRobustConfig(environment=EnvironmentModel(privileged=True)))
+
+
 POLICIES: dict[str, Callable[[], Policy]] = {
     "annpftic": ANNPFTICPolicy,
     "annpftic-literal": lambda: ANNPFTICPolicy(literal=True),
@@ -56,6 +65,7 @@ POLICIES: dict[str, Callable[[], Policy]] = {
     "annpftic-ee": ANNPFTICEstimatorPolicy,
     "annpftic-robust": ANNPFTICRobustPolicy,
     "annpftic-admittance": lambda: ImpedancePolicy(ControllerConfig(outer=AdmittanceGains())),
+    "annpftic-oracle": _oracle,  # PRIVILEGED: reads the true wall (a bound, issue 20)
 }
 
 

@@ -21,6 +21,7 @@ import envs  # noqa: F401  (registers the env)
 from envs.config import P_XE
 from envs.episode import episode_steps
 from envs.observation import DX_DES, FORCE, FORCE_DES, TIME, X_DES, Q, X
+from envs.privileged import PrivilegedWall, PrivilegedWallVector
 from envs.task import paper_task
 from envs.two_link_wall import TwoLinkWallEnv
 from policies.protocol import Policy
@@ -116,6 +117,8 @@ def rollout(
     if "dt" in env_kwargs:
         env_kwargs.setdefault("max_episode_steps", episode_steps(env_kwargs["dt"]))
     env = gym.make(env_id, **env_kwargs)
+    if getattr(policy, "privileged", False):  # a bound that reads the true wall (envs.privileged)
+        env = PrivilegedWall(env)
     obs, _ = env.reset(seed=seed, options=options)
     if hasattr(policy, "reset"):
         policy.reset()
@@ -162,6 +165,8 @@ def rollout_batch(
     """
     n = len(runs)
     vector = gym.make_vec("envs:TwoLinkWall-v0", num_envs=n, **per_env_keywords(runs))
+    if getattr(policy, "privileged", False):  # a bound that reads the true wall (envs.privileged)
+        vector = PrivilegedWallVector(vector)
     obs, _ = vector.reset(seed=[seed for _, _, seed in runs])
     walls = vector.unwrapped.plant_parameters[:, P_XE]  # this episode's (randomized) walls
     if hasattr(policy, "reset"):

@@ -14,6 +14,7 @@ was tuned there only, so ``wide`` scores it on walls it was never tuned on.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -40,6 +41,9 @@ class Scenario:
     value: float | None = None
     description: str = ""
     axes: dict[str, float] = field(default_factory=dict)
+    # A stiffness change along the surface: the y range it lies in whatever the seed (m), for the
+    # peak force error after it (``dynamic_metrics``); None: no change.
+    change_y: tuple[float, float] | None = None
 
     def axis_value(self, axis: str) -> float | None:
         """Where this scenario sits on plot axis ``axis`` (None: not on it)."""
@@ -191,12 +195,163 @@ TUNING_SUITE = wall_group(
 )
 
 
+# ---------------------------------------------------------------------- the dynamic group
+# Surfaces that change under the tool (issue 20, ``envs.wall``): the contact point slides from
+# y ≈ +0.9 to −0.98 m at 0.5–0.7 m/s while the path is inside the wall (t ≈ 3.2–6.3 s).
+# Every row is combined with a wall offset and Case 1 or 2; the seed moves what a seed can:
+# where the stiffness change lies (±2 cm), the phase of the wall's motion, μ (±0.02).
+DYNAMIC_CHANGES = ((2000.0, 6000.0), (6000.0, 2000.0), (1500.0, 15000.0), (15000.0, 1500.0))
+DYNAMIC_WIDTHS_CM = (1.0, 5.0)  # the surface over which K_e changes (linearly)
+DYNAMIC_CHANGE_Y = 0.3  # m: where the change is centred (crossed ~1 s into contact)
+DYNAMIC_MOTIONS = ((0.001, 0.2), (0.001, 2.0), (0.005, 0.2), (0.005, 2.0))  # (A m, f Hz)
+DYNAMIC_MOTION_STIFFNESS = 5000.0
+DYNAMIC_FRICTION = (0.1, 0.3, 0.5)
+DYNAMIC_FRICTION_STIFFNESS = 3000.0
+DYNAMIC_OFFSETS_CM = (-1.5, 1.5)
+# The rows the successor was tuned on (never the values above, each at least a tolerance away:
+# ratios 2.5×/8× vs 3×/10×, widths 2/4 vs 1/5 cm, centre y 0.1 vs 0.3, A 2/4 vs 1/5 mm,
+# f 0.5/1.2 vs 0.2/2 Hz, μ 0.2/0.4 vs 0.1/0.3/0.5, offsets ±1 vs ±1.5 cm; seeds 2000+).
+DYNAMIC_TUNING_CHANGES = ((2500.0, 6250.0), (6250.0, 2500.0), (1200.0, 9600.0), (9600.0, 1200.0))
+DYNAMIC_TUNING_WIDTHS_CM = (2.0, 4.0)
+DYNAMIC_TUNING_CHANGE_Y = 0.1
+DYNAMIC_TUNING_MOTIONS = ((0.002, 0.5), (0.004, 1.2))
+DYNAMIC_TUNING_MOTION_STIFFNESS = 4000.0
+DYNAMIC_TUNING_FRICTION = (0.2, 0.4)
+DYNAMIC_TUNING_FRICTION_STIFFNESS = 2500.0
+DYNAMIC_TUNING_OFFSETS_CM = (-1.0, 1.0)
+CHANGE_SHIFT = 0.02  # m: the seed moves the change by up to this much either way
+FRICTION_JITTER = 0.02
+
+
+@dataclass(frozen=True)
+class Surface:
+    """One dynamic surface: a stiffness change (K before, K after, width cm), a wall motion
+    (A m, f Hz) and/or a friction coefficient, on a wall of ``stiffness`` elsewhere."""
+
+    stiffness: float
+    change: tuple[float, float, float] | None = None
+    motion: tuple[float, float] | None = None
+    friction: float = 0.0
+    change_y: float = DYNAMIC_CHANGE_Y
+
+    def name(self) -> str:
+        parts = []
+        if self.change is not None:
+            before, after, width = self.change
+            parts.append(f"k{before:g}to{after:g}_w{width:g}cm")
+        else:
+            parts.append(f"k{self.stiffness:g}")
+        if self.motion is not None:
+            parts.append(f"motion{1e3 * self.motion[0]:g}mm_{self.motion[1]:g}hz")
+        if self.friction > 0.0:
+            parts.append(f"mu{self.friction:g}")
+        return "_".join(parts)
+
+    def profile(self, shift: float) -> tuple[tuple[float, float], ...]:
+        """K_e(y): ``before`` above the change (the tool meets it first: y decreases in contact),
+        ``after`` below it, linear over the width."""
+        before, after, width = self.change  # type: ignore[misc]
+        top, bottom = self.change_y + shift + width / 200.0, self.change_y + shift - width / 200.0
+        return ((bottom, after), (top, before))
+
+    def randomization(self) -> RandomizationConfig:
+        """What the seed draws (see the group's comment)."""
+        ranges: dict[str, Any] = {}
+        if self.change is not None:
+            ranges["wall_stiffness_profile"] = (
+                self.profile(-CHANGE_SHIFT),
+                self.profile(CHANGE_SHIFT),
+            )
+        if self.motion is not None:
+            a, f = self.motion
+            ranges["wall_motion"] = ((a, f, 0.0), (a, f, 2.0 * math.pi))
+        if self.friction > 0.0:
+            mu = self.friction
+            ranges["wall_friction"] = (mu - FRICTION_JITTER, mu + FRICTION_JITTER)
+        return RandomizationConfig(**ranges)
+
+
+def dynamic_scenario(surface: Surface, offset_cm: float, case: int, prefix: str) -> Scenario:
+    """One dynamic surface at a wall offset, Case 1/2 (the seed draws ``surface.randomization``)."""
+    name = f"{prefix}_{surface.name()}_{offset_cm:+g}cm_case{case}"
+    text = f"{surface.name()}, wall at {NOMINAL_WALL + offset_cm / 100:.3f} m, Case {case}"
+    change_y = None
+    if surface.change is not None:
+        half = surface.change[2] / 200.0 + CHANGE_SHIFT
+        change_y = (surface.change_y - half, surface.change_y + half)
+    return Scenario(
+        name,
+        env_kwargs={"randomization": surface.randomization()},
+        options={
+            "wall_stiffness": surface.stiffness,
+            "wall_position": NOMINAL_WALL + offset_cm / 100.0,
+            "case": case,
+        },
+        description=text,
+        change_y=change_y,
+    )
+
+
+def dynamic_surfaces(
+    changes: tuple[tuple[float, float], ...],
+    widths_cm: tuple[float, ...],
+    motions: tuple[tuple[float, float], ...],
+    friction: tuple[float, ...],
+    stiffness: tuple[float, float],
+    change_y: float,
+) -> tuple[Surface, ...]:
+    """The group's surfaces: every change × width, every motion, every μ, and two combined
+    (the first change with the last motion and μ, and the last change with the first)."""
+    motion_k, friction_k = stiffness
+    found = [Surface(a, (a, b, w), change_y=change_y) for a, b in changes for w in widths_cm]
+    found += [Surface(motion_k, motion=m) for m in motions]
+    found += [Surface(friction_k, friction=mu) for mu in friction]
+    (a0, b0), (a1, b1) = changes[0], changes[-1]
+    found += [
+        Surface(a0, (a0, b0, widths_cm[-1]), motions[-1], friction[-1], change_y),
+        Surface(a1, (a1, b1, widths_cm[0]), motions[0], friction[0], change_y),
+    ]
+    return tuple(found)
+
+
+def dynamic_group(surfaces: tuple[Surface, ...], offsets_cm: tuple[float, ...], prefix: str):
+    """Every surface × offset × case."""
+    return tuple(
+        dynamic_scenario(surface, cm, case, prefix)
+        for surface in surfaces
+        for cm in offsets_cm
+        for case in WIDE_CASES
+    )
+
+
+DYNAMIC_SUITE = dynamic_group(
+    dynamic_surfaces(
+        DYNAMIC_CHANGES, DYNAMIC_WIDTHS_CM, DYNAMIC_MOTIONS, DYNAMIC_FRICTION,
+        (DYNAMIC_MOTION_STIFFNESS, DYNAMIC_FRICTION_STIFFNESS), DYNAMIC_CHANGE_Y,
+    ),
+    DYNAMIC_OFFSETS_CM,
+    "dynamic",
+)  # fmt: skip
+DYNAMIC_TUNING_SUITE = dynamic_group(
+    dynamic_surfaces(
+        DYNAMIC_TUNING_CHANGES, DYNAMIC_TUNING_WIDTHS_CM, DYNAMIC_TUNING_MOTIONS,
+        DYNAMIC_TUNING_FRICTION,
+        (DYNAMIC_TUNING_MOTION_STIFFNESS, DYNAMIC_TUNING_FRICTION_STIFFNESS),
+        DYNAMIC_TUNING_CHANGE_Y,
+    ),
+    DYNAMIC_TUNING_OFFSETS_CM,
+    "dyntuning",
+)  # fmt: skip
+
+
 SUITES: dict[str, tuple[Scenario, ...]] = {
     "default": DEFAULT_SUITE,
     "nominal": DEFAULT_SUITE[:2],
     "tiny": (DEFAULT_SUITE[0], _stiffness(5000.0)),
     "wide": WIDE_SUITE,
     "tuning": TUNING_SUITE,
+    "dynamic": DYNAMIC_SUITE,
+    "dynamic-tuning": DYNAMIC_TUNING_SUITE,
 }
 
 
