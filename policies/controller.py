@@ -100,6 +100,8 @@ def update_wall_estimate_robust(cfg, st, r: Reading, force: float, dforce: float
     est, ecfg = st.estimator, cfg.estimator
     if r.t - st.t_engage >= cfg.r_estimator_delay:
         wall_estimator_update(est, ecfg, r.x, normal_velocity(st, r), r.fx, True, ecfg.forgetting)
+        if cfg.r_change_threshold > 0.0:
+            detect_wall_change(cfg, st)
     stiffness, damping, position, ready = wall_estimator_values(est, ecfg)
     if not ready:
         return
@@ -121,6 +123,20 @@ def read_privileged_wall(cfg, st, obs: np.ndarray) -> None:
     st.wall_b = cfg.be
     st.wall_x = obs[WALL_POSITION_NOW]
     st.wall_v = obs[WALL_VELOCITY_NOW]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def detect_wall_change(cfg, st) -> None:
+    """annpftic-robust-dynamic: restart the estimator from the wall in use once its model's
+    a-priori error has exceeded ``change_threshold`` for ``change_time`` (``RobustConfig``)."""
+    est = st.estimator
+    if est.ready > 0.5 and abs(est.error) > cfg.r_change_threshold:
+        st.change_time += cfg.dt
+    else:
+        st.change_time = 0.0
+    if st.change_time >= cfg.r_change_time:
+        wall_estimator_reset(est, cfg.estimator, st.wall_k, st.wall_b, st.wall_x)
+        st.change_time = 0.0
 
 
 @njit(cache=True, error_model="numpy")

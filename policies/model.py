@@ -52,6 +52,7 @@ CONFIG_DTYPE = np.dtype(
         ("r_estimator_delay", _F8), ("r_theta_freeze", _F8), ("r_theta_contact", _F8),
         ("r_approach_band", _F8), ("r_approach_speed", _F8), ("r_approach_decel", _F8),
         ("r_feedthrough_filter", _F8),
+        ("r_change_threshold", _F8), ("r_change_time", _F8),  # a wall that changes (issue 20)
     ],
     align=True,  # every float on its natural boundary (unaligned loads are slower)
 )  # fmt: skip
@@ -80,6 +81,7 @@ STATE_DTYPE = np.dtype(
         ("wall_v", _F8),  # its velocity ẋ_e (privileged only; else 0)
         ("gov_active", _B1), ("gov_x", _F8), ("gov_v", _F8),  # annpftic-robust's governor
         ("feed_fx", _F8), ("feed_fy", _F8),  # annpftic-robust's fed-through force (R6)
+        ("change_time", _F8),  # s the wall model's error has exceeded change_threshold
         ("chi", _F8, (10,)),  # the RBFNN's input χ (scratch of the inner loop)
         ("estimator", WALL_STATE),  # the wall estimator's (policies.wall_estimator)
         ("outer", OUTER_STATE_DTYPE),  # every outer loop's state
@@ -155,6 +157,8 @@ def _pack_robust(config: ControllerConfig, r: np.void) -> None:
     r["r_approach_speed"] = rb.approach_speed
     r["r_approach_decel"] = rb.approach_deceleration
     r["r_feedthrough_filter"] = rb.feedthrough_filter_frequency
+    r["r_change_threshold"] = rb.change_threshold
+    r["r_change_time"] = rb.change_time
     r["estimator"] = rb.estimator.to_record()
 
 

@@ -128,6 +128,13 @@ class RobustConfig:
       the nominal wall on, reached with a braking curve of the given deceleration.
     - ``feedthrough_filter_frequency`` (rad/s; 0 = raw): the measured force the inner loop feeds
       through (Ĵᵀ·F_e in eq. 58) and θ̂'s law (64) use is low-passed at this frequency.
+    - ``change_threshold`` (N; 0 = off) and ``change_time`` (s): a wall that changes under the
+      tool (issue 20; ``annpftic-robust-dynamic``). Once the estimate is ready, an a-priori error
+      of the wall model |F − K̂(x − x̂_e) − B̂ẋ| above the threshold for ``change_time`` means the
+      wall is no longer the one estimated: the estimator restarts from the wall in use (which the
+      controller keeps until the new estimate is ready). Without it the least-squares fit of two
+      walls at once drifts (K̂ 2500 → 230 N/m after a 2.5× step), and the gain schedule then
+      destabilises the loop.
     """
 
     estimator: WallEstimatorConfig = field(default_factory=_robust_estimator)
@@ -141,6 +148,8 @@ class RobustConfig:
     approach_speed: float = 0.1
     approach_deceleration: float = 5.0
     feedthrough_filter_frequency: float = 50.0
+    change_threshold: float = 0.0
+    change_time: float = 0.005
 
     def __post_init__(self) -> None:
         if not isinstance(self.estimator, WallEstimatorConfig):
@@ -157,6 +166,8 @@ class RobustConfig:
         check_positive("robust.approach_speed", self.approach_speed)
         check_positive("robust.approach_deceleration", self.approach_deceleration)
         check_non_negative("robust.feedthrough_filter_frequency", self.feedthrough_filter_frequency)
+        check_non_negative("robust.change_threshold", self.change_threshold)
+        check_non_negative("robust.change_time", self.change_time)
 
 
 # ---------------------------------------------------------------------- the equations

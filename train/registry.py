@@ -29,8 +29,10 @@ from policies import (
     EnvironmentModel,
     ImpedancePolicy,
     PIDImpedanceGains,
+    RobustConfig,
 )
 from policies.protocol import Policy
+from policies.wall_estimator import WallEstimatorConfig
 
 
 def _retuned() -> Policy:
@@ -56,6 +58,14 @@ def _oracle() -> Policy:
     return ANNPFTICRobustPolicy(ANNPFTICRobustConfig(environment=EnvironmentModel(privileged=True)))
 
 
+def _robust_dynamic() -> Policy:
+    """``annpftic-robust`` for walls that change under the tool (issue 20): the estimator
+    restarts when its wall model stops fitting (``RobustConfig.change_threshold``)."""
+    estimator = WallEstimatorConfig(min_force_spread=10.0, stiffness_bounds=(300.0, 30000.0))
+    robust = RobustConfig(estimator=estimator, change_threshold=20.0)
+    return ANNPFTICRobustPolicy(ANNPFTICRobustConfig(robust=robust))
+
+
 POLICIES: dict[str, Callable[[], Policy]] = {
     "annpftic": ANNPFTICPolicy,
     "annpftic-literal": lambda: ANNPFTICPolicy(literal=True),
@@ -65,6 +75,7 @@ POLICIES: dict[str, Callable[[], Policy]] = {
     "annpftic-ee": ANNPFTICEstimatorPolicy,
     "annpftic-robust": ANNPFTICRobustPolicy,
     "annpftic-admittance": lambda: ImpedancePolicy(ControllerConfig(outer=AdmittanceGains())),
+    "annpftic-robust-dynamic": _robust_dynamic,
     "annpftic-oracle": _oracle,  # PRIVILEGED: reads the true wall (a bound, issue 20)
 }
 
