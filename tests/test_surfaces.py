@@ -6,6 +6,7 @@ bit-identity, and the table/options plumbing. See ``docs/surfaces.md``.
 
 from __future__ import annotations
 
+import json
 import math
 
 import gymnasium as gym
@@ -309,3 +310,32 @@ def test_privileged_channel_reports_the_true_local_wall():
     assert obs[20] == pytest.approx(1.0 + 0.003 * math.sin(math.pi * t))
     assert obs[21] == pytest.approx(0.003 * math.pi * math.cos(math.pi * t))
     assert batch[0].tolist() == obs.tolist()
+
+
+def test_the_residual_envs_take_the_surface_options():
+    surface = {"wall_motion": (0.002, 1.0, 0.0), "wall_friction": 0.2}
+    profile = {"wall_stiffness_profile": ((0.0, 2000.0), (0.0, 6000.0))}
+    env = gym.make("envs:TwoLinkWallResidual-v0", randomization=None, **surface)
+    env.reset(seed=0, options=profile)
+    env.step(env.action_space.sample())
+    vector = gym.make_vec("envs:TwoLinkWallResidual-v0", num_envs=2, randomization=None, **surface)
+    vector.reset(seed=0, options=profile)
+    vector.step(vector.action_space.sample())
+
+
+def test_the_oracle_is_privileged_and_scores_alike_on_both_backends():
+    from policies import ANNPFTICRobustPolicy
+    from train.evaluate import evaluate
+    from train.registry import build_policy
+    from train.scenarios import DYNAMIC_SUITE
+
+    oracle = build_policy("annpftic-oracle")
+    assert oracle.privileged and not ANNPFTICRobustPolicy().privileged
+    with pytest.raises(ValueError, match=r"\(22,\)"):
+        oracle.predict(np.zeros(19))
+    suite = [s for s in DYNAMIC_SUITE if s.name == "dynamic_k15000to1500_w1cm_+1.5cm_case1"]
+    vector = evaluate(["annpftic-oracle"], suite, seeds=1, progress=False, backend="vector")
+    single = evaluate(["annpftic-oracle"], suite, seeds=1, progress=False, backend="processes")
+    assert json.dumps(vector) == json.dumps(single)
+    (run,) = vector
+    assert not run["lost_contact"] and run["peak_force_error_after_change_N"] > 1.0
