@@ -5,8 +5,8 @@ kernels compile in functions from other files: ``step_arm`` inlines the arm mode
 controller kernel inlines the outer and inner loops. After an edit of ``envs/arm.py`` a cached
 ``step_arm`` would silently keep the old physics. So at import of ``envs`` (which every other
 package of the project imports first) a digest of all ``*.py`` files of ``envs/`` and
-``policies/`` is compared with the one stamped next to the caches; on a mismatch every cache
-file of both packages is removed, and the kernels recompile on first use (a few seconds).
+``policies/``, subpackages included, is compared with the one stamped next to the caches; on a
+mismatch every cache file of both packages is removed, and the kernels recompile on first use.
 
 Only numba's default cache location (``__pycache__`` beside the sources) is handled; with
 ``NUMBA_CACHE_DIR`` set, clear that directory yourself after editing the sources.
@@ -16,10 +16,12 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import importlib
 import sys
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 PACKAGES = ("envs", "policies")
 STAMP = "forcetrack-sources.sha1"
@@ -29,8 +31,8 @@ def source_digest(root: Path) -> str:
     """SHA-1 of the names and contents of every ``*.py`` of the project's numba packages."""
     digest = hashlib.sha1()
     for package in PACKAGES:
-        for path in sorted((root / package).glob("*.py")):
-            digest.update(f"{package}/{path.name}".encode())
+        for path in sorted((root / package).rglob("*.py")):  # subpackages too
+            digest.update(path.relative_to(root).as_posix().encode())
             digest.update(path.read_bytes())
     return digest.hexdigest()
 
@@ -45,7 +47,7 @@ def invalidate_stale_caches(root: Path | None = None) -> bool:
             return False
     removed = False
     for package in PACKAGES:
-        for cache_file in (root / package / "__pycache__").glob("*.nb[ic]"):
+        for cache_file in (root / package).rglob("__pycache__/*.nb[ic]"):
             with contextlib.suppress(OSError):
                 cache_file.unlink()
                 removed = True
@@ -61,14 +63,19 @@ COMPILING_MESSAGE = "forcetrack: compiling kernels (first run only)…"
 def caches_missing(root: Path | None = None) -> bool:
     """True if the packages hold no numba cache yet: the first kernel calls will compile."""
     root = root or Path(__file__).resolve().parent.parent
-    return not any(any((root / p / "__pycache__").glob("*.nbi")) for p in PACKAGES)
+    return not any(any((root / p).rglob("__pycache__/*.nbi")) for p in PACKAGES)
+
+
+_progress = {"on": False, "done": 0}  # a first run: each entry kernel says when it compiles
 
 
 def announce_compilation(root: Path | None = None) -> bool:
-    """Say on stderr that the kernels are about to compile (~10 s, once); True if it did."""
+    """Say on stderr that the kernels are about to compile (10 s to minutes, once); True if it
+    did. Each kernel compiled then says which it is and how long it took (``entry_point``)."""
     if not caches_missing(root):
         return False
     print(COMPILING_MESSAGE, file=sys.stderr, flush=True)
+    _progress["on"] = True
     return True
 
 
@@ -81,4 +88,68 @@ def entry_point(kernel: Any, *args: Any) -> Callable[..., Any]:
     layouts and tuple classes): hot paths build their argument bundles once and keep them.
     """
     signature = tuple(kernel.typeof_pyval(arg) for arg in args)
-    return kernel.compile(signature)
+    if not _progress["on"] or signature in kernel.overloads:
+        return _remember(kernel, signature, kernel.compile(signature))
+    import time
+
+    _progress["done"] += 1
+    name = f"{kernel.py_func.__module__}.{kernel.__name__}"
+    print(f"forcetrack: compiling kernel {_progress['done']} ({name})…", file=sys.stderr, end="",
+          flush=True)  # fmt: skip
+    start = time.perf_counter()
+    entry = kernel.compile(signature)
+    print(f" {time.perf_counter() - start:.0f} s", file=sys.stderr, flush=True)
+    return _remember(kernel, signature, entry)
+
+
+def _remember(kernel: Any, signature: tuple[Any, ...], entry: Any) -> Any:
+    """Record how ``entry`` was made, so ``KernelEntries`` can pickle it (below)."""
+    _ENTRIES[id(entry)] = (kernel.py_func.__module__, kernel.py_func.__qualname__, signature)
+    return entry
+
+
+# Every compiled entry handed out, by id: (module, qualified name, signature) of its kernel, enough
+# to compile it again in another process. Numba keeps compiled overloads alive for the life of
+# the dispatcher, so an id here never belongs to another object.
+_ENTRIES: dict[int, tuple[str, str, tuple[Any, ...]]] = {}
+
+
+@dataclass(frozen=True)
+class _Recompile:
+    """A compiled entry in a pickle: the kernel's import path and signature."""
+
+    module: str
+    qualname: str
+    signature: tuple[Any, ...]
+
+    def entry(self) -> Callable[..., Any]:
+        kernel: Any = importlib.import_module(self.module)
+        for part in self.qualname.split("."):
+            kernel = getattr(kernel, part)
+        return kernel.compile(self.signature)
+
+
+class KernelEntries:
+    """Mixin for objects that hold ``entry_point``s: ``pickle`` and ``copy.deepcopy`` store each
+    entry as its kernel's name and signature and compile it again on load (a compiled entry is a
+    C function numba cannot pickle), so a copy continues bit for bit. Attributes named in
+    ``_TRANSIENT`` (e.g. a pygame renderer) are dropped and set to ``None``: rebuilt on demand."""
+
+    _TRANSIENT: ClassVar[tuple[str, ...]] = ()
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = dict(self.__dict__)
+        for name, value in state.items():
+            known = _ENTRIES.get(id(value))
+            if known is not None:
+                state[name] = _Recompile(*known)
+        for name in self._TRANSIENT:
+            if name in state:
+                state[name] = None
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        for name, value in state.items():
+            if isinstance(value, _Recompile):
+                state[name] = value.entry()
+        self.__dict__.update(state)

@@ -1,48 +1,43 @@
-"""``TwoLinkWall-v0``: the uncertain two-link arm of the paper's §5 pressing on a stiff wall."""
+"""``TwoLinkWall-v0``: the uncertain two-link arm of the paper's §5 pressing on a stiff wall.
+
+The env itself; what it shares with the vector env (``envs.vector``) about an episode lives in
+``envs.episode`` (arguments, defaults), ``envs.noise`` (sensor noise) and ``envs.info`` (the
+info dict).
+"""
 
 from __future__ import annotations
 
-import inspect
 import math
-from collections.abc import Callable, Mapping
-from typing import Any, ClassVar, TypeVar
+from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from envs.config import (
-    P_NOISE,
-    PLANT_KEYS,
-    PLANT_PARAMETERS,
-    PlantParams,
-    RandomizationConfig,
-    RewardWeights,
-    check_mapping,
-    check_plant_keywords,
-    check_positive,
-    check_positive_int,
-    check_real_array,
-    check_vector,
-    plant_keyword_docs,
+from envs.checks import check_mapping, check_positive, check_real_array, check_vector
+from envs.config import P_NOISE, PLANT_KEYS, RandomizationConfig, RewardWeights
+from envs.episode import (
+    DEFAULT_Q0,
+    DEFAULT_TORQUE_LIMIT,
+    build_plant,
+    check_initial_outputs,
+    check_randomization,
+    check_render_mode,
+    check_reset_options,
+    check_reward_weights,
+    check_substeps,
+    episode_task,
+    resolve_substeps,
+    resolve_task,
 )
-from envs.integrator import auto_substeps
-from envs.jit_cache import entry_point
-from envs.observation import FIELDS, OBS_DIM
+from envs.info import step_info
+from envs.jit_cache import KernelEntries, entry_point
+from envs.keywords import check_plant_keywords, document_plant_keywords, with_plant_keywords
+from envs.noise import draw_chunk
+from envs.observation import OBS_DIM
+from envs.seeds import single_seed
 from envs.simulation import (
-    A_FX,
-    A_FY,
-    A_IN_CONTACT,
-    A_R_EFFORT,
-    A_R_FORCE,
-    A_R_X,
-    A_R_Y,
     A_REWARD,
-    A_SATURATED,
-    A_TAU1,
-    A_TAU2,
-    A_VX,
-    A_VY,
     N_AUX,
     STATUS_OK,
     TERMINATION_REASONS,
@@ -51,115 +46,18 @@ from envs.simulation import (
     reward,
     step_arm,
 )
-from envs.task import SinusoidalTask, Task, paper_task
+from envs.task import N_TASK_PARAMS, SinusoidalTask, Task
+from envs.vector_kernel import ArmBatch
 
-F = TypeVar("F", bound=Callable[..., Any])
-DEFAULT_Q0 = (math.pi / 2, math.pi / 3)
-EPISODE_SECONDS = 10.0  # the paper's horizon
-DEFAULT_TORQUE_LIMIT = 5000.0
-NOISE_CHUNK = 4096
-
-# Keywords accepted by reset(options): the plant's (``envs.config.PLANT_PARAMETERS``) and these.
-RESET_KEYS = frozenset(PLANT_KEYS) | {"q0", "dq0", "case", "task"}
-
-
-def episode_steps(dt: float = 0.001) -> int:
-    """Control steps in the paper's 10 s horizon at control period ``dt`` (10,000 at 1 ms)."""
-    return round(EPISODE_SECONDS / check_positive("dt", dt))
-
-
-def build_plant(values: Mapping[str, Any]) -> PlantParams:
-    """A validated ``PlantParams`` from flat keywords (the names in ``PLANT_KEYS``)."""
-    return PlantParams.from_keywords(values)
-
-
-def with_plant_keywords(annotation: str | None = None) -> Callable[[F], F]:
-    """Decorate an env's ``__init__(..., task, *, ..., **plant)``: give it the signature that
-    spells out every plant keyword of ``PLANT_PARAMETERS`` (keyword-only, after ``task``) with its
-    default, so ``help()``, ``inspect.signature`` and IDEs show them as real keywords."""
-
-    def decorate(init: F) -> F:
-        signature = inspect.signature(init)
-        params = [p for p in signature.parameters.values() if p.kind is not p.VAR_KEYWORD]
-        after = [p.name for p in params].index("task") + 1
-        plant = [
-            inspect.Parameter(
-                p.name,
-                inspect.Parameter.KEYWORD_ONLY,
-                default=p.default,
-                annotation=annotation or p.annotation,
-            )
-            for p in PLANT_PARAMETERS
-        ]
-        init.__signature__ = signature.replace(  # type: ignore[attr-defined]
-            parameters=params[:after] + plant + params[after:]
-        )
-        return init
-
-    return decorate
-
-
-def document_plant_keywords(cls: type) -> type:
-    """Fill the ``<plant keywords>`` line of ``cls``'s docstring from ``PLANT_PARAMETERS``."""
-    marker = "<plant keywords>"
-    lines = (cls.__doc__ or "").splitlines()
-    for k, line in enumerate(lines):
-        if line.strip() == marker:
-            lines[k] = plant_keyword_docs(line[: line.index(marker)])
-    cls.__doc__ = "\n".join(lines)
-    return cls
-
-
-def resolve_task(case: int, task: Task | None) -> Task:
-    """``task`` if given (validated), else the paper's task for ``case`` (1 or 2)."""
-    if task is None:
-        return paper_task(case)
-    if not isinstance(task, Task):
-        raise ValueError(f"task must have a reference(t) method, got {task!r}")
-    return task
-
-
-def episode_task(options: dict[str, Any], default: Task) -> Task:
-    """The task a reset's ``options`` ask for (``task`` wins over ``case``), else ``default``."""
-    if options.get("task") is not None:
-        return resolve_task(1, options["task"])
-    if "case" in options:
-        return paper_task(options["case"])
-    return default
-
-
-def check_substeps(value: int | str | None) -> int | None:
-    """An explicit substep count, or ``None`` for "auto" (``resolve_substeps``)."""
-    if value is None or (isinstance(value, str) and value == "auto"):
-        return None
-    return check_positive_int("substeps", value)
-
-
-def resolve_substeps(setting: int | None, plant: PlantParams, dt: float) -> int:
-    """``setting``, or (auto) enough substeps for this plant's wall (``envs.integrator``)."""
-    if setting is not None:
-        return setting
-    return auto_substeps(plant.wall.stiffness, plant.wall.damping, plant.arm.m2, dt)
-
-
-def check_initial_outputs(obs: np.ndarray, reward_value: float) -> None:
-    """``ValueError`` naming the fields if a reset's observation or reward is not finite."""
-    fields = zip(_OBS_FIELD_OF_INDEX, obs, strict=True)
-    bad = [name for name, value in fields if not np.isfinite(value)]
-    if bad or not math.isfinite(reward_value):
-        raise ValueError(
-            "the plant and task give a non-finite "
-            + (f"observation ({', '.join(dict.fromkeys(bad))})" if bad else "reward")
-            + " at reset: some plant or task value is too extreme"
-        )
-
-
-# The observation field of each index (for error messages).
-_OBS_FIELD_OF_INDEX = tuple(name for name in FIELDS for _ in range(1 if name == "time" else 2))
+# Frames per second of simulated time in the drawing modes: a sane video rate (a frame every
+# 40 steps at 1 ms), and 251 frames (~190 MB) for a 10 s episode. Rendering every 1 ms step would
+# be 7.5 GB, and labelled 50 fps it played 20x slow (issue 21).
+RENDER_FPS = 25
+FRAME_MODES = ("human", "rgb_array_list")
 
 
 @document_plant_keywords
-class TwoLinkWallEnv(gym.Env):
+class TwoLinkWallEnv(KernelEntries, gym.Env):
     """
     ## Description
 
@@ -253,7 +151,10 @@ class TwoLinkWallEnv(gym.Env):
     - ``randomization``: a ``RandomizationConfig`` (off by default).
     - ``reward_weights``: a ``RewardWeights``.
     - ``max_joint_speed`` (rad/s): runaway threshold, default 100.
-    - ``render_mode``: ``"rgb_array"`` or ``"human"``.
+    - ``render_mode``: ``"rgb_array"`` (``render()`` draws the current state), ``"rgb_array_list"``
+      (``render()`` returns the frames drawn since the last call, one per 1/25 s of simulated time:
+      the mode for ``gymnasium.wrappers.RecordVideo``, whose videos then play in real time) or
+      ``"human"`` (a window; without a display it warns and draws nowhere).
 
     ``reset(options=...)`` accepts ``q0``, ``dq0``, ``case``, ``task`` and every plant keyword
     above, for that episode only; unknown keys raise ``ValueError``.
@@ -263,7 +164,13 @@ class TwoLinkWallEnv(gym.Env):
     - v0: initial version.
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["human", "rgb_array"], "render_fps": 50}
+    # Frames are drawn at RENDER_FPS of *simulated* time (every 40th 1 ms step): an instance's
+    # metadata["render_fps"] is the exact rate at its dt, so RecordVideo's videos play in real time.
+    _TRANSIENT = ("_renderer",)  # pygame surfaces do not pickle: drawn again on demand
+    metadata: ClassVar[dict[str, Any]] = {
+        "render_modes": ["human", "rgb_array", "rgb_array_list"],
+        "render_fps": RENDER_FPS,
+    }
 
     @with_plant_keywords()
     def __init__(
@@ -294,15 +201,9 @@ class TwoLinkWallEnv(gym.Env):
         self.max_joint_speed = check_positive("max_joint_speed", max_joint_speed)
         self._default_q0 = check_vector("q0", q0)
         self._default_dq0 = check_vector("dq0", dq0)
-        if randomization is not None and not isinstance(randomization, RandomizationConfig):
-            raise ValueError(f"randomization must be a RandomizationConfig, got {randomization!r}")
-        self.randomization = randomization
-        if reward_weights is not None and not isinstance(reward_weights, RewardWeights):
-            raise ValueError(f"reward_weights must be a RewardWeights, got {reward_weights!r}")
-        self.reward_weights = reward_weights or RewardWeights()
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}")
-        self.render_mode = render_mode
+        self.randomization = check_randomization(randomization)
+        self.reward_weights = check_reward_weights(reward_weights) or RewardWeights()
+        self.render_mode = check_render_mode(render_mode, self.metadata)
 
         self.action_space = spaces.Box(
             -self.torque_limit, self.torque_limit, shape=(2,), dtype=np.float64
@@ -323,23 +224,23 @@ class TwoLinkWallEnv(gym.Env):
         self._step_arm = entry_point(step_arm, self._arm, 0.0, 0.0, 0.0, 1.0, 1.0, 0.0, 0.0)
         self._noise = np.zeros((0, 2))
         self._noise_index = 0
+        self._batch: ArmBatch | None = None
         self._step_index = 0
         self._needs_reset = True
         self._renderer = None
-        self._render_every = max(1, round(1.0 / (self.metadata["render_fps"] * self.dt)))
+        self._render_every = max(1, round(1.0 / (RENDER_FPS * self.dt)))
+        self.metadata = {**self.metadata, "render_fps": 1.0 / (self._render_every * self.dt)}
+        self._frames: list[np.ndarray] = []  # rgb_array_list: the frames since the last render()
 
     # ------------------------------------------------------------------ Gymnasium API
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
         options = check_mapping("options", options)
-        unknown = set(options) - RESET_KEYS
-        if unknown:
-            raise ValueError(
-                f"unknown reset option(s) {sorted(unknown)}; known: {sorted(RESET_KEYS)}"
-            )
+        check_reset_options(options)
         # A reset that raises must change nothing, the generator included: everything is built
         # and checked first and written only once it all succeeded.
+        seed = single_seed(seed)
         saved_rng = self._save_rng()
         try:
             super().reset(seed=seed)
@@ -348,8 +249,8 @@ class TwoLinkWallEnv(gym.Env):
             self._restore_rng(saved_rng)
             raise
         self._start(*episode)
-        if self.render_mode == "human":
-            self.render()
+        self._frames = []
+        self._render_frame()
         return self._obs.copy(), self._info()
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
@@ -376,11 +277,29 @@ class TwoLinkWallEnv(gym.Env):
         info = self._info()
         if terminated:
             info["termination_reason"] = TERMINATION_REASONS[status]
-        elif self.render_mode == "human" and self._step_index % self._render_every == 0:
-            self.render()
+        if self.render_mode is not None:
+            self.frame_after_step(terminated)
         return self._obs.copy(), float(self._aux[A_REWARD]), terminated, False, info
 
-    def render(self) -> np.ndarray | None:
+    def render(self) -> np.ndarray | list[np.ndarray] | None:
+        """``rgb_array``: the current frame. ``rgb_array_list``: the frames drawn since the last
+        call (or reset), one per 1/``metadata["render_fps"]`` s of simulated time, which is what
+        ``gymnasium.wrappers.RecordVideo`` records (a 10 s episode: 251 frames, ~190 MB, playing
+        in real time). ``human``: draws into the window (the steps draw on their own at the same
+        rate) and returns ``None``."""
+        if self.render_mode == "rgb_array_list":
+            frames, self._frames = self._frames, []
+            return frames
+        return self._draw()
+
+    def _render_frame(self) -> None:
+        """A step's frame in the modes that draw on their own (``human``, ``rgb_array_list``)."""
+        if self.render_mode == "human":
+            self._draw()
+        elif self.render_mode == "rgb_array_list":
+            self._frames.append(self._draw())
+
+    def _draw(self) -> np.ndarray | None:
         if self.render_mode is None:
             gym.logger.warn(
                 "You are calling render() without a render_mode; "
@@ -390,13 +309,65 @@ class TwoLinkWallEnv(gym.Env):
         if self._renderer is None:
             from envs.rendering import ArmRenderer
 
-            self._renderer = ArmRenderer(self.render_mode, self.metadata["render_fps"])
+            self._renderer = ArmRenderer(self.render_mode, round(self.metadata["render_fps"]))
         return self._renderer.draw(self._obs, self.plant)
 
     def close(self) -> None:
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+
+    # ------------------------------------------------------------------ composing kernels
+    def arm_batch(self) -> ArmBatch:
+        """The current episode as a one-row ``ArmBatch`` for kernels that step the arm
+        themselves (``policies.residual.env``), as ``TwoLinkWallVectorEnv.arm_batch`` gives its
+        rows. Views of the episode's buffers, but the step index and the noise cursor are
+        copies: hand the batch back to ``adopt_batch`` once the kernel has stepped it. Valid
+        until the next ``reset`` or ``refill_noise``.
+        """
+        if self._batch is None:
+            task = np.zeros((1, N_TASK_PARAMS))
+            task[0, : self._task_p.size] = self._task_p
+            self._batch = ArmBatch(
+                state=self._state[None], step_index=np.zeros(1, dtype=np.int64),
+                plant=self._p[None], max_speed=np.array([self.max_joint_speed]), task=task,
+                has_task=np.array([self._task_p.size > 0]), noise=self._noise[None],
+                noise_index=np.zeros(1, dtype=np.int64), weights=self._weights[None],
+                ref=self._ref[None], obs=self._obs[None], aux=self._aux[None],
+                substeps=np.array([self.substeps], dtype=np.int64),
+            )  # fmt: skip
+        self._batch.step_index[0] = self._step_index
+        self._batch.noise_index[0] = self._noise_index
+        return self._batch
+
+    def adopt_batch(self, batch: ArmBatch) -> None:
+        """Take the step index and noise cursor of ``arm_batch()``'s batch after a kernel ran."""
+        self._step_index = int(batch.step_index[0])
+        self._noise_index = int(batch.noise_index[0])
+
+    def frame_after_step(self, terminated: bool) -> None:
+        """What ``step`` draws after its physics in the drawing modes (``human``,
+        ``rgb_array_list``): a frame every 1/``RENDER_FPS`` s of simulated time and at a
+        termination. For kernels that step the arm one period per call in those modes."""
+        if self.render_mode in FRAME_MODES and (
+            terminated or self._step_index % self._render_every == 0
+        ):
+            self._render_frame()
+
+    def refill_noise(self) -> None:
+        """Draw the next noise chunk if the sensor is noisy and the chunk is used up (what
+        ``step`` does before its sample; a kernel pauses for it where the buffer ends)."""
+        std = self._p[P_NOISE]
+        if std != 0.0 and self._noise_index >= len(self._noise):
+            self._noise = draw_chunk(std, self.np_random)
+            self._noise_index = 0
+            self._batch = None
+
+    def write_next_reference(self) -> None:
+        """A Python task's reference at the next step's time, as ``step`` writes it first (a
+        ``SinusoidalTask`` is evaluated in the kernel: nothing to do)."""
+        if self._task_p.size == 0:
+            self._write_reference(self._step_index * self.dt + self.dt)
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -438,7 +409,7 @@ class TwoLinkWallEnv(gym.Env):
         ref, obs, aux = np.zeros(10), np.zeros(OBS_DIM), np.zeros(N_AUX)
         self._write_reference(0.0, task, ref)
         std = p[P_NOISE]
-        noise = std * self.np_random.standard_normal((NOISE_CHUNK, 2)) if std else np.zeros((0, 2))
+        noise = draw_chunk(std, self.np_random) if std else np.zeros((0, 2))
         noise_x, noise_y = (float(noise[0, 0]), float(noise[0, 1])) if std else (0.0, 0.0)
         measure(state, 0.0, p, noise_x, noise_y, ref, obs, aux)
         check_initial_outputs(obs, reward(obs, aux, self._weights))
@@ -451,6 +422,7 @@ class TwoLinkWallEnv(gym.Env):
         self._p, self._state, self._ref, self._obs, self._aux = p, state, ref, obs, aux
         self._task_p = task.to_array() if isinstance(task, SinusoidalTask) else np.empty(0)
         self._arm = self._arm_data()
+        self._batch = None  # arm_batch() builds it when asked
         self._noise = noise
         self._noise_index = 1 if len(noise) else 0
         self._step_index = 0
@@ -468,23 +440,10 @@ class TwoLinkWallEnv(gym.Env):
         if std == 0.0:
             return 0.0, 0.0
         if self._noise_index >= len(self._noise):
-            self._noise = std * self.np_random.standard_normal((NOISE_CHUNK, 2))
-            self._noise_index = 0
+            self.refill_noise()
         row = self._noise[self._noise_index]
         self._noise_index += 1
         return float(row[0]), float(row[1])
 
     def _info(self) -> dict[str, Any]:
-        aux = self._aux
-        return {
-            "time": self._step_index * self.dt,
-            "ee_velocity": aux[A_VX : A_VY + 1].copy(),
-            "contact_force": aux[A_FX : A_FY + 1].copy(),
-            "in_contact": bool(aux[A_IN_CONTACT]),
-            "applied_torque": aux[A_TAU1 : A_TAU2 + 1].copy(),
-            "torque_saturated": bool(aux[A_SATURATED]),
-            "reward_force": float(aux[A_R_FORCE]),
-            "reward_position_x": float(aux[A_R_X]),
-            "reward_position_y": float(aux[A_R_Y]),
-            "reward_effort": float(aux[A_R_EFFORT]),
-        }
+        return step_info(self._aux, self._step_index * self.dt)

@@ -41,6 +41,15 @@ def batch_policy(spec: str) -> Any:
     return build_policy(spec)
 
 
+def batchable(spec: str) -> bool:
+    """Whether ``batch_policy`` can run ``spec`` (a model: only with its float64 pass)."""
+    if not is_model(spec):
+        return True
+    from policies.residual.agent import ResidualANNPFTICPolicy
+
+    return getattr(ResidualANNPFTICPolicy(spec), "network", None) is not None
+
+
 def trajectories(spec: str, runs: Sequence[Run]) -> list[Trajectory]:
     """The first episode of each run, in vector runs of at most ``BATCH_ROWS`` rows."""
     out: list[Trajectory] = []

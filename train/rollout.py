@@ -19,9 +19,11 @@ import numpy as np
 
 import envs  # noqa: F401  (registers the env)
 from envs.config import P_XE
+from envs.episode import episode_steps
 from envs.observation import DX_DES, FORCE, FORCE_DES, TIME, X_DES, Q, X
+from envs.privileged import PrivilegedWall, PrivilegedWallVector
 from envs.task import paper_task
-from envs.two_link_wall import TwoLinkWallEnv, episode_steps
+from envs.two_link_wall import TwoLinkWallEnv
 from policies.protocol import Policy
 
 N_COLUMNS = 22  # of the per-step record (see _record)
@@ -99,6 +101,34 @@ def _trajectory(
     )
 
 
+class BadActionError(ValueError):
+    """A policy's ``predict`` returned no torque, a wrong shape or a non-finite one; ``row`` is
+    the batch row (``None`` for a single rollout)."""
+
+    def __init__(self, message: str, row: int | None = None) -> None:
+        super().__init__(message)
+        self.row = row
+
+
+def checked_action(action: Any, shape: tuple[int, ...]) -> np.ndarray:
+    """``action`` as a float array of ``shape``, finite; else ``BadActionError``."""
+    if action is None:
+        raise BadActionError("predict returned None instead of a torque")
+    try:
+        array = np.asarray(action, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise BadActionError(f"predict returned {type(action).__name__}, not a torque") from None
+    if array.shape != shape:
+        raise BadActionError(f"predict returned shape {array.shape}, expected {shape}")
+    finite = np.isfinite(array).reshape(array.shape[0], -1).all(axis=1) if array.ndim > 1 else None
+    if finite is not None and not finite.all():
+        row = int(np.flatnonzero(~finite)[0])
+        raise BadActionError(f"predict returned a non-finite torque {array[row].tolist()}", row)
+    if finite is None and not np.all(np.isfinite(array)):
+        raise BadActionError(f"predict returned a non-finite torque {array.tolist()}")
+    return array
+
+
 def rollout(
     policy: Policy,
     env_kwargs: dict[str, Any] | None = None,
@@ -115,6 +145,8 @@ def rollout(
     if "dt" in env_kwargs:
         env_kwargs.setdefault("max_episode_steps", episode_steps(env_kwargs["dt"]))
     env = gym.make(env_id, **env_kwargs)
+    if getattr(policy, "privileged", False):  # a bound that reads the true wall (envs.privileged)
+        env = PrivilegedWall(env)
     obs, _ = env.reset(seed=seed, options=options)
     if hasattr(policy, "reset"):
         policy.reset()
@@ -127,7 +159,7 @@ def rollout(
     terminated = truncated = False
     while not (terminated or truncated) and k < horizon:
         action, _ = policy.predict(obs, deterministic=True)
-        obs, _, terminated, truncated, info = env.step(action)
+        obs, _, terminated, truncated, info = env.step(checked_action(action, (2,)))
         _record(rows[k], obs, info)
         saturated[k] = info["torque_saturated"]
         if has_trace:
@@ -161,6 +193,8 @@ def rollout_batch(
     """
     n = len(runs)
     vector = gym.make_vec("envs:TwoLinkWall-v0", num_envs=n, **per_env_keywords(runs))
+    if getattr(policy, "privileged", False):  # a bound that reads the true wall (envs.privileged)
+        vector = PrivilegedWallVector(vector)
     obs, _ = vector.reset(seed=[seed for _, _, seed in runs])
     walls = vector.unwrapped.plant_parameters[:, P_XE]  # this episode's (randomized) walls
     if hasattr(policy, "reset"):
@@ -176,7 +210,7 @@ def rollout_batch(
     for k in range(horizon):
         actions, _ = policy.predict(obs, episode_start=starts, deterministic=True)
         starts[:] = False
-        obs, _, term, trunc, info = vector.step(actions)
+        obs, _, term, trunc, info = vector.step(checked_action(actions, (n, 2)))
         # Rows past their first episode are recorded too (autoreset) but cut off by ``length``.
         _record(rows[k], obs, info)
         saturated[k] = info["torque_saturated"]

@@ -25,7 +25,7 @@ import math
 import numpy as np
 from numba import njit
 
-from envs.jit_cache import entry_point
+from envs.jit_cache import KernelEntries, entry_point
 from envs.observation import OBS_DIM
 from policies.modes import CONTACT
 from policies.reading import read_observation
@@ -169,7 +169,7 @@ def write_features(
         out[k] = min(max(out[k], -OBS_CLIP), OBS_CLIP)
 
 
-class ResidualObservationBuilder:
+class ResidualObservationBuilder(KernelEntries):
     """The agent's observation of one episode (layout ``observation_fields``), from raw env
     observations: ``observe_row`` and ``write_features`` on a one-row ``FEATURE_DTYPE`` record.
 
@@ -209,6 +209,12 @@ class ResidualObservationBuilder:
             obs = np.ascontiguousarray(obs, dtype=np.float64)
         self._in_contact = self._observe(self.state, 0, obs, float(mode), self.dt, self.lag_gain)
         self._obs = obs
+
+    def adopt(self, obs: np.ndarray) -> None:
+        """A kernel advanced ``state`` itself (``observe_row`` per step): take ``obs``, the raw
+        observation it last observed, and the contact flag it left in the record."""
+        self._obs = obs
+        self._in_contact = bool(self.state["in_contact"][0])
 
     def features(self, prev_action: np.ndarray) -> np.ndarray:
         """The normalized observation (float32, ``N_BASE_FEATURES + len(prev_action)``)."""
