@@ -58,14 +58,16 @@ ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_OUT = ROOT / "results" / "residual_study_v2"
 DEFAULT_RELEASE = ROOT / "results" / "residual_robust"
 V1_AGENT = ROOT / "results" / "residual" / "model.zip"  # the first study's residual on tuned
-CLASSICAL = ("annpftic", "aftic", "annpftic-ee", "annpftic-retuned", "annpftic-tuned",
-             "annpftic-robust")  # fmt: skip
+# The classical methods of the question: the residuals' bases (the first study's table has
+# the others, ``results/residual_study``).
+CLASSICAL = ("annpftic-tuned", "annpftic-robust")
 REFERENCE = "annpftic-robust"
 ROBUST_GROUP = "residual on robust"
 V1_GROUP = "residual on tuned (v1)"
 GOAL_RATIO, GOAL_UPPER = 0.8, 1.0
+WORKERS = 3  # processes scoring methods (or validating seeds) side by side
 AGENT_FILES = (
-    "model.zip", "vecnormalize.pkl", "residual_config.json", "evaluations.npz",
+    "model.zip", "vecnormalize.npz", "residual_config.json", "evaluations.npz",
     "train_summary.json", "config.json", "command.txt", "training_curve.png",
 )  # fmt: skip
 
@@ -97,18 +99,38 @@ def score_set(
     specs: dict[str, str], runs: Sequence[tuple[str, dict[str, Any], dict[str, Any], int]]
 ) -> list[dict[str, Any]]:
     """Every (label → spec) method on every run, each method's runs in batch."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
     from train.agent_scoring import score_runs
 
+    episodes = [(kw, options, seed) for _, kw, options, seed in runs]
+    print(f"scoring {list(specs)} on {len(runs)} episodes each", flush=True)
+    # One method per worker process ("spawn": no forked OpenMP state); rows are independent of
+    # where they run, so the numbers do not depend on ``WORKERS``.
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=WORKERS, mp_context=context) as pool:
+        results = list(pool.map(score_runs, specs.values(), [episodes] * len(specs)))
     rows = []
-    for label, spec in specs.items():
-        print(f"scoring {label} on {len(runs)} episodes", flush=True)
-        metrics = score_runs(spec, [(kw, options, seed) for _, kw, options, seed in runs])
+    for label, metrics in zip(specs, results, strict=True):
         for (name, _, _, seed), m in zip(runs, metrics, strict=True):
             rows.append({"policy": label, "scenario": name, "seed": seed, **m})
     return rows
 
 
 # ------------------------------------------------------------------------------ selection
+def convert_own_pickles(folder: Path) -> None:
+    """This study's seeds were trained before statistics were saved as ``.npz``: rewrite each
+    ``*.pkl`` of *our own* run folder as the ``.npz`` beside it (it unpickles: only for files
+    this project's training wrote; ``policies.residual.saved.convert_pickled_vecnormalize``)."""
+    from policies.residual.saved import convert_pickled_vecnormalize
+
+    for pickled in folder.rglob("*vecnormalize*.pkl"):
+        target = pickled.with_suffix(".npz")
+        if not target.is_file():
+            convert_pickled_vecnormalize(pickled, target)
+
+
 def _candidates(folder: Path) -> list[tuple[str, Path, Path]]:
     """(name, model, statistics) of every saved model of one seed's run."""
     from train.rl.run_folder import checkpoint_steps, vecnormalize_for
@@ -116,12 +138,10 @@ def _candidates(folder: Path) -> list[tuple[str, Path, Path]]:
     found = []
     for path in sorted((folder / "checkpoints").glob("*_steps.zip"), key=checkpoint_steps):
         found.append((f"checkpoint_{checkpoint_steps(path)}", path, vecnormalize_for(path)))
-    for name, model, stats in (
-        ("best", folder / "best" / "best_model.zip", folder / "best" / "vecnormalize.pkl"),
-        ("final", folder / "final_model.zip", folder / "final_vecnormalize.pkl"),
-    ):
-        if model.is_file() and stats.is_file():
-            found.append((name, model, stats))
+    for name, model in (("best", folder / "best" / "best_model.zip"),
+                        ("final", folder / "final_model.zip")):  # fmt: skip
+        if model.is_file():
+            found.append((name, model, vecnormalize_for(model)))
     if not found:
         raise ValueError(f"{folder} holds no saved model (checkpoints/, best/, final_model.zip)")
     return found
@@ -186,31 +206,64 @@ def select_seed(folder: Path) -> dict[str, Any]:
             "candidates": scores}  # fmt: skip
 
 
-def select(runs_root: Path, out: Path, release_to: Path | None) -> dict[str, Any]:
-    """``select``: each seed's validation-chosen candidate into ``out/runs``; release the best."""
+def classical_validation() -> dict[str, dict[str, Any]]:
+    """The classical methods' validation scores (the same episodes as the agents')."""
+    from train.agent_scoring import score_runs
+
+    scores = {}
+    for method in CLASSICAL:
+        metrics = score_runs(method, validation_runs())
+        scores[method] = {
+            "mean_rms_force_error_N": float(np.mean([m["rms_force_error_N"] for m in metrics])),
+            "failures": int(sum(failed(m) for m in metrics)),
+            "episodes": len(metrics),
+        }
+    return scores
+
+
+def select(
+    runs_root: Path, out: Path, release_to: Path | None, seeds: Sequence[int] | None = None
+) -> dict[str, Any]:
+    """``select``: each finished seed's validation-chosen candidate into ``out/runs`` (only
+    ``seeds``, if given); then release the best of all seeds chosen so far."""
     folders = sorted(runs_root.glob("seed_*"), key=lambda p: int(p.name.split("_")[1]))
+    if seeds is not None:
+        folders = [f for f in folders if int(f.name.split("_")[1]) in set(seeds)]
+    unfinished = [f for f in folders if not (f / "train_summary.json").is_file()]
+    if unfinished:
+        raise ValueError(f"unfinished runs (no train_summary.json): {[str(f) for f in unfinished]}")
     if not folders:
         raise ValueError(f"no seed_* run under {runs_root}")
-    chosen = {}
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
     for folder in folders:
-        print(f"validating the candidates of {folder}", flush=True)
-        record = select_seed(folder)
+        convert_own_pickles(folder)
+    print(f"validating the candidates of {[f.name for f in folders]}", flush=True)
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=WORKERS, mp_context=context) as pool:
+        records = list(pool.map(select_seed, folders))
+    for folder, record in zip(folders, records, strict=True):
         target = out / "runs" / folder.name
         target.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(record["model"], target / "model.zip")
-        shutil.copyfile(record["vecnormalize"], target / "vecnormalize.pkl")
+        shutil.copyfile(record["vecnormalize"], target / "vecnormalize.npz")
         for name in AGENT_FILES[2:]:
             if (folder / name).is_file():
                 shutil.copyfile(folder / name, target / name)
         record["model"] = f"{folder.name}/{Path(record['model']).relative_to(folder)}"
         record["vecnormalize"] = f"{folder.name}/{Path(record['vecnormalize']).relative_to(folder)}"
         (target / "validation.json").write_text(json.dumps(record, indent=1) + "\n")
-        chosen[folder.name] = record
         print(f"{folder.name}: {record['chosen']} {record['validation']}", flush=True)
+    chosen = {
+        f.parent.name: json.loads(f.read_text())
+        for f in sorted((out / "runs").glob("seed_*/validation.json"))
+    }
     released = min(chosen, key=lambda name: validation_key(chosen[name]["validation"]))
     payload = {"rule": "fewest validation failures, then lowest validation mean RMS force error",
                "seeds": {k: {"chosen": v["chosen"], "validation": v["validation"]}
-                         for k, v in chosen.items()}, "released": released}  # fmt: skip
+                         for k, v in chosen.items()}, "released": released,
+               "classical_validation": classical_validation()}  # fmt: skip
     (out / "selection.json").write_text(json.dumps(payload, indent=1) + "\n")
     if release_to is not None:
         release_to.mkdir(parents=True, exist_ok=True)
@@ -421,7 +474,7 @@ def score(out: Path, episodes: int, development_episodes: int) -> dict[str, Any]
             "verdict": verdict}  # fmt: skip
     payload = {"test_v2": test, "development": development, **meta, "goal": goal}
     folders = sorted((out / "runs").glob("seed_*"), key=lambda p: int(p.name.split("_")[1]))
-    with staged_output(out) as stage:
+    with staged_output(out, job="study_v2_score") as stage:
         (stage / "test_runs.json").write_text(json.dumps(test_rows, indent=1) + "\n")
         (stage / "development_runs.json").write_text(json.dumps(dev_rows, indent=1) + "\n")
         (stage / "summary.json").write_text(json.dumps(payload, indent=1) + "\n")
@@ -443,14 +496,18 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="select: where the validation-chosen seed's agent goes")  # fmt: skip
     parser.add_argument("--episodes", type=int, default=5, help="score: episodes per test_v2 "
                         "scenario")  # fmt: skip
-    parser.add_argument("--development-episodes", type=int, default=5)
+    parser.add_argument("--seeds", type=int, nargs="+", default=None,
+                        help="select: only these seeds (default: every seed_* run)")  # fmt: skip
+    parser.add_argument("--development-episodes", type=int, default=1,
+                        help="score: episode seeds per development scenario (the first study's "
+                        "seeds are inert in 56 of its 61 scenarios)")  # fmt: skip
     args = parser.parse_args(argv)
     try:
         out = check_out_dir(Path(args.out))
         if args.episodes < 1 or args.development_episodes < 1:
             raise ValueError("--episodes and --development-episodes must be positive")
         if args.step == "select":
-            select(Path(args.runs), out, check_out_dir(Path(args.release)))
+            select(Path(args.runs), out, check_out_dir(Path(args.release)), args.seeds)
         else:
             score(out, args.episodes, args.development_episodes)
     except ValueError as error:
