@@ -10,6 +10,10 @@ What lives here, one concern a module:
 - ``env`` / ``vector_env``: ``TwoLinkWallResidual-v0``, single and native vector;
 - ``agent``: ``ResidualANNPFTICPolicy``, a trained agent on top of its controller, as a policy
   object for the jobs.
+- ``forward``: a saved agent's network as a deterministic float64 pass (numba, fixed summation
+  order): the same actions on every machine, for validation and test scoring;
+- ``batch_policy``: ``ResidualBatchPolicy``, one agent on a batch of plain-env rows (a whole
+  scenario set scored in one vector run).
 
 Imports: ``envs`` and the classical controllers of ``policies`` only — never ``train``, and
 nothing in the rest of ``policies`` imports this package (``tests/test_layers.py``). The envs
