@@ -182,3 +182,59 @@ def test_annpftic_tuned_validation_in_batch_matches_its_report():
     alone = validation_report(action, VALIDATION[:2])
     assert batched[0]["mean_rms_force_error_N"] == alone["mean_rms_force_error_N"]
     assert batched[0]["failures"] == alone["failures"]
+
+
+# ------------------------------------------------------------------- the committed study
+STUDY = ROOT / "results" / "residual_study_v2"
+
+
+def test_the_committed_tables_follow_from_the_committed_runs():
+    """summary.json and summary.md are what ``train.study.v2`` computes from its run files."""
+    from train.splits import DEVELOPMENT_GROUPS, HEADLINE_GROUPS, HEADLINE_V2_GROUPS, TEST_V2_GROUPS
+    from train.study import v2
+
+    summary = json.loads((STUDY / "summary.json").read_text())
+    _, groups = v2.agent_specs(STUDY)
+    test = v2.summarize(json.loads((STUDY / "test_runs.json").read_text()), TEST_V2_GROUPS,
+                        HEADLINE_V2_GROUPS, groups)  # fmt: skip
+    development = v2.summarize(json.loads((STUDY / "development_runs.json").read_text()),
+                               DEVELOPMENT_GROUPS, HEADLINE_GROUPS, groups)  # fmt: skip
+    assert json.loads(json.dumps(test)) == summary["test_v2"]
+    assert json.loads(json.dumps(development)) == summary["development"]
+    meta = {k: summary[k] for k in ("episodes", "development_episodes", "released", "selection")}
+    assert v2.summary_markdown(test, development, meta) == (STUDY / "summary.md").read_text()
+
+
+def test_the_committed_agent_rows_rescore_bit_for_bit():
+    """Re-scoring the released agent (and annpftic-robust) on two committed test_v2 episodes
+    gives the committed numbers exactly: the float64 pass makes them machine-independent."""
+    from train.agent_scoring import score_runs
+    from train.study import v2
+
+    summary = json.loads((STUDY / "summary.json").read_text())
+    rows = json.loads((STUDY / "test_runs.json").read_text())
+    runs = {(name, seed): (kw, options, seed) for name, kw, options, seed in v2.test_v2_runs(
+        summary["episodes"])}  # fmt: skip
+    label = f"robust/{summary['released']}"
+    spec = str(STUDY / "runs" / summary["released"] / "model.zip")
+    for policy, model in ((label, spec), ("annpftic-robust", "annpftic-robust")):
+        mine = [r for r in rows if r["policy"] == policy]
+        picked = [mine[0], max(mine, key=lambda r: r["rms_force_error_N"])]
+        fresh = score_runs(model, [runs[(r["scenario"], r["seed"])] for r in picked])
+        for committed, metrics in zip(picked, fresh, strict=True):
+            assert metrics["rms_force_error_N"] == committed["rms_force_error_N"], policy
+
+
+def test_the_released_robust_agent_loads_through_the_registry():
+    from train.registry import build_policy
+
+    release = ROOT / "results" / "residual_robust"
+    policy = build_policy(str(release / "model.zip"))
+    assert policy.core.controller.config == ANNPFTICRobustConfig()
+    assert policy.core.action_config == ROBUST_ACTION
+    assert policy.network.obs_dim == 18 and policy.network.action_dim == 5
+    chosen = json.loads((release / "validation.json").read_text())
+    summary = json.loads((STUDY / "summary.json").read_text())
+    assert chosen == json.loads(
+        (STUDY / "runs" / summary["released"] / "validation.json").read_text()
+    )
