@@ -1,9 +1,10 @@
 """Agent scoring, before and after issue 17: per-rollout (torch) vs one batched run (float64).
 
-    python bench/bench_agent_scoring.py [--model results/residual/model.zip] [--episodes 36]
+    python bench/bench_agent_scoring.py [--model results/residual/model.zip] [--sample 12]
 
-Scores one agent on ``--episodes`` test_v2 episodes (the first scenarios, one varied episode
-each) three ways, in one process, and prints the wall time of each and the ratios:
+Scores one agent on the whole test_v2 (36 scenarios × 5 varied episodes, 180 episodes) in one
+batched run, and on a ``--sample`` of those episodes per rollout (a per-rollout cost is linear in
+the episodes), in one process; prints the wall time per episode of each and the ratios:
 
 - *before*: today's per-rollout scoring — one ``gym.make`` env per episode, SB3's torch
   ``predict`` every agent period (``ResidualANNPFTICPolicy(forward="torch")``, what ``forcetrack
@@ -36,16 +37,17 @@ from train.splits import EPISODE_VARIATION, TEST_V2, TEST_V2_SEED_BASE
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--model", default="results/residual/model.zip")
-    parser.add_argument("--episodes", type=int, default=36)
+    parser.add_argument("--episodes", type=int, default=5, help="per test_v2 scenario (batched)")
+    parser.add_argument("--sample", type=int, default=12, help="episodes run per rollout")
     args = parser.parse_args()
-    scenarios = [TEST_V2[k % len(TEST_V2)] for k in range(args.episodes)]
     runs = [
-        (s.env_kwargs, EPISODE_VARIATION.options(s, TEST_V2_SEED_BASE + k // len(TEST_V2)),
-         TEST_V2_SEED_BASE + k // len(TEST_V2))
-        for k, s in enumerate(scenarios)
+        (s.env_kwargs, EPISODE_VARIATION.options(s, TEST_V2_SEED_BASE + k), TEST_V2_SEED_BASE + k)
+        for k in range(args.episodes) for s in TEST_V2
     ]  # fmt: skip
+    sample = runs[:: max(1, len(runs) // args.sample)][: args.sample]
     score_runs(args.model, runs[:1])  # compile the kernels first (not timed)
     timings = {}
+    counts = {}
     results = {}
     for name, forward in (("before (per rollout, torch)", "torch"),
                           ("per rollout, float64", "float64")):  # fmt: skip
@@ -53,19 +55,28 @@ def main() -> None:
         start = time.perf_counter()
         results[name] = [
             compute_metrics(rollout(policy, kw, seed=seed, options=options))["rms_force_error_N"]
-            for kw, options, seed in runs
+            for kw, options, seed in sample
         ]
-        timings[name] = time.perf_counter() - start
+        timings[name], counts[name] = time.perf_counter() - start, len(sample)
     start = time.perf_counter()
-    batched = [m["rms_force_error_N"] for m in score_runs(args.model, runs)]
-    timings["after (batched, float64)"] = time.perf_counter() - start
-    assert batched == results["per rollout, float64"], "batched rows differ from single rollouts"
-    before = timings["before (per rollout, torch)"]
-    print(f"{args.episodes} episodes of {args.model}")
-    for name, seconds in timings.items():
-        print(f"  {name:30s} {seconds:7.1f} s   {before / seconds:5.1f}× of before")
+    metrics = score_runs(args.model, runs)
+    name = "after (batched, float64)"
+    timings[name], counts[name] = time.perf_counter() - start, len(runs)
+    batched = {id(r): m["rms_force_error_N"] for r, m in zip(runs, metrics, strict=True)}
+    assert [batched[id(r)] for r in sample] == results["per rollout, float64"], (
+        "batched rows differ from single rollouts"
+    )
+    per_episode = {name: timings[name] / counts[name] for name in timings}
+    before = per_episode["before (per rollout, torch)"]
+    print(f"{args.model}: {len(runs)} test_v2 episodes batched, {len(sample)} per rollout")
+    for name, seconds in per_episode.items():
+        print(f"  {name:30s} {timings[name]:7.1f} s for {counts[name]:3d} episodes = "
+              f"{seconds:6.3f} s/episode   {before / seconds:5.1f}× of before")  # fmt: skip
     torch_rms = np.array(results["before (per rollout, torch)"])
-    print(f"  torch vs float64 mean RMS: {torch_rms.mean():.5f} vs {np.mean(batched):.5f} N")
+    print(
+        f"  sample mean RMS, torch vs float64: {torch_rms.mean():.5f} vs "
+        f"{np.mean(results['per rollout, float64']):.5f} N"
+    )
 
 
 if __name__ == "__main__":
