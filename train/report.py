@@ -236,6 +236,44 @@ def study_test_table(root: Path) -> str:
     return markdown_table(header, rows)
 
 
+STUDY_V2 = "results/residual_study_v2/summary.json"
+STUDY_V2_LABELS = {"annpftic-tuned": "annpftic-tuned", "annpftic-robust": "**annpftic-robust**"}
+
+
+def _study_v2_table(root: Path, part: str) -> str:
+    """One set of study v2 (``test_v2`` or ``development``): per group and headline the mean RMS
+    force error; agents: mean ± std [bootstrap 95 % interval] over seeds; failed episodes."""
+    summary = _load(root, STUDY_V2)[part]
+    groups = [g for g in next(iter(summary["classical"].values())) if g != "headline"]
+    header = ("method", *groups, f"headline ({' + '.join(groups)})", "failed episodes")
+    rows = []
+    for key, table in summary["classical"].items():
+        cells = [num(table[g]["mean_rms_force_error_N"]) for g in (*groups, "headline")]
+        rows.append(
+            [STUDY_V2_LABELS.get(key, key), *cells, str(table["headline"]["failed_episodes"])]
+        )
+    for key, table in summary["agents"].items():
+        cells = []
+        for g in (*groups, "headline"):
+            mean, std = table[g]["mean_over_seeds"], table[g]["std_over_seeds"]
+            low, high = table[g]["ci95"]
+            one = not math.isfinite(std)
+            cells.append(
+                num(mean) if one else f"{num(mean)} ± {num(std)} [{num(low)}, {num(high)}]"
+            )
+        seeds = len(table["seeds"])
+        fails = table["headline"]["failed_episodes_per_seed"]
+        rows.append([f"{key} ({seeds} seed{'s' if seeds > 1 else ''})", *cells,
+                     ", ".join(map(str, fails))])  # fmt: skip
+    ratios = summary["headline_ratio_over_robust"]
+    lines = [markdown_table(header, rows), ""]
+    for key, r in ratios.items():
+        low, high = r["ci95"]
+        interval = f" [{low:.2f}, {high:.2f}]" if math.isfinite(low) else ""
+        lines.append(f"- {key}: headline / annpftic-robust = **{r['ratio']:.2f}**{interval}")
+    return "\n".join(lines)
+
+
 TABLES: tuple[ReportTable, ...] = (
     ReportTable("reproduce", ("results/metrics.json",), reproduce_table),
     ReportTable("eval", ("results/eval/runs.json",), eval_table),
@@ -250,6 +288,10 @@ TABLES: tuple[ReportTable, ...] = (
         study_validation_table,
     ),
     ReportTable("study_test", ("results/residual_study/summary.json",), study_test_table),
+    ReportTable("study_v2_test", (STUDY_V2,), lambda root: _study_v2_table(root, "test_v2")),
+    ReportTable(
+        "study_v2_development", (STUDY_V2,), lambda root: _study_v2_table(root, "development")
+    ),
 )
 
 

@@ -374,6 +374,11 @@ def _table(summary: dict[str, Any], groups: Sequence[str]) -> list[str]:
     return lines
 
 
+def _interval(ratio: dict[str, Any]) -> str:
+    low, high = ratio["ci95"]
+    return f" [{low:.2f}, {high:.2f}]" if math.isfinite(low) else ""
+
+
 def summary_markdown(
     test: dict[str, Any], development: dict[str, Any], meta: dict[str, Any]
 ) -> str:
@@ -394,9 +399,8 @@ def summary_markdown(
     for name, r in test["headline_ratio_over_robust"].items():
         seeds = ", ".join(f"{v:.2f}" for v in r["per_seed"])
         lines.append(
-            f"- **{name}**: headline / annpftic-robust = **{r['ratio']:.2f}** "
-            f"[{r['ci95'][0]:.2f}, {r['ci95'][1]:.2f}], {r['failed_episodes']} failed episodes "
-            f"(per seed {seeds})"
+            f"- **{name}**: headline / annpftic-robust = **{r['ratio']:.2f}**{_interval(r)}, "
+            f"{r['failed_episodes']} failed episodes (per seed {seeds})"
         )
     ratio = test["headline_ratio_over_robust"][ROBUST_GROUP]
     lines += [
@@ -405,14 +409,15 @@ def summary_markdown(
         f"failed episode): **{goal_verdict(ratio)}**.",
         "",
         f"## Development set (the first study's test set; its numbers have been seen; "
-        f"{meta['development_episodes']} seeds from {TEST_SEED_BASE}, inert where noise-free)",
+        f"{meta['development_episodes']} episode seed(s) from {TEST_SEED_BASE}: the seeds are inert "
+        "where noise-free)",
         "",
         *_table(development, tuple(DEVELOPMENT_GROUPS)),
         "",
     ]
     for name, r in development["headline_ratio_over_robust"].items():
-        lines.append(f"- **{name}**: headline / annpftic-robust = **{r['ratio']:.2f}** "
-                     f"[{r['ci95'][0]:.2f}, {r['ci95'][1]:.2f}]")  # fmt: skip
+        lines.append(f"- **{name}**: headline / annpftic-robust = **{r['ratio']:.2f}**"
+                     f"{_interval(r)}")  # fmt: skip
     lines += [
         "",
         "## Selection (validation only)",
