@@ -409,8 +409,8 @@ def summary_markdown(
         f"failed episode): **{goal_verdict(ratio)}**.",
         "",
         f"## Development set (the first study's test set; its numbers have been seen; "
-        f"{meta['development_episodes']} episode seed(s) from {TEST_SEED_BASE}: the seeds are inert "
-        "where noise-free)",
+        f"{meta['development_episodes']} episode seed(s) from {TEST_SEED_BASE}: the seeds are "
+        "inert where noise-free)",
         "",
         *_table(development, tuple(DEVELOPMENT_GROUPS)),
         "",
