@@ -216,7 +216,7 @@ def test_the_committed_agent_rows_rescore_bit_for_bit():
     runs = {(name, seed): (kw, options, seed) for name, kw, options, seed in v2.test_v2_runs(
         summary["episodes"])}  # fmt: skip
     label = f"robust/{summary['released']}"
-    spec = str(STUDY / "runs" / summary["released"] / "model.zip")
+    spec = str(STUDY / "seeds" / summary["released"] / "model.zip")
     for policy, model in ((label, spec), ("annpftic-robust", "annpftic-robust")):
         mine = [r for r in rows if r["policy"] == policy]
         picked = [mine[0], max(mine, key=lambda r: r["rms_force_error_N"])]
@@ -236,5 +236,5 @@ def test_the_released_robust_agent_loads_through_the_registry():
     chosen = json.loads((release / "validation.json").read_text())
     summary = json.loads((STUDY / "summary.json").read_text())
     assert chosen == json.loads(
-        (STUDY / "runs" / summary["released"] / "validation.json").read_text()
+        (STUDY / "seeds" / summary["released"] / "validation.json").read_text()
     )

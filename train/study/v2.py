@@ -11,7 +11,7 @@ Two steps, so that nothing about the test set can inform a choice:
    and the seed keeps its best candidate by the study's one rule (``validation_key``: fewest
    failed episodes, then the lowest mean RMS force error; the same rule picks
    ``annpftic-tuned``'s trial, ``train.study.tune_baseline``). The chosen agents, their schedule,
-   statistics, training curves and validation scores go to ``OUT/runs/seed_k/``; the seed with the
+   statistics, training curves and validation scores go to ``OUT/seeds/seed_k/``; the seed with the
    best validation score is released (``--release``, default ``results/residual_robust``).
 2. ``score`` (from the committed agents: a fresh clone reproduces the tables bit for bit, the
    agents being scored by the deterministic float64 pass): every method on ``test_v2``
@@ -65,6 +65,7 @@ REFERENCE = "annpftic-robust"
 ROBUST_GROUP = "residual on robust"
 V1_GROUP = "residual on tuned (v1)"
 GOAL_RATIO, GOAL_UPPER = 0.8, 1.0
+SEEDS_DIR = "seeds"  # OUT/seeds/seed_k: each seed's chosen agent ("runs/" is ignored by git)
 WORKERS = 3  # processes scoring methods (or validating seeds) side by side
 AGENT_FILES = (
     "model.zip", "vecnormalize.npz", "residual_config.json", "evaluations.npz",
@@ -224,7 +225,7 @@ def classical_validation() -> dict[str, dict[str, Any]]:
 def select(
     runs_root: Path, out: Path, release_to: Path | None, seeds: Sequence[int] | None = None
 ) -> dict[str, Any]:
-    """``select``: each finished seed's validation-chosen candidate into ``out/runs`` (only
+    """``select``: each finished seed's validation-chosen candidate into ``out/seeds`` (only
     ``seeds``, if given); then release the best of all seeds chosen so far."""
     folders = sorted(runs_root.glob("seed_*"), key=lambda p: int(p.name.split("_")[1]))
     if seeds is not None:
@@ -244,7 +245,7 @@ def select(
     with ProcessPoolExecutor(max_workers=WORKERS, mp_context=context) as pool:
         records = list(pool.map(select_seed, folders))
     for folder, record in zip(folders, records, strict=True):
-        target = out / "runs" / folder.name
+        target = out / SEEDS_DIR / folder.name
         target.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(record["model"], target / "model.zip")
         shutil.copyfile(record["vecnormalize"], target / "vecnormalize.npz")
@@ -257,7 +258,7 @@ def select(
         print(f"{folder.name}: {record['chosen']} {record['validation']}", flush=True)
     chosen = {
         f.parent.name: json.loads(f.read_text())
-        for f in sorted((out / "runs").glob("seed_*/validation.json"))
+        for f in sorted((out / SEEDS_DIR).glob("seed_*/validation.json"))
     }
     released = min(chosen, key=lambda name: validation_key(chosen[name]["validation"]))
     payload = {"rule": "fewest validation failures, then lowest validation mean RMS force error",
@@ -268,7 +269,7 @@ def select(
     if release_to is not None:
         release_to.mkdir(parents=True, exist_ok=True)
         for name in (*AGENT_FILES, "validation.json"):
-            source = out / "runs" / released / name
+            source = out / SEEDS_DIR / released / name
             if source.is_file():
                 shutil.copyfile(source, release_to / name)
         print(f"released {released} into {release_to}")
@@ -455,9 +456,9 @@ def plot_learning_curves(folders: Sequence[Path], path: Path) -> None:
 
 def agent_specs(out: Path) -> tuple[dict[str, str], dict[str, list[str]]]:
     """Labels → model paths of the committed agents, and the agent groups."""
-    folders = sorted((out / "runs").glob("seed_*"), key=lambda p: int(p.name.split("_")[1]))
+    folders = sorted((out / SEEDS_DIR).glob("seed_*"), key=lambda p: int(p.name.split("_")[1]))
     if not folders:
-        raise ValueError(f"no chosen agent under {out / 'runs'}: run `select` first")
+        raise ValueError(f"no chosen agent under {out / SEEDS_DIR}: run `select` first")
     robust = {f"robust/{f.name}": str(f / "model.zip") for f in folders}
     specs = {**robust, "tuned/v1": str(V1_AGENT)}
     return specs, {ROBUST_GROUP: list(robust), V1_GROUP: ["tuned/v1"]}
@@ -478,7 +479,7 @@ def score(out: Path, episodes: int, development_episodes: int) -> dict[str, Any]
     goal = {"ratio_at_most": GOAL_RATIO, "ci_upper_below": GOAL_UPPER, "failed_episodes": 0,
             "verdict": verdict}  # fmt: skip
     payload = {"test_v2": test, "development": development, **meta, "goal": goal}
-    folders = sorted((out / "runs").glob("seed_*"), key=lambda p: int(p.name.split("_")[1]))
+    folders = sorted((out / SEEDS_DIR).glob("seed_*"), key=lambda p: int(p.name.split("_")[1]))
     with staged_output(out, job="study_v2_score") as stage:
         (stage / "test_runs.json").write_text(json.dumps(test_rows, indent=1) + "\n")
         (stage / "development_runs.json").write_text(json.dumps(dev_rows, indent=1) + "\n")
