@@ -33,6 +33,17 @@ def episode_steps(dt: float = 0.001) -> int:
     return round(EPISODE_SECONDS / check_positive("dt", dt))
 
 
+def termination_reward(dt: float = 0.001) -> float:
+    """The reward of a terminating step: −H, H = ``episode_steps(dt)``, the 10 s horizon's steps.
+
+    Every other step's reward lies in (−1, 0] (``envs.simulation.reward``), so any episode that
+    lasts the 10 s returns more than −H and any episode that ends by a termination returns at
+    most −H: crashing the arm early (e.g. into the joint-speed limit) can never pay. It is what
+    the remaining steps would cost at the worst, plus what the steps already taken could have.
+    """
+    return -float(episode_steps(dt))
+
+
 DEFAULT_MAX_EPISODE_STEPS = episode_steps()  # 10 s at the default dt of 1 ms
 
 

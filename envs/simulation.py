@@ -103,7 +103,13 @@ def measure(
 
 @njit(cache=True, error_model="numpy")
 def reward(obs: np.ndarray, aux: np.ndarray, weights: np.ndarray) -> float:
-    """Reward terms (``RewardWeights``) of ``obs`` and the applied torque, written into ``aux``."""
+    """The step's reward r = −c/(1 + c) ∈ (−1, 0] of the cost c = −(sum of the ``RewardWeights``
+    terms of ``obs`` and the applied torque), written into ``aux`` with the (unbounded) terms.
+
+    Bounded so that an episode cannot gain by ending early: with every step above −1, a full
+    10 s episode returns more than −H, H its steps, and a termination costs −H
+    (``envs.episode.termination_reward``). r ≈ −c while the tracking is good (c ≪ 1).
+    """
     in_contact = aux[A_IN_CONTACT] > 0.5
     force_error = aux[A_FX] - obs[REFERENCE_START + 6]
     x_error = obs[4] - obs[REFERENCE_START]
@@ -113,9 +119,10 @@ def reward(obs: np.ndarray, aux: np.ndarray, weights: np.ndarray) -> float:
     r_y = -weights[1] * y_error * y_error
     r_effort = -weights[2] * (aux[A_TAU1] * aux[A_TAU1] + aux[A_TAU2] * aux[A_TAU2])
     aux[A_R_FORCE], aux[A_R_X], aux[A_R_Y], aux[A_R_EFFORT] = r_force, r_x, r_y, r_effort
-    total = r_force + r_x + r_y + r_effort
-    aux[A_REWARD] = total
-    return total
+    total = r_force + r_x + r_y + r_effort  # −c (an overflow to −inf gives nan: non-finite)
+    bounded = total / (1.0 - total)
+    aux[A_REWARD] = bounded
+    return bounded
 
 
 @njit(cache=True, error_model="numpy")

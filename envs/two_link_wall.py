@@ -29,6 +29,7 @@ from envs.episode import (
     episode_task,
     resolve_substeps,
     resolve_task,
+    termination_reward,
 )
 from envs.info import step_info
 from envs.jit_cache import KernelEntries, entry_point
@@ -100,14 +101,19 @@ class TwoLinkWallEnv(KernelEntries, gym.Env):
     ## Rewards
 
     With e_F = F_x − F_d,x (true force), e_x = x − x_d, e_y = y − y_d and the applied torque τ,
+    the step's cost is
 
-        r = −( w_F·(e_F/s_F)²  [in contact]  +  w_X·(e_x/s_X)²  [not in contact]
-              + w_X·(e_y/s_X)²  +  w_τ·(‖τ‖/s_τ)² )
+        c = w_F·(e_F/s_F)²  [in contact]  +  w_X·(e_x/s_X)²  [not in contact]
+            + w_X·(e_y/s_X)²  +  w_τ·(‖τ‖/s_τ)²
 
     with the ``RewardWeights`` defaults w_F = w_X = 1, w_τ = 1e-3, s_F = 10 N, s_X = 1 cm and
-    s_τ = 100 N·m.
-    Each term is in ``info`` (``reward_force``, ``reward_position_x``, ``reward_position_y``,
-    ``reward_effort``).
+    s_τ = 100 N·m, and the reward is bounded: r = −c/(1 + c) ∈ (−1, 0] (≈ −c while the tracking
+    is good). The step that **terminates** the episode (see Episode End) is rewarded −H instead,
+    H = 10,000 (the 10 s horizon's steps at this ``dt``, ``envs.episode.termination_reward``).
+    So every episode that lasts the 10 s returns more than −H and every episode ended early by a
+    termination returns at most −H: no policy can gain by crashing the arm (full torque into the
+    joint-speed limit, say). The cost's terms, unbounded and signed as −c's, are in ``info``
+    (``reward_force``, ``reward_position_x``, ``reward_position_y``, ``reward_effort``).
 
     ## Starting State
 
@@ -197,6 +203,7 @@ class TwoLinkWallEnv(KernelEntries, gym.Env):
         # RK4 substeps of the current episode (auto: from its wall; see ``resolve_substeps``).
         self.substeps = resolve_substeps(self._substeps_setting, self.plant, self.dt)
         self.max_joint_speed = check_positive("max_joint_speed", max_joint_speed)
+        self._termination_reward = termination_reward(self.dt)
         self._default_q0 = check_vector("q0", q0)
         self._default_dq0 = check_vector("dq0", dq0)
         self.randomization = check_randomization(randomization)
@@ -277,7 +284,8 @@ class TwoLinkWallEnv(KernelEntries, gym.Env):
             terminated or self._step_index % self._render_every == 0
         ):
             self._render_frame()
-        return self._obs.copy(), float(self._aux[A_REWARD]), terminated, False, info
+        reward_value = self._termination_reward if terminated else float(self._aux[A_REWARD])
+        return self._obs.copy(), reward_value, terminated, False, info
 
     def render(self) -> np.ndarray | list[np.ndarray] | None:
         """``rgb_array``: the current frame. ``rgb_array_list``: the frames drawn since the last

@@ -49,6 +49,7 @@ from envs.episode import (
     episode_task,
     resolve_substeps,
     resolve_task,
+    termination_reward,
 )
 from envs.info import batch_info
 from envs.integrator import auto_substeps
@@ -338,7 +339,11 @@ class TwoLinkWallVectorEnv(KernelEntries, VectorEnv):
         # Generators are made on first use from the stored seed: seeding 16384 of them would cost
         # ~0.1 s per reset(seed=...) although most configurations never draw.
         self._model = VectorModel(
-            self.dt, self.torque_limit, self.max_episode_steps or 0, self._no_task
+            self.dt,
+            self.torque_limit,
+            self.max_episode_steps or 0,
+            termination_reward(self.dt),
+            self._no_task,
         )
         self._arm = self._arm_batch()
         self._outputs = StepOutputs(

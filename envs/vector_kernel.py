@@ -68,6 +68,7 @@ class VectorModel(NamedTuple):
     dt: float  # control period (s)
     torque_limit: float  # N·m
     max_steps: int  # TimeLimit's max_episode_steps; 0: no limit
+    termination_reward: float  # a terminating step's reward (envs.episode.termination_reward)
     no_task: np.ndarray  # (0,): tells step_arm that Python wrote the row's reference
 
 
@@ -154,7 +155,7 @@ def step_rows(
             step_index[i] += 1
         # TimeLimit counts every step, the terminating one included, and may truncate with it.
         elapsed[i] += 1
-        rewards[i] = aux[i, A_REWARD]
+        rewards[i] = aux[i, A_REWARD] if code == STATUS_OK else model.termination_reward
         terminated[i] = code != STATUS_OK
         truncated[i] = max_steps > 0 and elapsed[i] >= max_steps
 

@@ -396,3 +396,35 @@ def test_an_env_that_rendered_still_pickles_and_deepcopies():
             copy.step(np.array([60.0, 20.0]))
             frame = copy.render()
             assert frame is not None
+
+
+# ---------------------------------------------------------------------- item 1: crashing never pays
+def _episode_return(policy) -> tuple[float, int, bool, float]:
+    env = gym.make("envs:TwoLinkWall-v0")
+    obs, _ = env.reset(seed=0)
+    total, steps, worst = 0.0, 0, 0.0
+    terminated = truncated = False
+    while not (terminated or truncated):
+        obs, r, terminated, truncated, _ = env.step(policy(obs))
+        total += r
+        steps += 1
+        if not terminated:
+            worst = min(worst, r)
+    return total, steps, terminated, worst
+
+
+def test_crashing_the_arm_scores_below_any_full_episode():
+    from policies import ANNPFTICPolicy
+
+    annpftic = ANNPFTICPolicy()
+    annpftic.reset()
+    crash = _episode_return(lambda obs: np.array([-5000.0, -5000.0]))
+    zero = _episode_return(lambda obs: np.zeros(2))
+    tracked = _episode_return(lambda obs: annpftic.predict(obs)[0])
+    horizon = 10_000
+    assert crash[2] and crash[1] < 100  # the joint-speed limit within ~22 steps
+    assert not zero[2] and zero[1] == horizon and not tracked[2] and tracked[1] == horizon
+    for _, _, _, worst in (crash, zero, tracked):
+        assert -1.0 < worst <= 0.0  # every non-terminating step's reward is bounded
+    # The bound: a full episode returns > -H, a terminated one <= -H.
+    assert crash[0] <= -horizon < zero[0] < tracked[0] <= 0.0

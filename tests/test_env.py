@@ -244,7 +244,8 @@ def test_reward_terms_sum_to_the_reward():
             info[k]
             for k in ("reward_force", "reward_position_x", "reward_position_y", "reward_effort")
         ]
-        assert r == pytest.approx(sum(terms))
+        cost = -sum(terms)
+        assert r == pytest.approx(-cost / (1.0 + cost))  # bounded (issue 21)
         assert all(term <= 0.0 for term in terms)
         if info["in_contact"]:
             seen_contact = True
