@@ -6,7 +6,8 @@ What a user of a CleanRL-style loop meets: torch imported first and a small torc
 on every batch of observations (as a policy would be), then the env stepped with its actions. Each
 row is measured twice, on an idle machine and beside ``--busy`` other jobs (busy-loop
 subprocesses, one core each: "the other jobs" of a shared machine), and prints env-steps/s of the
-env part alone (the MLP's time is excluded) for the native vector env and for Gymnasium's
+env part alone (the MLP's time is excluded; the best ~50 ms window of ``--seconds``, the cost
+without the interference of the moment) for the native vector env and for Gymnasium's
 ``SyncVectorEnv`` of single envs.
 
 ``--before DIR`` also measures another checkout of the project (e.g. ``git archive main | tar -x
@@ -49,20 +50,24 @@ def measure(n: int, mode: str, seconds: float) -> float:
     )  # fmt: skip
     env = gym.make_vec("envs:TwoLinkWall-v0", num_envs=n, vectorization_mode=mode)
     obs, _ = env.reset(seed=0)
-    env_time = 0.0
-    steps = 0
-    warm_up = 50
+    best = 0.0  # env-steps/s of the best window: the cost without interference, as bench_vector
+    window_time, window_steps, steps = 0.0, 0, 0
     start = time.perf_counter()
-    while time.perf_counter() - start < seconds or steps < warm_up + 20:
+    while time.perf_counter() - start < seconds or steps < 100:
         with torch.no_grad():  # a small torque around the hold torque: no runaway in the window
             action = 60.0 + 5.0 * policy(torch.as_tensor(obs, dtype=torch.float32)).numpy()
         begin = time.perf_counter()
         obs, _, _, _, _ = env.step(action.astype(np.float64))
-        if steps >= warm_up:
-            env_time += time.perf_counter() - begin
         steps += 1
+        if steps <= 20:  # warm-up
+            continue
+        window_time += time.perf_counter() - begin
+        window_steps += 1
+        if window_time > 0.05:  # ~50 ms of env time per window
+            best = max(best, n * window_steps / window_time)
+            window_time, window_steps = 0.0, 0
     env.close()
-    return n * (steps - warm_up) / env_time
+    return best
 
 
 @contextlib.contextmanager
