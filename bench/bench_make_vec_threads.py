@@ -6,7 +6,7 @@ What a user of a CleanRL-style loop meets: torch imported first and a small torc
 on every batch of observations (as a policy would be), then the env stepped with its actions. Each
 row is measured twice, on an idle machine and beside ``--busy`` other jobs (busy-loop
 subprocesses, one core each: "the other jobs" of a shared machine), and prints env-steps/s of the
-env part alone (the MLP's time is excluded; the best ~50 ms window of ``--seconds``, the cost
+env part alone (the MLP's time is excluded; the best window of 100 steps in ``--seconds``, the cost
 without the interference of the moment) for the native vector env and for Gymnasium's
 ``SyncVectorEnv`` of single envs.
 
@@ -35,6 +35,7 @@ THREAD_VARIABLES = (
     "GOMP_SPINCOUNT",
 )
 BUSY_LOOP = "while True: pass"
+WINDOW = 100  # vector steps per timed window
 
 
 def measure(n: int, mode: str, seconds: float) -> float:
@@ -63,7 +64,7 @@ def measure(n: int, mode: str, seconds: float) -> float:
             continue
         window_time += time.perf_counter() - begin
         window_steps += 1
-        if window_time > 0.05:  # ~50 ms of env time per window
+        if window_steps == WINDOW:
             best = max(best, n * window_steps / window_time)
             window_time, window_steps = 0.0, 0
     env.close()
