@@ -22,7 +22,7 @@ from envs.config import RandomizationConfig
 from envs.episode import check_randomization
 from envs.failure import DIVERGED, FAILURE_NAMES
 from envs.info import step_info
-from envs.jit_cache import entry_point
+from envs.jit_cache import KernelEntries, entry_point
 from envs.seeds import single_seed
 from envs.simulation import STATUS_OK, TERMINATION_REASONS
 from envs.task import SinusoidalTask
@@ -174,7 +174,7 @@ def draw_task(
     return SinusoidalTask(force_mean=mean, force_amplitude=min(amplitude, 0.5 * abs(mean)))
 
 
-class TwoLinkWallResidualEnv(gym.Env):
+class TwoLinkWallResidualEnv(KernelEntries, gym.Env):
     """
     ## Description
 
