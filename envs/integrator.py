@@ -76,8 +76,10 @@ def auto_substeps(stiffness: Any, damping: Any, tip_mass: Any, dt: float) -> Any
     if np.any(too_many):
         where = "" if needed.ndim == 0 else f" (sub-envs {np.flatnonzero(too_many).tolist()})"
         raise ValueError(
-            f"wall_stiffness, wall_damping and m2 need more than {MAX_AUTO_SUBSTEPS} RK4 substeps "
-            f"per control step{where} to be accurate; pass substeps=... explicitly to accept that"
+            f"dt={dt:g} s is too long a control step for this wall{where}: wall_stiffness, "
+            f"wall_damping and m2 would need more than {MAX_AUTO_SUBSTEPS} RK4 substeps per step "
+            "to be accurate; use a smaller dt (the paper's is 0.001 s), or pass substeps=... "
+            "explicitly to accept that"
         )
     count = needed.astype(np.int64)
     return int(count) if count.ndim == 0 else count

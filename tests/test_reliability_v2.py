@@ -203,6 +203,16 @@ def test_a5_resume_with_other_options_is_refused(run0, tmp_path, capsys, change,
     assert (run / "config.json").read_text() == before
 
 
+def test_c_a_malformed_schedule_on_resume_names_the_file(run0, tmp_path, capsys):
+    run = _copy(run0, tmp_path / "r")
+    (run / "residual_config.json").write_text("{not json")
+    checkpoint = run / "checkpoints" / "ppo_128_steps.zip"
+    assert (
+        _train(["--out", str(run), "--resume", str(checkpoint), "--timesteps", "384", *TINY]) == 2
+    )
+    assert "residual_config.json is not readable JSON" in capsys.readouterr().err
+
+
 def test_a6_a_schedule_with_missing_keys_is_an_error_naming_file_and_key(run0, tmp_path):
     run = _copy(run0, tmp_path / "r")
     (run / "residual_config.json").write_text("{}")
@@ -253,7 +263,7 @@ def test_a7_a_failed_reset_does_not_reseed_the_single_env():
     assert env._np_random_seed == reference._np_random_seed
 
 
-def test_a8_an_evaluation_replaces_the_previous_one_whole(tmp_path):
+def test_a8_an_evaluation_replaces_the_previous_one_whole(tmp_path, capsys):
     from train import evaluate
 
     out = tmp_path / "eval"
@@ -261,6 +271,7 @@ def test_a8_an_evaluation_replaces_the_previous_one_whole(tmp_path):
     (out / "vs_wall_offset.png").write_bytes(b"a plot of another suite")  # no list yet
     (out / "notes.txt").write_text("the user's own file")
     evaluate.main(["--policy", "annpftic", "--suite", "tiny", "--seeds", "1", "--out", str(out)])
+    assert "replaced the previous evaluate output" in capsys.readouterr().err
     assert not (out / "vs_wall_offset.png").exists()
     assert (out / "notes.txt").read_text() == "the user's own file"
     manifest = json.loads((out / ".forcetrack-outputs.json").read_text())
@@ -302,7 +313,9 @@ def test_a8_a_second_job_on_a_folder_is_refused_while_the_first_runs(tmp_path, c
             cli.main(["evaluate", "--suite", "tiny", "--seeds", "1", "--out", str(out)])
         assert exit_info.value.code == 2
         assert "is in use by another job" in capsys.readouterr().err
-        assert _train(["--out", str(out / "run"), "--timesteps", "128", *TINY]) == 0 or True
+        argv = ["--out", str(out), "--timesteps", "128", *TINY]
+        assert _train(argv) == 2  # train takes the same lock
+        assert "is in use by another job" in capsys.readouterr().err
     finally:
         os.close(holder)
 
@@ -674,6 +687,8 @@ def test_c_residual_env_options_are_checked_naming_the_field():
             gym.make_vec("envs:TwoLinkWallResidual-v0", num_envs=2, controller_config=bad)
     with pytest.raises(ValueError, match="config must be a ControllerConfig"):
         ANNPFTICPolicy({})
+    with pytest.raises(ValueError, match=r"dt=10 s is too long a control step"):
+        gym.make("envs:TwoLinkWallResidual-v0", dt=10.0).reset(seed=0)
     with pytest.raises(ValueError, match="autoreset_mode must be"):
         gym.make_vec("envs:TwoLinkWallResidual-v0", num_envs=2, autoreset_mode="same")
     single = gym.make("envs:TwoLinkWallResidual-v0")

@@ -270,6 +270,10 @@ def _commit(stage: Path, out: Path, job: str, owned: Sequence[str]) -> None:
             os.replace(path, target)
             placed.append(target)
         write_atomic(out / MANIFEST_FILE, json.dumps(manifest, indent=1) + "\n")
+        if moved:  # never silently: say that an earlier output was replaced
+            print(
+                f"{out}: replaced the previous {job} output ({len(moved)} files)", file=sys.stderr
+            )
     except BaseException:
         for target in placed:
             target.unlink(missing_ok=True)

@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from train.evaluate import evaluate
-from train.jobs import check_out_dir, staged_output
+from train.jobs import check_out_dir, check_writable, staged_output
 from train.metrics import failed
 from train.splits import HEADLINE_GROUPS, TEST_GROUPS, TEST_SET, group_of
 
@@ -238,11 +238,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--backend", default="processes", choices=("processes", "ray"))
     args = parser.parse_args(argv)
     try:  # everything checked before the (long) evaluation starts
-        out = check_out_dir(Path(args.out))
         folders = {name: seed_folders(path) for name, path in _agent_groups(args.runs).items()}
         if args.episodes < 1:
             raise ValueError(f"--episodes must be positive, got {args.episodes}")
         release_to = _release_target(args.release, folders)
+        out = check_out_dir(Path(args.out))  # last: it takes the folder's lock (and makes it)
     except ValueError as error:
         parser.error(str(error))
     released = {name: choose_release(group) for name, group in folders.items()}
@@ -281,7 +281,7 @@ def _release_target(spec: str | None, folders: dict[str, Any]) -> tuple[str, Pat
         raise ValueError(
             f"--release must be NAME:FOLDER with NAME in {sorted(folders)}, got {spec!r}"
         )
-    return name, check_out_dir(Path(target))
+    return name, check_writable(Path(target), option="--release")
 
 
 if __name__ == "__main__":
