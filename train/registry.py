@@ -26,12 +26,16 @@ from policies import (
     ANNPFTICConfig,
     ANNPFTICEstimatorPolicy,
     ANNPFTICPolicy,
+    ANNPFTICRobustConfig,
     ANNPFTICRobustPolicy,
     ControllerConfig,
+    EnvironmentModel,
     ImpedancePolicy,
     PIDImpedanceGains,
+    RobustConfig,
 )
 from policies.protocol import Policy
+from policies.wall_estimator import WallEstimatorConfig
 
 
 def _retuned() -> Policy:
@@ -50,6 +54,21 @@ def _tuned() -> Policy:
     return ANNPFTICPolicy(ANNPFTICConfig(outer=load_tuned_gains()))
 
 
+def _oracle() -> Policy:
+    """PRIVILEGED, a bound and not a controller: ``annpftic-robust`` whose wall estimate is
+    replaced, at every step, by the true local wall (K_e(y), x_e(t), ẋ_e(t)) read from the
+    privileged observation (``envs.privileged``; the jobs wrap the env for it)."""
+    return ANNPFTICRobustPolicy(ANNPFTICRobustConfig(environment=EnvironmentModel(privileged=True)))
+
+
+def _robust_dynamic() -> Policy:
+    """``annpftic-robust`` for walls that change under the tool (issue 20): the estimator
+    restarts when its wall model stops fitting (``RobustConfig.change_threshold``)."""
+    estimator = WallEstimatorConfig(min_force_spread=10.0, stiffness_bounds=(300.0, 30000.0))
+    robust = RobustConfig(estimator=estimator, change_threshold=20.0)
+    return ANNPFTICRobustPolicy(ANNPFTICRobustConfig(robust=robust))
+
+
 POLICIES: dict[str, Callable[[], Policy]] = {
     "annpftic": ANNPFTICPolicy,
     "annpftic-literal": lambda: ANNPFTICPolicy(literal=True),
@@ -59,6 +78,8 @@ POLICIES: dict[str, Callable[[], Policy]] = {
     "annpftic-ee": ANNPFTICEstimatorPolicy,
     "annpftic-robust": ANNPFTICRobustPolicy,
     "annpftic-admittance": lambda: ImpedancePolicy(ControllerConfig(outer=AdmittanceGains())),
+    "annpftic-robust-dynamic": _robust_dynamic,
+    "annpftic-oracle": _oracle,  # PRIVILEGED: reads the true wall (a bound, issue 20)
 }
 
 

@@ -30,7 +30,6 @@ from policies.residual.env import (
 from policies.residual.kernel import (
     RUNNING,
     TRUNCATED,
-    ResidualModel,
     advance_rows,
     allocate_episodes,
     apply_neutral,
@@ -40,7 +39,6 @@ from policies.residual.observation import (
     N_BASE_FEATURES,
     OBS_CLIP,
     allocate_features,
-    derivative_lag_gain,
     observation_fields,
     observe_row,
 )
@@ -58,13 +56,14 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
     spread over the cores (``policies.residual.kernel``). Per agent step that is ~10–40 µs of
     compiled work per row instead of ~270 µs of Python.
 
-    Sub-env ``i`` reproduces, bit for bit, ``gym.make("envs:TwoLinkWallResidual-v0", **kw)``
+    Sub-env ``i`` reproduces, bit for bit,
+    ``gym.make("policies.residual:TwoLinkWallResidual-v0", **kw)``
     reset with seed ``seed_i`` and stepped with the same actions, through failures,
     truncations and autoresets, force-sensor noise and randomized walls included
     (``tests/test_residual_vector.py``).
 
     ```python
-    envs = gym.make_vec("envs:TwoLinkWallResidual-v0", num_envs=64, scope="contact")
+    envs = gym.make_vec("policies.residual:TwoLinkWallResidual-v0", num_envs=64, scope="contact")
     obs, info = envs.reset(seed=0)  # seeds 0 … 63
     obs, rewards, terminated, truncated, info = envs.step(actions)  # actions: (64, 5) in [-1, 1]
     ```
@@ -85,7 +84,9 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
     ## Arguments
 
     ```python
-    gym.make_vec("envs:TwoLinkWallResidual-v0", num_envs=N, autoreset_mode=..., **kwargs)
+    gym.make_vec(
+        "policies.residual:TwoLinkWallResidual-v0", num_envs=N, autoreset_mode=..., **kwargs
+    )
     ```
 
     Every keyword of the single env (``agent_period``, ``scope``, ``end_on_release``,
@@ -162,7 +163,9 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
             )
         controller.reset(n)  # one controller row per sub-env, SB3's batch layout
         self._controllers = controller.data
-        self._model = self._build_model(controller)
+        self._model = settings.kernel_model(
+            self.inner.dt, self.inner.torque_limit, self.controller_config.environment.position
+        )
         self._controller_model = controller.model
         self._features = allocate_features(n)
         k = settings.action_config.dim
@@ -179,17 +182,6 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
         )
         self.observation_space = batch_space(self.single_observation_space, n)
         self.observation_fields = observation_fields(k)
-
-    def _build_model(self, controller: ANNPFTICPolicy) -> ResidualModel:
-        s, inner = self.settings, self.inner
-        zero = np.zeros((1, s.action_config.dim))
-        neutral = parse_residual_actions(zero, s.action_config)[0][0]  # a = 0, as the single env
-        return ResidualModel(
-            s.agent_period, self.horizon, s.scope == "contact", s.end_on_release, inner.dt,
-            inner.torque_limit, s.force_margin, s.force_weight, s.force_scale,
-            s.y_weight, s.y_scale, s.cost_cap, controller.config.environment.position,
-            derivative_lag_gain(inner.dt), neutral, np.empty(0),
-        )  # fmt: skip
 
     # ------------------------------------------------------------------ Gymnasium API
     def reset(
