@@ -752,3 +752,15 @@ def test_d_the_first_compilation_names_each_kernel(capsys, monkeypatch):
     assert entry(1.0) == 2.0
     err = capsys.readouterr().err
     assert "compiling kernel" in err and "fresh_kernel" in err
+
+
+def test_a8_the_outputs_list_cannot_remove_files_outside_the_folder(tmp_path):
+    from train.jobs import staged_output
+
+    out, outside = tmp_path / "out", tmp_path / "precious.txt"
+    out.mkdir()
+    outside.write_text("keep me")
+    (out / ".forcetrack-outputs.json").write_text(json.dumps({"evaluate": ["../precious.txt"]}))
+    with staged_output(out, "evaluate") as stage:
+        (stage / "runs.json").write_text("[]")
+    assert outside.read_text() == "keep me"

@@ -209,8 +209,11 @@ def _read_manifest(out: Path) -> dict[str, list[str]]:
 def _previous_outputs(out: Path, job: str, owned: Sequence[str]) -> set[Path]:
     """The files an earlier run of ``job`` left in ``out`` (its manifest entry, else by name)."""
     manifest = _read_manifest(out)
-    if job in manifest:
-        return {out / name for name in manifest[job] if (out / name).is_file()}
+    if job in manifest and isinstance(manifest[job], list):
+        root = out.resolve()
+        listed = {out / name for name in manifest[job] if isinstance(name, str)}
+        # Only files inside ``out``: the list is a file in the folder, not to be trusted further.
+        return {p for p in listed if p.is_file() and p.resolve().is_relative_to(root)}
     found = set()
     for path in out.rglob("*"):
         rel = path.relative_to(out).as_posix()
