@@ -764,3 +764,19 @@ def test_a8_the_outputs_list_cannot_remove_files_outside_the_folder(tmp_path):
     with staged_output(out, "evaluate") as stage:
         (stage / "runs.json").write_text("[]")
     assert outside.read_text() == "keep me"
+
+
+def test_c_the_rollouts_finished_before_a_bad_plugin_are_kept(plugins, tmp_path, capsys):
+    from train import cli
+
+    out = tmp_path / "eval"
+    argv = ["evaluate", "--policy", "annpftic", "relplugins:ReturnsNone", "--suite", "tiny",
+            "--seeds", "1", "--workers", "1", "--out", str(out)]  # fmt: skip
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main(argv)
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert "relplugins:ReturnsNone" in err and "2 finished rollouts kept" in err, err
+    kept = json.loads((out / "runs.partial.json").read_text())
+    assert [r["policy"] for r in kept] == ["annpftic", "annpftic"]
+    assert not (out / "runs.json").exists()  # the evaluation itself: all or nothing

@@ -81,6 +81,7 @@ SUMMARY_METRICS = (
 
 # What an evaluation writes (a folder written before the outputs list: these were its files).
 OUTPUTS = ("runs.json", "summary.md", "summary.csv", "vs_stiffness.png", "vs_wall_offset.png")
+PARTIAL = "runs.partial.json"  # the finished rollouts of an evaluation a policy broke off
 
 
 def policy_label(spec: str) -> str:
@@ -221,6 +222,33 @@ def evaluate(
     }
     results: dict[int, dict[str, Any]] = {}
     bar = tqdm(total=len(jobs), disable=not progress, desc="rollouts")
+    try:
+        _run_jobs(jobs, batched, policies, workers, results, bar)
+    except ValueError as error:  # a policy's bad action: keep what finished
+        raise EvaluationError(str(error), [results[i] for i in sorted(results)]) from None
+    finally:
+        bar.close()
+    return [results[i] for i in range(len(jobs))]
+
+
+class EvaluationError(ValueError):
+    """A rollout failed (e.g. a policy returned no torque); ``finished`` holds the runs done."""
+
+    def __init__(self, message: str, finished: list[dict[str, Any]]) -> None:
+        super().__init__(message)
+        self.finished = finished
+
+
+def _run_jobs(
+    jobs: Sequence[Job],
+    batched: set[str],
+    policies: Sequence[str],
+    workers: int | None,
+    results: dict[int, dict[str, Any]],
+    bar: Any,
+) -> None:
+    """Run ``jobs`` (the batched policies' as vector batches, the rest one by one) into
+    ``results``, by job index."""
     for spec in dict.fromkeys(p for p in policies if p in batched):
         mine = [i for i, job in enumerate(jobs) if job.policy == spec]
         results.update(zip(mine, run_batch([jobs[i] for i in mine]), strict=True))
@@ -242,8 +270,6 @@ def evaluate(
             ):
                 results[i] = result
                 bar.update()
-    bar.close()
-    return [results[i] for i in range(len(jobs))]
 
 
 def run_with_ray(
@@ -574,7 +600,18 @@ def run(args: argparse.Namespace) -> int:
     check_policy_specs(policies)
     check_out_dir(args.out)
     start = time.perf_counter()
-    runs = evaluate(policies, suite, args.seeds, args.workers, backend=args.backend)
+    try:
+        runs = evaluate(policies, suite, args.seeds, args.workers, backend=args.backend)
+    except EvaluationError as error:
+        if not error.finished:
+            raise
+        # The finished rollouts are kept, apart from the (all-or-nothing) evaluation's files.
+        with staged_output(args.out, "evaluate (partial)", (PARTIAL,)) as stage:
+            text = json.dumps(error.finished, indent=1, allow_nan=True) + "\n"
+            (stage / PARTIAL).write_text(text)
+        raise ValueError(
+            f"{error} ({len(error.finished)} finished rollouts kept in {args.out / PARTIAL})"
+        ) from None
     rows = write_outputs(runs, suite, args.out, plots=not args.no_plots)
     print(markdown_summary(rows))
     print()
