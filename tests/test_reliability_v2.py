@@ -331,6 +331,10 @@ def test_a8_a_release_replaces_the_previous_release_whole(run0, tmp_path):
     (target / "vecnormalize.pkl").write_bytes(b"an old pickle")
     release(seed, target)
     assert (target / "vecnormalize.npz").read_bytes() == (seed / "vecnormalize.npz").read_bytes()
+    assert not (target / "vecnormalize.pkl").exists()  # the older release's file is gone
+    (seed / "command.txt").unlink()  # a record file the next seed lacks: not left from this one
+    release(seed, target)
+    assert not (target / "command.txt").exists()
     (seed / "vecnormalize.npz").unlink()
     with pytest.raises(ValueError, match=r"lacks \['vecnormalize.npz'\]"):
         release(seed, target)

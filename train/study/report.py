@@ -74,20 +74,25 @@ def choose_release(folders: dict[int, Path]) -> int:
 OUTPUTS = ("test_runs.json", "summary.json", "summary.md", "learning_curves_*.png")
 
 
+# Without these the agent does not run as trained; the other release files are its record.
+RELEASE_REQUIRED = RELEASE_FILES[:3]
+
+
 def check_release(folder: Path) -> None:
-    """A seed's run folder holds every file of a release (``ValueError`` naming the missing)."""
-    missing = [name for name in RELEASE_FILES if not (folder / name).is_file()]
+    """A seed's run folder holds the files an agent needs (``ValueError`` naming the missing)."""
+    missing = [name for name in RELEASE_REQUIRED if not (folder / name).is_file()]
     if missing:
-        raise ValueError(f"--release: {folder} lacks {missing}; a release needs all its files")
+        raise ValueError(f"--release: {folder} lacks {missing}; a release needs all of them")
 
 
 def release(folder: Path, target: Path) -> None:
     """Replace the release in ``target`` by ``folder``'s files, all together (``staged_output``):
     the target then holds this run's release only, never a file of an earlier one."""
     check_release(folder)
-    with staged_output(target, "release", RELEASE_FILES) as stage:
+    with staged_output(target, "release", (*RELEASE_FILES, "vecnormalize.pkl")) as stage:
         for name in RELEASE_FILES:
-            shutil.copyfile(folder / name, stage / name)
+            if (folder / name).is_file():  # a missing record file is not left from an old release
+                shutil.copyfile(folder / name, stage / name)
 
 
 def bootstrap_interval(values: Sequence[float], seed: int = 0) -> tuple[float, float]:
