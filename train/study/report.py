@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from train.evaluate import evaluate
-from train.jobs import check_out_dir, staged_output
+from train.jobs import check_out_dir, check_writable, staged_output
 from train.metrics import failed
 from train.splits import HEADLINE_GROUPS, TEST_GROUPS, TEST_SET, group_of
 
@@ -74,20 +74,25 @@ def choose_release(folders: dict[int, Path]) -> int:
 OUTPUTS = ("test_runs.json", "summary.json", "summary.md", "learning_curves_*.png")
 
 
+# Without these the agent does not run as trained; the other release files are its record.
+RELEASE_REQUIRED = RELEASE_FILES[:3]
+
+
 def check_release(folder: Path) -> None:
-    """A seed's run folder holds every file of a release (``ValueError`` naming the missing)."""
-    missing = [name for name in RELEASE_FILES if not (folder / name).is_file()]
+    """A seed's run folder holds the files an agent needs (``ValueError`` naming the missing)."""
+    missing = [name for name in RELEASE_REQUIRED if not (folder / name).is_file()]
     if missing:
-        raise ValueError(f"--release: {folder} lacks {missing}; a release needs all its files")
+        raise ValueError(f"--release: {folder} lacks {missing}; a release needs all of them")
 
 
 def release(folder: Path, target: Path) -> None:
     """Replace the release in ``target`` by ``folder``'s files, all together (``staged_output``):
     the target then holds this run's release only, never a file of an earlier one."""
     check_release(folder)
-    with staged_output(target, "release", RELEASE_FILES) as stage:
+    with staged_output(target, "release", (*RELEASE_FILES, "vecnormalize.pkl")) as stage:
         for name in RELEASE_FILES:
-            shutil.copyfile(folder / name, stage / name)
+            if (folder / name).is_file():  # a missing record file is not left from an old release
+                shutil.copyfile(folder / name, stage / name)
 
 
 def bootstrap_interval(values: Sequence[float], seed: int = 0) -> tuple[float, float]:
@@ -238,11 +243,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--backend", default="processes", choices=("processes", "ray"))
     args = parser.parse_args(argv)
     try:  # everything checked before the (long) evaluation starts
-        out = check_out_dir(Path(args.out))
         folders = {name: seed_folders(path) for name, path in _agent_groups(args.runs).items()}
         if args.episodes < 1:
             raise ValueError(f"--episodes must be positive, got {args.episodes}")
         release_to = _release_target(args.release, folders)
+        out = check_out_dir(Path(args.out))  # last: it takes the folder's lock (and makes it)
     except ValueError as error:
         parser.error(str(error))
     released = {name: choose_release(group) for name, group in folders.items()}
@@ -281,7 +286,7 @@ def _release_target(spec: str | None, folders: dict[str, Any]) -> tuple[str, Pat
         raise ValueError(
             f"--release must be NAME:FOLDER with NAME in {sorted(folders)}, got {spec!r}"
         )
-    return name, check_out_dir(Path(target))
+    return name, check_writable(Path(target), option="--release")
 
 
 if __name__ == "__main__":
