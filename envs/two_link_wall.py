@@ -31,10 +31,11 @@ from envs.episode import (
     resolve_task,
 )
 from envs.info import step_info
-from envs.jit_cache import entry_point
+from envs.jit_cache import KernelEntries, entry_point
 from envs.keywords import check_plant_keywords, document_plant_keywords, with_plant_keywords
 from envs.noise import draw_chunk
 from envs.observation import OBS_DIM
+from envs.seeds import single_seed
 from envs.simulation import (
     A_REWARD,
     N_AUX,
@@ -45,11 +46,18 @@ from envs.simulation import (
     reward,
     step_arm,
 )
-from envs.task import SinusoidalTask, Task
+from envs.task import N_TASK_PARAMS, SinusoidalTask, Task
+from envs.vector_kernel import ArmBatch
+
+# Frames per second of simulated time in the drawing modes: a sane video rate (a frame every
+# 40 steps at 1 ms), and 251 frames (~190 MB) for a 10 s episode. Rendering every 1 ms step would
+# be 7.5 GB, and labelled 50 fps it played 20x slow (issue 21).
+RENDER_FPS = 25
+FRAME_MODES = ("human", "rgb_array_list")
 
 
 @document_plant_keywords
-class TwoLinkWallEnv(gym.Env):
+class TwoLinkWallEnv(KernelEntries, gym.Env):
     """
     ## Description
 
@@ -143,7 +151,10 @@ class TwoLinkWallEnv(gym.Env):
     - ``randomization``: a ``RandomizationConfig`` (off by default).
     - ``reward_weights``: a ``RewardWeights``.
     - ``max_joint_speed`` (rad/s): runaway threshold, default 100.
-    - ``render_mode``: ``"rgb_array"`` or ``"human"``.
+    - ``render_mode``: ``"rgb_array"`` (``render()`` draws the current state), ``"rgb_array_list"``
+      (``render()`` returns the frames drawn since the last call, one per 1/25 s of simulated time:
+      the mode for ``gymnasium.wrappers.RecordVideo``, whose videos then play in real time) or
+      ``"human"`` (a window; without a display it warns and draws nowhere).
 
     ``reset(options=...)`` accepts ``q0``, ``dq0``, ``case``, ``task`` and every plant keyword
     above, for that episode only; unknown keys raise ``ValueError``.
@@ -153,7 +164,13 @@ class TwoLinkWallEnv(gym.Env):
     - v0: initial version.
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["human", "rgb_array"], "render_fps": 50}
+    # Frames are drawn at RENDER_FPS of *simulated* time (every 40th 1 ms step): an instance's
+    # metadata["render_fps"] is the exact rate at its dt, so RecordVideo's videos play in real time.
+    _TRANSIENT = ("_renderer",)  # pygame surfaces do not pickle: drawn again on demand
+    metadata: ClassVar[dict[str, Any]] = {
+        "render_modes": ["human", "rgb_array", "rgb_array_list"],
+        "render_fps": RENDER_FPS,
+    }
 
     @with_plant_keywords()
     def __init__(
@@ -207,10 +224,13 @@ class TwoLinkWallEnv(gym.Env):
         self._step_arm = entry_point(step_arm, self._arm, 0.0, 0.0, 0.0, 1.0, 1.0, 0.0, 0.0)
         self._noise = np.zeros((0, 2))
         self._noise_index = 0
+        self._batch: ArmBatch | None = None
         self._step_index = 0
         self._needs_reset = True
         self._renderer = None
-        self._render_every = max(1, round(1.0 / (self.metadata["render_fps"] * self.dt)))
+        self._render_every = max(1, round(1.0 / (RENDER_FPS * self.dt)))
+        self.metadata = {**self.metadata, "render_fps": 1.0 / (self._render_every * self.dt)}
+        self._frames: list[np.ndarray] = []  # rgb_array_list: the frames since the last render()
 
     # ------------------------------------------------------------------ Gymnasium API
     def reset(
@@ -220,6 +240,7 @@ class TwoLinkWallEnv(gym.Env):
         check_reset_options(options)
         # A reset that raises must change nothing, the generator included: everything is built
         # and checked first and written only once it all succeeded.
+        seed = single_seed(seed)
         saved_rng = self._save_rng()
         try:
             super().reset(seed=seed)
@@ -228,8 +249,8 @@ class TwoLinkWallEnv(gym.Env):
             self._restore_rng(saved_rng)
             raise
         self._start(*episode)
-        if self.render_mode == "human":
-            self.render()
+        self._frames = []
+        self._render_frame()
         return self._obs.copy(), self._info()
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
@@ -256,11 +277,29 @@ class TwoLinkWallEnv(gym.Env):
         info = self._info()
         if terminated:
             info["termination_reason"] = TERMINATION_REASONS[status]
-        elif self.render_mode == "human" and self._step_index % self._render_every == 0:
-            self.render()
+        if self.render_mode is not None:
+            self.frame_after_step(terminated)
         return self._obs.copy(), float(self._aux[A_REWARD]), terminated, False, info
 
-    def render(self) -> np.ndarray | None:
+    def render(self) -> np.ndarray | list[np.ndarray] | None:
+        """``rgb_array``: the current frame. ``rgb_array_list``: the frames drawn since the last
+        call (or reset), one per 1/``metadata["render_fps"]`` s of simulated time, which is what
+        ``gymnasium.wrappers.RecordVideo`` records (a 10 s episode: 251 frames, ~190 MB, playing
+        in real time). ``human``: draws into the window (the steps draw on their own at the same
+        rate) and returns ``None``."""
+        if self.render_mode == "rgb_array_list":
+            frames, self._frames = self._frames, []
+            return frames
+        return self._draw()
+
+    def _render_frame(self) -> None:
+        """A step's frame in the modes that draw on their own (``human``, ``rgb_array_list``)."""
+        if self.render_mode == "human":
+            self._draw()
+        elif self.render_mode == "rgb_array_list":
+            self._frames.append(self._draw())
+
+    def _draw(self) -> np.ndarray | None:
         if self.render_mode is None:
             gym.logger.warn(
                 "You are calling render() without a render_mode; "
@@ -270,13 +309,65 @@ class TwoLinkWallEnv(gym.Env):
         if self._renderer is None:
             from envs.rendering import ArmRenderer
 
-            self._renderer = ArmRenderer(self.render_mode, self.metadata["render_fps"])
+            self._renderer = ArmRenderer(self.render_mode, round(self.metadata["render_fps"]))
         return self._renderer.draw(self._obs, self.plant)
 
     def close(self) -> None:
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+
+    # ------------------------------------------------------------------ composing kernels
+    def arm_batch(self) -> ArmBatch:
+        """The current episode as a one-row ``ArmBatch`` for kernels that step the arm
+        themselves (``policies.residual.env``), as ``TwoLinkWallVectorEnv.arm_batch`` gives its
+        rows. Views of the episode's buffers, but the step index and the noise cursor are
+        copies: hand the batch back to ``adopt_batch`` once the kernel has stepped it. Valid
+        until the next ``reset`` or ``refill_noise``.
+        """
+        if self._batch is None:
+            task = np.zeros((1, N_TASK_PARAMS))
+            task[0, : self._task_p.size] = self._task_p
+            self._batch = ArmBatch(
+                state=self._state[None], step_index=np.zeros(1, dtype=np.int64),
+                plant=self._p[None], max_speed=np.array([self.max_joint_speed]), task=task,
+                has_task=np.array([self._task_p.size > 0]), noise=self._noise[None],
+                noise_index=np.zeros(1, dtype=np.int64), weights=self._weights[None],
+                ref=self._ref[None], obs=self._obs[None], aux=self._aux[None],
+                substeps=np.array([self.substeps], dtype=np.int64),
+            )  # fmt: skip
+        self._batch.step_index[0] = self._step_index
+        self._batch.noise_index[0] = self._noise_index
+        return self._batch
+
+    def adopt_batch(self, batch: ArmBatch) -> None:
+        """Take the step index and noise cursor of ``arm_batch()``'s batch after a kernel ran."""
+        self._step_index = int(batch.step_index[0])
+        self._noise_index = int(batch.noise_index[0])
+
+    def frame_after_step(self, terminated: bool) -> None:
+        """What ``step`` draws after its physics in the drawing modes (``human``,
+        ``rgb_array_list``): a frame every 1/``RENDER_FPS`` s of simulated time and at a
+        termination. For kernels that step the arm one period per call in those modes."""
+        if self.render_mode in FRAME_MODES and (
+            terminated or self._step_index % self._render_every == 0
+        ):
+            self._render_frame()
+
+    def refill_noise(self) -> None:
+        """Draw the next noise chunk if the sensor is noisy and the chunk is used up (what
+        ``step`` does before its sample; a kernel pauses for it where the buffer ends)."""
+        std = self._p[P_NOISE]
+        if std != 0.0 and self._noise_index >= len(self._noise):
+            self._noise = draw_chunk(std, self.np_random)
+            self._noise_index = 0
+            self._batch = None
+
+    def write_next_reference(self) -> None:
+        """A Python task's reference at the next step's time, as ``step`` writes it first (a
+        ``SinusoidalTask`` is evaluated in the kernel: nothing to do)."""
+        if self._task_p.size == 0:
+            self._write_reference(self._step_index * self.dt + self.dt)
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -331,6 +422,7 @@ class TwoLinkWallEnv(gym.Env):
         self._p, self._state, self._ref, self._obs, self._aux = p, state, ref, obs, aux
         self._task_p = task.to_array() if isinstance(task, SinusoidalTask) else np.empty(0)
         self._arm = self._arm_data()
+        self._batch = None  # arm_batch() builds it when asked
         self._noise = noise
         self._noise_index = 1 if len(noise) else 0
         self._step_index = 0
@@ -348,8 +440,7 @@ class TwoLinkWallEnv(gym.Env):
         if std == 0.0:
             return 0.0, 0.0
         if self._noise_index >= len(self._noise):
-            self._noise = draw_chunk(std, self.np_random)
-            self._noise_index = 0
+            self.refill_noise()
         row = self._noise[self._noise_index]
         self._noise_index += 1
         return float(row[0]), float(row[1])

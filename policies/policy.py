@@ -36,7 +36,7 @@ import numpy as np
 from numba import njit
 
 from envs.checks import check_bool, check_positive_int, check_real_array
-from envs.jit_cache import entry_point
+from envs.jit_cache import KernelEntries, entry_point
 from envs.observation import OBS_DIM, TIME
 from envs.privileged import PRIVILEGED_OBS_DIM
 from policies.batch import BatchKernels
@@ -81,7 +81,7 @@ def _first_period_mismatch(t: np.ndarray, last: np.ndarray, dt: float) -> int:
     return -1
 
 
-class ImpedancePolicy:
+class ImpedancePolicy(KernelEntries):
     """A batch of independent two-loop impedance controllers sharing one ``ControllerConfig``."""
 
     def __init__(self, config: ControllerConfig) -> None:
@@ -286,7 +286,9 @@ class ANNPFTICPolicy(ImpedancePolicy):
     """
 
     def __init__(self, config: ControllerConfig | None = None, *, literal: bool = False) -> None:
-        config = config or ANNPFTICConfig()
+        config = ANNPFTICConfig() if config is None else config  # {} is not "the default"
+        if not isinstance(config, ControllerConfig):
+            raise ValueError(f"config must be a ControllerConfig, got {config!r}")
         if not isinstance(config.outer, PIDImpedanceGains):
             raise ValueError("ANNPFTICPolicy needs config.outer to be PIDImpedanceGains")
         if check_bool("literal", literal):
