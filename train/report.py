@@ -236,6 +236,13 @@ def study_test_table(root: Path) -> str:
     return markdown_table(header, rows)
 
 
+def eval_dynamic_table(root: Path) -> str:
+    """The dynamic group's goal table and per-surface medians (``train.dynamic_report``)."""
+    from train.dynamic_report import markdown
+
+    return markdown(_load(root, "results/eval_dynamic/runs.json")).rstrip("\n")
+
+
 TABLES: tuple[ReportTable, ...] = (
     ReportTable("reproduce", ("results/metrics.json",), reproduce_table),
     ReportTable("eval", ("results/eval/runs.json",), eval_table),
@@ -250,6 +257,7 @@ TABLES: tuple[ReportTable, ...] = (
         study_validation_table,
     ),
     ReportTable("study_test", ("results/residual_study/summary.json",), study_test_table),
+    ReportTable("eval_dynamic", ("results/eval_dynamic/runs.json",), eval_dynamic_table),
 )
 
 
