@@ -25,6 +25,7 @@ DEFAULT_POLICIES = (
     "annpftic", "aftic", "annpftic-robust", "annpftic-robust-dynamic",
     "results/residual/model.zip", ORACLE,
 )  # fmt: skip
+# Each figure: its scenarios and its force axis (N).
 FIGURES = {
     "force_stiffness_change.png": (
         "dynamic_k1500to15000_w1cm_+1.5cm_case1",
@@ -35,6 +36,7 @@ FIGURES = {
         "dynamic_k5000_motion5mm_2hz_+1.5cm_case1",
     ),
 }
+LIMITS = {"force_stiffness_change.png": (0.0, 120.0), "force_wall_motion.png": (44.0, 56.0)}
 WINDOW = (3.0, 6.6)  # s: the contact phase of the paper's path
 
 
@@ -42,7 +44,7 @@ def _scenario(name: str) -> Scenario:
     return next(s for s in DYNAMIC_SUITE if s.name == name)
 
 
-def _panel(ax, scenario: Scenario, runs: dict[str, Trajectory]) -> None:
+def _panel(ax, scenario: Scenario, runs: dict[str, Trajectory], limits: tuple) -> None:
     for label, traj in runs.items():
         keep = (traj.t >= WINDOW[0]) & (traj.t <= WINDOW[1])
         style = {"ls": "--", "color": "k", "lw": 1.2} if label == ORACLE else {"lw": 1.0}
@@ -51,7 +53,7 @@ def _panel(ax, scenario: Scenario, runs: dict[str, Trajectory]) -> None:
     any_run = next(iter(runs.values()))
     keep = (any_run.t >= WINDOW[0]) & (any_run.t <= WINDOW[1])
     ax.plot(any_run.t[keep], any_run.force_des[keep], color="0.6", lw=0.8, label="F_d")
-    ax.set_ylim(0.0, 120.0)
+    ax.set_ylim(*limits)
     ax.set_title(scenario.description, fontsize=9)
     ax.set_xlabel("t [s]")
     ax.set_ylabel("F_x [N]")
@@ -75,7 +77,7 @@ def write_figures(out: Path, policies: Sequence[str] = DEFAULT_POLICIES) -> list
                 )
                 for spec in policies
             }
-            _panel(ax, scenario, runs)
+            _panel(ax, scenario, runs, LIMITS[filename])
         axes[0, 0].legend(fontsize=7, loc="upper left")
         fig.tight_layout()
         target = out / filename
