@@ -66,11 +66,16 @@ def caches_missing(root: Path | None = None) -> bool:
     return not any(any((root / p).rglob("__pycache__/*.nbi")) for p in PACKAGES)
 
 
+_progress = {"on": False, "done": 0}  # a first run: each entry kernel says when it compiles
+
+
 def announce_compilation(root: Path | None = None) -> bool:
-    """Say on stderr that the kernels are about to compile (~10 s, once); True if it did."""
+    """Say on stderr that the kernels are about to compile (10 s to minutes, once); True if it
+    did. Each kernel compiled then says which it is and how long it took (``entry_point``)."""
     if not caches_missing(root):
         return False
     print(COMPILING_MESSAGE, file=sys.stderr, flush=True)
+    _progress["on"] = True
     return True
 
 
@@ -83,9 +88,24 @@ def entry_point(kernel: Any, *args: Any) -> Callable[..., Any]:
     layouts and tuple classes): hot paths build their argument bundles once and keep them.
     """
     signature = tuple(kernel.typeof_pyval(arg) for arg in args)
-    compiled = kernel.compile(signature)
-    _ENTRIES[id(compiled)] = (kernel.py_func.__module__, kernel.py_func.__qualname__, signature)
-    return compiled
+    if not _progress["on"] or signature in kernel.overloads:
+        return _remember(kernel, signature, kernel.compile(signature))
+    import time
+
+    _progress["done"] += 1
+    name = f"{kernel.py_func.__module__}.{kernel.__name__}"
+    print(f"forcetrack: compiling kernel {_progress['done']} ({name})…", file=sys.stderr, end="",
+          flush=True)  # fmt: skip
+    start = time.perf_counter()
+    entry = kernel.compile(signature)
+    print(f" {time.perf_counter() - start:.0f} s", file=sys.stderr, flush=True)
+    return _remember(kernel, signature, entry)
+
+
+def _remember(kernel: Any, signature: tuple[Any, ...], entry: Any) -> Any:
+    """Record how ``entry`` was made, so ``KernelEntries`` can pickle it (below)."""
+    _ENTRIES[id(entry)] = (kernel.py_func.__module__, kernel.py_func.__qualname__, signature)
+    return entry
 
 
 # Every compiled entry handed out, by id: (module, qualified name, signature) of its kernel, enough

@@ -49,9 +49,14 @@ from train.jobs import (
     run_cli,
     staged_output,
 )
-from train.metrics import FAILURE_FLAGS, compute_metrics, failed
+from train.metrics import (
+    FAILURE_FLAGS,
+    compute_metrics,
+    failed,
+    peak_force_error_after_change,
+)
 from train.registry import build_policy, is_import_spec, is_model
-from train.rollout import N_COLUMNS, Trajectory, rollout, rollout_batch
+from train.rollout import N_COLUMNS, BadActionError, Trajectory, rollout, rollout_batch
 from train.scenarios import DEFAULT_SUITE, NOMINAL_SCENARIOS, SUITES, Scenario, get_suite
 from train.splits import TEST_SEED_BASE
 
@@ -74,8 +79,28 @@ SUMMARY_METRICS = (
 )
 
 
+# What an evaluation writes (a folder written before the outputs list: these were its files).
+OUTPUTS = ("runs.json", "summary.md", "summary.csv", "vs_stiffness.png", "vs_wall_offset.png")
+PARTIAL = "runs.partial.json"  # the finished rollouts of an evaluation a policy broke off
+
+
 def policy_label(spec: str) -> str:
     return Path(spec).parent.name + "/" + Path(spec).stem if is_model(spec) else spec
+
+
+def check_policy_specs(policies: Sequence[str]) -> None:
+    """Each policy once, and no two with the same label in the summaries (``ValueError``)."""
+    seen: dict[str, str] = {}
+    for spec in policies:
+        if spec in seen.values():
+            raise ValueError(f"--policy: {spec} is given twice (each seed would count twice)")
+        label = policy_label(spec)
+        if label in seen:
+            raise ValueError(
+                f"--policy: {seen[label]} and {spec} would both be labelled {label!r} in the "
+                "summaries: give their folders distinct names"
+            )
+        seen[label] = spec
 
 
 @dataclass(frozen=True)
@@ -88,6 +113,9 @@ class Job:
 def _scored(job: Job, trajectory: Trajectory) -> dict[str, Any]:
     metrics = compute_metrics(trajectory)
     metrics["true_wall_position"] = trajectory.wall_position
+    if job.scenario.change_y is not None:  # a stiffness change along the surface (issue 20)
+        change = peak_force_error_after_change(trajectory, job.scenario.change_y)
+        metrics["peak_force_error_after_change_N"] = change
     return {"policy": job.policy, "scenario": job.scenario.name, "seed": job.seed, **metrics}
 
 
@@ -95,9 +123,15 @@ def run_job(job: Job) -> dict[str, Any]:
     """One rollout through ``gym.make``, scored (runs in a worker process)."""
     scenario = job.scenario
     policy = build_policy(job.policy)
-    return _scored(
-        job, rollout(policy, scenario.env_kwargs, seed=job.seed, options=scenario.options)
-    )
+    try:
+        trajectory = rollout(policy, scenario.env_kwargs, seed=job.seed, options=scenario.options)
+    except BadActionError as error:
+        raise ValueError(f"{_where(job)}: {error}") from None
+    return _scored(job, trajectory)
+
+
+def _where(job: Job) -> str:
+    return f"policy {job.policy!r}, scenario {job.scenario.name}, seed {job.seed}"
 
 
 def run_batch(jobs: Sequence[Job]) -> list[dict[str, Any]]:
@@ -107,9 +141,27 @@ def run_batch(jobs: Sequence[Job]) -> list[dict[str, Any]]:
     for start in range(0, len(jobs), BATCH_ROLLOUTS):
         chunk = jobs[start : start + BATCH_ROLLOUTS]
         runs = [(j.scenario.env_kwargs, j.scenario.options, j.seed) for j in chunk]
-        trajectories = rollout_batch(build_policy(chunk[0].policy), runs)
+        try:
+            trajectories = rollout_batch(build_policy(chunk[0].policy), runs)
+        except BadActionError as error:
+            where = _where(chunk[error.row]) if error.row is not None else repr(chunk[0].policy)
+            raise ValueError(f"{where}: {error}") from None
         scored += [_scored(job, traj) for job, traj in zip(chunk, trajectories, strict=True)]
     return scored
+
+
+def _check_batchable(spec: str) -> None:
+    """The vector backend calls ``reset(n_envs)``: a policy whose ``reset`` takes no argument
+    cannot hold a batch, and is refused here rather than failing mid-run."""
+    import inspect
+
+    try:
+        inspect.signature(build_policy(spec).reset).bind(1)
+    except TypeError:
+        raise ValueError(
+            f"policy {spec!r}: its reset() takes no n_envs, so it cannot run batched; use "
+            "--backend processes (or give reset an n_envs=None parameter, see policies.protocol)"
+        ) from None
 
 
 def check_memory(n_runs: int, workers: int = 1) -> None:
@@ -148,6 +200,7 @@ def evaluate(
     if backend not in BACKENDS:
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
     seeds = check_positive_int("seeds", seeds)
+    check_policy_specs(policies)
     if workers is not None:
         workers = check_positive_int("workers", workers)
     check_memory(len(policies) * len(suite) * seeds, workers or 1)
@@ -155,6 +208,9 @@ def evaluate(
         build_policy(spec)
     if backend == "vector" and any(is_model(spec) for spec in policies):
         raise ValueError("the vector backend cannot run SB3 models; use processes")
+    if backend == "vector":
+        for spec in policies:
+            _check_batchable(spec)
     jobs = [Job(p, s, seed_base + k) for p in policies for s in suite for k in range(seeds)]
     if backend == "ray":
         return run_with_ray(jobs, workers, progress)
@@ -166,6 +222,33 @@ def evaluate(
     }
     results: dict[int, dict[str, Any]] = {}
     bar = tqdm(total=len(jobs), disable=not progress, desc="rollouts")
+    try:
+        _run_jobs(jobs, batched, policies, workers, results, bar)
+    except ValueError as error:  # a policy's bad action: keep what finished
+        raise EvaluationError(str(error), [results[i] for i in sorted(results)]) from None
+    finally:
+        bar.close()
+    return [results[i] for i in range(len(jobs))]
+
+
+class EvaluationError(ValueError):
+    """A rollout failed (e.g. a policy returned no torque); ``finished`` holds the runs done."""
+
+    def __init__(self, message: str, finished: list[dict[str, Any]]) -> None:
+        super().__init__(message)
+        self.finished = finished
+
+
+def _run_jobs(
+    jobs: Sequence[Job],
+    batched: set[str],
+    policies: Sequence[str],
+    workers: int | None,
+    results: dict[int, dict[str, Any]],
+    bar: Any,
+) -> None:
+    """Run ``jobs`` (the batched policies' as vector batches, the rest one by one) into
+    ``results``, by job index."""
     for spec in dict.fromkeys(p for p in policies if p in batched):
         mine = [i for i, job in enumerate(jobs) if job.policy == spec]
         results.update(zip(mine, run_batch([jobs[i] for i in mine]), strict=True))
@@ -187,8 +270,6 @@ def evaluate(
             ):
                 results[i] = result
                 bar.update()
-    bar.close()
-    return [results[i] for i in range(len(jobs))]
 
 
 def run_with_ray(
@@ -222,7 +303,13 @@ def run_with_ray(
             while pending:
                 done, _ = ray.wait(list(pending), num_returns=1)
                 ids = pending.pop(done[0])
-                value = ray.get(done[0])
+                try:
+                    value = ray.get(done[0])
+                except ray.exceptions.RayTaskError as error:  # one line, not Ray's dump
+                    cause = error.cause if hasattr(error, "cause") else error
+                    raise ValueError(
+                        f"a Ray task failed: {type(cause).__name__}: {cause}"
+                    ) from None
                 for i, result in zip(ids, value if isinstance(value, list) else [value],
                                      strict=True):  # fmt: skip
                     results[i] = result
@@ -291,7 +378,9 @@ def sweep_overview(rows: list[dict[str, Any]], suite: Sequence[Scenario]) -> str
         mine = [r for r in rows if r["policy"] == policy]
 
         def rms(names: set[str], stat=np.mean, rows_: list[dict[str, Any]] = mine) -> str:
+            # A controller that never touches the wall has no contact RMS: "—", not "nan".
             values = [r["rms_force_error_N_mean"] for r in rows_ if r["scenario"] in names]
+            values = [v for v in values if math.isfinite(v)]
             return "—" if not values else f"{stat(values):.3f}"
 
         fails_sweep = sum(r["failures"] for r in mine if r["scenario"] in sweep)
@@ -425,6 +514,10 @@ def _plots(rows: list[dict[str, Any]], suite: Sequence[Scenario], out: Path) -> 
     return written
 
 
+def _seeds(n: int) -> str:
+    return "1 seed" if n == 1 else f"{n} seeds"
+
+
 def _has_sweeps(suite: Sequence[Scenario]) -> bool:
     """The suite has the default suite's one-parameter sweeps (else: the wall overview)."""
     return any(s.on_sweep for s in suite)
@@ -435,7 +528,7 @@ def write_outputs(
 ) -> list[dict[str, Any]]:
     """Write the summaries (and plots) into ``out``, atomically: all new files or none."""
     rows = summarize(runs)
-    with staged_output(out) as stage:
+    with staged_output(out, "evaluate", OUTPUTS) as stage:
         _write_files(runs, rows, suite, stage, plots)
     return rows
 
@@ -457,7 +550,7 @@ def _write_files(
     )
     overview = sweep_overview(rows, suite) if _has_sweeps(suite) else wall_overview(runs, suite)
     (out / "summary.md").write_text(
-        f"# Evaluation: mean ± std over {rows[0]['seeds']} seeds\n\n"
+        f"# Evaluation: mean ± std over {_seeds(rows[0]['seeds'])}\n\n"
         f"{overview}\n\n{markdown_summary(rows)}\n\n"
         f"Scenarios:\n\n{scenario_notes}\n"
     )
@@ -504,9 +597,21 @@ def run(args: argparse.Namespace) -> int:
     """The job, from parsed arguments (``forcetrack evaluate`` calls this)."""
     policies = list(args.policy or DEFAULT_POLICIES)
     suite = get_suite(args.suite)
+    check_policy_specs(policies)
     check_out_dir(args.out)
     start = time.perf_counter()
-    runs = evaluate(policies, suite, args.seeds, args.workers, backend=args.backend)
+    try:
+        runs = evaluate(policies, suite, args.seeds, args.workers, backend=args.backend)
+    except EvaluationError as error:
+        if not error.finished:
+            raise
+        # The finished rollouts are kept, apart from the (all-or-nothing) evaluation's files.
+        with staged_output(args.out, "evaluate (partial)", (PARTIAL,)) as stage:
+            text = json.dumps(error.finished, indent=1, allow_nan=True) + "\n"
+            (stage / PARTIAL).write_text(text)
+        raise ValueError(
+            f"{error} ({len(error.finished)} finished rollouts kept in {args.out / PARTIAL})"
+        ) from None
     rows = write_outputs(runs, suite, args.out, plots=not args.no_plots)
     print(markdown_summary(rows))
     print()

@@ -15,6 +15,9 @@ To add a classical controller, add one line to ``POLICIES``.
 from __future__ import annotations
 
 import importlib
+import os
+import re
+import sys
 from collections.abc import Callable
 
 from policies import (
@@ -23,12 +26,16 @@ from policies import (
     ANNPFTICConfig,
     ANNPFTICEstimatorPolicy,
     ANNPFTICPolicy,
+    ANNPFTICRobustConfig,
     ANNPFTICRobustPolicy,
     ControllerConfig,
+    EnvironmentModel,
     ImpedancePolicy,
     PIDImpedanceGains,
+    RobustConfig,
 )
 from policies.protocol import Policy
+from policies.wall_estimator import WallEstimatorConfig
 
 
 def _retuned() -> Policy:
@@ -47,6 +54,21 @@ def _tuned() -> Policy:
     return ANNPFTICPolicy(ANNPFTICConfig(outer=load_tuned_gains()))
 
 
+def _oracle() -> Policy:
+    """PRIVILEGED, a bound and not a controller: ``annpftic-robust`` whose wall estimate is
+    replaced, at every step, by the true local wall (K_e(y), x_e(t), ẋ_e(t)) read from the
+    privileged observation (``envs.privileged``; the jobs wrap the env for it)."""
+    return ANNPFTICRobustPolicy(ANNPFTICRobustConfig(environment=EnvironmentModel(privileged=True)))
+
+
+def _robust_dynamic() -> Policy:
+    """``annpftic-robust`` for walls that change under the tool (issue 20): the estimator
+    restarts when its wall model stops fitting (``RobustConfig.change_threshold``)."""
+    estimator = WallEstimatorConfig(min_force_spread=10.0, stiffness_bounds=(300.0, 30000.0))
+    robust = RobustConfig(estimator=estimator, change_threshold=20.0)
+    return ANNPFTICRobustPolicy(ANNPFTICRobustConfig(robust=robust))
+
+
 POLICIES: dict[str, Callable[[], Policy]] = {
     "annpftic": ANNPFTICPolicy,
     "annpftic-literal": lambda: ANNPFTICPolicy(literal=True),
@@ -56,6 +78,8 @@ POLICIES: dict[str, Callable[[], Policy]] = {
     "annpftic-ee": ANNPFTICEstimatorPolicy,
     "annpftic-robust": ANNPFTICRobustPolicy,
     "annpftic-admittance": lambda: ImpedancePolicy(ControllerConfig(outer=AdmittanceGains())),
+    "annpftic-robust-dynamic": _robust_dynamic,
+    "annpftic-oracle": _oracle,  # PRIVILEGED: reads the true wall (a bound, issue 20)
 }
 
 
@@ -69,12 +93,22 @@ def is_import_spec(spec: str) -> bool:
     return ":" in spec and not is_model(spec)
 
 
+_DOTTED = re.compile(r"[A-Za-z_]\w*(\.[A-Za-z_]\w*)*")
+
+
 def _import_builder(spec: str) -> Callable[[], Policy]:
     module_name, _, attribute = spec.partition(":")
+    if not _DOTTED.fullmatch(module_name) or not attribute.isidentifier():
+        raise ValueError(
+            f"policy {spec!r} must be package.module:Class (an absolute module path, importable "
+            "from the working directory or PYTHONPATH, and a name in it)"
+        )
+    if os.getcwd() not in sys.path and "" not in sys.path:
+        sys.path.insert(0, os.getcwd())  # a module in the working directory, as `python -m` finds
     try:
         module = importlib.import_module(module_name)
-    except ImportError as error:
-        raise ValueError(f"policy {spec!r}: cannot import {module_name!r} ({error})") from None
+    except Exception as error:  # ImportError, or anything the module raises while importing
+        raise ValueError(f"policy {spec!r}: cannot import {module_name!r} ({error!r})") from None
     builder = getattr(module, attribute, None)
     if not callable(builder):
         raise ValueError(f"policy {spec!r}: {module_name!r} has no callable {attribute!r}")
@@ -88,7 +122,13 @@ def build_policy(spec: str) -> Policy:
 
         return ResidualANNPFTICPolicy(spec)
     if is_import_spec(spec):
-        policy = _import_builder(spec)()
+        builder = _import_builder(spec)
+        try:
+            policy = builder()
+        except Exception as error:  # needs arguments (TypeError), or its __init__ raised
+            raise ValueError(
+                f"policy {spec!r}: building it with no arguments failed ({error!r})"
+            ) from None
         if not isinstance(policy, Policy):
             raise ValueError(f"policy {spec!r} lacks predict/reset (see policies.protocol)")
         return policy

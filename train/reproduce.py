@@ -32,12 +32,22 @@ from typing import Any
 import numpy as np
 
 from policies import ANNPFTICConfig, ANNPFTICPolicy, ImpedancePolicy
-from train.jobs import RUNS, HelpFormatter, check_out_dir, out_path, run_cli, staged_output
+from train.jobs import (
+    RUNS,
+    HelpFormatter,
+    check_out_dir,
+    non_negative_int,
+    out_path,
+    run_cli,
+    staged_output,
+)
 from train.metrics import FAILURE_FLAGS, compute_metrics, contact_window
 from train.registry import build_policy
 from train.rollout import Trajectory, rollout
 
 CASE_FOLDERS = ("case1", "case2")
+# What a reproduction writes (a folder written before the outputs list: these were its files).
+OUTPUTS = ("metrics.json", "metrics.md", "case1/*", "case2/*")
 
 
 @dataclass(frozen=True)
@@ -296,7 +306,7 @@ def reproduce(config: ReproduceConfig) -> dict[str, Any]:
         f"case{case}": {name: compute_metrics(traj) for name, traj in by_name.items()}
         for case, by_name in runs.items()
     }
-    with staged_output(config.out) as stage:
+    with staged_output(config.out, "reproduce", OUTPUTS) as stage:
         (stage / "metrics.json").write_text(json.dumps(metrics, indent=2, allow_nan=True) + "\n")
         (stage / "metrics.md").write_text(metrics_markdown(metrics))
         if config.figures:
@@ -342,7 +352,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=RUNS / "reproduce",
         help="output folder (the committed reproduction is results)",
     )
-    parser.add_argument("--seed", type=int, default=0, help="reset seed of every rollout")
+    parser.add_argument(
+        "--seed", type=non_negative_int, default=0, help="reset seed of every rollout"
+    )
     parser.add_argument("--no-figures", action="store_true", help="metrics only")
 
 

@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from train.evaluate import evaluate
-from train.jobs import check_out_dir, staged_output
+from train.jobs import check_out_dir, check_writable, staged_output
 from train.metrics import failed
 from train.splits import HEADLINE_GROUPS, TEST_GROUPS, TEST_SET, group_of
 
@@ -41,8 +41,9 @@ from train.splits import HEADLINE_GROUPS, TEST_GROUPS, TEST_SET, group_of
 CLASSICAL = (
     "annpftic", "aftic", "annpftic-ee", "annpftic-retuned", "annpftic-robust", "annpftic-tuned",
 )  # fmt: skip
+# A release is these files of one seed's run, all of them required (a release never mixes runs).
 RELEASE_FILES = (
-    "model.zip", "vecnormalize.pkl", "residual_config.json", "train_summary.json",
+    "model.zip", "vecnormalize.npz", "residual_config.json", "train_summary.json",
     "training_curve.png", "evaluations.npz", "config.json", "command.txt", "validation.json",
 )  # fmt: skip
 BOOTSTRAP_RESAMPLES = 10_000
@@ -69,13 +70,29 @@ def choose_release(folders: dict[int, Path]) -> int:
     return min(folders, key=key)
 
 
+# What the study report writes (a folder written before the outputs list: these were its files).
+OUTPUTS = ("test_runs.json", "summary.json", "summary.md", "learning_curves_*.png")
+
+
+# Without these the agent does not run as trained; the other release files are its record.
+RELEASE_REQUIRED = RELEASE_FILES[:3]
+
+
+def check_release(folder: Path) -> None:
+    """A seed's run folder holds the files an agent needs (``ValueError`` naming the missing)."""
+    missing = [name for name in RELEASE_REQUIRED if not (folder / name).is_file()]
+    if missing:
+        raise ValueError(f"--release: {folder} lacks {missing}; a release needs all of them")
+
+
 def release(folder: Path, target: Path) -> None:
-    target.mkdir(parents=True, exist_ok=True)
-    for name in RELEASE_FILES:
-        if (folder / name).is_file():
-            tmp = target / f".{name}.tmp"
-            shutil.copyfile(folder / name, tmp)
-            tmp.replace(target / name)
+    """Replace the release in ``target`` by ``folder``'s files, all together (``staged_output``):
+    the target then holds this run's release only, never a file of an earlier one."""
+    check_release(folder)
+    with staged_output(target, "release", (*RELEASE_FILES, "vecnormalize.pkl")) as stage:
+        for name in RELEASE_FILES:
+            if (folder / name).is_file():  # a missing record file is not left from an old release
+                shutil.copyfile(folder / name, stage / name)
 
 
 def bootstrap_interval(values: Sequence[float], seed: int = 0) -> tuple[float, float]:
@@ -226,14 +243,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--backend", default="processes", choices=("processes", "ray"))
     args = parser.parse_args(argv)
     try:  # everything checked before the (long) evaluation starts
-        out = check_out_dir(Path(args.out))
         folders = {name: seed_folders(path) for name, path in _agent_groups(args.runs).items()}
         if args.episodes < 1:
             raise ValueError(f"--episodes must be positive, got {args.episodes}")
         release_to = _release_target(args.release, folders)
+        out = check_out_dir(Path(args.out))  # last: it takes the folder's lock (and makes it)
     except ValueError as error:
         parser.error(str(error))
     released = {name: choose_release(group) for name, group in folders.items()}
+    if release_to is not None:  # before the (long) evaluation
+        try:
+            check_release(folders[release_to[0]][released[release_to[0]]])
+        except ValueError as error:
+            parser.error(str(error))
     agents = {name: {seed: str(f / "model.zip") for seed, f in group.items()}
               for name, group in folders.items()}  # fmt: skip
     classical = evaluate(list(CLASSICAL), TEST_SET, seeds=args.episodes, backend="vector")
@@ -242,7 +264,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     runs = classical + learned
     summary = summarize_study(runs, agents)
     payload = {**summary, "released_seed": released}
-    with staged_output(out) as stage:  # all files replaced together, or none
+    with staged_output(out, "study", OUTPUTS) as stage:  # all files replaced together, or none
         (stage / "test_runs.json").write_text(json.dumps(runs, indent=1, allow_nan=True) + "\n")
         (stage / "summary.json").write_text(json.dumps(payload, indent=1, allow_nan=True) + "\n")
         (stage / "summary.md").write_text(summary_markdown(summary, released))
@@ -264,7 +286,7 @@ def _release_target(spec: str | None, folders: dict[str, Any]) -> tuple[str, Pat
         raise ValueError(
             f"--release must be NAME:FOLDER with NAME in {sorted(folders)}, got {spec!r}"
         )
-    return name, check_out_dir(Path(target))
+    return name, check_writable(Path(target), option="--release")
 
 
 if __name__ == "__main__":
