@@ -68,6 +68,8 @@ def measure(n: int, mode: str, seconds: float) -> float:
             best = max(best, n * window_steps / window_time)
             window_time, window_steps = 0.0, 0
     env.close()
+    if window_steps and (best == 0.0 or window_steps >= WINDOW // 2):  # a slow run's last window
+        best = max(best, n * window_steps / window_time)
     return best
 
 
