@@ -15,6 +15,10 @@ rollouts in worker processes (all cores by default). A progress bar counts the r
 Evaluation seeds are 1000, 1001, … so they never coincide with training seeds
 (``train.rl.train_residual`` trains on seeds below 1000).
 
+A model ``.zip`` runs with the files of its folder (``vecnormalize.npz``,
+``residual_config.json``); nothing in them is unpickled, but a model folder decides what the arm
+does: trust one from elsewhere as you would its author's code.
+
 Writes into ``--out``: ``summary.md`` / ``summary.csv`` (mean ± std over seeds per policy and
 scenario, plus failure counts), ``runs.json`` (every run's metrics), and ``vs_stiffness.png`` /
 ``vs_wall_offset.png`` (each metric against the sweep, one line per policy).
