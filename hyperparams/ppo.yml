@@ -41,5 +41,8 @@ TwoLinkWallResidual-v0:
       friction_scale: [0.5, 2.0]
       force_noise_std: [0.0, 0.5]
       disturbance_scale: [0.0, 3.0]
+      wall_friction: null
+      wall_motion: null
+      wall_stiffness_profile: null
     force_mean_range: [20.0, 80.0]
     force_amplitude_range: [0.0, 20.0]

@@ -330,7 +330,7 @@ def test_non_finite_state_ends_the_episode_with_a_finite_observation():
         ({"task": "sine"}, "task"),
         ({"max_joint_speed": 0.0}, "max_joint_speed"),
         ({"render_mode": "ascii"}, "render_mode"),
-        ({"randomization": {"m1": (1, 2)}}, "randomization"),
+        ({"randomization": {"not_a_field": (1, 2)}}, "randomization"),
     ],
 )
 def test_invalid_constructor_arguments_raise_naming_the_field(kwargs, field):

@@ -177,7 +177,7 @@ def test_step_before_reset_and_bad_actions_raise():
         ({"task": ["sine", None, None]}, "task"),
         ({"friction": [True, "yes", True]}, "friction"),
         ({"max_joint_speed": [1.0, 2.0, -1.0]}, "max_joint_speed"),
-        ({"randomization": [None, {"m1": (1, 2)}, None]}, "randomization"),
+        ({"randomization": [None, {"not_a_field": (1, 2)}, None]}, "randomization"),
         ({"reward_weights": "x"}, "reward_weights"),
         ({"torque_limit": [1.0, 2.0, 3.0]}, "torque_limit"),
         ({"max_episode_steps": 0}, "max_episode_steps"),
