@@ -143,7 +143,7 @@ class ResidualANNPFTICPolicy:
     ``reset()`` and ``trace()`` behave as for ``ANNPFTICPolicy``.
 
     ``agent`` is either the path of a ``model.zip`` written by ``train.rl.train_residual`` (its
-    ``vecnormalize.pkl`` and ``residual_config.json`` are read from the same folder unless given)
+    ``vecnormalize.npz`` and ``residual_config.json`` are read from the same folder unless given)
     or a callable ``agent(normalized_obs, deterministic) -> action`` (tests, hand-made agents,
     the training script's evaluation), with ``normalize`` applied to the observation first.
     """
