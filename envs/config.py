@@ -361,11 +361,15 @@ class RewardWeights:
             object.__setattr__(self, name, check_positive(f"reward.{name}", getattr(self, name)))
 
     def to_array(self) -> np.ndarray:
-        """``[w_force/s_F², w_pos/s_x², w_effort/s_τ²]``: the kernel's pre-divided weights."""
-        return np.array(
-            [
-                self.force / self.force_scale**2,
-                self.position / self.position_scale**2,
-                self.effort / self.torque_scale**2,
-            ]
-        )
+        """``[w_force/s_F², w_pos/s_x², w_effort/s_τ²]``: the kernel's pre-divided weights
+        (layout ``W_FORCE``, ``W_POSITION``, ``W_EFFORT``)."""
+        row = np.empty(N_WEIGHTS)
+        row[W_FORCE] = self.force / self.force_scale**2
+        row[W_POSITION] = self.position / self.position_scale**2
+        row[W_EFFORT] = self.effort / self.torque_scale**2
+        return row
+
+
+# Layout of ``RewardWeights.to_array``, the row the reward kernel reads.
+W_FORCE, W_POSITION, W_EFFORT = 0, 1, 2
+N_WEIGHTS = 3

@@ -38,6 +38,11 @@ DFORCE_DES = slice(16, 18)
 TIME = 18
 OBS_DIM = 19
 REFERENCE_START = 8  # first index of the task reference block (x_des … dforce_des)
+# Scalar indices, for kernels that read and write entry by entry (numba compiles them in).
+I_Q1, I_Q2, I_DQ1, I_DQ2 = Q.start, Q.start + 1, DQ.start, DQ.start + 1
+I_X, I_Y, I_FX, I_FY = X.start, X.start + 1, FORCE.start, FORCE.start + 1
+I_XD, I_YD, I_FD, I_T = X_DES.start, X_DES.start + 1, FORCE_DES.start, TIME
+assert X_DES.start == REFERENCE_START and DFORCE_DES.stop == TIME
 
 FIELDS = (
     "q",

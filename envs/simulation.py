@@ -31,9 +31,24 @@ import numpy as np
 from numba import njit
 
 from envs.arm import forward_kinematics, jacobian
-from envs.config import P_L1, P_L2, P_XE
+from envs.config import P_L1, P_L2, P_XE, W_EFFORT, W_FORCE, W_POSITION
 from envs.integrator import contact_force_x, integrate
-from envs.observation import OBS_DIM, REFERENCE_START, TIME
+from envs.observation import (
+    I_DQ1,
+    I_DQ2,
+    I_FD,
+    I_FX,
+    I_FY,
+    I_Q1,
+    I_Q2,
+    I_X,
+    I_XD,
+    I_Y,
+    I_YD,
+    OBS_DIM,
+    REFERENCE_START,
+    TIME,
+)
 from envs.task import write_sinusoidal_reference
 
 A_TAU1, A_TAU2, A_SATURATED = 0, 1, 2
@@ -88,9 +103,9 @@ def measure(
     x, y = forward_kinematics(q1, q2, l1, l2)
     j11, j12, j21, j22 = jacobian(q1, q2, l1, l2)
     fx = contact_force_x(q1, q2, dq1, dq2, p)
-    obs[0], obs[1], obs[2], obs[3] = q1, q2, dq1, dq2
-    obs[4], obs[5] = x, y
-    obs[6], obs[7] = fx + noise_x, noise_y
+    obs[I_Q1], obs[I_Q2], obs[I_DQ1], obs[I_DQ2] = q1, q2, dq1, dq2
+    obs[I_X], obs[I_Y] = x, y
+    obs[I_FX], obs[I_FY] = fx + noise_x, noise_y
     for i in range(10):
         obs[REFERENCE_START + i] = ref[i]
     obs[TIME] = t
@@ -105,13 +120,13 @@ def measure(
 def reward(obs: np.ndarray, aux: np.ndarray, weights: np.ndarray) -> float:
     """Reward terms (``RewardWeights``) of ``obs`` and the applied torque, written into ``aux``."""
     in_contact = aux[A_IN_CONTACT] > 0.5
-    force_error = aux[A_FX] - obs[REFERENCE_START + 6]
-    x_error = obs[4] - obs[REFERENCE_START]
-    y_error = obs[5] - obs[REFERENCE_START + 1]
-    r_force = -weights[0] * force_error * force_error if in_contact else 0.0
-    r_x = 0.0 if in_contact else -weights[1] * x_error * x_error
-    r_y = -weights[1] * y_error * y_error
-    r_effort = -weights[2] * (aux[A_TAU1] * aux[A_TAU1] + aux[A_TAU2] * aux[A_TAU2])
+    force_error = aux[A_FX] - obs[I_FD]
+    x_error = obs[I_X] - obs[I_XD]
+    y_error = obs[I_Y] - obs[I_YD]
+    r_force = -weights[W_FORCE] * force_error * force_error if in_contact else 0.0
+    r_x = 0.0 if in_contact else -weights[W_POSITION] * x_error * x_error
+    r_y = -weights[W_POSITION] * y_error * y_error
+    r_effort = -weights[W_EFFORT] * (aux[A_TAU1] * aux[A_TAU1] + aux[A_TAU2] * aux[A_TAU2])
     aux[A_R_FORCE], aux[A_R_X], aux[A_R_Y], aux[A_R_EFFORT] = r_force, r_x, r_y, r_effort
     total = r_force + r_x + r_y + r_effort
     aux[A_REWARD] = total

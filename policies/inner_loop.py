@@ -40,7 +40,20 @@ import numpy as np
 from numba import njit
 
 from envs.arm import coriolis_matrix, gravity_vector, jacobian, jacobian_dot, mass_matrix
-from policies.rbf import rbf_features, rbf_output
+from policies.rbf import (
+    CHI_DQ1,
+    CHI_DQ2,
+    CHI_L1,
+    CHI_L2,
+    CHI_Q1,
+    CHI_Q2,
+    CHI_QA1,
+    CHI_QA2,
+    CHI_QV1,
+    CHI_QV2,
+    rbf_features,
+    rbf_output,
+)
 from policies.reading import Reading
 
 # Damped least squares below this |sin q2| (0.06° from singular). Small on purpose: a diverging
@@ -109,9 +122,9 @@ def inner_loop_torque(
     a2 = ddxc2 + lam * eh2 - (d21 * qv1 + d22 * qv2)
     qa1, qa2 = i11 * a1 + i12 * a2, i21 * a1 + i22 * a2
 
-    chi[0], chi[1], chi[2], chi[3] = q1, q2, dq1, dq2
-    chi[4], chi[5], chi[6], chi[7] = qv1, qv2, qa1, qa2
-    chi[8], chi[9] = l1h, l2h
+    chi[CHI_Q1], chi[CHI_Q2], chi[CHI_DQ1], chi[CHI_DQ2] = q1, q2, dq1, dq2
+    chi[CHI_QV1], chi[CHI_QV2], chi[CHI_QA1], chi[CHI_QA2] = qv1, qv2, qa1, qa2
+    chi[CHI_L1], chi[CHI_L2] = l1h, l2h
     rbf_features(chi, centres, inverse_width_squared, phi)
     nn1, nn2 = rbf_output(weights, phi)
 

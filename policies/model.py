@@ -58,6 +58,8 @@ CONFIG_DTYPE = np.dtype(
 # The residual-RL gain factors on the PID loop's (B, K, K_p, K_i, K_d), in that order.
 FACTOR_FIELDS = ("factor_b", "factor_k", "factor_kp", "factor_ki", "factor_kd")
 N_FACTORS = len(FACTOR_FIELDS)
+# A factors row's entries (B, K, K_p, K_i, K_d), by name.
+FACTOR_B, FACTOR_K, FACTOR_KP, FACTOR_KI, FACTOR_KD = range(N_FACTORS)
 
 # One row's state record.
 STATE_DTYPE = np.dtype(

@@ -30,6 +30,10 @@ from numba import njit
 from envs.checks import check_finite, check_non_negative, check_positive, check_positive_int
 
 N_INPUTS = 10
+# The network's input χ = [q, q̇_r, q̈_r, l̂] (eq. 27's Z, inner_loop writes it): their indices.
+CHI_Q1, CHI_Q2, CHI_DQ1, CHI_DQ2, CHI_QV1, CHI_QV2, CHI_QA1, CHI_QA2, CHI_L1, CHI_L2 = range(
+    N_INPUTS
+)
 N_OUTPUTS = 2
 
 

@@ -11,14 +11,33 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from envs.observation import DDX_DES, DFORCE_DES, DQ, DX_DES, FORCE, FORCE_DES, TIME, X_DES, Q, X
+from envs.observation import (
+    DDX_DES,
+    DFORCE_DES,
+    DQ,
+    DX_DES,
+    FORCE,
+    FORCE_DES,
+    I_FD,
+    I_FX,
+    I_T,
+    I_X,
+    I_XD,
+    I_Y,
+    I_YD,
+    TIME,
+    X_DES,
+    Q,
+    X,
+)
 
 _Q, _DQ, _X, _F = Q.start, DQ.start, X.start, FORCE.start
 _XD, _DXD, _DDXD = X_DES.start, DX_DES.start, DDX_DES.start
 _FD, _DFD = FORCE_DES.start, DFORCE_DES.start
 # Scalar indices for Python code on the hot path (one observation per 1 ms step), where building
-# a ``Reading`` would cost more than the step: x, y, F_x, x_d, y_d, F_d,x and t.
-I_X, I_Y, I_FX, I_XD, I_YD, I_FD, I_T = _X, _X + 1, _F, _XD, _XD + 1, _FD, TIME
+# a ``Reading`` would cost more than the step: x, y, F_x, x_d, y_d, F_d,x and t (defined in
+# ``envs.observation``; re-exported here for the controllers).
+__all__ = ["I_FD", "I_FX", "I_T", "I_X", "I_XD", "I_Y", "I_YD", "Reading", "read_observation"]
 
 
 class Reading(NamedTuple):

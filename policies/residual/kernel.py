@@ -37,7 +37,15 @@ from envs.failure import OK, ContactWindow, allocate_windows, watch_step
 from envs.simulation import A_FX, A_SATURATED, STATUS_OK
 from envs.vector_kernel import ArmBatch, arm_row, step_row
 from policies.controller import controller_step
-from policies.model import ControllerData, ControllerModel
+from policies.model import (
+    FACTOR_B,
+    FACTOR_K,
+    FACTOR_KD,
+    FACTOR_KI,
+    FACTOR_KP,
+    ControllerData,
+    ControllerModel,
+)
 from policies.reading import read_observation
 from policies.residual.observation import observe_row, write_features
 
@@ -95,17 +103,19 @@ class EpisodeBatch(NamedTuple):
     prev_action: np.ndarray  # (n, k) float32: the agent's last (clipped) action
 
 
-# The window's fields sit in EpisodeBatch in ContactWindow's order (allocate_episodes fills
-# them positionally from allocate_windows).
-assert EpisodeBatch._fields[1 : 1 + len(ContactWindow._fields)] == ContactWindow._fields
+# EpisodeBatch holds the failure monitor's window (``watch_step`` reads its fields by name).
+assert set(ContactWindow._fields) <= set(EpisodeBatch._fields)
 
 
 def allocate_episodes(n: int, action_dim: int) -> EpisodeBatch:
-    window = allocate_windows(n)
+    """``n`` fresh rows (all zero: RUNNING, nothing seen) for an agent of ``action_dim``."""
     return EpisodeBatch(
-        np.zeros(n, np.int64), *window, np.zeros(n, np.bool_), np.zeros(n, np.bool_),
-        np.zeros(n, np.int64), *(np.zeros(n) for _ in range(4)), np.zeros(n, np.int64),
-        np.zeros(n, np.int64), np.zeros(n, np.bool_), np.zeros((n, action_dim), np.float32),
+        steps=np.zeros(n, np.int64), **allocate_windows(n)._asdict(),
+        engaged=np.zeros(n, np.bool_), released=np.zeros(n, np.bool_),
+        block_step=np.zeros(n, np.int64), force_cost=np.zeros(n), y_cost=np.zeros(n),
+        reward_force=np.zeros(n), reward_y=np.zeros(n), outcome=np.zeros(n, np.int64),
+        inner_status=np.zeros(n, np.int64), paused=np.zeros(n, np.bool_),
+        prev_action=np.zeros((n, action_dim), np.float32),
     )  # fmt: skip
 
 
@@ -158,9 +168,9 @@ def _control_period(
 def apply_neutral(i: int, m: ResidualModel, c: ControllerData, ep: EpisodeBatch) -> None:
     """a = 0 for row ``i``: the center factors, no offset (``ResidualController.apply_neutral``)."""
     st = c.state[i]
-    f = m.neutral_factors  # FACTOR_FIELDS' order
-    st.factor_b, st.factor_k, st.factor_kp = f[0], f[1], f[2]
-    st.factor_ki, st.factor_kd = f[3], f[4]
+    f = m.neutral_factors
+    st.factor_b, st.factor_k, st.factor_kp = f[FACTOR_B], f[FACTOR_K], f[FACTOR_KP]
+    st.factor_ki, st.factor_kd = f[FACTOR_KI], f[FACTOR_KD]
     st.force_offset = 0.0
     for k in range(ep.prev_action.shape[1]):
         ep.prev_action[i, k] = 0.0

@@ -46,6 +46,15 @@ OBS_FIELDS = (
     "time_in_contact",  # min(t − t_engage, 3 s)/3 s, 0 outside contact mode
 )
 N_BASE_FEATURES = len(OBS_FIELDS)
+# Each feature's index in the agent's observation, by name (``write_features`` writes by these).
+(
+    O_FORCE_ERROR, O_FORCE_ERROR_RATE, O_FORCE_ERROR_INTEGRAL, O_IN_CONTACT, O_FORCE,
+    O_PENETRATION, O_VELOCITY_X, O_ERROR_Y, O_STIFFNESS, O_PATH_DEPTH, O_PATH_VELOCITY,
+    O_FORCE_DES, O_TIME_IN_CONTACT,
+) = range(N_BASE_FEATURES)  # fmt: skip
+assert OBS_FIELDS[O_STIFFNESS] == "stiffness_estimate" and OBS_FIELDS[O_TIME_IN_CONTACT] == (
+    "time_in_contact"
+)
 OBS_CLIP = 10.0
 SLOG_NORM = 7.0  # ln(1 + 100 N / 0.1 N) ≈ 6.9: errors up to ~100 N map into [−1, 1]
 DERIVATIVE_FREQUENCY = 50.0  # rad/s, the dirty-derivative filters (as the controller's ω_f)
@@ -150,19 +159,19 @@ def write_features(
         if rise > STIFFNESS_MIN_FORCE and depth > 1e-6:
             stiffness = max(-2.0, min(2.0, math.log10(rise / depth / REFERENCE_STIFFNESS)))
     wall = s.x_engage if contact else assumed_wall
-    out[0] = _slog(s.error, 0.1) / SLOG_NORM
-    out[1] = _slog(s.error_rate, 1.0) / SLOG_NORM
-    out[2] = _slog(s.integral, 0.01) / SLOG_NORM
-    out[3] = 1.0 if contact else 0.0
-    out[4] = force / 50.0
-    out[5] = (x - wall) / 0.05
-    out[6] = s.velocity / 0.5
-    out[7] = (y - r.yd) / 1e-3
-    out[8] = stiffness
-    out[9] = (r.xd - assumed_wall) / 0.1
-    out[10] = r.dxd / 0.7
-    out[11] = r.fd / 50.0
-    out[12] = min(r.t - s.t_engage, 3.0) / 3.0 if contact else 0.0
+    out[O_FORCE_ERROR] = _slog(s.error, 0.1) / SLOG_NORM
+    out[O_FORCE_ERROR_RATE] = _slog(s.error_rate, 1.0) / SLOG_NORM
+    out[O_FORCE_ERROR_INTEGRAL] = _slog(s.integral, 0.01) / SLOG_NORM
+    out[O_IN_CONTACT] = 1.0 if contact else 0.0
+    out[O_FORCE] = force / 50.0
+    out[O_PENETRATION] = (x - wall) / 0.05
+    out[O_VELOCITY_X] = s.velocity / 0.5
+    out[O_ERROR_Y] = (y - r.yd) / 1e-3
+    out[O_STIFFNESS] = stiffness
+    out[O_PATH_DEPTH] = (r.xd - assumed_wall) / 0.1
+    out[O_PATH_VELOCITY] = r.dxd / 0.7
+    out[O_FORCE_DES] = r.fd / 50.0
+    out[O_TIME_IN_CONTACT] = min(r.t - s.t_engage, 3.0) / 3.0 if contact else 0.0
     for k in range(prev_action.shape[0]):
         out[N_BASE_FEATURES + k] = prev_action[k]
     for k in range(out.shape[0]):
