@@ -11,9 +11,10 @@ controller's data by one control period (1 ms):
 4. the adaptive laws: θ̂ (``policies.adaptive_jacobian``) and Ŵ (``policies.rbf``);
 5. the outer loop's states advanced to the next step.
 
-With ``EnvironmentEstimation`` configured (``annpftic-ee``), step 2 also feeds the wall estimator
-(``policies.wall_estimator``) in contact and inverts the estimated wall instead of the assumed one;
-with ``RobustConfig`` (``annpftic-robust``) see ``policies.robust``.
+The variants (``annpftic-ee``'s estimated wall, ``annpftic-robust``'s governor, feed-through
+filter, θ̂ freeze, algebraic inverse and gain schedule) are components this kernel calls without
+knowing which one runs: ``policies.components`` (chosen there, from the configuration, once),
+``policies.wall_update``.
 
 The data are named records (``policies.model``): ``cfg`` the configuration record shared by all
 rows, ``st`` one row's state record, so a batch of N independent controllers is one kernel call
@@ -25,22 +26,30 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from envs.arm import jacobian
 from policies.adaptive_jacobian import update_theta
-from policies.impedance import min_jerk_decay, onset_initial_slope, onset_transient
+from policies.components import (
+    approach_command,
+    contact_gamma_theta,
+    sensed_reading,
+)
 from policies.inner_loop import inner_loop_torque
 from policies.model import ControllerData, ControllerModel
-from policies.modes import CONTACT, FREE, RELEASE, path_clear_of_wall, should_engage, should_release
-from policies.outer_loop import advance_outer, engage_outer, outer_command
-from policies.outer_pid import pid_gains
-from policies.rbf import rbf_update
-from policies.reading import Reading, read_observation, with_force
-from policies.robust import approach_governor, bumpless_shift, feedthrough_force, wall_target
-from policies.wall_estimator import (
-    wall_estimator_reset,
-    wall_estimator_update,
-    wall_estimator_values,
+from policies.modes import (
+    CONTACT,
+    FREE,
+    RELEASE,
+    min_jerk_decay,
+    onset_initial_slope,
+    onset_transient,
+    path_clear_of_wall,
+    should_engage,
+    should_release,
 )
+from policies.outer_loop import advance_outer, engage_outer, outer_command
+from policies.rbf import rbf_update
+from policies.reading import Reading, read_observation
+from policies.wall_estimator import wall_estimator_reset
+from policies.wall_update import normal_velocity, update_wall
 
 
 @njit(cache=True, error_model="numpy")
@@ -61,55 +70,9 @@ def reset_controller(m: ControllerModel, d: ControllerData, i: int, force: float
 
 @njit(cache=True, error_model="numpy", inline="always")
 def desired_force(cfg, st, fd: float, dfd: float, t: float) -> tuple[float, float]:
-    """F_d* and its rate: F_d plus the onset transient (``policies.impedance.onset_transient``)."""
+    """F_d* and its rate: F_d plus the onset transient (``policies.modes.onset_transient``)."""
     e, de = onset_transient(st.onset_e0, st.onset_de0, cfg.onset_rate, t - st.t_engage)
     return fd + e, dfd + de
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def normal_velocity(st, r: Reading) -> float:
-    """ẋ estimated as the first row of Ĵ(q, θ̂)·q̇ (eq. 36)."""
-    j11, j12, _, _ = jacobian(r.q1, r.q2, st.theta[0], st.theta[1])
-    return j11 * r.dq1 + j12 * r.dq2
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def blend_wall_estimate(cfg, st, stiffness: float, damping: float, position: float) -> None:
-    """Low-pass a ready estimate into the wall the outer loop inverts (time constant blend_time)."""
-    alpha = cfg.dt / (cfg.blend_time + cfg.dt)
-    st.wall_k += alpha * (stiffness - st.wall_k)
-    st.wall_b += alpha * (damping - st.wall_b)
-    st.wall_x += alpha * (position - st.wall_x)
-
-
-@njit(cache=True, error_model="numpy")
-def update_wall_estimate(cfg, st, r: Reading) -> None:
-    """Feed the wall estimator one contact sample; blend a ready estimate into wall_*."""
-    est, ecfg = st.estimator, cfg.estimator
-    wall_estimator_update(est, ecfg, r.x, normal_velocity(st, r), r.fx, True, ecfg.forgetting)
-    stiffness, damping, position, ready = wall_estimator_values(est, ecfg)
-    if ready:
-        blend_wall_estimate(cfg, st, stiffness, damping, position)
-
-
-@njit(cache=True, error_model="numpy")
-def update_wall_estimate_robust(cfg, st, r: Reading, force: float, dforce: float) -> None:
-    """annpftic-robust: feed the estimator (not during the impact), blend a ready estimate into
-    wall_*, and move the PID loop's states so that X_c stays continuous (R3)."""
-    est, ecfg = st.estimator, cfg.estimator
-    if r.t - st.t_engage >= cfg.r_estimator_delay:
-        wall_estimator_update(est, ecfg, r.x, normal_velocity(st, r), r.fx, True, ecfg.forgetting)
-    stiffness, damping, position, ready = wall_estimator_values(est, ecfg)
-    if not ready:
-        return
-    _, _, k, _, ki_old, _ = pid_gains(cfg, st)
-    xf_old, _ = wall_target(force, dforce, st.wall_k, st.wall_b, st.wall_x)
-    blend_wall_estimate(cfg, st, stiffness, damping, position)
-    _, _, k, _, ki_new, _ = pid_gains(cfg, st)
-    xf_new, _ = wall_target(force, dforce, st.wall_k, st.wall_b, st.wall_x)
-    pid = st.outer.pid
-    pid.eta *= ki_old / ki_new  # the scheduled K_i: keep K_i·η, the integral force
-    pid.xi, pid.eta = bumpless_shift(pid.xi, pid.eta, xf_new - xf_old, k, ki_new)
 
 
 @njit(cache=True, error_model="numpy")
@@ -133,29 +96,6 @@ def engage_contact(cfg, st, r: Reading, fd: float, dfd: float, xc: float, dxc: f
     engage_outer(cfg, st, force, dforce, xc, dxc)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
-def theta_gain_in_contact(cfg, since_engage: float) -> float:
-    """annpftic-robust: Γ_θ's multiplier in contact: 0 during the impact and the onset (the
-    force transient would drive θ̂ away), ``theta_contact_gain`` afterwards."""
-    return 0.0 if since_engage < cfg.r_theta_freeze else cfg.r_theta_contact
-
-
-@njit(cache=True, error_model="numpy")
-def governed_command(cfg, st, xc: float, dxc: float, ddxc: float) -> tuple[float, float, float]:
-    """annpftic-robust's x command in free space through the approach governor (R4, R5); in the
-    other modes the governor just follows the command (so it leaves it bumplessly)."""
-    if st.mode != FREE:
-        st.gov_active, st.gov_x, st.gov_v = False, xc, dxc
-        return xc, dxc, ddxc
-    band = cfg.r_approach_band
-    x, v, a, st.gov_x, st.gov_v, active = approach_governor(
-        st.gov_active, st.gov_x, st.gov_v, (xc, dxc, ddxc), cfg.xe - band, cfg.r_approach_speed,
-        cfg.r_approach_decel, band, cfg.dt,
-    )  # fmt: skip
-    st.gov_active = active
-    return x, v, a
-
-
 @njit(cache=True, error_model="numpy")
 def free_space_command(cfg, st, r: Reading) -> tuple[float, float, float]:
     """The x command outside contact: the path, or the path plus the decaying release offset."""
@@ -168,9 +108,7 @@ def free_space_command(cfg, st, r: Reading) -> tuple[float, float, float]:
         xc, dxc, ddxc = r.xd + d, r.dxd + v, r.ddxd + a
         if since >= cfg.release_time:
             st.mode = FREE
-    if cfg.robust:
-        xc, dxc, ddxc = governed_command(cfg, st, xc, dxc, ddxc)
-    return xc, dxc, ddxc
+    return approach_command(cfg, st, xc, dxc, ddxc)
 
 
 @njit(cache=True, error_model="numpy")
@@ -188,10 +126,7 @@ def contact_command(
     force, dforce = fd, dfd
     if st.mode == CONTACT:
         force, dforce = desired_force(cfg, st, fd, dfd, r.t)  # independent of the wall estimate
-        if cfg.robust:
-            update_wall_estimate_robust(cfg, st, r, force, dforce)
-        elif cfg.use_estimator:
-            update_wall_estimate(cfg, st, r)
+        update_wall(cfg, st, r, force, dforce)
         xc, dxc, ddxc = outer_command(cfg, st, force, dforce, r.fx)
         if should_release(r.xd, r.dxd, cfg.xe, cfg.release_margin):
             st.mode = RELEASE
@@ -207,9 +142,7 @@ def adapt(cfg, st, r: Reading, errors: tuple[float, float, float, float], weight
     r1, r2, ex1, ex2 = errors
     dt = cfg.dt
     rbf_update(weights, phi, r1, r2, cfg.gamma_w, dt)
-    gamma_theta = cfg.gamma_theta
-    if cfg.robust and st.mode == CONTACT:
-        gamma_theta *= theta_gain_in_contact(cfg, r.t - st.t_engage)
+    gamma_theta = contact_gamma_theta(cfg, st, r.t)
     joints, force, bounds = (r.q1, r.q2, r.dq1, r.dq2), (r.fx, r.fy), (cfg.theta_lo, cfg.theta_hi)
     weight = cfg.lp + cfg.lam * cfg.lv
     update_theta(st.theta, joints, force, (ex1, ex2, r1, r2), weight, gamma_theta, bounds, dt)
@@ -233,12 +166,7 @@ def controller_step(
     xc, dxc, ddxc = free_space_command(cfg, st, r)
     xc, dxc, ddxc, force, dforce = contact_command(cfg, st, r, fd, r.dfd, xc, dxc, ddxc)
 
-    inner = r
-    if cfg.robust:  # the inner loop and θ̂ see the low-passed force (R6)
-        w = cfg.r_feedthrough_filter
-        st.feed_fx = feedthrough_force(st.feed_fx, r.fx, w, dt)
-        st.feed_fy = feedthrough_force(st.feed_fy, r.fy, w, dt)
-        inner = with_force(r, st.feed_fx, st.feed_fy)
+    inner = sensed_reading(cfg, st, r)  # the force the inner loop and θ̂ see
     weights, phi = d.rbf_weights[i], d.phi[i]
     command = (xc, r.yd, dxc, r.dyd, ddxc, r.ddyd)
     tau1, tau2, r1, r2, ex1, ex2 = inner_loop_torque(

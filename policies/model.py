@@ -17,6 +17,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from policies.components import COMPONENT_FIELDS, select_components
 from policies.config import ControllerConfig, PIDImpedanceGains
 from policies.modes import FREE
 from policies.outer_loop import OUTER_GAINS_DTYPE, OUTER_STATE_DTYPE, outer_kind, pack_gains
@@ -44,10 +45,12 @@ CONFIG_DTYPE = np.dtype(
         ("gamma_theta", _F8), ("theta_lo", _F8), ("theta_hi", _F8), ("theta0", _F8, (2,)),
         ("gamma_w", _F8),
         # The wall estimate (EnvironmentEstimation or RobustConfig).
-        ("use_estimator", _B1), ("blend_time", _F8), ("schedule_gains", _B1),
+        ("use_estimator", _B1), ("blend_time", _F8),
         ("estimator", WALL_CONFIG),  # the wall estimator's (WallEstimatorConfig.to_record)
-        # annpftic-robust (RobustConfig).
-        ("robust", _B1), ("r_schedule_exp", _F8), ("r_schedule_exp_i", _F8),
+        # The optional components' variants (policies.components.select_components).
+        *COMPONENT_FIELDS,
+        # annpftic-robust's parameters (RobustConfig).
+        ("r_schedule_exp", _F8), ("r_schedule_exp_i", _F8),
         ("r_estimator_delay", _F8), ("r_theta_freeze", _F8), ("r_theta_contact", _F8),
         ("r_approach_band", _F8), ("r_approach_speed", _F8), ("r_approach_decel", _F8),
         ("r_feedthrough_filter", _F8),
@@ -134,16 +137,16 @@ def pack_config(config: ControllerConfig) -> np.ndarray:
             raise ValueError("estimation needs the PID-impedance outer loop (ANNPFTIC)")
         r["use_estimator"] = True
         r["blend_time"] = config.estimation.blend_time
-        r["schedule_gains"] = config.estimation.schedule_gains
         r["estimator"] = config.estimation.estimator.to_record()
     if config.robust is not None:
         _pack_robust(config, r)
+    select_components(config, r)
     return c
 
 
 def _pack_robust(config: ControllerConfig, r: np.void) -> None:
     rb = config.robust
-    r["use_estimator"] = r["robust"] = True
+    r["use_estimator"] = True
     r["blend_time"] = rb.blend_time
     r["r_schedule_exp"] = rb.schedule_exponent
     r["r_schedule_exp_i"] = rb.integral_schedule_exponent

@@ -10,18 +10,15 @@ import pytest
 from envs.arm import jacobian
 from policies.adaptive_jacobian import force_regressor, update_theta, velocity_regressor
 from policies.config import EnvironmentModel, PIDImpedanceGains
-from policies.impedance import (
-    PIDLoop,
-    aftic_step,
+from policies.modes import min_jerk_decay, onset_initial_slope, onset_transient
+from policies.outer_aftic import aftic_step
+from policies.outer_pid import PIDLoop, pid_impedance_step
+from policies.rbf import RBFConfig, rbf_features, rbf_output, rbf_update
+from policies.wall_inverse import (
     environment_inverse_quasi_steady,
     environment_inverse_rates,
     environment_inverse_step,
-    min_jerk_decay,
-    onset_initial_slope,
-    onset_transient,
-    pid_impedance_step,
 )
-from policies.rbf import RBFConfig, rbf_features, rbf_output, rbf_update
 
 RNG = np.random.default_rng(2024)
 PAPER = dict(M=1.0, B=70.0, K=330.0, Kp=8.0, Ki=0.025, Kd=0.5, Ke=2000.0, Be=5.0)

@@ -1,0 +1,74 @@
+"""The wall the controller inverts, updated in contact from the wall estimator (one component).
+
+``update_wall`` is called at every contact step; ``policies.components.select_components`` picks
+its variant (``wall_update``): none (ANNPFTIC, AFTIC: the assumed wall), blended (``annpftic-ee``:
+a ready estimate low-passed into ``wall_k``, ``wall_b``, ``wall_x``) or bumpless (R3,
+``annpftic-robust``: the same blend after ``estimator_delay``, with the PID loop's states moved so
+that X_c stays continuous). The estimator itself is ``policies.wall_estimator``.
+"""
+
+from __future__ import annotations
+
+from numba import njit
+
+from envs.arm import jacobian
+from policies.components import UPDATE_BLEND, UPDATE_BUMPLESS
+from policies.outer_pid import pid_gains
+from policies.reading import Reading
+from policies.robust import bumpless_shift, wall_target
+from policies.wall_estimator import wall_estimator_update, wall_estimator_values
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def normal_velocity(st, r: Reading) -> float:
+    """ẋ estimated as the first row of Ĵ(q, θ̂)·q̇ (eq. 36)."""
+    j11, j12, _, _ = jacobian(r.q1, r.q2, st.theta[0], st.theta[1])
+    return j11 * r.dq1 + j12 * r.dq2
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def blend_wall_estimate(cfg, st, stiffness: float, damping: float, position: float) -> None:
+    """Low-pass a ready estimate into the wall the outer loop inverts (time constant blend_time)."""
+    alpha = cfg.dt / (cfg.blend_time + cfg.dt)
+    st.wall_k += alpha * (stiffness - st.wall_k)
+    st.wall_b += alpha * (damping - st.wall_b)
+    st.wall_x += alpha * (position - st.wall_x)
+
+
+@njit(cache=True, error_model="numpy")
+def update_wall_estimate(cfg, st, r: Reading) -> None:
+    """Feed the wall estimator one contact sample; blend a ready estimate into wall_*."""
+    est, ecfg = st.estimator, cfg.estimator
+    wall_estimator_update(est, ecfg, r.x, normal_velocity(st, r), r.fx, True, ecfg.forgetting)
+    stiffness, damping, position, ready = wall_estimator_values(est, ecfg)
+    if ready:
+        blend_wall_estimate(cfg, st, stiffness, damping, position)
+
+
+@njit(cache=True, error_model="numpy")
+def update_wall_estimate_bumpless(cfg, st, r: Reading, force: float, dforce: float) -> None:
+    """(R3) Feed the estimator (not during the impact), blend a ready estimate into wall_*, and
+    move the PID loop's states so that X_c stays continuous."""
+    est, ecfg = st.estimator, cfg.estimator
+    if r.t - st.t_engage >= cfg.r_estimator_delay:
+        wall_estimator_update(est, ecfg, r.x, normal_velocity(st, r), r.fx, True, ecfg.forgetting)
+    stiffness, damping, position, ready = wall_estimator_values(est, ecfg)
+    if not ready:
+        return
+    _, _, k, _, ki_old, _ = pid_gains(cfg, st)
+    xf_old, _ = wall_target(force, dforce, st.wall_k, st.wall_b, st.wall_x)
+    blend_wall_estimate(cfg, st, stiffness, damping, position)
+    _, _, k, _, ki_new, _ = pid_gains(cfg, st)
+    xf_new, _ = wall_target(force, dforce, st.wall_k, st.wall_b, st.wall_x)
+    pid = st.outer.pid
+    pid.eta *= ki_old / ki_new  # the scheduled K_i: keep K_i·η, the integral force
+    pid.xi, pid.eta = bumpless_shift(pid.xi, pid.eta, xf_new - xf_old, k, ki_new)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def update_wall(cfg, st, r: Reading, force: float, dforce: float) -> None:
+    """The contact step's update of the inverted wall (``wall_update``; none: nothing)."""
+    if cfg.wall_update == UPDATE_BUMPLESS:
+        update_wall_estimate_bumpless(cfg, st, r, force, dforce)
+    elif cfg.wall_update == UPDATE_BLEND:
+        update_wall_estimate(cfg, st, r)
