@@ -31,10 +31,11 @@ from envs.episode import (
     resolve_task,
 )
 from envs.info import step_info
-from envs.jit_cache import entry_point
+from envs.jit_cache import KernelEntries, entry_point
 from envs.keywords import check_plant_keywords, document_plant_keywords, with_plant_keywords
 from envs.noise import draw_chunk
 from envs.observation import OBS_DIM
+from envs.seeds import single_seed
 from envs.simulation import (
     A_REWARD,
     N_AUX,
@@ -56,7 +57,7 @@ FRAME_MODES = ("human", "rgb_array_list")
 
 
 @document_plant_keywords
-class TwoLinkWallEnv(gym.Env):
+class TwoLinkWallEnv(KernelEntries, gym.Env):
     """
     ## Description
 
@@ -165,6 +166,7 @@ class TwoLinkWallEnv(gym.Env):
 
     # Frames are drawn at RENDER_FPS of *simulated* time (every 40th 1 ms step): an instance's
     # metadata["render_fps"] is the exact rate at its dt, so RecordVideo's videos play in real time.
+    _TRANSIENT = ("_renderer",)  # pygame surfaces do not pickle: drawn again on demand
     metadata: ClassVar[dict[str, Any]] = {
         "render_modes": ["human", "rgb_array", "rgb_array_list"],
         "render_fps": RENDER_FPS,
@@ -238,6 +240,7 @@ class TwoLinkWallEnv(gym.Env):
         check_reset_options(options)
         # A reset that raises must change nothing, the generator included: everything is built
         # and checked first and written only once it all succeeded.
+        seed = single_seed(seed)
         saved_rng = self._save_rng()
         try:
             super().reset(seed=seed)

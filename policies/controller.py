@@ -49,7 +49,7 @@ from policies.outer_loop import advance_outer, engage_outer, outer_command
 from policies.rbf import rbf_update
 from policies.reading import Reading, read_observation
 from policies.wall_estimator import wall_estimator_reset
-from policies.wall_update import normal_velocity, update_wall
+from policies.wall_update import normal_velocity, read_privileged_wall, update_wall
 
 
 @njit(cache=True, error_model="numpy")
@@ -81,7 +81,10 @@ def engage_contact(cfg, st, r: Reading, fd: float, dfd: float, xc: float, dxc: f
     st.mode = CONTACT
     st.t_engage = r.t
     ke, be, xe = cfg.ke, cfg.be, cfg.xe
-    st.wall_k, st.wall_b, st.wall_x = ke, be, xe  # each contact starts from the model
+    if cfg.privileged:  # the true wall, read this step (read_privileged_wall)
+        ke = st.wall_k
+    else:
+        st.wall_k, st.wall_b, st.wall_x = ke, be, xe  # each contact starts from the model
     if cfg.use_estimator:
         wall_estimator_reset(st.estimator, cfg.estimator, ke, be, xe)
     if cfg.literal:
@@ -159,6 +162,8 @@ def controller_step(
     # A clock that does not advance is a new episode too (one that ended at its first step).
     if not st.initialized or r.t <= st.t_last:
         reset_controller(m, d, i, r.fx)
+    if cfg.privileged:
+        read_privileged_wall(cfg, st, obs)
     dt = cfg.dt
     st.force_detect += dt / (cfg.detect_tau + dt) * (r.fx - st.force_detect)
     fd = r.fd + st.force_offset

@@ -121,10 +121,12 @@ def engage(cfg, st, force: float, dforce: float, xc: float, dxc: float) -> None:
     s = st.outer.pid
     s.uf = s.xi = s.dxi = s.eta = 0.0
     ke, be, xe = cfg.ke, cfg.be, cfg.xe
+    if cfg.privileged:  # the true wall of this step (policies.wall_update.read_privileged_wall)
+        ke, be, xe = st.wall_k, st.wall_b, st.wall_x
     if cfg.literal:
         s.xf = xe  # eq. (30)'s filter at rest before contact; X_c jumps to it
         return
-    s.xf, dxf = feedforward_at_engage(cfg, force, dforce, ke, be, xe)
+    s.xf, dxf = feedforward_at_engage(cfg, st, force, dforce, ke, be, xe)
     s.xi = xc - s.xf
     s.dxi = dxc - dxf
 
@@ -134,7 +136,7 @@ def command(cfg, st, force: float, dforce: float, measured: float) -> tuple[floa
     """X_c = X_f + ξ and its two derivatives."""
     s = st.outer.pid
     ke, be, xe = st.wall_k, st.wall_b, st.wall_x
-    xf, dxf, ddxf = feedforward(cfg, s.xf, force, dforce, ke, be, xe)
+    xf, dxf, ddxf = feedforward(cfg, st, s.xf, force, dforce, ke, be, xe)
     ddxi = pid_impedance_acceleration(s.uf, force - measured, s.xi, s.dxi, s.eta, pid_loop(cfg, st))
     return xf + s.xi, dxf + s.dxi, ddxf + ddxi
 

@@ -1,7 +1,7 @@
 """Online estimation of the wall (K_e, B_e, x_e) for ANNPFTIC's environment inverse.
 
 ANNPFTIC's reference X_f inverts the wall model with *assumed* K_e, B_e, x_e
-(``policies.impedance.environment_inverse_*``). This module estimates them from the measured
+(``policies.wall_inverse.environment_inverse_*``). This module estimates them from the measured
 contact force, the end-effector position and its velocity, as standalone numba kernels meant to
 be called once per control period inside the controller kernel.
 

@@ -52,11 +52,14 @@ def environment_inverse_step(
 
 @njit(cache=True, error_model="numpy", inline="always")
 def feedforward_at_engage(
-    cfg, force: float, dforce: float, ke: float, be: float, xe: float
+    cfg, st, force: float, dforce: float, ke: float, be: float, xe: float
 ) -> tuple[float, float]:
     """X_f and Ẋ_f when contact begins (``wall_inverse``): quasi-steady for both variants."""
     if cfg.wall_inverse == INVERSE_ALGEBRAIC:
-        return wall_target(force, dforce, ke, be, xe)
+        xf, dxf = wall_target(force, dforce, ke, be, xe)
+        if cfg.privileged:
+            dxf += st.wall_v  # a moving wall: X_f moves with it
+        return xf, dxf
     xf = environment_inverse_quasi_steady(force, dforce, ke, be, xe)
     dxf, _ = environment_inverse_rates(xf, force, dforce, ke, be, xe)
     return xf, dxf
@@ -64,11 +67,13 @@ def feedforward_at_engage(
 
 @njit(cache=True, error_model="numpy", inline="always")
 def feedforward(
-    cfg, xf: float, force: float, dforce: float, ke: float, be: float, xe: float
+    cfg, st, xf: float, force: float, dforce: float, ke: float, be: float, xe: float
 ) -> tuple[float, float, float]:
     """X_f, Ẋ_f, Ẍ_f now, from the loop's state ``xf`` (filtered) or algebraically (R2)."""
     if cfg.wall_inverse == INVERSE_ALGEBRAIC:
         xf, dxf = wall_target(force, dforce, ke, be, xe)
+        if cfg.privileged:
+            dxf += st.wall_v  # a moving wall: X_f moves with it
         return xf, dxf, 0.0  # F̈_d* is not observed; the PID part absorbs it
     dxf, ddxf = environment_inverse_rates(xf, force, dforce, ke, be, xe)
     return xf, dxf, ddxf

@@ -4,19 +4,28 @@
 its variant (``wall_update``): none (ANNPFTIC, AFTIC: the assumed wall), blended (``annpftic-ee``:
 a ready estimate low-passed into ``wall_k``, ``wall_b``, ``wall_x``) or bumpless (R3,
 ``annpftic-robust``: the same blend after ``estimator_delay``, with the PID loop's states moved so
-that X_c stays continuous). The estimator itself is ``policies.wall_estimator``.
+that X_c stays continuous, and optionally restarted when the wall changes under the tool).
+The estimator itself is ``policies.wall_estimator``. With ``EnvironmentModel.privileged``
+(``annpftic-oracle``) the wall is read from the privileged observation instead
+(``read_privileged_wall``) and nothing is estimated.
 """
 
 from __future__ import annotations
 
+import numpy as np
 from numba import njit
 
 from envs.arm import jacobian
+from envs.privileged import WALL_POSITION_NOW, WALL_STIFFNESS_LOCAL, WALL_VELOCITY_NOW
 from policies.components import UPDATE_BLEND, UPDATE_BUMPLESS
 from policies.outer_pid import pid_gains
 from policies.reading import Reading
 from policies.robust import bumpless_shift, wall_target
-from policies.wall_estimator import wall_estimator_update, wall_estimator_values
+from policies.wall_estimator import (
+    wall_estimator_reset,
+    wall_estimator_update,
+    wall_estimator_values,
+)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -45,6 +54,30 @@ def update_wall_estimate(cfg, st, r: Reading) -> None:
         blend_wall_estimate(cfg, st, stiffness, damping, position)
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def read_privileged_wall(cfg, st, obs: np.ndarray) -> None:
+    """PRIVILEGED (``EnvironmentModel.privileged``, annpftic-oracle): the wall the outer loop
+    inverts is the true local one of the privileged observation (``envs.privileged``)."""
+    st.wall_k = obs[WALL_STIFFNESS_LOCAL]
+    st.wall_b = cfg.be
+    st.wall_x = obs[WALL_POSITION_NOW]
+    st.wall_v = obs[WALL_VELOCITY_NOW]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def detect_wall_change(cfg, st) -> None:
+    """annpftic-robust-dynamic: restart the estimator from the wall in use once its model's
+    a-priori error has exceeded ``change_threshold`` for ``change_time`` (``RobustConfig``)."""
+    est = st.estimator
+    if est.ready > 0.5 and abs(est.error) > cfg.r_change_threshold:
+        st.change_time += cfg.dt
+    else:
+        st.change_time = 0.0
+    if st.change_time >= cfg.r_change_time:
+        wall_estimator_reset(est, cfg.estimator, st.wall_k, st.wall_b, st.wall_x)
+        st.change_time = 0.0
+
+
 @njit(cache=True, error_model="numpy")
 def update_wall_estimate_bumpless(cfg, st, r: Reading, force: float, dforce: float) -> None:
     """(R3) Feed the estimator (not during the impact), blend a ready estimate into wall_*, and
@@ -52,6 +85,8 @@ def update_wall_estimate_bumpless(cfg, st, r: Reading, force: float, dforce: flo
     est, ecfg = st.estimator, cfg.estimator
     if r.t - st.t_engage >= cfg.r_estimator_delay:
         wall_estimator_update(est, ecfg, r.x, normal_velocity(st, r), r.fx, True, ecfg.forgetting)
+        if cfg.r_change_threshold > 0.0:
+            detect_wall_change(cfg, st)
     stiffness, damping, position, ready = wall_estimator_values(est, ecfg)
     if not ready:
         return
@@ -67,7 +102,10 @@ def update_wall_estimate_bumpless(cfg, st, r: Reading, force: float, dforce: flo
 
 @njit(cache=True, error_model="numpy", inline="always")
 def update_wall(cfg, st, r: Reading, force: float, dforce: float) -> None:
-    """The contact step's update of the inverted wall (``wall_update``; none: nothing)."""
+    """The contact step's update of the inverted wall (``wall_update``; none, or privileged: the
+    true wall is read each step, nothing to estimate)."""
+    if cfg.privileged:
+        return
     if cfg.wall_update == UPDATE_BUMPLESS:
         update_wall_estimate_bumpless(cfg, st, r, force, dforce)
     elif cfg.wall_update == UPDATE_BLEND:

@@ -23,6 +23,7 @@ from envs.episode import check_randomization
 from envs.failure import DIVERGED, FAILURE_NAMES
 from envs.info import step_info
 from envs.jit_cache import entry_point
+from envs.seeds import single_seed
 from envs.simulation import STATUS_OK, TERMINATION_REASONS
 from envs.task import SinusoidalTask
 from envs.two_link_wall import FRAME_MODES, TwoLinkWallEnv
@@ -346,6 +347,7 @@ class TwoLinkWallResidualEnv(gym.Env):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
+        seed = single_seed(seed)  # the vector env's rule (np.int64 yes, True no)
         generator = (self._np_random, copy.deepcopy(self._np_random), self._np_random_seed)
         try:
             super().reset(seed=seed)
