@@ -7,6 +7,17 @@ their own package, ``policies.residual``.
 
 Importing this package is cheap: the names below (the env, its configuration, tasks, wrappers)
 load their modules, and numba, on first access.
+
+Side effects of ``import envs`` (every package of the project imports it first), each on purpose:
+
+- ``OMP_WAIT_POLICY=PASSIVE`` is set in ``os.environ`` unless the user set it (see below);
+- ``envs.jit_cache.invalidate_stale_caches()`` **deletes numba's cache files** (``*.nbi``,
+  ``*.nbc``) under ``envs/`` and ``policies/`` when their sources changed since the caches were
+  written (numba would otherwise load kernels compiled from older inlined code), and stamps the
+  new digest in ``envs/__pycache__``; nothing happens when the sources are unchanged or the tree
+  is read-only;
+- a one-line note on stderr when no cache exists yet (the first run compiles for a while);
+- ``TwoLinkWall-v0`` is registered with Gymnasium (idempotent).
 """
 
 from __future__ import annotations

@@ -315,10 +315,14 @@ class ANNPFTICEstimatorPolicy(ANNPFTICPolicy):
         super().__init__(config.replace(estimation=estimation or EnvironmentEstimation()))
 
 
+# ``annpftic-retuned``'s gains: the residual box's corner a = (+1, −1, +1, +1, −1) of §5's,
+# B×2, K/4, K_p×1.5, K_i×400, K_d/2 (``train.registry``). Also annpftic-robust's at the nominal
+# wall, from where its stiffness schedule (R1) moves K_p, K_i, K_d. Defined once, here.
+RETUNED_GAINS = PIDImpedanceGains(B=140.0, K=82.5, Kp=12.0, Ki=10.0, Kd=0.25)
+
+
 def _robust_gains() -> PIDImpedanceGains:
-    # annpftic-retuned's gains (B×2, K/4, K_p×1.5, K_i×400, K_d/2 of §5) at the nominal wall;
-    # the stiffness schedule (R1) moves K_p, K_i, K_d from there.
-    return PIDImpedanceGains(B=140.0, K=82.5, Kp=12.0, Ki=10.0, Kd=0.25)
+    return RETUNED_GAINS
 
 
 @dataclass(frozen=True)

@@ -10,6 +10,7 @@ import warnings
 import gymnasium as gym
 import numpy as np
 import pytest
+from conftest import push_policy
 
 import envs
 from envs import CallableTask, RandomizationConfig, SinusoidalTask, unpack_obs
@@ -27,12 +28,6 @@ DEFAULT_RANDOMIZATION = RandomizationConfig(
     friction_scale=(0.5, 2.0),
     force_noise_std=(0.0, 1.0),
 )
-
-
-def push_policy(obs: np.ndarray) -> np.ndarray:
-    """A crude joint-space PD towards the desired point: drives the arm into the wall."""
-    o = unpack_obs(obs)
-    return np.array([300.0 * (o.x_des[0] - o.x[0]) - 20.0 * o.dq[0], 80.0 - 20.0 * o.dq[1]])
 
 
 def rollout(env: gym.Env, seed: int, steps: int, options=None) -> tuple[np.ndarray, list[dict]]:

@@ -13,11 +13,12 @@ import math
 import gymnasium as gym
 import numpy as np
 import pytest
+from conftest import push_policy
 from gymnasium.vector import AutoresetMode, SyncVectorEnv
 from gymnasium.vector.utils import batch_space
 
 import envs
-from envs import CallableTask, RandomizationConfig, SinusoidalTask, unpack_obs
+from envs import CallableTask, RandomizationConfig, SinusoidalTask
 from envs.vector import TwoLinkWallVectorEnv
 from envs.vector_kernel import PARALLEL_MIN_ENVS
 from policies import AFTICPolicy, ANNPFTICPolicy
@@ -44,14 +45,6 @@ CONSTRUCTOR_DEFAULTS = {
     name: parameter.default
     for name, parameter in inspect.signature(TwoLinkWallVectorEnv).parameters.items()
 }
-
-
-def push_policy(obs: np.ndarray) -> np.ndarray:
-    """A crude joint-space PD towards the desired point (batched): drives arms into the wall."""
-    o = unpack_obs(obs)
-    return np.stack(
-        [300.0 * (o.x_des[:, 0] - o.x[:, 0]) - 20.0 * o.dq[:, 0], 80.0 - 20.0 * o.dq[:, 1]], axis=1
-    )
 
 
 def sync_reference(per_env_kwargs: list[dict], **shared) -> SyncVectorEnv:

@@ -31,9 +31,9 @@ from policies import (
     ControllerConfig,
     EnvironmentModel,
     ImpedancePolicy,
-    PIDImpedanceGains,
     RobustConfig,
 )
+from policies.policy import RETUNED_GAINS
 from policies.protocol import Policy
 from policies.wall_estimator import WallEstimatorConfig
 
@@ -41,8 +41,7 @@ from policies.wall_estimator import WallEstimatorConfig
 def _retuned() -> Policy:
     """ANNPFTIC with the residual box's corner a = (+1, −1, +1, +1, −1) held constant: B×2, K/4,
     K_p×1.5, K_i×400, K_d/2 — the fixed retune a residual agent has to beat to be worth it."""
-    gains = PIDImpedanceGains(B=140.0, K=82.5, Kp=12.0, Ki=10.0, Kd=0.25)
-    return ANNPFTICPolicy(ANNPFTICConfig(outer=gains))
+    return ANNPFTICPolicy(ANNPFTICConfig(outer=RETUNED_GAINS))
 
 
 def _tuned() -> Policy:

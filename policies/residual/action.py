@@ -7,8 +7,11 @@ used identically by the single env, the vector env and ``ResidualANNPFTICPolicy`
 ``parse_residual_action`` (one action) and ``parse_residual_actions`` (a batch) turn a into gain
 factors g_i = r_i^{a_i} and an offset, inside the box of ``ResidualActionConfig``.
 
-**a = 0 is plain ANNPFTIC, bit for bit**: every factor is exactly 1.0 and the offset exactly
-0.0, which ``ImpedancePolicy.set_gain_factors`` guarantees to leave the controller identical.
+**a = 0 is the base controller, bit for bit**: every factor is exactly ``center``'s and the
+offset exactly 0.0. With the default ``center`` (all 1.0) that is plain ANNPFTIC, which
+``ImpedancePolicy.set_gain_factors`` guarantees to leave identical; ``forcetrack train``'s default
+base (``--base tuned``, ``train.rl.config``) centres the box on ``annpftic-tuned``'s factors, so
+there a = 0 is ``annpftic-tuned``.
 
 Gain bounds (``ResidualActionConfig``) and how they were checked
 -----------------------------------------------------------------

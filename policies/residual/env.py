@@ -197,9 +197,11 @@ class TwoLinkWallResidualEnv(gym.Env):
     (B, K, K_p, K_i, K_d), with r_i = ``up[i]`` for a_i ≥ 0 and ``down[i]`` for a_i < 0, so
     g_i ∈ [1/down_i, up_i] = B [1, 2], K [1/4, 2], K_p [1/4, 1.5], K_i [1/4, 400], K_d [1/2, 1]
     by default (every corner checked stable, see ``policies.residual.action``); the optional
-    sixth entry is a force-setpoint offset ``force_offset_limit·a_5`` N. **a = 0 is plain
-    ANNPFTIC, bit for bit.** Entries outside [−1, 1] are clipped; a wrong shape or a non-finite
-    entry raises ``ValueError``. The factors hold until the next agent step.
+    sixth entry is a force-setpoint offset ``force_offset_limit·a_5`` N. **a = 0 is the
+    base controller, bit for bit**: the factors of ``action_config.center`` (1: plain ANNPFTIC,
+    the default here; ``forcetrack train`` centres them on ``annpftic-tuned``'s). Entries outside
+    [−1, 1] are clipped; a wrong shape or a non-finite entry raises ``ValueError``. The factors
+    hold until the next agent step.
 
     ## Observation Space
 

@@ -1,0 +1,31 @@
+"""Helpers shared by the test files (pytest puts this folder on ``sys.path``: ``from conftest
+import push_policy``)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from envs import unpack_obs
+from policies.residual.action import DEFAULT_ACTION
+
+
+def push_policy(obs: np.ndarray) -> np.ndarray:
+    """A crude joint-space PD towards the desired point, on one observation (19,) or a batch
+    (n, 19): drives the arm into the wall."""
+    o = unpack_obs(obs)
+    return np.stack(
+        [300.0 * (o.x_des[..., 0] - o.x[..., 0]) - 20.0 * o.dq[..., 0], 80.0 - 20.0 * o.dq[..., 1]],
+        axis=-1,
+    )
+
+
+def zero_agent(obs: np.ndarray, deterministic: bool = True) -> np.ndarray:
+    """A residual agent that always answers a = 0 (one row)."""
+    return np.zeros((1, DEFAULT_ACTION.dim), dtype=np.float32)
+
+
+def wobbly_agent(obs: np.ndarray, deterministic: bool = True) -> np.ndarray:
+    """A deterministic, observation-dependent agent that moves every gain (not a constant)."""
+    obs = np.asarray(obs, dtype=np.float64).reshape(-1)
+    phase = np.arange(1, DEFAULT_ACTION.dim + 1)
+    return (0.6 * np.sin(phase * (obs[:13].sum() + 1.0))).astype(np.float32)[None, :]
