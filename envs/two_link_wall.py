@@ -172,7 +172,9 @@ class TwoLinkWallEnv(KernelEntries, gym.Env):
 
     # Frames are drawn at RENDER_FPS of *simulated* time (every 40th 1 ms step): an instance's
     # metadata["render_fps"] is the exact rate at its dt, so RecordVideo's videos play in real time.
-    _TRANSIENT = ("_renderer",)  # pygame surfaces do not pickle: drawn again on demand
+    # pygame surfaces do not pickle: drawn again on demand; the one-row batch is views of the
+    # buffers, which a copy would turn into arrays of their own: arm_batch() builds it again.
+    _TRANSIENT = ("_renderer", "_batch")
     metadata: ClassVar[dict[str, Any]] = {
         "render_modes": ["human", "rgb_array", "rgb_array_list"],
         "render_fps": RENDER_FPS,

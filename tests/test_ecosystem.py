@@ -356,6 +356,12 @@ def _continue(env, steps: int, seed: int, n: int | None = None) -> list:
             lambda: gym.make("policies.residual:TwoLinkWallResidual-v0", force_noise_std=0.2),
             id="residual",
         ),
+        pytest.param(  # the kernel applies a = 0 itself between contacts
+            lambda: gym.make(
+                "policies.residual:TwoLinkWallResidual-v0", force_noise_std=0.2, scope="contact"
+            ),
+            id="residual-contact",
+        ),
     ],
 )
 def test_single_envs_pickle_and_deepcopy_mid_episode_and_continue_bit_for_bit(make):

@@ -395,6 +395,12 @@ class TwoLinkWallResidualEnv(KernelEntries, gym.Env):
         info = self._info(reward_rate, failure, reason)
         return self.core.features(), float(reward), terminated, truncated, info
 
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        super().__setstate__(state)
+        # A copy turns the view into an array of its own: the previous action is the episode's
+        # record again, which the kernel clears with a = 0.
+        self.core.prev_action = self._episode.prev_action[0]
+
     @property
     def plant_observation(self) -> np.ndarray:
         """A copy of the plant's last observation (19,): what the controller saw last."""
