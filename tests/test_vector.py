@@ -13,11 +13,12 @@ import math
 import gymnasium as gym
 import numpy as np
 import pytest
+from conftest import push_policy
 from gymnasium.vector import AutoresetMode, SyncVectorEnv
 from gymnasium.vector.utils import batch_space
 
 import envs
-from envs import CallableTask, RandomizationConfig, SinusoidalTask, unpack_obs
+from envs import CallableTask, RandomizationConfig, SinusoidalTask
 from envs.vector import TwoLinkWallVectorEnv
 from envs.vector_kernel import PARALLEL_MIN_ENVS
 from policies import AFTICPolicy, ANNPFTICPolicy
@@ -44,14 +45,6 @@ CONSTRUCTOR_DEFAULTS = {
     name: parameter.default
     for name, parameter in inspect.signature(TwoLinkWallVectorEnv).parameters.items()
 }
-
-
-def push_policy(obs: np.ndarray) -> np.ndarray:
-    """A crude joint-space PD towards the desired point (batched): drives arms into the wall."""
-    o = unpack_obs(obs)
-    return np.stack(
-        [300.0 * (o.x_des[:, 0] - o.x[:, 0]) - 20.0 * o.dq[:, 0], 80.0 - 20.0 * o.dq[:, 1]], axis=1
-    )
 
 
 def sync_reference(per_env_kwargs: list[dict], **shared) -> SyncVectorEnv:
@@ -177,7 +170,7 @@ def test_step_before_reset_and_bad_actions_raise():
         ({"task": ["sine", None, None]}, "task"),
         ({"friction": [True, "yes", True]}, "friction"),
         ({"max_joint_speed": [1.0, 2.0, -1.0]}, "max_joint_speed"),
-        ({"randomization": [None, {"stiffness": (1, 2)}, None]}, "randomization"),
+        ({"randomization": [None, {"not_a_field": (1, 2)}, None]}, "randomization"),
         ({"reward_weights": "x"}, "reward_weights"),
         ({"torque_limit": [1.0, 2.0, 3.0]}, "torque_limit"),
         ({"max_episode_steps": 0}, "max_episode_steps"),
