@@ -10,6 +10,7 @@ import warnings
 import gymnasium as gym
 import numpy as np
 import pytest
+from conftest import push_policy
 
 import envs
 from envs import CallableTask, RandomizationConfig, SinusoidalTask, unpack_obs
@@ -27,12 +28,6 @@ DEFAULT_RANDOMIZATION = RandomizationConfig(
     friction_scale=(0.5, 2.0),
     force_noise_std=(0.0, 1.0),
 )
-
-
-def push_policy(obs: np.ndarray) -> np.ndarray:
-    """A crude joint-space PD towards the desired point: drives the arm into the wall."""
-    o = unpack_obs(obs)
-    return np.array([300.0 * (o.x_des[0] - o.x[0]) - 20.0 * o.dq[0], 80.0 - 20.0 * o.dq[1]])
 
 
 def rollout(env: gym.Env, seed: int, steps: int, options=None) -> tuple[np.ndarray, list[dict]]:
@@ -244,7 +239,8 @@ def test_reward_terms_sum_to_the_reward():
             info[k]
             for k in ("reward_force", "reward_position_x", "reward_position_y", "reward_effort")
         ]
-        assert r == pytest.approx(sum(terms))
+        cost = -sum(terms)
+        assert r == pytest.approx(-cost / (1.0 + cost))  # bounded (issue 21)
         assert all(term <= 0.0 for term in terms)
         if info["in_contact"]:
             seen_contact = True
@@ -329,7 +325,7 @@ def test_non_finite_state_ends_the_episode_with_a_finite_observation():
         ({"task": "sine"}, "task"),
         ({"max_joint_speed": 0.0}, "max_joint_speed"),
         ({"render_mode": "ascii"}, "render_mode"),
-        ({"randomization": {"m1": (1, 2)}}, "randomization"),
+        ({"randomization": {"stiffness": (1, 2)}}, "randomization"),  # a mapping: fields only
     ],
 )
 def test_invalid_constructor_arguments_raise_naming_the_field(kwargs, field):

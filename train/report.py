@@ -274,6 +274,13 @@ def _study_v2_table(root: Path, part: str) -> str:
     return "\n".join(lines)
 
 
+def eval_dynamic_table(root: Path) -> str:
+    """The dynamic group's goal table and per-surface medians (``train.dynamic_report``)."""
+    from train.dynamic_report import markdown
+
+    return markdown(_load(root, "results/eval_dynamic/runs.json")).rstrip("\n")
+
+
 TABLES: tuple[ReportTable, ...] = (
     ReportTable("reproduce", ("results/metrics.json",), reproduce_table),
     ReportTable("eval", ("results/eval/runs.json",), eval_table),
@@ -292,6 +299,7 @@ TABLES: tuple[ReportTable, ...] = (
     ReportTable(
         "study_v2_development", (STUDY_V2,), lambda root: _study_v2_table(root, "development")
     ),
+    ReportTable("eval_dynamic", ("results/eval_dynamic/runs.json",), eval_dynamic_table),
 )
 
 
