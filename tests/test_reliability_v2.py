@@ -453,7 +453,7 @@ def test_b_the_released_agent_acts_as_before_the_conversion():
     """results/residual/vecnormalize.npz was converted from the committed pickle: the agent's
     actions on 400 observations and a 1.5 s closed loop are those recorded with the pickle."""
     recorded = np.load(ROOT / "tests" / "data" / "released_agent_actions.npz")
-    policy = ResidualANNPFTICPolicy(ROOT / "results" / "residual" / "model.zip")
+    policy = ResidualANNPFTICPolicy(ROOT / "results" / "residual" / "model.zip", forward="torch")
     feats = np.random.default_rng(0).normal(size=(400, policy.core.observation_dim)) * 3
     norm = policy.normalize(feats)
     actions = np.stack([policy._agent(norm[i : i + 1], True) for i in range(400)]).reshape(400, -1)

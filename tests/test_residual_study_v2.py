@@ -3,9 +3,7 @@ the batched agent scoring (issue 17, items 3, 5 and 6)."""
 
 from __future__ import annotations
 
-import io
 import json
-import zipfile
 from pathlib import Path
 
 import gymnasium as gym
@@ -44,17 +42,23 @@ def random_state_dict(seed: int, obs_dim: int = 18, width: int = 16, scale: floa
 
 
 def save_run(folder: Path, state: dict, controller: str | None = "annpftic-robust") -> Path:
-    """A run folder the agent loader accepts: model.zip with policy.pth, residual_config.json."""
+    """A run folder the agent loader accepts: an SB3 PPO model.zip whose actor has ``state``'s
+    weights, and its residual_config.json."""
     import torch
+    from stable_baselines3 import PPO
 
     from policies.residual.controller import ResidualController, base_controller_config
 
     folder.mkdir(parents=True, exist_ok=True)
-    buffer = io.BytesIO()
-    torch.save({k: torch.from_numpy(v) for k, v in state.items()}, buffer)
-    with zipfile.ZipFile(folder / "model.zip", "w") as archive:
-        archive.writestr("policy.pth", buffer.getvalue())
     config = base_controller_config(controller or "annpftic")
+    env = gym.make("envs:TwoLinkWallResidual-v0", scope="contact", action_config=ROBUST_ACTION,
+                   controller_config=config)  # fmt: skip
+    width = state["action_net.weight"].shape[1]
+    model = PPO("MlpPolicy", env, policy_kwargs={"net_arch": [width, width]}, device="cpu")
+    with torch.no_grad():
+        for key, value in state.items():
+            model.policy.state_dict()[key].copy_(torch.from_numpy(value))
+    model.save(str(folder / "model.zip"))
     record = ResidualController(20, ROBUST_ACTION, "contact", config).to_dict()
     (folder / "residual_config.json").write_text(json.dumps({**record, "algo": "ppo"}))
     return folder / "model.zip"
@@ -149,6 +153,8 @@ def test_the_float64_pass_is_batch_independent_and_reads_weights_only(tmp_path):
     (tmp_path / "bad.zip").write_bytes(b"PK not a zip")
     with pytest.raises(ValueError, match="could not load an SB3 model"):
         load_network(tmp_path / "bad.zip", "ppo")
+    loaded = ResidualANNPFTICPolicy(model, unnormalized=True)
+    assert np.array_equal(loaded.network(features), batch)
 
 
 # ------------------------------------------------------------------- batched scoring

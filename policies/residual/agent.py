@@ -32,7 +32,7 @@ from policies.residual.controller import (
     ResidualController,
     base_controller_config,
 )
-from policies.residual.forward import ACTOR_LAYERS, AgentNetwork, load_network
+from policies.residual.forward import ACTOR_LAYERS, load_network
 from policies.residual.saved import load_model, model_data, read_normalization
 
 CONFIG_FILE = "residual_config.json"
@@ -176,6 +176,7 @@ class ResidualANNPFTICPolicy:
         saved: dict[str, Any] = {}
         self.normalize: Callable[[np.ndarray], np.ndarray] = normalize or (lambda obs: obs)
         model = None
+        float64 = False
         if callable(agent):
             self._agent = agent
         else:
@@ -189,21 +190,19 @@ class ResidualANNPFTICPolicy:
             saved = files.config
             stats = load_vecnormalize(files.vecnormalize) if files.vecnormalize else None
             name = algo or saved.get("algo")
-            if forward == "auto":  # the float64 pass where it knows the actor, else torch
-                forward = "float64" if (name or "ppo") in ACTOR_LAYERS else "torch"
-            if forward == "float64":  # machine-independent (policies.residual.forward)
-                self.network = load_network(files.model, name or "ppo", stats)
-                model = self.network
-                self._agent = lambda obs, deterministic: self.network(obs)
-            elif forward == "torch":
-                model = load_sb3_model(files.model, name)
-                if stats is not None:
-                    self.normalize = stats
-                self._agent = lambda obs, deterministic: model.predict(
-                    obs, deterministic=deterministic
-                )[0]
-            else:
+            if forward not in ("auto", "float64", "torch"):
                 raise ValueError(f"forward must be 'auto', 'float64' or 'torch', got {forward!r}")
+            # SB3's model is loaded either way: the loader checks the file (no pickled code runs)
+            # and its spaces; the float64 pass then replaces its predict (below).
+            model = load_sb3_model(files.model, name)
+            if stats is not None:
+                self.normalize = stats
+            self._agent = lambda obs, deterministic: model.predict(
+                obs, deterministic=deterministic
+            )[0]
+            if forward == "auto":  # the float64 pass where it knows the actor, else torch
+                forward = "float64" if name in ACTOR_LAYERS else "torch"
+            float64 = forward == "float64"
         if callable(agent):  # a hand-made agent: the first agent's schedule unless given
             agent_period = DEFAULT_AGENT_PERIOD if agent_period is None else agent_period
             scope = "always" if scope is None else scope
@@ -228,17 +227,18 @@ class ResidualANNPFTICPolicy:
             raise ValueError(f"{Path(str(agent)).parent / CONFIG_FILE}: {error!r}") from None
         if model is not None:
             self._check_model(model, agent)
+        if model is not None and float64:  # machine-independent (policies.residual.forward)
+            self.network = load_network(files.model, name, stats)
+            self.normalize = lambda obs: obs  # the pass normalizes, in float64
+            self._agent = lambda obs, deterministic: self.network(obs)
         self._t_last = -math.inf
         self._fresh = True
 
     def _check_model(self, model: Any, path: str | Path) -> None:
         """The model and its statistics must fit this schedule's observation and action."""
         obs_dim, action_dim = self.core.observation_dim, self.core.action_dim
-        if isinstance(model, AgentNetwork):
-            obs_shape, action_shape = (model.obs_dim,), (model.action_dim,)
-        else:
-            obs_shape = getattr(model.observation_space, "shape", None)
-            action_shape = getattr(model.action_space, "shape", None)
+        obs_shape = getattr(model.observation_space, "shape", None)
+        action_shape = getattr(model.action_space, "shape", None)
         if obs_shape != (obs_dim,) or action_shape != (action_dim,):
             raise ValueError(
                 f"model {path} maps observations {obs_shape} to actions {action_shape}; this "
