@@ -70,12 +70,31 @@ from envs.vector_kernel import (
     step_rows,
 )
 
-__all__ = ["PARALLEL_MIN_ENVS", "ArmBatch", "AutoresetDisabledError", "TwoLinkWallVectorEnv"]
+__all__ = [
+    "PARALLEL_MIN_ENVS",
+    "ArmBatch",
+    "AutoresetDisabledError",
+    "TwoLinkWallVectorEnv",
+    "refuse_finished_rows",
+]
 
 
 class AutoresetDisabledError(error.ResetNeeded, AssertionError):
     """A finished sub-env was stepped with ``autoreset_mode=DISABLED`` (``SyncVectorEnv``
     asserts there, hence also an ``AssertionError``)."""
+
+
+def refuse_finished_rows(finished: np.ndarray) -> None:
+    """Raise ``AutoresetDisabledError`` if any sub-env in the bool mask ``finished`` has ended
+    its episode and not been reset since: ``autoreset_mode=DISABLED``'s rule, shared by both
+    native vector envs. Called before a step changes anything, so a refused step changes
+    nothing (``SyncVectorEnv`` steps the rows before the first finished one, then asserts)."""
+    if finished.any():
+        rows = np.flatnonzero(finished).tolist()
+        raise AutoresetDisabledError(
+            f"sub-envs {rows} have finished their episodes and autoreset is disabled: "
+            'reset them first (reset(options={"reset_mask": ...}))'
+        )
 
 
 @document_plant_keywords
@@ -431,11 +450,7 @@ class TwoLinkWallVectorEnv(KernelEntries, VectorEnv):
         any_resetting = bool(resetting.any())
         if any_resetting and self.autoreset_mode != AutoresetMode.NEXT_STEP:
             # SAME_STEP never leaves a finished row; DISABLED leaves it to the user.
-            rows = np.flatnonzero(resetting).tolist()
-            raise AutoresetDisabledError(
-                f"sub-envs {rows} have finished their episodes and autoreset is disabled: "
-                'reset them first (reset(options={"reset_mask": ...}))'
-            )
+            refuse_finished_rows(resetting)
         active = ~resetting if any_resetting else self._active
         if not np.isfinite(actions).all():
             bad = ~np.isfinite(actions).all(axis=1) & active
@@ -539,9 +554,12 @@ class TwoLinkWallVectorEnv(KernelEntries, VectorEnv):
         """Rows whose task has no numba kernel (``CallableTask``): Python writes their reference."""
         return self._python_task_rows
 
-    def step_info(self, status: np.ndarray | None = None) -> dict[str, Any]:
-        """The info dict of the current state (as ``step`` returns it), for composing envs."""
-        return self._info(None, status)
+    def step_info(
+        self, status: np.ndarray | None = None, mask: np.ndarray | None = None
+    ) -> dict[str, Any]:
+        """The info dict of the current state (as ``step`` returns it), for composing envs;
+        ``mask``: only these rows gave an info (a masked reset's layout: zeros elsewhere)."""
+        return self._info(mask, status)
 
     @property
     def time(self) -> np.ndarray:

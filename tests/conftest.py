@@ -3,6 +3,8 @@ import push_policy``)."""
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from envs import unpack_obs
@@ -29,3 +31,26 @@ def wobbly_agent(obs: np.ndarray, deterministic: bool = True) -> np.ndarray:
     obs = np.asarray(obs, dtype=np.float64).reshape(-1)
     phase = np.arange(1, DEFAULT_ACTION.dim + 1)
     return (0.6 * np.sin(phase * (obs[:13].sum() + 1.0))).astype(np.float32)[None, :]
+
+
+def assert_same(native: Any, reference: Any, where: str) -> None:
+    """``native`` equals ``reference`` exactly, recursively: tuples, dicts (same keys), object
+    arrays element by element, arrays in dtype and every bit (a vector env against
+    ``SyncVectorEnv``'s step or reset results)."""
+    if isinstance(reference, tuple):
+        assert len(native) == len(reference), where
+        for k, (a, b) in enumerate(zip(native, reference, strict=True)):
+            assert_same(a, b, f"{where}[{k}]")
+    elif isinstance(reference, dict):
+        assert sorted(native) == sorted(reference), where
+        for key in reference:
+            assert_same(native[key], reference[key], f"{where}[{key!r}]")
+    elif isinstance(reference, np.ndarray) and reference.dtype == object:
+        assert native.dtype == object and native.shape == reference.shape, where
+        for a, b in zip(native, reference, strict=True):
+            assert_same(a, b, where)
+    elif isinstance(reference, np.ndarray):
+        assert native.dtype == reference.dtype, where
+        np.testing.assert_array_equal(native, reference, err_msg=where)
+    else:
+        assert native == reference, where

@@ -12,6 +12,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import pytest
+from conftest import assert_same
 
 import envs
 
@@ -253,26 +254,6 @@ def test_a_mapping_with_an_unknown_field_is_a_clear_error():
 
 
 # ---------------------------------------------------------------------- item 7: autoreset modes
-def _assert_same(native, reference, where: str) -> None:
-    if isinstance(reference, tuple):
-        assert len(native) == len(reference), where
-        for k, (a, b) in enumerate(zip(native, reference, strict=True)):
-            _assert_same(a, b, f"{where}[{k}]")
-    elif isinstance(reference, dict):
-        assert sorted(native) == sorted(reference), where
-        for key in reference:
-            _assert_same(native[key], reference[key], f"{where}[{key!r}]")
-    elif isinstance(reference, np.ndarray) and reference.dtype == object:
-        assert native.dtype == object and native.shape == reference.shape, where
-        for a, b in zip(native, reference, strict=True):
-            _assert_same(a, b, where)
-    elif isinstance(reference, np.ndarray):
-        assert native.dtype == reference.dtype, where
-        np.testing.assert_array_equal(native, reference, err_msg=where)
-    else:
-        assert native == reference, where
-
-
 @pytest.mark.parametrize("mode", ["NEXT_STEP", "SAME_STEP", "DISABLED"])
 def test_the_native_vector_env_autoresets_as_sync_vector_env(mode):
     from gymnasium.vector import AutoresetMode
@@ -293,7 +274,7 @@ def test_the_native_vector_env_autoresets_as_sync_vector_env(mode):
     )  # fmt: skip
     assert native.metadata["autoreset_mode"] == autoreset
     results = [env.reset(seed=[1, 2, 3]) for env in (native, reference)]
-    _assert_same(*results, "reset")
+    assert_same(*results, "reset")
     rng = np.random.default_rng(0)
     finished = 0
     done = np.zeros(3, dtype=bool)
@@ -304,13 +285,13 @@ def test_the_native_vector_env_autoresets_as_sync_vector_env(mode):
                 with pytest.raises(AssertionError):
                     env.step(actions)
             results = [env.reset(options={"reset_mask": done}) for env in (native, reference)]
-            _assert_same(*results, f"reset_mask at {step}")
+            assert_same(*results, f"reset_mask at {step}")
             done[:] = False
             continue
         results = [env.step(actions) for env in (native, reference)]
         names = ("obs", "reward", "terminated", "truncated", "info")
         for name, a, b in zip(names, *results, strict=True):
-            _assert_same(a, b, f"{name} at step {step}")
+            assert_same(a, b, f"{name} at step {step}")
         done = results[1][2] | results[1][3]
         finished += int(done.sum())
     assert finished >= 6  # truncations and the runaway's terminations, each compared

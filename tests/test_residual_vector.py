@@ -5,9 +5,11 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
+from conftest import assert_same
 from gymnasium.vector import AutoresetMode
 
 import envs
+from envs.vector import AutoresetDisabledError
 from policies.residual.vector_env import TwoLinkWallResidualVectorEnv
 
 ENV_ID = "policies.residual:TwoLinkWallResidual-v0"
@@ -114,6 +116,60 @@ def test_same_step_autoreset_reports_the_final_observation():
     pytest.fail("no episode ended")
 
 
+def test_disabled_autoreset_matches_sync_vector_env_through_masked_resets():
+    import copy
+
+    disabled = AutoresetMode.DISABLED
+    # Row 2's stiff wall ends its episodes early (force_limit: terminations), rows 0 and 1
+    # truncate at the 3.5 s horizon: masked resets of one row mid-way through the others' episodes.
+    per_env = {"wall_stiffness": [700.0, 16000.0, 30000.0]}
+    kwargs = dict(
+        scope="contact", end_on_release=True, randomization=None, episode_time=3.5,
+        force_mean_range=(20.0, 80.0), force_amplitude_range=(0.0, 20.0),
+    )  # fmt: skip
+    native = gym.make_vec(ENV_ID, num_envs=3, autoreset_mode=disabled, **kwargs, **per_env)
+    reference = gym.vector.SyncVectorEnv(
+        [
+            (lambda i=i: gym.make(ENV_ID, **kwargs, **{k: v[i] for k, v in per_env.items()}))
+            for i in range(3)
+        ],
+        autoreset_mode=disabled,
+    )
+    assert native.metadata["autoreset_mode"] == disabled
+    assert_same(native.reset(seed=[1, 2, 3]), reference.reset(seed=[1, 2, 3]), "reset")
+    rng = np.random.default_rng(0)
+    terminations = truncations = partial_resets = 0
+    for step in range(30):
+        actions = _random_actions(rng, 3, 5, 0.6)
+        results = [env.step(actions) for env in (native, reference)]
+        assert_same(*results, f"step {step}")
+        obs, _, terminated, truncated, _ = results[1]
+        done = terminated | truncated
+        if not done.any():
+            continue
+        terminations += int(terminated.sum())
+        truncations += int(truncated.sum())
+        # Stepping a finished row is refused, as SyncVectorEnv's assert (checked once, on a
+        # copy: Sync steps the rows before the first finished one, then asserts).
+        if terminations + truncations == int(done.sum()):
+            with pytest.raises(AssertionError):
+                copy.deepcopy(reference).step(actions)
+        with pytest.raises(AutoresetDisabledError, match="reset them first") as refused:
+            native.step(actions)
+        assert isinstance(refused.value, gym.error.ResetNeeded | AssertionError)
+        # Only the masked rows reset (every other masked reset seeded); the refused step
+        # changed nothing, or the next steps would differ.
+        seeds = [100 + step + i if done[i] and step % 2 else None for i in range(3)]
+        results = [
+            env.reset(seed=seeds, options={"reset_mask": done.copy()})
+            for env in (native, reference)
+        ]
+        assert_same(*results, f"reset_mask {done} after step {step}")
+        assert np.array_equal(results[0][0][~done], obs[~done])
+        partial_resets += int(not done.all())
+    assert terminations >= 3 and truncations >= 2 and partial_resets >= 3
+
+
 def test_bad_inputs_raise_clear_errors_and_change_nothing():
     vec = gym.make_vec(ENV_ID, num_envs=2)
     with pytest.raises(gym.error.ResetNeeded):
@@ -126,7 +182,7 @@ def test_bad_inputs_raise_clear_errors_and_change_nothing():
     with pytest.raises(ValueError, match="scope"):
         gym.make_vec(ENV_ID, num_envs=2, scope="sometimes")
     with pytest.raises(ValueError, match="autoreset_mode"):
-        gym.make_vec(ENV_ID, num_envs=2, autoreset_mode=AutoresetMode.DISABLED)
+        gym.make_vec(ENV_ID, num_envs=2, autoreset_mode="Never")
     # After the refused steps, the env steps on exactly like a fresh one with the same seed.
     fresh = gym.make_vec(ENV_ID, num_envs=2)
     fresh.reset(seed=0)

@@ -15,7 +15,7 @@ from envs.config import RandomizationConfig
 from envs.failure import DIVERGED, FAILURE_NAMES
 from envs.seeds import seed_list
 from envs.simulation import TERMINATION_REASONS
-from envs.vector import TwoLinkWallVectorEnv
+from envs.vector import TwoLinkWallVectorEnv, refuse_finished_rows
 from policies.config import ControllerConfig
 from policies.model import forget_rows, gain_factors, set_gain_factors
 from policies.modes import FREE
@@ -77,9 +77,13 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
 
     As the single env per row. ``autoreset_mode``: ``AutoresetMode.NEXT_STEP`` (default, as
     ``SyncVectorEnv``: the step after a sub-env's episode ended resets it, ignores its action and
-    returns reward 0) or ``AutoresetMode.SAME_STEP`` (the finished sub-env is reset within the
+    returns reward 0), ``AutoresetMode.SAME_STEP`` (the finished sub-env is reset within the
     step; its last observation and info are in ``info["final_obs"]`` and ``info["final_info"]``,
-    as ``SyncVectorEnv`` does — what ``train.rl.sb3_vec_env`` uses for SB3).
+    as ``SyncVectorEnv`` does — what ``train.rl.sb3_vec_env`` uses for SB3) or
+    ``AutoresetMode.DISABLED`` (nothing resets by itself: ``reset(options={"reset_mask": m})``
+    resets the rows in ``m`` only, and stepping a finished sub-env before that raises
+    ``envs.vector.AutoresetDisabledError``, a ``ResetNeeded`` and ``AssertionError`` as
+    ``SyncVectorEnv``'s assert; the refused step changes nothing).
 
     ## Arguments
 
@@ -134,12 +138,10 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
         try:
             mode = AutoresetMode(autoreset_mode)
         except ValueError:
-            names = [m.value for m in AutoresetMode if m != AutoresetMode.DISABLED]
+            names = [m.value for m in AutoresetMode]
             raise ValueError(
                 f"autoreset_mode must be an AutoresetMode or one of {names}, got {autoreset_mode!r}"
             ) from None
-        if mode == AutoresetMode.DISABLED:
-            raise ValueError("autoreset_mode must be NEXT_STEP or SAME_STEP, got DISABLED")
         self.autoreset_mode = mode
         self.metadata = {**self.metadata, "autoreset_mode": mode}
         randomization = resolve_randomization(randomization)
@@ -235,6 +237,8 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
             raise ValueError(f"actions must be an array of shape ({n}, {k})") from None
         if actions.shape != (n, k):
             raise ValueError(f"actions must have shape ({n}, {k}), got shape {actions.shape}")
+        if self.autoreset_mode == AutoresetMode.DISABLED:
+            refuse_finished_rows(self._autoreset)  # before anything changes
         next_step = self.autoreset_mode == AutoresetMode.NEXT_STEP
         resetting = self._autoreset.copy() if next_step else np.zeros(n, dtype=np.bool_)
         stepped = np.flatnonzero(~resetting)
@@ -269,11 +273,12 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
         done = terminated | truncated
         if resetting.any():
             self._autoreset_rows(np.flatnonzero(resetting), info, record_final=False)
-        if next_step:
-            self._autoreset[:] = done
-        elif done.any():
-            final_obs = self._obs.copy()
-            self._autoreset_rows(np.flatnonzero(done), info, record_final=True, final=final_obs)
+        if self.autoreset_mode == AutoresetMode.SAME_STEP:
+            if done.any():
+                final_obs = self._obs.copy()
+                self._autoreset_rows(np.flatnonzero(done), info, record_final=True, final=final_obs)
+        else:
+            self._autoreset[:] = done  # NEXT_STEP resets these rows next step; DISABLED refuses
         return self._obs.copy(), rewards, terminated, truncated, info
 
     def render(self) -> tuple[np.ndarray | None, ...] | None:
@@ -413,7 +418,12 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
         ep = self._episodes
         diverged = ep.outcome == DIVERGED
         status = np.where(diverged, ep.inner_status, 0) if stepped_mask is not None else None
-        info = self.inner.step_info(status)
+        masks = np.ones(n, dtype=np.bool_)
+        if rows is not None and rows.size != n:
+            masks = np.zeros(n, dtype=np.bool_)
+            masks[rows] = True
+        # The plant's keys as SyncVectorEnv lays out a masked reset: zeros where no info came.
+        info = self.inner.step_info(status, None if masks.all() else masks)
         reasons = np.full(n, None, dtype=object)
         if stepped_mask is not None:
             for i in np.flatnonzero(stepped_mask & (ep.outcome > RUNNING)):
@@ -433,13 +443,6 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
             "inner_steps": ep.steps.copy(),
             "controller_mode": self._controllers.state["mode"].copy(),
         }
-        masks = np.ones(n, dtype=np.bool_)
-        if rows is not None and rows.size != n:
-            masks = np.zeros(n, dtype=np.bool_)
-            masks[rows] = True
-            for key in list(info):
-                if not key.startswith("_"):
-                    info["_" + key] = info["_" + key] & masks
         for key, value in values.items():
             if not masks.all():
                 value[~masks] = None if value.dtype == object else 0
