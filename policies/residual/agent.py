@@ -27,7 +27,12 @@ from policies.policy import ControllerTrace
 from policies.reading import I_T
 from policies.residual.action import DEFAULT_ACTION, ResidualActionConfig
 from policies.residual.algorithms import ALGORITHMS, algorithm
-from policies.residual.controller import DEFAULT_AGENT_PERIOD, ResidualController
+from policies.residual.controller import (
+    DEFAULT_AGENT_PERIOD,
+    ResidualController,
+    base_controller_config,
+)
+from policies.residual.forward import ACTOR_LAYERS, load_network
 from policies.residual.saved import load_model, model_data, read_normalization
 
 CONFIG_FILE = "residual_config.json"
@@ -146,6 +151,12 @@ class ResidualANNPFTICPolicy:
     ``vecnormalize.npz`` and ``residual_config.json`` are read from the same folder unless given)
     or a callable ``agent(normalized_obs, deterministic) -> action`` (tests, hand-made agents,
     the training script's evaluation), with ``normalize`` applied to the observation first.
+
+    A loaded model runs through ``forward="float64"`` (the default ``"auto"`` for PPO and SAC):
+    the deterministic float64 pass of ``policies.residual.forward`` on its saved weights and
+    statistics, the same bits on every machine; ``forward="torch"`` (``"auto"`` for the other
+    algorithms) runs SB3's own (float32, CPU-dependent) ``predict`` instead.
+    ``batch()`` gives the same agent for a batch of rows (``ResidualBatchPolicy``).
     """
 
     def __init__(
@@ -160,10 +171,12 @@ class ResidualANNPFTICPolicy:
         controller_config: ControllerConfig | None = None,
         normalize: Callable[[np.ndarray], np.ndarray] | None = None,
         unnormalized: bool = False,
+        forward: str = "auto",
     ) -> None:
         saved: dict[str, Any] = {}
         self.normalize: Callable[[np.ndarray], np.ndarray] = normalize or (lambda obs: obs)
         model = None
+        float64 = False
         if callable(agent):
             self._agent = agent
         else:
@@ -175,12 +188,21 @@ class ResidualANNPFTICPolicy:
                     raise
                 files = _RunFiles(Path(agent), None)  # a schedule given in full needs no file
             saved = files.config
-            model = load_sb3_model(files.model, algo or saved.get("algo"))
-            if files.vecnormalize is not None:
-                self.normalize = load_vecnormalize(files.vecnormalize)
+            stats = load_vecnormalize(files.vecnormalize) if files.vecnormalize else None
+            name = algo or saved.get("algo")
+            if forward not in ("auto", "float64", "torch"):
+                raise ValueError(f"forward must be 'auto', 'float64' or 'torch', got {forward!r}")
+            # SB3's model is loaded either way: the loader checks the file (no pickled code runs)
+            # and its spaces; the float64 pass then replaces its predict (below).
+            model = load_sb3_model(files.model, name)
+            if stats is not None:
+                self.normalize = stats
             self._agent = lambda obs, deterministic: model.predict(
                 obs, deterministic=deterministic
             )[0]
+            if forward == "auto":  # the float64 pass where it knows the actor, else torch
+                forward = "float64" if name in ACTOR_LAYERS else "torch"
+            float64 = forward == "float64"
         if callable(agent):  # a hand-made agent: the first agent's schedule unless given
             agent_period = DEFAULT_AGENT_PERIOD if agent_period is None else agent_period
             scope = "always" if scope is None else scope
@@ -199,12 +221,16 @@ class ResidualANNPFTICPolicy:
                 agent_period if agent_period is not None else saved["agent_period"],
                 action_config,
                 scope if scope is not None else saved["scope"],
-                controller_config,
+                controller_config or base_controller_config(saved.get("controller", "annpftic")),
             )
         except (TypeError, KeyError, AttributeError) as error:
             raise ValueError(f"{Path(str(agent)).parent / CONFIG_FILE}: {error!r}") from None
         if model is not None:
             self._check_model(model, agent)
+        if model is not None and float64:  # machine-independent (policies.residual.forward)
+            self.network = load_network(files.model, name, stats)
+            self.normalize = lambda obs: obs  # the pass normalizes, in float64
+            self._agent = lambda obs, deterministic: self.network(obs)
         self._t_last = -math.inf
         self._fresh = True
 
@@ -224,6 +250,23 @@ class ResidualANNPFTICPolicy:
                 f"the vecnormalize statistics of {path} are for observations of shape "
                 f"{mean.shape}, not ({obs_dim},): a VecNormalize of another env"
             )
+
+    def batch(self) -> Any:
+        """This agent and schedule as a ``ResidualBatchPolicy`` (n rows scored at once); needs
+        the float64 pass, whose rows do not depend on the batch."""
+        from policies.residual.batch_policy import ResidualBatchPolicy
+
+        network = getattr(self, "network", None)
+        if network is None:
+            raise ValueError("batch() needs a model loaded with forward='float64'")
+        core = self.core
+        return ResidualBatchPolicy(
+            lambda features, rows: network(features),
+            core.agent_period,
+            core.scope,
+            core.action_config,
+            core.controller.config,
+        )
 
     def reset(self) -> None:
         """Forget the episode: the next ``predict`` starts a new one."""
