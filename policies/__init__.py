@@ -5,17 +5,17 @@ baselines, and ANNPFTIC variants for unknown walls (``annpftic-ee``, ``annpftic-
 
 from policies.config import (
     AdaptationConfig,
-    AFTICGains,
     ContactLogicConfig,
     ControllerConfig,
     EnvironmentEstimation,
     EnvironmentModel,
     InnerLoopGains,
     NominalModel,
-    OuterGains,
-    PIDImpedanceGains,
 )
 from policies.outer_admittance import AdmittanceGains
+from policies.outer_aftic import AFTICGains
+from policies.outer_gains import OuterGains
+from policies.outer_pid import PIDImpedanceGains
 from policies.policy import (
     AFTICConfig,
     AFTICPolicy,

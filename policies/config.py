@@ -20,6 +20,8 @@ from envs.checks import (
     check_range,
     check_vector,
 )
+from policies.outer_gains import OuterGains
+from policies.outer_pid import PIDImpedanceGains
 from policies.rbf import RBFConfig
 from policies.robust import RobustConfig
 from policies.wall_estimator import WallEstimatorConfig
@@ -62,43 +64,6 @@ class EnvironmentModel:
         check_positive("environment.damping", self.damping)
         check_finite("environment.position", self.position)
         check_bool("environment.privileged", self.privileged)
-
-
-class OuterGains:
-    """Base of every outer loop's gains: the type selects the loop (``policies.outer_loop``)."""
-
-
-@dataclass(frozen=True)
-class PIDImpedanceGains(OuterGains):
-    """Eq. (18): M, B, K and the PID-like K_p, K_i, K_d (§5 step 2)."""
-
-    M: float = 1.0
-    B: float = 70.0
-    K: float = 330.0
-    Kp: float = 8.0
-    Ki: float = 0.025
-    Kd: float = 0.5
-
-    def __post_init__(self) -> None:
-        check_positive("impedance.M", self.M)
-        for name in ("B", "K", "Kp", "Ki", "Kd"):
-            check_non_negative(f"impedance.{name}", getattr(self, name))
-
-
-@dataclass(frozen=True)
-class AFTICGains(OuterGains):
-    """AFTIC (errata D7): impedance m, b (the paper's M, B, for a fair comparison) and the update
-    rate η of Φ, bounded by η < b·T/m = 0.07 for stability; η = 0.02 is *ours* (tuned in that
-    range, see docs/errata.md)."""
-
-    m: float = 1.0
-    b: float = 70.0
-    eta: float = 0.02
-
-    def __post_init__(self) -> None:
-        check_positive("aftic.m", self.m)
-        check_positive("aftic.b", self.b)
-        check_non_negative("aftic.eta", self.eta)
 
 
 @dataclass(frozen=True)

@@ -28,8 +28,8 @@ import numpy as np
 from numba import njit
 
 from envs.checks import check_non_negative
-from policies.config import OuterGains
 from policies.impedance import force_error_filter_step
+from policies.outer_gains import OuterGains
 
 NAME = "admittance"
 GAINS = np.dtype([("Kp", "f8"), ("Ki", "f8")])

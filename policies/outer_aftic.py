@@ -1,7 +1,8 @@
 """AFTIC's outer loop (Jung, Hsia & Bonitz 2004): adaptive impedance with zero stiffness.
 
-This file holds the loop's equations (``aftic_acceleration``, ``aftic_step``, below), its state
-record and its three phases, called through ``policies.outer_loop``.
+This file holds the loop's equations (``aftic_acceleration``, ``aftic_step``, below), its gains
+(``AFTICGains``), the records of those gains and of its state, and its three phases, called
+through ``policies.outer_loop``.
 
 AFTIC
 -----
@@ -20,11 +21,14 @@ b = 70, T = 1 ms).
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
 
+from envs.checks import check_non_negative, check_positive
 from policies.impedance import force_error_filter_step
+from policies.outer_gains import OuterGains
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -62,12 +66,28 @@ def aftic_step(
 
 
 NAME = "aftic"
-GAINS = np.dtype([(n, "f8") for n in ("m", "b", "eta")])  # ``policies.config.AFTICGains``
+GAINS = np.dtype([(n, "f8") for n in ("m", "b", "eta")])  # ``AFTICGains``, below
 # Its state: the filtered force error u_f, the command x_c, ẋ_c and the adaptive term Φ.
 STATE = np.dtype([(n, "f8") for n in ("uf", "xc", "dxc", "phi")])
 
 
-def pack(gains, record: np.void) -> None:
+@dataclass(frozen=True)
+class AFTICGains(OuterGains):
+    """AFTIC (errata D7): impedance m, b (the paper's M, B, for a fair comparison) and the update
+    rate η of Φ, bounded by η < b·T/m = 0.07 for stability; η = 0.02 is *ours* (tuned in that
+    range, see docs/errata.md)."""
+
+    m: float = 1.0
+    b: float = 70.0
+    eta: float = 0.02
+
+    def __post_init__(self) -> None:
+        check_positive("aftic.m", self.m)
+        check_positive("aftic.b", self.b)
+        check_non_negative("aftic.eta", self.eta)
+
+
+def pack(gains: AFTICGains, record: np.void) -> None:
     """Write an ``AFTICGains`` into its configuration record."""
     for name in GAINS.names:
         record[name] = getattr(gains, name)

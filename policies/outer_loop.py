@@ -29,8 +29,10 @@ from numba import literal_unroll, njit
 from numba.core.errors import NumbaExperimentalFeatureWarning
 
 from policies import outer_admittance, outer_aftic, outer_pid
-from policies.config import AFTICGains, OuterGains, PIDImpedanceGains
 from policies.outer_admittance import AdmittanceGains
+from policies.outer_aftic import AFTICGains
+from policies.outer_gains import OuterGains
+from policies.outer_pid import PIDImpedanceGains
 
 
 class OuterLoop(NamedTuple):

@@ -1,9 +1,10 @@
 """ANNPFTIC's outer loop: PID-like impedance on the environment inverse (eq. 18–33).
 
-This file holds the loop's equations (below), its gains' and state records and its three phases
-(engage, command, advance) as the controller kernel calls them through
-``policies.outer_loop``. ``annpftic-ee`` and ``annpftic-robust`` use this loop with the wall the
-controller inverts (``wall_k``, ``wall_b``, ``wall_x`` of the row state) taken from an estimate.
+This file holds the loop's equations (below), its gains (``PIDImpedanceGains``), the records of
+those gains and of its state, and its three phases (engage, command, advance) as the controller
+kernel calls them through ``policies.outer_loop``. ``annpftic-ee`` and ``annpftic-robust`` use
+this loop with the wall the controller inverts (``wall_k``, ``wall_b``, ``wall_x`` of the row
+state) taken from an estimate.
 
 ANNPFTIC (PID-like impedance)
 -----------------------------
@@ -27,12 +28,15 @@ integrated exactly (a first-order filter whose input is linear over the step).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
+from envs.checks import check_non_negative, check_positive
 from policies.components import scheduled_gains
+from policies.outer_gains import OuterGains
 from policies.wall_inverse import feedforward, feedforward_at_engage, feedforward_next
 
 
@@ -86,13 +90,30 @@ def pid_impedance_step(
 
 
 NAME = "pid"
-# Its gains (``policies.config.PIDImpedanceGains``) in the configuration record.
+# Its gains (``PIDImpedanceGains``, below) in the configuration record.
 GAINS = np.dtype([(n, "f8") for n in ("M", "B", "K", "Kp", "Ki", "Kd")])
 # Its state in the row record: the filtered force error u_f, ξ = G·u_f, ξ̇, η = ∫u_f, X_f.
 STATE = np.dtype([(n, "f8") for n in ("uf", "xi", "dxi", "eta", "xf")])
 
 
-def pack(gains, record: np.void) -> None:
+@dataclass(frozen=True)
+class PIDImpedanceGains(OuterGains):
+    """Eq. (18): M, B, K and the PID-like K_p, K_i, K_d (§5 step 2)."""
+
+    M: float = 1.0
+    B: float = 70.0
+    K: float = 330.0
+    Kp: float = 8.0
+    Ki: float = 0.025
+    Kd: float = 0.5
+
+    def __post_init__(self) -> None:
+        check_positive("impedance.M", self.M)
+        for name in ("B", "K", "Kp", "Ki", "Kd"):
+            check_non_negative(f"impedance.{name}", getattr(self, name))
+
+
+def pack(gains: PIDImpedanceGains, record: np.void) -> None:
     """Write a ``PIDImpedanceGains`` into its configuration record."""
     for name in GAINS.names:
         record[name] = getattr(gains, name)

@@ -40,13 +40,7 @@ from envs.jit_cache import KernelEntries, entry_point
 from envs.observation import OBS_DIM, TIME
 from envs.privileged import PRIVILEGED_OBS_DIM
 from policies.batch import BatchKernels
-from policies.config import (
-    AFTICGains,
-    ContactLogicConfig,
-    ControllerConfig,
-    EnvironmentEstimation,
-    PIDImpedanceGains,
-)
+from policies.config import ContactLogicConfig, ControllerConfig, EnvironmentEstimation
 from policies.controller import controller_step_unpacked
 from policies.model import (
     allocate_data,
@@ -54,6 +48,8 @@ from policies.model import (
     forget_rows,
     set_gain_factors,
 )
+from policies.outer_aftic import AFTICGains
+from policies.outer_pid import PIDImpedanceGains
 from policies.robust import RobustConfig
 
 

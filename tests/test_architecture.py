@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from policies import ANNPFTICConfig, EnvironmentEstimation
+from policies import ANNPFTICConfig, EnvironmentEstimation, OuterGains
 from policies.components import (
     APPROACH_GOVERNOR,
     INVERSE_ALGEBRAIC,
@@ -17,6 +17,7 @@ from policies.components import (
     UPDATE_BUMPLESS,
 )
 from policies.model import CONFIG_DTYPE, pack_config
+from policies.outer_loop import OUTER_LOOPS
 from policies.policy import ANNPFTICRobustConfig
 from train.evaluate import evaluate
 from train.scenarios import Scenario
@@ -39,6 +40,14 @@ def test_the_shared_kernel_has_no_variant_flags():
         source = (ROOT / "policies" / name).read_text()
         assert "cfg.robust" not in source and "cfg.schedule_gains" not in source, name
     assert "robust" not in CONFIG_DTYPE.names and "schedule_gains" not in CONFIG_DTYPE.names
+
+
+def test_each_outer_loop_owns_its_gains_in_its_module():
+    # Issue 19 §3: gains, equations, state record and phases of a loop in one module.
+    for loop in OUTER_LOOPS:
+        assert loop.gains.__module__ == loop.module.__name__, loop.module.NAME
+        assert issubclass(loop.gains, OuterGains)
+    assert OuterGains.__module__ == "policies.outer_gains"
 
 
 def test_components_are_chosen_from_the_configuration_at_one_place():

@@ -9,10 +9,10 @@ import pytest
 
 from envs.arm import jacobian
 from policies.adaptive_jacobian import force_regressor, update_theta, velocity_regressor
-from policies.config import EnvironmentModel, PIDImpedanceGains
+from policies.config import EnvironmentModel
 from policies.modes import min_jerk_decay, onset_initial_slope, onset_transient
 from policies.outer_aftic import aftic_step
-from policies.outer_pid import PIDLoop, pid_impedance_step
+from policies.outer_pid import PIDImpedanceGains, PIDLoop, pid_impedance_step
 from policies.rbf import RBFConfig, rbf_features, rbf_output, rbf_update
 from policies.wall_inverse import (
     environment_inverse_quasi_steady,

@@ -88,7 +88,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from policies.config import OuterGains
+from policies.outer_gains import OuterGains
 
 NAME = "probe"
 GAINS = np.dtype([("offset", "f8")])
