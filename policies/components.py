@@ -4,8 +4,10 @@ ANNPFTIC's kernel (``policies.controller``, the PID loop ``policies.outer_pid``)
 these hooks unconditionally; which variant runs is a small integer (or flag) of the
 configuration record, set by ``select_components`` from the ``ControllerConfig`` alone:
 
-- wall estimate in contact (``wall_update``, hook ``policies.wall_update.update_wall``): none,
-  blended (``annpftic-ee``, ``estimation``) or bumpless (R3, ``robust``);
+- the wall the controller inverts (``wall_update``, hooks ``policies.wall_update.read_wall``,
+  ``engaged_wall``, ``update_wall``, and the moving wall in ``policies.wall_inverse``): the
+  assumed wall, blended (``annpftic-ee``, ``estimation``), bumpless (R3, ``robust``) or
+  privileged (``environment.privileged``: the true wall read each step, nothing estimated);
 - wall inverse X_f (``wall_inverse``, hooks ``policies.wall_inverse.feedforward*``): filtered
   (eq. 30) or algebraic (R2, ``robust``);
 - gain schedule (``gain_schedule``, ``scheduled_gains``): none, K_e/K̂_e (``annpftic-ee``,
@@ -32,7 +34,7 @@ from policies.reading import Reading, with_force
 from policies.robust import approach_governor, feedthrough_force, stiffness_schedule
 
 # Variants (the record's integer fields).
-UPDATE_NONE, UPDATE_BLEND, UPDATE_BUMPLESS = 0, 1, 2  # wall_update
+UPDATE_NONE, UPDATE_BLEND, UPDATE_BUMPLESS, UPDATE_PRIVILEGED = 0, 1, 2, 3  # wall_update
 INVERSE_FILTERED, INVERSE_ALGEBRAIC = 0, 1  # wall_inverse
 SCHEDULE_NONE, SCHEDULE_INVERSE, SCHEDULE_POWER = 0, 1, 2  # gain_schedule
 APPROACH_PATH, APPROACH_GOVERNOR = 0, 1  # approach
@@ -62,6 +64,8 @@ def select_components(config: Any, record: np.void) -> None:
         record["approach"] = APPROACH_GOVERNOR
         record["feedthrough"] = True
         record["theta_freeze"] = True
+    if config.environment.privileged:  # the true wall each step replaces any estimate
+        record["wall_update"] = UPDATE_PRIVILEGED
 
 
 # ---------------------------------------------------------------------- gain schedule

@@ -11,10 +11,10 @@ controller's data by one control period (1 ms):
 4. the adaptive laws: θ̂ (``policies.adaptive_jacobian``) and Ŵ (``policies.rbf``);
 5. the outer loop's states advanced to the next step.
 
-The variants (``annpftic-ee``'s estimated wall, ``annpftic-robust``'s governor, feed-through
-filter, θ̂ freeze, algebraic inverse and gain schedule) are components this kernel calls without
-knowing which one runs: ``policies.components`` (chosen there, from the configuration, once),
-``policies.wall_update``.
+The variants (``annpftic-ee``'s estimated wall, ``annpftic-oracle``'s true wall,
+``annpftic-robust``'s governor, feed-through filter, θ̂ freeze, algebraic inverse and gain
+schedule) are components this kernel calls without knowing which one runs:
+``policies.components`` (chosen there, from the configuration, once), ``policies.wall_update``.
 
 The data are named records (``policies.model``): ``cfg`` the configuration record shared by all
 rows, ``st`` one row's state record, so a batch of N independent controllers is one kernel call
@@ -49,7 +49,7 @@ from policies.outer_loop import advance_outer, engage_outer, outer_command
 from policies.rbf import rbf_update
 from policies.reading import Reading, read_observation
 from policies.wall_estimator import wall_estimator_reset
-from policies.wall_update import normal_velocity, read_privileged_wall, update_wall
+from policies.wall_update import engaged_wall, normal_velocity, read_wall, update_wall
 
 
 @njit(cache=True, error_model="numpy")
@@ -80,11 +80,7 @@ def engage_contact(cfg, st, r: Reading, fd: float, dfd: float, xc: float, dxc: f
     """Enter contact mode, bumpless from the current free-space command (xc, ẋc)."""
     st.mode = CONTACT
     st.t_engage = r.t
-    ke, be, xe = cfg.ke, cfg.be, cfg.xe
-    if cfg.privileged:  # the true wall, read this step (read_privileged_wall)
-        ke = st.wall_k
-    else:
-        st.wall_k, st.wall_b, st.wall_x = ke, be, xe  # each contact starts from the model
+    ke, be, xe = engaged_wall(cfg, st)
     if cfg.use_estimator:
         wall_estimator_reset(st.estimator, cfg.estimator, ke, be, xe)
     if cfg.literal:
@@ -162,8 +158,7 @@ def controller_step(
     # A clock that does not advance is a new episode too (one that ended at its first step).
     if not st.initialized or r.t <= st.t_last:
         reset_controller(m, d, i, r.fx)
-    if cfg.privileged:
-        read_privileged_wall(cfg, st, obs)
+    read_wall(cfg, st, obs)
     dt = cfg.dt
     st.force_detect += dt / (cfg.detect_tau + dt) * (r.fx - st.force_detect)
     fd = r.fd + st.force_offset

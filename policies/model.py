@@ -37,7 +37,6 @@ CONFIG_DTYPE = np.dtype(
         ("use_model", _B1), ("m1", _F8), ("m2", _F8), ("l1", _F8), ("l2", _F8), ("g", _F8),
         # The assumed wall (EnvironmentModel).
         ("ke", _F8), ("be", _F8), ("xe", _F8),
-        ("privileged", _B1),  # EnvironmentModel.privileged: the true wall from the observation
         # The contact logic (ContactLogicConfig).
         ("wf", _F8), ("onset_rate", _F8), ("engage_force", _F8), ("engage_margin", _F8),
         ("release_margin", _F8), ("release_time", _F8), ("detect_tau", _F8),
@@ -84,7 +83,7 @@ STATE_DTYPE = np.dtype(
         *((name, _F8) for name in FACTOR_FIELDS),  # set from outside; a reset keeps them
         ("force_offset", _F8),  # N added to F_d (residual RL); kept by a reset
         ("wall_k", _F8), ("wall_b", _F8), ("wall_x", _F8),  # the wall the outer loop inverts
-        ("wall_v", _F8),  # its velocity ẋ_e (privileged only; else 0)
+        ("wall_v", _F8),  # its velocity ẋ_e (wall_update privileged only; else 0)
         ("gov_active", _B1), ("gov_x", _F8), ("gov_v", _F8),  # annpftic-robust's governor
         ("feed_fx", _F8), ("feed_fy", _F8),  # annpftic-robust's fed-through force (R6)
         ("change_time", _F8),  # s the wall model's error has exceeded change_threshold
@@ -126,7 +125,6 @@ def pack_config(config: ControllerConfig) -> np.ndarray:
     r["m1"], r["m2"], r["l1"], r["l2"], r["g"] = n.m1, n.m2, n.l1, n.l2, n.g
     e = config.environment
     r["ke"], r["be"], r["xe"] = e.stiffness, e.damping, e.position
-    r["privileged"] = e.privileged
     k = config.contact
     r["wf"], r["onset_rate"] = k.force_filter_frequency, k.onset_rate
     r["engage_force"], r["engage_margin"] = k.engage_force, k.engage_margin

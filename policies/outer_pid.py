@@ -141,9 +141,7 @@ def engage(cfg, st, force: float, dforce: float, xc: float, dxc: float) -> None:
     """Bumpless start from the free-space command (xc, ẋc): X_f at its quasi-steady value."""
     s = st.outer.pid
     s.uf = s.xi = s.dxi = s.eta = 0.0
-    ke, be, xe = cfg.ke, cfg.be, cfg.xe
-    if cfg.privileged:  # the true wall of this step (policies.wall_update.read_privileged_wall)
-        ke, be, xe = st.wall_k, st.wall_b, st.wall_x
+    ke, be, xe = st.wall_k, st.wall_b, st.wall_x  # the wall it starts from (engaged_wall)
     if cfg.literal:
         s.xf = xe  # eq. (30)'s filter at rest before contact; X_c jumps to it
         return

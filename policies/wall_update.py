@@ -5,9 +5,10 @@ its variant (``wall_update``): none (ANNPFTIC, AFTIC: the assumed wall), blended
 a ready estimate low-passed into ``wall_k``, ``wall_b``, ``wall_x``) or bumpless (R3,
 ``annpftic-robust``: the same blend after ``estimator_delay``, with the PID loop's states moved so
 that X_c stays continuous, and optionally restarted when the wall changes under the tool).
-The estimator itself is ``policies.wall_estimator``. With ``EnvironmentModel.privileged``
-(``annpftic-oracle``) the wall is read from the privileged observation instead
-(``read_privileged_wall``) and nothing is estimated.
+The estimator itself is ``policies.wall_estimator``. The privileged variant
+(``EnvironmentModel.privileged``, ``annpftic-oracle``) reads the wall from the privileged
+observation at every step instead (``read_wall``) and estimates nothing; ``engaged_wall`` is the
+wall a contact starts from.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from numba import njit
 
 from envs.arm import jacobian
 from envs.privileged import WALL_POSITION_NOW, WALL_STIFFNESS_LOCAL, WALL_VELOCITY_NOW
-from policies.components import UPDATE_BLEND, UPDATE_BUMPLESS
+from policies.components import UPDATE_BLEND, UPDATE_BUMPLESS, UPDATE_PRIVILEGED
 from policies.outer_pid import pid_gains
 from policies.reading import Reading
 from policies.robust import bumpless_shift, wall_target
@@ -65,6 +66,26 @@ def read_privileged_wall(cfg, st, obs: np.ndarray) -> None:
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def read_wall(cfg, st, obs: np.ndarray) -> None:
+    """Every step, before the mode logic: the privileged variant reads the true wall."""
+    if cfg.wall_update == UPDATE_PRIVILEGED:
+        read_privileged_wall(cfg, st, obs)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def engaged_wall(cfg, st) -> tuple[float, float, float]:
+    """The wall (K_e, B_e, x_e) a contact starts from, for the estimator's reset and the onset:
+    the model, copied into ``wall_*`` (each contact starts from it), or, privileged, the true
+    stiffness read this step (``wall_*`` keep the true wall)."""
+    ke, be, xe = cfg.ke, cfg.be, cfg.xe
+    if cfg.wall_update == UPDATE_PRIVILEGED:
+        ke = st.wall_k
+    else:
+        st.wall_k, st.wall_b, st.wall_x = ke, be, xe
+    return ke, be, xe
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def detect_wall_change(cfg, st) -> None:
     """annpftic-robust-dynamic: restart the estimator from the wall in use once its model's
     a-priori error has exceeded ``change_threshold`` for ``change_time`` (``RobustConfig``)."""
@@ -103,9 +124,7 @@ def update_wall_estimate_bumpless(cfg, st, r: Reading, force: float, dforce: flo
 @njit(cache=True, error_model="numpy", inline="always")
 def update_wall(cfg, st, r: Reading, force: float, dforce: float) -> None:
     """The contact step's update of the inverted wall (``wall_update``; none, or privileged: the
-    true wall is read each step, nothing to estimate)."""
-    if cfg.privileged:
-        return
+    true wall is read each step by ``read_wall``, nothing to estimate)."""
     if cfg.wall_update == UPDATE_BUMPLESS:
         update_wall_estimate_bumpless(cfg, st, r, force, dforce)
     elif cfg.wall_update == UPDATE_BLEND:

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from policies import ANNPFTICConfig, EnvironmentEstimation, OuterGains
+from policies import ANNPFTICConfig, EnvironmentEstimation, EnvironmentModel, OuterGains
 from policies.components import (
     APPROACH_GOVERNOR,
     INVERSE_ALGEBRAIC,
@@ -15,6 +15,7 @@ from policies.components import (
     SCHEDULE_POWER,
     UPDATE_BLEND,
     UPDATE_BUMPLESS,
+    UPDATE_PRIVILEGED,
 )
 from policies.model import CONFIG_DTYPE, pack_config
 from policies.outer_loop import OUTER_LOOPS
@@ -39,7 +40,9 @@ def test_the_shared_kernel_has_no_variant_flags():
     for name in ("controller.py", "outer_pid.py", "outer_aftic.py", "outer_admittance.py"):
         source = (ROOT / "policies" / name).read_text()
         assert "cfg.robust" not in source and "cfg.schedule_gains" not in source, name
-    assert "robust" not in CONFIG_DTYPE.names and "schedule_gains" not in CONFIG_DTYPE.names
+        assert "cfg.privileged" not in source, name  # the wall_update component's variant
+    for flag in ("robust", "schedule_gains", "privileged"):
+        assert flag not in CONFIG_DTYPE.names, flag
 
 
 def test_each_outer_loop_owns_its_gains_in_its_module():
@@ -60,6 +63,12 @@ def test_components_are_chosen_from_the_configuration_at_one_place():
     kinds = [robust[name] for name in COMPONENTS]
     assert kinds == [UPDATE_BUMPLESS, INVERSE_ALGEBRAIC, SCHEDULE_POWER, APPROACH_GOVERNOR, True]
     assert bool(robust["theta_freeze"]) and np.isfinite(robust["r_schedule_exp"])
+    # annpftic-oracle: the robust components, but the true wall read each step replaces R3.
+    oracle = pack_config(
+        ANNPFTICRobustConfig().replace(environment=EnvironmentModel(privileged=True))
+    )[0]
+    kinds = [oracle[name] for name in COMPONENTS]
+    assert kinds == [UPDATE_PRIVILEGED, INVERSE_ALGEBRAIC, SCHEDULE_POWER, APPROACH_GOVERNOR, True]
 
 
 def test_the_readme_layout_names_every_module_and_only_existing_ones():
