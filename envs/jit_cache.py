@@ -17,6 +17,7 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import importlib
+import re
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -66,17 +67,52 @@ def caches_missing(root: Path | None = None) -> bool:
     return not any(any((root / p).rglob("__pycache__/*.nbi")) for p in PACKAGES)
 
 
-_progress = {"on": False, "done": 0}  # a first run: each entry kernel says when it compiles
+# A call of `entry_point` on a kernel in the packages' sources (its first argument): the kernels
+# a run may compile.
+_ENTRY_CALL = re.compile(r"(?<!def )\bentry_point\(\s*([A-Za-z_]\w*)")
+
+
+def entry_kernels(root: Path | None = None) -> set[str]:
+    """The names of the kernels the packages compile through ``entry_point`` (read from the
+    sources, not imported: ``envs`` may not import ``policies``)."""
+    root = root or Path(__file__).resolve().parent.parent
+    names: set[str] = set()
+    for package in PACKAGES:
+        for path in (root / package).rglob("*.py"):
+            names.update(_ENTRY_CALL.findall(path.read_text(encoding="utf-8")))
+    return names
+
+
+def kernels_to_compile(root: Path | None = None) -> int:
+    """How many entry kernels have no numba cache index (``<module>.<name>-<line>.py*.nbi``)
+    yet: at most this many compile in this run (fewer if the run uses only some)."""
+    root = root or Path(__file__).resolve().parent.parent
+    return sum(
+        not any(any((root / p).rglob(f"__pycache__/*.{name}-*.nbi")) for p in PACKAGES)
+        for name in entry_kernels(root)
+    )
+
+
+# A first run: each entry kernel says when it compiles, n of (up to) ``total``.
+_progress = {"on": False, "done": 0, "total": 0}
 
 
 def announce_compilation(root: Path | None = None) -> bool:
     """Say on stderr that the kernels are about to compile (10 s to minutes, once); True if it
-    did. Each kernel compiled then says which it is and how long it took (``entry_point``)."""
+    did. Each kernel compiled then says which it is, n of how many, and how long it took
+    (``entry_point``)."""
     if not caches_missing(root):
         return False
     print(COMPILING_MESSAGE, file=sys.stderr, flush=True)
-    _progress["on"] = True
+    _progress.update(on=True, total=kernels_to_compile(root))
     return True
+
+
+def compiling_line(done: int, total: int, name: str) -> str:
+    """``compiling kernel n of up to m (name)…``; ``n`` alone once past the estimate (a kernel
+    compiled for a second signature), never a wrong count."""
+    count = f"{done} of up to {total}" if done <= total else f"{done}"
+    return f"forcetrack: compiling kernel {count} ({name})…"
 
 
 def entry_point(kernel: Any, *args: Any) -> Callable[..., Any]:
@@ -94,8 +130,8 @@ def entry_point(kernel: Any, *args: Any) -> Callable[..., Any]:
 
     _progress["done"] += 1
     name = f"{kernel.py_func.__module__}.{kernel.__name__}"
-    print(f"forcetrack: compiling kernel {_progress['done']} ({name})…", file=sys.stderr, end="",
-          flush=True)  # fmt: skip
+    line = compiling_line(_progress["done"], _progress["total"], name)
+    print(line, file=sys.stderr, end="", flush=True)
     start = time.perf_counter()
     entry = kernel.compile(signature)
     print(f" {time.perf_counter() - start:.0f} s", file=sys.stderr, flush=True)

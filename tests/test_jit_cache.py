@@ -40,3 +40,35 @@ def test_the_first_compilation_is_announced_and_later_runs_are_quiet(tmp_path, c
     (root / "envs" / "__pycache__" / "kernel.step-1.py311.nbi").write_text("index")
     assert not announce_compilation(root)
     assert capsys.readouterr().err == ""
+
+
+def test_the_kernels_left_to_compile_are_counted_from_the_sources_and_the_cache(tmp_path):
+    from envs.jit_cache import entry_kernels, invalidate_stale_caches, kernels_to_compile
+
+    root = _project(tmp_path)
+    (root / "envs" / "user.py").write_text(
+        "def entry_point(kernel, *args):  # the definition is no kernel\n    pass\n"
+        "a = entry_point(step, 0)\nb = entry_point(\n    other, 1)\nc = entry_point(step, 2.0)\n"
+    )
+    (root / "policies" / "user.py").write_text("d = entry_point(third, 0)\n")
+    assert entry_kernels(root) == {"step", "other", "third"}
+    # kernel.step has its index (``_project``): two kernels are left to compile.
+    assert kernels_to_compile(root) == 2
+    invalidate_stale_caches(root)
+    assert kernels_to_compile(root) == 3
+
+
+def test_each_compiled_kernel_says_n_of_the_estimate_and_never_a_wrong_count():
+    from envs.jit_cache import compiling_line, entry_kernels
+
+    assert compiling_line(2, 3, "envs.arm.step_arm") == (
+        "forcetrack: compiling kernel 2 of up to 3 (envs.arm.step_arm)…"
+    )
+    assert compiling_line(3, 3, "k") == "forcetrack: compiling kernel 3 of up to 3 (k)…"
+    # Past the estimate (a kernel compiled for a second signature): n alone.
+    assert compiling_line(4, 3, "k") == "forcetrack: compiling kernel 4 (k)…"
+    # The project's own entry kernels are all found (one per ``entry_point`` call site).
+    expected = {"step_arm", "step_rows", "step_parallel", "watch_step", "controller_step_unpacked",
+                "controller_step_batch", "controller_step_parallel", "advance_row", "observe_row",
+                "write_features"}  # fmt: skip
+    assert entry_kernels() == expected
