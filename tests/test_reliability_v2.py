@@ -532,6 +532,41 @@ def test_c_an_unreachable_address_fails_fast_naming_it():
     assert time.monotonic() - start < 30
 
 
+def test_c_a_failed_trial_is_one_error_line_without_tunes_output(tmp_path):
+    """A trial that raises inside its trainable: one ``error:`` line on stderr naming it, no
+    traceback, no Tune tables (status, error files, worker output) on either stream; --out kept.
+    In a subprocess, so that what Ray's processes write to the terminal is seen too."""
+    pytest.importorskip("ray")
+    out = tmp_path / "study"
+    out.mkdir()
+    (out / "seeds.json").write_text('{"seeds": {}}\n')
+    script = (
+        "import sys\n"
+        "from train.study import sweep\n"
+        "def broken_trial(config):\n"
+        "    raise RuntimeError('boom in the trainable')\n"
+        "sweep.seed_trial = broken_trial\n"
+        "sys.exit(sweep.main(['seeds', '--seeds', '0', '--timesteps', '1024', '--eval-freq',\n"
+        "    '512', '--checkpoint-freq', '512', '--hp', 'n_envs=4', '--hp', 'n_steps=64',\n"
+        "    '--hp', 'batch_size=64', '--num-cpus', '2', '--storage', sys.argv[1],\n"
+        "    '--out', sys.argv[2]]))\n"
+    )
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    done = subprocess.run([sys.executable, "-c", script, str(tmp_path / "ray"), str(out)],
+                          capture_output=True, text=True, env=env, timeout=300)  # fmt: skip
+    assert done.returncode != 0
+    # First-run numba progress lines may precede it; nothing else may.
+    lines = [x for x in done.stderr.splitlines() if not x.startswith("forcetrack: compiling")]
+    assert len(lines) == 1, done.stderr
+    assert "error:" in lines[0] and "boom in the trainable" in lines[0]
+    assert "0 of 1 seeds finished" in lines[0]
+    both = done.stdout + done.stderr
+    for tune_output in ("Traceback", "\x1b[", "Trial status", "errored", "Error file", "╭"):
+        assert tune_output not in both, both
+    assert (out / "seeds.json").read_text() == '{"seeds": {}}\n'
+    assert sorted(p.name for p in out.iterdir()) == ["seeds.json"]
+
+
 def test_c_evaluate_refuses_a_policy_twice_and_labels_that_collide(tmp_path, capsys):
     from train import cli
 

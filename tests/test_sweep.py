@@ -42,7 +42,7 @@ def test_tiny_seed_sweep_end_to_end_and_resume(tmp_path, no_ray_left):
 
 
 @pytest.mark.slow
-def test_tiny_baseline_search_writes_the_tuned_gains(tmp_path, no_ray_left, monkeypatch):
+def test_tiny_baseline_search_writes_the_tuned_gains(tmp_path, no_ray_left, monkeypatch, capsys):
     from train.study import sweep, tune_baseline
 
     monkeypatch.setattr(tune_baseline, "EPISODES_PER_TRIAL", 2)
@@ -50,6 +50,9 @@ def test_tiny_baseline_search_writes_the_tuned_gains(tmp_path, no_ray_left, monk
     argv = ["baseline", "--trials", "2", "--num-cpus", "2", "--storage", str(tmp_path / "ray"),
             "--out", str(out)]  # fmt: skip
     assert sweep.main(argv) == 0
+    # Our one line per finished trial instead of Tune's tables.
+    printed = capsys.readouterr().out
+    assert "trial 2 of 2 finished" in printed and "Trial status" not in printed
     payload = json.loads(out.read_text())
     assert payload["trials"] == 2
     assert payload["validation"]["episodes"] == 24

@@ -8,6 +8,7 @@ to join that (possibly dead) cluster instead.
 
 from __future__ import annotations
 
+import logging
 import os
 import socket
 
@@ -32,13 +33,16 @@ def init_ray(address: str | None = None, num_cpus: int | None = None) -> None:
     """Join the cluster at ``address``, or start a local Ray on ``num_cpus`` (default: all)."""
     import ray
 
-    runtime_env = {"env_vars": worker_env()}
+    # Ray's INFO lines and the workers' own (coloured) output stay in Ray's logs: a job prints
+    # its progress and its one-line errors itself.
+    quiet = {"runtime_env": {"env_vars": worker_env()}, "log_to_driver": False,
+             "logging_level": logging.WARNING}  # fmt: skip
     if address:
         check_address(address)
-        ray.init(address=address, runtime_env=runtime_env)
+        ray.init(address=address, **quiet)
     else:
         ray.init(address="local", num_cpus=num_cpus or os.cpu_count(), include_dashboard=False,
-                 runtime_env=runtime_env, log_to_driver=False)  # fmt: skip
+                 **quiet)  # fmt: skip
 
 
 def check_address(address: str, timeout: float = CONNECT_TIMEOUT_S) -> None:

@@ -30,10 +30,13 @@ named); ``baseline`` writes the best constant gains to ``--out`` (default
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import logging
+import os
 import shutil
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -166,6 +169,56 @@ class SweepIncompleteError(RuntimeError):
     """A sweep that did not finish every trial: nothing is gathered."""
 
 
+def _run_config(name: str, storage: Path, trials: int) -> Any:
+    """Tune's console output off (``verbose=0``: no tables, no error tables); our own one line
+    per finished trial instead (``_Progress``)."""
+    from ray import tune
+
+    return tune.RunConfig(
+        name=name, storage_path=str(storage), verbose=0, callbacks=[_progress_callback(trials)]
+    )
+
+
+def _progress_callback(trials: int) -> Any:
+    """A Tune callback that prints ``trial k of n finished`` (failures are reported once, at the
+    end, by ``_check_complete``)."""
+    from ray.tune import Callback
+
+    class _Progress(Callback):
+        def __init__(self) -> None:
+            self.done = 0
+
+        def on_trial_complete(self, iteration: int, trials_: list, trial: Any, **info: Any) -> None:
+            self.done += 1
+            print(f"forcetrack sweep: trial {self.done} of {trials} finished", flush=True)
+
+    return _Progress()
+
+
+@contextlib.contextmanager
+def quiet_tune() -> Iterator[None]:
+    """Tune's console output off while inside: its loggers (a failed trial logs its whole
+    traceback, ``Trial task failed …``, then ``Trials did not complete``) and its new output
+    engine, which prints the experiment's header and each error even at ``verbose=0`` (Ray
+    2.61); the legacy engine at ``verbose=0`` prints nothing. The sweep's own ``error:`` line
+    says it once."""
+    tune_logger = logging.getLogger("ray.tune")
+    previous = tune_logger.level, os.environ.get(NEW_OUTPUT)
+    tune_logger.setLevel(logging.CRITICAL + 1)
+    os.environ[NEW_OUTPUT] = "0"
+    try:
+        yield
+    finally:
+        tune_logger.setLevel(previous[0])
+        if previous[1] is None:
+            os.environ.pop(NEW_OUTPUT, None)
+        else:
+            os.environ[NEW_OUTPUT] = previous[1]
+
+
+NEW_OUTPUT = "RAY_AIR_NEW_OUTPUT"  # read by Tune at each run (ray.tune.experimental.output)
+
+
 def sweep_seeds(args: argparse.Namespace) -> dict[str, Any]:
     from ray import tune
 
@@ -186,7 +239,7 @@ def sweep_seeds(args: argparse.Namespace) -> dict[str, Any]:
         return tune.Tuner(
             trainable,
             param_space=param_space,
-            run_config=tune.RunConfig(name=args.name, storage_path=str(storage), verbose=1),
+            run_config=_run_config(args.name, storage, len(args.seeds)),
         )
 
     options = _options(args, ("seeds", "timesteps", "eval_freq", "checkpoint_freq", "hp", "base",
@@ -266,7 +319,7 @@ def sweep_baseline(args: argparse.Namespace) -> dict[str, Any]:
                 num_samples=args.trials,
                 reuse_actors=True,  # a trial is ~1 s of simulation: skip the actor start-up
             ),
-            run_config=tune.RunConfig(name=args.name, storage_path=str(storage), verbose=1),
+            run_config=_run_config(args.name, storage, args.trials),
         )
 
     options = _options(args, ("trials", "seed"))
@@ -368,7 +421,8 @@ def run(args: argparse.Namespace) -> int:
     check_options(args)
     init_ray(args.address, args.num_cpus)
     try:
-        (sweep_seeds if args.what == "seeds" else sweep_baseline)(args)
+        with quiet_tune():
+            (sweep_seeds if args.what == "seeds" else sweep_baseline)(args)
     except SweepIncompleteError as problem:
         print(f"forcetrack sweep: error: {problem}", file=sys.stderr)
         return 1
