@@ -21,6 +21,9 @@ most ``checkpoint_freq`` steps are redone. A restore with other options than the
 interrupted trial exits non-zero and leaves ``--out`` as it was; a results file is never
 replaced by one with fewer results.
 
+**Console**: one line per finished trial; a failed trial is one ``error:`` line at the end (its
+traceback stays in the trial's ``error.txt`` under ``--storage``), never Tune's own tables.
+
 **Results**: ``seeds`` gathers every seed's ``train_summary.json``, validation score and curve
 into ``--out`` (default ``runs/residual_study``; ``results/residual_study`` is written only when
 named); ``baseline`` writes the best constant gains to ``--out`` (default
@@ -179,7 +182,7 @@ def _run_config(name: str, storage: Path, trials: int) -> Any:
     )
 
 
-def _progress_callback(trials: int) -> Any:
+def _progress_callback(total: int) -> Any:
     """A Tune callback that prints ``trial k of n finished`` (failures are reported once, at the
     end, by ``_check_complete``)."""
     from ray.tune import Callback
@@ -188,9 +191,10 @@ def _progress_callback(trials: int) -> Any:
         def __init__(self) -> None:
             self.done = 0
 
-        def on_trial_complete(self, iteration: int, trials_: list, trial: Any, **info: Any) -> None:
+        # Tune passes these by keyword.
+        def on_trial_complete(self, iteration: int, trials: list, trial: Any, **info: Any) -> None:
             self.done += 1
-            print(f"forcetrack sweep: trial {self.done} of {trials} finished", flush=True)
+            print(f"forcetrack sweep: trial {self.done} of {total} finished", flush=True)
 
     return _Progress()
 
