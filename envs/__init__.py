@@ -26,7 +26,7 @@ import importlib
 import os
 from typing import TYPE_CHECKING, Any
 
-from envs.jit_cache import announce_compilation, invalidate_stale_caches
+from envs.jit_cache import invalidate_stale_caches
 from envs.registration import MAX_EPISODE_STEPS, register_envs
 
 # numba's OpenMP threads spin while they wait for work (GNU libgomp's default): beside other busy
@@ -39,7 +39,6 @@ os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 # Numba loads a kernel's cache at its first call, not at import: this runs before any of that.
 invalidate_stale_caches()
-announce_compilation()  # the first run compiles the kernels for ~10 s: say so rather than hang
 register_envs()
 
 # Public name -> the module that defines it (loaded on first access, PEP 562).

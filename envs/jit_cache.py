@@ -93,8 +93,9 @@ def kernels_to_compile(root: Path | None = None) -> int:
     )
 
 
-# A first run: each entry kernel says when it compiles, n of (up to) ``total``.
-_progress = {"on": False, "done": 0, "total": 0}
+# A first run: each entry kernel says when it compiles, n of (up to) ``total``. ``checked``: the
+# first ``entry_point`` of the process has looked for caches (``announce_compilation``).
+_progress = {"on": False, "checked": False, "done": 0, "total": 0}
 
 
 def announce_compilation(root: Path | None = None) -> bool:
@@ -123,6 +124,9 @@ def entry_point(kernel: Any, *args: Any) -> Callable[..., Any]:
     dispatch, so every later call must pass arguments of exactly these types (same dtypes, ranks,
     layouts and tuple classes): hot paths build their argument bundles once and keep them.
     """
+    if not _progress["checked"]:  # here, not at `import envs`: that may be `import gymnasium`
+        _progress["checked"] = True
+        announce_compilation()
     signature = tuple(kernel.typeof_pyval(arg) for arg in args)
     if not _progress["on"] or signature in kernel.overloads:
         return _remember(kernel, signature, kernel.compile(signature))
