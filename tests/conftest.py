@@ -3,6 +3,7 @@ import push_policy``)."""
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -54,3 +55,28 @@ def assert_same(native: Any, reference: Any, where: str) -> None:
         np.testing.assert_array_equal(native, reference, err_msg=where)
     else:
         assert native == reference, where
+
+
+def installed_forcetrack() -> Any:
+    """This interpreter's installed forcetrack distribution (in site-packages, not a build's
+    ``forcetrack.egg-info`` that a checkout on ``sys.path`` may hold), or None."""
+    import sysconfig
+    from importlib.metadata import distributions
+
+    site = sysconfig.get_paths()["purelib"]
+    return next(iter(distributions(name="forcetrack", path=[site])), None)
+
+
+def installed_plugin_pth() -> Path | None:
+    """The ``.pth`` file of this interpreter's forcetrack installation that loads the Gymnasium
+    plugin (``_forcetrack_gymnasium_plugin``), as its RECORD lists it; None if there is none."""
+    dist = installed_forcetrack()
+    for file in (dist.files or []) if dist is not None else []:
+        path = Path(str(file.locate()))
+        if path.suffix == ".pth" and "_forcetrack_gymnasium_plugin" in _text(path):
+            return path
+    return None
+
+
+def _text(path: Path) -> str:
+    return path.read_text() if path.is_file() else ""
