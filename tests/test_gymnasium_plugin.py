@@ -36,6 +36,7 @@ REPORT = (
     "print(sorted(k for k in gym.registry if k.startswith('TwoLinkWall')))\n"
     f"print([m for m in {HEAVY!r} if m in sys.modules])\n"
 )
+HOOK_MODULE = b"_forcetrack_gymnasium_plugin"
 HOOK = "import _forcetrack_gymnasium_plugin as p; p.install()\n"  # what the .pth line does
 
 
@@ -257,7 +258,7 @@ def test_both_wheels_carry_the_pth_in_their_record(tmp_path):
     # setuptools release stops calling it.
     for kind, wheel in _built_wheels(tmp_path).items():
         top = [n for n in wheel.namelist() if "/" not in n]
-        pths = [n for n in top if n.endswith(".pth") and b"_forcetrack_gymnasium_plugin" in wheel.read(n)]
+        pths = [n for n in top if n.endswith(".pth") and HOOK_MODULE in wheel.read(n)]
         assert len(pths) == 1, (kind, top)
         record = next(n for n in wheel.namelist() if n.endswith(".dist-info/RECORD"))
         listed = [line.split(",")[0] for line in wheel.read(record).decode().splitlines()]

@@ -12,6 +12,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import pytest
+from conftest import installed_plugin_pth
 
 from train.rl.config import EnvConfig, PPOConfig, RunConfig
 
@@ -59,7 +60,7 @@ def test_the_zoo_hyperparameters_are_the_projects_ppo_settings(zoo):
 
 
 def test_the_zoo_env_kwargs_build_the_training_env(zoo):
-    import policies.residual  # noqa: F401  (registers the id, as --gym-packages does)
+    import policies.residual  # noqa: F401  (registers the id where the plugin is not installed)
 
     from_yaml = gym.make(ENV_ID, **zoo["env_kwargs"])
     from_config = gym.make(ENV_ID, **EnvConfig().env_kwargs())
@@ -74,19 +75,51 @@ def test_the_zoo_env_kwargs_build_the_training_env(zoo):
         assert a[1:4] == b[1:4]
 
 
-@pytest.mark.slow
-@pytest.mark.skipif(importlib.util.find_spec("rl_zoo3") is None, reason="rl-zoo3 not installed")
-def test_a_tiny_rl_zoo_training_runs(tmp_path):
-    command = [
-        sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", ENV_ID,
-        "-conf", str(ROOT / "hyperparams" / "ppo.yml"), "--gym-packages", "policies.residual",
-        "-n", "256", "-params", "n_envs:2", "n_steps:64", "batch_size:64", "n_epochs:1",
-        "--eval-freq", "-1", "-f", str(tmp_path), "--seed", "0", "--device", "cpu",
-    ]  # fmt: skip
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    result = subprocess.run(
-        command, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600
-    )
+def rl_zoo(script: str, *args: str, cwd: Path) -> subprocess.CompletedProcess:
+    """``python -m rl_zoo3.<script> --algo ppo --env TwoLinkWallResidual-v0 ARGS``, as a user
+    types it: the bare id, no ``--gym-packages`` (``import gymnasium`` registers the id)."""
+    command = [sys.executable, "-m", f"rl_zoo3.{script}", "--algo", "ppo", "--env", ENV_ID, *args]
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "SDL_VIDEODRIVER": "dummy"}
+    result = subprocess.run(command, cwd=cwd, env=env, capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stderr[-3000:]
-    assert list(tmp_path.glob(f"ppo/{ENV_ID}_1/{ENV_ID}.zip"))
-    assert list(tmp_path.glob(f"ppo/{ENV_ID}_1/{ENV_ID}/vecnormalize.pkl"))
+    return result
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory) -> Path:
+    """A tiny rl-zoo training (256 steps): its log folder."""
+    if importlib.util.find_spec("rl_zoo3") is None:
+        pytest.skip("rl-zoo3 not installed")
+    if installed_plugin_pth() is None:
+        pytest.skip("forcetrack's Gymnasium plugin is not installed here (pip install -e .)")
+    logs = tmp_path_factory.mktemp("zoo")
+    rl_zoo(
+        "train", "-conf", str(ROOT / "hyperparams" / "ppo.yml"),
+        "-n", "256", "-params", "n_envs:2", "n_steps:64", "batch_size:64", "n_epochs:1",
+        "--eval-freq", "-1", "-f", str(logs), "--seed", "0", "--device", "cpu",
+        cwd=logs,
+    )  # fmt: skip
+    return logs
+
+
+@pytest.mark.slow
+def test_a_tiny_rl_zoo_training_runs(trained):
+    assert list(trained.glob(f"ppo/{ENV_ID}_1/{ENV_ID}.zip"))
+    assert list(trained.glob(f"ppo/{ENV_ID}_1/{ENV_ID}/vecnormalize.pkl"))
+
+
+@pytest.mark.slow
+def test_rl_zoo_enjoy_finds_the_bare_id(trained):
+    result = rl_zoo("enjoy", "-f", str(trained), "--exp-id", "1", "--no-render", "-n", "20",
+                    cwd=trained)  # fmt: skip
+    assert f"{ENV_ID}.zip" in result.stdout
+
+
+@pytest.mark.slow
+def test_rl_zoo_record_video_finds_the_bare_id(trained):
+    pytest.importorskip("moviepy")
+    pytest.importorskip("pygame")
+    videos = trained / "videos"
+    rl_zoo("record_video", "-f", str(trained), "--exp-id", "1", "-n", "20", "-o", str(videos),
+           cwd=trained)  # fmt: skip
+    assert [p.suffix for p in videos.rglob("*.mp4")] == [".mp4"]
