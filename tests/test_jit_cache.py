@@ -72,3 +72,48 @@ def test_each_compiled_kernel_says_n_of_the_estimate_and_never_a_wrong_count():
                 "controller_step_batch", "controller_step_parallel", "advance_row", "observe_row",
                 "write_features"}  # fmt: skip
     assert entry_kernels() == expected
+
+
+def test_importing_the_packages_says_nothing_before_the_first_compilation(tmp_path):
+    # `import gymnasium` imports envs and policies.residual wherever forcetrack is installed (its
+    # Gymnasium plugin): the compile notice waits for the first kernel, not the first import.
+    import os
+    import shutil
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    ignore = shutil.ignore_patterns("__pycache__")
+    for package in ("envs", "policies"):
+        shutil.copytree(root / package, tmp_path / package, ignore=ignore)
+    env = {**os.environ, "PYTHONPATH": str(tmp_path)}
+    result = subprocess.run(
+        [sys.executable, "-c", "import gymnasium, envs, policies.residual, envs.jit_cache as j\n"
+         "print(j.caches_missing())"],
+        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip() == "True"  # no cache yet …
+    assert result.stderr == ""  # … and still no notice
+
+
+def test_the_first_kernel_entry_announces_the_compilation_once(monkeypatch, capsys):
+    import numba
+
+    from envs import jit_cache
+
+    @numba.njit
+    def another_fresh_kernel(x):
+        return x * 2.0
+
+    fresh = {"on": False, "checked": False, "done": 0, "total": 0}  # a process before any entry
+    monkeypatch.setattr(jit_cache, "_progress", fresh)
+    monkeypatch.setattr(jit_cache, "caches_missing", lambda root=None: True)
+    monkeypatch.setattr(jit_cache, "kernels_to_compile", lambda root=None: 1)
+    assert jit_cache.entry_point(another_fresh_kernel, 1.0)(2.0) == 4.0
+    err = capsys.readouterr().err
+    assert err.startswith(jit_cache.COMPILING_MESSAGE + "\n")
+    assert "compiling kernel 1 of up to 1" in err and "another_fresh_kernel" in err
+    jit_cache.entry_point(another_fresh_kernel, 1.0)  # compiled: no second notice
+    assert capsys.readouterr().err == ""
