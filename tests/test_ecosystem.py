@@ -297,6 +297,55 @@ def test_the_native_vector_env_autoresets_as_sync_vector_env(mode):
     assert finished >= 6  # truncations and the runaway's terminations, each compared
 
 
+def test_a_partial_masked_reset_leaves_the_other_rows_running_bit_for_bit():
+    from gymnasium.vector import AutoresetMode
+
+    # Full reverse torque on row 1 hits the joint-speed limit in ~22 steps; rows 0 and 2 truncate
+    # at 60: the masks are partial both ways. Each row is checked against its own single env,
+    # which resets only when the row does (so continuing rows must not notice the others'
+    # resets, the noisy row's random stream included).
+    noise = [0.0, 0.2, 0.1]
+
+    def single(i: int) -> gym.Env:
+        return gym.make("envs:TwoLinkWall-v0", max_episode_steps=60, force_noise_std=noise[i])
+
+    native = gym.make_vec(
+        "envs:TwoLinkWall-v0", num_envs=3, max_episode_steps=60,
+        autoreset_mode=AutoresetMode.DISABLED, force_noise_std=noise,
+    )  # fmt: skip
+    singles = [single(i) for i in range(3)]
+    obs, _ = native.reset(seed=[1, 2, 3])
+    for i, env in enumerate(singles):
+        np.testing.assert_array_equal(env.reset(seed=i + 1)[0], obs[i])
+    rng = np.random.default_rng(0)
+    partial = 0
+    for step in range(130):
+        actions = rng.uniform(-200.0, 200.0, (3, 2))
+        actions[1] = -5000.0
+        obs, reward, terminated, truncated, _ = native.step(actions)
+        for i, env in enumerate(singles):
+            o, r, te, tr, _ = env.step(actions[i])
+            np.testing.assert_array_equal(obs[i], o, err_msg=f"row {i} at step {step}")
+            assert (reward[i], terminated[i], truncated[i]) == (r, te, tr), (i, step)
+        done = terminated | truncated
+        if not done.any():
+            continue
+        assert not done.all()  # the point: some rows reset, the others continue
+        # A list of seeds (None for the rows that continue) or one int (row i gets seed + i).
+        seeds = [200 + step + i if done[i] else None for i in range(3)] if partial % 2 else step
+        before = obs.copy()
+        obs, info = native.reset(seed=seeds, options={"reset_mask": done.copy()})
+        np.testing.assert_array_equal(obs[~done], before[~done])
+        assert not info["_time"][~done].any()
+        for i in np.flatnonzero(done):
+            seed = seeds[i] if isinstance(seeds, list) else seeds + i
+            fresh = single(i).reset(seed=seed)[0]  # a brand-new env, same seed
+            np.testing.assert_array_equal(obs[i], fresh, err_msg=f"row {i} reset at {step}")
+            np.testing.assert_array_equal(singles[i].reset(seed=seed)[0], fresh)
+        partial += 1
+    assert partial >= 6  # row 1 alone (~22 steps) and rows 0, 2 alone (60 steps), both seedings
+
+
 # ---------------------------------------------------------------------- item 3: pickle, deepcopy
 def _copies(env):
     import copy
