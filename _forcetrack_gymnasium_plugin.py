@@ -19,14 +19,16 @@ What happens when:
   ``policies/residual/__init__.py``), in Gymnasium 0.29's way: ``__root__`` and ``__internal__``
   register bare ids, any other name registers in the namespace of that name.
 
-What the entry points cost ``import gymnasium`` (measured in the README): they import
-``envs.registration`` and ``policies.residual``, i.e. the packages' ``__init__`` modules, which
-are lazy (no numba, no env module). ``import envs`` has two side effects that now come with
-``import gymnasium`` wherever forcetrack is installed, both cheap: it sets
-``OMP_WAIT_POLICY=PASSIVE`` unless the variable is set (read by an OpenMP runtime started
-later in the process), and ``envs.jit_cache.invalidate_stale_caches`` hashes the project's
-sources (~3 ms) to drop stale numba caches. The importlib.metadata import (~15 ms) is one
-that numba, torch and stable-baselines3 make anyway.
+What the entry points cost ``import gymnasium`` (``bench/bench_import_gymnasium.py``; ~30 ms of
+CPU time on ~245 ms, README): they import ``envs.registration`` and ``policies.residual``, i.e.
+the packages' ``__init__`` modules, which are lazy (no numba, no env module); ~18 ms of it is
+``importlib.metadata``, which numba, torch and stable-baselines3 import anyway. ``import envs``
+has two side effects that now come with ``import gymnasium`` wherever forcetrack is installed,
+both cheap and acceptable there: it sets ``OMP_WAIT_POLICY=PASSIVE`` unless the variable is set
+(a ``setdefault``: a user's value wins; read by any OpenMP runtime loaded later in the process,
+numba's and torch's), and ``envs.jit_cache.invalidate_stale_caches`` hashes the project's sources
+(~3 ms) to drop stale numba caches (it deletes files only when the sources changed, as at any
+``import envs``). Nothing is printed: the compile notice waits for the first kernel.
 
 Guarantees: a plugin that raises never breaks ``import gymnasium``: it warns (``RuntimeWarning``
 naming the entry point) and the next plugin runs. Registration is idempotent, so an explicit

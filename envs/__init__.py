@@ -1,22 +1,27 @@
 """forcetrack's Gymnasium environments.
 
 ``import envs`` registers ``TwoLinkWall-v0``; ``gym.make("envs:TwoLinkWall-v0")`` imports this
-package by itself, and an installed forcetrack registers it at ``import gymnasium`` too
-(``envs.registration``, the ``gymnasium.envs`` entry point). The residual envs are registered by
-their own package, ``policies.residual``.
+package by itself, and an installed forcetrack registers it at ``import gymnasium`` too: the
+``.pth`` file of the installation loads ``_forcetrack_gymnasium_plugin``, which calls the
+``gymnasium.envs`` entry points (``envs.registration.register_envs`` here) when Gymnasium is
+first imported. The residual envs are registered by their own package, ``policies.residual``.
 
-Importing this package is cheap: the names below (the env, its configuration, tasks, wrappers)
-load their modules, and numba, on first access.
+Importing this package is cheap, and must stay so, since every ``import gymnasium`` in an
+environment where forcetrack is installed imports it: the names below (the env, its
+configuration, tasks, wrappers) load their modules, and numba, on first access.
 
-Side effects of ``import envs`` (every package of the project imports it first), each on purpose:
+Side effects of ``import envs`` (every package of the project imports it first, and so does
+``import gymnasium`` where forcetrack is installed), each on purpose and cheap (~3 ms):
 
-- ``OMP_WAIT_POLICY=PASSIVE`` is set in ``os.environ`` unless the user set it (see below);
+- ``OMP_WAIT_POLICY=PASSIVE`` is set in ``os.environ`` unless the user set it (see below; any
+  OpenMP runtime loaded later in the process reads it, torch's too if torch comes after);
 - ``envs.jit_cache.invalidate_stale_caches()`` **deletes numba's cache files** (``*.nbi``,
   ``*.nbc``) under ``envs/`` and ``policies/`` when their sources changed since the caches were
   written (numba would otherwise load kernels compiled from older inlined code), and stamps the
   new digest in ``envs/__pycache__``; nothing happens when the sources are unchanged or the tree
   is read-only;
-- a one-line note on stderr when no cache exists yet (the first run compiles for a while);
+- nothing is printed: the one-line note that the kernels compile (first run only) comes with
+  the first kernel, not the import;
 - ``TwoLinkWall-v0`` is registered with Gymnasium (idempotent).
 """
 

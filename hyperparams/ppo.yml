@@ -1,8 +1,9 @@
 # rl-baselines3-zoo hyperparameters: what `forcetrack train` trains (train/rl/config.py:
 # PPOConfig and EnvConfig's defaults; tests/test_rl_zoo.py checks that they agree).
 #
-#   python -m rl_zoo3.train --algo ppo --env TwoLinkWallResidual-v0 -conf hyperparams/ppo.yml \
-#       --gym-packages policies.residual
+#   python -m rl_zoo3.train --algo ppo --env TwoLinkWallResidual-v0 -conf hyperparams/ppo.yml
+#
+# (an installed forcetrack registers the id at `import gymnasium`: no --gym-packages needed)
 #
 # Differences that rl-zoo cannot express: `forcetrack train` zero-initializes the actor's mean
 # layer (training starts exactly at a = 0, the tuned base) and steps the native vector env
