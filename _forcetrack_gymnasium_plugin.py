@@ -23,12 +23,11 @@ What the entry points cost ``import gymnasium`` (``bench/bench_import_gymnasium.
 CPU time on ~245 ms, README): they import ``envs.registration`` and ``policies.residual``, i.e.
 the packages' ``__init__`` modules, which are lazy (no numba, no env module); ~18 ms of it is
 ``importlib.metadata``, which numba, torch and stable-baselines3 import anyway. ``import envs``
-has two side effects that now come with ``import gymnasium`` wherever forcetrack is installed,
-both cheap and acceptable there: it sets ``OMP_WAIT_POLICY=PASSIVE`` unless the variable is set
-(a ``setdefault``: a user's value wins; read by any OpenMP runtime loaded later in the process,
-numba's and torch's), and ``envs.jit_cache.invalidate_stale_caches`` hashes the project's sources
-(~3 ms) to drop stale numba caches (it deletes files only when the sources changed, as at any
-``import envs``). Nothing is printed: the compile notice waits for the first kernel.
+has one side effect that now comes with ``import gymnasium`` wherever forcetrack is installed,
+cheap and acceptable there: ``envs.jit_cache.invalidate_stale_caches`` hashes the project's
+sources (~3 ms) to drop stale numba caches (it deletes files only when the sources changed, as at
+any ``import envs``). ``OMP_WAIT_POLICY`` is not touched (``envs.openmp``: only the modules with
+parallel kernels set it). Nothing is printed: the compile notice waits for the first kernel.
 
 Guarantees: a plugin that raises never breaks ``import gymnasium``: it warns (``RuntimeWarning``
 naming the entry point) and the next plugin runs. Registration is idempotent, so an explicit

@@ -13,8 +13,6 @@ configuration, tasks, wrappers) load their modules, and numba, on first access.
 Side effects of ``import envs`` (every package of the project imports it first, and so does
 ``import gymnasium`` where forcetrack is installed), each on purpose and cheap (~3 ms):
 
-- ``OMP_WAIT_POLICY=PASSIVE`` is set in ``os.environ`` unless the user set it (see below; any
-  OpenMP runtime loaded later in the process reads it, torch's too if torch comes after);
 - ``envs.jit_cache.invalidate_stale_caches()`` **deletes numba's cache files** (``*.nbi``,
   ``*.nbc``) under ``envs/`` and ``policies/`` when their sources changed since the caches were
   written (numba would otherwise load kernels compiled from older inlined code), and stamps the
@@ -23,24 +21,19 @@ Side effects of ``import envs`` (every package of the project imports it first, 
 - nothing is printed: the one-line note that the kernels compile (first run only) comes with
   the first kernel, not the import;
 - ``TwoLinkWall-v0`` is registered with Gymnasium (idempotent).
+
+``OMP_WAIT_POLICY=PASSIVE`` (unless set) comes with the modules that define parallel kernels
+(``envs.openmp``), not with this import, so ``import gymnasium`` leaves other programs' threading
+alone.
 """
 
 from __future__ import annotations
 
 import importlib
-import os
 from typing import TYPE_CHECKING, Any
 
 from envs.jit_cache import invalidate_stale_caches
 from envs.registration import MAX_EPISODE_STEPS, register_envs
-
-# numba's OpenMP threads spin while they wait for work (GNU libgomp's default): beside other busy
-# jobs on a shared machine that starved the native vector env below Gymnasium's sync one (N = 16:
-# 2k against 25k env-steps/s). Passive waiting costs ~35 % on an idle machine and holds under load
-# (bench/bench_make_vec_threads.py). libgomp reads the variable once, when numba first starts its
-# pool, which is after this import (numba's libgomp is not torch's, so importing torch first does
-# not matter); a value the user set wins.
-os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 # Numba loads a kernel's cache at its first call, not at import: this runs before any of that.
 invalidate_stale_caches()

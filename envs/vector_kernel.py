@@ -15,6 +15,7 @@ import numpy as np
 from numba import njit, prange
 
 from envs.config import P_NOISE
+from envs.openmp import prefer_passive_wait
 from envs.simulation import (
     A_REWARD,
     A_SATURATED,
@@ -27,6 +28,9 @@ from envs.simulation import (
     step_arm,
 )
 from envs.task import write_sinusoidal_reference
+
+# Its parallel kernels start numba's OpenMP pool: passive waiting first (envs.openmp).
+prefer_passive_wait()
 
 # Below this many sub-envs the step runs on the calling thread: waking the thread pool costs ~2 µs
 # on an idle machine but up to a scheduler time slice (~7 ms) on a busy one, where N = 16 fell

@@ -14,8 +14,12 @@ from numba import njit, prange
 
 from envs.jit_cache import KernelEntries
 from envs.observation import OBS_DIM
+from envs.openmp import prefer_passive_wait
 from policies.controller import controller_step, controller_step_batch
 from policies.model import ControllerData, ControllerModel
+
+# Its parallel kernels start numba's OpenMP pool: passive waiting first (envs.openmp).
+prefer_passive_wait()
 
 # Below this many rows the thread pool's wake-up costs more than it saves (a controller step is
 # ~0.5 µs; waking the pool ~2 µs on an idle machine, up to a scheduler time slice on a busy one),

@@ -33,12 +33,11 @@ def run_python(code: str, **env: str) -> subprocess.CompletedProcess:
 
 
 # ---------------------------------------------------------------------- item 2: threading
-def test_import_envs_makes_numba_threads_wait_passively_even_after_torch():
+def test_the_vector_env_makes_numba_threads_wait_passively_even_after_torch():
     # torch first, as a training script does: numba's libgomp is its own, started later.
     result = run_python(
-        "import torch, os, envs; print(os.environ['OMP_WAIT_POLICY'])\n"
+        "import torch, os, envs.vector; print(os.environ['OMP_WAIT_POLICY'])\n"
         "maps = open('/proc/self/maps').read()\n"
-        "import numba\n"
         "print(any('libgomp' in l and 'torch' not in l for l in maps.splitlines()))"
     )
     assert result.returncode == 0, result.stderr
@@ -47,9 +46,26 @@ def test_import_envs_makes_numba_threads_wait_passively_even_after_torch():
     assert numba_gomp_loaded == "False"  # so libgomp will read the setting when numba starts it
 
 
+@pytest.mark.parametrize("module", ["envs.vector_kernel", "policies.batch", "policies.residual"])
+def test_every_module_with_parallel_kernels_sets_passive_waiting(module):
+    name = "policies.residual.kernel" if module == "policies.residual" else module
+    result = run_python(f"import os, {name}; print(os.environ['OMP_WAIT_POLICY'])")
+    assert result.stdout.strip() == "PASSIVE", result.stderr
+
+
+def test_import_envs_and_import_gymnasium_leave_the_wait_policy_alone():
+    # import gymnasium imports envs wherever forcetrack is installed (the plugin hook): it must
+    # not change the OpenMP threading of programs that never run a forcetrack kernel.
+    result = run_python(
+        "import os, gymnasium, envs, policies.residual\n"
+        "print(os.environ.get('OMP_WAIT_POLICY', 'unset'))"
+    )
+    assert result.stdout.strip() == "unset", result.stderr
+
+
 def test_a_wait_policy_the_user_set_wins():
     result = run_python(
-        "import os, envs; print(os.environ['OMP_WAIT_POLICY'])", OMP_WAIT_POLICY="ACTIVE"
+        "import os, envs.vector; print(os.environ['OMP_WAIT_POLICY'])", OMP_WAIT_POLICY="ACTIVE"
     )
     assert result.stdout.strip() == "ACTIVE", result.stderr
 

@@ -34,6 +34,7 @@ from numba import njit, prange
 
 from envs.config import P_NOISE
 from envs.failure import OK, ContactWindow, allocate_windows, watch_step
+from envs.openmp import prefer_passive_wait
 from envs.simulation import A_FX, A_SATURATED, STATUS_OK
 from envs.vector_kernel import ArmBatch, arm_row, step_row
 from policies.controller import controller_step
@@ -48,6 +49,9 @@ from policies.model import (
 )
 from policies.reading import read_observation
 from policies.residual.observation import observe_row, write_features
+
+# Its parallel kernels start numba's OpenMP pool: passive waiting first (envs.openmp).
+prefer_passive_wait()
 
 # Episode outcomes (``EpisodeBatch.outcome``): running, truncated, or the failure monitor's code
 # (``envs.failure``: every code > RUNNING is a failure, named in ``FAILURE_NAMES``).
