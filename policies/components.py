@@ -15,7 +15,9 @@ configuration record, set by ``select_components`` from the ``ControllerConfig``
 - approach (``approach``, ``approach_command``): the path or the governor (R4, R5, ``robust``);
 - force feed-through (``feedthrough``, ``sensed_reading``): raw or low-passed (R6, ``robust``);
 - θ̂ in contact (``theta_freeze``, ``contact_gamma_theta``): Γ_θ or frozen after the impact
-  (``robust``).
+  (``robust``);
+- a moving wall (``motion``): x̂_e(t), ẋ̂_e(t) observed from each force sample
+  (``policies.wall_motion``, ``RobustConfig.motion_bandwidth``; ``annpftic-robust-dynamic``).
 
 So ``annpftic-robust`` is ANNPFTIC with five components switched (``policies.robust`` holds its
 equations R1–R6 and its tuning), and a new variant is one more value of a field here, not a
@@ -47,6 +49,7 @@ COMPONENT_FIELDS = [
     ("approach", np.int64),
     ("feedthrough", np.bool_),
     ("theta_freeze", np.bool_),
+    ("motion", np.bool_),
 ]
 
 
@@ -64,8 +67,17 @@ def select_components(config: Any, record: np.void) -> None:
         record["approach"] = APPROACH_GOVERNOR
         record["feedthrough"] = True
         record["theta_freeze"] = True
+        record["motion"] = robust.motion_bandwidth > 0.0
     if config.environment.privileged:  # the true wall each step replaces any estimate
         record["wall_update"] = UPDATE_PRIVILEGED
+
+
+# ---------------------------------------------------------------------- a moving wall
+@njit(cache=True, error_model="numpy", inline="always")
+def wall_moves(cfg) -> bool:
+    """Whether the inverted wall has a velocity ``wall_v`` to feed forward: the true one
+    (privileged) or the motion observer's (``motion``); otherwise it is 0."""
+    return cfg.wall_update == UPDATE_PRIVILEGED or cfg.motion
 
 
 # ---------------------------------------------------------------------- gain schedule

@@ -56,6 +56,7 @@ CONFIG_DTYPE = np.dtype(
         ("r_approach_band", _F8), ("r_approach_speed", _F8), ("r_approach_decel", _F8),
         ("r_feedthrough_filter", _F8),
         ("r_change_threshold", _F8), ("r_change_time", _F8),  # a wall that changes (issue 20)
+        ("r_motion_bandwidth", _F8),  # a wall that moves (issue 20, policies.wall_motion)
     ],
     align=True,  # every float on its natural boundary (unaligned loads are slower)
 )  # fmt: skip
@@ -83,7 +84,8 @@ STATE_DTYPE = np.dtype(
         *((name, _F8) for name in FACTOR_FIELDS),  # set from outside; a reset keeps them
         ("force_offset", _F8),  # N added to F_d (residual RL); kept by a reset
         ("wall_k", _F8), ("wall_b", _F8), ("wall_x", _F8),  # the wall the outer loop inverts
-        ("wall_v", _F8),  # its velocity ẋ_e (wall_update privileged only; else 0)
+        ("wall_v", _F8),  # its velocity ẋ_e (privileged, or the motion observer's; else 0)
+        ("motion_on", _B1),  # the motion observer runs (policies.wall_motion)
         ("gov_active", _B1), ("gov_x", _F8), ("gov_v", _F8),  # annpftic-robust's governor
         ("feed_fx", _F8), ("feed_fy", _F8),  # annpftic-robust's fed-through force (R6)
         ("change_time", _F8),  # s the wall model's error has exceeded change_threshold
@@ -163,6 +165,7 @@ def _pack_robust(config: ControllerConfig, r: np.void) -> None:
     r["r_feedthrough_filter"] = rb.feedthrough_filter_frequency
     r["r_change_threshold"] = rb.change_threshold
     r["r_change_time"] = rb.change_time
+    r["r_motion_bandwidth"] = rb.motion_bandwidth
     r["estimator"] = rb.estimator.to_record()
 
 

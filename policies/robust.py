@@ -135,6 +135,10 @@ class RobustConfig:
       controller keeps until the new estimate is ready). Without it the least-squares fit of two
       walls at once drifts (K̂ 2500 → 230 N/m after a 2.5× step), and the gain schedule then
       destabilises the loop.
+    - ``motion_bandwidth`` (rad/s; 0 = off): a wall that moves under the tool (issue 20). Once the
+      estimate is ready, x̂_e(t) and ẋ̂_e(t) are observed from each force sample
+      (``policies.wall_motion``, critically damped α-β filter of this bandwidth) and inverted and
+      fed forward in place of the RLS fit's slowly following x̂_e.
     """
 
     estimator: WallEstimatorConfig = field(default_factory=_robust_estimator)
@@ -150,6 +154,7 @@ class RobustConfig:
     feedthrough_filter_frequency: float = 50.0
     change_threshold: float = 0.0
     change_time: float = 0.005
+    motion_bandwidth: float = 0.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.estimator, WallEstimatorConfig):
@@ -168,6 +173,7 @@ class RobustConfig:
         check_non_negative("robust.feedthrough_filter_frequency", self.feedthrough_filter_frequency)
         check_non_negative("robust.change_threshold", self.change_threshold)
         check_non_negative("robust.change_time", self.change_time)
+        check_non_negative("robust.motion_bandwidth", self.motion_bandwidth)
 
 
 # ---------------------------------------------------------------------- the equations

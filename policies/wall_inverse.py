@@ -12,7 +12,7 @@ import math
 
 from numba import njit
 
-from policies.components import INVERSE_ALGEBRAIC, UPDATE_PRIVILEGED
+from policies.components import INVERSE_ALGEBRAIC, wall_moves
 from policies.robust import wall_target
 
 
@@ -57,7 +57,7 @@ def feedforward_at_engage(
     """X_f and Ẋ_f when contact begins (``wall_inverse``): quasi-steady for both variants."""
     if cfg.wall_inverse == INVERSE_ALGEBRAIC:
         xf, dxf = wall_target(force, dforce, ke, be, xe)
-        if cfg.wall_update == UPDATE_PRIVILEGED:
+        if wall_moves(cfg):
             dxf += st.wall_v  # a moving wall: X_f moves with it
         return xf, dxf
     xf = environment_inverse_quasi_steady(force, dforce, ke, be, xe)
@@ -72,7 +72,7 @@ def feedforward(
     """X_f, Ẋ_f, Ẍ_f now, from the loop's state ``xf`` (filtered) or algebraically (R2)."""
     if cfg.wall_inverse == INVERSE_ALGEBRAIC:
         xf, dxf = wall_target(force, dforce, ke, be, xe)
-        if cfg.wall_update == UPDATE_PRIVILEGED:
+        if wall_moves(cfg):
             dxf += st.wall_v  # a moving wall: X_f moves with it
         return xf, dxf, 0.0  # F̈_d* is not observed; the PID part absorbs it
     dxf, ddxf = environment_inverse_rates(xf, force, dforce, ke, be, xe)

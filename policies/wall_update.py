@@ -27,6 +27,7 @@ from policies.wall_estimator import (
     wall_estimator_update,
     wall_estimator_values,
 )
+from policies.wall_motion import alpha_beta_step, wall_position_measurement
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -82,6 +83,8 @@ def engaged_wall(cfg, st) -> tuple[float, float, float]:
         ke = st.wall_k
     else:
         st.wall_k, st.wall_b, st.wall_x = ke, be, xe
+        st.wall_v = 0.0  # the motion observer (if any) starts again with the estimate
+        st.motion_on = False
     return ke, be, xe
 
 
@@ -109,6 +112,9 @@ def update_wall_estimate_bumpless(cfg, st, r: Reading, force: float, dforce: flo
         if cfg.r_change_threshold > 0.0:
             detect_wall_change(cfg, st)
     stiffness, damping, position, ready = wall_estimator_values(est, ecfg)
+    if cfg.motion and (ready or st.motion_on):
+        track_wall_motion(cfg, st, r, (force, dforce), (stiffness, damping), ready)
+        return
     if not ready:
         return
     _, _, k, _, ki_old, _ = pid_gains(cfg, st)
@@ -119,6 +125,47 @@ def update_wall_estimate_bumpless(cfg, st, r: Reading, force: float, dforce: flo
     pid = st.outer.pid
     pid.eta *= ki_old / ki_new  # the scheduled K_i: keep K_i·η, the integral force
     pid.xi, pid.eta = bumpless_shift(pid.xi, pid.eta, xf_new - xf_old, k, ki_new)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def shift_bumpless(cfg, st, xf_old: float, ki_old: float, force: float, dforce: float) -> None:
+    """(R3) The PID loop's states moved for a change of the inverted wall made since X_f was
+    ``xf_old`` and K_i was ``ki_old``: X_c and the integral force K_i·η stay where they were."""
+    _, _, k, _, ki_new, _ = pid_gains(cfg, st)
+    xf_new, _ = wall_target(force, dforce, st.wall_k, st.wall_b, st.wall_x)
+    pid = st.outer.pid
+    pid.eta *= ki_old / ki_new
+    pid.xi, pid.eta = bumpless_shift(pid.xi, pid.eta, xf_new - xf_old, k, ki_new)
+
+
+@njit(cache=True, error_model="numpy")
+def track_wall_motion(
+    cfg, st, r: Reading, reference: tuple[float, float], estimate: tuple[float, float], ready: bool
+) -> None:
+    """A ready estimate with the motion observer (``motion``, ``policies.wall_motion``): K̂_e, B̂_e
+    blended in as (R3); x̂_e, ẋ̂_e from the observer (M1, M2) in place of the fit's x̂_e.
+
+    Bumpless where the *estimate* changes, not where the wall moves: the observer starts at this
+    sample's z (M1) and the PID states absorb the jump of X_f (R3); a change of K̂_e, B̂_e moves z,
+    so the observer's state moves with it (it then tracks the same wall) and only the rest of
+    X_f's change is absorbed; the observer's own step is the wall's motion, fed to X_f unshifted
+    (as the oracle's x_e(t)). While a restarted estimator is not ready (``ready`` false) the
+    observer goes on with the wall in use. ``reference`` = (F_d*, Ḟ_d*), ``estimate`` = (K̂_e, B̂_e)
+    of the fit."""
+    force, dforce = reference
+    dx = normal_velocity(st, r)
+    _, _, _, _, ki_old, _ = pid_gains(cfg, st)
+    xf_old, _ = wall_target(force, dforce, st.wall_k, st.wall_b, st.wall_x)
+    z_old = wall_position_measurement(r.x, dx, r.fx, st.wall_k, st.wall_b, st.wall_v)
+    if ready:
+        blend_wall_estimate(cfg, st, estimate[0], estimate[1], st.wall_x)  # K̂_e, B̂_e only
+    z = wall_position_measurement(r.x, dx, r.fx, st.wall_k, st.wall_b, st.wall_v)
+    if st.motion_on:
+        st.wall_x += z - z_old
+    else:
+        st.motion_on, st.wall_x, st.wall_v = True, z, 0.0
+    shift_bumpless(cfg, st, xf_old, ki_old, force, dforce)
+    st.wall_x, st.wall_v = alpha_beta_step(st.wall_x, st.wall_v, z, cfg.r_motion_bandwidth, cfg.dt)
 
 
 @njit(cache=True, error_model="numpy", inline="always")

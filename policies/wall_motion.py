@@ -1,0 +1,78 @@
+"""A wall that moves under the tool: x_e(t) and ẋ_e(t) observed from each force sample (issue 20).
+
+``annpftic-robust-dynamic``'s component ``motion`` (``policies.components.select_components``,
+on when ``RobustConfig.motion_bandwidth`` > 0). The RLS fit (``policies.wall_estimator``) sees the
+wall's position only through its offset, with ~1 s of memory: on a wall moving x_e + A·sin(2πft)
+it lags by most of a period, and K_e·A (20 N for 4 mm on 5000 N/m) is left to the force loop.
+
+Model
+-----
+With the wall in use (K̂_e, B̂_e) — slowly varying, from the RLS fit — the wall law
+F = K_e(x − x_e) + B_e(ẋ − ẋ_e) (``docs/surfaces.md``, S2) solved for x_e gives one measurement
+of the wall's position per sample:
+
+    (M1)  z = x − (F − B̂_e·(ẋ − ẋ̂_e)) / K̂_e.
+
+A constant-velocity model of x_e (white acceleration) observed through z is tracked by the
+α-β filter (the steady-state Kalman filter of that model; Kalata 1984, "The tracking index"):
+
+    (M2)  predict x⁻ = x̂ + T·v̂;  ν = z − x⁻;  x̂ = x⁻ + α·ν;  v̂ ← v̂ + (β/T)·ν,
+
+with α = 1 − p², β = (1 − p)², p = e^(−ω_o T): both poles of the error dynamics at p, i.e. the
+critically damped observer of bandwidth ω_o (rad/s). The error transfer is (1 − z⁻¹)²-shaped:
+a sinusoid of frequency ω ≪ ω_o is tracked with an error ≈ (ω/ω_o)²·A (``sinusoid_lag_bound``),
+a ramp with none; the noise on z (σ_F/K̂_e) passes with the filter's equivalent noise gain.
+
+Using it
+--------
+The controller inverts X_f = x̂_e + (F_d* − B̂_e Ḟ_d*/K̂_e)/K̂_e (R2) and feeds Ẋ_f = Ḟ_d*/K̂_e + ẋ̂_e
+forward, as ``annpftic-oracle`` does with the true x_e(t), ẋ_e(t). The observer starts (bumplessly,
+``policies.wall_update.update_wall_estimate_tracking``) once the RLS estimate is ready, so that
+K̂_e is the wall's: the loop it closes, X_c ≈ x + (F_d* − F)/K̂_e + ξ, has the gain K_e/K̂_e.
+
+Why it is stable: for K̂_e = K_e, x cancels out of X_c (x − F/K_e = x_e exactly), so X_c is the
+oracle's command with x_e filtered by the observer; a mismatch leaves (1 − K_e/K̂_e)·x in X_c, a
+position feedback that scales the servo's stiffness by K_e/K̂_e (> 0): stable for any K̂_e > 0 at
+low frequency, and the loop's crossover moves by √(K_e/K̂_e).
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def wall_position_measurement(
+    x: float, dx: float, force: float, stiffness: float, damping: float, wall_velocity: float
+) -> float:
+    """(M1) z = x − (F − B̂_e·(ẋ − ẋ̂_e))/K̂_e: the wall's position the sample implies, S2 solved
+    for x_e with the wall in use."""
+    return x - (force - damping * (dx - wall_velocity)) / stiffness
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def alpha_beta_gains(bandwidth: float, dt: float) -> tuple[float, float]:
+    """(M2) α = 1 − p², β = (1 − p)², p = e^(−ω_o T): the α-β filter whose error dynamics
+    z² − (2 − α − β)z + (1 − α) have a double pole at p (critically damped, bandwidth ω_o)."""
+    p = math.exp(-bandwidth * dt)
+    return 1.0 - p * p, (1.0 - p) * (1.0 - p)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def alpha_beta_step(
+    position: float, velocity: float, measurement: float, bandwidth: float, dt: float
+) -> tuple[float, float]:
+    """(M2) One α-β step: predict with the constant-velocity model, correct with the innovation."""
+    alpha, beta = alpha_beta_gains(bandwidth, dt)
+    predicted = position + dt * velocity
+    innovation = measurement - predicted
+    return predicted + alpha * innovation, velocity + beta / dt * innovation
+
+
+def sinusoid_lag_bound(amplitude: float, frequency: float, bandwidth: float) -> float:
+    """Steady-state tracking error bound of (M2) on x_e = A·sin(ωt) (ω = 2πf) in continuous time:
+    |E(jω)|·A with E(s) = s²/(s + ω_o)², i.e. A·ω²/(ω² + ω_o²)."""
+    w = 2.0 * math.pi * frequency
+    return amplitude * w * w / (w * w + bandwidth * bandwidth)
