@@ -138,7 +138,11 @@ class RobustConfig:
     - ``motion_bandwidth`` (rad/s; 0 = off): a wall that moves under the tool (issue 20). Once the
       estimate is ready, x̂_e(t) and ẋ̂_e(t) are observed from each force sample
       (``policies.wall_motion``, critically damped α-β filter of this bandwidth) and inverted and
-      fed forward in place of the RLS fit's slowly following x̂_e.
+      fed forward in place of the RLS fit's slowly following x̂_e. ``motion_delay`` (s): it
+      starts no earlier than this after engagement (the onset is the RLS fit's);
+      ``motion_noise_scale`` σ_n (N; 0 = off): its bandwidth is divided by 1 + σ̂_F/σ_n, σ̂_F
+      the force noise seen in the measured force's second differences (time constant
+      ``motion_noise_time``, s).
     """
 
     estimator: WallEstimatorConfig = field(default_factory=_robust_estimator)
@@ -155,6 +159,9 @@ class RobustConfig:
     change_threshold: float = 0.0
     change_time: float = 0.005
     motion_bandwidth: float = 0.0
+    motion_delay: float = 0.0
+    motion_noise_scale: float = 0.0
+    motion_noise_time: float = 0.05
 
     def __post_init__(self) -> None:
         if not isinstance(self.estimator, WallEstimatorConfig):
@@ -174,6 +181,9 @@ class RobustConfig:
         check_non_negative("robust.change_threshold", self.change_threshold)
         check_non_negative("robust.change_time", self.change_time)
         check_non_negative("robust.motion_bandwidth", self.motion_bandwidth)
+        check_non_negative("robust.motion_delay", self.motion_delay)
+        check_non_negative("robust.motion_noise_scale", self.motion_noise_scale)
+        check_positive("robust.motion_noise_time", self.motion_noise_time)
 
 
 # ---------------------------------------------------------------------- the equations

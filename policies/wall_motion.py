@@ -71,6 +71,26 @@ def alpha_beta_step(
     return predicted + alpha * innovation, velocity + beta / dt * innovation
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def force_noise_variance(
+    variance: float, force: float, previous: float, before: float, time_constant: float, dt: float
+) -> float:
+    """(M3) σ̂_F² ← σ̂_F² + (T/(τ + T))·(d²/6 − σ̂_F²), d = F_k − 2F_(k−1) + F_(k−2): the second
+    difference of white noise has variance 6σ², that of a smooth force (the wall's motion, the
+    hold) ~ (F̈T²)², negligible; a fast change of the force (a stiffness change) raises it too."""
+    d = force - 2.0 * previous + before
+    return variance + dt / (time_constant + dt) * (d * d / 6.0 - variance)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def observer_may_start(noise_std: float, noise_scale: float) -> bool:
+    """(M4) The observer starts only on a quiet force, σ̂_F < σ_n (σ_n = 0: always). It passes z's
+    noise σ_F/K̂_e into X_c with a noise gain ≈ 1.25·ω_oT, i.e. ~σ_F·√(1.25ω_oT) of force (0.28 N
+    for σ_F = 0.5 N at 250 rad/s): on a noisy sensor the RLS fit's x̂_e, averaged over ~1 s, is
+    the better estimate of a wall, and the controller keeps it."""
+    return noise_scale <= 0.0 or noise_std < noise_scale
+
+
 def sinusoid_lag_bound(amplitude: float, frequency: float, bandwidth: float) -> float:
     """Steady-state tracking error bound of (M2) on x_e = A·sin(ωt) (ω = 2πf) in continuous time:
     |E(jω)|·A with E(s) = s²/(s + ω_o)², i.e. A·ω²/(ω² + ω_o²)."""

@@ -27,7 +27,12 @@ from policies.wall_estimator import (
     wall_estimator_update,
     wall_estimator_values,
 )
-from policies.wall_motion import alpha_beta_step, wall_position_measurement
+from policies.wall_motion import (
+    alpha_beta_step,
+    force_noise_variance,
+    observer_may_start,
+    wall_position_measurement,
+)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -84,7 +89,8 @@ def engaged_wall(cfg, st) -> tuple[float, float, float]:
     else:
         st.wall_k, st.wall_b, st.wall_x = ke, be, xe
         st.wall_v = 0.0  # the motion observer (if any) starts again with the estimate
-        st.motion_on = False
+        st.motion_on = st.motion_fitted = False
+        st.motion_var = 0.0
     return ke, be, xe
 
 
@@ -112,7 +118,9 @@ def update_wall_estimate_bumpless(cfg, st, r: Reading, force: float, dforce: flo
         if cfg.r_change_threshold > 0.0:
             detect_wall_change(cfg, st)
     stiffness, damping, position, ready = wall_estimator_values(est, ecfg)
-    if cfg.motion and (ready or st.motion_on):
+    if cfg.motion:
+        watch_force_noise(cfg, st, r)
+    if cfg.motion and (st.motion_on or motion_may_start(cfg, st, r, ready)):
         track_wall_motion(cfg, st, r, (force, dforce), (stiffness, damping), ready)
         return
     if not ready:
@@ -165,7 +173,28 @@ def track_wall_motion(
     else:
         st.motion_on, st.wall_x, st.wall_v = True, z, 0.0
     shift_bumpless(cfg, st, xf_old, ki_old, force, dforce)
-    st.wall_x, st.wall_v = alpha_beta_step(st.wall_x, st.wall_v, z, cfg.r_motion_bandwidth, cfg.dt)
+    w = cfg.r_motion_bandwidth
+    st.wall_x, st.wall_v = alpha_beta_step(st.wall_x, st.wall_v, z, w, cfg.dt)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def motion_may_start(cfg, st, r: Reading, ready: bool) -> bool:
+    """The motion observer starts once an estimate has been ready in this contact (the wall in
+    use is a fit's, even if a change has restarted the estimator since), ``motion_delay`` after
+    engagement, on a quiet force (M4)."""
+    st.motion_fitted = st.motion_fitted or ready
+    quiet = observer_may_start(np.sqrt(st.motion_var), cfg.r_motion_noise)
+    return st.motion_fitted and r.t - st.t_engage >= cfg.r_motion_delay and quiet
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def watch_force_noise(cfg, st, r: Reading) -> None:
+    """(M3) σ̂_F² from the measured force's second differences, from the third contact sample."""
+    if r.t - st.t_engage >= 1.5 * cfg.dt:
+        st.motion_var = force_noise_variance(
+            st.motion_var, r.fx, st.motion_f[0], st.motion_f[1], cfg.r_motion_noise_time, cfg.dt
+        )
+    st.motion_f[1], st.motion_f[0] = st.motion_f[0], r.fx
 
 
 @njit(cache=True, error_model="numpy", inline="always")

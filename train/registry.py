@@ -62,9 +62,17 @@ def _oracle() -> Policy:
 
 def _robust_dynamic() -> Policy:
     """``annpftic-robust`` for walls that change under the tool (issue 20): the estimator
-    restarts when its wall model stops fitting (``RobustConfig.change_threshold``)."""
+    restarts when its wall model stops fitting (``RobustConfig.change_threshold``), and a moving
+    wall's x_e(t), ẋ_e(t) are observed from the force (``RobustConfig.motion_bandwidth``,
+    ``policies.wall_motion``)."""
     estimator = WallEstimatorConfig(min_force_spread=10.0, stiffness_bounds=(300.0, 30000.0))
-    robust = RobustConfig(estimator=estimator, change_threshold=20.0)
+    robust = RobustConfig(
+        estimator=estimator,
+        change_threshold=20.0,
+        motion_bandwidth=250.0,
+        motion_delay=0.3,
+        motion_noise_scale=0.15,
+    )
     return ANNPFTICRobustPolicy(ANNPFTICRobustConfig(robust=robust))
 
 
