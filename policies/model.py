@@ -58,7 +58,7 @@ CONFIG_DTYPE = np.dtype(
         ("r_change_threshold", _F8), ("r_change_time", _F8),  # a wall that changes (issue 20)
         # A wall that moves (issue 20, policies.wall_motion): ω_o, delay, σ_n, σ̂_F's time constant.
         ("r_motion_bandwidth", _F8), ("r_motion_delay", _F8), ("r_motion_noise", _F8),
-        ("r_motion_noise_time", _F8),
+        ("r_motion_noise_time", _F8), ("r_motion_start", _F8),
     ],
     align=True,  # every float on its natural boundary (unaligned loads are slower)
 )  # fmt: skip
@@ -89,6 +89,7 @@ STATE_DTYPE = np.dtype(
         ("wall_v", _F8),  # its velocity ẋ_e (privileged, or the motion observer's; else 0)
         ("motion_on", _B1),  # the motion observer runs (policies.wall_motion)
         ("motion_fitted", _B1),  # an estimate has been ready in this contact
+        ("motion_x", _F8), ("motion_v", _F8),  # the observer's shadow state (before it runs)
         ("motion_f", _F8, (2,)), ("motion_var", _F8),  # the last two forces and σ̂_F² (M3)
         ("gov_active", _B1), ("gov_x", _F8), ("gov_v", _F8),  # annpftic-robust's governor
         ("feed_fx", _F8), ("feed_fy", _F8),  # annpftic-robust's fed-through force (R6)
@@ -173,6 +174,7 @@ def _pack_robust(config: ControllerConfig, r: np.void) -> None:
     r["r_motion_delay"] = rb.motion_delay
     r["r_motion_noise"] = rb.motion_noise_scale
     r["r_motion_noise_time"] = rb.motion_noise_time
+    r["r_motion_start"] = rb.motion_start_force
     r["estimator"] = rb.estimator.to_record()
 
 

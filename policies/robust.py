@@ -142,7 +142,8 @@ class RobustConfig:
       starts no earlier than this after engagement (the onset is the RLS fit's);
       ``motion_noise_scale`` σ_n (N; 0 = off): its bandwidth is divided by 1 + σ̂_F/σ_n, σ̂_F
       the force noise seen in the measured force's second differences (time constant
-      ``motion_noise_time``, s).
+      ``motion_noise_time``, s); ``motion_start_force`` F_m (N): and only once its x̂_e has left
+      the fit's by F_m/K̂_e (the wall is seen to move; 0 = at once).
     """
 
     estimator: WallEstimatorConfig = field(default_factory=_robust_estimator)
@@ -162,6 +163,7 @@ class RobustConfig:
     motion_delay: float = 0.0
     motion_noise_scale: float = 0.0
     motion_noise_time: float = 0.05
+    motion_start_force: float = 0.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.estimator, WallEstimatorConfig):
@@ -184,6 +186,7 @@ class RobustConfig:
         check_non_negative("robust.motion_delay", self.motion_delay)
         check_non_negative("robust.motion_noise_scale", self.motion_noise_scale)
         check_positive("robust.motion_noise_time", self.motion_noise_time)
+        check_non_negative("robust.motion_start_force", self.motion_start_force)
 
 
 # ---------------------------------------------------------------------- the equations

@@ -91,6 +91,15 @@ def observer_may_start(noise_std: float, noise_scale: float) -> bool:
     return noise_scale <= 0.0 or noise_std < noise_scale
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def wall_moved(observed: float, fitted: float, stiffness: float, force: float) -> bool:
+    """(M5) K̂_e·|x̂_e,observer − x̂_e,fit| ≥ F_m: the wall the force samples show has left the one
+    the RLS fit holds by more than F_m of force (F_m = 0: at once). On a still wall the two agree
+    to the fit's residual (K̂_e·(z − x̂_e) is its a-priori error, filtered), so the controller stays
+    the RLS-fit one; a moving wall (or a stiffness change) drives them apart."""
+    return stiffness * abs(observed - fitted) >= force
+
+
 def sinusoid_lag_bound(amplitude: float, frequency: float, bandwidth: float) -> float:
     """Steady-state tracking error bound of (M2) on x_e = A·sin(ωt) (ω = 2πf) in continuous time:
     |E(jω)|·A with E(s) = s²/(s + ω_o)², i.e. A·ω²/(ω² + ω_o²)."""

@@ -31,6 +31,7 @@ from policies.wall_motion import (
     alpha_beta_step,
     force_noise_variance,
     observer_may_start,
+    wall_moved,
     wall_position_measurement,
 )
 
@@ -91,6 +92,7 @@ def engaged_wall(cfg, st) -> tuple[float, float, float]:
         st.wall_v = 0.0  # the motion observer (if any) starts again with the estimate
         st.motion_on = st.motion_fitted = False
         st.motion_var = 0.0
+        st.motion_x, st.motion_v = xe, 0.0
     return ke, be, xe
 
 
@@ -120,6 +122,7 @@ def update_wall_estimate_bumpless(cfg, st, r: Reading, force: float, dforce: flo
     stiffness, damping, position, ready = wall_estimator_values(est, ecfg)
     if cfg.motion:
         watch_force_noise(cfg, st, r)
+        shadow_wall_motion(cfg, st, r)
     if cfg.motion and (st.motion_on or motion_may_start(cfg, st, r, ready)):
         track_wall_motion(cfg, st, r, (force, dforce), (stiffness, damping), ready)
         return
@@ -150,16 +153,17 @@ def shift_bumpless(cfg, st, xf_old: float, ki_old: float, force: float, dforce: 
 def track_wall_motion(
     cfg, st, r: Reading, reference: tuple[float, float], estimate: tuple[float, float], ready: bool
 ) -> None:
-    """A ready estimate with the motion observer (``motion``, ``policies.wall_motion``): K̂_e, B̂_e
-    blended in as (R3); x̂_e, ẋ̂_e from the observer (M1, M2) in place of the fit's x̂_e.
+    """The motion observer in charge (``motion``, ``policies.wall_motion``): K̂_e, B̂_e blended in
+    from a ready fit as in (R3); x̂_e, ẋ̂_e from the observer (M1, M2) instead of the fit's x̂_e.
 
-    Bumpless where the *estimate* changes, not where the wall moves: the observer starts at this
-    sample's z (M1) and the PID states absorb the jump of X_f (R3); a change of K̂_e, B̂_e moves z,
-    so the observer's state moves with it (it then tracks the same wall) and only the rest of
-    X_f's change is absorbed; the observer's own step is the wall's motion, fed to X_f unshifted
-    (as the oracle's x_e(t)). While a restarted estimator is not ready (``ready`` false) the
-    observer goes on with the wall in use. ``reference`` = (F_d*, Ḟ_d*), ``estimate`` = (K̂_e, B̂_e)
-    of the fit."""
+    Bumpless where the *estimate* changes, not where the wall moves: the observer takes over
+    from its shadow (``shadow_wall_motion``) and the PID states absorb the jump of X_f (R3); a
+    change of K̂_e, B̂_e moves z, so the observer's state moves with it (it then tracks the same
+    wall) and only the rest of X_f's change is absorbed; the observer's own step is the wall's
+    motion, fed to X_f unshifted (as the oracle's x_e(t)). While a restarted estimator is not
+    ready (``ready`` false) it goes on with the wall in use. ``reference`` = (F_d*, Ḟ_d*),
+    ``estimate`` = (K̂_e, B̂_e) of the fit.
+    """
     force, dforce = reference
     dx = normal_velocity(st, r)
     _, _, _, _, ki_old, _ = pid_gains(cfg, st)
@@ -171,7 +175,7 @@ def track_wall_motion(
     if st.motion_on:
         st.wall_x += z - z_old
     else:
-        st.motion_on, st.wall_x, st.wall_v = True, z, 0.0
+        st.motion_on, st.wall_x, st.wall_v = True, st.motion_x, st.motion_v
     shift_bumpless(cfg, st, xf_old, ki_old, force, dforce)
     w = cfg.r_motion_bandwidth
     st.wall_x, st.wall_v = alpha_beta_step(st.wall_x, st.wall_v, z, w, cfg.dt)
@@ -179,12 +183,26 @@ def track_wall_motion(
 
 @njit(cache=True, error_model="numpy", inline="always")
 def motion_may_start(cfg, st, r: Reading, ready: bool) -> bool:
-    """The motion observer starts once an estimate has been ready in this contact (the wall in
-    use is a fit's, even if a change has restarted the estimator since), ``motion_delay`` after
-    engagement, on a quiet force (M4)."""
+    """The motion observer takes over the inverted wall once an estimate has been ready in this
+    contact (the wall in use is a fit's, even if a change has restarted the estimator since),
+    ``motion_delay`` after engagement, on a quiet force (M4), and once the wall is seen to move:
+    the shadow observer's x̂_e differs from the fit's by ``motion_start_force``/K̂_e (M5)."""
     st.motion_fitted = st.motion_fitted or ready
     quiet = observer_may_start(np.sqrt(st.motion_var), cfg.r_motion_noise)
-    return st.motion_fitted and r.t - st.t_engage >= cfg.r_motion_delay and quiet
+    moved = wall_moved(st.motion_x, st.wall_x, st.wall_k, cfg.r_motion_start)
+    return st.motion_fitted and r.t - st.t_engage >= cfg.r_motion_delay and quiet and moved
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def shadow_wall_motion(cfg, st, r: Reading) -> None:
+    """Until it takes over, the observer (M1, M2) runs on its own state (``motion_x``,
+    ``motion_v``) with the wall in use, from engagement on: it tells whether the wall moves."""
+    if st.motion_on:
+        return
+    dx = normal_velocity(st, r)
+    z = wall_position_measurement(r.x, dx, r.fx, st.wall_k, st.wall_b, st.motion_v)
+    w = cfg.r_motion_bandwidth
+    st.motion_x, st.motion_v = alpha_beta_step(st.motion_x, st.motion_v, z, w, cfg.dt)
 
 
 @njit(cache=True, error_model="numpy", inline="always")

@@ -72,6 +72,7 @@ def _robust_dynamic() -> Policy:
         motion_bandwidth=250.0,
         motion_delay=0.3,
         motion_noise_scale=0.15,
+        motion_start_force=2.0,
     )
     return ANNPFTICRobustPolicy(ANNPFTICRobustConfig(robust=robust))
 
