@@ -120,11 +120,7 @@ def update_wall_estimate_bumpless(cfg, st, r: Reading, force: float, dforce: flo
         if cfg.r_change_threshold > 0.0:
             detect_wall_change(cfg, st)
     stiffness, damping, position, ready = wall_estimator_values(est, ecfg)
-    if cfg.motion:
-        watch_force_noise(cfg, st, r)
-        shadow_wall_motion(cfg, st, r)
-    if cfg.motion and (st.motion_on or motion_may_start(cfg, st, r, ready)):
-        track_wall_motion(cfg, st, r, (force, dforce), (stiffness, damping), ready)
+    if cfg.motion and observe_wall_motion(cfg, st, r, (force, dforce), (stiffness, damping, ready)):
         return
     if not ready:
         return
@@ -150,35 +146,61 @@ def shift_bumpless(cfg, st, xf_old: float, ki_old: float, force: float, dforce: 
 
 
 @njit(cache=True, error_model="numpy")
-def track_wall_motion(
-    cfg, st, r: Reading, reference: tuple[float, float], estimate: tuple[float, float], ready: bool
-) -> None:
-    """The motion observer in charge (``motion``, ``policies.wall_motion``): K̂_e, B̂_e blended in
-    from a ready fit as in (R3); x̂_e, ẋ̂_e from the observer (M1, M2) instead of the fit's x̂_e.
+def observe_wall_motion(
+    cfg, st, r: Reading, reference: tuple[float, float], estimate: tuple[float, float, bool]
+) -> bool:
+    """The motion observer (``motion``, ``policies.wall_motion``) each contact step; returns
+    whether it is in charge of the inverted wall (then the fit's own blend is skipped).
 
-    Bumpless where the *estimate* changes, not where the wall moves: the observer takes over
-    from its shadow (``shadow_wall_motion``) and the PID states absorb the jump of X_f (R3); a
-    change of K̂_e, B̂_e moves z, so the observer's state moves with it (it then tracks the same
-    wall) and only the rest of X_f's change is absorbed; the observer's own step is the wall's
-    motion, fed to X_f unshifted (as the oracle's x_e(t)). While a restarted estimator is not
-    ready (``ready`` false) it goes on with the wall in use. ``reference`` = (F_d*, Ḟ_d*),
-    ``estimate`` = (K̂_e, B̂_e) of the fit.
+    In charge, x̂_e, ẋ̂_e are the observer's (M1, M2); K̂_e, B̂_e are still blended in from a ready
+    fit (R3), and as a change of them moves z, the observer's state moves with it (it goes on
+    tracking the same wall) and only the rest of X_f's change is absorbed by the PID states.
+    The take-over from the shadow is bumpless (R3); the observer's own steps are the wall's
+    motion, fed to X_f unshifted (as the oracle's x_e(t)). The fit goes on running for the
+    change detector; while a restarted fit is not ready the observer goes on with the wall in
+    use. It hands the wall back to the fit (``hand_back``) as soon as the force is no longer
+    quiet (M4): a stiffness change the observer would read as wall motion with the stale K̂_e
+    makes the loop's gain K_e/K̂_e (up to 11× on the tuning rows) and the force rings.
+    ``reference`` = (F_d*, Ḟ_d*), ``estimate`` = (K̂_e, B̂_e, ready) of the fit.
     """
-    force, dforce = reference
-    dx = normal_velocity(st, r)
-    _, _, _, _, ki_old, _ = pid_gains(cfg, st)
-    xf_old, _ = wall_target(force, dforce, st.wall_k, st.wall_b, st.wall_x)
-    z_old = wall_position_measurement(r.x, dx, r.fx, st.wall_k, st.wall_b, st.wall_v)
-    if ready:
-        blend_wall_estimate(cfg, st, estimate[0], estimate[1], st.wall_x)  # K̂_e, B̂_e only
-    z = wall_position_measurement(r.x, dx, r.fx, st.wall_k, st.wall_b, st.wall_v)
-    if st.motion_on:
-        st.wall_x += z - z_old
-    else:
+    ready = estimate[2]
+    watch_force_noise(cfg, st, r)
+    quiet = observer_may_start(np.sqrt(st.motion_var), cfg.r_motion_noise)
+    if st.motion_on and not quiet:
+        hand_back(st)
+    if not st.motion_on:
+        shadow_wall_motion(cfg, st, r)
+        if not motion_may_start(cfg, st, r, ready):
+            return False
+        force, dforce = reference
+        _, _, _, _, ki_old, _ = pid_gains(cfg, st)
+        xf_old, _ = wall_target(force, dforce, st.wall_k, st.wall_b, st.wall_x)
         st.motion_on, st.wall_x, st.wall_v = True, st.motion_x, st.motion_v
-    shift_bumpless(cfg, st, xf_old, ki_old, force, dforce)
+        shift_bumpless(cfg, st, xf_old, ki_old, force, dforce)
+        return True
+    dx = normal_velocity(st, r)
+    z = wall_position_measurement(r.x, dx, r.fx, st.wall_k, st.wall_b, st.wall_v)
+    if ready:  # K̂_e, B̂_e from the fit, the observer kept on the same wall (see above)
+        force, dforce = reference
+        _, _, _, _, ki_old, _ = pid_gains(cfg, st)
+        xf_old, _ = wall_target(force, dforce, st.wall_k, st.wall_b, st.wall_x)
+        blend_wall_estimate(cfg, st, estimate[0], estimate[1], st.wall_x)  # K̂_e, B̂_e only
+        z_new = wall_position_measurement(r.x, dx, r.fx, st.wall_k, st.wall_b, st.wall_v)
+        st.wall_x += z_new - z
+        z = z_new
+        shift_bumpless(cfg, st, xf_old, ki_old, force, dforce)
     w = cfg.r_motion_bandwidth
     st.wall_x, st.wall_v = alpha_beta_step(st.wall_x, st.wall_v, z, w, cfg.dt)
+    return True
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def hand_back(st) -> None:
+    """The fit takes the wall back where the observer left it (x̂_e kept, ẋ̂_e no longer fed
+    forward); the shadow starts from there, and a take-over needs a ready fit again."""
+    st.motion_on = st.motion_fitted = False
+    st.motion_x, st.motion_v = st.wall_x, st.wall_v
+    st.wall_v = 0.0
 
 
 @njit(cache=True, error_model="numpy", inline="always")
