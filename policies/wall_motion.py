@@ -20,8 +20,10 @@ A constant-velocity model of x_e (white acceleration) observed through z is trac
 
 with α = 1 − p², β = (1 − p)², p = e^(−ω_o T): both poles of the error dynamics at p, i.e. the
 critically damped observer of bandwidth ω_o (rad/s). The error transfer is (1 − z⁻¹)²-shaped:
-a sinusoid of frequency ω ≪ ω_o is tracked with an error ≈ (ω/ω_o)²·A (``sinusoid_lag_bound``),
-a ramp with none; the noise on z (σ_F/K̂_e) passes with the filter's equivalent noise gain.
+a sinusoid of frequency ω ≪ ω_o is tracked with an error ≈ (ω/ω_o)²·A in position (0.77 of
+that at ω_oT = 0.25) and ≈ 2(ω/ω_o)·ωA in velocity (``sinusoid_tracking_error``, exact), a ramp
+with none: 10 µm (0.05 N on 5000 N/m) for 5 mm at 2 Hz at ω_o = 250 rad/s. The noise on z
+(σ_F/K̂_e) passes with the filter's noise gain ≈ 1.25·ω_oT (M4).
 
 Using it
 --------
@@ -40,6 +42,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 
@@ -100,8 +103,21 @@ def wall_moved(observed: float, fitted: float, stiffness: float, force: float) -
     return stiffness * abs(observed - fitted) >= force
 
 
-def sinusoid_lag_bound(amplitude: float, frequency: float, bandwidth: float) -> float:
-    """Steady-state tracking error bound of (M2) on x_e = A·sin(ωt) (ω = 2πf) in continuous time:
-    |E(jω)|·A with E(s) = s²/(s + ω_o)², i.e. A·ω²/(ω² + ω_o²)."""
+def sinusoid_tracking_error(
+    amplitude: float, frequency: float, bandwidth: float, dt: float
+) -> tuple[float, float]:
+    """Steady-state error amplitudes (position [m], velocity [m/s]) of (M2) on a wall moving
+    x_e = A·sin(2πft), observed without noise (z = x_e): |1 − H_x(e^(iωT))|·A and
+    |H_v(e^(iωT)) − iω|·A, with H_x, H_v the filter's transfer functions from z to x̂ and v̂
+    (state s_k = (I − g·cᵀ)·Φ·s_(k−1) + g·z_k, Φ = [[1, T], [0, 1]], g = (α, β/T), c = (1, 0)).
+    For ω ≪ ω_o: ≈ (ω/ω_o)²·A (× 0.77 at ω_oT = 0.25) and ≈ 2(ω/ω_o)·ωA."""
+    alpha, beta = alpha_beta_gains(bandwidth, dt)
+    gain = np.array([alpha, beta / dt])
+    transition = (np.eye(2) - np.outer(gain, [1.0, 0.0])) @ np.array([[1.0, dt], [0.0, 1.0]])
     w = 2.0 * math.pi * frequency
-    return amplitude * w * w / (w * w + bandwidth * bandwidth)
+    shift = np.exp(-1j * w * dt)  # z⁻¹ on the unit circle
+    response = np.linalg.solve(np.eye(2) - transition * shift, gain)
+    return (
+        float(abs(1.0 - response[0]) * amplitude),
+        float(abs(response[1] - 1j * w) * amplitude),
+    )
