@@ -27,6 +27,13 @@ from policies.wall_estimator import (
     wall_estimator_update,
     wall_estimator_values,
 )
+from policies.wall_motion import (
+    alpha_beta_step,
+    force_noise_variance,
+    observer_may_start,
+    wall_moved,
+    wall_position_measurement,
+)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -82,6 +89,10 @@ def engaged_wall(cfg, st) -> tuple[float, float, float]:
         ke = st.wall_k
     else:
         st.wall_k, st.wall_b, st.wall_x = ke, be, xe
+        st.wall_v = 0.0  # the motion observer (if any) starts again with the estimate
+        st.motion_on = st.motion_fitted = False
+        st.motion_var = 0.0
+        st.motion_x, st.motion_v = xe, 0.0
     return ke, be, xe
 
 
@@ -109,6 +120,8 @@ def update_wall_estimate_bumpless(cfg, st, r: Reading, force: float, dforce: flo
         if cfg.r_change_threshold > 0.0:
             detect_wall_change(cfg, st)
     stiffness, damping, position, ready = wall_estimator_values(est, ecfg)
+    if cfg.motion and observe_wall_motion(cfg, st, r, (force, dforce), (stiffness, damping, ready)):
+        return
     if not ready:
         return
     _, _, k, _, ki_old, _ = pid_gains(cfg, st)
@@ -119,6 +132,109 @@ def update_wall_estimate_bumpless(cfg, st, r: Reading, force: float, dforce: flo
     pid = st.outer.pid
     pid.eta *= ki_old / ki_new  # the scheduled K_i: keep K_i·η, the integral force
     pid.xi, pid.eta = bumpless_shift(pid.xi, pid.eta, xf_new - xf_old, k, ki_new)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def shift_bumpless(cfg, st, xf_old: float, ki_old: float, force: float, dforce: float) -> None:
+    """(R3) The PID loop's states moved for a change of the inverted wall made since X_f was
+    ``xf_old`` and K_i was ``ki_old``: X_c and the integral force K_i·η stay where they were."""
+    _, _, k, _, ki_new, _ = pid_gains(cfg, st)
+    xf_new, _ = wall_target(force, dforce, st.wall_k, st.wall_b, st.wall_x)
+    pid = st.outer.pid
+    pid.eta *= ki_old / ki_new
+    pid.xi, pid.eta = bumpless_shift(pid.xi, pid.eta, xf_new - xf_old, k, ki_new)
+
+
+@njit(cache=True, error_model="numpy")
+def observe_wall_motion(
+    cfg, st, r: Reading, reference: tuple[float, float], estimate: tuple[float, float, bool]
+) -> bool:
+    """The motion observer (``motion``, ``policies.wall_motion``) each contact step; returns
+    whether it is in charge of the inverted wall (then the fit's own blend is skipped).
+
+    In charge, x̂_e, ẋ̂_e are the observer's (M1, M2); K̂_e, B̂_e are still blended in from a ready
+    fit (R3), and as a change of them moves z, the observer's state moves with it (it goes on
+    tracking the same wall) and only the rest of X_f's change is absorbed by the PID states.
+    The take-over from the shadow is bumpless (R3); the observer's own steps are the wall's
+    motion, fed to X_f unshifted (as the oracle's x_e(t)). The fit goes on running for the
+    change detector; while a restarted fit is not ready the observer goes on with the wall in
+    use. It hands the wall back to the fit (``hand_back``) as soon as the force is no longer
+    quiet (M4): a stiffness change the observer would read as wall motion with the stale K̂_e
+    makes the loop's gain K_e/K̂_e (up to 11× on the tuning rows) and the force rings.
+    ``reference`` = (F_d*, Ḟ_d*), ``estimate`` = (K̂_e, B̂_e, ready) of the fit.
+    """
+    ready = estimate[2]
+    watch_force_noise(cfg, st, r)
+    quiet = observer_may_start(np.sqrt(st.motion_var), cfg.r_motion_noise)
+    if st.motion_on and not quiet:
+        hand_back(st)
+    if not st.motion_on:
+        shadow_wall_motion(cfg, st, r)
+        if not motion_may_start(cfg, st, r, ready):
+            return False
+        force, dforce = reference
+        _, _, _, _, ki_old, _ = pid_gains(cfg, st)
+        xf_old, _ = wall_target(force, dforce, st.wall_k, st.wall_b, st.wall_x)
+        st.motion_on, st.wall_x, st.wall_v = True, st.motion_x, st.motion_v
+        shift_bumpless(cfg, st, xf_old, ki_old, force, dforce)
+        return True
+    dx = normal_velocity(st, r)
+    z = wall_position_measurement(r.x, dx, r.fx, st.wall_k, st.wall_b, st.wall_v)
+    if ready:  # K̂_e, B̂_e from the fit, the observer kept on the same wall (see above)
+        force, dforce = reference
+        _, _, _, _, ki_old, _ = pid_gains(cfg, st)
+        xf_old, _ = wall_target(force, dforce, st.wall_k, st.wall_b, st.wall_x)
+        blend_wall_estimate(cfg, st, estimate[0], estimate[1], st.wall_x)  # K̂_e, B̂_e only
+        z_new = wall_position_measurement(r.x, dx, r.fx, st.wall_k, st.wall_b, st.wall_v)
+        st.wall_x += z_new - z
+        z = z_new
+        shift_bumpless(cfg, st, xf_old, ki_old, force, dforce)
+    w = cfg.r_motion_bandwidth
+    st.wall_x, st.wall_v = alpha_beta_step(st.wall_x, st.wall_v, z, w, cfg.dt)
+    return True
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def hand_back(st) -> None:
+    """The fit takes the wall back where the observer left it (x̂_e kept, ẋ̂_e no longer fed
+    forward); the shadow starts from there, and a take-over needs a ready fit again."""
+    st.motion_on = st.motion_fitted = False
+    st.motion_x, st.motion_v = st.wall_x, st.wall_v
+    st.wall_v = 0.0
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def motion_may_start(cfg, st, r: Reading, ready: bool) -> bool:
+    """The motion observer takes over the inverted wall once an estimate has been ready in this
+    contact (the wall in use is a fit's, even if a change has restarted the estimator since),
+    ``motion_delay`` after engagement, on a quiet force (M4), and once the wall is seen to move:
+    the shadow observer's x̂_e differs from the fit's by ``motion_start_force``/K̂_e (M5)."""
+    st.motion_fitted = st.motion_fitted or ready
+    quiet = observer_may_start(np.sqrt(st.motion_var), cfg.r_motion_noise)
+    moved = wall_moved(st.motion_x, st.wall_x, st.wall_k, cfg.r_motion_start)
+    return st.motion_fitted and r.t - st.t_engage >= cfg.r_motion_delay and quiet and moved
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def shadow_wall_motion(cfg, st, r: Reading) -> None:
+    """Until it takes over, the observer (M1, M2) runs on its own state (``motion_x``,
+    ``motion_v``) with the wall in use, from engagement on: it tells whether the wall moves."""
+    if st.motion_on:
+        return
+    dx = normal_velocity(st, r)
+    z = wall_position_measurement(r.x, dx, r.fx, st.wall_k, st.wall_b, st.motion_v)
+    w = cfg.r_motion_bandwidth
+    st.motion_x, st.motion_v = alpha_beta_step(st.motion_x, st.motion_v, z, w, cfg.dt)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def watch_force_noise(cfg, st, r: Reading) -> None:
+    """(M3) σ̂_F² from the measured force's second differences, from the third contact sample."""
+    if r.t - st.t_engage >= 1.5 * cfg.dt:
+        st.motion_var = force_noise_variance(
+            st.motion_var, r.fx, st.motion_f[0], st.motion_f[1], cfg.r_motion_noise_time, cfg.dt
+        )
+    st.motion_f[1], st.motion_f[0] = st.motion_f[0], r.fx
 
 
 @njit(cache=True, error_model="numpy", inline="always")
