@@ -47,6 +47,7 @@ COMPONENT_FIELDS = [
     ("approach", np.int64),
     ("feedthrough", np.bool_),
     ("theta_freeze", np.bool_),
+    ("privileged_transfer", np.bool_),  # privileged K_e through robust's blend and R3 (oracle)
 ]
 
 
@@ -66,6 +67,8 @@ def select_components(config: Any, record: np.void) -> None:
         record["theta_freeze"] = True
     if config.environment.privileged:  # the true wall each step replaces any estimate
         record["wall_update"] = UPDATE_PRIVILEGED
+        # ... and, with robust's transfer, enters the way robust's own estimate does (a fair bound)
+        record["privileged_transfer"] = robust is not None
 
 
 # ---------------------------------------------------------------------- gain schedule

@@ -84,6 +84,7 @@ STATE_DTYPE = np.dtype(
         ("force_offset", _F8),  # N added to F_d (residual RL); kept by a reset
         ("wall_k", _F8), ("wall_b", _F8), ("wall_x", _F8),  # the wall the outer loop inverts
         ("wall_v", _F8),  # its velocity ẋ_e (wall_update privileged only; else 0)
+        ("wall_k_true", _F8),  # the true local K_e read this step (privileged_transfer only)
         ("gov_active", _B1), ("gov_x", _F8), ("gov_v", _F8),  # annpftic-robust's governor
         ("feed_fx", _F8), ("feed_fy", _F8),  # annpftic-robust's fed-through force (R6)
         ("change_time", _F8),  # s the wall model's error has exceeded change_threshold

@@ -19,6 +19,7 @@ from numba import njit
 from envs.arm import jacobian
 from envs.privileged import WALL_POSITION_NOW, WALL_STIFFNESS_LOCAL, WALL_VELOCITY_NOW
 from policies.components import UPDATE_BLEND, UPDATE_BUMPLESS, UPDATE_PRIVILEGED
+from policies.modes import CONTACT
 from policies.outer_pid import pid_gains
 from policies.reading import Reading
 from policies.robust import bumpless_shift, wall_target
@@ -66,10 +67,57 @@ def read_privileged_wall(cfg, st, obs: np.ndarray) -> None:
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def read_privileged_wall_for_transfer(cfg, st, obs: np.ndarray) -> None:
+    """PRIVILEGED, ``privileged_transfer`` (annpftic-oracle): x_e(t), ẋ_e(t) enter directly; the
+    true K_e(y) is kept in ``wall_k_true`` for ``transfer_privileged_stiffness`` and is the
+    inverted one outside contact (a contact starts from the true wall)."""
+    st.wall_k_true = obs[WALL_STIFFNESS_LOCAL]
+    st.wall_b = cfg.be
+    st.wall_x = obs[WALL_POSITION_NOW]
+    st.wall_v = obs[WALL_VELOCITY_NOW]
+    if st.mode != CONTACT:
+        st.wall_k = st.wall_k_true
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def privileged_stiffness_estimate(
+    previous: float, true: float, blend_time: float, dt: float
+) -> float:
+    """The oracle's K̂_e: a drop of the true K_e taken at once, a rise low-passed with
+    ``blend_time`` (``blend_wall_estimate``'s law). The gain schedule (R1)
+    follows K̂_e, so either way the loop gain K_e·K_p(K̂_e) is never below its design value
+    during a change (a lagging drop leaves the loop sluggish while the force sags; an instant
+    rise slows it while the force surges; measured on ``dynamic-tuning``, docs/surfaces.md)."""
+    if true <= previous:
+        return true
+    return previous + dt / (blend_time + dt) * (true - previous)
+
+
+@njit(cache=True, error_model="numpy")
+def transfer_privileged_stiffness(cfg, st, force: float, dforce: float) -> None:
+    """PRIVILEGED (annpftic-oracle): the true K_e enters as a perfect estimate would enter
+    annpftic-robust: low-passed with ``blend_time`` (``blend_wall_estimate``'s law) and with the
+    part of ΔX_f it causes handed to the PID states (R3, ``bumpless_shift``; K_i·η kept), so X_c
+    stays continuous when the tool crosses a stiffness change. x_e(t) is not shifted: both X_f
+    below use this step's true x_e, and the wall's motion moves X_c directly."""
+    _, _, k, _, ki_old, _ = pid_gains(cfg, st)
+    xf_old, _ = wall_target(force, dforce, st.wall_k, st.wall_b, st.wall_x)
+    st.wall_k = privileged_stiffness_estimate(st.wall_k, st.wall_k_true, cfg.blend_time, cfg.dt)
+    _, _, k, _, ki_new, _ = pid_gains(cfg, st)
+    xf_new, _ = wall_target(force, dforce, st.wall_k, st.wall_b, st.wall_x)
+    pid = st.outer.pid
+    pid.eta *= ki_old / ki_new  # the scheduled K_i: keep K_i·η, the integral force
+    pid.xi, pid.eta = bumpless_shift(pid.xi, pid.eta, xf_new - xf_old, k, ki_new)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def read_wall(cfg, st, obs: np.ndarray) -> None:
     """Every step, before the mode logic: the privileged variant reads the true wall."""
     if cfg.wall_update == UPDATE_PRIVILEGED:
-        read_privileged_wall(cfg, st, obs)
+        if cfg.privileged_transfer:
+            read_privileged_wall_for_transfer(cfg, st, obs)
+        else:
+            read_privileged_wall(cfg, st, obs)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -129,3 +177,5 @@ def update_wall(cfg, st, r: Reading, force: float, dforce: float) -> None:
         update_wall_estimate_bumpless(cfg, st, r, force, dforce)
     elif cfg.wall_update == UPDATE_BLEND:
         update_wall_estimate(cfg, st, r)
+    elif cfg.wall_update == UPDATE_PRIVILEGED and cfg.privileged_transfer:
+        transfer_privileged_stiffness(cfg, st, force, dforce)

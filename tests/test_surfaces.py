@@ -339,3 +339,78 @@ def test_the_oracle_is_privileged_and_scores_alike_on_both_backends():
     assert json.dumps(vector) == json.dumps(single)
     (run,) = vector
     assert not run["lost_contact"] and run["peak_force_error_after_change_N"] > 1.0
+
+
+def _oracle_row():
+    """The oracle's configuration record and one fresh state row, in contact."""
+    from policies import ANNPFTICRobustConfig, EnvironmentModel
+    from policies.model import FACTOR_FIELDS, allocate_data, build_model
+    from policies.modes import CONTACT
+
+    model = build_model(ANNPFTICRobustConfig(environment=EnvironmentModel(privileged=True)))
+    data = allocate_data(model, 1)
+    data.state[0] = model.initial_state[0]
+    st = data.state[0]
+    for name in FACTOR_FIELDS:
+        st[name] = 1.0
+    st["mode"] = CONTACT
+    st["wall_k"], st["wall_b"], st["wall_x"] = 2000.0, 5.0, 1.0
+    pid = st["outer"]["pid"]
+    pid["xi"], pid["eta"] = 0.003, 0.2
+    return model.config[0], data.state
+
+
+def _oracle_command(cfg, state, force: float, dforce: float) -> float:
+    """X_c = X_f + ξ of the row (R2)."""
+    from policies.robust import wall_target
+
+    st = state[0]
+    xf, _ = wall_target(force, dforce, st["wall_k"], st["wall_b"], st["wall_x"])
+    return xf + st["outer"]["pid"]["xi"]
+
+
+def _privileged_obs(stiffness: float, position: float, velocity: float) -> np.ndarray:
+    obs = np.zeros(PRIVILEGED_OBS_DIM)
+    obs[19:22] = stiffness, position, velocity
+    return obs
+
+
+def test_the_oracle_hands_a_stiffness_step_bumplessly_but_follows_the_wall():
+    from policies.outer_pid import pid_gains
+    from policies.wall_update import read_wall, transfer_privileged_stiffness
+
+    cfg, state = _oracle_row()
+    assert cfg["privileged_transfer"]
+    force, dforce = 50.0, 3.0
+
+    def equilibrium() -> float:  # X_f + ξ's equilibrium (K_p·u_f + K_i·η)/K, u_f = 0 here
+        _, _, k, _, ki, _ = pid_gains(cfg, state[0])
+        xf = _oracle_command(cfg, state, force, dforce) - state[0]["outer"]["pid"]["xi"]
+        return xf + ki * state[0]["outer"]["pid"]["eta"] / k
+
+    for stiffness in (20000.0, 20000.0, 1500.0, 1500.0):  # a 10x rise, then a drop below
+        before, rest = _oracle_command(cfg, state, force, dforce), equilibrium()
+        read_wall(cfg, state[0], _privileged_obs(stiffness, 1.0, 0.0))
+        transfer_privileged_stiffness(cfg, state[0], force, dforce)
+        assert _oracle_command(cfg, state, force, dforce) == pytest.approx(before, abs=1e-12)
+        assert equilibrium() == pytest.approx(rest, abs=1e-12)  # R3 moves the integral too
+    assert state[0]["wall_k"] == 1500.0  # a drop is taken at once
+    # the wall's own motion is not cancelled: X_c moves with x_e(t) exactly
+    before = _oracle_command(cfg, state, force, dforce)
+    read_wall(cfg, state[0], _privileged_obs(1500.0, 1.002, 0.1))
+    transfer_privileged_stiffness(cfg, state[0], force, dforce)
+    assert _oracle_command(cfg, state, force, dforce) - before == pytest.approx(0.002, abs=1e-12)
+    assert state[0]["wall_v"] == 0.1
+
+
+def test_the_oracles_stiffness_rises_with_robusts_blend_and_drops_at_once():
+    from policies.wall_update import privileged_stiffness_estimate
+
+    dt, blend = 0.001, 0.03
+    k = 2000.0
+    for _ in range(30):  # one time constant of the discrete low-pass
+        k = privileged_stiffness_estimate(k, 20000.0, blend, dt)
+    alpha = dt / (blend + dt)
+    assert k == pytest.approx(20000.0 - 18000.0 * (1.0 - alpha) ** 30, rel=1e-12)
+    assert 2000.0 + 0.6 * 18000.0 < k < 2000.0 + 0.7 * 18000.0
+    assert privileged_stiffness_estimate(k, 1500.0, blend, dt) == 1500.0
