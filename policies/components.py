@@ -38,6 +38,7 @@ UPDATE_NONE, UPDATE_BLEND, UPDATE_BUMPLESS, UPDATE_PRIVILEGED = 0, 1, 2, 3  # wa
 INVERSE_FILTERED, INVERSE_ALGEBRAIC = 0, 1  # wall_inverse
 SCHEDULE_NONE, SCHEDULE_INVERSE, SCHEDULE_POWER = 0, 1, 2  # gain_schedule
 APPROACH_PATH, APPROACH_GOVERNOR = 0, 1  # approach
+RESTART_IN_USE, RESTART_SOFTER = 0, 1  # change_restart (a wall change detected, issue 20)
 
 # Their fields in the configuration record (``policies.model.CONFIG_DTYPE``).
 COMPONENT_FIELDS = [
@@ -47,7 +48,8 @@ COMPONENT_FIELDS = [
     ("approach", np.int64),
     ("feedthrough", np.bool_),
     ("theta_freeze", np.bool_),
-    ("privileged_transfer", np.bool_),  # privileged K_e through robust's blend and R3 (oracle)
+    ("privileged_transfer", np.bool_),
+    ("change_restart", np.int64),  # privileged K_e through robust's blend and R3 (oracle)
 ]
 
 
@@ -65,6 +67,7 @@ def select_components(config: Any, record: np.void) -> None:
         record["approach"] = APPROACH_GOVERNOR
         record["feedthrough"] = True
         record["theta_freeze"] = True
+        record["change_restart"] = RESTART_SOFTER if robust.change_softer else RESTART_IN_USE
     if config.environment.privileged:  # the true wall each step replaces any estimate
         record["wall_update"] = UPDATE_PRIVILEGED
         # ... and, with robust's transfer, enters the way robust's own estimate does (a fair bound)

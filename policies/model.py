@@ -88,6 +88,7 @@ STATE_DTYPE = np.dtype(
         ("gov_active", _B1), ("gov_x", _F8), ("gov_v", _F8),  # annpftic-robust's governor
         ("feed_fx", _F8), ("feed_fy", _F8),  # annpftic-robust's fed-through force (R6)
         ("change_time", _F8),  # s the wall model's error has exceeded change_threshold
+        ("change_following", _B1),  # a change was detected, no new estimate yet (RESTART_SOFTER)
         ("chi", _F8, (10,)),  # the RBFNN's input χ (scratch of the inner loop)
         ("estimator", WALL_STATE),  # the wall estimator's (policies.wall_estimator)
         ("outer", OUTER_STATE_DTYPE),  # every outer loop's state

@@ -100,7 +100,7 @@ from dataclasses import dataclass, field
 
 from numba import njit
 
-from envs.checks import check_non_negative, check_positive
+from envs.checks import check_bool, check_non_negative, check_positive
 from policies.wall_estimator import WallEstimatorConfig
 
 
@@ -135,6 +135,9 @@ class RobustConfig:
       controller keeps until the new estimate is ready). Without it the least-squares fit of two
       walls at once drifts (K̂ 2500 → 230 N/m after a 2.5× step), and the gain schedule then
       destabilises the loop.
+    - ``change_softer``: from such a restart until the new estimate is ready, a wall the force
+      says is softer, K = F/(x − x̂_e) < K̂_e at the surface in use, is handed to the controller
+      at once (bumplessly, R3), so the gain schedule raises K_p, K_i while the force sags.
     """
 
     estimator: WallEstimatorConfig = field(default_factory=_robust_estimator)
@@ -150,6 +153,7 @@ class RobustConfig:
     feedthrough_filter_frequency: float = 50.0
     change_threshold: float = 0.0
     change_time: float = 0.005
+    change_softer: bool = False
 
     def __post_init__(self) -> None:
         if not isinstance(self.estimator, WallEstimatorConfig):
@@ -168,6 +172,7 @@ class RobustConfig:
         check_non_negative("robust.feedthrough_filter_frequency", self.feedthrough_filter_frequency)
         check_non_negative("robust.change_threshold", self.change_threshold)
         check_non_negative("robust.change_time", self.change_time)
+        check_bool("robust.change_softer", self.change_softer)
 
 
 # ---------------------------------------------------------------------- the equations

@@ -18,7 +18,7 @@ from numba import njit
 
 from envs.arm import jacobian
 from envs.privileged import WALL_POSITION_NOW, WALL_STIFFNESS_LOCAL, WALL_VELOCITY_NOW
-from policies.components import UPDATE_BLEND, UPDATE_BUMPLESS, UPDATE_PRIVILEGED
+from policies.components import RESTART_SOFTER, UPDATE_BLEND, UPDATE_BUMPLESS, UPDATE_PRIVILEGED
 from policies.modes import CONTACT
 from policies.outer_pid import pid_gains
 from policies.reading import Reading
@@ -94,20 +94,29 @@ def privileged_stiffness_estimate(
 
 
 @njit(cache=True, error_model="numpy")
-def transfer_privileged_stiffness(cfg, st, force: float, dforce: float) -> None:
-    """PRIVILEGED (annpftic-oracle): the true K_e enters as a perfect estimate would enter
-    annpftic-robust: low-passed with ``blend_time`` (``blend_wall_estimate``'s law) and with the
-    part of ΔX_f it causes handed to the PID states (R3, ``bumpless_shift``; K_i·η kept), so X_c
-    stays continuous when the tool crosses a stiffness change. x_e(t) is not shifted: both X_f
-    below use this step's true x_e, and the wall's motion moves X_c directly."""
+def hand_over_stiffness(cfg, st, stiffness: float, force: float, dforce: float) -> None:
+    """(R3) Invert ``stiffness`` from now on, with the ΔX_f it causes handed to the PID states
+    (``bumpless_shift``) and K_i·η kept through the schedule's change of K_i: X_c and ξ's
+    equilibrium stay where they were. x̂_e is not touched (this step's X_f both times)."""
     _, _, k, _, ki_old, _ = pid_gains(cfg, st)
     xf_old, _ = wall_target(force, dforce, st.wall_k, st.wall_b, st.wall_x)
-    st.wall_k = privileged_stiffness_estimate(st.wall_k, st.wall_k_true, cfg.blend_time, cfg.dt)
+    st.wall_k = stiffness
     _, _, k, _, ki_new, _ = pid_gains(cfg, st)
     xf_new, _ = wall_target(force, dforce, st.wall_k, st.wall_b, st.wall_x)
     pid = st.outer.pid
     pid.eta *= ki_old / ki_new  # the scheduled K_i: keep K_i·η, the integral force
     pid.xi, pid.eta = bumpless_shift(pid.xi, pid.eta, xf_new - xf_old, k, ki_new)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def transfer_privileged_stiffness(cfg, st, force: float, dforce: float) -> None:
+    """PRIVILEGED (annpftic-oracle): the true K_e enters as a perfect estimate would enter
+    annpftic-robust (``privileged_stiffness_estimate``: a drop at once, a rise with
+    ``blend_time``), handed over bumplessly (R3, ``hand_over_stiffness``), so X_c stays
+    continuous when the tool crosses a stiffness change. x_e(t) is not shifted: the wall's
+    motion moves X_f, hence X_c, directly."""
+    k = privileged_stiffness_estimate(st.wall_k, st.wall_k_true, cfg.blend_time, cfg.dt)
+    hand_over_stiffness(cfg, st, k, force, dforce)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -134,15 +143,52 @@ def engaged_wall(cfg, st) -> tuple[float, float, float]:
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def detect_wall_change(cfg, st) -> None:
+def local_stiffness_at_surface(
+    force: float, x: float, surface: float, k_min: float, k_max: float
+) -> float:
+    """K = F/(x − x̂_e): the stiffness that explains the force now if the surface x̂_e has not
+    moved (a change *along* the surface), clipped to the estimator's bounds; k_max where the
+    tool is within 0.1 mm of the surface (the ratio means nothing there)."""
+    depth = x - surface
+    if depth < 1e-4:
+        return k_max
+    return min(max(force / depth, k_min), k_max)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def follow_softer_wall(cfg, st, r: Reading, force: float, dforce: float) -> None:
+    """``RESTART_SOFTER``: hand a lower local stiffness at the surface in use (a softer wall,
+    ``local_stiffness_at_surface``) to the controller at once (R3, bumplessly), so R1 raises K_p,
+    K_i and the force stops sagging: the oracle's rule (``privileged_stiffness_estimate``: a
+    drop at once). A stiffer wall waits for the new estimate (a faster loop meanwhile)."""
+    ecfg = cfg.estimator
+    local = local_stiffness_at_surface(r.fx, r.x, st.wall_x, ecfg.k_min, ecfg.k_max)
+    if local < st.wall_k:
+        hand_over_stiffness(cfg, st, local, force, dforce)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def detect_wall_change(cfg, st, r: Reading, force: float, dforce: float) -> None:
     """annpftic-robust-dynamic: restart the estimator from the wall in use once its model's
-    a-priori error has exceeded ``change_threshold`` for ``change_time`` (``RobustConfig``)."""
+    a-priori error has exceeded ``change_threshold`` for ``change_time`` (``RobustConfig``).
+    With ``change_restart`` = ``RESTART_SOFTER``, a change detected with the force *below* the
+    model's (a softer wall) is followed from the restart until the new estimate is ready
+    (``follow_softer_wall``; state ``change_following``)."""
     est = st.estimator
+    if est.ready > 0.5:
+        st.change_following = False
+    if st.change_following:
+        follow_softer_wall(cfg, st, r, force, dforce)
     if est.ready > 0.5 and abs(est.error) > cfg.r_change_threshold:
         st.change_time += cfg.dt
     else:
         st.change_time = 0.0
     if st.change_time >= cfg.r_change_time:
+        # the force below the model's: a softer wall (a stiffer one surges, and its bounce
+        # would read as a soft wall)
+        st.change_following = cfg.change_restart == RESTART_SOFTER and est.error < 0.0
+        if st.change_following:
+            follow_softer_wall(cfg, st, r, force, dforce)
         wall_estimator_reset(est, cfg.estimator, st.wall_k, st.wall_b, st.wall_x)
         st.change_time = 0.0
 
@@ -155,7 +201,7 @@ def update_wall_estimate_bumpless(cfg, st, r: Reading, force: float, dforce: flo
     if r.t - st.t_engage >= cfg.r_estimator_delay:
         wall_estimator_update(est, ecfg, r.x, normal_velocity(st, r), r.fx, True, ecfg.forgetting)
         if cfg.r_change_threshold > 0.0:
-            detect_wall_change(cfg, st)
+            detect_wall_change(cfg, st, r, force, dforce)
     stiffness, damping, position, ready = wall_estimator_values(est, ecfg)
     if not ready:
         return

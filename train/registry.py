@@ -64,7 +64,7 @@ def _robust_dynamic() -> Policy:
     """``annpftic-robust`` for walls that change under the tool (issue 20): the estimator
     restarts when its wall model stops fitting (``RobustConfig.change_threshold``)."""
     estimator = WallEstimatorConfig(min_force_spread=10.0, stiffness_bounds=(300.0, 30000.0))
-    robust = RobustConfig(estimator=estimator, change_threshold=20.0)
+    robust = RobustConfig(estimator=estimator, change_threshold=20.0, change_softer=True)
     return ANNPFTICRobustPolicy(ANNPFTICRobustConfig(robust=robust))
 
 
