@@ -1,0 +1,115 @@
+"""annpftic-robust-dynamic's reaction to a softer wall (issue 20, ``RobustConfig.change_softer``).
+
+The detector restarts the estimator when its model's a-priori error stays above the threshold;
+a change detected with the force *below* the model (a softer wall) is then followed at once:
+K = F/(x − x̂_e), when lower than the K̂_e in use, is handed to the controller bumplessly (R3)
+until the new estimate is ready. See ``policies.wall_update`` and docs/surfaces.md.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from policies import ANNPFTICRobustConfig, RobustConfig
+from policies.components import RESTART_IN_USE, RESTART_SOFTER
+from policies.model import FACTOR_FIELDS, allocate_data, build_model
+from policies.modes import CONTACT
+from policies.outer_pid import pid_gains
+from policies.reading import Reading
+from policies.robust import wall_target
+from policies.wall_estimator import WallEstimatorConfig
+from policies.wall_update import detect_wall_change, local_stiffness_at_surface
+from train.registry import build_policy
+
+FORCE, DFORCE = 50.0, 0.0
+
+
+def _row(softer: bool):
+    """robust-dynamic's record and one state row in contact on a ready 6000 N/m estimate."""
+    estimator = WallEstimatorConfig(min_force_spread=10.0, stiffness_bounds=(300.0, 30000.0))
+    robust = RobustConfig(estimator=estimator, change_threshold=20.0, change_softer=softer)
+    model = build_model(ANNPFTICRobustConfig(robust=robust))
+    data = allocate_data(model, 1)
+    data.state[0] = model.initial_state[0]
+    st = data.state[0]
+    for name in FACTOR_FIELDS:
+        st[name] = 1.0
+    st["mode"] = CONTACT
+    st["wall_k"], st["wall_b"], st["wall_x"] = 6000.0, 5.0, 1.0
+    st["outer"]["pid"]["xi"], st["outer"]["pid"]["eta"] = 0.001, 0.1
+    st["estimator"]["ready"] = 1.0
+    return model.config[0], data.state
+
+
+def _reading(x: float, fx: float) -> Reading:
+    return Reading(0.0, 0.0, 0.0, 0.0, x, 0.2, fx, 0.0, x, 0.2, 0, 0, 0, 0, FORCE, DFORCE, 4.0)
+
+
+def _command(cfg, state) -> tuple[float, float]:
+    """X_c = X_f + ξ and ξ's equilibrium X_f + K_i·η/K (u_f = 0)."""
+    st = state[0]
+    xf, _ = wall_target(FORCE, DFORCE, st["wall_k"], st["wall_b"], st["wall_x"])
+    pid = st["outer"]["pid"]
+    _, _, k, _, ki, _ = pid_gains(cfg, st)
+    return xf + pid["xi"], xf + ki * pid["eta"] / k
+
+
+def _detect(cfg, state, r: Reading, error: float, steps: int) -> None:
+    for _ in range(steps):
+        state[0]["estimator"]["error"] = error
+        detect_wall_change(cfg, state[0], r, FORCE, DFORCE)
+
+
+def test_local_stiffness_at_the_surface_in_use():
+    assert local_stiffness_at_surface(40.0, 1.02, 1.0, 300.0, 30000.0) == pytest.approx(2000.0)
+    assert local_stiffness_at_surface(1.0, 1.02, 1.0, 300.0, 30000.0) == 300.0  # clipped
+    assert local_stiffness_at_surface(40.0, 1.00005, 1.0, 300.0, 30000.0) == 30000.0
+    assert local_stiffness_at_surface(40.0, 0.99, 1.0, 300.0, 30000.0) == 30000.0  # not inside
+
+
+def test_a_softer_wall_enters_at_once_and_bumplessly():
+    cfg, state = _row(softer=True)
+    assert cfg["change_restart"] == RESTART_SOFTER
+    r = _reading(1.0125, 25.0)  # 25 N at 12.5 mm: 2000 N/m, not the 6000 in use
+    before = _command(cfg, state)
+    _detect(cfg, state, r, -21.0, 4)  # below the change time (5 ms): nothing yet
+    assert state[0]["wall_k"] == 6000.0 and not state[0]["change_following"]
+    _detect(cfg, state, r, -21.0, 1)
+    assert state[0]["wall_k"] == pytest.approx(2000.0)
+    assert state[0]["change_following"] and state[0]["estimator"]["ready"] == 0.0
+    assert _command(cfg, state) == pytest.approx(before, abs=1e-12)  # X_c and its equilibrium
+    # followed further down until the new estimate is ready, never up
+    _detect(cfg, state, _reading(1.0125, 20.0), 0.0, 1)
+    assert state[0]["wall_k"] == pytest.approx(1600.0)
+    _detect(cfg, state, _reading(1.0125, 40.0), 0.0, 1)
+    assert state[0]["wall_k"] == pytest.approx(1600.0)
+    state[0]["estimator"]["ready"] = 1.0
+    _detect(cfg, state, _reading(1.0125, 10.0), 0.0, 1)
+    assert not state[0]["change_following"] and state[0]["wall_k"] == pytest.approx(1600.0)
+
+
+def test_a_stiffer_wall_or_the_plain_restart_keeps_the_wall_in_use():
+    cfg, state = _row(softer=True)
+    _detect(cfg, state, _reading(1.0125, 150.0), +21.0, 5)  # the force above the model's
+    assert state[0]["wall_k"] == 6000.0 and not state[0]["change_following"]
+    assert state[0]["estimator"]["ready"] == 0.0  # restarted all the same
+    cfg, state = _row(softer=False)
+    assert cfg["change_restart"] == RESTART_IN_USE
+    _detect(cfg, state, _reading(1.0125, 25.0), -21.0, 5)
+    assert state[0]["wall_k"] == 6000.0 and not state[0]["change_following"]
+
+
+def test_robust_dynamic_follows_a_softening_as_closely_as_the_oracle():
+    """Own tuning scenario (not ``dynamic``'s values): 5200 → 1700 N/m over 3.5 cm at y = 0.2 m,
+    Case 1, wall at 1 m. Measured: peak error after the change 9.3 N vs the oracle's 9.1 N (14.9
+    N before ``change_softer``); bound 1.25× the oracle's."""
+    from train.evaluate import evaluate
+    from train.scenarios import Surface, dynamic_scenario
+
+    surface = Surface(5200.0, (5200.0, 1700.0, 3.5), change_y=0.2)
+    suite = [dynamic_scenario(surface, 0.0, 1, "own")]
+    runs = evaluate(["annpftic-robust-dynamic", "annpftic-oracle"], suite, seeds=1, progress=False)
+    peak = {r["policy"]: r["peak_force_error_after_change_N"] for r in runs}
+    assert not any(r["lost_contact"] or r["torque_saturated"] for r in runs)
+    assert peak["annpftic-robust-dynamic"] <= 1.25 * peak["annpftic-oracle"]
+    assert build_policy("annpftic-robust-dynamic").config.robust.change_softer
