@@ -10,7 +10,10 @@ simulator's truth, not measured:
 | 21    | `wall_velocity_now`    | ẋ_e(t), its velocity                               | m/s  |
 
 They exist to compute *bounds*: ``annpftic-oracle`` (``train.registry``) is annpftic-robust with
-its wall estimate replaced by these, which tells how much estimation costs on each scenario.
+its wall estimate replaced by these, entering the way a perfect estimate would: x_e(t) and ẋ_e(t)
+directly, K_e(y) through robust's transfer (a drop at once, a rise low-passed with its
+``blend_time``, each change handed over bumplessly, R3; ``policies.wall_update``,
+docs/surfaces.md). It tells how much estimation costs on each scenario.
 
 - ``PrivilegedWall``: a ``gym.Wrapper`` around ``TwoLinkWall-v0`` (observation (22,)).
 - ``PrivilegedWallVector``: the same around the native vector env (``TwoLinkWallVectorEnv``,

@@ -15,7 +15,14 @@ configuration record, set by ``select_components`` from the ``ControllerConfig``
 - approach (``approach``, ``approach_command``): the path or the governor (R4, R5, ``robust``);
 - force feed-through (``feedthrough``, ``sensed_reading``): raw or low-passed (R6, ``robust``);
 - θ̂ in contact (``theta_freeze``, ``contact_gamma_theta``): Γ_θ or frozen after the impact
-  (``robust``).
+  (``robust``);
+- the privileged wall's stiffness (``privileged_transfer``, ``policies.wall_update.read_wall``,
+  ``update_wall``): read at once, or through robust's transfer (a drop at once, a rise with
+  ``blend_time``, handed over bumplessly by R3; ``environment.privileged`` with ``robust``:
+  ``annpftic-oracle``);
+- a detected wall change (``change_restart``, ``policies.wall_update.detect_wall_change``): the
+  estimator restarts from the wall in use, or a softer wall is also followed at once
+  (``robust.change_softer``, ``annpftic-robust-dynamic``).
 
 So ``annpftic-robust`` is ANNPFTIC with five components switched (``policies.robust`` holds its
 equations R1–R6 and its tuning), and a new variant is one more value of a field here, not a
@@ -48,8 +55,8 @@ COMPONENT_FIELDS = [
     ("approach", np.int64),
     ("feedthrough", np.bool_),
     ("theta_freeze", np.bool_),
-    ("privileged_transfer", np.bool_),
-    ("change_restart", np.int64),  # privileged K_e through robust's blend and R3 (oracle)
+    ("privileged_transfer", np.bool_),  # privileged K_e through robust's transfer (oracle)
+    ("change_restart", np.int64),  # what a detected wall change restarts from (issue 20)
 ]
 
 

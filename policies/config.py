@@ -51,7 +51,9 @@ class EnvironmentModel:
     the outer loop inverts is, at every step, the *true* local wall read from the privileged
     observation (``envs.privileged``: K_e(y), x_e(t), ẋ_e(t); B_e stays ``damping``) instead of
     ``stiffness``/``position`` or an estimate; the policy then takes (22,) observations. With
-    ``RobustConfig`` this is ``annpftic-oracle``.
+    ``RobustConfig`` this is ``annpftic-oracle``, and the true K_e enters through robust's
+    transfer (a drop at once, a rise with ``blend_time``, bumpless; component
+    ``privileged_transfer``) while x_e(t), ẋ_e(t) enter directly.
     """
 
     stiffness: float = 2000.0

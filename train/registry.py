@@ -55,14 +55,17 @@ def _tuned() -> Policy:
 
 def _oracle() -> Policy:
     """PRIVILEGED, a bound and not a controller: ``annpftic-robust`` whose wall estimate is
-    replaced, at every step, by the true local wall (K_e(y), x_e(t), ẋ_e(t)) read from the
-    privileged observation (``envs.privileged``; the jobs wrap the env for it)."""
+    replaced by the true local wall (K_e(y), x_e(t), ẋ_e(t)) read at every step from the
+    privileged observation (``envs.privileged``; the jobs wrap the env for it): x_e(t), ẋ_e(t)
+    directly, K_e(y) the way a perfect estimate enters robust (a drop at once, a rise with its
+    blend_time, bumpless, R3; docs/surfaces.md)."""
     return ANNPFTICRobustPolicy(ANNPFTICRobustConfig(environment=EnvironmentModel(privileged=True)))
 
 
 def _robust_dynamic() -> Policy:
     """``annpftic-robust`` for walls that change under the tool (issue 20): the estimator
-    restarts when its wall model stops fitting (``RobustConfig.change_threshold``)."""
+    restarts when its wall model stops fitting (``RobustConfig.change_threshold``), and a wall
+    found softer is followed at once (``change_softer``)."""
     estimator = WallEstimatorConfig(min_force_spread=10.0, stiffness_bounds=(300.0, 30000.0))
     robust = RobustConfig(estimator=estimator, change_threshold=20.0, change_softer=True)
     return ANNPFTICRobustPolicy(ANNPFTICRobustConfig(robust=robust))
