@@ -113,3 +113,18 @@ def test_robust_dynamic_follows_a_softening_as_closely_as_the_oracle():
     assert not any(r["lost_contact"] or r["torque_saturated"] for r in runs)
     assert peak["annpftic-robust-dynamic"] <= 1.25 * peak["annpftic-oracle"]
     assert build_policy("annpftic-robust-dynamic").config.robust.change_softer
+
+
+def test_robust_dynamic_keeps_contact_across_an_eightfold_stiffening():
+    """Own tuning scenario: 1250 → 10,000 N/m over 1.5 cm at y = 0.2 m, wall at 1 m (the tool
+    must retract 3.5 cm in ~25 ms). Measured: no failure, peak error after the change 82 / 104 N
+    (Case 1 / 2); a 12× step over 1.3 cm still loses contact (docs/surfaces.md)."""
+    from train.evaluate import evaluate
+    from train.scenarios import Surface, dynamic_scenario
+
+    surface = Surface(1250.0, (1250.0, 10000.0, 1.5), change_y=0.2)
+    suite = [dynamic_scenario(surface, 0.0, case, "own") for case in (1, 2)]
+    runs = evaluate(["annpftic-robust-dynamic"], suite, seeds=1, progress=False)
+    for run in runs:
+        assert not (run["lost_contact"] or run["torque_saturated"] or run["diverged"])
+        assert run["peak_force_error_after_change_N"] < 130.0
