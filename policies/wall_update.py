@@ -6,9 +6,11 @@ a ready estimate low-passed into ``wall_k``, ``wall_b``, ``wall_x``) or bumpless
 ``annpftic-robust``: the same blend after ``estimator_delay``, with the PID loop's states moved so
 that X_c stays continuous, and optionally restarted when the wall changes under the tool).
 The estimator itself is ``policies.wall_estimator``. The privileged variant
-(``EnvironmentModel.privileged``, ``annpftic-oracle``) reads the wall from the privileged
-observation at every step instead (``read_wall``) and estimates nothing; ``engaged_wall`` is the
-wall a contact starts from.
+(``EnvironmentModel.privileged``) reads the wall from the privileged observation at every step
+instead (``read_wall``) and estimates nothing; with robust's transfer (``privileged_transfer``,
+``annpftic-oracle``) x_e(t), ẋ_e(t) enter directly and K_e the way a perfect estimate would
+(``transfer_privileged_stiffness``). ``engaged_wall`` is the wall a contact starts from; a wall
+that changes under the tool is detected by ``detect_wall_change`` (``annpftic-robust-dynamic``).
 """
 
 from __future__ import annotations
