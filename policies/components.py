@@ -22,7 +22,8 @@ configuration record, set by ``select_components`` from the ``ControllerConfig``
   ``annpftic-oracle``);
 - a detected wall change (``change_restart``, ``policies.wall_update.detect_wall_change``): the
   estimator restarts from the wall in use, or a softer wall is also followed at once
-  (``robust.change_softer``, ``annpftic-robust-dynamic``).
+  (``robust.change_softer``), and a stiffer one taken at once (``change_surge``,
+  ``robust.change_surge``; both ``annpftic-robust-dynamic``).
 
 So ``annpftic-robust`` is ANNPFTIC with five components switched (``policies.robust`` holds its
 equations R1–R6 and its tuning), and a new variant is one more value of a field here, not a
@@ -57,6 +58,7 @@ COMPONENT_FIELDS = [
     ("theta_freeze", np.bool_),
     ("privileged_transfer", np.bool_),  # privileged K_e through robust's transfer (oracle)
     ("change_restart", np.int64),  # what a detected wall change restarts from (issue 20)
+    ("change_surge", np.bool_),  # a detected stiffer wall handed over at once (issue 20)
 ]
 
 
@@ -75,6 +77,7 @@ def select_components(config: Any, record: np.void) -> None:
         record["feedthrough"] = True
         record["theta_freeze"] = True
         record["change_restart"] = RESTART_SOFTER if robust.change_softer else RESTART_IN_USE
+        record["change_surge"] = robust.change_surge
     if config.environment.privileged:  # the true wall each step replaces any estimate
         record["wall_update"] = UPDATE_PRIVILEGED
         # ... and, with robust's transfer, enters the way robust's own estimate does (a fair bound)

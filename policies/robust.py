@@ -138,6 +138,9 @@ class RobustConfig:
     - ``change_softer``: from such a restart until the new estimate is ready, a wall the force
       says is softer, K = F/(x − x̂_e) < K̂_e at the surface in use, is handed to the controller
       at once (bumplessly, R3), so the gain schedule raises K_p, K_i while the force sags.
+    - ``change_surge``: at such a restart with the force *above* the model's, a higher K =
+      F/(x − x̂_e) is handed over at once too (a surge reflex: the gains drop before the soft
+      wall's gains throw the arm off a much stiffer one).
     """
 
     estimator: WallEstimatorConfig = field(default_factory=_robust_estimator)
@@ -154,6 +157,7 @@ class RobustConfig:
     change_threshold: float = 0.0
     change_time: float = 0.005
     change_softer: bool = False
+    change_surge: bool = False
 
     def __post_init__(self) -> None:
         if not isinstance(self.estimator, WallEstimatorConfig):
@@ -173,6 +177,7 @@ class RobustConfig:
         check_non_negative("robust.change_threshold", self.change_threshold)
         check_non_negative("robust.change_time", self.change_time)
         check_bool("robust.change_softer", self.change_softer)
+        check_bool("robust.change_surge", self.change_surge)
 
 
 # ---------------------------------------------------------------------- the equations

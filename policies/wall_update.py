@@ -170,12 +170,26 @@ def follow_softer_wall(cfg, st, r: Reading, force: float, dforce: float) -> None
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def take_stiffer_wall(cfg, st, r: Reading, force: float, dforce: float) -> None:
+    """``change_surge`` (a surge reflex): at a change detected with the force *above* the
+    model's, a higher local stiffness at the surface in use (``local_stiffness_at_surface``) is
+    handed to the controller at once (R3, bumplessly), so R1 lowers K_p, K_i, K_d before the
+    soft wall's gains, on a wall several times stiffer, command a retraction that throws the
+    arm off it (docs/surfaces.md, "Steep stiffening")."""
+    ecfg = cfg.estimator
+    local = local_stiffness_at_surface(r.fx, r.x, st.wall_x, ecfg.k_min, ecfg.k_max)
+    if local > st.wall_k:
+        hand_over_stiffness(cfg, st, local, force, dforce)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def detect_wall_change(cfg, st, r: Reading, force: float, dforce: float) -> None:
     """annpftic-robust-dynamic: restart the estimator from the wall in use once its model's
     a-priori error has exceeded ``change_threshold`` for ``change_time`` (``RobustConfig``).
     With ``change_restart`` = ``RESTART_SOFTER``, a change detected with the force *below* the
     model's (a softer wall) is followed from the restart until the new estimate is ready
-    (``follow_softer_wall``; state ``change_following``)."""
+    (``follow_softer_wall``; state ``change_following``); with ``change_surge`` one detected with
+    the force above it hands the stiffer local wall over at once (``take_stiffer_wall``)."""
     est = st.estimator
     if est.ready > 0.5:
         st.change_following = False
@@ -191,6 +205,8 @@ def detect_wall_change(cfg, st, r: Reading, force: float, dforce: float) -> None
         st.change_following = cfg.change_restart == RESTART_SOFTER and est.error < 0.0
         if st.change_following:
             follow_softer_wall(cfg, st, r, force, dforce)
+        elif cfg.change_surge:
+            take_stiffer_wall(cfg, st, r, force, dforce)
         wall_estimator_reset(est, cfg.estimator, st.wall_k, st.wall_b, st.wall_x)
         st.change_time = 0.0
 

@@ -159,6 +159,7 @@ def test_approach_governor_is_the_path_when_unconstrained_and_bounds_the_speed()
         ("approach_deceleration", -5.0),
         ("feedthrough_filter_frequency", math.inf),
         ("change_softer", "yes"),
+        ("change_surge", 1),
     ],
 )
 def test_bad_robust_config_names_the_field(field, value):

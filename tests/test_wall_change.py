@@ -24,10 +24,12 @@ from train.registry import build_policy
 FORCE, DFORCE = 50.0, 0.0
 
 
-def _row(softer: bool):
+def _row(softer: bool, surge: bool = False):
     """robust-dynamic's record and one state row in contact on a ready 6000 N/m estimate."""
     estimator = WallEstimatorConfig(min_force_spread=10.0, stiffness_bounds=(300.0, 30000.0))
-    robust = RobustConfig(estimator=estimator, change_threshold=20.0, change_softer=softer)
+    robust = RobustConfig(
+        estimator=estimator, change_threshold=20.0, change_softer=softer, change_surge=surge
+    )
     model = build_model(ANNPFTICRobustConfig(robust=robust))
     data = allocate_data(model, 1)
     data.state[0] = model.initial_state[0]
@@ -99,6 +101,18 @@ def test_a_stiffer_wall_or_the_plain_restart_keeps_the_wall_in_use():
     assert state[0]["wall_k"] == 6000.0 and not state[0]["change_following"]
 
 
+def test_the_surge_reflex_takes_a_stiffer_wall_at_once_and_bumplessly():
+    cfg, state = _row(softer=True, surge=True)
+    assert cfg["change_surge"]
+    before = _command(cfg, state)
+    _detect(cfg, state, _reading(1.0125, 150.0), +21.0, 5)  # 150 N at 12.5 mm: 12,000 N/m
+    assert state[0]["wall_k"] == pytest.approx(12000.0)
+    assert not state[0]["change_following"]  # a stiffer wall is not followed further
+    assert _command(cfg, state) == pytest.approx(before, abs=1e-12)
+    _detect(cfg, state, _reading(1.0125, 20.0), 0.0, 1)  # the bounce: not read as a soft wall
+    assert state[0]["wall_k"] == pytest.approx(12000.0)
+
+
 def test_robust_dynamic_follows_a_softening_as_closely_as_the_oracle():
     """Own tuning scenario (not ``dynamic``'s values): 5200 → 1700 N/m over 3.5 cm at y = 0.2 m,
     Case 1, wall at 1 m. Measured: peak error after the change 9.3 N vs the oracle's 9.1 N (14.9
@@ -117,7 +131,7 @@ def test_robust_dynamic_follows_a_softening_as_closely_as_the_oracle():
 
 def test_robust_dynamic_keeps_contact_across_an_eightfold_stiffening():
     """Own tuning scenario: 1250 → 10,000 N/m over 1.5 cm at y = 0.2 m, wall at 1 m (the tool
-    must retract 3.5 cm in ~25 ms). Measured: no failure, peak error after the change 82 / 104 N
+    must retract 3.5 cm in ~25 ms). Measured: no failure, peak error after the change 83 / 106 N
     (Case 1 / 2); a 12× step over 1.3 cm still loses contact (docs/surfaces.md)."""
     from train.evaluate import evaluate
     from train.scenarios import Surface, dynamic_scenario

@@ -67,7 +67,13 @@ def _robust_dynamic() -> Policy:
     restarts when its wall model stops fitting (``RobustConfig.change_threshold``), and a wall
     found softer is followed at once (``change_softer``)."""
     estimator = WallEstimatorConfig(min_force_spread=10.0, stiffness_bounds=(300.0, 30000.0))
-    robust = RobustConfig(estimator=estimator, change_threshold=20.0, change_softer=True)
+    robust = RobustConfig(
+        estimator=estimator,
+        change_threshold=20.0,
+        change_time=0.001,
+        change_softer=True,
+        change_surge=True,
+    )
     return ANNPFTICRobustPolicy(ANNPFTICRobustConfig(robust=robust))
 
 
