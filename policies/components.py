@@ -17,7 +17,15 @@ configuration record, set by ``select_components`` from the ``ControllerConfig``
 - θ̂ in contact (``theta_freeze``, ``contact_gamma_theta``): Γ_θ or frozen after the impact
   (``robust``);
 - a moving wall (``motion``): x̂_e(t), ẋ̂_e(t) observed from each force sample
-  (``policies.wall_motion``, ``RobustConfig.motion_bandwidth``; ``annpftic-robust-dynamic``).
+  (``policies.wall_motion``, ``RobustConfig.motion_bandwidth``; ``annpftic-robust-dynamic``);
+- the privileged wall's stiffness (``privileged_transfer``, ``policies.wall_update.read_wall``,
+  ``update_wall``): read at once, or through robust's transfer (a drop at once, a rise with
+  ``blend_time``, handed over bumplessly by R3; ``environment.privileged`` with ``robust``:
+  ``annpftic-oracle``);
+- a detected wall change (``change_restart``, ``policies.wall_update.detect_wall_change``): the
+  estimator restarts from the wall in use, or a softer wall is also followed at once
+  (``robust.change_softer``), and a stiffer one taken at once (``change_surge``,
+  ``robust.change_surge``; both ``annpftic-robust-dynamic``).
 
 So ``annpftic-robust`` is ANNPFTIC with five components switched (``policies.robust`` holds its
 equations R1–R6 and its tuning), and a new variant is one more value of a field here, not a
@@ -40,6 +48,7 @@ UPDATE_NONE, UPDATE_BLEND, UPDATE_BUMPLESS, UPDATE_PRIVILEGED = 0, 1, 2, 3  # wa
 INVERSE_FILTERED, INVERSE_ALGEBRAIC = 0, 1  # wall_inverse
 SCHEDULE_NONE, SCHEDULE_INVERSE, SCHEDULE_POWER = 0, 1, 2  # gain_schedule
 APPROACH_PATH, APPROACH_GOVERNOR = 0, 1  # approach
+RESTART_IN_USE, RESTART_SOFTER = 0, 1  # change_restart (a wall change detected, issue 20)
 
 # Their fields in the configuration record (``policies.model.CONFIG_DTYPE``).
 COMPONENT_FIELDS = [
@@ -50,6 +59,9 @@ COMPONENT_FIELDS = [
     ("feedthrough", np.bool_),
     ("theta_freeze", np.bool_),
     ("motion", np.bool_),
+    ("privileged_transfer", np.bool_),  # privileged K_e through robust's transfer (oracle)
+    ("change_restart", np.int64),  # what a detected wall change restarts from (issue 20)
+    ("change_surge", np.bool_),  # a detected stiffer wall handed over at once (issue 20)
 ]
 
 
@@ -68,8 +80,12 @@ def select_components(config: Any, record: np.void) -> None:
         record["feedthrough"] = True
         record["theta_freeze"] = True
         record["motion"] = robust.motion_bandwidth > 0.0
+        record["change_restart"] = RESTART_SOFTER if robust.change_softer else RESTART_IN_USE
+        record["change_surge"] = robust.change_surge
     if config.environment.privileged:  # the true wall each step replaces any estimate
         record["wall_update"] = UPDATE_PRIVILEGED
+        # ... and, with robust's transfer, enters the way robust's own estimate does (a fair bound)
+        record["privileged_transfer"] = robust is not None
 
 
 # ---------------------------------------------------------------------- a moving wall

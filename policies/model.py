@@ -91,9 +91,11 @@ STATE_DTYPE = np.dtype(
         ("motion_fitted", _B1),  # an estimate has been ready in this contact
         ("motion_x", _F8), ("motion_v", _F8),  # the observer's shadow state (before it runs)
         ("motion_f", _F8, (2,)), ("motion_var", _F8),  # the last two forces and σ̂_F² (M3)
+        ("wall_k_true", _F8),  # the true local K_e read this step (privileged_transfer only)
         ("gov_active", _B1), ("gov_x", _F8), ("gov_v", _F8),  # annpftic-robust's governor
         ("feed_fx", _F8), ("feed_fy", _F8),  # annpftic-robust's fed-through force (R6)
         ("change_time", _F8),  # s the wall model's error has exceeded change_threshold
+        ("change_following", _B1),  # a change was detected, no new estimate yet (RESTART_SOFTER)
         ("chi", _F8, (10,)),  # the RBFNN's input χ (scratch of the inner loop)
         ("estimator", WALL_STATE),  # the wall estimator's (policies.wall_estimator)
         ("outer", OUTER_STATE_DTYPE),  # every outer loop's state

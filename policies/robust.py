@@ -100,7 +100,7 @@ from dataclasses import dataclass, field
 
 from numba import njit
 
-from envs.checks import check_non_negative, check_positive
+from envs.checks import check_bool, check_non_negative, check_positive
 from policies.wall_estimator import WallEstimatorConfig
 
 
@@ -144,6 +144,12 @@ class RobustConfig:
       the force noise seen in the measured force's second differences (time constant
       ``motion_noise_time``, s); ``motion_start_force`` F_m (N): and only once its x̂_e has left
       the fit's by F_m/K̂_e (the wall is seen to move; 0 = at once).
+    - ``change_softer``: from such a restart until the new estimate is ready, a wall the force
+      says is softer, K = F/(x − x̂_e) < K̂_e at the surface in use, is handed to the controller
+      at once (bumplessly, R3), so the gain schedule raises K_p, K_i while the force sags.
+    - ``change_surge``: at such a restart with the force *above* the model's, a higher K =
+      F/(x − x̂_e) is handed over at once too (a surge reflex: the gains drop before the soft
+      wall's gains throw the arm off a much stiffer one).
     """
 
     estimator: WallEstimatorConfig = field(default_factory=_robust_estimator)
@@ -164,6 +170,8 @@ class RobustConfig:
     motion_noise_scale: float = 0.0
     motion_noise_time: float = 0.05
     motion_start_force: float = 0.0
+    change_softer: bool = False
+    change_surge: bool = False
 
     def __post_init__(self) -> None:
         if not isinstance(self.estimator, WallEstimatorConfig):
@@ -187,6 +195,8 @@ class RobustConfig:
         check_non_negative("robust.motion_noise_scale", self.motion_noise_scale)
         check_positive("robust.motion_noise_time", self.motion_noise_time)
         check_non_negative("robust.motion_start_force", self.motion_start_force)
+        check_bool("robust.change_softer", self.change_softer)
+        check_bool("robust.change_surge", self.change_surge)
 
 
 # ---------------------------------------------------------------------- the equations

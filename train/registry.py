@@ -55,8 +55,10 @@ def _tuned() -> Policy:
 
 def _oracle() -> Policy:
     """PRIVILEGED, a bound and not a controller: ``annpftic-robust`` whose wall estimate is
-    replaced, at every step, by the true local wall (K_e(y), x_e(t), ẋ_e(t)) read from the
-    privileged observation (``envs.privileged``; the jobs wrap the env for it)."""
+    replaced by the true local wall (K_e(y), x_e(t), ẋ_e(t)) read at every step from the
+    privileged observation (``envs.privileged``; the jobs wrap the env for it): x_e(t), ẋ_e(t)
+    directly, K_e(y) the way a perfect estimate enters robust (a drop at once, a rise with its
+    blend_time, bumpless, R3; docs/surfaces.md)."""
     return ANNPFTICRobustPolicy(ANNPFTICRobustConfig(environment=EnvironmentModel(privileged=True)))
 
 
@@ -64,7 +66,8 @@ def _robust_dynamic() -> Policy:
     """``annpftic-robust`` for walls that change under the tool (issue 20): the estimator
     restarts when its wall model stops fitting (``RobustConfig.change_threshold``), and a moving
     wall's x_e(t), ẋ_e(t) are observed from the force (``RobustConfig.motion_bandwidth``,
-    ``policies.wall_motion``)."""
+    ``policies.wall_motion``); a wall found softer is followed at once (``change_softer``)
+    and a stiffer one taken at once (``change_surge``)."""
     estimator = WallEstimatorConfig(min_force_spread=10.0, stiffness_bounds=(300.0, 30000.0))
     robust = RobustConfig(
         estimator=estimator,
@@ -73,6 +76,9 @@ def _robust_dynamic() -> Policy:
         motion_delay=0.3,
         motion_noise_scale=0.15,
         motion_start_force=2.0,
+        change_time=0.001,
+        change_softer=True,
+        change_surge=True,
     )
     return ANNPFTICRobustPolicy(ANNPFTICRobustConfig(robust=robust))
 
