@@ -15,12 +15,11 @@ import os
 from collections.abc import Sequence
 from pathlib import Path
 
-from train.evaluate import EVAL_SEED_BASE, policy_label
-from train.registry import build_policy
+from train.evaluate import EVAL_SEED_BASE, policy_label, table_label
+from train.registry import ORACLE, build_policy
 from train.rollout import Trajectory, rollout
 from train.scenarios import DYNAMIC_SUITE, Scenario
 
-ORACLE = "annpftic-oracle"
 DEFAULT_POLICIES = (
     "annpftic", "aftic", "annpftic-robust", "annpftic-robust-dynamic",
     "results/residual/model.zip", ORACLE,
@@ -48,7 +47,7 @@ def _panel(ax, scenario: Scenario, runs: dict[str, Trajectory], limits: tuple) -
     for label, traj in runs.items():
         keep = (traj.t >= WINDOW[0]) & (traj.t <= WINDOW[1])
         style = {"ls": "--", "color": "k", "lw": 1.2} if label == ORACLE else {"lw": 1.0}
-        name = f"{label} (privileged)" if label == ORACLE else label
+        name = table_label(label)
         ax.plot(traj.t[keep], traj.force[keep], label=name, **style)
     any_run = next(iter(runs.values()))
     keep = (any_run.t >= WINDOW[0]) & (any_run.t <= WINDOW[1])

@@ -16,9 +16,10 @@ from typing import Any
 
 import numpy as np
 
+from train.evaluate import table_label
 from train.metrics import failed
+from train.registry import ORACLE
 
-ORACLE = "annpftic-oracle"
 KINDS = ("change", "motion", "friction", "combined")
 
 
@@ -100,7 +101,7 @@ def markdown(runs: list[dict[str, Any]]) -> str:
         "|---|---|---|---|---|---|---|",
     ]
     for r in rows:
-        name = f"{r['policy']} (privileged)" if r["policy"] == ORACLE else r["policy"]
+        name = table_label(r["policy"])
         lines.append(
             f"| {name} | {r['failed']}/{r['runs']}"
             f" | {_ratio(r['median_rms'], oracle['median_rms'])}"

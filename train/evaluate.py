@@ -62,7 +62,7 @@ from train.metrics import (
     failed,
     peak_force_error_after_change,
 )
-from train.registry import build_policy, is_import_spec, is_model
+from train.registry import build_policy, is_import_spec, is_model, is_privileged
 from train.rollout import N_COLUMNS, BadActionError, Trajectory, rollout, rollout_batch
 from train.scenarios import DEFAULT_SUITE, NOMINAL_SCENARIOS, SUITES, Scenario, get_suite
 from train.splits import TEST_SEED_BASE
@@ -93,6 +93,12 @@ PARTIAL = "runs.partial.json"  # the finished rollouts of an evaluation a policy
 
 def policy_label(spec: str) -> str:
     return Path(spec).parent.name + "/" + Path(spec).stem if is_model(spec) else spec
+
+
+def table_label(spec: str) -> str:
+    """The name a results table shows: ``policy_label``'s, marked "(privileged)" where the policy
+    reads the true wall (a bound, not a controller)."""
+    return policy_label(spec) + (" (privileged)" if is_privileged(spec) else "")
 
 
 def check_policy_specs(policies: Sequence[str]) -> None:

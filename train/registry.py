@@ -83,6 +83,9 @@ def _robust_dynamic() -> Policy:
     return ANNPFTICRobustPolicy(ANNPFTICRobustConfig(robust=robust))
 
 
+# The privileged reference every dynamic-surface comparison divides by (issue 20).
+ORACLE = "annpftic-oracle"
+
 POLICIES: dict[str, Callable[[], Policy]] = {
     "annpftic": ANNPFTICPolicy,
     "annpftic-literal": lambda: ANNPFTICPolicy(literal=True),
@@ -93,7 +96,7 @@ POLICIES: dict[str, Callable[[], Policy]] = {
     "annpftic-robust": ANNPFTICRobustPolicy,
     "annpftic-admittance": lambda: ImpedancePolicy(ControllerConfig(outer=AdmittanceGains())),
     "annpftic-robust-dynamic": _robust_dynamic,
-    "annpftic-oracle": _oracle,  # PRIVILEGED: reads the true wall (a bound, issue 20)
+    ORACLE: _oracle,  # PRIVILEGED: reads the true wall (a bound, issue 20)
 }
 
 
@@ -152,3 +155,9 @@ def build_policy(spec: str) -> Policy:
             "model .zip"
         )
     return POLICIES[spec]()
+
+
+def is_privileged(spec: str) -> bool:
+    """Whether ``spec`` names a registered policy that reads the true wall (``Policy.privileged``):
+    a bound, never a controller; tables label it so."""
+    return spec in POLICIES and bool(getattr(POLICIES[spec](), "privileged", False))

@@ -128,7 +128,7 @@ WIDE_BOLD = "annpftic-robust"
 
 def eval_wide_table(root: Path) -> str:
     """The ``wide`` group, over every run (``results/eval_wide/runs.json``)."""
-    from train.evaluate import policy_label
+    from train.evaluate import table_label
     from train.metrics import failed
 
     runs = _load(root, "results/eval_wide/runs.json")
@@ -148,7 +148,7 @@ def eval_wide_table(root: Path) -> str:
         clean = finite([r["rms_force_error_N"] for r in mine if r["scenario"] not in noisy])
         dirty = finite([r["rms_force_error_N"] for r in mine if r["scenario"] in noisy])
         cells = [
-            policy_label(policy), num(float(np.median(clean))), num(max(clean)), num(max(dirty)),
+            table_label(policy), num(float(np.median(clean))), num(max(clean)), num(max(dirty)),
             num(max(finite([r["overshoot_pct"] for r in mine]))) + " %",
             num(max(finite([r["rms_y_error_contact_mm"] for r in mine]))),
             num(max(finite([r["peak_torque_after_0.5s_Nm"] for r in mine]))),
