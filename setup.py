@@ -16,7 +16,12 @@ from setuptools.command.editable_wheel import editable_wheel
 # Sorts after setuptools' `__editable__.forcetrack-*.pth`, whose finder must be in place first
 # for an editable install to import the module (site reads .pth files in name order).
 PTH_NAME = "forcetrack-gymnasium-plugin.pth"
-PTH_LINE = "import _forcetrack_gymnasium_plugin; _forcetrack_gymnasium_plugin.install()\n"
+# Guarded: an editable install whose source tree was moved or deleted must not make every
+# interpreter start print site's "Error processing line 1" traceback.
+PTH_LINE = (
+    "import importlib.util as _u; _u.find_spec('_forcetrack_gymnasium_plugin') is not None"
+    " and __import__('_forcetrack_gymnasium_plugin').install()\n"
+)
 
 
 def write_pth(directory: str | Path) -> str:

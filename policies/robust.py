@@ -140,10 +140,10 @@ class RobustConfig:
       (``policies.wall_motion``, critically damped α-β filter of this bandwidth) and inverted and
       fed forward in place of the RLS fit's slowly following x̂_e. ``motion_delay`` (s): it
       starts no earlier than this after engagement (the onset is the RLS fit's);
-      ``motion_noise_scale`` σ_n (N; 0 = off): its bandwidth is divided by 1 + σ̂_F/σ_n, σ̂_F
-      the force noise seen in the measured force's second differences (time constant
-      ``motion_noise_time``, s); ``motion_start_force`` F_m (N): and only once its x̂_e has left
-      the fit's by F_m/K̂_e (the wall is seen to move; 0 = at once).
+      ``motion_noise_scale`` σ_n (N; 0 = off): it starts, and stays in charge, only while
+      σ̂_F < σ_n, σ̂_F the force noise seen in the measured force's second differences (time
+      constant ``motion_noise_time``, s); ``motion_start_force`` F_m (N): and only once its
+      x̂_e has left the fit's by F_m/K̂_e (the wall is seen to move; 0 = at once).
     - ``change_softer``: from such a restart until the new estimate is ready, a wall the force
       says is softer, K = F/(x − x̂_e) < K̂_e at the surface in use, is handed to the controller
       at once (bumplessly, R3), so the gain schedule raises K_p, K_i while the force sags.

@@ -29,7 +29,7 @@ Using it
 --------
 The controller inverts X_f = x̂_e + (F_d* − B̂_e Ḟ_d*/K̂_e)/K̂_e (R2) and feeds Ẋ_f = Ḟ_d*/K̂_e + ẋ̂_e
 forward, as ``annpftic-oracle`` does with the true x_e(t), ẋ_e(t). The observer starts (bumplessly,
-``policies.wall_update.update_wall_estimate_tracking``) once the RLS estimate is ready, so that
+``policies.wall_update.observe_wall_motion``) once the RLS estimate is ready, so that
 K̂_e is the wall's: the loop it closes, X_c ≈ x + (F_d* − F)/K̂_e + ξ, has the gain K_e/K̂_e.
 
 Why it is stable: for K̂_e = K_e, x cancels out of X_c (x − F/K_e = x_e exactly), so X_c is the

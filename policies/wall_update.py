@@ -47,12 +47,18 @@ def normal_velocity(st, r: Reading) -> float:
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def blend_step(value: float, target: float, time_constant: float, dt: float) -> float:
+    """One step of the first-order low-pass by which an estimate enters the inverted wall:
+    value + T/(τ + T)·(target − value)."""
+    return value + dt / (time_constant + dt) * (target - value)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def blend_wall_estimate(cfg, st, stiffness: float, damping: float, position: float) -> None:
     """Low-pass a ready estimate into the wall the outer loop inverts (time constant blend_time)."""
-    alpha = cfg.dt / (cfg.blend_time + cfg.dt)
-    st.wall_k += alpha * (stiffness - st.wall_k)
-    st.wall_b += alpha * (damping - st.wall_b)
-    st.wall_x += alpha * (position - st.wall_x)
+    st.wall_k = blend_step(st.wall_k, stiffness, cfg.blend_time, cfg.dt)
+    st.wall_b = blend_step(st.wall_b, damping, cfg.blend_time, cfg.dt)
+    st.wall_x = blend_step(st.wall_x, position, cfg.blend_time, cfg.dt)
 
 
 @njit(cache=True, error_model="numpy")
@@ -93,28 +99,47 @@ def privileged_stiffness_estimate(
     previous: float, true: float, blend_time: float, dt: float
 ) -> float:
     """The oracle's K̂_e: a drop of the true K_e taken at once, a rise low-passed with
-    ``blend_time`` (``blend_wall_estimate``'s law). The gain schedule (R1)
+    ``blend_time`` (``blend_step``, ``blend_wall_estimate``'s law). The gain schedule (R1)
     follows K̂_e, so either way the loop gain K_e·K_p(K̂_e) is never below its design value
     during a change (a lagging drop leaves the loop sluggish while the force sags; an instant
     rise slows it while the force surges; measured on ``dynamic-tuning``, docs/surfaces.md)."""
     if true <= previous:
         return true
-    return previous + dt / (blend_time + dt) * (true - previous)
+    return blend_step(previous, true, blend_time, dt)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def outer_before_change(cfg, st, force: float, dforce: float) -> tuple[float, float]:
+    """(R3) X_f and the scheduled K_i of the wall in use, taken before a change of it, for
+    ``shift_bumpless`` after it."""
+    _, _, _, _, ki, _ = pid_gains(cfg, st)
+    xf, _ = wall_target(force, dforce, st.wall_k, st.wall_b, st.wall_x)
+    return xf, ki
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def shift_bumpless(cfg, st, xf_old: float, ki_old: float, force: float, dforce: float) -> None:
+    """(R3) The PID loop's states moved for a change of the inverted wall made since X_f was
+    ``xf_old`` and K_i was ``ki_old`` (``outer_before_change``): X_c and the integral force
+    K_i·η stay where they were."""
+    _, _, k, _, ki_new, _ = pid_gains(cfg, st)
+    xf_new, _ = wall_target(force, dforce, st.wall_k, st.wall_b, st.wall_x)
+    pid = st.outer.pid
+    pid.eta *= ki_old / ki_new  # the scheduled K_i: keep K_i·η, the integral force
+    pid.xi, pid.eta = bumpless_shift(pid.xi, pid.eta, xf_new - xf_old, k, ki_new)
 
 
 @njit(cache=True, error_model="numpy")
 def hand_over_stiffness(cfg, st, stiffness: float, force: float, dforce: float) -> None:
     """(R3) Invert ``stiffness`` from now on, with the ΔX_f it causes handed to the PID states
     (``bumpless_shift``) and K_i·η kept through the schedule's change of K_i: X_c and ξ's
-    equilibrium stay where they were. x̂_e is not touched (this step's X_f both times)."""
-    _, _, k, _, ki_old, _ = pid_gains(cfg, st)
-    xf_old, _ = wall_target(force, dforce, st.wall_k, st.wall_b, st.wall_x)
+    equilibrium stay where they were. x̂_e is not touched (this step's X_f both times). An
+    unchanged stiffness changes nothing (the shift would be exactly zero)."""
+    if stiffness == st.wall_k:
+        return
+    xf_old, ki_old = outer_before_change(cfg, st, force, dforce)
     st.wall_k = stiffness
-    _, _, k, _, ki_new, _ = pid_gains(cfg, st)
-    xf_new, _ = wall_target(force, dforce, st.wall_k, st.wall_b, st.wall_x)
-    pid = st.outer.pid
-    pid.eta *= ki_old / ki_new  # the scheduled K_i: keep K_i·η, the integral force
-    pid.xi, pid.eta = bumpless_shift(pid.xi, pid.eta, xf_new - xf_old, k, ki_new)
+    shift_bumpless(cfg, st, xf_old, ki_old, force, dforce)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -227,39 +252,30 @@ def update_wall_estimate_bumpless(cfg, st, r: Reading, force: float, dforce: flo
     """(R3) Feed the estimator (not during the impact), blend a ready estimate into wall_*, and
     move the PID loop's states so that X_c stays continuous."""
     est, ecfg = st.estimator, cfg.estimator
+    dx = normal_velocity(st, r)  # θ̂ does not change within this update: one Ĵ for all uses
     if r.t - st.t_engage >= cfg.r_estimator_delay:
-        wall_estimator_update(est, ecfg, r.x, normal_velocity(st, r), r.fx, True, ecfg.forgetting)
+        wall_estimator_update(est, ecfg, r.x, dx, r.fx, True, ecfg.forgetting)
         if cfg.r_change_threshold > 0.0:
             detect_wall_change(cfg, st, r, force, dforce)
     stiffness, damping, position, ready = wall_estimator_values(est, ecfg)
-    if cfg.motion and observe_wall_motion(cfg, st, r, (force, dforce), (stiffness, damping, ready)):
+    estimate = (stiffness, damping, ready)
+    if cfg.motion and observe_wall_motion(cfg, st, r, dx, (force, dforce), estimate):
         return
     if not ready:
         return
-    _, _, k, _, ki_old, _ = pid_gains(cfg, st)
-    xf_old, _ = wall_target(force, dforce, st.wall_k, st.wall_b, st.wall_x)
+    xf_old, ki_old = outer_before_change(cfg, st, force, dforce)
     blend_wall_estimate(cfg, st, stiffness, damping, position)
-    _, _, k, _, ki_new, _ = pid_gains(cfg, st)
-    xf_new, _ = wall_target(force, dforce, st.wall_k, st.wall_b, st.wall_x)
-    pid = st.outer.pid
-    pid.eta *= ki_old / ki_new  # the scheduled K_i: keep K_i·η, the integral force
-    pid.xi, pid.eta = bumpless_shift(pid.xi, pid.eta, xf_new - xf_old, k, ki_new)
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def shift_bumpless(cfg, st, xf_old: float, ki_old: float, force: float, dforce: float) -> None:
-    """(R3) The PID loop's states moved for a change of the inverted wall made since X_f was
-    ``xf_old`` and K_i was ``ki_old``: X_c and the integral force K_i·η stay where they were."""
-    _, _, k, _, ki_new, _ = pid_gains(cfg, st)
-    xf_new, _ = wall_target(force, dforce, st.wall_k, st.wall_b, st.wall_x)
-    pid = st.outer.pid
-    pid.eta *= ki_old / ki_new
-    pid.xi, pid.eta = bumpless_shift(pid.xi, pid.eta, xf_new - xf_old, k, ki_new)
+    shift_bumpless(cfg, st, xf_old, ki_old, force, dforce)
 
 
 @njit(cache=True, error_model="numpy")
 def observe_wall_motion(
-    cfg, st, r: Reading, reference: tuple[float, float], estimate: tuple[float, float, bool]
+    cfg,
+    st,
+    r: Reading,
+    dx: float,
+    reference: tuple[float, float],
+    estimate: tuple[float, float, bool],
 ) -> bool:
     """The motion observer (``motion``, ``policies.wall_motion``) each contact step; returns
     whether it is in charge of the inverted wall (then the fit's own blend is skipped).
@@ -273,7 +289,8 @@ def observe_wall_motion(
     use. It hands the wall back to the fit (``hand_back``) as soon as the force is no longer
     quiet (M4): a stiffness change the observer would read as wall motion with the stale K̂_e
     makes the loop's gain K_e/K̂_e (up to 11× on the tuning rows) and the force rings.
-    ``reference`` = (F_d*, Ḟ_d*), ``estimate`` = (K̂_e, B̂_e, ready) of the fit.
+    ``dx`` = ẋ (``normal_velocity``), ``reference`` = (F_d*, Ḟ_d*), ``estimate`` = (K̂_e, B̂_e,
+    ready) of the fit.
     """
     ready = estimate[2]
     watch_force_noise(cfg, st, r)
@@ -281,21 +298,18 @@ def observe_wall_motion(
     if st.motion_on and not quiet:
         hand_back(st)
     if not st.motion_on:
-        shadow_wall_motion(cfg, st, r)
-        if not motion_may_start(cfg, st, r, ready):
+        shadow_wall_motion(cfg, st, r, dx)
+        if not motion_may_start(cfg, st, r, ready, quiet):
             return False
         force, dforce = reference
-        _, _, _, _, ki_old, _ = pid_gains(cfg, st)
-        xf_old, _ = wall_target(force, dforce, st.wall_k, st.wall_b, st.wall_x)
+        xf_old, ki_old = outer_before_change(cfg, st, force, dforce)
         st.motion_on, st.wall_x, st.wall_v = True, st.motion_x, st.motion_v
         shift_bumpless(cfg, st, xf_old, ki_old, force, dforce)
         return True
-    dx = normal_velocity(st, r)
     z = wall_position_measurement(r.x, dx, r.fx, st.wall_k, st.wall_b, st.wall_v)
     if ready:  # K̂_e, B̂_e from the fit, the observer kept on the same wall (see above)
         force, dforce = reference
-        _, _, _, _, ki_old, _ = pid_gains(cfg, st)
-        xf_old, _ = wall_target(force, dforce, st.wall_k, st.wall_b, st.wall_x)
+        xf_old, ki_old = outer_before_change(cfg, st, force, dforce)
         blend_wall_estimate(cfg, st, estimate[0], estimate[1], st.wall_x)  # K̂_e, B̂_e only
         z_new = wall_position_measurement(r.x, dx, r.fx, st.wall_k, st.wall_b, st.wall_v)
         st.wall_x += z_new - z
@@ -316,24 +330,20 @@ def hand_back(st) -> None:
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def motion_may_start(cfg, st, r: Reading, ready: bool) -> bool:
+def motion_may_start(cfg, st, r: Reading, ready: bool, quiet: bool) -> bool:
     """The motion observer takes over the inverted wall once an estimate has been ready in this
     contact (the wall in use is a fit's, even if a change has restarted the estimator since),
     ``motion_delay`` after engagement, on a quiet force (M4), and once the wall is seen to move:
     the shadow observer's x̂_e differs from the fit's by ``motion_start_force``/K̂_e (M5)."""
     st.motion_fitted = st.motion_fitted or ready
-    quiet = observer_may_start(np.sqrt(st.motion_var), cfg.r_motion_noise)
     moved = wall_moved(st.motion_x, st.wall_x, st.wall_k, cfg.r_motion_start)
     return st.motion_fitted and r.t - st.t_engage >= cfg.r_motion_delay and quiet and moved
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def shadow_wall_motion(cfg, st, r: Reading) -> None:
+def shadow_wall_motion(cfg, st, r: Reading, dx: float) -> None:
     """Until it takes over, the observer (M1, M2) runs on its own state (``motion_x``,
     ``motion_v``) with the wall in use, from engagement on: it tells whether the wall moves."""
-    if st.motion_on:
-        return
-    dx = normal_velocity(st, r)
     z = wall_position_measurement(r.x, dx, r.fx, st.wall_k, st.wall_b, st.motion_v)
     w = cfg.r_motion_bandwidth
     st.motion_x, st.motion_v = alpha_beta_step(st.motion_x, st.motion_v, z, w, cfg.dt)

@@ -188,10 +188,23 @@ def test_the_installation_puts_the_pth_into_site_packages(installed):
     pth = installed_plugin_pth()
     assert pth is not None, "no forcetrack .pth in RECORD: reinstall (pip install -e .)"
     assert pth.parent == Path(sysconfig.get_paths()["purelib"])
-    assert pth.read_text().startswith("import _forcetrack_gymnasium_plugin;")  # site runs it
+    line = pth.read_text()
+    assert line.startswith("import ") and "_forcetrack_gymnasium_plugin" in line  # site runs it
     # An editable install's modules import through setuptools' finder, installed by its own
     # .pth: site reads .pth files in name order, so ours must come after it.
     assert all(other.name < pth.name for other in pth.parent.glob("__editable__.forcetrack*.pth"))
+
+
+def test_the_pth_line_is_silent_where_the_hook_module_is_gone(installed, tmp_path):
+    # An editable install whose tree moved: python -S without PYTHONPATH cannot import the hook.
+    line = installed_plugin_pth().read_text()
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    result = subprocess.run(
+        [sys.executable, "-S", "-c", f"exec({line!r}); print('ok')"],
+        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert result.returncode == 0 and result.stdout.startswith("ok"), result.stderr
+    assert result.stderr == ""
 
 
 def test_a_fresh_python_outside_the_repo_makes_and_steps_the_bare_ids(installed, tmp_path):

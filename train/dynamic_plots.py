@@ -16,7 +16,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from train.evaluate import EVAL_SEED_BASE, policy_label, table_label
-from train.registry import ORACLE, build_policy
+from train.registry import ORACLE, build_policy, is_privileged
 from train.rollout import Trajectory, rollout
 from train.scenarios import DYNAMIC_SUITE, Scenario
 
@@ -46,7 +46,7 @@ def _scenario(name: str) -> Scenario:
 def _panel(ax, scenario: Scenario, runs: dict[str, Trajectory], limits: tuple) -> None:
     for label, traj in runs.items():
         keep = (traj.t >= WINDOW[0]) & (traj.t <= WINDOW[1])
-        style = {"ls": "--", "color": "k", "lw": 1.2} if label == ORACLE else {"lw": 1.0}
+        style = {"ls": "--", "color": "k", "lw": 1.2} if is_privileged(label) else {"lw": 1.0}
         name = table_label(label)
         ax.plot(traj.t[keep], traj.force[keep], label=name, **style)
     any_run = next(iter(runs.values()))

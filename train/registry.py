@@ -14,6 +14,7 @@ To add a classical controller, add one line to ``POLICIES``.
 
 from __future__ import annotations
 
+import functools
 import importlib
 import os
 import re
@@ -157,6 +158,7 @@ def build_policy(spec: str) -> Policy:
     return POLICIES[spec]()
 
 
+@functools.cache
 def is_privileged(spec: str) -> bool:
     """Whether ``spec`` names a registered policy that reads the true wall (``Policy.privileged``):
     a bound, never a controller; tables label it so."""
