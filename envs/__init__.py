@@ -29,10 +29,10 @@ alone.
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from envs.jit_cache import invalidate_stale_caches
+from envs.lazy import lazy_attributes
 from envs.registration import MAX_EPISODE_STEPS, register_envs
 
 # Numba loads a kernel's cache at its first call, not at import: this runs before any of that.
@@ -68,21 +68,7 @@ if TYPE_CHECKING:
     from envs.wrappers import Float32Observation
 
 
-def __getattr__(name: str) -> Any:
-    if name in _LAZY:
-        value = getattr(importlib.import_module(_LAZY[name]), name)
-        globals()[name] = value
-        return value
-    try:  # a submodule, as `import envs; envs.config` found it when everything loaded eagerly
-        return importlib.import_module(f"envs.{name}")
-    except ModuleNotFoundError as error:
-        if error.name != f"envs.{name}":
-            raise
-        raise AttributeError(f"module 'envs' has no attribute {name!r}") from None
-
-
-def __dir__() -> list[str]:
-    return sorted({*globals(), *_LAZY})
+__getattr__, __dir__ = lazy_attributes(__name__, _LAZY, globals())
 
 
 __all__ = [

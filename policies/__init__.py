@@ -9,8 +9,9 @@ on first access, so ``import policies.residual`` (a ``gymnasium.envs`` entry poi
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from envs.lazy import lazy_attributes
 
 # Public name -> the module that defines it (loaded on first access, PEP 562).
 _LAZY = {
@@ -71,21 +72,7 @@ if TYPE_CHECKING:
     from policies.wall_estimator import WallEstimatorConfig
 
 
-def __getattr__(name: str) -> Any:
-    if name in _LAZY:
-        value = getattr(importlib.import_module(_LAZY[name]), name)
-        globals()[name] = value
-        return value
-    try:  # a submodule, as `import policies; policies.config` found it when everything loaded
-        return importlib.import_module(f"policies.{name}")
-    except ModuleNotFoundError as error:
-        if error.name != f"policies.{name}":
-            raise
-        raise AttributeError(f"module 'policies' has no attribute {name!r}") from None
-
-
-def __dir__() -> list[str]:
-    return sorted({*globals(), *_LAZY})
+__getattr__, __dir__ = lazy_attributes(__name__, _LAZY, globals())
 
 
 __all__ = [

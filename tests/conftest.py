@@ -80,3 +80,23 @@ def installed_plugin_pth() -> Path | None:
 
 def _text(path: Path) -> str:
     return path.read_text() if path.is_file() else ""
+
+
+def contact_row(
+    config: Any, wall: tuple[float, float, float], pid: tuple[float, float]
+) -> tuple[Any, np.ndarray]:
+    """A controller's configuration record and one fresh state row in contact, inverting ``wall``
+    = (K_e, B_e, x_e), with the PID states ``pid`` = (ξ, η) and unit gain factors."""
+    from policies.model import FACTOR_FIELDS, allocate_data, build_model
+    from policies.modes import CONTACT
+
+    model = build_model(config)
+    data = allocate_data(model, 1)
+    data.state[0] = model.initial_state[0]
+    st = data.state[0]
+    for name in FACTOR_FIELDS:
+        st[name] = 1.0
+    st["mode"] = CONTACT
+    st["wall_k"], st["wall_b"], st["wall_x"] = wall
+    st["outer"]["pid"]["xi"], st["outer"]["pid"]["eta"] = pid
+    return model.config[0], data.state

@@ -343,21 +343,12 @@ def test_the_oracle_is_privileged_and_scores_alike_on_both_backends():
 
 def _oracle_row():
     """The oracle's configuration record and one fresh state row, in contact."""
-    from policies import ANNPFTICRobustConfig, EnvironmentModel
-    from policies.model import FACTOR_FIELDS, allocate_data, build_model
-    from policies.modes import CONTACT
+    from conftest import contact_row
 
-    model = build_model(ANNPFTICRobustConfig(environment=EnvironmentModel(privileged=True)))
-    data = allocate_data(model, 1)
-    data.state[0] = model.initial_state[0]
-    st = data.state[0]
-    for name in FACTOR_FIELDS:
-        st[name] = 1.0
-    st["mode"] = CONTACT
-    st["wall_k"], st["wall_b"], st["wall_x"] = 2000.0, 5.0, 1.0
-    pid = st["outer"]["pid"]
-    pid["xi"], pid["eta"] = 0.003, 0.2
-    return model.config[0], data.state
+    from policies import ANNPFTICRobustConfig, EnvironmentModel
+
+    config = ANNPFTICRobustConfig(environment=EnvironmentModel(privileged=True))
+    return contact_row(config, wall=(2000.0, 5.0, 1.0), pid=(0.003, 0.2))
 
 
 def _oracle_command(cfg, state, force: float, dforce: float) -> float:

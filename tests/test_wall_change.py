@@ -9,11 +9,10 @@ until the new estimate is ready. See ``policies.wall_update`` and docs/surfaces.
 from __future__ import annotations
 
 import pytest
+from conftest import contact_row
 
 from policies import ANNPFTICRobustConfig, RobustConfig
 from policies.components import RESTART_IN_USE, RESTART_SOFTER
-from policies.model import FACTOR_FIELDS, allocate_data, build_model
-from policies.modes import CONTACT
 from policies.outer_pid import pid_gains
 from policies.reading import Reading
 from policies.robust import wall_target
@@ -30,17 +29,11 @@ def _row(softer: bool, surge: bool = False):
     robust = RobustConfig(
         estimator=estimator, change_threshold=20.0, change_softer=softer, change_surge=surge
     )
-    model = build_model(ANNPFTICRobustConfig(robust=robust))
-    data = allocate_data(model, 1)
-    data.state[0] = model.initial_state[0]
-    st = data.state[0]
-    for name in FACTOR_FIELDS:
-        st[name] = 1.0
-    st["mode"] = CONTACT
-    st["wall_k"], st["wall_b"], st["wall_x"] = 6000.0, 5.0, 1.0
-    st["outer"]["pid"]["xi"], st["outer"]["pid"]["eta"] = 0.001, 0.1
-    st["estimator"]["ready"] = 1.0
-    return model.config[0], data.state
+    cfg, state = contact_row(
+        ANNPFTICRobustConfig(robust=robust), wall=(6000.0, 5.0, 1.0), pid=(0.001, 0.1)
+    )
+    state[0]["estimator"]["ready"] = 1.0
+    return cfg, state
 
 
 def _reading(x: float, fx: float) -> Reading:
