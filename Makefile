@@ -25,7 +25,7 @@ reproduce: $(STAMP)
 	$(BIN)/forcetrack reproduce --out $(OUT)
 
 test: $(STAMP) lint
-	$(BIN)/python -m train.report --check
+	$(BIN)/python -m forcetrack.train.report --check
 	$(BIN)/python -m pytest -q
 
 lint: $(STAMP)

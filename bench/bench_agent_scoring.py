@@ -27,11 +27,11 @@ os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 import numpy as np
 
-from policies.residual.agent import ResidualANNPFTICPolicy
-from train.agent_scoring import score_runs
-from train.metrics import compute_metrics
-from train.rollout import rollout
-from train.splits import EPISODE_VARIATION, TEST_V2, TEST_V2_SEED_BASE
+from forcetrack.policies.residual.agent import ResidualANNPFTICPolicy
+from forcetrack.train.agent_scoring import score_runs
+from forcetrack.train.metrics import compute_metrics
+from forcetrack.train.rollout import rollout
+from forcetrack.train.splits import EPISODE_VARIATION, TEST_V2, TEST_V2_SEED_BASE
 
 
 def main() -> None:

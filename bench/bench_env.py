@@ -2,7 +2,8 @@
 
     python bench/bench_env.py [--steps 20000] [--repeats 5]
 
-Compares ``TwoLinkWall-v0`` with Gymnasium's MuJoCo ``Reacher-v5`` (the two-link arm users know)
+Compares ``forcetrack/TwoLinkWall-v0`` with Gymnasium's MuJoCo ``Reacher-v5`` (the two-link arm
+users know)
 and ``Pendulum-v1``, in the same process, with actions drawn beforehand (no sampling in the loop).
 Prints the best of ``--repeats`` runs of ``--steps`` steps each (best-of is the usual estimator of
 the cost without interference from the rest of the machine). Episodes are reset outside the timer.
@@ -15,7 +16,7 @@ import time
 
 import gymnasium as gym
 
-import envs  # noqa: F401  (registers TwoLinkWall-v0)
+from forcetrack import envs  # noqa: F401  (registers forcetrack/TwoLinkWall-v0)
 
 
 def microseconds_per_step(env_id: str, steps: int, repeats: int, **kwargs) -> float:
@@ -52,7 +53,12 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=20_000)
     parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args()
-    rows = [("TwoLinkWall-v0", microseconds_per_step("TwoLinkWall-v0", args.steps, args.repeats))]
+    rows = [
+        (
+            "forcetrack/TwoLinkWall-v0",
+            microseconds_per_step("forcetrack/TwoLinkWall-v0", args.steps, args.repeats),
+        )
+    ]
     for env_id in ("Reacher-v5", "Pendulum-v1"):
         try:
             rows.append((env_id, microseconds_per_step(env_id, args.steps, args.repeats)))

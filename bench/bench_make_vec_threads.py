@@ -1,4 +1,5 @@
-"""``gym.make_vec("TwoLinkWall-v0")`` native against ``vectorization_mode="sync"``, idle and busy.
+"""``gym.make_vec("forcetrack/TwoLinkWall-v0")`` native against ``vectorization_mode="sync"``, idle
+and busy.
 
     python bench/bench_make_vec_threads.py [--sizes 16 256 1024] [--busy 2] [--before DIR]
 
@@ -49,7 +50,9 @@ def measure(n: int, mode: str, seconds: float) -> float:
         torch.nn.Linear(19, 64), torch.nn.Tanh(), torch.nn.Linear(64, 64), torch.nn.Tanh(),
         torch.nn.Linear(64, 2),
     )  # fmt: skip
-    env = gym.make_vec("envs:TwoLinkWall-v0", num_envs=n, vectorization_mode=mode)
+    env = gym.make_vec(
+        "forcetrack.envs:forcetrack/TwoLinkWall-v0", num_envs=n, vectorization_mode=mode
+    )
     obs, _ = env.reset(seed=0)
     best = 0.0  # env-steps/s of the best window: the cost without interference, as bench_vector
     window_time, window_steps, steps = 0.0, 0, 0

@@ -14,13 +14,13 @@ import time
 import gymnasium as gym
 import numpy as np
 
-import envs  # noqa: F401  (registers TwoLinkWall-v0)
-from policies import AFTICPolicy, ANNPFTICPolicy
+from forcetrack import envs  # noqa: F401  (registers forcetrack/TwoLinkWall-v0)
+from forcetrack.policies import AFTICPolicy, ANNPFTICPolicy
 
 
 def closed_loop_costs(policy, steps: int) -> tuple[float, float]:
     """(µs per predict, µs per env.step) over one closed-loop run of ``steps`` steps."""
-    env = gym.make("envs:TwoLinkWall-v0")
+    env = gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0")
     obs, _ = env.reset(seed=0)
     policy.reset()
     predict_time = step_time = 0.0

@@ -23,9 +23,9 @@ os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 import gymnasium as gym
 import numpy as np
 
-import envs  # noqa: F401
+from forcetrack import envs  # noqa: F401
 
-ENV_ID = "policies.residual:TwoLinkWallResidual-v0"
+ENV_ID = "forcetrack.policies.residual:forcetrack/TwoLinkWallResidual-v0"
 SCOPE = {"scope": "contact", "end_on_release": True}
 
 
@@ -58,8 +58,8 @@ def vector_rate(n: int, seconds: float, random: bool) -> float:
 
 
 def training_rate(timesteps: int) -> float:
-    from train.rl.config import RunConfig
-    from train.rl.train_residual import train
+    from forcetrack.train.rl.config import RunConfig
+    from forcetrack.train.rl.train_residual import train
 
     with tempfile.TemporaryDirectory() as out:
         run = RunConfig(timesteps=timesteps, out=out, progress_bar=False)

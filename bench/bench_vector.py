@@ -4,7 +4,8 @@
 
 Rows, all in one process on the same machine:
 
-- ``gym.make_vec("TwoLinkWall-v0", num_envs=N)`` (the native ``TwoLinkWallVectorEnv``) with
+- ``gym.make_vec("forcetrack/TwoLinkWall-v0", num_envs=N)`` (the native
+  ``TwoLinkWallVectorEnv``) with
   ``ANNPFTICPolicy.predict`` on the (N, 19) batch, for N ∈ {1, 64, 1024, 16384}, and sim alone;
 - ``SyncVectorEnv`` over N single envs (``gym.make``) with the same batched controller, and sim
   alone, for N ∈ {1, 64, 1024};
@@ -39,9 +40,20 @@ import gymnasium as gym
 import numba
 import numpy as np
 
-import envs  # registers TwoLinkWall-v0
-from envs.config import P_BE, P_DISTURBANCE, P_FRICTION, P_G, P_KE, P_L1, P_L2, P_M1, P_M2, P_XE
-from policies import ANNPFTICPolicy
+from forcetrack import envs  # registers forcetrack/TwoLinkWall-v0
+from forcetrack.envs.config import (
+    P_BE,
+    P_DISTURBANCE,
+    P_FRICTION,
+    P_G,
+    P_KE,
+    P_L1,
+    P_L2,
+    P_M1,
+    P_M2,
+    P_XE,
+)
+from forcetrack.policies import ANNPFTICPolicy
 
 HOLD = np.array([60.0, 20.0])  # a torque that keeps the arm up for 10 s without terminating
 
@@ -92,7 +104,7 @@ def repeats_for(n: int, repeats: int, slow: bool = False) -> int:
 
 
 def bench_native(n: int, window: int, repeats: int, controller: bool) -> float:
-    env = gym.make_vec("TwoLinkWall-v0", num_envs=n)
+    env = gym.make_vec("forcetrack/TwoLinkWall-v0", num_envs=n)
     reset, step = closed_loop(env, n, controller)
     warm(reset, step)
     seconds = best_window(reset, step, window, repeats_for(n, repeats))
@@ -101,7 +113,7 @@ def bench_native(n: int, window: int, repeats: int, controller: bool) -> float:
 
 
 def bench_whole_episode(n: int) -> float:
-    env = gym.make_vec("TwoLinkWall-v0", num_envs=n)
+    env = gym.make_vec("forcetrack/TwoLinkWall-v0", num_envs=n)
     reset, step = closed_loop(env, n, controller=True)
     warm(reset, step)
     seconds = best_window(reset, step, envs.MAX_EPISODE_STEPS, 1)
@@ -110,7 +122,7 @@ def bench_whole_episode(n: int) -> float:
 
 
 def bench_sync(n: int, window: int, repeats: int, controller: bool) -> float:
-    env = gym.make_vec("TwoLinkWall-v0", num_envs=n, vectorization_mode="sync")
+    env = gym.make_vec("forcetrack/TwoLinkWall-v0", num_envs=n, vectorization_mode="sync")
     reset, step = closed_loop(env, n, controller)
     warm(reset, step, 5)
     seconds = best_window(reset, step, window, repeats_for(n, repeats, slow=n >= 1024))
@@ -186,11 +198,11 @@ def numpy_rk4_step(state: np.ndarray, t: float, tau: np.ndarray, p: np.ndarray, 
 
 
 def numpy_experiment(sizes: tuple[int, ...], window: int) -> list[tuple[int, float, float]]:
-    from envs.vector_kernel import step_parallel
+    from forcetrack.envs.vector_kernel import step_parallel
 
     rows = []
     for n in sizes:
-        env = gym.make_vec("TwoLinkWall-v0", num_envs=n).unwrapped
+        env = gym.make_vec("forcetrack/TwoLinkWall-v0", num_envs=n).unwrapped
         env.reset(seed=0)
         actions = np.tile(HOLD, (n, 1))
         # The kernel's persistent bundles, as env.step passes them (but no time limit).

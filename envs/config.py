@@ -19,7 +19,7 @@ from typing import Any, Literal, TypeVar
 
 import numpy as np
 
-from envs.checks import (
+from forcetrack.envs.checks import (
     check_bool,
     check_finite,
     check_non_negative,

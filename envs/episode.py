@@ -14,11 +14,11 @@ from typing import Any
 
 import numpy as np
 
-from envs.checks import check_positive, check_positive_int, dataclass_from
-from envs.config import PLANT_KEYS, PlantParams, RandomizationConfig, RewardWeights
-from envs.integrator import auto_substeps, stiffness_bound
-from envs.observation import FIELDS
-from envs.task import Task, paper_task
+from forcetrack.envs.checks import check_positive, check_positive_int, dataclass_from
+from forcetrack.envs.config import PLANT_KEYS, PlantParams, RandomizationConfig, RewardWeights
+from forcetrack.envs.integrator import auto_substeps, stiffness_bound
+from forcetrack.envs.observation import FIELDS
+from forcetrack.envs.task import Task, paper_task
 
 DEFAULT_Q0 = (math.pi / 2, math.pi / 3)
 EPISODE_SECONDS = 10.0  # the paper's horizon

@@ -36,7 +36,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from envs.jit_cache import KernelEntries, entry_point
+from forcetrack.envs.jit_cache import KernelEntries, entry_point
 
 LOST_CONTACT_TOLERANCE = 0.010  # s of zero true force (cumulated) inside the contact window
 ONSET_GRACE = 0.1  # s after the first contact during which impacts may bounce

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from envs.simulation import (
+from forcetrack.envs.simulation import (
     A_FX,
     A_FY,
     A_IN_CONTACT,

@@ -43,7 +43,7 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from envs.arm import (
+from forcetrack.envs.arm import (
     coriolis_matrix,
     disturbance_torque,
     friction_torque,
@@ -51,7 +51,7 @@ from envs.arm import (
     jacobian,
     mass_matrix,
 )
-from envs.config import (
+from forcetrack.envs.config import (
     P_BE,
     P_DISTURBANCE,
     P_FRICTION,
@@ -64,7 +64,7 @@ from envs.config import (
     P_PROFILE,
     PROFILE_MAX,
 )
-from envs.wall import (
+from forcetrack.envs.wall import (
     NO_SEGMENT,
     friction_force,
     local_stiffness,

@@ -11,7 +11,7 @@ import inspect
 from collections.abc import Callable, Mapping
 from typing import Any, TypeVar
 
-from envs.config import PLANT, PLANT_DEFAULTS, PLANT_PARAMETERS, field_docs
+from forcetrack.envs.config import PLANT, PLANT_DEFAULTS, PLANT_PARAMETERS, field_docs
 
 F = TypeVar("F", bound=Callable[..., Any])
 

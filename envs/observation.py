@@ -1,4 +1,4 @@
-"""The observation layout of ``TwoLinkWall-v0`` and ``unpack_obs``.
+"""The observation layout of ``forcetrack/TwoLinkWall-v0`` and ``unpack_obs``.
 
 One flat float64 vector of ``OBS_DIM = 19`` entries:
 

@@ -9,9 +9,8 @@ torch first does not matter. A value the user set wins.
 
 Every module that defines a ``parallel=True`` kernel calls ``prefer_passive_wait`` at import,
 and ``train`` does (its jobs run those kernels), so the setting comes with the code that needs
-it. ``import envs`` does not set it, because ``import gymnasium`` imports ``envs`` wherever
-forcetrack is installed (the ``gymnasium.envs`` plugin hook) and must not change the threading
-of unrelated programs.
+it. ``import forcetrack.envs`` does not set it: registering the envs must not change the
+threading of a program that never runs a forcetrack kernel.
 """
 
 from __future__ import annotations

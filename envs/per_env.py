@@ -11,8 +11,8 @@ from typing import Any
 
 import numpy as np
 
-from envs.checks import check_vector
-from envs.config import PLANT_PARAMETERS
+from forcetrack.envs.checks import check_vector
+from forcetrack.envs.config import PLANT_PARAMETERS
 
 
 def _per_env_scalar(name: str, value: Any, n: int) -> list[Any] | None:

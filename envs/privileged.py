@@ -15,7 +15,7 @@ directly, K_e(y) through robust's transfer (a drop at once, a rise low-passed wi
 ``blend_time``, each change handed over bumplessly, R3; ``policies.wall_update``,
 docs/surfaces.md). It tells how much estimation costs on each scenario.
 
-- ``PrivilegedWall``: a ``gym.Wrapper`` around ``TwoLinkWall-v0`` (observation (22,)).
+- ``PrivilegedWall``: a ``gym.Wrapper`` around ``forcetrack/TwoLinkWall-v0`` (observation (22,)).
 - ``PrivilegedWallVector``: the same around the native vector env (``TwoLinkWallVectorEnv``,
   observation (n, 22)); sub-env ``i`` of it equals ``PrivilegedWall`` around sub-env ``i``.
 
@@ -35,8 +35,8 @@ from gymnasium.vector import VectorEnv, VectorWrapper
 from gymnasium.vector.utils import batch_space
 from numba import njit
 
-from envs.observation import OBS_DIM, TIME, X
-from envs.wall import local_stiffness, wall_motion
+from forcetrack.envs.observation import OBS_DIM, TIME, X
+from forcetrack.envs.wall import local_stiffness, wall_motion
 
 PRIVILEGED_FIELDS = ("wall_stiffness_local", "wall_position_now", "wall_velocity_now")
 WALL_STIFFNESS_LOCAL = OBS_DIM  # 19
@@ -66,7 +66,8 @@ def _extended_box(space: spaces.Box) -> spaces.Box:
 
 
 class PrivilegedWall(gym.Wrapper):
-    """``TwoLinkWall-v0`` whose observation also carries the true local wall (PRIVILEGED)."""
+    """``forcetrack/TwoLinkWall-v0`` whose observation also carries the true local wall
+    (PRIVILEGED)."""
 
     def __init__(self, env: gym.Env) -> None:
         super().__init__(env)
@@ -91,8 +92,9 @@ class PrivilegedWall(gym.Wrapper):
 
 
 class PrivilegedWallVector(VectorWrapper):
-    """The native vector env (``gym.make_vec("TwoLinkWall-v0", …)``) whose observations also
-    carry each sub-env's true local wall (PRIVILEGED); autoreset rows get their new plant's."""
+    """The native vector env (``gym.make_vec("forcetrack/TwoLinkWall-v0", …)``) whose
+    observations also carry each sub-env's true local wall (PRIVILEGED); autoreset rows get
+    their new plant's."""
 
     def __init__(self, env: VectorEnv) -> None:
         super().__init__(env)

@@ -1,25 +1,25 @@
-"""Registration of ``TwoLinkWall-v0`` with Gymnasium: string entry points only, nothing heavy.
+"""Registration of ``forcetrack/TwoLinkWall-v0`` with Gymnasium: string entry points only.
 
-``register_envs`` is this package's ``gymnasium.envs`` entry point (``pyproject.toml``) and what
-``import envs`` calls. It imports only Gymnasium's registry: the env's modules (numba kernels)
-load when ``gym.make`` builds an env, so registering costs ``import gymnasium`` nothing.
+``register_envs`` is what ``import forcetrack.envs`` calls. It imports only Gymnasium's registry:
+the env's modules (numba kernels) load when ``gym.make`` builds an env.
 """
 
 from __future__ import annotations
 
 # The paper's horizon: 10 s of 1 ms control steps (``envs.episode_steps(dt)`` for another dt).
 MAX_EPISODE_STEPS = 10_000
-ENV_ID = "TwoLinkWall-v0"
+ENV_ID = "forcetrack/TwoLinkWall-v0"
 
 
 def register_envs() -> None:
-    """Register ``TwoLinkWall-v0`` (single and native vector entry points); idempotent."""
+    """Register ``forcetrack/TwoLinkWall-v0`` (single and native vector entry points);
+    idempotent."""
     from gymnasium.envs.registration import register, registry
 
     if ENV_ID not in registry:
         register(
             id=ENV_ID,
-            entry_point="envs.two_link_wall:TwoLinkWallEnv",
-            vector_entry_point="envs.vector:TwoLinkWallVectorEnv",
+            entry_point="forcetrack.envs.two_link_wall:TwoLinkWallEnv",
+            vector_entry_point="forcetrack.envs.vector:TwoLinkWallVectorEnv",
             max_episode_steps=MAX_EPISODE_STEPS,
         )

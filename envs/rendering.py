@@ -1,4 +1,5 @@
-"""Drawing of ``TwoLinkWall-v0`` with pygame: the arm, the wall, the contact force, the target.
+"""Drawing of ``forcetrack/TwoLinkWall-v0`` with pygame: the arm, the wall, the contact force, the
+target.
 
 Kept out of the env module so that the physics has no pygame import; pygame is the ``render``
 extra (``pip install forcetrack[render]``), as in Gymnasium's classic-control envs.
@@ -12,8 +13,8 @@ import warnings
 import numpy as np
 from gymnasium.error import DependencyNotInstalled
 
-from envs.config import PlantParams
-from envs.observation import FORCE, FORCE_DES, TIME, X_DES, Q, X
+from forcetrack.envs.config import PlantParams
+from forcetrack.envs.observation import FORCE, FORCE_DES, TIME, X_DES, Q, X
 
 SCREEN_SIZE = 500
 WORLD_HALF_WIDTH = 2.4  # m shown either side of the base

@@ -1,4 +1,5 @@
-"""The per-step kernel of ``TwoLinkWall-v0``: saturate, integrate, check, measure, reward.
+"""The per-step kernel of ``forcetrack/TwoLinkWall-v0``: saturate, integrate, check, measure,
+reward.
 
 One call of ``step_arm`` is one 1 ms control period of one arm. It does all the per-step numerics
 in compiled code with no allocation, so that ``env.step`` costs a few microseconds and the batched
@@ -30,10 +31,10 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from envs.arm import forward_kinematics, jacobian
-from envs.config import P_L1, P_L2, W_EFFORT, W_FORCE, W_POSITION
-from envs.integrator import contact_force, integrate
-from envs.observation import (
+from forcetrack.envs.arm import forward_kinematics, jacobian
+from forcetrack.envs.config import P_L1, P_L2, W_EFFORT, W_FORCE, W_POSITION
+from forcetrack.envs.integrator import contact_force, integrate
+from forcetrack.envs.observation import (
     I_DQ1,
     I_DQ2,
     I_FD,
@@ -49,8 +50,8 @@ from envs.observation import (
     REFERENCE_START,
     TIME,
 )
-from envs.task import write_sinusoidal_reference
-from envs.wall import wall_motion
+from forcetrack.envs.task import write_sinusoidal_reference
+from forcetrack.envs.wall import wall_motion
 
 A_TAU1, A_TAU2, A_SATURATED = 0, 1, 2
 A_VX, A_VY, A_FX, A_FY, A_IN_CONTACT = 3, 4, 5, 6, 7

@@ -25,7 +25,7 @@ from typing import NamedTuple, Protocol, runtime_checkable
 import numpy as np
 from numba import njit
 
-from envs.checks import check_finite, check_non_negative, check_vector
+from forcetrack.envs.checks import check_finite, check_non_negative, check_vector
 
 
 class Reference(NamedTuple):

@@ -1,4 +1,5 @@
-"""``TwoLinkWall-v0``: the uncertain two-link arm of the paper's §5 pressing on a stiff wall.
+"""``forcetrack/TwoLinkWall-v0``: the uncertain two-link arm of the paper's §5 pressing on a stiff
+wall.
 
 The env itself; what it shares with the vector env (``envs.vector``) about an episode lives in
 ``envs.episode`` (arguments, defaults), ``envs.noise`` (sensor noise) and ``envs.info`` (the
@@ -14,9 +15,9 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from envs.checks import check_mapping, check_positive, check_real_array, check_vector
-from envs.config import P_NOISE, PLANT_KEYS, RandomizationConfig, RewardWeights
-from envs.episode import (
+from forcetrack.envs.checks import check_mapping, check_positive, check_real_array, check_vector
+from forcetrack.envs.config import P_NOISE, PLANT_KEYS, RandomizationConfig, RewardWeights
+from forcetrack.envs.episode import (
     DEFAULT_Q0,
     DEFAULT_TORQUE_LIMIT,
     build_plant,
@@ -31,13 +32,17 @@ from envs.episode import (
     resolve_task,
     termination_reward,
 )
-from envs.info import step_info
-from envs.jit_cache import KernelEntries, entry_point
-from envs.keywords import check_plant_keywords, document_plant_keywords, with_plant_keywords
-from envs.noise import draw_chunk
-from envs.observation import OBS_DIM
-from envs.seeds import single_seed
-from envs.simulation import (
+from forcetrack.envs.info import step_info
+from forcetrack.envs.jit_cache import KernelEntries, entry_point
+from forcetrack.envs.keywords import (
+    check_plant_keywords,
+    document_plant_keywords,
+    with_plant_keywords,
+)
+from forcetrack.envs.noise import draw_chunk
+from forcetrack.envs.observation import OBS_DIM
+from forcetrack.envs.seeds import single_seed
+from forcetrack.envs.simulation import (
     A_REWARD,
     N_AUX,
     STATUS_OK,
@@ -47,8 +52,8 @@ from envs.simulation import (
     reward,
     step_arm,
 )
-from envs.task import N_TASK_PARAMS, SinusoidalTask, Task
-from envs.vector_kernel import ArmBatch
+from forcetrack.envs.task import N_TASK_PARAMS, SinusoidalTask, Task
+from forcetrack.envs.vector_kernel import ArmBatch
 
 # Frames per second of simulated time in the drawing modes: a sane video rate (a frame every
 # 40 steps at 1 ms), and 251 frames (~190 MB) for a 10 s episode. Rendering every 1 ms step would
@@ -136,8 +141,9 @@ class TwoLinkWallEnv(KernelEntries, gym.Env):
     ## Arguments
 
     ```python
-    gym.make("envs:TwoLinkWall-v0", case=1, wall_stiffness=2000.0, wall_damping=5.0,
-             wall_position=1.0, friction=True, disturbance=True, torque_limit=5000.0, substeps=1)
+    gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0", case=1, wall_stiffness=2000.0,
+             wall_damping=5.0, wall_position=1.0, friction=True, disturbance=True,
+             torque_limit=5000.0, substeps=1)
     ```
 
     - ``case``: 1 (F_d = 50 N) or 2 (F_d = 50 + 20·sin 2t N); ignored if ``task`` is given.
@@ -313,11 +319,11 @@ class TwoLinkWallEnv(KernelEntries, gym.Env):
         if self.render_mode is None:
             gym.logger.warn(
                 "You are calling render() without a render_mode; "
-                'e.g. gym.make("envs:TwoLinkWall-v0", render_mode="rgb_array")'
+                'e.g. gym.make("forcetrack/TwoLinkWall-v0", render_mode="rgb_array")'
             )
             return None
         if self._renderer is None:
-            from envs.rendering import ArmRenderer
+            from forcetrack.envs.rendering import ArmRenderer
 
             self._renderer = ArmRenderer(self.render_mode, round(self.metadata["render_fps"]))
         return self._renderer.draw(self._obs, self.plant)

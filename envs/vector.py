@@ -1,4 +1,5 @@
-"""``TwoLinkWall-v0`` as a native Gymnasium vector env: N arms advanced by one numba call.
+"""``forcetrack/TwoLinkWall-v0`` as a native Gymnasium vector env: N arms advanced by one numba
+call.
 
 The env itself: its constructor's per-env defaults, reset (seeding, options, noise) and step.
 Its kernels and row data are ``envs.vector_kernel``; what it shares with the single env about an
@@ -18,14 +19,14 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numba import get_num_threads
 
-from envs.checks import (
+from forcetrack.envs.checks import (
     check_mapping,
     check_positive,
     check_positive_int,
     check_real_array,
     check_vector,
 )
-from envs.config import (
+from forcetrack.envs.config import (
     N_PLANT_PARAMS,
     P_BE,
     P_M2,
@@ -34,7 +35,7 @@ from envs.config import (
     PlantParams,
     RewardWeights,
 )
-from envs.episode import (
+from forcetrack.envs.episode import (
     DEFAULT_MAX_EPISODE_STEPS,
     DEFAULT_Q0,
     DEFAULT_TORQUE_LIMIT,
@@ -50,17 +51,21 @@ from envs.episode import (
     resolve_task,
     termination_reward,
 )
-from envs.info import batch_info
-from envs.integrator import auto_substeps, stiffness_bound
-from envs.jit_cache import KernelEntries, entry_point
-from envs.keywords import check_plant_keywords, document_plant_keywords, with_plant_keywords
-from envs.noise import NoiseBlocks
-from envs.observation import OBS_DIM
-from envs.per_env import per_env_pairs, per_env_values
-from envs.seeds import seed_list
-from envs.simulation import A_REWARD, N_AUX, STATUS_OK
-from envs.task import N_TASK_PARAMS, SinusoidalTask, Task
-from envs.vector_kernel import (
+from forcetrack.envs.info import batch_info
+from forcetrack.envs.integrator import auto_substeps, stiffness_bound
+from forcetrack.envs.jit_cache import KernelEntries, entry_point
+from forcetrack.envs.keywords import (
+    check_plant_keywords,
+    document_plant_keywords,
+    with_plant_keywords,
+)
+from forcetrack.envs.noise import NoiseBlocks
+from forcetrack.envs.observation import OBS_DIM
+from forcetrack.envs.per_env import per_env_pairs, per_env_values
+from forcetrack.envs.seeds import seed_list
+from forcetrack.envs.simulation import A_REWARD, N_AUX, STATUS_OK
+from forcetrack.envs.task import N_TASK_PARAMS, SinusoidalTask, Task
+from forcetrack.envs.vector_kernel import (
     PARALLEL_MIN_ENVS,
     ArmBatch,
     StepOutputs,
@@ -102,7 +107,8 @@ class TwoLinkWallVectorEnv(KernelEntries, VectorEnv):
     """
     ## Description
 
-    ``num_envs`` independent copies of ``TwoLinkWall-v0`` (``envs.TwoLinkWallEnv``: read its
+    ``num_envs`` independent copies of ``forcetrack/TwoLinkWall-v0`` (``envs.TwoLinkWallEnv``: read
+    its
     docstring for the plant, task, observation and reward) stepped together: one ``step`` call
     advances every arm by one 1 ms control period in one parallel numba kernel
     (``envs.simulation.step_arm`` per row, ``prange`` over rows), so the per-env cost is the
@@ -111,13 +117,14 @@ class TwoLinkWallVectorEnv(KernelEntries, VectorEnv):
     plant (masses, wall, friction, noise…), task and random number generator, so one batch can
     hold a whole scenario sweep.
 
-    Sub-env ``i`` reproduces, bit for bit, ``gym.make("TwoLinkWall-v0", **kwargs_i)`` reset with
-    seed ``seed_i`` and options ``options_i`` and stepped with the same actions, including
-    force-sensor noise, domain randomization, termination and autoreset (``tests/test_vector.py``).
+    Sub-env ``i`` reproduces, bit for bit, ``gym.make("forcetrack/TwoLinkWall-v0", **kwargs_i)``
+    reset with seed ``seed_i`` and options ``options_i`` and stepped with the same actions,
+    including force-sensor noise, domain randomization, termination and autoreset
+    (``tests/test_vector.py``).
 
     ```python
     stiffness = np.geomspace(500.0, 20000.0, 1024)  # one wall per sub-env
-    envs = gym.make_vec("TwoLinkWall-v0", num_envs=1024, wall_stiffness=stiffness)
+    envs = gym.make_vec("forcetrack/TwoLinkWall-v0", num_envs=1024, wall_stiffness=stiffness)
     obs, info = envs.reset(seed=0)  # seeds 0, 1, …, 1023
     obs, rewards, terminated, truncated, info = envs.step(actions)  # actions: (1024, 2)
     ```
@@ -165,7 +172,8 @@ class TwoLinkWallVectorEnv(KernelEntries, VectorEnv):
     ## Arguments
 
     ```python
-    gym.make_vec("TwoLinkWall-v0", num_envs=N, max_episode_steps=10_000, **single_env_kwargs)
+    gym.make_vec("forcetrack/TwoLinkWall-v0", num_envs=N, max_episode_steps=10_000,
+                 **single_env_kwargs)
     ```
 
     - ``num_envs``: number of sub-envs.
@@ -510,11 +518,12 @@ class TwoLinkWallVectorEnv(KernelEntries, VectorEnv):
         if self.render_mode is None:
             gym.logger.warn(
                 "You are calling render() without a render_mode; "
-                'e.g. gym.make_vec("TwoLinkWall-v0", num_envs=4, render_mode="rgb_array")'
+                'e.g. gym.make_vec("forcetrack/TwoLinkWall-v0", num_envs=4,'
+                ' render_mode="rgb_array")'
             )
             return None
         if self._renderer is None:
-            from envs.rendering import ArmRenderer
+            from forcetrack.envs.rendering import ArmRenderer
 
             self._renderer = ArmRenderer(self.render_mode, self.metadata["render_fps"])
         return tuple(

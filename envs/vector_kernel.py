@@ -14,9 +14,9 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit, prange
 
-from envs.config import P_NOISE
-from envs.openmp import prefer_passive_wait
-from envs.simulation import (
+from forcetrack.envs.config import P_NOISE
+from forcetrack.envs.openmp import prefer_passive_wait
+from forcetrack.envs.simulation import (
     A_REWARD,
     A_SATURATED,
     A_TAU1,
@@ -27,7 +27,7 @@ from envs.simulation import (
     reward,
     step_arm,
 )
-from envs.task import write_sinusoidal_reference
+from forcetrack.envs.task import write_sinusoidal_reference
 
 # Its parallel kernels start numba's OpenMP pool: passive waiting first (envs.openmp).
 prefer_passive_wait()

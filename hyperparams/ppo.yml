@@ -1,7 +1,7 @@
 # rl-baselines3-zoo hyperparameters: what `forcetrack train` trains (train/rl/config.py:
 # PPOConfig and EnvConfig's defaults; tests/test_rl_zoo.py checks that they agree).
 #
-#   python -m rl_zoo3.train --algo ppo --env TwoLinkWallResidual-v0 -conf hyperparams/ppo.yml
+#   python -m rl_zoo3.train --algo ppo --env forcetrack/TwoLinkWallResidual-v0 -conf hyperparams/ppo.yml
 #
 # (an installed forcetrack registers the id at `import gymnasium`: no --gym-packages needed)
 #
@@ -9,7 +9,7 @@
 # layer (training starts exactly at a = 0, the tuned base) and steps the native vector env
 # (rl-zoo: a DummyVecEnv of single envs, the same episodes, slower); its env seeds start at
 # 100,000 (train.splits) and it validates on the validation set.
-TwoLinkWallResidual-v0:
+forcetrack/TwoLinkWallResidual-v0:
   n_envs: 64
   n_timesteps: !!float 1.2e+06
   policy: 'MlpPolicy'

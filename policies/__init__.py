@@ -11,38 +11,38 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from envs.lazy import lazy_attributes
+from forcetrack.envs.lazy import lazy_attributes
 
 # Public name -> the module that defines it (loaded on first access, PEP 562).
 _LAZY = {
-    "AdaptationConfig": "policies.config",
-    "ContactLogicConfig": "policies.config",
-    "ControllerConfig": "policies.config",
-    "EnvironmentEstimation": "policies.config",
-    "EnvironmentModel": "policies.config",
-    "InnerLoopGains": "policies.config",
-    "NominalModel": "policies.config",
-    "AdmittanceGains": "policies.outer_admittance",
-    "AFTICGains": "policies.outer_aftic",
-    "OuterGains": "policies.outer_gains",
-    "PIDImpedanceGains": "policies.outer_pid",
-    "AFTICConfig": "policies.policy",
-    "AFTICPolicy": "policies.policy",
-    "ANNPFTICConfig": "policies.policy",
-    "ANNPFTICEstimatorPolicy": "policies.policy",
-    "ANNPFTICPolicy": "policies.policy",
-    "ANNPFTICRobustConfig": "policies.policy",
-    "ANNPFTICRobustPolicy": "policies.policy",
-    "ControllerTrace": "policies.policy",
-    "ImpedancePolicy": "policies.policy",
-    "Policy": "policies.protocol",
-    "RBFConfig": "policies.rbf",
-    "RobustConfig": "policies.robust",
-    "WallEstimatorConfig": "policies.wall_estimator",
+    "AdaptationConfig": "forcetrack.policies.config",
+    "ContactLogicConfig": "forcetrack.policies.config",
+    "ControllerConfig": "forcetrack.policies.config",
+    "EnvironmentEstimation": "forcetrack.policies.config",
+    "EnvironmentModel": "forcetrack.policies.config",
+    "InnerLoopGains": "forcetrack.policies.config",
+    "NominalModel": "forcetrack.policies.config",
+    "AdmittanceGains": "forcetrack.policies.outer_admittance",
+    "AFTICGains": "forcetrack.policies.outer_aftic",
+    "OuterGains": "forcetrack.policies.outer_gains",
+    "PIDImpedanceGains": "forcetrack.policies.outer_pid",
+    "AFTICConfig": "forcetrack.policies.policy",
+    "AFTICPolicy": "forcetrack.policies.policy",
+    "ANNPFTICConfig": "forcetrack.policies.policy",
+    "ANNPFTICEstimatorPolicy": "forcetrack.policies.policy",
+    "ANNPFTICPolicy": "forcetrack.policies.policy",
+    "ANNPFTICRobustConfig": "forcetrack.policies.policy",
+    "ANNPFTICRobustPolicy": "forcetrack.policies.policy",
+    "ControllerTrace": "forcetrack.policies.policy",
+    "ImpedancePolicy": "forcetrack.policies.policy",
+    "Policy": "forcetrack.policies.protocol",
+    "RBFConfig": "forcetrack.policies.rbf",
+    "RobustConfig": "forcetrack.policies.robust",
+    "WallEstimatorConfig": "forcetrack.policies.wall_estimator",
 }
 
 if TYPE_CHECKING:
-    from policies.config import (
+    from forcetrack.policies.config import (
         AdaptationConfig,
         ContactLogicConfig,
         ControllerConfig,
@@ -51,11 +51,11 @@ if TYPE_CHECKING:
         InnerLoopGains,
         NominalModel,
     )
-    from policies.outer_admittance import AdmittanceGains
-    from policies.outer_aftic import AFTICGains
-    from policies.outer_gains import OuterGains
-    from policies.outer_pid import PIDImpedanceGains
-    from policies.policy import (
+    from forcetrack.policies.outer_admittance import AdmittanceGains
+    from forcetrack.policies.outer_aftic import AFTICGains
+    from forcetrack.policies.outer_gains import OuterGains
+    from forcetrack.policies.outer_pid import PIDImpedanceGains
+    from forcetrack.policies.policy import (
         AFTICConfig,
         AFTICPolicy,
         ANNPFTICConfig,
@@ -66,10 +66,10 @@ if TYPE_CHECKING:
         ControllerTrace,
         ImpedancePolicy,
     )
-    from policies.protocol import Policy
-    from policies.rbf import RBFConfig
-    from policies.robust import RobustConfig
-    from policies.wall_estimator import WallEstimatorConfig
+    from forcetrack.policies.protocol import Policy
+    from forcetrack.policies.rbf import RBFConfig
+    from forcetrack.policies.robust import RobustConfig
+    from forcetrack.policies.wall_estimator import WallEstimatorConfig
 
 
 __getattr__, __dir__ = lazy_attributes(__name__, _LAZY, globals())

@@ -12,11 +12,11 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from envs.jit_cache import KernelEntries
-from envs.observation import OBS_DIM
-from envs.openmp import prefer_passive_wait
-from policies.controller import controller_step, controller_step_batch
-from policies.model import ControllerData, ControllerModel
+from forcetrack.envs.jit_cache import KernelEntries
+from forcetrack.envs.observation import OBS_DIM
+from forcetrack.envs.openmp import prefer_passive_wait
+from forcetrack.policies.controller import controller_step, controller_step_batch
+from forcetrack.policies.model import ControllerData, ControllerModel
 
 # Its parallel kernels start numba's OpenMP pool: passive waiting first (envs.openmp).
 prefer_passive_wait()
@@ -51,7 +51,7 @@ class BatchKernels(KernelEntries):
     """
 
     def __init__(self, model: tuple, data: tuple) -> None:
-        from envs.jit_cache import entry_point
+        from forcetrack.envs.jit_cache import entry_point
 
         obs, actions = np.zeros((1, OBS_DIM)), np.zeros((1, 2))
         self.serial = entry_point(controller_step_batch, obs, model, data, actions)

@@ -39,9 +39,9 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from policies.modes import CONTACT, FREE
-from policies.reading import Reading, with_force
-from policies.robust import approach_governor, feedthrough_force, stiffness_schedule
+from forcetrack.policies.modes import CONTACT, FREE
+from forcetrack.policies.reading import Reading, with_force
+from forcetrack.policies.robust import approach_governor, feedthrough_force, stiffness_schedule
 
 # Variants (the record's integer fields).
 UPDATE_NONE, UPDATE_BLEND, UPDATE_BUMPLESS, UPDATE_PRIVILEGED = 0, 1, 2, 3  # wall_update

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from envs.checks import (
+from forcetrack.envs.checks import (
     check_bool,
     check_finite,
     check_non_negative,
@@ -20,11 +20,11 @@ from envs.checks import (
     check_range,
     check_vector,
 )
-from policies.outer_gains import OuterGains
-from policies.outer_pid import PIDImpedanceGains
-from policies.rbf import RBFConfig
-from policies.robust import RobustConfig
-from policies.wall_estimator import WallEstimatorConfig
+from forcetrack.policies.outer_gains import OuterGains
+from forcetrack.policies.outer_pid import PIDImpedanceGains
+from forcetrack.policies.rbf import RBFConfig
+from forcetrack.policies.robust import RobustConfig
+from forcetrack.policies.wall_estimator import WallEstimatorConfig
 
 
 @dataclass(frozen=True)

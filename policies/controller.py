@@ -26,15 +26,15 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from policies.adaptive_jacobian import update_theta
-from policies.components import (
+from forcetrack.policies.adaptive_jacobian import update_theta
+from forcetrack.policies.components import (
     approach_command,
     contact_gamma_theta,
     sensed_reading,
 )
-from policies.inner_loop import inner_loop_torque
-from policies.model import ControllerData, ControllerModel
-from policies.modes import (
+from forcetrack.policies.inner_loop import inner_loop_torque
+from forcetrack.policies.model import ControllerData, ControllerModel
+from forcetrack.policies.modes import (
     CONTACT,
     FREE,
     RELEASE,
@@ -45,11 +45,11 @@ from policies.modes import (
     should_engage,
     should_release,
 )
-from policies.outer_loop import advance_outer, engage_outer, outer_command
-from policies.rbf import rbf_update
-from policies.reading import Reading, read_observation
-from policies.wall_estimator import wall_estimator_reset
-from policies.wall_update import engaged_wall, normal_velocity, read_wall, update_wall
+from forcetrack.policies.outer_loop import advance_outer, engage_outer, outer_command
+from forcetrack.policies.rbf import rbf_update
+from forcetrack.policies.reading import Reading, read_observation
+from forcetrack.policies.wall_estimator import wall_estimator_reset
+from forcetrack.policies.wall_update import engaged_wall, normal_velocity, read_wall, update_wall
 
 
 @njit(cache=True, error_model="numpy")

@@ -39,8 +39,8 @@ import math
 import numpy as np
 from numba import njit
 
-from envs.arm import coriolis_matrix, gravity_vector, jacobian, jacobian_dot, mass_matrix
-from policies.rbf import (
+from forcetrack.envs.arm import coriolis_matrix, gravity_vector, jacobian, jacobian_dot, mass_matrix
+from forcetrack.policies.rbf import (
     CHI_DQ1,
     CHI_DQ2,
     CHI_L1,
@@ -54,7 +54,7 @@ from policies.rbf import (
     rbf_features,
     rbf_output,
 )
-from policies.reading import Reading
+from forcetrack.policies.reading import Reading
 
 # Damped least squares below this |sin q2| (0.06° from singular). Small on purpose: a diverging
 # run of the committed evaluation (ANNPFTIC, K_e = 20 kN/m) passes |sin q2| = 0.0034 once, and

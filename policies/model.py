@@ -17,12 +17,17 @@ from typing import NamedTuple
 
 import numpy as np
 
-from policies.components import COMPONENT_FIELDS, select_components
-from policies.config import ControllerConfig
-from policies.modes import FREE
-from policies.outer_loop import OUTER_GAINS_DTYPE, OUTER_STATE_DTYPE, outer_kind, pack_gains
-from policies.outer_pid import PIDImpedanceGains
-from policies.wall_estimator import WALL_CONFIG, WALL_STATE
+from forcetrack.policies.components import COMPONENT_FIELDS, select_components
+from forcetrack.policies.config import ControllerConfig
+from forcetrack.policies.modes import FREE
+from forcetrack.policies.outer_loop import (
+    OUTER_GAINS_DTYPE,
+    OUTER_STATE_DTYPE,
+    outer_kind,
+    pack_gains,
+)
+from forcetrack.policies.outer_pid import PIDImpedanceGains
+from forcetrack.policies.wall_estimator import WALL_CONFIG, WALL_STATE
 
 _F8, _B1 = np.float64, np.bool_
 

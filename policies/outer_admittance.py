@@ -27,9 +27,9 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from envs.checks import check_non_negative
-from policies.impedance import force_error_filter_step
-from policies.outer_gains import OuterGains
+from forcetrack.envs.checks import check_non_negative
+from forcetrack.policies.impedance import force_error_filter_step
+from forcetrack.policies.outer_gains import OuterGains
 
 NAME = "admittance"
 GAINS = np.dtype([("Kp", "f8"), ("Ki", "f8")])

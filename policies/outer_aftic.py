@@ -26,9 +26,9 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from envs.checks import check_non_negative, check_positive
-from policies.impedance import force_error_filter_step
-from policies.outer_gains import OuterGains
+from forcetrack.envs.checks import check_non_negative, check_positive
+from forcetrack.policies.impedance import force_error_filter_step
+from forcetrack.policies.outer_gains import OuterGains
 
 
 @njit(cache=True, error_model="numpy", inline="always")

@@ -28,11 +28,11 @@ import numpy as np
 from numba import literal_unroll, njit
 from numba.core.errors import NumbaExperimentalFeatureWarning
 
-from policies import outer_admittance, outer_aftic, outer_pid
-from policies.outer_admittance import AdmittanceGains
-from policies.outer_aftic import AFTICGains
-from policies.outer_gains import OuterGains
-from policies.outer_pid import PIDImpedanceGains
+from forcetrack.policies import outer_admittance, outer_aftic, outer_pid
+from forcetrack.policies.outer_admittance import AdmittanceGains
+from forcetrack.policies.outer_aftic import AFTICGains
+from forcetrack.policies.outer_gains import OuterGains
+from forcetrack.policies.outer_pid import PIDImpedanceGains
 
 
 class OuterLoop(NamedTuple):

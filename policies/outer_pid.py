@@ -34,10 +34,10 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from envs.checks import check_non_negative, check_positive
-from policies.components import scheduled_gains
-from policies.outer_gains import OuterGains
-from policies.wall_inverse import feedforward, feedforward_at_engage, feedforward_next
+from forcetrack.envs.checks import check_non_negative, check_positive
+from forcetrack.policies.components import scheduled_gains
+from forcetrack.policies.outer_gains import OuterGains
+from forcetrack.policies.wall_inverse import feedforward, feedforward_at_engage, feedforward_next
 
 
 class PIDLoop(NamedTuple):

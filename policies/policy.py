@@ -35,22 +35,22 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from envs.checks import check_bool, check_positive_int, check_real_array
-from envs.jit_cache import KernelEntries, entry_point
-from envs.observation import OBS_DIM, TIME
-from envs.privileged import PRIVILEGED_OBS_DIM
-from policies.batch import BatchKernels
-from policies.config import ContactLogicConfig, ControllerConfig, EnvironmentEstimation
-from policies.controller import controller_step_unpacked
-from policies.model import (
+from forcetrack.envs.checks import check_bool, check_positive_int, check_real_array
+from forcetrack.envs.jit_cache import KernelEntries, entry_point
+from forcetrack.envs.observation import OBS_DIM, TIME
+from forcetrack.envs.privileged import PRIVILEGED_OBS_DIM
+from forcetrack.policies.batch import BatchKernels
+from forcetrack.policies.config import ContactLogicConfig, ControllerConfig, EnvironmentEstimation
+from forcetrack.policies.controller import controller_step_unpacked
+from forcetrack.policies.model import (
     allocate_data,
     build_model,
     forget_rows,
     set_gain_factors,
 )
-from policies.outer_aftic import AFTICGains
-from policies.outer_pid import PIDImpedanceGains
-from policies.robust import RobustConfig
+from forcetrack.policies.outer_aftic import AFTICGains
+from forcetrack.policies.outer_pid import PIDImpedanceGains
+from forcetrack.policies.robust import RobustConfig
 
 
 @dataclass

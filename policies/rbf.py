@@ -27,7 +27,12 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from envs.checks import check_finite, check_non_negative, check_positive, check_positive_int
+from forcetrack.envs.checks import (
+    check_finite,
+    check_non_negative,
+    check_positive,
+    check_positive_int,
+)
 
 N_INPUTS = 10
 # The network's input χ = [q, q̇_r, q̈_r, l̂] (eq. 27's Z, inner_loop writes it): their indices.

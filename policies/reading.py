@@ -11,7 +11,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from envs.observation import (
+from forcetrack.envs.observation import (
     DDX_DES,
     DFORCE_DES,
     DQ,

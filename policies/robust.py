@@ -100,8 +100,8 @@ from dataclasses import dataclass, field
 
 from numba import njit
 
-from envs.checks import check_bool, check_non_negative, check_positive
-from policies.wall_estimator import WallEstimatorConfig
+from forcetrack.envs.checks import check_bool, check_non_negative, check_positive
+from forcetrack.policies.wall_estimator import WallEstimatorConfig
 
 
 def _robust_estimator() -> WallEstimatorConfig:

@@ -130,7 +130,12 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from envs.checks import check_finite, check_non_negative, check_positive, check_positive_int
+from forcetrack.envs.checks import (
+    check_finite,
+    check_non_negative,
+    check_positive,
+    check_positive_int,
+)
 
 # The estimator's state record (one per estimator; all float64).
 WALL_STATE = np.dtype(

@@ -12,8 +12,8 @@ import math
 
 from numba import njit
 
-from policies.components import INVERSE_ALGEBRAIC, wall_moves
-from policies.robust import wall_target
+from forcetrack.policies.components import INVERSE_ALGEBRAIC, wall_moves
+from forcetrack.policies.robust import wall_target
 
 
 @njit(cache=True, error_model="numpy", inline="always")

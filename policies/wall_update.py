@@ -18,19 +18,24 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from envs.arm import jacobian
-from envs.privileged import WALL_POSITION_NOW, WALL_STIFFNESS_LOCAL, WALL_VELOCITY_NOW
-from policies.components import RESTART_SOFTER, UPDATE_BLEND, UPDATE_BUMPLESS, UPDATE_PRIVILEGED
-from policies.modes import CONTACT
-from policies.outer_pid import pid_gains
-from policies.reading import Reading
-from policies.robust import bumpless_shift, wall_target
-from policies.wall_estimator import (
+from forcetrack.envs.arm import jacobian
+from forcetrack.envs.privileged import WALL_POSITION_NOW, WALL_STIFFNESS_LOCAL, WALL_VELOCITY_NOW
+from forcetrack.policies.components import (
+    RESTART_SOFTER,
+    UPDATE_BLEND,
+    UPDATE_BUMPLESS,
+    UPDATE_PRIVILEGED,
+)
+from forcetrack.policies.modes import CONTACT
+from forcetrack.policies.outer_pid import pid_gains
+from forcetrack.policies.reading import Reading
+from forcetrack.policies.robust import bumpless_shift, wall_target
+from forcetrack.policies.wall_estimator import (
     wall_estimator_reset,
     wall_estimator_update,
     wall_estimator_values,
 )
-from policies.wall_motion import (
+from forcetrack.policies.wall_motion import (
     alpha_beta_step,
     force_noise_variance,
     observer_may_start,

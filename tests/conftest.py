@@ -3,13 +3,12 @@ import push_policy``)."""
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from envs import unpack_obs
-from policies.residual.action import DEFAULT_ACTION
+from forcetrack.envs import unpack_obs
+from forcetrack.policies.residual.action import DEFAULT_ACTION
 
 
 def push_policy(obs: np.ndarray) -> np.ndarray:
@@ -57,38 +56,13 @@ def assert_same(native: Any, reference: Any, where: str) -> None:
         assert native == reference, where
 
 
-def installed_forcetrack() -> Any:
-    """This interpreter's installed forcetrack distribution (in site-packages, not a build's
-    ``forcetrack.egg-info`` that a checkout on ``sys.path`` may hold), or None."""
-    import sysconfig
-    from importlib.metadata import distributions
-
-    site = sysconfig.get_paths()["purelib"]
-    return next(iter(distributions(name="forcetrack", path=[site])), None)
-
-
-def installed_plugin_pth() -> Path | None:
-    """The ``.pth`` file of this interpreter's forcetrack installation that loads the Gymnasium
-    plugin (``_forcetrack_gymnasium_plugin``), as its RECORD lists it; None if there is none."""
-    dist = installed_forcetrack()
-    for file in (dist.files or []) if dist is not None else []:
-        path = Path(str(file.locate()))
-        if path.suffix == ".pth" and "_forcetrack_gymnasium_plugin" in _text(path):
-            return path
-    return None
-
-
-def _text(path: Path) -> str:
-    return path.read_text() if path.is_file() else ""
-
-
 def contact_row(
     config: Any, wall: tuple[float, float, float], pid: tuple[float, float]
 ) -> tuple[Any, np.ndarray]:
     """A controller's configuration record and one fresh state row in contact, inverting ``wall``
     = (K_e, B_e, x_e), with the PID states ``pid`` = (ξ, η) and unit gain factors."""
-    from policies.model import FACTOR_FIELDS, allocate_data, build_model
-    from policies.modes import CONTACT
+    from forcetrack.policies.model import FACTOR_FIELDS, allocate_data, build_model
+    from forcetrack.policies.modes import CONTACT
 
     model = build_model(config)
     data = allocate_data(model, 1)

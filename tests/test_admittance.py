@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from policies import AdmittanceGains, ControllerConfig, ImpedancePolicy
-from train.metrics import compute_metrics
-from train.registry import build_policy
-from train.rollout import rollout
+from forcetrack.policies import AdmittanceGains, ControllerConfig, ImpedancePolicy
+from forcetrack.train.metrics import compute_metrics
+from forcetrack.train.registry import build_policy
+from forcetrack.train.rollout import rollout
 
 # Bound on the RMS force error (N, §5's window: 1 s after onset to release) on the nominal wall.
 # The tuned gains give 0.06–0.07 N in both cases (ANNPFTIC 0.02 N); 0.15 N is 0.3 % of
@@ -36,7 +36,7 @@ def test_admittance_gains_are_validated():
     with pytest.raises(ValueError, match=r"admittance\.Ki"):
         AdmittanceGains(Ki=float("nan"))
     with pytest.raises(ValueError, match="estimation needs"):
-        from policies import EnvironmentEstimation
+        from forcetrack.policies import EnvironmentEstimation
 
         ImpedancePolicy(
             ControllerConfig(outer=AdmittanceGains(), estimation=EnvironmentEstimation())
@@ -44,8 +44,8 @@ def test_admittance_gains_are_validated():
 
 
 def test_admittance_appears_in_evaluate():
-    from train.evaluate import evaluate
-    from train.scenarios import get_suite
+    from forcetrack.train.evaluate import evaluate
+    from forcetrack.train.scenarios import get_suite
 
     runs = evaluate(["annpftic-admittance"], get_suite("tiny")[:1], seeds=1, progress=False)
     assert [run["policy"] for run in runs] == ["annpftic-admittance"]

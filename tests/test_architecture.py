@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from policies import ANNPFTICConfig, EnvironmentEstimation, EnvironmentModel, OuterGains
-from policies.components import (
+from forcetrack.policies import ANNPFTICConfig, EnvironmentEstimation, EnvironmentModel, OuterGains
+from forcetrack.policies.components import (
     APPROACH_GOVERNOR,
     INVERSE_ALGEBRAIC,
     SCHEDULE_INVERSE,
@@ -17,11 +17,11 @@ from policies.components import (
     UPDATE_BUMPLESS,
     UPDATE_PRIVILEGED,
 )
-from policies.model import CONFIG_DTYPE, pack_config
-from policies.outer_loop import OUTER_LOOPS
-from policies.policy import ANNPFTICRobustConfig
-from train.evaluate import evaluate
-from train.scenarios import Scenario
+from forcetrack.policies.model import CONFIG_DTYPE, pack_config
+from forcetrack.policies.outer_loop import OUTER_LOOPS
+from forcetrack.policies.policy import ANNPFTICRobustConfig
+from forcetrack.train.evaluate import evaluate
+from forcetrack.train.scenarios import Scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 COMPONENTS = ("wall_update", "wall_inverse", "gain_schedule", "approach", "feedthrough")
@@ -50,7 +50,7 @@ def test_each_outer_loop_owns_its_gains_in_its_module():
     for loop in OUTER_LOOPS:
         assert loop.gains.__module__ == loop.module.__name__, loop.module.NAME
         assert issubclass(loop.gains, OuterGains)
-    assert OuterGains.__module__ == "policies.outer_gains"
+    assert OuterGains.__module__ == "forcetrack.policies.outer_gains"
 
 
 def test_components_are_chosen_from_the_configuration_at_one_place():

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from envs.arm import (
+from forcetrack.envs.arm import (
     coriolis_matrix,
     disturbance_torque,
     forward_kinematics,

@@ -7,14 +7,14 @@ import math
 import numpy as np
 import pytest
 
-from envs.arm import jacobian
-from policies.adaptive_jacobian import force_regressor, update_theta, velocity_regressor
-from policies.config import EnvironmentModel
-from policies.modes import min_jerk_decay, onset_initial_slope, onset_transient
-from policies.outer_aftic import aftic_step
-from policies.outer_pid import PIDImpedanceGains, PIDLoop, pid_impedance_step
-from policies.rbf import RBFConfig, rbf_features, rbf_output, rbf_update
-from policies.wall_inverse import (
+from forcetrack.envs.arm import jacobian
+from forcetrack.policies.adaptive_jacobian import force_regressor, update_theta, velocity_regressor
+from forcetrack.policies.config import EnvironmentModel
+from forcetrack.policies.modes import min_jerk_decay, onset_initial_slope, onset_transient
+from forcetrack.policies.outer_aftic import aftic_step
+from forcetrack.policies.outer_pid import PIDImpedanceGains, PIDLoop, pid_impedance_step
+from forcetrack.policies.rbf import RBFConfig, rbf_features, rbf_output, rbf_update
+from forcetrack.policies.wall_inverse import (
     environment_inverse_quasi_steady,
     environment_inverse_rates,
     environment_inverse_step,

@@ -15,7 +15,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from train.reproduce import ReproduceConfig, reproduce
+from forcetrack.train.reproduce import ReproduceConfig, reproduce
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -63,13 +63,13 @@ def test_the_committed_agent_names_an_old_module_but_loads_without_it(monkeypatc
     pickled = base64.b64decode(data["lr_schedule"][":serialized:"])
     assert b"train.residual" in pickled  # the premise: the committed file names the old path
     _without_the_old_modules(monkeypatch)
-    from policies.residual.agent import ResidualANNPFTICPolicy
-    from policies.residual.observation import observation_fields
+    from forcetrack.policies.residual.agent import ResidualANNPFTICPolicy
+    from forcetrack.policies.residual.observation import observation_fields
 
     saved = json.loads((AGENT.parent / "residual_config.json").read_text())
     assert saved["observation_fields"] == list(observation_fields(len(saved["action"]["up"])))
     policy = ResidualANNPFTICPolicy(AGENT)
-    env = gym.make("envs:TwoLinkWall-v0", wall_stiffness=5000.0)
+    env = gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0", wall_stiffness=5000.0)
     obs, _ = env.reset(seed=0)
     for _ in range(3500):  # into contact, where the agent acts (scope "contact")
         torque, _ = policy.predict(obs)
@@ -85,9 +85,9 @@ def test_the_committed_agent_still_scores_its_validation_result(monkeypatch):
     module paths unimportable. Within 1 %, not bit for bit: the policy network runs in torch's
     float32 kernels, which differ between machines and versions (0.1 % seen)."""
     _without_the_old_modules(monkeypatch)
-    from train.evaluate import evaluate
-    from train.metrics import failed
-    from train.splits import VALIDATION, VALIDATION_SEED_BASE
+    from forcetrack.train.evaluate import evaluate
+    from forcetrack.train.metrics import failed
+    from forcetrack.train.splits import VALIDATION, VALIDATION_SEED_BASE
 
     recorded = json.loads((AGENT.parent / "validation.json").read_text())
     runs = evaluate([str(AGENT)], VALIDATION, seeds=1, workers=2, progress=False,

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from conftest import assert_same
 
-import envs
+from forcetrack import envs
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -46,18 +46,25 @@ def test_the_vector_env_makes_numba_threads_wait_passively_even_after_torch():
     assert numba_gomp_loaded == "False"  # so libgomp will read the setting when numba starts it
 
 
-@pytest.mark.parametrize("module", ["envs.vector_kernel", "policies.batch", "policies.residual"])
+@pytest.mark.parametrize(
+    "module",
+    ["forcetrack.envs.vector_kernel", "forcetrack.policies.batch", "forcetrack.policies.residual"],
+)
 def test_every_module_with_parallel_kernels_sets_passive_waiting(module):
-    name = "policies.residual.kernel" if module == "policies.residual" else module
+    name = (
+        "forcetrack.policies.residual.kernel"
+        if module == "forcetrack.policies.residual"
+        else module
+    )
     result = run_python(f"import os, {name}; print(os.environ['OMP_WAIT_POLICY'])")
     assert result.stdout.strip() == "PASSIVE", result.stderr
 
 
 def test_import_envs_and_import_gymnasium_leave_the_wait_policy_alone():
-    # import gymnasium imports envs wherever forcetrack is installed (the plugin hook): it must
-    # not change the OpenMP threading of programs that never run a forcetrack kernel.
+    # Importing the packages must not change the OpenMP threading of programs that never run a
+    # forcetrack kernel.
     result = run_python(
-        "import os, gymnasium, envs, policies.residual\n"
+        "import os, gymnasium, forcetrack.envs, forcetrack.policies.residual\n"
         "print(os.environ.get('OMP_WAIT_POLICY', 'unset'))"
     )
     assert result.stdout.strip() == "unset", result.stderr
@@ -65,56 +72,99 @@ def test_import_envs_and_import_gymnasium_leave_the_wait_policy_alone():
 
 def test_a_wait_policy_the_user_set_wins():
     result = run_python(
-        "import os, envs.vector; print(os.environ['OMP_WAIT_POLICY'])", OMP_WAIT_POLICY="ACTIVE"
+        "import os, forcetrack.envs.vector; print(os.environ['OMP_WAIT_POLICY'])",
+        OMP_WAIT_POLICY="ACTIVE",
     )
     assert result.stdout.strip() == "ACTIVE", result.stderr
 
 
-# ---------------------------------------------------------------------- item 8: registration
+# ---------------------------------------------------------------------- registration
+def test_import_gymnasium_imports_nothing_of_forcetrack():
+    result = run_python(
+        "import sys, gymnasium as gym\n"
+        "print([m for m in sys.modules if m == 'forcetrack' or m.startswith('forcetrack.')],"
+        " [k for k in gym.registry if 'TwoLinkWall' in k])"
+    )
+    assert result.stdout.strip() == "[] []", result.stderr
+
+
 def test_import_envs_is_cheap_and_registers_without_loading_numba():
     result = run_python(
-        "import sys, gymnasium as gym, envs\n"
-        "print('TwoLinkWall-v0' in gym.registry, 'numba' in sys.modules)"
+        "import sys, gymnasium as gym, forcetrack.envs\n"
+        "print('forcetrack/TwoLinkWall-v0' in gym.registry, 'numba' in sys.modules)"
     )
     assert result.stdout.split() == ["True", "False"], result.stderr
 
 
-def test_each_package_registers_its_own_envs_by_id_prefix():
+@pytest.mark.parametrize(
+    "register",
+    [
+        "import forcetrack.envs, forcetrack.policies.residual",
+        "import forcetrack.envs, forcetrack.policies.residual as r; gym.register_envs(r)",
+    ],
+)
+def test_an_import_or_register_envs_registers_both_ids(register):
+    result = run_python(
+        f"import gymnasium as gym\n{register}\n"
+        "print(sorted(k for k in gym.registry if 'TwoLinkWall' in k))"
+    )
+    assert result.stdout.strip() == str(sorted(IDS)), result.stderr
+
+
+IDS = ["forcetrack/TwoLinkWall-v0", "forcetrack/TwoLinkWallResidual-v0"]
+MODULE_IDS = [
+    "forcetrack.envs:forcetrack/TwoLinkWall-v0",
+    "forcetrack.policies.residual:forcetrack/TwoLinkWallResidual-v0",
+]
+
+
+def test_each_package_registers_its_own_envs_by_module_prefix():
     result = run_python(
         "import gymnasium as gym\n"
-        "e = gym.make('policies.residual:TwoLinkWallResidual-v0')\n"
+        f"e = gym.make({MODULE_IDS[1]!r})\n"
         "print(type(e.unwrapped).__name__, e.spec.id)\n"
-        "e = gym.make('envs:TwoLinkWall-v0')\n"
+        f"e = gym.make({MODULE_IDS[0]!r})\n"
         "print(type(e.unwrapped).__name__, e.spec.max_episode_steps)"
     )
     assert result.returncode == 0, result.stderr
     assert result.stdout.split() == [
-        "TwoLinkWallResidualEnv", "TwoLinkWallResidual-v0", "TwoLinkWallEnv", "10000"
+        "TwoLinkWallResidualEnv", "forcetrack/TwoLinkWallResidual-v0", "TwoLinkWallEnv", "10000"
     ]  # fmt: skip
 
 
-def test_entry_points_are_declared_for_both_packages():
+def test_a_foreign_envs_package_in_the_working_directory_changes_nothing(tmp_path):
+    """RL projects often have their own ``envs/`` (or ``envs.py``, ``policies.py``) beside their
+    scripts; the working directory comes first on ``sys.path``."""
+    (tmp_path / "envs").mkdir()
+    (tmp_path / "envs" / "__init__.py").write_text("raise ImportError('the user envs')\n")
+    (tmp_path / "policies.py").write_text("raise ImportError('the user policies')\n")
+    (tmp_path / "train.py").write_text("raise ImportError('the user train')\n")
+    script = (
+        "import gymnasium as gym, forcetrack.envs, forcetrack.policies.residual\n"
+        f"for env_id in {IDS + MODULE_IDS!r}:\n"
+        "    env = gym.make(env_id); env.reset(seed=0)\n"
+        "    print(env.spec.id)\n"
+    )
+    result = subprocess.run(
+        [sys.executable, "-c", script], cwd=tmp_path, capture_output=True, text=True, timeout=600
+    )
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert result.stdout.split() == IDS + IDS
+
+
+def test_nothing_generic_is_declared_for_site_packages():
     import tomllib
 
-    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
-    plugins = project["entry-points"]["gymnasium.envs"]
-    assert sorted(plugins.values()) == [
-        "envs.registration:register_envs", "policies.residual:register_envs"
-    ]  # fmt: skip
-    assert "__root__" in plugins  # bare ids, no namespace
-
-
-def test_the_entry_points_register_the_ids():
-    # What Gymnasium's plugin loader does with each entry point, on the declared strings.
-    result = run_python(
-        "import importlib, tomllib, gymnasium as gym\n"
-        "eps = tomllib.load(open('pyproject.toml', 'rb'))['project']['entry-points']\n"
-        "for value in eps['gymnasium.envs'].values():\n"
-        "    module, function = value.split(':')\n"
-        "    getattr(importlib.import_module(module), function)()\n"
-        "print(sorted(k for k in gym.registry if k.startswith('TwoLinkWall')))"
-    )
-    assert result.stdout.strip() == "['TwoLinkWall-v0', 'TwoLinkWallResidual-v0']", result.stderr
+    config = tomllib.loads((ROOT / "pyproject.toml").read_text())
+    assert "entry-points" not in config["project"]  # no Gymnasium plugin hooks
+    assert all(p.startswith("forcetrack.") for p in config["tool"]["setuptools"]["packages"])
+    assert "py-modules" not in config["tool"]["setuptools"]
+    on_disk = {
+        "forcetrack." + ".".join(init.parent.relative_to(ROOT).parts)
+        for layer in ("envs", "policies", "train")
+        for init in (ROOT / layer).rglob("__init__.py")
+    }
+    assert set(config["tool"]["setuptools"]["packages"]) == on_disk  # none left out of a wheel
 
 
 # ---------------------------------------------------------------------- item 4: checkers
@@ -124,7 +174,11 @@ def _headless(monkeypatch) -> None:
 
 
 @pytest.mark.parametrize(
-    "env_id", ["envs:TwoLinkWall-v0", "policies.residual:TwoLinkWallResidual-v0"]
+    "env_id",
+    [
+        "forcetrack.envs:forcetrack/TwoLinkWall-v0",
+        "forcetrack.policies.residual:forcetrack/TwoLinkWallResidual-v0",
+    ],
 )
 def test_gymnasium_check_env_passes_headless_with_default_arguments(env_id, monkeypatch):
     pytest.importorskip("pygame")
@@ -139,18 +193,26 @@ def test_gymnasium_check_env_passes_headless_with_default_arguments(env_id, monk
 
 
 @pytest.mark.parametrize(
-    "env_id", ["envs:TwoLinkWall-v0", "policies.residual:TwoLinkWallResidual-v0"]
+    "env_id",
+    [
+        "forcetrack.envs:forcetrack/TwoLinkWall-v0",
+        "forcetrack.policies.residual:forcetrack/TwoLinkWallResidual-v0",
+    ],
 )
 def test_sb3_check_env_passes(env_id):
     sb3_check_env = pytest.importorskip("stable_baselines3.common.env_checker").check_env
     env = gym.make(env_id)
-    if env_id.startswith("envs:"):  # SB3 wants float32 observations (its warning otherwise)
+    if env_id.startswith(
+        "forcetrack.envs:"
+    ):  # SB3 wants float32 observations (its warning otherwise)
         env = envs.Float32Observation(env)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         sb3_check_env(env)
     advice = [str(w.message) for w in caught if not issubclass(w.category, DeprecationWarning)]
-    if env_id.startswith("envs:"):  # raw float64 torques in N·m: SB3 advises on the action box
+    if env_id.startswith(
+        "forcetrack.envs:"
+    ):  # raw float64 torques in N·m: SB3 advises on the action box
         advice = [m for m in advice if "action space" not in m]
     assert advice == []
 
@@ -158,7 +220,7 @@ def test_sb3_check_env_passes(env_id):
 # ---------------------------------------------------------------------- item 5: video
 def test_a_recorded_ten_second_episode_is_real_time_and_small():
     pytest.importorskip("pygame")
-    env = gym.make("envs:TwoLinkWall-v0", render_mode="rgb_array_list")
+    env = gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0", render_mode="rgb_array_list")
     fps = env.metadata["render_fps"]
     assert fps == pytest.approx(25.0)  # a sane video rate, not 1/dt = 1000
     env.reset(seed=0)
@@ -182,7 +244,11 @@ def test_record_video_writes_a_real_time_video(tmp_path):
     from gymnasium.wrappers import RecordVideo
 
     env = RecordVideo(
-        gym.make("envs:TwoLinkWall-v0", render_mode="rgb_array_list", max_episode_steps=1000),
+        gym.make(
+            "forcetrack.envs:forcetrack/TwoLinkWall-v0",
+            render_mode="rgb_array_list",
+            max_episode_steps=1000,
+        ),
         str(tmp_path),
         episode_trigger=lambda episode: True,
         disable_logger=True,
@@ -202,7 +268,7 @@ def test_record_video_writes_a_real_time_video(tmp_path):
 
 def test_rgb_array_still_draws_the_current_state_on_every_call():
     pytest.importorskip("pygame")
-    env = gym.make("envs:TwoLinkWall-v0", render_mode="rgb_array")
+    env = gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0", render_mode="rgb_array")
     env.reset(seed=0)
     first = env.render()
     env.step(np.array([3000.0, 0.0]))
@@ -211,15 +277,17 @@ def test_rgb_array_still_draws_the_current_state_on_every_call():
 
 
 # ---------------------------------------------------------------------- item 6: specs
-@pytest.mark.parametrize("env_id", ["TwoLinkWall-v0", "TwoLinkWallResidual-v0"])
+@pytest.mark.parametrize(
+    "env_id", ["forcetrack/TwoLinkWall-v0", "forcetrack/TwoLinkWallResidual-v0"]
+)
 def test_specs_round_trip_through_json_with_configs(env_id):
     from gymnasium.envs.registration import EnvSpec
 
-    import policies.residual  # noqa: F401  (registers the residual id)
+    import forcetrack.policies.residual  # noqa: F401  (registers the residual id)
 
     randomization = envs.RandomizationConfig(wall_stiffness=(500.0, 20000.0))
     kwargs: dict = {"randomization": randomization, "q0": (1.5, 1.0)}
-    if env_id == "TwoLinkWall-v0":
+    if env_id == "forcetrack/TwoLinkWall-v0":
         kwargs["reward_weights"] = envs.RewardWeights(effort=0.01)
     env = gym.make(env_id, **kwargs)
     again = gym.make(EnvSpec.from_json(env.spec.to_json()))
@@ -228,7 +296,9 @@ def test_specs_round_trip_through_json_with_configs(env_id):
         ("reward_weights", kwargs.get("reward_weights")),
     ):
         if value is not None:
-            inner = again.unwrapped if env_id == "TwoLinkWall-v0" else again.unwrapped.inner
+            inner = (
+                again.unwrapped if env_id == "forcetrack/TwoLinkWall-v0" else again.unwrapped.inner
+            )
             assert getattr(inner, name) == value
     first, _ = env.reset(seed=3)
     second, _ = again.reset(seed=3)
@@ -239,7 +309,7 @@ def test_specs_round_trip_through_json_with_configs(env_id):
 
 def test_plain_mappings_and_lists_are_accepted_where_configs_are():
     env = gym.make(
-        "envs:TwoLinkWall-v0",
+        "forcetrack.envs:forcetrack/TwoLinkWall-v0",
         randomization={"wall_stiffness": [500, 20000], "wall_position": [0.99, 1.01]},
         reward_weights={"effort": 0.01},
         q0=[1.5, 1.0],
@@ -249,12 +319,14 @@ def test_plain_mappings_and_lists_are_accepted_where_configs_are():
     )
     assert env.reward_weights == envs.RewardWeights(effort=0.01)
     vec = gym.make_vec(
-        "envs:TwoLinkWall-v0", num_envs=2, randomization={"wall_stiffness": [500, 900]}
+        "forcetrack.envs:forcetrack/TwoLinkWall-v0",
+        num_envs=2,
+        randomization={"wall_stiffness": [500, 900]},
     )
     vec.reset(seed=0)
     assert all(500.0 <= p.wall.stiffness <= 900.0 for p in vec.unwrapped.plants())
     residual = gym.make(
-        "policies.residual:TwoLinkWallResidual-v0",
+        "forcetrack.policies.residual:forcetrack/TwoLinkWallResidual-v0",
         randomization={"wall_stiffness": [500, 900]},
         action_config={"up": [2, 2, 1.5, 400, 1], "down": [1, 4, 4, 4, 2]},
     ).unwrapped
@@ -264,9 +336,9 @@ def test_plain_mappings_and_lists_are_accepted_where_configs_are():
 
 def test_a_mapping_with_an_unknown_field_is_a_clear_error():
     with pytest.raises(ValueError, match=r"randomization: unknown field\(s\) \['stiffness'\]"):
-        gym.make("envs:TwoLinkWall-v0", randomization={"stiffness": [1, 2]})
+        gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0", randomization={"stiffness": [1, 2]})
     with pytest.raises(ValueError, match="reward_weights must be a RewardWeights or a mapping"):
-        gym.make("envs:TwoLinkWall-v0", reward_weights=[1, 2])
+        gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0", reward_weights=[1, 2])
 
 
 # ---------------------------------------------------------------------- item 7: autoreset modes
@@ -278,11 +350,15 @@ def test_the_native_vector_env_autoresets_as_sync_vector_env(mode):
     # Row 1 runs away (joint-speed limit, a termination); every row truncates at 60 steps.
     kwargs = {"max_joint_speed": [100.0, 2.0, 100.0], "force_noise_std": [0.0, 0.2, 0.1]}
     native = gym.make_vec(
-        "envs:TwoLinkWall-v0", num_envs=3, max_episode_steps=60, autoreset_mode=autoreset, **kwargs
+        "forcetrack.envs:forcetrack/TwoLinkWall-v0",
+        num_envs=3,
+        max_episode_steps=60,
+        autoreset_mode=autoreset,
+        **kwargs,
     )
     reference = gym.vector.SyncVectorEnv(
         [
-            (lambda i=i: gym.make("envs:TwoLinkWall-v0", max_episode_steps=60,
+            (lambda i=i: gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0", max_episode_steps=60,
                                   **{k: v[i] for k, v in kwargs.items()}))
             for i in range(3)
         ],
@@ -323,10 +399,14 @@ def test_a_partial_masked_reset_leaves_the_other_rows_running_bit_for_bit():
     noise = [0.0, 0.2, 0.1]
 
     def single(i: int) -> gym.Env:
-        return gym.make("envs:TwoLinkWall-v0", max_episode_steps=60, force_noise_std=noise[i])
+        return gym.make(
+            "forcetrack.envs:forcetrack/TwoLinkWall-v0",
+            max_episode_steps=60,
+            force_noise_std=noise[i],
+        )
 
     native = gym.make_vec(
-        "envs:TwoLinkWall-v0", num_envs=3, max_episode_steps=60,
+        "forcetrack.envs:forcetrack/TwoLinkWall-v0", num_envs=3, max_episode_steps=60,
         autoreset_mode=AutoresetMode.DISABLED, force_noise_std=noise,
     )  # fmt: skip
     singles = [single(i) for i in range(3)]
@@ -388,23 +468,37 @@ def _continue(env, steps: int, seed: int, n: int | None = None) -> list:
 @pytest.mark.parametrize(
     "make",
     [
-        pytest.param(lambda: gym.make("envs:TwoLinkWall-v0", force_noise_std=0.3), id="wrapped"),
         pytest.param(
-            lambda: gym.make("envs:TwoLinkWall-v0", force_noise_std=0.3).unwrapped, id="unwrapped"
+            lambda: gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0", force_noise_std=0.3),
+            id="wrapped",
+        ),
+        pytest.param(
+            lambda: (
+                gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0", force_noise_std=0.3).unwrapped
+            ),
+            id="unwrapped",
         ),
         pytest.param(
             lambda: envs.Float32Observation(
-                gym.make("envs:TwoLinkWall-v0", randomization={"wall_stiffness": [500, 5000]})
+                gym.make(
+                    "forcetrack.envs:forcetrack/TwoLinkWall-v0",
+                    randomization={"wall_stiffness": [500, 5000]},
+                )
             ),
             id="float32",
         ),
         pytest.param(
-            lambda: gym.make("policies.residual:TwoLinkWallResidual-v0", force_noise_std=0.2),
+            lambda: gym.make(
+                "forcetrack.policies.residual:forcetrack/TwoLinkWallResidual-v0",
+                force_noise_std=0.2,
+            ),
             id="residual",
         ),
         pytest.param(  # the kernel applies a = 0 itself between contacts
             lambda: gym.make(
-                "policies.residual:TwoLinkWallResidual-v0", force_noise_std=0.2, scope="contact"
+                "forcetrack.policies.residual:forcetrack/TwoLinkWallResidual-v0",
+                force_noise_std=0.2,
+                scope="contact",
             ),
             id="residual-contact",
         ),
@@ -423,7 +517,11 @@ def test_single_envs_pickle_and_deepcopy_mid_episode_and_continue_bit_for_bit(ma
 
 
 @pytest.mark.parametrize(
-    "env_id", ["envs:TwoLinkWall-v0", "policies.residual:TwoLinkWallResidual-v0"]
+    "env_id",
+    [
+        "forcetrack.envs:forcetrack/TwoLinkWall-v0",
+        "forcetrack.policies.residual:forcetrack/TwoLinkWallResidual-v0",
+    ],
 )
 def test_vector_envs_pickle_and_deepcopy_mid_episode_and_continue_bit_for_bit(env_id):
     env = gym.make_vec(env_id, num_envs=3, force_noise_std=[0.0, 0.2, 0.4])
@@ -440,7 +538,7 @@ def test_vector_envs_pickle_and_deepcopy_mid_episode_and_continue_bit_for_bit(en
 def test_an_env_that_rendered_still_pickles_and_deepcopies():
     pytest.importorskip("pygame")
     for mode in ("rgb_array", "rgb_array_list"):
-        env = gym.make("envs:TwoLinkWall-v0", render_mode=mode)
+        env = gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0", render_mode=mode)
         env.reset(seed=0)
         env.step(np.array([60.0, 20.0]))
         env.render()
@@ -452,7 +550,7 @@ def test_an_env_that_rendered_still_pickles_and_deepcopies():
 
 # ---------------------------------------------------------------------- item 1: crashing never pays
 def _episode_return(policy) -> tuple[float, int, bool, float]:
-    env = gym.make("envs:TwoLinkWall-v0")
+    env = gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0")
     obs, _ = env.reset(seed=0)
     total, steps, worst = 0.0, 0, 0.0
     terminated = truncated = False
@@ -466,7 +564,7 @@ def _episode_return(policy) -> tuple[float, int, bool, float]:
 
 
 def test_crashing_the_arm_scores_below_any_full_episode():
-    from policies import ANNPFTICPolicy
+    from forcetrack.policies import ANNPFTICPolicy
 
     annpftic = ANNPFTICPolicy()
     annpftic.reset()

@@ -1,4 +1,5 @@
-"""``TwoLinkWall-v0`` via the Gymnasium API: checkers, determinism, validation, failure modes."""
+"""``forcetrack/TwoLinkWall-v0`` via the Gymnasium API: checkers, determinism, validation, failure
+modes."""
 
 from __future__ import annotations
 
@@ -12,13 +13,13 @@ import numpy as np
 import pytest
 from conftest import push_policy
 
-import envs
-from envs import CallableTask, RandomizationConfig, SinusoidalTask, unpack_obs
-from envs.arm import mechanical_energy
-from envs.config import PlantParams
-from envs.observation import OBS_DIM
-from envs.simulation import N_AUX, measure
-from policies import ANNPFTICPolicy
+from forcetrack import envs
+from forcetrack.envs import CallableTask, RandomizationConfig, SinusoidalTask, unpack_obs
+from forcetrack.envs.arm import mechanical_energy
+from forcetrack.envs.config import PlantParams
+from forcetrack.envs.observation import OBS_DIM
+from forcetrack.envs.simulation import N_AUX, measure
+from forcetrack.policies import ANNPFTICPolicy
 
 DEFAULT_RANDOMIZATION = RandomizationConfig(
     wall_stiffness=(500.0, 20000.0),
@@ -45,7 +46,7 @@ def rollout(env: gym.Env, seed: int, steps: int, options=None) -> tuple[np.ndarr
 def test_gymnasium_env_checker_passes():
     from gymnasium.utils.env_checker import check_env
 
-    env = gym.make("envs:TwoLinkWall-v0", randomization=DEFAULT_RANDOMIZATION)
+    env = gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0", randomization=DEFAULT_RANDOMIZATION)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         check_env(env.unwrapped, skip_render_check=True)
@@ -60,13 +61,15 @@ def test_gymnasium_env_checker_passes():
 def test_stable_baselines3_env_checker_passes_on_the_float32_wrapper():
     from stable_baselines3.common.env_checker import check_env
 
-    check_env(envs.Float32Observation(gym.make("envs:TwoLinkWall-v0")), warn=True)
-    check_env(gym.make("envs:TwoLinkWall-v0"), warn=True)
+    check_env(
+        envs.Float32Observation(gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0")), warn=True
+    )
+    check_env(gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0"), warn=True)
 
 
 def test_make_without_prior_import_and_episode_length():
     code = (
-        "import gymnasium as gym; env = gym.make('envs:TwoLinkWall-v0');"
+        "import gymnasium as gym; env = gym.make('forcetrack.envs:forcetrack/TwoLinkWall-v0');"
         "print(env.spec.max_episode_steps, env.unwrapped.dt)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
@@ -74,7 +77,7 @@ def test_make_without_prior_import_and_episode_length():
 
 
 def test_episode_truncates_after_ten_simulated_seconds():
-    env = gym.make("envs:TwoLinkWall-v0", friction=True)
+    env = gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0", friction=True)
     env.reset(seed=0)
     hold = np.array([60.0, 20.0])
     steps = 0
@@ -88,7 +91,7 @@ def test_episode_truncates_after_ten_simulated_seconds():
 
 
 def test_same_seed_same_trajectory_bit_for_bit_with_randomization_and_noise():
-    env = gym.make("envs:TwoLinkWall-v0", randomization=DEFAULT_RANDOMIZATION)
+    env = gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0", randomization=DEFAULT_RANDOMIZATION)
     a, _ = rollout(env, seed=3, steps=4000)
     b, _ = rollout(env, seed=3, steps=4000)
     c, _ = rollout(env, seed=4, steps=4000)
@@ -97,7 +100,9 @@ def test_same_seed_same_trajectory_bit_for_bit_with_randomization_and_noise():
 
 
 def test_randomization_draws_within_absolute_ranges():
-    env = gym.make("envs:TwoLinkWall-v0", randomization=DEFAULT_RANDOMIZATION).unwrapped
+    env = gym.make(
+        "forcetrack.envs:forcetrack/TwoLinkWall-v0", randomization=DEFAULT_RANDOMIZATION
+    ).unwrapped
     stiffness = []
     for seed in range(200):
         env.reset(seed=seed)
@@ -112,7 +117,7 @@ def test_randomization_draws_within_absolute_ranges():
 
 
 def test_reaching_the_wall_gives_a_consistent_contact_force():
-    env = gym.make("envs:TwoLinkWall-v0")
+    env = gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0")
     observations, infos = rollout(env, seed=0, steps=6000)
     in_contact = np.array([i["in_contact"] for i in infos])
     assert in_contact.sum() > 500
@@ -125,7 +130,8 @@ def test_reaching_the_wall_gives_a_consistent_contact_force():
     # arm that hits it while sliding along it (ẏ = 0.5 m/s at impact) keeps its energy, which a
     # tangential force would dissipate.
     passive = gym.make(
-        "envs:TwoLinkWall-v0", g=0.0, friction=False, disturbance=False, wall_damping=0.0,
+        "forcetrack.envs:forcetrack/TwoLinkWall-v0", g=0.0, friction=False, disturbance=False,
+        wall_damping=0.0,
         wall_position=0.99, q0=(0.0, math.pi / 2), dq0=(0.5, 0.0),
     ).unwrapped  # fmt: skip
     passive.reset(seed=0)
@@ -148,7 +154,7 @@ def test_reaching_the_wall_gives_a_consistent_contact_force():
 
 
 def test_observation_layout_and_reference():
-    env = gym.make("envs:TwoLinkWall-v0", case=2)
+    env = gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0", case=2)
     obs, _ = env.reset(seed=0)
     for _ in range(1234):
         obs, *_ = env.step(np.zeros(2))
@@ -184,8 +190,8 @@ def test_unpack_obs_works_on_batches_and_rejects_wrong_shapes():
 def test_masses_are_not_observed():
     """The masses change the motion but never enter the observation: the heavy arm's observation
     is exactly what the measurement of its state gives with any other masses."""
-    base = gym.make("envs:TwoLinkWall-v0").unwrapped
-    heavy = gym.make("envs:TwoLinkWall-v0", m1=7.0, m2=9.0).unwrapped
+    base = gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0").unwrapped
+    heavy = gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0", m1=7.0, m2=9.0).unwrapped
     obs_base, _ = base.reset(seed=0)
     obs_heavy, _ = heavy.reset(seed=0)
     on_base, on_heavy = ANNPFTICPolicy(), ANNPFTICPolicy()
@@ -210,15 +216,17 @@ def test_callable_task_matches_the_builtin_sinusoid():
         ref = paper.reference(t)
         return ref.force, ref.dforce
 
-    a, _ = rollout(gym.make("envs:TwoLinkWall-v0", case=2), seed=0, steps=500)
+    a, _ = rollout(gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0", case=2), seed=0, steps=500)
     b, _ = rollout(
-        gym.make("envs:TwoLinkWall-v0", task=CallableTask(path, force)), seed=0, steps=500
+        gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0", task=CallableTask(path, force)),
+        seed=0,
+        steps=500,
     )
     np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
 
 
 def test_reset_options_apply_to_one_episode_only():
-    env = gym.make("envs:TwoLinkWall-v0").unwrapped
+    env = gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0").unwrapped
     obs, _ = env.reset(options={"q0": (0.1, 0.2), "wall_stiffness": 5000.0, "m2": 4.5, "case": 2})
     assert obs[:2].tolist() == [0.1, 0.2]
     assert env.plant.wall.stiffness == 5000.0 and env.plant.arm.m2 == 4.5
@@ -230,7 +238,7 @@ def test_reset_options_apply_to_one_episode_only():
 
 
 def test_reward_terms_sum_to_the_reward():
-    env = gym.make("envs:TwoLinkWall-v0")
+    env = gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0")
     obs, _ = env.reset(seed=0)
     seen_contact = False
     for _ in range(5000):
@@ -251,7 +259,7 @@ def test_reward_terms_sum_to_the_reward():
 
 
 def test_torque_saturation_is_clipped_and_reported():
-    env = gym.make("envs:TwoLinkWall-v0", torque_limit=100.0)
+    env = gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0", torque_limit=100.0)
     env.reset(seed=0)
     _, _, _, _, info = env.step(np.array([250.0, -50.0]))
     assert info["torque_saturated"]
@@ -262,21 +270,21 @@ def test_torque_saturation_is_clipped_and_reported():
 
 @pytest.mark.parametrize("bad", [[np.nan, 0.0], [0.0, np.inf], [-np.inf, 1.0]])
 def test_non_finite_action_raises(bad):
-    env = gym.make("envs:TwoLinkWall-v0")
+    env = gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0")
     env.reset(seed=0)
     with pytest.raises(ValueError, match="finite"):
         env.step(np.array(bad))
 
 
 def test_wrong_action_shape_raises():
-    env = gym.make("envs:TwoLinkWall-v0").unwrapped
+    env = gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0").unwrapped
     env.reset(seed=0)
     with pytest.raises(ValueError, match="shape"):
         env.step(np.zeros(3))
 
 
 def test_runaway_ends_the_episode_cleanly():
-    env = gym.make("envs:TwoLinkWall-v0", max_joint_speed=20.0)
+    env = gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0", max_joint_speed=20.0)
     obs, _ = env.reset(seed=0)
     for _ in range(1000):
         obs, r, terminated, _, info = env.step(np.array([3000.0, -3000.0]))
@@ -290,7 +298,13 @@ def test_runaway_ends_the_episode_cleanly():
 def test_non_finite_state_ends_the_episode_with_a_finite_observation():
     # Masses so small that M(q) is singular in floating point: the accelerations overflow.
     # (substeps given: "auto" would refuse a tip this light.)
-    env = gym.make("envs:TwoLinkWall-v0", m1=1e-300, m2=1e-300, max_joint_speed=1e308, substeps=1)
+    env = gym.make(
+        "forcetrack.envs:forcetrack/TwoLinkWall-v0",
+        m1=1e-300,
+        m2=1e-300,
+        max_joint_speed=1e308,
+        substeps=1,
+    )
     obs0, _ = env.reset(seed=0)
     obs, r, terminated, _, info = env.step(np.array([10.0, 10.0]))
     assert terminated and info["termination_reason"] == "non_finite_state"
@@ -330,7 +344,7 @@ def test_non_finite_state_ends_the_episode_with_a_finite_observation():
 )
 def test_invalid_constructor_arguments_raise_naming_the_field(kwargs, field):
     with pytest.raises(ValueError, match=field):
-        gym.make("envs:TwoLinkWall-v0", **kwargs)
+        gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0", **kwargs)
 
 
 @pytest.mark.parametrize(
@@ -343,7 +357,7 @@ def test_invalid_constructor_arguments_raise_naming_the_field(kwargs, field):
     ],
 )
 def test_invalid_reset_options_raise_naming_the_field(options, field):
-    env = gym.make("envs:TwoLinkWall-v0")
+    env = gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0")
     with pytest.raises(ValueError, match=field):
         env.reset(options=options)
 
@@ -368,7 +382,7 @@ def test_invalid_config_objects_raise_naming_the_field(build, field):
 
 def test_rgb_array_render_draws_the_scene():
     pytest.importorskip("pygame")
-    env = gym.make("envs:TwoLinkWall-v0", render_mode="rgb_array")
+    env = gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0", render_mode="rgb_array")
     env.reset(seed=0)
     frame = env.render()
     assert frame.shape == (500, 500, 3) and frame.dtype == np.uint8
@@ -378,7 +392,7 @@ def test_rgb_array_render_draws_the_scene():
 
 
 def test_force_noise_is_zero_mean_with_the_requested_std():
-    env = gym.make("envs:TwoLinkWall-v0", force_noise_std=0.5)
+    env = gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0", force_noise_std=0.5)
     env.reset(seed=11)
     noise = []
     for _ in range(3000):

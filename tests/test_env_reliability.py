@@ -12,15 +12,15 @@ import numpy as np
 import pytest
 from gymnasium import error
 
-import envs
-from envs.arm import forward_kinematics, mechanical_energy
-from envs.observation import TIME
+from forcetrack import envs
+from forcetrack.envs.arm import forward_kinematics, mechanical_energy
+from forcetrack.envs.observation import TIME
 
 
 def passive_wall_energy_error(stiffness: float, **env_kwargs) -> float:
     """The issue's bouncing arm: passive, no g, no damping; |ΔE| (J) over 10 s of impacts."""
     env = gym.make(
-        "envs:TwoLinkWall-v0",
+        "forcetrack.envs:forcetrack/TwoLinkWall-v0",
         wall_stiffness=stiffness,
         wall_damping=0.0,
         g=0.0,
@@ -55,12 +55,17 @@ def test_stiff_walls_get_enough_substeps_by_default(stiffness):
 
 
 def test_auto_substeps_keep_the_default_wall_at_one_and_refuse_the_impossible():
-    assert gym.make("envs:TwoLinkWall-v0").unwrapped.substeps == 1
-    assert gym.make("envs:TwoLinkWall-v0", wall_stiffness=20000.0).unwrapped.substeps == 1
-    assert gym.make("envs:TwoLinkWall-v0", substeps=3).unwrapped.substeps == 3
+    assert gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0").unwrapped.substeps == 1
+    assert (
+        gym.make(
+            "forcetrack.envs:forcetrack/TwoLinkWall-v0", wall_stiffness=20000.0
+        ).unwrapped.substeps
+        == 1
+    )
+    assert gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0", substeps=3).unwrapped.substeps == 3
     with pytest.raises(ValueError, match="substeps"):
-        gym.make("envs:TwoLinkWall-v0", wall_stiffness=1e15)
-    env = gym.make("envs:TwoLinkWall-v0").unwrapped
+        gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0", wall_stiffness=1e15)
+    env = gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0").unwrapped
     env.reset(options={"wall_stiffness": 1e6})
     assert env.substeps == 6  # per episode, from that episode's wall
     env.reset()
@@ -68,7 +73,7 @@ def test_auto_substeps_keep_the_default_wall_at_one_and_refuse_the_impossible():
 
 
 def test_a_reset_that_raises_changes_nothing():
-    env = gym.make("envs:TwoLinkWall-v0").unwrapped
+    env = gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0").unwrapped
     env.reset(seed=0)
     for _ in range(10):
         env.step(np.array([60.0, 20.0]))
@@ -87,7 +92,7 @@ def test_a_reset_that_raises_changes_nothing():
 
 def test_a_failed_randomized_reset_restores_the_generator():
     config = envs.RandomizationConfig(wall_stiffness=(500.0, 20000.0))
-    env = gym.make("envs:TwoLinkWall-v0", randomization=config).unwrapped
+    env = gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0", randomization=config).unwrapped
     env.reset(seed=0)
     state = env.np_random.bit_generator.state
     with pytest.raises(ValueError, match="dq0"):
@@ -110,30 +115,30 @@ def test_a_failed_randomized_reset_restores_the_generator():
 )
 def test_wrong_types_are_refused_by_name(kwargs, field):
     with pytest.raises(ValueError, match=field):
-        gym.make("envs:TwoLinkWall-v0", **kwargs)
+        gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0", **kwargs)
     with pytest.raises(ValueError, match=field):
-        gym.make_vec("TwoLinkWall-v0", num_envs=2, **kwargs)
+        gym.make_vec("forcetrack/TwoLinkWall-v0", num_envs=2, **kwargs)
 
 
 @pytest.mark.parametrize("action", [np.array([1 + 5j, 0]), np.array(["1", "2"]), [True, False]])
 def test_complex_string_and_bool_actions_are_refused(action):
-    env = gym.make("envs:TwoLinkWall-v0")
+    env = gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0")
     env.reset(seed=0)
     with pytest.raises(ValueError, match="action"):
         env.step(action)
-    vec = gym.make_vec("TwoLinkWall-v0", num_envs=2)
+    vec = gym.make_vec("forcetrack/TwoLinkWall-v0", num_envs=2)
     vec.reset(seed=0)
     with pytest.raises(ValueError, match="action"):
         vec.step(np.stack([action, action]))
 
 
 def test_reset_options_and_seeds_of_the_wrong_type_are_named():
-    env = gym.make("envs:TwoLinkWall-v0")
+    env = gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0")
     with pytest.raises(ValueError, match="options must be a dict"):
         env.reset(options="str")
     with pytest.raises(ValueError, match="case"):
         env.reset(options={"case": None})
-    vec = gym.make_vec("TwoLinkWall-v0", num_envs=2)
+    vec = gym.make_vec("forcetrack/TwoLinkWall-v0", num_envs=2)
     with pytest.raises(ValueError, match="options must be a dict"):
         vec.reset(options="str")
     with pytest.raises(error.Error, match=r"(?i)seed"):
@@ -143,7 +148,7 @@ def test_reset_options_and_seeds_of_the_wrong_type_are_named():
 
 
 def test_rows_left_out_of_the_first_reset_cannot_step():
-    vec = gym.make_vec("TwoLinkWall-v0", num_envs=3)
+    vec = gym.make_vec("forcetrack/TwoLinkWall-v0", num_envs=3)
     vec.reset(seed=0, options={"reset_mask": np.array([True, False, True])})
     with pytest.raises(error.ResetNeeded, match=r"\[1\]"):
         vec.step(np.zeros((3, 2)))
@@ -157,7 +162,7 @@ def test_extreme_finite_task_and_plant_values_are_flagged():
         envs.SinusoidalTask(omega=1e300)
     with pytest.raises(ValueError, match="dforce_des"):
         envs.SinusoidalTask(force_amplitude=1e200, force_omega=1e200)
-    env = gym.make("envs:TwoLinkWall-v0", l1=1e300)
+    env = gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0", l1=1e300)
     with pytest.raises(ValueError, match="non-finite reward"):
         env.reset(seed=0)
 
@@ -167,7 +172,7 @@ def test_a_step_whose_reward_overflows_terminates_with_a_finite_observation():
         return np.array([1e200 * t, 0.0]), np.zeros(2), np.zeros(2)
 
     task = envs.CallableTask(path, lambda t: (np.zeros(2), np.zeros(2)))
-    env = gym.make("envs:TwoLinkWall-v0", task=task)
+    env = gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0", task=task)
     obs0, _ = env.reset(seed=0)
     obs, r, terminated, _, info = env.step(np.zeros(2))
     assert terminated and info["termination_reason"] == "non_finite_output"
@@ -189,7 +194,7 @@ def test_callable_tasks_of_the_wrong_arity_or_return_are_named():
 
 
 def test_episode_steps_gives_ten_seconds_at_any_dt():
-    assert envs.episode_steps() == 10_000 == gym.spec("TwoLinkWall-v0").max_episode_steps
+    assert envs.episode_steps() == 10_000 == gym.spec("forcetrack/TwoLinkWall-v0").max_episode_steps
     assert envs.episode_steps(0.0005) == 20_000
 
 
@@ -199,7 +204,7 @@ def test_human_rendering_without_a_display_warns_draws_nowhere_and_starts_no_aud
     pygame = pytest.importorskip("pygame")
     for variable in ("DISPLAY", "WAYLAND_DISPLAY", "SDL_VIDEODRIVER"):
         monkeypatch.delenv(variable, raising=False)
-    env = gym.make("envs:TwoLinkWall-v0", render_mode="human")
+    env = gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0", render_mode="human")
     with pytest.warns(RuntimeWarning, match="found no display"):
         env.reset(seed=0)
     assert env.render() is None
@@ -210,9 +215,9 @@ def test_human_rendering_without_a_display_warns_draws_nowhere_and_starts_no_aud
 
 def test_rgb_frames_carry_a_legend_and_a_time_and_force_readout():
     pytest.importorskip("pygame")
-    from envs.rendering import DESIRED_COLOUR, MEASURED_COLOUR, TARGET_COLOUR
+    from forcetrack.envs.rendering import DESIRED_COLOUR, MEASURED_COLOUR, TARGET_COLOUR
 
-    env = gym.make("envs:TwoLinkWall-v0", render_mode="rgb_array")
+    env = gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0", render_mode="rgb_array")
     env.reset(seed=0)
     first = env.render()
     for _ in range(500):
@@ -227,7 +232,7 @@ def test_rgb_frames_carry_a_legend_and_a_time_and_force_readout():
 
 
 def test_a_vector_reset_with_a_bad_option_changes_nothing():
-    vec = gym.make_vec("TwoLinkWall-v0", num_envs=2, force_noise_std=0.5)
+    vec = gym.make_vec("forcetrack/TwoLinkWall-v0", num_envs=2, force_noise_std=0.5)
     vec.reset(seed=0)
     for _ in range(5):
         vec.step(np.full((2, 2), 30.0))

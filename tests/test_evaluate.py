@@ -9,17 +9,17 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from envs.config import PLANT_KEYS, PlantParams
-from envs.episode import build_plant
-from train.evaluate import evaluate, main, summarize, write_outputs
-from train.metrics import compute_metrics
-from train.rollout import Trajectory
-from train.scenarios import DEFAULT_SUITE, get_suite
+from forcetrack.envs.config import PLANT_KEYS, PlantParams
+from forcetrack.envs.episode import build_plant
+from forcetrack.train.evaluate import evaluate, main, summarize, write_outputs
+from forcetrack.train.metrics import compute_metrics
+from forcetrack.train.rollout import Trajectory
+from forcetrack.train.scenarios import DEFAULT_SUITE, get_suite
 
 
 @pytest.mark.parametrize("scenario", DEFAULT_SUITE, ids=lambda s: s.name)
 def test_every_scenario_builds_a_valid_env(scenario):
-    env = gym.make("envs:TwoLinkWall-v0", **scenario.env_kwargs)
+    env = gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0", **scenario.env_kwargs)
     obs, _ = env.reset(seed=1000, options=scenario.options)
     assert obs.shape == (19,) and np.all(np.isfinite(obs))
     # Every plant option reaches the plant (not just the few this test used to look at).
@@ -111,8 +111,8 @@ def test_evaluate_on_a_tiny_suite_writes_well_formed_outputs(tmp_path):
 
 
 def test_batched_rollouts_reproduce_single_rollouts_bit_for_bit():
-    from policies import AFTICPolicy
-    from train.rollout import rollout, rollout_batch
+    from forcetrack.policies import AFTICPolicy
+    from forcetrack.train.rollout import rollout, rollout_batch
 
     suite = [s for s in DEFAULT_SUITE if s.name in ("randomized", "force_noise_0.5N", "force_80N")]
     runs = [(s.env_kwargs, s.options, 1000 + k) for s in suite for k in range(2)]

@@ -15,8 +15,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import envs  # noqa: F401  (registers the envs)
-from envs.failure import (
+from forcetrack import envs  # noqa: F401  (registers the envs)
+from forcetrack.envs.failure import (
     FAILURE_NAMES,
     LOST_CONTACT,
     LOST_CONTACT_TOLERANCE,
@@ -30,9 +30,9 @@ from envs.failure import (
     watch_contact,
     watch_trajectory,
 )
-from policies import ANNPFTICPolicy
-from train.metrics import compute_metrics
-from train.rollout import rollout
+from forcetrack.policies import ANNPFTICPolicy
+from forcetrack.train.metrics import compute_metrics
+from forcetrack.train.rollout import rollout
 
 DT = 0.001
 
@@ -116,7 +116,9 @@ def test_the_residual_env_ends_where_the_evaluation_sees_the_failure():
     traj = rollout(ANNPFTICPolicy(), seed=0, options=options)
     metrics = compute_metrics(traj)
     assert metrics["lost_contact"] or metrics["torque_saturated"] or metrics["diverged"]
-    env = gym.make("policies.residual:TwoLinkWallResidual-v0", randomization=None)
+    env = gym.make(
+        "forcetrack.policies.residual:forcetrack/TwoLinkWallResidual-v0", randomization=None
+    )
     env.reset(seed=0, options=options)
     margin = env.unwrapped.settings.force_margin
     step, code = first_failure(traj, margin)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from envs.jit_cache import STAMP, invalidate_stale_caches, source_digest
+from forcetrack.envs.jit_cache import STAMP, invalidate_stale_caches, source_digest
 
 
 def _project(tmp_path):
@@ -29,7 +29,7 @@ def test_caches_survive_while_sources_are_unchanged_and_go_when_one_changes(tmp_
 
 
 def test_the_first_compilation_is_announced_and_later_runs_are_quiet(tmp_path, capsys):
-    from envs.jit_cache import COMPILING_MESSAGE, announce_compilation
+    from forcetrack.envs.jit_cache import COMPILING_MESSAGE, announce_compilation
 
     root = _project(tmp_path)
     invalidate_stale_caches(root)  # caches dropped: the next kernel calls compile
@@ -43,7 +43,7 @@ def test_the_first_compilation_is_announced_and_later_runs_are_quiet(tmp_path, c
 
 
 def test_the_kernels_left_to_compile_are_counted_from_the_sources_and_the_cache(tmp_path):
-    from envs.jit_cache import entry_kernels, invalidate_stale_caches, kernels_to_compile
+    from forcetrack.envs.jit_cache import entry_kernels, invalidate_stale_caches, kernels_to_compile
 
     root = _project(tmp_path)
     (root / "envs" / "user.py").write_text(
@@ -59,10 +59,10 @@ def test_the_kernels_left_to_compile_are_counted_from_the_sources_and_the_cache(
 
 
 def test_each_compiled_kernel_says_n_of_the_estimate_and_never_a_wrong_count():
-    from envs.jit_cache import compiling_line, entry_kernels
+    from forcetrack.envs.jit_cache import compiling_line, entry_kernels
 
-    assert compiling_line(2, 3, "envs.arm.step_arm") == (
-        "forcetrack: compiling kernel 2 of up to 3 (envs.arm.step_arm)…"
+    assert compiling_line(2, 3, "forcetrack.envs.arm.step_arm") == (
+        "forcetrack: compiling kernel 2 of up to 3 (forcetrack.envs.arm.step_arm)…"
     )
     assert compiling_line(3, 3, "k") == "forcetrack: compiling kernel 3 of up to 3 (k)…"
     # Past the estimate (a kernel compiled for a second signature): n alone.
@@ -75,8 +75,8 @@ def test_each_compiled_kernel_says_n_of_the_estimate_and_never_a_wrong_count():
 
 
 def test_importing_the_packages_says_nothing_before_the_first_compilation(tmp_path):
-    # `import gymnasium` imports envs and policies.residual wherever forcetrack is installed (its
-    # Gymnasium plugin): the compile notice waits for the first kernel, not the first import.
+    # Registering the envs imports forcetrack.envs and forcetrack.policies.residual: the compile
+    # notice waits for the first kernel, not the first import.
     import os
     import shutil
     import subprocess
@@ -101,7 +101,7 @@ def test_importing_the_packages_says_nothing_before_the_first_compilation(tmp_pa
 def test_the_first_kernel_entry_announces_the_compilation_once(monkeypatch, capsys):
     import numba
 
-    from envs import jit_cache
+    from forcetrack.envs import jit_cache
 
     @numba.njit
     def another_fresh_kernel(x):

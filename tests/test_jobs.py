@@ -11,9 +11,9 @@ from pathlib import Path
 
 import pytest
 
-from train import cli, evaluate, reproduce
-from train.jobs import RUNS, staged_output
-from train.scenarios import get_suite
+from forcetrack.train import cli, evaluate, reproduce
+from forcetrack.train.jobs import RUNS, staged_output
+from forcetrack.train.scenarios import get_suite
 
 
 def _no_work(*args, **kwargs):
@@ -110,8 +110,8 @@ def test_reproduce_without_figures_does_not_claim_it_wrote_figures(tmp_path, cap
 
 
 def test_a_rollout_at_another_dt_lasts_ten_seconds():
-    from policies import ANNPFTICConfig, ANNPFTICPolicy
-    from train.rollout import rollout
+    from forcetrack.policies import ANNPFTICConfig, ANNPFTICPolicy
+    from forcetrack.train.rollout import rollout
 
     trajectory = rollout(ANNPFTICPolicy(ANNPFTICConfig(dt=0.002)), {"dt": 0.002})
     assert len(trajectory.t) == 5000 and trajectory.t[-1] == pytest.approx(10.0)

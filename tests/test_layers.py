@@ -11,14 +11,25 @@ ROOT = Path(__file__).resolve().parents[1]
 FORBIDDEN = {"envs": {"policies", "train"}, "policies": {"train"}}
 
 
+def _layer(module: str) -> str:
+    """The layer a dotted module name belongs to: ``forcetrack.policies.x`` -> ``policies``;
+    any other module -> its top-level package (the old bare ``envs`` included)."""
+    parts = module.split(".")
+    return parts[1] if parts[0] == "forcetrack" and len(parts) > 1 else parts[0]
+
+
 def _imported_packages(path: Path) -> set[tuple[str, int]]:
-    """Top-level packages imported anywhere in a module (inside functions too), with lines."""
+    """Layers (or other top-level packages) imported anywhere in a module (inside functions
+    too), with lines; ``from forcetrack import train`` counts as ``train``."""
     found = set()
     for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
         if isinstance(node, ast.Import):
-            found |= {(alias.name.split(".")[0], node.lineno) for alias in node.names}
+            found |= {(_layer(alias.name), node.lineno) for alias in node.names}
         elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-            found.add((node.module.split(".")[0], node.lineno))
+            if node.module == "forcetrack":
+                found |= {(alias.name, node.lineno) for alias in node.names}
+            else:
+                found.add((_layer(node.module), node.lineno))
     return found
 
 
@@ -35,15 +46,44 @@ def test_no_upward_import(layer):
 
 def test_the_check_catches_an_upward_import(tmp_path):
     module = tmp_path / "bad.py"
-    module.write_text("def f():\n    from train.metrics import failed\n    return failed\n")
-    assert ("train", 2) in _imported_packages(module)
+    module.write_text(
+        "def f():\n    from forcetrack.train.metrics import failed\n    return failed\n"
+        "from forcetrack import train\n"
+    )
+    assert {("train", 2), ("train", 4)} <= _imported_packages(module)
+
+
+SOURCES = ("envs", "policies", "train", "tests", "bench", "docs")
+
+
+def test_nothing_imports_the_old_bare_packages():
+    """The packages install as ``forcetrack.envs``, ``forcetrack.policies``, ``forcetrack.train``:
+    a bare ``import envs`` would work from a checkout (its root on ``sys.path``) and fail from a
+    wheel, or load a user's own ``envs``."""
+    offences = [
+        f"{path.relative_to(ROOT)}:{line} imports {package}"
+        for folder in SOURCES
+        for path in sorted((ROOT / folder).rglob("*.py"))
+        for node in ast.walk(ast.parse(path.read_text(), filename=str(path)))
+        if isinstance(node, (ast.Import, ast.ImportFrom))
+        for package, line in _bare_imports(node)
+    ]
+    assert not offences, "\n".join(offences)
+
+
+def _bare_imports(node: ast.Import | ast.ImportFrom) -> list[tuple[str, int]]:
+    if isinstance(node, ast.Import):
+        names = [alias.name for alias in node.names]
+    else:
+        names = [node.module] if node.module and node.level == 0 else []
+    return [(n, node.lineno) for n in names if n.split(".")[0] in PACKAGES]
 
 
 PACKAGES = ("envs", "policies", "train")
 
 
 def _module_name(path: Path) -> str:
-    parts = list(path.relative_to(ROOT).with_suffix("").parts)
+    parts = ["forcetrack", *path.relative_to(ROOT).with_suffix("").parts]
     return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
 
 

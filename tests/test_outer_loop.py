@@ -19,9 +19,9 @@ import numpy as np
 import pytest
 from numba import njit
 
-from policies import ControllerConfig
-from policies import outer_loop as ol
-from policies.model import build_model
+from forcetrack.policies import ControllerConfig
+from forcetrack.policies import outer_loop as ol
+from forcetrack.policies.model import build_model
 
 ROOT = Path(__file__).resolve().parent.parent
 DISPATCHERS = (ol.engage_outer, ol.outer_command, ol.advance_outer)
@@ -88,7 +88,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from policies.outer_gains import OuterGains
+from forcetrack.policies.outer_gains import OuterGains
 
 NAME = "probe"
 GAINS = np.dtype([("offset", "f8")])
@@ -123,9 +123,9 @@ def advance(cfg, st, force, dforce, measured):
 # measured until the controller engages and stays in contact.
 DRIVE = """
 import numpy as np
-from envs.observation import FORCE, TIME, X_DES
-from policies import ControllerConfig, ImpedancePolicy
-from policies.outer_probe import ProbeGains
+from forcetrack.envs.observation import FORCE, TIME, X_DES
+from forcetrack.policies import ControllerConfig, ImpedancePolicy
+from forcetrack.policies.outer_probe import ProbeGains
 
 policy = ImpedancePolicy(ControllerConfig(outer=ProbeGains(offset=0.0125)))
 wall = policy.config.environment.position
@@ -155,21 +155,24 @@ def _write_if_changed(path: Path, text: str) -> None:
 
 
 def _package_with_probe(root: Path) -> None:
-    """envs/ and policies/ copied under ``root``, the probe module added and registered."""
+    """envs/ and policies/ copied under ``root/forcetrack`` (the namespace the packages install
+    into: ``root`` on PYTHONPATH comes before the installed ones), the probe module added and
+    registered."""
     for package in ("envs", "policies"):
         # copy2 keeps the mtimes, so an unchanged source keeps the copy's caches.
         shutil.copytree(
-            ROOT / package, root / package, dirs_exist_ok=True,
+            ROOT / package, root / "forcetrack" / package, dirs_exist_ok=True,
             ignore=shutil.ignore_patterns("__py*", "outer_loop.py"),
         )  # fmt: skip
-    _write_if_changed(root / "policies" / "outer_probe.py", PROBE)
+    policies = root / "forcetrack" / "policies"
+    _write_if_changed(policies / "outer_probe.py", PROBE)
     source = (ROOT / "policies" / "outer_loop.py").read_text()
-    imports = "from policies import outer_admittance, outer_aftic, outer_pid\n"
+    imports = "from forcetrack.policies import outer_admittance, outer_aftic, outer_pid\n"
     entry = "    OuterLoop(AdmittanceGains, outer_admittance),\n"
     assert source.count(imports) == source.count(entry) == 1
     source = source.replace(imports, imports[:-1] + ", outer_probe\n")
     source = source.replace(entry, entry + "    OuterLoop(outer_probe.ProbeGains, outer_probe),\n")
-    _write_if_changed(root / "policies" / "outer_loop.py", source)
+    _write_if_changed(policies / "outer_loop.py", source)
 
 
 @pytest.mark.slow

@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from envs.arm import forward_kinematics, jacobian, mechanical_energy
-from envs.config import P_BE, P_KE, P_XE, ArmParams, PlantParams, WallParams
-from envs.integrator import contact_force, integrate
+from forcetrack.envs.arm import forward_kinematics, jacobian, mechanical_energy
+from forcetrack.envs.config import P_BE, P_KE, P_XE, ArmParams, PlantParams, WallParams
+from forcetrack.envs.integrator import contact_force, integrate
 
 DT = 0.001
 

@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from envs import RandomizationConfig, TwoLinkWallEnv
-from envs.config import (
+from forcetrack.envs import RandomizationConfig, TwoLinkWallEnv
+from forcetrack.envs.config import (
     N_PLANT_PARAMS,
     PLANT_KEYS,
     PLANT_PARAMETERS,
@@ -27,8 +27,8 @@ from envs.config import (
     WallParams,
     check_table,
 )
-from envs.episode import RESET_KEYS
-from envs.vector import TwoLinkWallVectorEnv
+from forcetrack.envs.episode import RESET_KEYS
+from forcetrack.envs.vector import TwoLinkWallVectorEnv
 
 ENVS = Path(__file__).resolve().parent.parent / "envs"
 MAX_KERNEL_PARAMETERS = 10
@@ -162,22 +162,18 @@ from pathlib import Path
 path = Path("envs/config.py")
 source, anchor = path.read_text(), '"arm.g"),\n'
 assert source.count(anchor) == 1
-# envs.config imports envs.checks: load the package's modules without running envs/__init__
-# (which imports envs.config) until the edited table is in place.
-package = types.ModuleType("envs")
-package.__path__ = [str(path.parent)]
-sys.modules["envs"] = package
-config = types.ModuleType("envs.config")
+# The edited table becomes forcetrack.envs.config before anything imports it (the package's
+# __init__ is lazy: it does not import envs.config).
+config = types.ModuleType("forcetrack.envs.config")
 config.__file__ = str(path)
-sys.modules["envs.config"] = config
+sys.modules["forcetrack.envs.config"] = config
 exec(compile(source.replace(anchor, anchor + sys.argv[1]), str(path), "exec"), config.__dict__)
-del sys.modules["envs"]  # import the real package now: it finds the edited envs.config
 
 import numpy as np
-from envs import ArmParams, PlantParams, RandomizationConfig, TwoLinkWallEnv
-from envs.config import SLOT
-from envs.episode import RESET_KEYS
-from envs.vector import TwoLinkWallVectorEnv
+from forcetrack.envs import ArmParams, PlantParams, RandomizationConfig, TwoLinkWallEnv
+from forcetrack.envs.config import SLOT
+from forcetrack.envs.episode import RESET_KEYS
+from forcetrack.envs.vector import TwoLinkWallVectorEnv
 
 def refused(make):
     try:

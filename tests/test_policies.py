@@ -8,9 +8,9 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from envs import unpack_obs
-from envs.arm import jacobian
-from policies import (
+from forcetrack.envs import unpack_obs
+from forcetrack.envs.arm import jacobian
+from forcetrack.policies import (
     AFTICPolicy,
     ANNPFTICConfig,
     ANNPFTICPolicy,
@@ -18,8 +18,8 @@ from policies import (
     InnerLoopGains,
     PIDImpedanceGains,
 )
-from train.metrics import compute_metrics
-from train.rollout import rollout
+from forcetrack.train.metrics import compute_metrics
+from forcetrack.train.rollout import rollout
 
 _CACHE: dict[tuple[str, int], dict] = {}
 
@@ -98,7 +98,9 @@ def _pd_torque(obs: np.ndarray, sign: float) -> np.ndarray:
 
 @pytest.mark.parametrize(("sign", "converges"), [(+1.0, True), (-1.0, False)])
 def test_sign_of_the_task_space_pd_in_eq58(sign, converges):
-    env = gym.make("envs:TwoLinkWall-v0", friction=False, disturbance=False, g=0.0)
+    env = gym.make(
+        "forcetrack.envs:forcetrack/TwoLinkWall-v0", friction=False, disturbance=False, g=0.0
+    )
     obs, _ = env.reset(seed=0, options={"q0": (1.2, 1.4)})
     error0 = np.linalg.norm(obs[4:6] - obs[8:10])
     error, terminated = error0, False
@@ -121,7 +123,7 @@ def test_kernel_matches_the_minimal_inner_loop_when_reduced_to_it():
         )
     )
     policy = ANNPFTICPolicy(config)
-    env = gym.make("envs:TwoLinkWall-v0")
+    env = gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0")
     obs, _ = env.reset(seed=0)
     for _ in range(50):
         action, _ = policy.predict(obs)
@@ -134,10 +136,12 @@ def test_evaluate_policy_runs_classical_policies_on_a_vec_env():
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.evaluation import evaluate_policy
 
-    vec = make_vec_env("envs:TwoLinkWall-v0", n_envs=2, seed=0, env_kwargs={"case": 2})
+    vec = make_vec_env(
+        "forcetrack.envs:forcetrack/TwoLinkWall-v0", n_envs=2, seed=0, env_kwargs={"case": 2}
+    )
     mean, std = evaluate_policy(ANNPFTICPolicy(), vec, n_eval_episodes=2, deterministic=True)
     assert math.isfinite(mean) and std < 1e-6 * abs(mean)  # two identical episodes
-    env = gym.make("envs:TwoLinkWall-v0", case=2)
+    env = gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0", case=2)
     obs, _ = env.reset(seed=0)
     policy, total, done = ANNPFTICPolicy(), 0.0, False
     while not done:
@@ -148,7 +152,10 @@ def test_evaluate_policy_runs_classical_policies_on_a_vec_env():
 
 
 def test_batch_rows_are_independent_controllers_and_reset_per_row():
-    envs_ = [gym.make("envs:TwoLinkWall-v0", wall_stiffness=k) for k in (2000.0, 5000.0, 800.0)]
+    envs_ = [
+        gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0", wall_stiffness=k)
+        for k in (2000.0, 5000.0, 800.0)
+    ]
     singles = [ANNPFTICPolicy() for _ in envs_]
     batch = ANNPFTICPolicy()
     obs = np.array([e.reset(seed=i)[0] for i, e in enumerate(envs_)])
@@ -170,7 +177,7 @@ def test_batch_rows_are_independent_controllers_and_reset_per_row():
 
 
 def test_a_new_episode_is_detected_from_the_observed_time():
-    env = gym.make("envs:TwoLinkWall-v0")
+    env = gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0")
     policy = ANNPFTICPolicy()
     obs, _ = env.reset(seed=0)
     first = [policy.predict(obs)[0]]
@@ -225,7 +232,7 @@ def test_invalid_configuration_raises_naming_the_field(build, field):
 
 # ------------------------------------------------------------------ annpftic-ee (issue 4)
 def _ee_metrics(**options) -> dict:
-    from policies import ANNPFTICEstimatorPolicy
+    from forcetrack.policies import ANNPFTICEstimatorPolicy
 
     return compute_metrics(rollout(ANNPFTICEstimatorPolicy(), {}, seed=1000, options=options))
 

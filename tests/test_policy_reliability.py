@@ -12,9 +12,9 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import envs  # noqa: F401  (registers the env)
-from envs.episode import DEFAULT_TORQUE_LIMIT
-from policies import (
+from forcetrack import envs  # noqa: F401  (registers the env)
+from forcetrack.envs.episode import DEFAULT_TORQUE_LIMIT
+from forcetrack.policies import (
     AdaptationConfig,
     AFTICPolicy,
     ANNPFTICConfig,
@@ -25,13 +25,13 @@ from policies import (
     PIDImpedanceGains,
     RBFConfig,
 )
-from policies.inner_loop import SINGULAR_SIN_Q2
+from forcetrack.policies.inner_loop import SINGULAR_SIN_Q2
 
 POLICIES = (ANNPFTICPolicy, AFTICPolicy, ANNPFTICEstimatorPolicy)
 
 
 def first_torque(policy_class, q0) -> np.ndarray:
-    env = gym.make("envs:TwoLinkWall-v0", q0=q0)
+    env = gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0", q0=q0)
     obs, _ = env.reset(seed=0)
     return policy_class().predict(obs)[0]
 
@@ -53,7 +53,7 @@ def test_the_singularity_safeguard_is_continuous_at_its_threshold():
 
 
 def test_a_singular_episode_runs_without_nan():
-    env = gym.make("envs:TwoLinkWall-v0", q0=(math.pi / 2, 0.0))
+    env = gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0", q0=(math.pi / 2, 0.0))
     obs, _ = env.reset(seed=0)
     policy = ANNPFTICPolicy()
     for _ in range(500):
@@ -64,7 +64,7 @@ def test_a_singular_episode_runs_without_nan():
 
 
 def obs_batch(n: int) -> np.ndarray:
-    vec = gym.make_vec("TwoLinkWall-v0", num_envs=n)
+    vec = gym.make_vec("forcetrack/TwoLinkWall-v0", num_envs=n)
     obs, _ = vec.reset(seed=0)
     return obs
 
@@ -81,7 +81,7 @@ def test_a_single_observation_after_a_batch_does_not_silently_drop_the_batch():
 
 
 def test_a_new_episode_is_detected_after_one_that_ended_at_its_first_step():
-    env = gym.make("envs:TwoLinkWall-v0")
+    env = gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0")
     fresh_obs, _ = env.reset(seed=0)
     expected = ANNPFTICPolicy().predict(fresh_obs)[0]
     policy = ANNPFTICPolicy()
@@ -90,7 +90,7 @@ def test_a_new_episode_is_detected_after_one_that_ended_at_its_first_step():
 
 
 def test_an_env_dt_other_than_the_controller_dt_is_refused():
-    env = gym.make("envs:TwoLinkWall-v0", dt=0.004)
+    env = gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0", dt=0.004)
     obs, _ = env.reset(seed=0)
     policy = ANNPFTICPolicy()
     obs, *_ = env.step(policy.predict(obs)[0])

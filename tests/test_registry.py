@@ -8,12 +8,12 @@ import textwrap
 
 import pytest
 
-from policies import ImpedancePolicy, Policy
-from train.evaluate import evaluate, main
-from train.registry import POLICIES, build_policy
-from train.reproduce import PAPER_POLICIES
-from train.scenarios import get_suite
-from train.study.report import CLASSICAL
+from forcetrack.policies import ImpedancePolicy, Policy
+from forcetrack.train.evaluate import evaluate, main
+from forcetrack.train.registry import POLICIES, build_policy
+from forcetrack.train.reproduce import PAPER_POLICIES
+from forcetrack.train.scenarios import get_suite
+from forcetrack.train.study.report import CLASSICAL
 
 # A controller outside the project: a constant torque that holds the arm up (bench_vector's
 # HOLD), for one observation or a batch. It has predict and reset, and no trace.

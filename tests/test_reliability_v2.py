@@ -20,7 +20,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from policies.residual.agent import ResidualANNPFTICPolicy
+from forcetrack.policies.residual.agent import ResidualANNPFTICPolicy
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = [
@@ -30,7 +30,7 @@ TINY = [
 
 
 def _train(argv: list[str]) -> int:
-    from train.rl import train_residual
+    from forcetrack.train.rl import train_residual
 
     return train_residual.main(argv)
 
@@ -54,7 +54,7 @@ def _visible(folder: Path) -> list[str]:
 
 # ======================================================================== A. data loss
 def test_a1_overwrite_leaves_only_the_new_runs_files(run0, tmp_path):
-    from policies.residual.saved import model_data
+    from forcetrack.policies.residual.saved import model_data
 
     run1 = _copy(run0, tmp_path / "r1")
     (run1 / "checkpoints" / "ppo_99999_steps.zip").write_bytes(b"an old run's checkpoint")
@@ -84,7 +84,7 @@ def test_a2_a_restore_with_other_options_is_refused(tmp_path, monkeypatch):
     pytest.importorskip("ray")
     from ray import tune
 
-    from train.study import sweep
+    from forcetrack.train.study import sweep
 
     path = tmp_path / "exp1"
     built = []
@@ -98,7 +98,7 @@ def test_a2_a_restore_with_other_options_is_refused(tmp_path, monkeypatch):
 
 
 def test_a2_results_are_never_replaced_by_fewer(tmp_path):
-    from train.study.sweep import gather_seeds
+    from forcetrack.train.study.sweep import gather_seeds
 
     runs = tmp_path / "runs"
     for seed in (0, 1):
@@ -133,7 +133,7 @@ def test_a2_results_are_never_replaced_by_fewer(tmp_path):
 def test_a3_sweep_options_are_checked_before_ray_starts(
     options, message, monkeypatch, capsys, tmp_path
 ):
-    from train.study import sweep
+    from forcetrack.train.study import sweep
 
     (tmp_path / "file").write_text("")
     options = [str(tmp_path / "file") if o == "FILE" else o for o in options]
@@ -153,7 +153,7 @@ def test_a3_sweep_options_are_checked_before_ray_starts(
 def test_a3_a_failed_or_missing_trial_gathers_nothing():
     from types import SimpleNamespace
 
-    from train.study.sweep import SweepIncompleteError, _check_complete
+    from forcetrack.train.study.sweep import SweepIncompleteError, _check_complete
 
     ok = SimpleNamespace(error=None, metrics={"x": 1}, config={"seed": 0})
     failed = SimpleNamespace(
@@ -167,8 +167,8 @@ def test_a3_a_failed_or_missing_trial_gathers_nothing():
 
 
 def test_a4_a_truncated_checkpoint_is_skipped_and_reported(run0, tmp_path, capsys):
-    from train.rl.run_folder import latest_checkpoint
-    from train.study.sweep import _latest_checkpoint
+    from forcetrack.train.rl.run_folder import latest_checkpoint
+    from forcetrack.train.study.sweep import _latest_checkpoint
 
     run = _copy(run0, tmp_path / "r")
     newest = run / "checkpoints" / "ppo_256_steps.zip"
@@ -226,7 +226,7 @@ def test_a6_a_schedule_with_missing_keys_is_an_error_naming_file_and_key(run0, t
 
 
 def test_a6_every_model_is_paired_with_its_own_statistics(run0):
-    from train.rl.run_folder import vecnormalize_for
+    from forcetrack.train.rl.run_folder import vecnormalize_for
 
     assert vecnormalize_for(run0 / "final_model.zip") == run0 / "final_vecnormalize.npz"
     assert vecnormalize_for(run0 / "model.zip") == run0 / "vecnormalize.npz"
@@ -239,7 +239,7 @@ def test_a6_every_model_is_paired_with_its_own_statistics(run0):
 def test_a7_a_failed_reset_leaves_the_vector_env_needing_a_reset():
     from gymnasium.error import ResetNeeded
 
-    env = gym.make_vec("envs:TwoLinkWallResidual-v0", num_envs=3)
+    env = gym.make_vec("forcetrack.policies.residual:forcetrack/TwoLinkWallResidual-v0", num_envs=3)
     env.reset(seed=5)
     with pytest.raises(ValueError):
         env.reset(seed=5, options={"l1": [1.0, 1e200, 1.0]})
@@ -251,10 +251,14 @@ def test_a7_a_failed_reset_leaves_the_vector_env_needing_a_reset():
 
 def test_a7_a_failed_reset_does_not_reseed_the_single_env():
     kwargs = {"force_mean_range": (30.0, 70.0), "force_amplitude_range": (0.0, 5.0)}
-    reference = gym.make("envs:TwoLinkWallResidual-v0", **kwargs).unwrapped
+    reference = gym.make(
+        "forcetrack.policies.residual:forcetrack/TwoLinkWallResidual-v0", **kwargs
+    ).unwrapped
     reference.reset(seed=1)
     reference.reset()
-    env = gym.make("envs:TwoLinkWallResidual-v0", **kwargs).unwrapped
+    env = gym.make(
+        "forcetrack.policies.residual:forcetrack/TwoLinkWallResidual-v0", **kwargs
+    ).unwrapped
     env.reset(seed=1)
     with pytest.raises(ValueError):
         env.reset(seed=99, options={"l1": 1e200})
@@ -264,7 +268,7 @@ def test_a7_a_failed_reset_does_not_reseed_the_single_env():
 
 
 def test_a8_an_evaluation_replaces_the_previous_one_whole(tmp_path, capsys):
-    from train import evaluate
+    from forcetrack.train import evaluate
 
     out = tmp_path / "eval"
     out.mkdir()
@@ -279,7 +283,7 @@ def test_a8_an_evaluation_replaces_the_previous_one_whole(tmp_path, capsys):
 
 
 def test_a8_a_failing_move_puts_every_old_file_back(tmp_path, monkeypatch):
-    from train import jobs
+    from forcetrack.train import jobs
 
     (tmp_path / "runs.json").write_text("old runs")
     (tmp_path / "summary.md").write_text("old summary")
@@ -302,7 +306,7 @@ def test_a8_a_failing_move_puts_every_old_file_back(tmp_path, monkeypatch):
 
 
 def test_a8_a_second_job_on_a_folder_is_refused_while_the_first_runs(tmp_path, capsys):
-    from train import cli
+    from forcetrack.train import cli
 
     out = tmp_path / "busy"
     out.mkdir()
@@ -321,7 +325,7 @@ def test_a8_a_second_job_on_a_folder_is_refused_while_the_first_runs(tmp_path, c
 
 
 def test_a8_a_release_replaces_the_previous_release_whole(run0, tmp_path):
-    from train.study.report import release
+    from forcetrack.train.study.report import release
 
     seed = _copy(run0, tmp_path / "seed_0")
     (seed / "validation.json").write_text("{}")
@@ -364,7 +368,7 @@ def test_a8_sigterm_leaves_no_staging_folder_and_no_traceback(tmp_path):
 def test_a8_ctrl_c_in_train_prints_no_traceback(tmp_path, monkeypatch, capsys):
     from stable_baselines3.common.callbacks import BaseCallback
 
-    from train.rl import train_residual
+    from forcetrack.train.rl import train_residual
 
     class Interrupt(BaseCallback):
         def _on_step(self) -> bool:
@@ -458,7 +462,7 @@ def test_b_the_released_agent_acts_as_before_the_conversion():
     norm = policy.normalize(feats)
     actions = np.stack([policy._agent(norm[i : i + 1], True) for i in range(400)]).reshape(400, -1)
     assert np.array_equal(actions, recorded["acts"])
-    env = gym.make("envs:TwoLinkWall-v0", wall_stiffness=3000.0)
+    env = gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0", wall_stiffness=3000.0)
     obs, _ = env.reset(seed=0)
     policy.reset()
     torques = []
@@ -503,7 +507,7 @@ def test_c_ray_local_mode_ignores_a_stale_cluster_file(monkeypatch):
 
     from ray._common.utils import get_ray_address_file
 
-    from train.distributed import init_ray
+    from forcetrack.train.distributed import init_ray
 
     temp = tempfile.mkdtemp(prefix="r", dir="/tmp")  # short: Ray's socket paths are limited
     monkeypatch.setenv("RAY_TMPDIR", temp)
@@ -524,7 +528,7 @@ def test_c_ray_local_mode_ignores_a_stale_cluster_file(monkeypatch):
 def test_c_an_unreachable_address_fails_fast_naming_it():
     import time
 
-    from train.distributed import check_address
+    from forcetrack.train.distributed import check_address
 
     start = time.monotonic()
     with pytest.raises(ValueError, match=r"--address 127\.0\.0\.1:1: no Ray cluster"):
@@ -568,7 +572,7 @@ def test_c_a_failed_trial_is_one_error_line_without_tunes_output(tmp_path):
 
 
 def test_c_evaluate_refuses_a_policy_twice_and_labels_that_collide(tmp_path, capsys):
-    from train import cli
+    from forcetrack.train import cli
 
     for policies, message in (
         (["aftic", "aftic"], "aftic is given twice"),
@@ -586,9 +590,9 @@ def test_a_new_rl_method_is_one_table_entry(tmp_path):
     loading (here a PPO alias with its own config class)."""
     import dataclasses
 
-    from policies.residual import algorithms
-    from train.rl import train_residual
-    from train.rl.config import RunConfig, algo_config
+    from forcetrack.policies.residual import algorithms
+    from forcetrack.train.rl import train_residual
+    from forcetrack.train.rl.config import RunConfig, algo_config
 
     @dataclasses.dataclass
     class DummyConfig(algorithms.PPOConfig):
@@ -687,7 +691,7 @@ def plugins(tmp_path, monkeypatch):
     ],
 )
 def test_c_bad_seeds_and_policy_specs_are_one_line_errors(plugins, tmp_path, capsys, argv, message):
-    from train import cli
+    from forcetrack.train import cli
 
     with pytest.raises(SystemExit) as exit_info:
         cli.main([*argv, "--out", str(tmp_path / "o")] if argv[0] != "rollout" else argv)
@@ -706,8 +710,8 @@ def test_c_bad_seeds_and_policy_specs_are_one_line_errors(plugins, tmp_path, cap
     ],
 )
 def test_c_a_bad_plugin_is_named_with_its_scenario_and_seed(plugins, policy, backend, message):
-    from train.evaluate import evaluate
-    from train.scenarios import get_suite
+    from forcetrack.train.evaluate import evaluate
+    from forcetrack.train.scenarios import get_suite
 
     with pytest.raises(ValueError, match=__import__("re").escape(message)) as error:
         evaluate([policy], get_suite("tiny"), seeds=1, workers=1, progress=False, backend=backend)
@@ -717,29 +721,44 @@ def test_c_a_bad_plugin_is_named_with_its_scenario_and_seed(plugins, policy, bac
 
 
 def test_c_residual_env_options_are_checked_naming_the_field():
-    from policies import ANNPFTICPolicy
+    from forcetrack.policies import ANNPFTICPolicy
 
     for bad in ("x", {}):
         with pytest.raises(ValueError, match="controller_config must be a ControllerConfig"):
-            gym.make("envs:TwoLinkWallResidual-v0", controller_config=bad)
+            gym.make(
+                "forcetrack.policies.residual:forcetrack/TwoLinkWallResidual-v0",
+                controller_config=bad,
+            )
         with pytest.raises(ValueError, match="controller_config must be a ControllerConfig"):
-            gym.make_vec("envs:TwoLinkWallResidual-v0", num_envs=2, controller_config=bad)
+            gym.make_vec(
+                "forcetrack.policies.residual:forcetrack/TwoLinkWallResidual-v0",
+                num_envs=2,
+                controller_config=bad,
+            )
     with pytest.raises(ValueError, match="config must be a ControllerConfig"):
         ANNPFTICPolicy({})
     with pytest.raises(ValueError, match=r"dt=10 s is too long a control step"):
-        gym.make("envs:TwoLinkWallResidual-v0", dt=10.0).reset(seed=0)
+        gym.make("forcetrack.policies.residual:forcetrack/TwoLinkWallResidual-v0", dt=10.0).reset(
+            seed=0
+        )
     with pytest.raises(ValueError, match="autoreset_mode must be"):
-        gym.make_vec("envs:TwoLinkWallResidual-v0", num_envs=2, autoreset_mode="same")
-    single = gym.make("envs:TwoLinkWallResidual-v0")
+        gym.make_vec(
+            "forcetrack.policies.residual:forcetrack/TwoLinkWallResidual-v0",
+            num_envs=2,
+            autoreset_mode="same",
+        )
+    single = gym.make("forcetrack.policies.residual:forcetrack/TwoLinkWallResidual-v0")
     single.reset(seed=0)
     with pytest.raises(ValueError, match="action must be numbers"):
         single.step(np.ones(5, dtype=bool))
-    vector = gym.make_vec("envs:TwoLinkWallResidual-v0", num_envs=2)
+    vector = gym.make_vec(
+        "forcetrack.policies.residual:forcetrack/TwoLinkWallResidual-v0", num_envs=2
+    )
     vector.reset(seed=0)
     with pytest.raises(ValueError, match="actions must be numbers"):
         vector.step(np.ones((2, 5), dtype=bool))
     # Seeds: one rule for the single and the vector envs (numpy ints yes, bools no).
-    for env in (single, vector, gym.make("envs:TwoLinkWall-v0")):
+    for env in (single, vector, gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0")):
         env.reset(seed=np.int64(3))
         with pytest.raises(gym.error.Error, match=r"[Ss]eed must be"):
             env.reset(seed=True)
@@ -747,7 +766,7 @@ def test_c_residual_env_options_are_checked_naming_the_field():
 
 # ================================================================== D. first contact
 def test_d_help_texts_show_no_rst_markup():
-    from train import cli
+    from forcetrack.train import cli
 
     parser = cli.build_parser()
     jobs = parser._subparsers._group_actions[0].choices
@@ -761,15 +780,15 @@ def test_d_help_texts_show_no_rst_markup():
 
 
 def test_d_one_seed_is_singular_and_no_contact_is_a_dash(tmp_path):
-    from train.evaluate import summarize, sweep_overview, write_outputs
-    from train.scenarios import get_suite
+    from forcetrack.train.evaluate import summarize, sweep_overview, write_outputs
+    from forcetrack.train.scenarios import get_suite
 
     run = {"policy": "p", "scenario": "nominal_case1", "seed": 1000, "rms_force_error_N": math.nan}
     run.update(dict.fromkeys(
         ("overshoot_pct", "settling_time_s", "rms_y_error_contact_mm",
          "peak_torque_after_0.5s_Nm"), math.nan,
     ))  # fmt: skip
-    from train.metrics import FAILURE_FLAGS
+    from forcetrack.train.metrics import FAILURE_FLAGS
 
     run.update(dict.fromkeys(FAILURE_FLAGS, False))
     assert "nan" not in sweep_overview(summarize([run]), get_suite("default"))
@@ -780,7 +799,7 @@ def test_d_one_seed_is_singular_and_no_contact_is_a_dash(tmp_path):
 def test_d_the_first_compilation_names_each_kernel(capsys, monkeypatch):
     import numba
 
-    from envs import jit_cache
+    from forcetrack.envs import jit_cache
 
     @numba.njit
     def fresh_kernel(x):
@@ -794,7 +813,7 @@ def test_d_the_first_compilation_names_each_kernel(capsys, monkeypatch):
 
 
 def test_a8_the_outputs_list_cannot_remove_files_outside_the_folder(tmp_path):
-    from train.jobs import staged_output
+    from forcetrack.train.jobs import staged_output
 
     out, outside = tmp_path / "out", tmp_path / "precious.txt"
     out.mkdir()
@@ -806,7 +825,7 @@ def test_a8_the_outputs_list_cannot_remove_files_outside_the_folder(tmp_path):
 
 
 def test_c_the_rollouts_finished_before_a_bad_plugin_are_kept(plugins, tmp_path, capsys):
-    from train import cli
+    from forcetrack.train import cli
 
     out = tmp_path / "eval"
     argv = ["evaluate", "--policy", "annpftic", "relplugins:ReturnsNone", "--suite", "tiny",

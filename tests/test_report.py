@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from train import report
-from train.cli import main as cli
+from forcetrack.train import report
+from forcetrack.train.cli import main as cli
 
 ROOT = Path(__file__).resolve().parent.parent
 

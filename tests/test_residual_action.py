@@ -8,14 +8,14 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from policies.residual.action import (
+from forcetrack.policies.residual.action import (
     DEFAULT_ACTION,
     GAIN_NAMES,
     ResidualActionConfig,
     parse_residual_action,
 )
 
-ENV_ID = "policies.residual:TwoLinkWallResidual-v0"
+ENV_ID = "forcetrack.policies.residual:forcetrack/TwoLinkWallResidual-v0"
 RANDOM_WALL_SEED = 7  # a randomized wall far from the nominal one (checked below)
 
 

@@ -1,4 +1,5 @@
-"""``policies.residual.env``: ``TwoLinkWallResidual-v0``, a = 0 ≡ its base, rewards, ends."""
+"""``policies.residual.env``: ``forcetrack/TwoLinkWallResidual-v0``, a = 0 ≡ its base, rewards,
+ends."""
 
 from __future__ import annotations
 
@@ -10,18 +11,18 @@ import numpy as np
 import pytest
 from conftest import wobbly_agent, zero_agent
 
-import envs
-from policies import ANNPFTICPolicy
-from policies.residual.action import (
+from forcetrack import envs
+from forcetrack.policies import ANNPFTICPolicy
+from forcetrack.policies.residual.action import (
     DEFAULT_ACTION,
     ResidualActionConfig,
 )
-from policies.residual.agent import ResidualANNPFTICPolicy
-from policies.residual.observation import observation_fields
-from train.rollout import rollout
-from train.scenarios import RANDOMIZED
+from forcetrack.policies.residual.agent import ResidualANNPFTICPolicy
+from forcetrack.policies.residual.observation import observation_fields
+from forcetrack.train.rollout import rollout
+from forcetrack.train.scenarios import RANDOMIZED
 
-ENV_ID = "policies.residual:TwoLinkWallResidual-v0"
+ENV_ID = "forcetrack.policies.residual:forcetrack/TwoLinkWallResidual-v0"
 RANDOM_WALL_SEED = 7  # a randomized wall far from the nominal one (checked below)
 
 
@@ -76,7 +77,7 @@ def test_force_profile_randomization_is_seeded_and_leaves_the_wall_draws_alone()
 
 
 def plain_annpftic_observations(seed: int, **env_kwargs) -> list[np.ndarray]:
-    env = gym.make("envs:TwoLinkWall-v0", **env_kwargs)
+    env = gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0", **env_kwargs)
     obs, _ = env.reset(seed=seed)
     policy = ANNPFTICPolicy()
     observations = [obs]

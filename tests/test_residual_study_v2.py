@@ -10,11 +10,11 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from policies.policy import ANNPFTICRobustConfig, ANNPFTICRobustPolicy
-from policies.residual.action import ROBUST_ACTION
-from policies.residual.agent import ResidualANNPFTICPolicy
-from policies.residual.forward import load_network, network_from_state_dict
-from train.rollout import rollout, rollout_batch
+from forcetrack.policies.policy import ANNPFTICRobustConfig, ANNPFTICRobustPolicy
+from forcetrack.policies.residual.action import ROBUST_ACTION
+from forcetrack.policies.residual.agent import ResidualANNPFTICPolicy
+from forcetrack.policies.residual.forward import load_network, network_from_state_dict
+from forcetrack.train.rollout import rollout, rollout_batch
 
 ROOT = Path(__file__).resolve().parent.parent
 V1_AGENT = ROOT / "results" / "residual" / "model.zip"
@@ -47,12 +47,16 @@ def save_run(folder: Path, state: dict, controller: str | None = "annpftic-robus
     import torch
     from stable_baselines3 import PPO
 
-    from policies.residual.controller import ResidualController, base_controller_config
+    from forcetrack.policies.residual.controller import ResidualController, base_controller_config
 
     folder.mkdir(parents=True, exist_ok=True)
     config = base_controller_config(controller or "annpftic")
-    env = gym.make("envs:TwoLinkWallResidual-v0", scope="contact", action_config=ROBUST_ACTION,
-                   controller_config=config)  # fmt: skip
+    env = gym.make(
+        "forcetrack.policies.residual:forcetrack/TwoLinkWallResidual-v0",
+        scope="contact",
+        action_config=ROBUST_ACTION,
+        controller_config=config,
+    )
     width = state["action_net.weight"].shape[1]
     model = PPO("MlpPolicy", env, policy_kwargs={"net_arch": [width, width]}, device="cpu")
     with torch.no_grad():
@@ -91,8 +95,10 @@ def test_the_robust_residual_envs_at_zero_run_annpftic_robust():
     their controller is annpftic-robust's: the forces are the robust policy's."""
     kwargs = {"scope": "contact", "action_config": ROBUST_ACTION, "randomization": None,
               "controller_config": ANNPFTICRobustConfig(), **WALL}  # fmt: skip
-    single = gym.make("envs:TwoLinkWallResidual-v0", **kwargs)
-    vector = gym.make_vec("envs:TwoLinkWallResidual-v0", num_envs=2, **kwargs)
+    single = gym.make("forcetrack.policies.residual:forcetrack/TwoLinkWallResidual-v0", **kwargs)
+    vector = gym.make_vec(
+        "forcetrack.policies.residual:forcetrack/TwoLinkWallResidual-v0", num_envs=2, **kwargs
+    )
     obs, _ = single.reset(seed=3)
     obs_v, _ = vector.reset(seed=[3, 4])
     assert np.array_equal(obs, obs_v[0])
@@ -107,8 +113,8 @@ def test_the_robust_residual_envs_at_zero_run_annpftic_robust():
 
 
 def test_the_robust_base_records_its_controller_and_box():
-    from train.rl.config import EnvConfig, RunConfig
-    from train.rl.run_folder import schedule_record
+    from forcetrack.train.rl.config import EnvConfig, RunConfig
+    from forcetrack.train.rl.run_folder import schedule_record
 
     kwargs = EnvConfig(base="robust").env_kwargs()
     assert kwargs["controller_config"] == ANNPFTICRobustConfig()
@@ -161,7 +167,7 @@ def test_the_float64_pass_is_batch_independent_and_reads_weights_only(tmp_path):
 def test_batched_scoring_reproduces_single_rollouts_bit_for_bit(tmp_path):
     """An agent on the robust base (random weights, so that it acts) and the committed v1 agent:
     each row of one vector run is the single-env rollout, for a test_v2 episode too."""
-    from train.splits import EPISODE_VARIATION, TEST_V2, TEST_V2_SEED_BASE
+    from forcetrack.train.splits import EPISODE_VARIATION, TEST_V2, TEST_V2_SEED_BASE
 
     scenario = TEST_V2[-5]
     runs = [({}, WALL, 7), ({}, EPISODE_VARIATION.options(scenario, TEST_V2_SEED_BASE),
@@ -180,8 +186,8 @@ def test_batched_scoring_reproduces_single_rollouts_bit_for_bit(tmp_path):
 
 
 def test_annpftic_tuned_validation_in_batch_matches_its_report():
-    from train.splits import VALIDATION
-    from train.study.tune_baseline import validation_report, validation_scores
+    from forcetrack.train.splits import VALIDATION
+    from forcetrack.train.study.tune_baseline import validation_report, validation_scores
 
     action = [0.5, -0.4, 0.1, 0.8, -0.9]
     batched = validation_scores([action, [0.0] * 5], VALIDATION[:2])
@@ -196,8 +202,13 @@ STUDY = ROOT / "results" / "residual_study_v2"
 
 def test_the_committed_tables_follow_from_the_committed_runs():
     """summary.json and summary.md are what ``train.study.v2`` computes from its run files."""
-    from train.splits import DEVELOPMENT_GROUPS, HEADLINE_GROUPS, HEADLINE_V2_GROUPS, TEST_V2_GROUPS
-    from train.study import v2
+    from forcetrack.train.splits import (
+        DEVELOPMENT_GROUPS,
+        HEADLINE_GROUPS,
+        HEADLINE_V2_GROUPS,
+        TEST_V2_GROUPS,
+    )
+    from forcetrack.train.study import v2
 
     summary = json.loads((STUDY / "summary.json").read_text())
     _, groups = v2.agent_specs(STUDY)
@@ -214,8 +225,8 @@ def test_the_committed_tables_follow_from_the_committed_runs():
 def test_the_committed_agent_rows_rescore_bit_for_bit():
     """Re-scoring the released agent (and annpftic-robust) on two committed test_v2 episodes
     gives the committed numbers exactly: the float64 pass makes them machine-independent."""
-    from train.agent_scoring import score_runs
-    from train.study import v2
+    from forcetrack.train.agent_scoring import score_runs
+    from forcetrack.train.study import v2
 
     summary = json.loads((STUDY / "summary.json").read_text())
     rows = json.loads((STUDY / "test_runs.json").read_text())
@@ -232,7 +243,7 @@ def test_the_committed_agent_rows_rescore_bit_for_bit():
 
 
 def test_the_released_robust_agent_loads_through_the_registry():
-    from train.registry import build_policy
+    from forcetrack.train.registry import build_policy
 
     release = ROOT / "results" / "residual_robust"
     policy = build_policy(str(release / "model.zip"))

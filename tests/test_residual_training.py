@@ -6,12 +6,12 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from policies.residual.action import (
+from forcetrack.policies.residual.action import (
     DEFAULT_ACTION,
 )
-from policies.residual.agent import ResidualANNPFTICPolicy
+from forcetrack.policies.residual.agent import ResidualANNPFTICPolicy
 
-ENV_ID = "policies.residual:TwoLinkWallResidual-v0"
+ENV_ID = "forcetrack.policies.residual:forcetrack/TwoLinkWallResidual-v0"
 RANDOM_WALL_SEED = 7  # a randomized wall far from the nominal one (checked below)
 
 
@@ -19,7 +19,7 @@ RANDOM_WALL_SEED = 7  # a randomized wall far from the nominal one (checked belo
 @pytest.mark.slow
 @pytest.mark.parametrize("algo", ["ppo", "sac"])
 def test_smoke_training_saves_loads_and_predicts(tmp_path, algo):
-    from train.rl import train_residual
+    from forcetrack.train.rl import train_residual
 
     out = tmp_path / algo
     hp = ["--hp", "n_steps=32", "--hp", "batch_size=64"] if algo == "ppo" else [
@@ -44,7 +44,7 @@ def test_smoke_training_saves_loads_and_predicts(tmp_path, algo):
     assert train_residual.main(["--timesteps", "192", "--resume", str(checkpoint), *common]) == 0
 
     policy = ResidualANNPFTICPolicy(out / "model.zip")
-    env = gym.make("envs:TwoLinkWall-v0", wall_stiffness=3000.0)
+    env = gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0", wall_stiffness=3000.0)
     obs, _ = env.reset(seed=0)
     policy.reset()
     for _ in range(3600):  # into the contact phase, where the agent acts
@@ -58,8 +58,8 @@ def test_smoke_training_saves_loads_and_predicts(tmp_path, algo):
     assert np.all(factors >= low) and np.all(factors <= high)  # inside the checked box
 
     if algo == "ppo":  # forcetrack evaluate with a batched classical policy and the model
-        from train.evaluate import evaluate
-        from train.scenarios import get_suite
+        from forcetrack.train.evaluate import evaluate
+        from forcetrack.train.scenarios import get_suite
 
         runs = evaluate(
             ["annpftic-tuned", str(out / "model.zip")], get_suite("tiny"), seeds=1, workers=2,
@@ -77,8 +77,8 @@ def test_smoke_training_saves_loads_and_predicts(tmp_path, algo):
 def test_the_initial_actor_is_exactly_annpftic():
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from train.rl.config import ALGORITHMS, RunConfig, algo_config
-    from train.rl.model import build_model
+    from forcetrack.train.rl.config import ALGORITHMS, RunConfig, algo_config
+    from forcetrack.train.rl.model import build_model
 
     run = RunConfig()
     for algo in ALGORITHMS:
@@ -104,7 +104,7 @@ def test_the_initial_actor_is_exactly_annpftic():
     ],
 )
 def test_bad_training_options_are_usage_errors_and_touch_nothing(tmp_path, capsys, argv, message):
-    from train.rl import train_residual
+    from forcetrack.train.rl import train_residual
 
     out = tmp_path / "run"
     out.mkdir()
@@ -119,9 +119,9 @@ def test_bad_training_options_are_usage_errors_and_touch_nothing(tmp_path, capsy
 def test_resume_refuses_another_schedule_or_an_older_target(tmp_path, capsys):
     import json
 
-    from train.rl import train_residual
-    from train.rl.config import RunConfig
-    from train.rl.run_folder import schedule_record
+    from forcetrack.train.rl import train_residual
+    from forcetrack.train.rl.config import RunConfig
+    from forcetrack.train.rl.run_folder import schedule_record
 
     out = tmp_path / "run"
     (out / "checkpoints").mkdir(parents=True)
@@ -143,7 +143,7 @@ def test_resume_refuses_another_schedule_or_an_older_target(tmp_path, capsys):
 @pytest.fixture(scope="module")
 def tiny_run(tmp_path_factory):
     """A tiny trained run folder (model.zip, vecnormalize.npz, residual_config.json)."""
-    from train.rl import train_residual
+    from forcetrack.train.rl import train_residual
 
     out = tmp_path_factory.mktemp("tiny") / "run"
     argv = [
@@ -208,9 +208,11 @@ def test_truncated_mismatched_or_foreign_model_files_fail_at_load(tiny_run, tmp_
     with pytest.raises(ValueError, match=r"needs \(19,\) to \(6,\)"):
         ResidualANNPFTICPolicy(run / "model.zip")
     (run / "residual_config.json").write_text((tiny_run / "residual_config.json").read_text())
-    from policies.residual.saved import save_normalization
+    from forcetrack.policies.residual.saved import save_normalization
 
-    foreign = VecNormalize(DummyVecEnv([lambda: gym.make("envs:TwoLinkWall-v0")]))
+    foreign = VecNormalize(
+        DummyVecEnv([lambda: gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0")])
+    )
     save_normalization(foreign, run / "vecnormalize.npz")
     with pytest.raises(ValueError, match="another env"):
         ResidualANNPFTICPolicy(run / "model.zip")
@@ -219,8 +221,8 @@ def test_truncated_mismatched_or_foreign_model_files_fail_at_load(tiny_run, tmp_
 def test_ctrl_c_saves_a_checkpoint_and_says_how_to_resume(tmp_path, monkeypatch, capsys):
     from stable_baselines3.common.callbacks import BaseCallback
 
-    from train.rl import train_residual
-    from train.rl.run_folder import checkpoint_steps
+    from forcetrack.train.rl import train_residual
+    from forcetrack.train.rl.run_folder import checkpoint_steps
 
     class Interrupt(BaseCallback):
         def _on_step(self) -> bool:
@@ -252,7 +254,7 @@ def test_ctrl_c_saves_a_checkpoint_and_says_how_to_resume(tmp_path, monkeypatch,
 
 
 def test_failure_rate_logger_counts_finished_episodes_by_reason():
-    from train.rl.callbacks import FailureRateLogger
+    from forcetrack.train.rl.callbacks import FailureRateLogger
 
     class Recorder:  # SB3's logger, as far as the callback uses it
         def __init__(self) -> None:

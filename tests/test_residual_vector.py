@@ -1,4 +1,5 @@
-"""The native vector ``TwoLinkWallResidual-v0``: bit-identical to N single residual envs."""
+"""The native vector ``forcetrack/TwoLinkWallResidual-v0``: bit-identical to N single residual
+envs."""
 
 from __future__ import annotations
 
@@ -8,11 +9,11 @@ import pytest
 from conftest import assert_same
 from gymnasium.vector import AutoresetMode
 
-import envs
-from envs.vector import AutoresetDisabledError
-from policies.residual.vector_env import TwoLinkWallResidualVectorEnv
+from forcetrack import envs
+from forcetrack.envs.vector import AutoresetDisabledError
+from forcetrack.policies.residual.vector_env import TwoLinkWallResidualVectorEnv
 
-ENV_ID = "policies.residual:TwoLinkWallResidual-v0"
+ENV_ID = "forcetrack.policies.residual:forcetrack/TwoLinkWallResidual-v0"
 INFO_KEYS = (
     "reward_force",
     "reward_y",
@@ -201,7 +202,7 @@ def test_callable_tasks_are_refused_with_a_clear_error():
 
 
 def test_vector_matches_single_envs_with_a_tuned_center():
-    from policies.residual.action import ResidualActionConfig
+    from forcetrack.policies.residual.action import ResidualActionConfig
 
     center = ResidualActionConfig(center=(1.99, 0.34, 1.04, 195.0, 0.5))
     per_env = {"wall_stiffness": [900.0, 22000.0]}

@@ -12,12 +12,19 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import pytest
-from conftest import installed_plugin_pth
 
-from train.rl.config import EnvConfig, PPOConfig, RunConfig
+from forcetrack.train.rl.config import EnvConfig, PPOConfig, RunConfig
 
 ROOT = Path(__file__).resolve().parent.parent
-ENV_ID = "TwoLinkWallResidual-v0"
+ENV_ID = "forcetrack/TwoLinkWallResidual-v0"
+SAVED_NAME = ENV_ID.replace("/", "-")  # rl-zoo's folder and file name for a namespaced id
+# The module whose import registers the id: rl-zoo's own flag for it, as Gymnasium 1.x intends.
+GYM_PACKAGE = "forcetrack.policies.residual"
+# record_video has no --gym-packages: import the package, then run the script as rl-zoo would.
+RECORD_VIDEO = (
+    "import runpy, sys, forcetrack.policies.residual; sys.argv[0] = 'record_video'; "
+    "runpy.run_module('rl_zoo3.record_video', run_name='__main__')"
+)
 
 
 @pytest.fixture(scope="module")
@@ -60,7 +67,7 @@ def test_the_zoo_hyperparameters_are_the_projects_ppo_settings(zoo):
 
 
 def test_the_zoo_env_kwargs_build_the_training_env(zoo):
-    import policies.residual  # noqa: F401  (registers the id where the plugin is not installed)
+    import forcetrack.policies.residual  # noqa: F401  (registers the id)
 
     from_yaml = gym.make(ENV_ID, **zoo["env_kwargs"])
     from_config = gym.make(ENV_ID, **EnvConfig().env_kwargs())
@@ -76,10 +83,15 @@ def test_the_zoo_env_kwargs_build_the_training_env(zoo):
 
 
 def rl_zoo(script: str, *args: str, cwd: Path) -> subprocess.CompletedProcess:
-    """``python -m rl_zoo3.<script> --algo ppo --env TwoLinkWallResidual-v0 ARGS``, as a user
-    types it: the bare id, no ``--gym-packages`` (``import gymnasium`` registers the id)."""
-    command = [sys.executable, "-m", f"rl_zoo3.{script}", "--algo", "ppo", "--env", ENV_ID, *args]
-    env = {**os.environ, "PYTHONPATH": str(ROOT), "SDL_VIDEODRIVER": "dummy"}
+    """rl-zoo's ``script`` with ``--algo ppo --env forcetrack/TwoLinkWallResidual-v0 ARGS``, as
+    the docs give it: ``--gym-packages forcetrack.policies.residual`` for train and enjoy, the
+    documented one-liner for record_video (which lacks the flag)."""
+    if script == "record_video":
+        command = [sys.executable, "-c", RECORD_VIDEO]
+    else:
+        command = [sys.executable, "-m", f"rl_zoo3.{script}", "--gym-packages", GYM_PACKAGE]
+    command += ["--algo", "ppo", "--env", ENV_ID, *args]
+    env = {**os.environ, "SDL_VIDEODRIVER": "dummy"}
     result = subprocess.run(command, cwd=cwd, env=env, capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stderr[-3000:]
     return result
@@ -90,8 +102,6 @@ def trained(tmp_path_factory) -> Path:
     """A tiny rl-zoo training (256 steps): its log folder."""
     if importlib.util.find_spec("rl_zoo3") is None:
         pytest.skip("rl-zoo3 not installed")
-    if installed_plugin_pth() is None:
-        pytest.skip("forcetrack's Gymnasium plugin is not installed here (pip install -e .)")
     logs = tmp_path_factory.mktemp("zoo")
     rl_zoo(
         "train", "-conf", str(ROOT / "hyperparams" / "ppo.yml"),
@@ -104,19 +114,19 @@ def trained(tmp_path_factory) -> Path:
 
 @pytest.mark.slow
 def test_a_tiny_rl_zoo_training_runs(trained):
-    assert list(trained.glob(f"ppo/{ENV_ID}_1/{ENV_ID}.zip"))
-    assert list(trained.glob(f"ppo/{ENV_ID}_1/{ENV_ID}/vecnormalize.pkl"))
+    assert list(trained.glob(f"ppo/{SAVED_NAME}_1/{SAVED_NAME}.zip"))
+    assert list(trained.glob(f"ppo/{SAVED_NAME}_1/{SAVED_NAME}/vecnormalize.pkl"))
 
 
 @pytest.mark.slow
-def test_rl_zoo_enjoy_finds_the_bare_id(trained):
+def test_rl_zoo_enjoy_with_gym_packages(trained):
     result = rl_zoo("enjoy", "-f", str(trained), "--exp-id", "1", "--no-render", "-n", "20",
                     cwd=trained)  # fmt: skip
-    assert f"{ENV_ID}.zip" in result.stdout
+    assert f"{SAVED_NAME}.zip" in result.stdout
 
 
 @pytest.mark.slow
-def test_rl_zoo_record_video_finds_the_bare_id(trained):
+def test_rl_zoo_record_video_with_the_one_liner(trained):
     pytest.importorskip("moviepy")
     pytest.importorskip("pygame")
     videos = trained / "videos"

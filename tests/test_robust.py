@@ -14,7 +14,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from policies import (
+from forcetrack.policies import (
     ANNPFTICConfig,
     ANNPFTICRobustConfig,
     ANNPFTICRobustPolicy,
@@ -23,17 +23,17 @@ from policies import (
     RobustConfig,
     WallEstimatorConfig,
 )
-from policies.robust import (
+from forcetrack.policies.robust import (
     approach_governor,
     approach_speed_limit,
     bumpless_shift,
     stiffness_schedule,
     wall_target,
 )
-from train.evaluate import EVAL_SEED_BASE, build_policy
-from train.metrics import compute_metrics, failed
-from train.rollout import rollout, rollout_batch
-from train.scenarios import (
+from forcetrack.train.evaluate import EVAL_SEED_BASE, build_policy
+from forcetrack.train.metrics import compute_metrics, failed
+from forcetrack.train.rollout import rollout, rollout_batch
+from forcetrack.train.scenarios import (
     DEFAULT_SUITE,
     WIDE_SUITE,
     get_suite,

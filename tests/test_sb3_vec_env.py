@@ -10,10 +10,10 @@ from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormalize
 
-import envs  # noqa: F401
-from train.rl.sb3_vec_env import NativeVecEnv
+from forcetrack import envs  # noqa: F401
+from forcetrack.train.rl.sb3_vec_env import NativeVecEnv
 
-ENV_ID = "policies.residual:TwoLinkWallResidual-v0"
+ENV_ID = "forcetrack.policies.residual:forcetrack/TwoLinkWallResidual-v0"
 KWARGS = {"scope": "contact", "end_on_release": True, "episode_time": 4.0}
 
 
@@ -71,7 +71,7 @@ def test_attributes_methods_and_wrappers(tmp_path):
     for _ in range(50):
         obs, _, _, _ = norm.step(np.zeros((2, 5), np.float32))
         assert np.all(np.abs(obs) <= 10.0)
-    from policies.residual.saved import restore_normalization, save_normalization
+    from forcetrack.policies.residual.saved import restore_normalization, save_normalization
 
     path = tmp_path / "vecnormalize.npz"  # plain arrays, no pickle (policies.residual.saved)
     save_normalization(norm, path)

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from train.rl import train_residual
-from train.rl import venvs as residual_venvs
-from train.rl.config import RunConfig
-from train.splits import (
+from forcetrack.train.rl import train_residual
+from forcetrack.train.rl import venvs as residual_venvs
+from forcetrack.train.rl.config import RunConfig
+from forcetrack.train.splits import (
     HEADLINE_GROUPS,
     TEST_GROUPS,
     TEST_SEED_BASE,
@@ -20,7 +20,7 @@ from train.splits import (
     group_of,
     scenario_values,
 )
-from train.study import tune_baseline
+from forcetrack.train.study import tune_baseline
 
 MAX_RUN_SEEDS = 1000  # run seeds 0…999, each with fewer than 100 sub-envs
 TEST_EPISODES = 100  # the test set's episode seeds 1000…1099 at most
@@ -102,10 +102,10 @@ def test_training_distribution_draws_are_reproducible_and_in_range():
 def fixed_wall_sets() -> dict[str, list[tuple[float, float]]]:
     """Every fixed set of walls any method, box or gain was tuned, checked or developed on, as
     (stiffness N/m, offset m), enumerated from the code that defines them."""
-    from train.rl.gain_box import ROBUST_CHECK, plain_check_conditions
-    from train.scenarios import DEFAULT_SUITE, TUNING_SUITE, WIDE_SUITE, Scenario
-    from train.splits import DEVELOPMENT_SET, scenario_wall
-    from train.study.tune_baseline import tuning_sample
+    from forcetrack.train.rl.gain_box import ROBUST_CHECK, plain_check_conditions
+    from forcetrack.train.scenarios import DEFAULT_SUITE, TUNING_SUITE, WIDE_SUITE, Scenario
+    from forcetrack.train.splits import DEVELOPMENT_SET, scenario_wall
+    from forcetrack.train.study.tune_baseline import tuning_sample
 
     def walls(scenarios) -> list[tuple[float, float]]:
         return [w for s in scenarios if (w := scenario_wall(s)) is not None]
@@ -124,7 +124,7 @@ def fixed_wall_sets() -> dict[str, list[tuple[float, float]]]:
 
 
 def _clashes(test_scenarios, sets) -> list[tuple[str, str, tuple[float, float]]]:
-    from train.splits import EPISODE_VARIATION, scenario_wall, too_close
+    from forcetrack.train.splits import EPISODE_VARIATION, scenario_wall, too_close
 
     return [
         (s.name, name, wall)
@@ -138,7 +138,7 @@ def _clashes(test_scenarios, sets) -> list[tuple[str, str, tuple[float, float]]]
 def test_test_v2_keeps_its_distance_from_every_fixed_set():
     """No test_v2 wall (with every episode's variation) within 10 % in stiffness and 3 mm in
     offset of any wall of the sets above."""
-    from train.splits import TEST_V2
+    from forcetrack.train.splits import TEST_V2
 
     sets = fixed_wall_sets()
     assert all(sets.values()), {k: len(v) for k, v in sets.items()}
@@ -148,8 +148,8 @@ def test_test_v2_keeps_its_distance_from_every_fixed_set():
 def test_the_disjointness_check_catches_a_perturbed_copy_of_any_fixed_wall():
     """Insert, into the test set, a copy of a wall of each fixed set perturbed by +5 % stiffness
     and +2 mm: the check must flag it (an exact-float comparison would not)."""
-    from train.scenarios import NOMINAL_WALL, Scenario
-    from train.splits import TEST_V2
+    from forcetrack.train.scenarios import NOMINAL_WALL, Scenario
+    from forcetrack.train.splits import TEST_V2
 
     for name, walls in fixed_wall_sets().items():
         for k, x in (walls[0], walls[-1]):
@@ -164,7 +164,7 @@ def test_test_v2_seeds_draw_distinct_episodes():
     trajectories; the same seed gives the same episode."""
     import gymnasium as gym
 
-    from train.splits import EPISODE_VARIATION, TEST_V2, TEST_V2_SEED_BASE
+    from forcetrack.train.splits import EPISODE_VARIATION, TEST_V2, TEST_V2_SEED_BASE
 
     scenario = TEST_V2[0]
     a, b = (EPISODE_VARIATION.options(scenario, TEST_V2_SEED_BASE + k) for k in (0, 1))
@@ -176,7 +176,7 @@ def test_test_v2_seeds_draw_distinct_episodes():
     assert abs(a["wall_stiffness"] / k0 - 1) <= 0.03 and abs(b["wall_position"] - 0.99) < 0.01
 
     def first_steps(options, seed):
-        env = gym.make("envs:TwoLinkWall-v0")
+        env = gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0")
         env.reset(seed=seed, options=options)
         return [env.step(np.zeros(2))[0] for _ in range(5)]
 
@@ -186,7 +186,7 @@ def test_test_v2_seeds_draw_distinct_episodes():
 
 
 def test_test_v2_seeds_are_disjoint_from_every_other_seed_range():
-    from train.splits import TEST_V2_SEED_BASE
+    from forcetrack.train.splits import TEST_V2_SEED_BASE
 
     test = set(range(TEST_V2_SEED_BASE, TEST_V2_SEED_BASE + TEST_EPISODES))
     others = set(range(TEST_SEED_BASE, TEST_SEED_BASE + TEST_EPISODES)) | set(

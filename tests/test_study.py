@@ -8,8 +8,8 @@ import json
 import numpy as np
 import pytest
 
-from train.splits import TEST_GROUPS
-from train.study import report as study
+from forcetrack.train.splits import TEST_GROUPS
+from forcetrack.train.study import report as study
 
 
 def _runs(policy: str, rms: float, failed_scenario: str | None = None) -> list[dict]:

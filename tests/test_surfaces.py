@@ -13,13 +13,13 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import envs  # noqa: F401  (registers the env)
-from envs.arm import forward_kinematics, jacobian, mechanical_energy
-from envs.config import ArmParams, PlantParams, RandomizationConfig, WallParams
-from envs.integrator import contact_force, integrate
-from envs.observation import DQ, FORCE, TIME, Q
-from envs.privileged import PRIVILEGED_OBS_DIM, PrivilegedWall, PrivilegedWallVector
-from envs.wall import FRICTION_SPEED
+from forcetrack import envs  # noqa: F401  (registers the env)
+from forcetrack.envs.arm import forward_kinematics, jacobian, mechanical_energy
+from forcetrack.envs.config import ArmParams, PlantParams, RandomizationConfig, WallParams
+from forcetrack.envs.integrator import contact_force, integrate
+from forcetrack.envs.observation import DQ, FORCE, TIME, Q
+from forcetrack.envs.privileged import PRIVILEGED_OBS_DIM, PrivilegedWall, PrivilegedWallVector
+from forcetrack.envs.wall import FRICTION_SPEED
 
 DT = 0.001
 
@@ -51,14 +51,14 @@ def _expected_force(t, q, dq, wall: WallParams) -> tuple[float, float]:
 
 def test_measured_force_matches_its_definition_along_a_driven_motion():
     """Force along the motion a controller drives, on a moving, graded, rough wall: obs == law."""
-    from policies import ANNPFTICRobustPolicy
+    from forcetrack.policies import ANNPFTICRobustPolicy
 
     wall = {
         "wall_stiffness_profile": ((0.1, 3000.0), (0.3, 9000.0)),
         "wall_motion": (0.003, 1.0, 0.4),
         "wall_friction": 0.3,
     }
-    env = gym.make("envs:TwoLinkWall-v0", **wall)
+    env = gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0", **wall)
     obs, _ = env.reset(seed=0)
     policy = ANNPFTICRobustPolicy()
     touching = 0
@@ -223,10 +223,11 @@ def test_stiffness_step_is_located_as_an_event_and_keeps_fourth_order():
 def test_defaults_reproduce_todays_trajectory_bit_for_bit(surface):
     """The last observation of 4.5 s of Case 2 under annpftic-robust on a stiff, offset, noisy
     wall, as computed before the surface options existed (main 7771308)."""
-    from policies import ANNPFTICRobustPolicy
+    from forcetrack.policies import ANNPFTICRobustPolicy
 
     env = gym.make(
-        "envs:TwoLinkWall-v0", case=2, wall_stiffness=15000.0, wall_position=1.01,
+        "forcetrack.envs:forcetrack/TwoLinkWall-v0", case=2, wall_stiffness=15000.0,
+        wall_position=1.01,
         force_noise_std=0.5, **surface,
     )  # fmt: skip
     obs, _ = env.reset(seed=3)
@@ -273,8 +274,10 @@ def test_reset_options_randomization_and_the_vector_env_agree():
         wall_motion=((0.002, 1.0, 0.0), (0.002, 1.0, 2 * math.pi)),
         wall_stiffness_profile=(((0.0, 2000.0), (0.0, 6000.0)), ((0.05, 2000.0), (0.05, 6000.0))),
     )
-    single = gym.make("envs:TwoLinkWall-v0", randomization=randomization)
-    vector = gym.make_vec("envs:TwoLinkWall-v0", num_envs=2, randomization=randomization)
+    single = gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0", randomization=randomization)
+    vector = gym.make_vec(
+        "forcetrack.envs:forcetrack/TwoLinkWall-v0", num_envs=2, randomization=randomization
+    )
     vector.reset(seed=[5, 6])
     obs_vector = None
     for i, seed in enumerate((5, 6)):
@@ -297,8 +300,10 @@ def test_reset_options_randomization_and_the_vector_env_agree():
 def test_privileged_channel_reports_the_true_local_wall():
     profile = ((-5.0, 1000.0), (5.0, 11000.0))  # K_e = 6000 + 1000·y
     kwargs = {"wall_stiffness_profile": profile, "wall_motion": (0.003, 0.5, 0.0)}
-    env = PrivilegedWall(gym.make("envs:TwoLinkWall-v0", **kwargs))
-    vector = PrivilegedWallVector(gym.make_vec("envs:TwoLinkWall-v0", num_envs=3, **kwargs))
+    env = PrivilegedWall(gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0", **kwargs))
+    vector = PrivilegedWallVector(
+        gym.make_vec("forcetrack.envs:forcetrack/TwoLinkWall-v0", num_envs=3, **kwargs)
+    )
     obs, _ = env.reset(seed=0)
     batch, _ = vector.reset(seed=0)
     for _ in range(100):
@@ -315,19 +320,28 @@ def test_privileged_channel_reports_the_true_local_wall():
 def test_the_residual_envs_take_the_surface_options():
     surface = {"wall_motion": (0.002, 1.0, 0.0), "wall_friction": 0.2}
     profile = {"wall_stiffness_profile": ((0.0, 2000.0), (0.0, 6000.0))}
-    env = gym.make("envs:TwoLinkWallResidual-v0", randomization=None, **surface)
+    env = gym.make(
+        "forcetrack.policies.residual:forcetrack/TwoLinkWallResidual-v0",
+        randomization=None,
+        **surface,
+    )
     env.reset(seed=0, options=profile)
     env.step(env.action_space.sample())
-    vector = gym.make_vec("envs:TwoLinkWallResidual-v0", num_envs=2, randomization=None, **surface)
+    vector = gym.make_vec(
+        "forcetrack.policies.residual:forcetrack/TwoLinkWallResidual-v0",
+        num_envs=2,
+        randomization=None,
+        **surface,
+    )
     vector.reset(seed=0, options=profile)
     vector.step(vector.action_space.sample())
 
 
 def test_the_oracle_is_privileged_and_scores_alike_on_both_backends():
-    from policies import ANNPFTICRobustPolicy
-    from train.evaluate import evaluate
-    from train.registry import build_policy
-    from train.scenarios import DYNAMIC_SUITE
+    from forcetrack.policies import ANNPFTICRobustPolicy
+    from forcetrack.train.evaluate import evaluate
+    from forcetrack.train.registry import build_policy
+    from forcetrack.train.scenarios import DYNAMIC_SUITE
 
     oracle = build_policy("annpftic-oracle")
     assert oracle.privileged and not ANNPFTICRobustPolicy().privileged
@@ -345,7 +359,7 @@ def _oracle_row():
     """The oracle's configuration record and one fresh state row, in contact."""
     from conftest import contact_row
 
-    from policies import ANNPFTICRobustConfig, EnvironmentModel
+    from forcetrack.policies import ANNPFTICRobustConfig, EnvironmentModel
 
     config = ANNPFTICRobustConfig(environment=EnvironmentModel(privileged=True))
     return contact_row(config, wall=(2000.0, 5.0, 1.0), pid=(0.003, 0.2))
@@ -353,7 +367,7 @@ def _oracle_row():
 
 def _oracle_command(cfg, state, force: float, dforce: float) -> float:
     """X_c = X_f + ξ of the row (R2)."""
-    from policies.robust import wall_target
+    from forcetrack.policies.robust import wall_target
 
     st = state[0]
     xf, _ = wall_target(force, dforce, st["wall_k"], st["wall_b"], st["wall_x"])
@@ -367,8 +381,8 @@ def _privileged_obs(stiffness: float, position: float, velocity: float) -> np.nd
 
 
 def test_the_oracle_hands_a_stiffness_step_bumplessly_but_follows_the_wall():
-    from policies.outer_pid import pid_gains
-    from policies.wall_update import read_wall, transfer_privileged_stiffness
+    from forcetrack.policies.outer_pid import pid_gains
+    from forcetrack.policies.wall_update import read_wall, transfer_privileged_stiffness
 
     cfg, state = _oracle_row()
     assert cfg["privileged_transfer"]
@@ -395,7 +409,7 @@ def test_the_oracle_hands_a_stiffness_step_bumplessly_but_follows_the_wall():
 
 
 def test_the_oracles_stiffness_rises_with_robusts_blend_and_drops_at_once():
-    from policies.wall_update import privileged_stiffness_estimate
+    from forcetrack.policies.wall_update import privileged_stiffness_estimate
 
     dt, blend = 0.001, 0.03
     k = 2000.0

@@ -20,7 +20,7 @@ def no_ray_left():
 
 @pytest.mark.slow
 def test_tiny_seed_sweep_end_to_end_and_resume(tmp_path, no_ray_left):
-    from train.study import sweep
+    from forcetrack.train.study import sweep
 
     argv = [
         "seeds", "--seeds", "0", "1", "--timesteps", "1024", "--eval-freq", "512",
@@ -43,7 +43,7 @@ def test_tiny_seed_sweep_end_to_end_and_resume(tmp_path, no_ray_left):
 
 @pytest.mark.slow
 def test_tiny_baseline_search_writes_the_tuned_gains(tmp_path, no_ray_left, monkeypatch, capsys):
-    from train.study import sweep, tune_baseline
+    from forcetrack.train.study import sweep, tune_baseline
 
     monkeypatch.setattr(tune_baseline, "EPISODES_PER_TRIAL", 2)
     out = tmp_path / "tuned.json"
@@ -65,8 +65,8 @@ def test_tiny_baseline_search_writes_the_tuned_gains(tmp_path, no_ray_left, monk
 
 @pytest.mark.slow
 def test_evaluate_on_ray_tasks_gives_the_vector_backends_metrics(no_ray_left):
-    from train.evaluate import evaluate
-    from train.scenarios import get_suite
+    from forcetrack.train.evaluate import evaluate
+    from forcetrack.train.scenarios import get_suite
 
     suite = get_suite("tiny")
     on_ray = evaluate(["annpftic", "aftic"], suite, seeds=2, workers=2, progress=False,
@@ -80,7 +80,7 @@ def test_evaluate_on_ray_tasks_gives_the_vector_backends_metrics(no_ray_left):
 
 
 def test_sweep_help_documents_the_local_and_the_cluster_mode(capsys):
-    from train.cli import main
+    from forcetrack.train.cli import main
 
     with pytest.raises(SystemExit) as exit_info:
         main(["sweep", "--help"])

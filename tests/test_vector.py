@@ -1,4 +1,4 @@
-"""The native vector env ``gym.make_vec("TwoLinkWall-v0")`` and the batched controllers.
+"""The native vector env ``gym.make_vec("forcetrack/TwoLinkWall-v0")`` and the batched controllers.
 
 The reference for every equivalence is the obvious implementation: N single envs made with
 ``gym.make`` (so with ``TimeLimit``) inside Gymnasium's ``SyncVectorEnv``, with the same
@@ -17,13 +17,13 @@ from conftest import push_policy
 from gymnasium.vector import AutoresetMode, SyncVectorEnv
 from gymnasium.vector.utils import batch_space
 
-import envs
-from envs import CallableTask, RandomizationConfig, SinusoidalTask
-from envs.vector import TwoLinkWallVectorEnv
-from envs.vector_kernel import PARALLEL_MIN_ENVS
-from policies import AFTICPolicy, ANNPFTICPolicy
-from policies.batch import PARALLEL_MIN_ROWS, controller_step_parallel
-from policies.controller import controller_step_batch
+from forcetrack import envs
+from forcetrack.envs import CallableTask, RandomizationConfig, SinusoidalTask
+from forcetrack.envs.vector import TwoLinkWallVectorEnv
+from forcetrack.envs.vector_kernel import PARALLEL_MIN_ENVS
+from forcetrack.policies import AFTICPolicy, ANNPFTICPolicy
+from forcetrack.policies.batch import PARALLEL_MIN_ROWS, controller_step_parallel
+from forcetrack.policies.controller import controller_step_batch
 
 RANDOMIZATION = RandomizationConfig(
     wall_stiffness=(500.0, 20000.0),
@@ -50,7 +50,10 @@ CONSTRUCTOR_DEFAULTS = {
 def sync_reference(per_env_kwargs: list[dict], **shared) -> SyncVectorEnv:
     """N single envs via gym.make (TimeLimit included), one keyword set each."""
     return SyncVectorEnv(
-        [lambda kw=kw: gym.make("TwoLinkWall-v0", **shared, **kw) for kw in per_env_kwargs]
+        [
+            lambda kw=kw: gym.make("forcetrack/TwoLinkWall-v0", **shared, **kw)
+            for kw in per_env_kwargs
+        ]
     )
 
 
@@ -60,7 +63,9 @@ def vector_from(per_env_kwargs: list[dict], **shared) -> gym.vector.VectorEnv:
     columns = {
         key: [kw.get(key, CONSTRUCTOR_DEFAULTS[key]) for kw in per_env_kwargs] for key in keys
     }
-    return gym.make_vec("TwoLinkWall-v0", num_envs=len(per_env_kwargs), **shared, **columns)
+    return gym.make_vec(
+        "forcetrack/TwoLinkWall-v0", num_envs=len(per_env_kwargs), **shared, **columns
+    )
 
 
 def assert_close(x: np.ndarray, y: np.ndarray, name: str = "") -> None:
@@ -109,8 +114,8 @@ def assert_same_rollout(vec, ref, steps: int, seed, options=None, policy=push_po
 
 # ---------------------------------------------------------------------- API contract
 def test_make_vec_gives_the_native_vector_env_with_gymnasium_conventions():
-    vec = gym.make_vec("TwoLinkWall-v0", num_envs=3)
-    single = gym.make("TwoLinkWall-v0")
+    vec = gym.make_vec("forcetrack/TwoLinkWall-v0", num_envs=3)
+    single = gym.make("forcetrack/TwoLinkWall-v0")
     assert isinstance(vec, TwoLinkWallVectorEnv)
     assert vec.num_envs == 3
     assert vec.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
@@ -121,7 +126,7 @@ def test_make_vec_gives_the_native_vector_env_with_gymnasium_conventions():
     assert vec.action_space == batch_space(single.action_space, 3)
     # make_vec passes the spec's episode length to a vector entry point instead of a TimeLimit.
     assert vec.max_episode_steps == envs.MAX_EPISODE_STEPS == 10_000
-    assert vec.spec.id == "TwoLinkWall-v0"
+    assert vec.spec.id == "forcetrack/TwoLinkWall-v0"
     obs, info = vec.reset(seed=0)
     assert obs.shape == (3, 19) and obs.dtype == np.float64
     assert vec.observation_space.contains(obs)
@@ -130,14 +135,14 @@ def test_make_vec_gives_the_native_vector_env_with_gymnasium_conventions():
     assert terminated.dtype == truncated.dtype == np.bool_
     assert info["ee_velocity"].shape == (3, 2) and info["_ee_velocity"].all()
     # Gymnasium's sync vectorization of the single env remains available.
-    sync = gym.make_vec("TwoLinkWall-v0", num_envs=3, vectorization_mode="sync")
+    sync = gym.make_vec("forcetrack/TwoLinkWall-v0", num_envs=3, vectorization_mode="sync")
     assert isinstance(sync, SyncVectorEnv)
     vec.close()
     sync.close()
 
 
 def test_returned_arrays_are_not_views_of_internal_buffers():
-    vec = gym.make_vec("TwoLinkWall-v0", num_envs=2)
+    vec = gym.make_vec("forcetrack/TwoLinkWall-v0", num_envs=2)
     obs0, info0 = vec.reset(seed=0)
     kept = obs0.copy(), info0["ee_velocity"].copy()
     obs1, *_ = vec.step(np.ones((2, 2)))
@@ -148,7 +153,7 @@ def test_returned_arrays_are_not_views_of_internal_buffers():
 
 
 def test_step_before_reset_and_bad_actions_raise():
-    vec = gym.make_vec("TwoLinkWall-v0", num_envs=2)
+    vec = gym.make_vec("forcetrack/TwoLinkWall-v0", num_envs=2)
     with pytest.raises(gym.error.ResetNeeded):
         vec.step(np.zeros((2, 2)))
     vec.reset(seed=0)
@@ -317,7 +322,9 @@ def options_reference(per_env_kwargs: list[dict], **shared) -> SyncVectorEnv:
     """``sync_reference`` whose env ``i`` takes entry ``i`` of per-env reset options."""
     return SyncVectorEnv(
         [
-            lambda kw=kw, i=i: OptionsPerEnv(gym.make("TwoLinkWall-v0", **shared, **kw), i)
+            lambda kw=kw, i=i: OptionsPerEnv(
+                gym.make("forcetrack/TwoLinkWall-v0", **shared, **kw), i
+            )
             for i, kw in enumerate(per_env_kwargs)
         ]
     )
@@ -375,7 +382,7 @@ def test_python_tasks_fall_back_per_env_and_match_single_envs():
 
 
 def test_truncation_at_the_registered_ten_thousand_steps_like_time_limit():
-    vec = gym.make_vec("TwoLinkWall-v0", num_envs=2)
+    vec = gym.make_vec("forcetrack/TwoLinkWall-v0", num_envs=2)
     vec.reset(seed=0)
     hold = np.array([[60.0, 20.0], [60.0, 20.0]])
     for step in range(1, 10_001):
@@ -390,7 +397,7 @@ def test_truncation_at_the_registered_ten_thousand_steps_like_time_limit():
 
 
 def test_seeding_is_deterministic_and_per_env():
-    vec = gym.make_vec("TwoLinkWall-v0", num_envs=3, randomization=RANDOMIZATION)
+    vec = gym.make_vec("forcetrack/TwoLinkWall-v0", num_envs=3, randomization=RANDOMIZATION)
     first = vec.reset(seed=4)[0]
     again = vec.reset(seed=[4, 5, 6])[0]
     np.testing.assert_array_equal(first, again)
@@ -412,14 +419,14 @@ def test_seeding_is_deterministic_and_per_env():
     # Seeds leave the other rows' generators alone; None keeps a generator going.
     vec.reset(seed=[None, 10, None])
     assert vec.np_random_seed == (9, 10, 99)
-    single = gym.make("TwoLinkWall-v0", randomization=RANDOMIZATION).unwrapped
+    single = gym.make("forcetrack/TwoLinkWall-v0", randomization=RANDOMIZATION).unwrapped
     single.reset(seed=10)
     np.testing.assert_array_equal(vec.unwrapped.plant_parameters[1], single._p)
 
 
 def test_rgb_array_render_gives_one_frame_per_env():
     pytest.importorskip("pygame")
-    vec = gym.make_vec("TwoLinkWall-v0", num_envs=2, render_mode="rgb_array")
+    vec = gym.make_vec("forcetrack/TwoLinkWall-v0", num_envs=2, render_mode="rgb_array")
     vec.reset(seed=0)
     frames = vec.render()
     assert len(frames) == 2 and frames[0].shape == (500, 500, 3) and frames[0].dtype == np.uint8
@@ -443,7 +450,7 @@ def test_batched_predict_equals_serial_loop_and_single_policies(policy_class):
     # Walls stiff and soft, near and far: the rows engage at different steps (~160–250); the
     # truncation at 450 restarts every row during contact (observed time goes back).
     vec = gym.make_vec(
-        "TwoLinkWall-v0",
+        "forcetrack/TwoLinkWall-v0",
         num_envs=n,
         wall_stiffness=np.geomspace(500.0, 20000.0, n),
         wall_position=np.linspace(0.98, 1.03, n),
@@ -475,7 +482,7 @@ def test_parallel_kernel_is_bit_identical_to_the_serial_one_on_random_batches():
     policy = ANNPFTICPolicy()
     n = 257
     rng = np.random.default_rng(0)
-    vec = gym.make_vec("TwoLinkWall-v0", num_envs=n)
+    vec = gym.make_vec("forcetrack/TwoLinkWall-v0", num_envs=n)
     obs, _ = vec.reset(seed=0)
     policy.reset(n)
     a_state = type(policy.data)(*(x.copy() for x in policy.data))

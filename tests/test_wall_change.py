@@ -11,14 +11,14 @@ from __future__ import annotations
 import pytest
 from conftest import contact_row
 
-from policies import ANNPFTICRobustConfig, RobustConfig
-from policies.components import RESTART_IN_USE, RESTART_SOFTER
-from policies.outer_pid import pid_gains
-from policies.reading import Reading
-from policies.robust import wall_target
-from policies.wall_estimator import WallEstimatorConfig
-from policies.wall_update import detect_wall_change, local_stiffness_at_surface
-from train.registry import build_policy
+from forcetrack.policies import ANNPFTICRobustConfig, RobustConfig
+from forcetrack.policies.components import RESTART_IN_USE, RESTART_SOFTER
+from forcetrack.policies.outer_pid import pid_gains
+from forcetrack.policies.reading import Reading
+from forcetrack.policies.robust import wall_target
+from forcetrack.policies.wall_estimator import WallEstimatorConfig
+from forcetrack.policies.wall_update import detect_wall_change, local_stiffness_at_surface
+from forcetrack.train.registry import build_policy
 
 FORCE, DFORCE = 50.0, 0.0
 
@@ -110,8 +110,8 @@ def test_robust_dynamic_follows_a_softening_as_closely_as_the_oracle():
     """Own tuning scenario (not ``dynamic``'s values): 5200 → 1700 N/m over 3.5 cm at y = 0.2 m,
     Case 1, wall at 1 m. Measured: peak error after the change 9.3 N vs the oracle's 9.1 N (14.9
     N before ``change_softer``); bound 1.25× the oracle's."""
-    from train.evaluate import evaluate
-    from train.scenarios import Surface, dynamic_scenario
+    from forcetrack.train.evaluate import evaluate
+    from forcetrack.train.scenarios import Surface, dynamic_scenario
 
     surface = Surface(5200.0, (5200.0, 1700.0, 3.5), change_y=0.2)
     suite = [dynamic_scenario(surface, 0.0, 1, "own")]
@@ -126,8 +126,8 @@ def test_robust_dynamic_keeps_contact_across_an_eightfold_stiffening():
     """Own tuning scenario: 1250 → 10,000 N/m over 1.5 cm at y = 0.2 m, wall at 1 m (the tool
     must retract 3.5 cm in ~25 ms). Measured: no failure, peak error after the change 83 / 106 N
     (Case 1 / 2); a 12× step over 1.3 cm still loses contact (docs/surfaces.md)."""
-    from train.evaluate import evaluate
-    from train.scenarios import Surface, dynamic_scenario
+    from forcetrack.train.evaluate import evaluate
+    from forcetrack.train.scenarios import Surface, dynamic_scenario
 
     surface = Surface(1250.0, (1250.0, 10000.0, 1.5), change_y=0.2)
     suite = [dynamic_scenario(surface, 0.0, case, "own") for case in (1, 2)]

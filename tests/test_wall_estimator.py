@@ -1,6 +1,7 @@
 """The online wall estimator (``policies.wall_estimator``): accuracy, anti-windup, fallback, bounds.
 
-Synthetic traces mimic the real contact onset of ANNPFTIC on ``TwoLinkWall-v0``: the arm reaches
+Synthetic traces mimic the real contact onset of ANNPFTIC on ``forcetrack/TwoLinkWall-v0``: the arm
+reaches
 the wall at 0.5 m/s, the penetration rises to its steady value 50 N/K_e (a fast part matching the
 impact velocity and a slow critically damped part, ~0.15 s), the force follows the unilateral
 wall F = max(0, K_e(x − x_e) + B_e·ẋ), then x holds for 3 s with ±0.1 mm wiggles.
@@ -28,9 +29,9 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import policies
-from envs import unpack_obs
-from policies.wall_estimator import (
+from forcetrack import policies
+from forcetrack.envs import unpack_obs
+from forcetrack.policies.wall_estimator import (
     WALL_CONFIG,
     WALL_STATE,
     WallEstimatorConfig,
@@ -408,7 +409,7 @@ def test_invalid_config_raises_naming_the_field(field, value):
 def plant_trace(stiffness: float, position: float, noise: float) -> Trace:
     """ANNPFTIC (nominal wall 2000 N/m at 1 m) pressing on the true wall until the hold ends."""
     env = gym.make(
-        "envs:TwoLinkWall-v0",
+        "forcetrack.envs:forcetrack/TwoLinkWall-v0",
         wall_stiffness=stiffness,
         wall_position=position,
         force_noise_std=noise,

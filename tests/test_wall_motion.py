@@ -15,8 +15,13 @@ import math
 import numpy as np
 import pytest
 
-from policies import ANNPFTICRobustConfig, ANNPFTICRobustPolicy, RobustConfig, WallEstimatorConfig
-from policies.wall_motion import (
+from forcetrack.policies import (
+    ANNPFTICRobustConfig,
+    ANNPFTICRobustPolicy,
+    RobustConfig,
+    WallEstimatorConfig,
+)
+from forcetrack.policies.wall_motion import (
     alpha_beta_gains,
     alpha_beta_step,
     force_noise_variance,
@@ -25,10 +30,10 @@ from policies.wall_motion import (
     wall_moved,
     wall_position_measurement,
 )
-from train.metrics import compute_metrics, failed
-from train.registry import build_policy
-from train.rollout import rollout
-from train.scenarios import DYNAMIC_TUNING_SUITE, WIDE_SUITE
+from forcetrack.train.metrics import compute_metrics, failed
+from forcetrack.train.registry import build_policy
+from forcetrack.train.rollout import rollout
+from forcetrack.train.scenarios import DYNAMIC_TUNING_SUITE, WIDE_SUITE
 
 DT = 1e-3
 BANDWIDTH = 250.0  # rad/s, annpftic-robust-dynamic's

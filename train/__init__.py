@@ -1,6 +1,6 @@
 """forcetrack's command-line jobs: reproduction of the paper, evaluation, residual RL."""
 
-from envs.openmp import prefer_passive_wait
+from forcetrack.envs.openmp import prefer_passive_wait
 
 # The jobs run the batched kernels on numba's OpenMP layer, whose spinning threads a busy machine
 # starves (a 1024-arm batch: 2.6 M -> 0.08 M env-steps/s with one core busy, 1.4 M with passive

@@ -3,7 +3,7 @@
 Before (issue 17): ``forcetrack evaluate`` ran each agent episode alone — one ``gym.make`` env,
 one Python ``predict`` per 1 ms step and SB3's torch forward every 20 ms — while the classical
 controllers ran their whole suite as one batch. Here an agent's episodes run together too:
-``train.rollout.rollout_batch`` steps one native ``TwoLinkWall-v0`` vector env with
+``train.rollout.rollout_batch`` steps one native ``forcetrack/TwoLinkWall-v0`` vector env with
 ``policies.residual.batch_policy.ResidualBatchPolicy`` (the controller kernel on every row, the
 agent's features in numba, one float64 forward pass per decision for all rows in contact). Every
 row reproduces the single-episode ``ResidualANNPFTICPolicy`` bit for bit, so the metrics are the
@@ -21,9 +21,9 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-from train.metrics import compute_metrics
-from train.registry import build_policy, is_model
-from train.rollout import Trajectory, rollout_batch
+from forcetrack.train.metrics import compute_metrics
+from forcetrack.train.registry import build_policy, is_model
+from forcetrack.train.rollout import Trajectory, rollout_batch
 
 # Rows per vector run: each row records 10,000 steps × 22 floats (1.8 MB), so memory stays
 # bounded however many episodes are scored; rows are independent, so chunking changes nothing.
@@ -35,7 +35,7 @@ def batch_policy(spec: str) -> Any:
     """A policy that predicts on a whole batch: a model's ``ResidualBatchPolicy`` (float64
     forward pass), or the classical policy of ``spec`` (they are batched already)."""
     if is_model(spec):
-        from policies.residual.agent import ResidualANNPFTICPolicy
+        from forcetrack.policies.residual.agent import ResidualANNPFTICPolicy
 
         return ResidualANNPFTICPolicy(spec).batch()
     return build_policy(spec)
@@ -45,7 +45,7 @@ def batchable(spec: str) -> bool:
     """Whether ``batch_policy`` can run ``spec`` (a model: only with its float64 pass)."""
     if not is_model(spec):
         return True
-    from policies.residual.agent import ResidualANNPFTICPolicy
+    from forcetrack.policies.residual.agent import ResidualANNPFTICPolicy
 
     return getattr(ResidualANNPFTICPolicy(spec), "network", None) is not None
 

@@ -11,7 +11,7 @@ import shlex
 import sys
 from collections.abc import Sequence
 
-from train.jobs import HelpFormatter, non_negative_int, run_cli
+from forcetrack.train.jobs import HelpFormatter, non_negative_int, run_cli
 
 
 def _rollout(args: argparse.Namespace) -> int:
@@ -19,9 +19,9 @@ def _rollout(args: argparse.Namespace) -> int:
     import gymnasium as gym
     import numpy as np
 
-    import envs  # noqa: F401  (registers the env)
+    from forcetrack import envs  # noqa: F401  (registers the env)
 
-    env = gym.make("TwoLinkWall-v0", case=args.case)
+    env = gym.make("forcetrack/TwoLinkWall-v0", case=args.case)
     obs, _ = env.reset(seed=args.seed)
     steps = 0
     terminated = truncated = False
@@ -53,19 +53,19 @@ def build_parser() -> argparse.ArgumentParser:
     rollout.add_argument("--seed", type=non_negative_int, default=0, help="reset seed")
     rollout.set_defaults(func=_rollout)
 
-    from train import reproduce
+    from forcetrack.train import reproduce
 
     job = add_job("reproduce", "the paper's §5 simulation (into runs/reproduce)", reproduce.__doc__)
     reproduce.add_arguments(job)
     job.set_defaults(func=reproduce.run)
 
-    from train import evaluate
+    from forcetrack.train import evaluate
 
     job = add_job("evaluate", "score policies on the scenario suite", evaluate.__doc__)
     evaluate.add_arguments(job)
     job.set_defaults(func=evaluate.run)
 
-    from train.rl import train_residual
+    from forcetrack.train.rl import train_residual
 
     job = add_job(
         "train", "train the residual RL agent (stable-baselines3)", train_residual.__doc__
@@ -75,13 +75,13 @@ def build_parser() -> argparse.ArgumentParser:
         func=lambda a: train_residual.run_from_args(a, "forcetrack " + shlex.join(sys.argv[1:]))
     )
 
-    from train.study import sweep
+    from forcetrack.train.study import sweep
 
     job = add_job("sweep", "the residual-RL study's runs as Ray Tune trials", sweep.__doc__)
     sweep.add_arguments(job)
     job.set_defaults(func=sweep.run)
 
-    from train import report
+    from forcetrack.train import report
 
     job = add_job("report", "the README's result tables from results/", report.__doc__)
     report.add_arguments(job)

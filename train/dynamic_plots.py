@@ -1,7 +1,8 @@
 """Force against time on the ``dynamic`` group (issue 20): across a stiffness change and under a
 moving wall, the policies overlaid and the PRIVILEGED oracle dashed.
 
-    python -m train.dynamic_plots --out results/eval_dynamic   # after evaluate --suite dynamic
+    # after evaluate --suite dynamic:
+    python -m forcetrack.train.dynamic_plots --out results/eval_dynamic
 
 Writes ``force_stiffness_change.png`` and ``force_wall_motion.png`` into ``--out`` (an existing
 folder; each file is written atomically). Each panel is one scenario of ``train.scenarios``'
@@ -15,10 +16,10 @@ import os
 from collections.abc import Sequence
 from pathlib import Path
 
-from train.evaluate import EVAL_SEED_BASE, policy_label, table_label
-from train.registry import ORACLE, build_policy, is_privileged
-from train.rollout import Trajectory, rollout
-from train.scenarios import DYNAMIC_SUITE, Scenario
+from forcetrack.train.evaluate import EVAL_SEED_BASE, policy_label, table_label
+from forcetrack.train.registry import ORACLE, build_policy, is_privileged
+from forcetrack.train.rollout import Trajectory, rollout
+from forcetrack.train.scenarios import DYNAMIC_SUITE, Scenario
 
 DEFAULT_POLICIES = (
     "annpftic", "aftic", "annpftic-robust", "annpftic-robust-dynamic",

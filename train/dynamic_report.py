@@ -1,7 +1,8 @@
 """The ``dynamic`` group's tables (issue 20) from ``runs.json``: the goal's numbers per policy
 against the PRIVILEGED ``annpftic-oracle``, and each surface kind's median RMS force error.
 
-    python -m train.dynamic_report results/eval_dynamic      # writes goal.md there, prints it
+    # writes goal.md there, prints it:
+    python -m forcetrack.train.dynamic_report results/eval_dynamic
 """
 
 from __future__ import annotations
@@ -16,9 +17,9 @@ from typing import Any
 
 import numpy as np
 
-from train.evaluate import table_label
-from train.metrics import failed
-from train.registry import ORACLE
+from forcetrack.train.evaluate import table_label
+from forcetrack.train.metrics import failed
+from forcetrack.train.registry import ORACLE
 
 KINDS = ("change", "motion", "friction", "combined")
 
@@ -124,7 +125,7 @@ def markdown(runs: list[dict[str, Any]]) -> str:
 def main(argv: Sequence[str] | None = None) -> int:
     args = list(sys.argv[1:] if argv is None else argv)
     if len(args) != 1:
-        print("error: usage: python -m train.dynamic_report RESULTS_FOLDER")
+        print("error: usage: python -m forcetrack.train.dynamic_report RESULTS_FOLDER")
         return 2
     folder = Path(args[0])
     try:

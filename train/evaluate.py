@@ -1,7 +1,7 @@
 """Score policies on the scenario suite: where does each controller hold, and where does it break?
 
     forcetrack evaluate --policy annpftic aftic annpftic-ee [mypkg.ctrl:MyPolicy] [model.zip] \\
-        --suite default --seeds 5 --out runs/eval             # also: python -m train.evaluate
+        --suite default --seeds 5 --out runs/eval   # also: python -m forcetrack.train.evaluate
 
 The output goes to ``runs/eval`` (ignored by git) unless ``--out`` says otherwise; the committed
 evaluation is ``--out results/eval``. ``--out`` is checked before any rollout, the files are
@@ -44,9 +44,9 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from envs.checks import check_positive_int
-from train.agent_scoring import batch_policy, batchable
-from train.jobs import (
+from forcetrack.envs.checks import check_positive_int
+from forcetrack.train.agent_scoring import batch_policy, batchable
+from forcetrack.train.jobs import (
     RUNS,
     HelpFormatter,
     available_memory,
@@ -56,16 +56,16 @@ from train.jobs import (
     run_cli,
     staged_output,
 )
-from train.metrics import (
+from forcetrack.train.metrics import (
     FAILURE_FLAGS,
     compute_metrics,
     failed,
     peak_force_error_after_change,
 )
-from train.registry import build_policy, is_import_spec, is_model, is_privileged
-from train.rollout import N_COLUMNS, BadActionError, Trajectory, rollout, rollout_batch
-from train.scenarios import DEFAULT_SUITE, NOMINAL_SCENARIOS, SUITES, Scenario, get_suite
-from train.splits import TEST_SEED_BASE
+from forcetrack.train.registry import build_policy, is_import_spec, is_model, is_privileged
+from forcetrack.train.rollout import N_COLUMNS, BadActionError, Trajectory, rollout, rollout_batch
+from forcetrack.train.scenarios import DEFAULT_SUITE, NOMINAL_SCENARIOS, SUITES, Scenario, get_suite
+from forcetrack.train.splits import TEST_SEED_BASE
 
 EVAL_SEED_BASE = TEST_SEED_BASE  # 1000: never a training, tuning or validation seed
 DEFAULT_POLICIES = ("annpftic", "aftic")
@@ -301,7 +301,7 @@ def run_with_ray(
     ``ray.init(address=...)`` before), else starts a local one on ``workers`` CPUs."""
     import ray
 
-    from train.distributed import init_ray
+    from forcetrack.train.distributed import init_ray
 
     workers = workers or os.cpu_count() or 1
     started = not ray.is_initialized()
@@ -643,7 +643,9 @@ def run(args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog="python -m train.evaluate", description=__doc__, formatter_class=HelpFormatter
+        prog="python -m forcetrack.train.evaluate",
+        description=__doc__,
+        formatter_class=HelpFormatter,
     )
     add_arguments(parser)
     return run_cli(parser, argv, run)

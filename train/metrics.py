@@ -24,8 +24,8 @@ from typing import Any
 
 import numpy as np
 
-from envs.failure import TASK_WALL, watch_trajectory
-from train.rollout import Trajectory
+from forcetrack.envs.failure import TASK_WALL, watch_trajectory
+from forcetrack.train.rollout import Trajectory
 
 SETTLING_BAND = 1.0  # N
 RELEASE_GRACE = 0.5  # s

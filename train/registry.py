@@ -21,7 +21,7 @@ import re
 import sys
 from collections.abc import Callable
 
-from policies import (
+from forcetrack.policies import (
     AdmittanceGains,
     AFTICPolicy,
     ANNPFTICConfig,
@@ -34,9 +34,9 @@ from policies import (
     ImpedancePolicy,
     RobustConfig,
 )
-from policies.policy import RETUNED_GAINS
-from policies.protocol import Policy
-from policies.wall_estimator import WallEstimatorConfig
+from forcetrack.policies.policy import RETUNED_GAINS
+from forcetrack.policies.protocol import Policy
+from forcetrack.policies.wall_estimator import WallEstimatorConfig
 
 
 def _retuned() -> Policy:
@@ -49,7 +49,7 @@ def _tuned() -> Policy:
     """ANNPFTIC with the best constant factors in the residual box, tuned by Optuna on the
     training distribution (``train.study.tune_baseline``; gains in
     ``results/annpftic_tuned.json``)."""
-    from train.study.tune_baseline import load_tuned_gains
+    from forcetrack.train.study.tune_baseline import load_tuned_gains
 
     return ANNPFTICPolicy(ANNPFTICConfig(outer=load_tuned_gains()))
 
@@ -136,7 +136,7 @@ def _import_builder(spec: str) -> Callable[[], Policy]:
 def build_policy(spec: str) -> Policy:
     """A fresh policy from a name, a ``package.module:Class`` spec or a model ``.zip`` path."""
     if is_model(spec):
-        from policies.residual.agent import ResidualANNPFTICPolicy
+        from forcetrack.policies.residual.agent import ResidualANNPFTICPolicy
 
         return ResidualANNPFTICPolicy(spec)
     if is_import_spec(spec):

@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from train.jobs import run_cli, write_atomic
+from forcetrack.train.jobs import run_cli, write_atomic
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -109,14 +109,14 @@ def reproduce_table(root: Path) -> str:
 
 
 def _suite(name: str):
-    from train.scenarios import get_suite
+    from forcetrack.train.scenarios import get_suite
 
     return get_suite(name)
 
 
 def eval_table(root: Path) -> str:
     """The default suite's overview (``results/eval/runs.json``, recomputed as evaluate does)."""
-    from train.evaluate import summarize, sweep_overview
+    from forcetrack.train.evaluate import summarize, sweep_overview
 
     runs = _load(root, "results/eval/runs.json")
     table = sweep_overview(summarize(runs), _suite("default"))
@@ -128,8 +128,8 @@ WIDE_BOLD = "annpftic-robust"
 
 def eval_wide_table(root: Path) -> str:
     """The ``wide`` group, over every run (``results/eval_wide/runs.json``)."""
-    from train.evaluate import table_label
-    from train.metrics import failed
+    from forcetrack.train.evaluate import table_label
+    from forcetrack.train.metrics import failed
 
     runs = _load(root, "results/eval_wide/runs.json")
     noisy = {s.name for s in _suite("wide") if s.noisy}
@@ -276,7 +276,7 @@ def _study_v2_table(root: Path, part: str) -> str:
 
 def eval_dynamic_table(root: Path) -> str:
     """The dynamic group's goal table and per-surface medians (``train.dynamic_report``)."""
-    from train.dynamic_report import markdown
+    from forcetrack.train.dynamic_report import markdown
 
     return markdown(_load(root, "results/eval_dynamic/runs.json")).rstrip("\n")
 

@@ -1,13 +1,14 @@
 """Reproduce the paper's §5 simulation: Case 1 and 2 × {ANNPFTIC, ANNPFTIC literal, AFTIC}.
 
-    forcetrack reproduce [--out runs/reproduce]   # also: python -m train.reproduce
+    forcetrack reproduce [--out runs/reproduce]   # also: python -m forcetrack.train.reproduce
 
 The output goes to ``runs/reproduce`` (ignored by git) unless ``--out`` says otherwise; the
 committed reproduction is ``--out results`` (``make reproduce OUT=results``). ``--out`` is checked
 before the rollouts and everything is written atomically.
 
-Every run goes through ``gym.make("envs:TwoLinkWall-v0")`` on the *true* plant (m1 = 2, m2 = 3,
-l1 = l2 = 1, friction, disturbance); the controllers keep their nominal models. Writes:
+Every run goes through ``gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0")`` on the *true*
+plant (m1 = 2, m2 = 3, l1 = l2 = 1, friction, disturbance); the controllers keep their nominal
+models. Writes:
 
 - ``case{1,2}/fig02_position.png`` … ``fig07_path_joints.png`` (Case 2: fig08 … fig13),
   the equivalents of the paper's Figures 2–13, plus ``torques.png`` and ``contact_onset.png``;
@@ -31,8 +32,8 @@ from typing import Any
 
 import numpy as np
 
-from policies import ANNPFTICConfig, ANNPFTICPolicy, ImpedancePolicy
-from train.jobs import (
+from forcetrack.policies import ANNPFTICConfig, ANNPFTICPolicy, ImpedancePolicy
+from forcetrack.train.jobs import (
     RUNS,
     HelpFormatter,
     check_out_dir,
@@ -41,9 +42,9 @@ from train.jobs import (
     run_cli,
     staged_output,
 )
-from train.metrics import FAILURE_FLAGS, compute_metrics, contact_window
-from train.registry import build_policy
-from train.rollout import Trajectory, rollout
+from forcetrack.train.metrics import FAILURE_FLAGS, compute_metrics, contact_window
+from forcetrack.train.registry import build_policy
+from forcetrack.train.rollout import Trajectory, rollout
 
 CASE_FOLDERS = ("case1", "case2")
 # What a reproduction writes (a folder written before the outputs list: these were its files).
@@ -366,7 +367,9 @@ def run(args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog="python -m train.reproduce", description=__doc__, formatter_class=HelpFormatter
+        prog="python -m forcetrack.train.reproduce",
+        description=__doc__,
+        formatter_class=HelpFormatter,
     )
     add_arguments(parser)
     return run_cli(parser, argv, run)

@@ -1,4 +1,4 @@
-"""Roll a policy out on ``TwoLinkWall-v0`` and record trajectories.
+"""Roll a policy out on ``forcetrack/TwoLinkWall-v0`` and record trajectories.
 
 - ``rollout``: one episode through ``gym.make`` (any ``policies.protocol.Policy``; ``reset``
   and ``trace`` are called when present, so a bare SB3 model runs too).
@@ -17,14 +17,14 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-import envs  # noqa: F401  (registers the env)
-from envs.config import P_XE
-from envs.episode import episode_steps
-from envs.observation import DX_DES, FORCE, FORCE_DES, TIME, X_DES, Q, X
-from envs.privileged import PrivilegedWall, PrivilegedWallVector
-from envs.task import paper_task
-from envs.two_link_wall import TwoLinkWallEnv
-from policies.protocol import Policy
+from forcetrack import envs  # noqa: F401  (registers the env)
+from forcetrack.envs.config import P_XE
+from forcetrack.envs.episode import episode_steps
+from forcetrack.envs.observation import DX_DES, FORCE, FORCE_DES, TIME, X_DES, Q, X
+from forcetrack.envs.privileged import PrivilegedWall, PrivilegedWallVector
+from forcetrack.envs.task import paper_task
+from forcetrack.envs.two_link_wall import TwoLinkWallEnv
+from forcetrack.policies.protocol import Policy
 
 N_COLUMNS = 22  # of the per-step record (see _record)
 
@@ -134,7 +134,7 @@ def rollout(
     env_kwargs: dict[str, Any] | None = None,
     seed: int = 0,
     options: dict[str, Any] | None = None,
-    env_id: str = "envs:TwoLinkWall-v0",
+    env_id: str = "forcetrack.envs:forcetrack/TwoLinkWall-v0",
 ) -> Trajectory:
     """Run one episode of ``policy`` from ``env.reset(seed=seed, options=options)``.
 
@@ -192,7 +192,9 @@ def rollout_batch(
     ``policy.predict`` gets the whole (n, 19) batch each step (one controller per row).
     """
     n = len(runs)
-    vector = gym.make_vec("envs:TwoLinkWall-v0", num_envs=n, **per_env_keywords(runs))
+    vector = gym.make_vec(
+        "forcetrack.envs:forcetrack/TwoLinkWall-v0", num_envs=n, **per_env_keywords(runs)
+    )
     if getattr(policy, "privileged", False):  # a bound that reads the true wall (envs.privileged)
         vector = PrivilegedWallVector(vector)
     obs, _ = vector.reset(seed=[seed for _, _, seed in runs])

@@ -1,6 +1,6 @@
 """The scenario suite: named sets of env conditions every policy is scored on with shared seeds.
 
-A scenario is data: constructor keywords for ``TwoLinkWall-v0`` (``env_kwargs``) plus
+A scenario is data: constructor keywords for ``forcetrack/TwoLinkWall-v0`` (``env_kwargs``) plus
 ``reset(options=...)`` overrides (``options``). Controllers keep their own assumptions (wall at
 1 m, K_e = 2000 N/m, §5's nominal arm), so every scenario that changes the true plant is a model
 mismatch for them. To add one, append a ``Scenario`` to ``DEFAULT_SUITE`` (or build your own list
@@ -18,8 +18,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from envs import RandomizationConfig, SinusoidalTask
-from policies.residual.env import SUITE_RANDOMIZATION
+from forcetrack.envs import RandomizationConfig, SinusoidalTask
+from forcetrack.policies.residual.env import SUITE_RANDOMIZATION
 
 NOMINAL_WALL = 1.0
 # The one definition of a sweep: a scenario placed on one of these axes by its ``sweep`` field.

@@ -41,9 +41,9 @@ from typing import Any
 
 import numpy as np
 
-from envs import RandomizationConfig, SinusoidalTask
-from policies.residual.env import draw_task
-from train.scenarios import DEFAULT_SUITE, NOMINAL_WALL, Scenario
+from forcetrack.envs import RandomizationConfig, SinusoidalTask
+from forcetrack.policies.residual.env import draw_task
+from forcetrack.train.scenarios import DEFAULT_SUITE, NOMINAL_WALL, Scenario
 
 TRAIN_SEED_BASE = 100_000  # + 100·run seed + sub-env index
 TUNING_SEED_BASE = 200_000  # the baseline's sample of the training distribution
@@ -79,7 +79,8 @@ class TrainingDistribution:
         )
 
     def residual_env_kwargs(self) -> dict[str, Any]:
-        """Keywords of ``TwoLinkWallResidual-v0`` that make its episodes draws of this."""
+        """Keywords of ``forcetrack/TwoLinkWallResidual-v0`` that make its episodes draws of
+        this."""
         return {
             "randomization": self.randomization(),
             "force_mean_range": self.force_mean,
@@ -237,7 +238,7 @@ class EpisodeVariation:
 
     def options(self, scenario: Scenario, seed: int) -> dict[str, Any]:
         """The reset options of ``scenario``'s episode ``seed`` (its own options, varied)."""
-        from envs.two_link_wall import DEFAULT_Q0
+        from forcetrack.envs.two_link_wall import DEFAULT_Q0
 
         rng = np.random.default_rng((VARIATION_KEY, seed))
         values = {**scenario.env_kwargs, **scenario.options}

@@ -7,7 +7,7 @@ What lives here, one concern a module:
 - ``controller``: the schedule — when the agent acts (agent period, scope) — around one
   classical controller;
 - ``kernel``: the batched numba kernel (arm + controller + features + failure monitor, N rows);
-- ``env`` / ``vector_env``: ``TwoLinkWallResidual-v0``, single and native vector;
+- ``env`` / ``vector_env``: ``forcetrack/TwoLinkWallResidual-v0``, single and native vector;
 - ``agent``: ``ResidualANNPFTICPolicy``, a trained agent on top of its controller, as a policy
   object for the jobs.
 - ``forward``: a saved agent's network as a deterministic float64 pass (numba, fixed summation
@@ -22,14 +22,15 @@ are registered here (``register_envs``), by entry-point strings.
 
 from __future__ import annotations
 
-RESIDUAL_ENV_ID = "TwoLinkWallResidual-v0"
+RESIDUAL_ENV_ID = "forcetrack/TwoLinkWallResidual-v0"
 
 
 def register_envs() -> None:
-    """Register ``TwoLinkWallResidual-v0`` (single and native vector); idempotent.
+    """Register ``forcetrack/TwoLinkWallResidual-v0`` (single and native vector); idempotent.
 
-    This package's ``gymnasium.envs`` entry point (``pyproject.toml``) and what importing it
-    does, so ``gym.make("policies.residual:TwoLinkWallResidual-v0")`` works in a fresh process.
+    What importing this package does, so ``import forcetrack.policies.residual``,
+    ``gym.register_envs(forcetrack.policies.residual)`` and
+    ``gym.make("forcetrack.policies.residual:forcetrack/TwoLinkWallResidual-v0")`` all register it.
     Entry points are strings: registering imports none of the env's modules. The env truncates
     itself at 10 s, so no ``TimeLimit`` is needed.
     """
@@ -38,8 +39,8 @@ def register_envs() -> None:
     if RESIDUAL_ENV_ID not in registry:
         register(
             id=RESIDUAL_ENV_ID,
-            entry_point="policies.residual.env:TwoLinkWallResidualEnv",
-            vector_entry_point="policies.residual.vector_env:TwoLinkWallResidualVectorEnv",
+            entry_point="forcetrack.policies.residual.env:TwoLinkWallResidualEnv",
+            vector_entry_point="forcetrack.policies.residual.vector_env:TwoLinkWallResidualVectorEnv",
         )
 
 

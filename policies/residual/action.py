@@ -31,7 +31,7 @@ g_i ∈ [1/down_i, up_i]:
 A bound of 1 makes that half of a_i inert (B for a_B < 0, K_d for a_Kd > 0): the box is the
 largest one found whose every corner passed the check below, not a symmetric one.
 
-Stability was checked by simulation (``python -m train.rl.gain_box``, 2 minutes):
+Stability was checked by simulation (``python -m forcetrack.train.rl.gain_box``, 2 minutes):
 each of the 2⁵ corners of the box held for a whole episode, and random switching between corners
 every 20 ms, on walls with K_e ∈ {500, 1000, 2000, 5000, 10000, 16000} N/m, ±2 cm offsets,
 Case 2, an 80 N task and 16,000 N/m at −2 cm — the range on which plain ANNPFTIC itself is
@@ -53,7 +53,7 @@ from typing import Any
 
 import numpy as np
 
-from policies.model import N_FACTORS
+from forcetrack.policies.model import N_FACTORS
 
 GAIN_NAMES = ("B", "K", "Kp", "Ki", "Kd")  # the factors' order (policies.model.FACTOR_FIELDS)
 

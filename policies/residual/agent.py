@@ -1,7 +1,9 @@
 """A trained residual agent as a policy: its run folder loaded and checked, on raw observations.
 
-``ResidualANNPFTICPolicy`` runs ANNPFTIC plus an agent trained on ``TwoLinkWallResidual-v0``
-(``train.rl.train_residual``) on the plain ``TwoLinkWall-v0`` observations, with the classical
+``ResidualANNPFTICPolicy`` runs ANNPFTIC plus an agent trained on
+``forcetrack/TwoLinkWallResidual-v0``
+(``train.rl.train_residual``) on the plain ``forcetrack/TwoLinkWall-v0`` observations, with the
+classical
 policies' API, through the same ``ResidualController`` as the training env. A run folder holds
 ``model.zip`` (the SB3 model), ``vecnormalize.npz`` (the observation statistics it was trained
 with) and ``residual_config.json`` (its schedule: agent period, scope, gain box, observation
@@ -21,19 +23,19 @@ from typing import Any
 
 import numpy as np
 
-from envs.observation import OBS_DIM
-from policies.config import ControllerConfig
-from policies.policy import ControllerTrace
-from policies.reading import I_T
-from policies.residual.action import DEFAULT_ACTION, ResidualActionConfig
-from policies.residual.algorithms import ALGORITHMS, algorithm
-from policies.residual.controller import (
+from forcetrack.envs.observation import OBS_DIM
+from forcetrack.policies.config import ControllerConfig
+from forcetrack.policies.policy import ControllerTrace
+from forcetrack.policies.reading import I_T
+from forcetrack.policies.residual.action import DEFAULT_ACTION, ResidualActionConfig
+from forcetrack.policies.residual.algorithms import ALGORITHMS, algorithm
+from forcetrack.policies.residual.controller import (
     DEFAULT_AGENT_PERIOD,
     ResidualController,
     base_controller_config,
 )
-from policies.residual.forward import ACTOR_LAYERS, load_network
-from policies.residual.saved import load_model, model_data, read_normalization
+from forcetrack.policies.residual.forward import ACTOR_LAYERS, load_network
+from forcetrack.policies.residual.saved import load_model, model_data, read_normalization
 
 CONFIG_FILE = "residual_config.json"
 VECNORMALIZE_FILE = "vecnormalize.npz"
@@ -142,7 +144,7 @@ def _schedule_given(agent_period: Any, scope: Any, action_config: Any) -> bool:
 class ResidualANNPFTICPolicy:
     """ANNPFTIC + a trained residual agent, with the classical policies' API on raw observations.
 
-    ``predict(obs)`` takes one raw ``TwoLinkWall-v0`` observation (19,) and returns
+    ``predict(obs)`` takes one raw ``forcetrack/TwoLinkWall-v0`` observation (19,) and returns
     ``(torque, None)``; every ``agent_period`` steps it asks the agent for new gain factors,
     exactly as ``TwoLinkWallResidualEnv`` does during training (``ResidualController``).
     ``reset()`` and ``trace()`` behave as for ``ANNPFTICPolicy``.
@@ -254,7 +256,7 @@ class ResidualANNPFTICPolicy:
     def batch(self) -> Any:
         """This agent and schedule as a ``ResidualBatchPolicy`` (n rows scored at once); needs
         the float64 pass, whose rows do not depend on the batch."""
-        from policies.residual.batch_policy import ResidualBatchPolicy
+        from forcetrack.policies.residual.batch_policy import ResidualBatchPolicy
 
         network = getattr(self, "network", None)
         if network is None:

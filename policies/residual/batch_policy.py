@@ -1,4 +1,5 @@
-"""A residual agent on a batch of plain ``TwoLinkWall-v0`` rows: one controller batch, one
+"""A residual agent on a batch of plain ``forcetrack/TwoLinkWall-v0`` rows: one controller batch,
+one
 forward pass per decision, for scoring a whole test set in one vector run.
 
 ``ResidualBatchPolicy.predict`` takes an (n, 19) batch of raw observations — one independent
@@ -20,14 +21,14 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from envs.observation import OBS_DIM, TIME
-from policies.config import ControllerConfig
-from policies.model import N_FACTORS, forget_rows, set_gain_factors
-from policies.modes import FREE
-from policies.policy import ANNPFTICConfig, ANNPFTICPolicy, ControllerTrace
-from policies.residual.action import ResidualActionConfig, parse_residual_actions
-from policies.residual.controller import AGENT_SCOPES
-from policies.residual.observation import (
+from forcetrack.envs.observation import OBS_DIM, TIME
+from forcetrack.policies.config import ControllerConfig
+from forcetrack.policies.model import N_FACTORS, forget_rows, set_gain_factors
+from forcetrack.policies.modes import FREE
+from forcetrack.policies.policy import ANNPFTICConfig, ANNPFTICPolicy, ControllerTrace
+from forcetrack.policies.residual.action import ResidualActionConfig, parse_residual_actions
+from forcetrack.policies.residual.controller import AGENT_SCOPES
+from forcetrack.policies.residual.observation import (
     N_BASE_FEATURES,
     allocate_features,
     derivative_lag_gain,

@@ -17,18 +17,22 @@ from typing import Any
 
 import numpy as np
 
-from envs.checks import check_positive_int
-from policies.config import ControllerConfig
-from policies.model import gain_factors
-from policies.modes import FREE
-from policies.policy import (
+from forcetrack.envs.checks import check_positive_int
+from forcetrack.policies.config import ControllerConfig
+from forcetrack.policies.model import gain_factors
+from forcetrack.policies.modes import FREE
+from forcetrack.policies.policy import (
     ANNPFTICConfig,
     ANNPFTICPolicy,
     ANNPFTICRobustConfig,
     ControllerTrace,
 )
-from policies.residual.action import DEFAULT_ACTION, ResidualActionConfig, parse_residual_action
-from policies.residual.observation import (
+from forcetrack.policies.residual.action import (
+    DEFAULT_ACTION,
+    ResidualActionConfig,
+    parse_residual_action,
+)
+from forcetrack.policies.residual.observation import (
     N_BASE_FEATURES,
     ResidualObservationBuilder,
     observation_fields,

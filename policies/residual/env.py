@@ -1,4 +1,5 @@
-"""``TwoLinkWallResidual-v0``: residual RL of ANNPFTIC's outer-loop gains on ``TwoLinkWall-v0``."""
+"""``forcetrack/TwoLinkWallResidual-v0``: residual RL of ANNPFTIC's outer-loop gains on
+``forcetrack/TwoLinkWall-v0``."""
 
 from __future__ import annotations
 
@@ -11,38 +12,46 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from envs.checks import (
+from forcetrack.envs.checks import (
     check_non_negative,
     check_positive,
     check_positive_int,
     check_range,
     dataclass_from,
 )
-from envs.config import RandomizationConfig
-from envs.episode import check_randomization
-from envs.failure import DIVERGED, FAILURE_NAMES
-from envs.info import step_info
-from envs.jit_cache import KernelEntries, entry_point
-from envs.seeds import single_seed
-from envs.simulation import STATUS_OK, TERMINATION_REASONS
-from envs.task import SinusoidalTask
-from envs.two_link_wall import FRAME_MODES, TwoLinkWallEnv
-from policies.config import ControllerConfig
-from policies.residual.action import DEFAULT_ACTION, ResidualActionConfig, parse_residual_actions
-from policies.residual.controller import (
+from forcetrack.envs.config import RandomizationConfig
+from forcetrack.envs.episode import check_randomization
+from forcetrack.envs.failure import DIVERGED, FAILURE_NAMES
+from forcetrack.envs.info import step_info
+from forcetrack.envs.jit_cache import KernelEntries, entry_point
+from forcetrack.envs.seeds import single_seed
+from forcetrack.envs.simulation import STATUS_OK, TERMINATION_REASONS
+from forcetrack.envs.task import SinusoidalTask
+from forcetrack.envs.two_link_wall import FRAME_MODES, TwoLinkWallEnv
+from forcetrack.policies.config import ControllerConfig
+from forcetrack.policies.residual.action import (
+    DEFAULT_ACTION,
+    ResidualActionConfig,
+    parse_residual_actions,
+)
+from forcetrack.policies.residual.controller import (
     AGENT_SCOPES,
     DEFAULT_AGENT_PERIOD,
     DEFAULT_SCOPE,
     ResidualController,
 )
-from policies.residual.kernel import (
+from forcetrack.policies.residual.kernel import (
     RUNNING,
     TRUNCATED,
     ResidualModel,
     advance_row,
     allocate_episodes,
 )
-from policies.residual.observation import OBS_CLIP, derivative_lag_gain, observation_fields
+from forcetrack.policies.residual.observation import (
+    OBS_CLIP,
+    derivative_lag_gain,
+    observation_fields,
+)
 
 # The walls a residual agent is trained on by default, and the suite's ``randomized`` scenario
 # (``train.scenarios.RANDOMIZED`` is this one): stiffness log-uniform over 500…20000 N/m,
@@ -178,7 +187,8 @@ class TwoLinkWallResidualEnv(KernelEntries, gym.Env):
     """
     ## Description
 
-    ``TwoLinkWall-v0`` with the paper's ANNPFTIC controller inside: the classical controller
+    ``forcetrack/TwoLinkWall-v0`` with the paper's ANNPFTIC controller inside: the classical
+    controller
     computes every 1 kHz torque, and the agent, acting every ``agent_period`` inner steps
     (default 20, i.e. 50 Hz), only rescales the gains (B, K, K_p, K_i, K_d) of its PID-like
     impedance outer loop (and optionally offsets the force setpoint). The agent can thus adapt
@@ -253,7 +263,8 @@ class TwoLinkWallResidualEnv(KernelEntries, gym.Env):
 
     The inner env's (q(0) = (π/2, π/3), q̇(0) = 0) with the wall drawn from ``randomization``
     by the inner env's ``np_random``: ``reset(seed=s)`` seeds it, so the same seed gives the same
-    wall as ``TwoLinkWall-v0`` with the same randomization. With ``scope="contact"`` reset first
+    wall as ``forcetrack/TwoLinkWall-v0`` with the same randomization. With ``scope="contact"``
+    reset first
     runs the inner loop (a = 0) until the controller engages contact.
 
     ## Episode End
@@ -265,8 +276,9 @@ class TwoLinkWallResidualEnv(KernelEntries, gym.Env):
     ## Arguments
 
     ```python
-    gym.make("policies.residual:TwoLinkWallResidual-v0", agent_period=20, scope="always",
-             action_config=ResidualActionConfig(), randomization="suite", end_on_release=False)
+    gym.make("forcetrack.policies.residual:forcetrack/TwoLinkWallResidual-v0", agent_period=20,
+             scope="always", action_config=ResidualActionConfig(), randomization="suite",
+             end_on_release=False)
     ```
 
     - ``agent_period``: inner 1 ms steps per agent step (20).

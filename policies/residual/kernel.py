@@ -32,13 +32,13 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit, prange
 
-from envs.config import P_NOISE
-from envs.failure import OK, ContactWindow, allocate_windows, watch_step
-from envs.openmp import prefer_passive_wait
-from envs.simulation import A_FX, A_SATURATED, STATUS_OK
-from envs.vector_kernel import ArmBatch, arm_row, step_row
-from policies.controller import controller_step
-from policies.model import (
+from forcetrack.envs.config import P_NOISE
+from forcetrack.envs.failure import OK, ContactWindow, allocate_windows, watch_step
+from forcetrack.envs.openmp import prefer_passive_wait
+from forcetrack.envs.simulation import A_FX, A_SATURATED, STATUS_OK
+from forcetrack.envs.vector_kernel import ArmBatch, arm_row, step_row
+from forcetrack.policies.controller import controller_step
+from forcetrack.policies.model import (
     FACTOR_B,
     FACTOR_K,
     FACTOR_KD,
@@ -47,8 +47,8 @@ from policies.model import (
     ControllerData,
     ControllerModel,
 )
-from policies.reading import read_observation
-from policies.residual.observation import observe_row, write_features
+from forcetrack.policies.reading import read_observation
+from forcetrack.policies.residual.observation import observe_row, write_features
 
 # Its parallel kernels start numba's OpenMP pool: passive waiting first (envs.openmp).
 prefer_passive_wait()

@@ -25,10 +25,10 @@ import math
 import numpy as np
 from numba import njit
 
-from envs.jit_cache import KernelEntries, entry_point
-from envs.observation import OBS_DIM
-from policies.modes import CONTACT
-from policies.reading import read_observation
+from forcetrack.envs.jit_cache import KernelEntries, entry_point
+from forcetrack.envs.observation import OBS_DIM
+from forcetrack.policies.modes import CONTACT
+from forcetrack.policies.reading import read_observation
 
 OBS_FIELDS = (
     "force_error",  # slog(F_d − F, 0.1 N)/7, 0 outside contact mode

@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from policies.residual.algorithms import RLAlgorithm
+from forcetrack.policies.residual.algorithms import RLAlgorithm
 
 NORMALIZATION_KEYS = (
     "obs_mean", "obs_var", "obs_count", "ret_mean", "ret_var", "ret_count", "clip_obs",

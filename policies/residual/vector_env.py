@@ -1,4 +1,5 @@
-"""``TwoLinkWallResidual-v0`` as a native Gymnasium vector env: N residual envs, one numba call."""
+"""``forcetrack/TwoLinkWallResidual-v0`` as a native Gymnasium vector env: N residual envs, one
+numba call."""
 
 from __future__ import annotations
 
@@ -10,24 +11,24 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from envs.checks import check_mapping
-from envs.config import RandomizationConfig
-from envs.failure import DIVERGED, FAILURE_NAMES
-from envs.seeds import seed_list
-from envs.simulation import TERMINATION_REASONS
-from envs.vector import TwoLinkWallVectorEnv, refuse_finished_rows
-from policies.config import ControllerConfig
-from policies.model import forget_rows, gain_factors, set_gain_factors
-from policies.modes import FREE
-from policies.policy import ANNPFTICConfig, ANNPFTICPolicy
-from policies.residual.action import check_numeric_action, parse_residual_actions
-from policies.residual.env import (
+from forcetrack.envs.checks import check_mapping
+from forcetrack.envs.config import RandomizationConfig
+from forcetrack.envs.failure import DIVERGED, FAILURE_NAMES
+from forcetrack.envs.seeds import seed_list
+from forcetrack.envs.simulation import TERMINATION_REASONS
+from forcetrack.envs.vector import TwoLinkWallVectorEnv, refuse_finished_rows
+from forcetrack.policies.config import ControllerConfig
+from forcetrack.policies.model import forget_rows, gain_factors, set_gain_factors
+from forcetrack.policies.modes import FREE
+from forcetrack.policies.policy import ANNPFTICConfig, ANNPFTICPolicy
+from forcetrack.policies.residual.action import check_numeric_action, parse_residual_actions
+from forcetrack.policies.residual.env import (
     DEFAULT_RANDOMIZATION,
     ResidualEnvSettings,
     draw_task,
     resolve_randomization,
 )
-from policies.residual.kernel import (
+from forcetrack.policies.residual.kernel import (
     RUNNING,
     TRUNCATED,
     advance_rows,
@@ -35,7 +36,7 @@ from policies.residual.kernel import (
     apply_neutral,
     write_features_rows,
 )
-from policies.residual.observation import (
+from forcetrack.policies.residual.observation import (
     N_BASE_FEATURES,
     OBS_CLIP,
     allocate_features,
@@ -48,7 +49,7 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
     """
     ## Description
 
-    ``num_envs`` independent copies of ``TwoLinkWallResidual-v0``
+    ``num_envs`` independent copies of ``forcetrack/TwoLinkWallResidual-v0``
     (``policies.residual.env.TwoLinkWallResidualEnv``: read its docstring for the action,
     observation, reward and episode end) stepped together. One ``step`` advances every sub-env
     through its agent period — 20 control periods of arm + ANNPFTIC by default and, with
@@ -57,13 +58,14 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
     compiled work per row instead of ~270 µs of Python.
 
     Sub-env ``i`` reproduces, bit for bit,
-    ``gym.make("policies.residual:TwoLinkWallResidual-v0", **kw)``
+    ``gym.make("forcetrack.policies.residual:forcetrack/TwoLinkWallResidual-v0", **kw)``
     reset with seed ``seed_i`` and stepped with the same actions, through failures,
     truncations and autoresets, force-sensor noise and randomized walls included
     (``tests/test_residual_vector.py``).
 
     ```python
-    envs = gym.make_vec("policies.residual:TwoLinkWallResidual-v0", num_envs=64, scope="contact")
+    envs = gym.make_vec("forcetrack.policies.residual:forcetrack/TwoLinkWallResidual-v0",
+                        num_envs=64, scope="contact")
     obs, info = envs.reset(seed=0)  # seeds 0 … 63
     obs, rewards, terminated, truncated, info = envs.step(actions)  # actions: (64, 5) in [-1, 1]
     ```
@@ -89,14 +91,16 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
 
     ```python
     gym.make_vec(
-        "policies.residual:TwoLinkWallResidual-v0", num_envs=N, autoreset_mode=..., **kwargs
+        "forcetrack.policies.residual:forcetrack/TwoLinkWallResidual-v0", num_envs=N,
+        autoreset_mode=..., **kwargs
     )
     ```
 
     Every keyword of the single env (``agent_period``, ``scope``, ``end_on_release``,
     ``action_config``, ``randomization``, ``episode_time``, the reward weights,
     ``force_mean_range``, ``force_amplitude_range``, ``controller_config``), shared by all
-    sub-envs, and every keyword of the plain ``TwoLinkWall-v0`` vector env, each shared or one
+    sub-envs, and every keyword of the plain ``forcetrack/TwoLinkWall-v0`` vector env, each shared
+    or one
     value per sub-env (``wall_stiffness=[...]``, ``case``, ``force_noise_std``, …; see
     ``envs.vector.TwoLinkWallVectorEnv``). Tasks must be ``SinusoidalTask`` (or ``case``): a
     ``CallableTask`` needs Python at every 1 ms step, use the single env for it.

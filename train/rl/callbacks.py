@@ -107,7 +107,7 @@ class SaveBestWithStatistics(BaseCallback):
         self.path = Path(path)
 
     def _on_step(self) -> bool:
-        from train.rl.run_folder import save_model
+        from forcetrack.train.rl.run_folder import save_model
 
         save_model(self.model, self.venv, self.path)
         return True
@@ -124,7 +124,7 @@ class AtomicCheckpointCallback(BaseCallback):
         self.prefix = prefix
 
     def _on_step(self) -> bool:
-        from train.rl.run_folder import save_checkpoint
+        from forcetrack.train.rl.run_folder import save_checkpoint
 
         if self.n_calls % self.save_freq == 0:
             save_checkpoint(

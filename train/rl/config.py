@@ -16,9 +16,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from policies.residual.algorithms import ALGORITHMS, PPOConfig, SACConfig, algorithm
-from train.jobs import available_memory
-from train.splits import TRAINING
+from forcetrack.policies.residual.algorithms import ALGORITHMS, PPOConfig, SACConfig, algorithm
+from forcetrack.train.jobs import available_memory
+from forcetrack.train.splits import TRAINING
 
 __all__ = ["ALGORITHMS", "EnvConfig", "PPOConfig", "RunConfig", "SACConfig", "algo_config"]
 VEC_ENVS = ("native", "dummy", "subproc")
@@ -61,7 +61,7 @@ class EnvConfig:
     )
 
     def __post_init__(self) -> None:
-        from policies.residual.env import ResidualEnvSettings
+        from forcetrack.policies.residual.env import ResidualEnvSettings
 
         if self.base not in BASES:
             raise ValueError(f"base must be one of {BASES}, got {self.base!r}")
@@ -72,11 +72,11 @@ class EnvConfig:
         ResidualEnvSettings.split(**self.env_kwargs())  # validates the env's own options
 
     def env_kwargs(self) -> dict[str, Any]:
-        from policies.residual.action import DEFAULT_ACTION, ROBUST_ACTION
+        from forcetrack.policies.residual.action import DEFAULT_ACTION, ROBUST_ACTION
 
         box, center = DEFAULT_ACTION, DEFAULT_ACTION.center
         if self.base == "tuned":
-            from train.study.tune_baseline import load_tuned_factors
+            from forcetrack.train.study.tune_baseline import load_tuned_factors
 
             center = load_tuned_factors()
         elif self.base == "robust":
@@ -89,7 +89,7 @@ class EnvConfig:
             "action_config": action,
         }
         if self.base == "robust":
-            from policies.residual.controller import base_controller_config
+            from forcetrack.policies.residual.controller import base_controller_config
 
             kwargs["controller_config"] = base_controller_config("annpftic-robust")
         if self.distribution == "broad":

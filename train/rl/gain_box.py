@@ -1,6 +1,6 @@
 """The stability check of the residual agent's gain box: every corner, and switching (~2 min).
 
-    python -m train.rl.gain_box [--seed 0] [--switching-runs 3] [--box plain|robust]
+    python -m forcetrack.train.rl.gain_box [--seed 0] [--switching-runs 3] [--box plain|robust]
 
 The box (``policies.residual.action.ResidualActionConfig``, whose docstring gives the bounds and
 the reasons for them) is meant to hold only stable gain sets, so that no action an agent may take
@@ -23,7 +23,7 @@ import numpy as np
 
 def plain_check_conditions() -> list[tuple[str, dict[str, Any]]]:
     """The walls the first box (on plain ANNPFTIC) was checked on, as (name, reset options)."""
-    from envs import SinusoidalTask
+    from forcetrack.envs import SinusoidalTask
 
     return [
         *((f"K{k:g}", {"wall_stiffness": float(k)}) for k in (500, 1000, 2000, 5000, 10000, 16000)),
@@ -46,7 +46,7 @@ ROBUST_CHECK = (
 
 def oscillation(traj: Any) -> float:
     """RMS of F about its 100 ms moving average, from 1 s after contact to the release (N)."""
-    from train.metrics import contact_window
+    from forcetrack.train.metrics import contact_window
 
     t_on, t_rel = contact_window(traj)
     inside = (traj.t >= t_on + 1.0) & (traj.t < t_rel)
@@ -63,12 +63,12 @@ def check_robust_box(seed: int = 1000, switching_runs: int = 3) -> bool:
     in one vector run (``ResidualBatchPolicy``, ~30 s). The same pass rules as ``check_gains``."""
     import itertools
 
-    from policies.residual.action import ROBUST_ACTION
-    from policies.residual.batch_policy import ResidualBatchPolicy
-    from policies.residual.controller import base_controller_config
-    from train.metrics import compute_metrics, failed
-    from train.rollout import rollout_batch
-    from train.scenarios import WIDE_SUITE
+    from forcetrack.policies.residual.action import ROBUST_ACTION
+    from forcetrack.policies.residual.batch_policy import ResidualBatchPolicy
+    from forcetrack.policies.residual.controller import base_controller_config
+    from forcetrack.train.metrics import compute_metrics, failed
+    from forcetrack.train.rollout import rollout_batch
+    from forcetrack.train.scenarios import WIDE_SUITE
 
     by_name = {s.name: s for s in WIDE_SUITE}
     walls = [by_name[name] for name in ROBUST_CHECK]
@@ -116,10 +116,10 @@ def check_gains(seed: int = 0, switching_runs: int = 3) -> bool:
     """
     import itertools
 
-    from policies.residual.action import DEFAULT_ACTION, GAIN_NAMES
-    from policies.residual.agent import ResidualANNPFTICPolicy
-    from train.metrics import compute_metrics, failed
-    from train.rollout import rollout
+    from forcetrack.policies.residual.action import DEFAULT_ACTION, GAIN_NAMES
+    from forcetrack.policies.residual.agent import ResidualANNPFTICPolicy
+    from forcetrack.train.metrics import compute_metrics, failed
+    from forcetrack.train.rollout import rollout
 
     conditions = plain_check_conditions()
 
@@ -159,9 +159,9 @@ def check_gains(seed: int = 0, switching_runs: int = 3) -> bool:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m train.rl.gain_box [--seed S]``: 0 if every run passed, else 1."""
+    """``python -m forcetrack.train.rl.gain_box [--seed S]``: 0 if every run passed, else 1."""
     parser = argparse.ArgumentParser(
-        prog="python -m train.rl.gain_box", description=__doc__.split("\n")[0]
+        prog="python -m forcetrack.train.rl.gain_box", description=__doc__.split("\n")[0]
     )
     parser.add_argument("--seed", type=int, default=0, help="rollout seed")
     parser.add_argument(

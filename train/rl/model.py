@@ -14,10 +14,10 @@ import operator
 from pathlib import Path
 from typing import Any
 
-from policies.residual.algorithms import RLAlgorithm, algorithm
-from policies.residual.saved import load_model, load_replay_buffer, restore_normalization
-from train.rl.config import RunConfig
-from train.rl.run_folder import replay_buffer_for, vecnormalize_for
+from forcetrack.policies.residual.algorithms import RLAlgorithm, algorithm
+from forcetrack.policies.residual.saved import load_model, load_replay_buffer, restore_normalization
+from forcetrack.train.rl.config import RunConfig
+from forcetrack.train.rl.run_folder import replay_buffer_for, vecnormalize_for
 
 
 def zero_init_actor_mean(model: Any, entry: RLAlgorithm, log_std_init: float) -> None:

@@ -35,9 +35,9 @@ from typing import Any
 
 import numpy as np
 
-from policies.residual.agent import CONFIG_FILE, VECNORMALIZE_FILE
-from policies.residual.saved import model_data, read_normalization, save_normalization
-from train.rl.config import RunConfig, algo_config, check_resources
+from forcetrack.policies.residual.agent import CONFIG_FILE, VECNORMALIZE_FILE
+from forcetrack.policies.residual.saved import model_data, read_normalization, save_normalization
+from forcetrack.train.rl.config import RunConfig, algo_config, check_resources
 
 RUN_MARKERS = ("config.json", "model.zip", CONFIG_FILE)
 # Everything a training run writes into its folder (older runs' pickles included): what
@@ -102,7 +102,7 @@ def _cpu_name() -> str:
 
 def schedule_record(run: RunConfig) -> dict[str, Any]:
     """``residual_config.json``: what ``ResidualANNPFTICPolicy`` needs to run the agent."""
-    from policies.residual.controller import ResidualController
+    from forcetrack.policies.residual.controller import ResidualController
 
     record = ResidualController(**_schedule(run)).to_dict()
     record["algo"] = run.algo
@@ -132,7 +132,7 @@ def check_output(run: RunConfig, schedule: dict[str, Any]) -> Path | None:
     out = Path(run.out)
     if out.exists() and not out.is_dir():
         raise ValueError(f"out {out} exists and is not a folder")
-    from policies.residual.action import ResidualActionConfig
+    from forcetrack.policies.residual.action import ResidualActionConfig
 
     action_dim = ResidualActionConfig.from_dict(schedule["action"]).dim
     check_resources(run, len(schedule["observation_fields"]), action_dim)
@@ -316,7 +316,7 @@ def _save_model_atomic(model: Any, path: Path) -> None:
 def save_checkpoint(model: Any, venv: Any, folder: Path, prefix: str) -> Path:
     """``<prefix>_<n>_steps.zip`` with its statistics (and replay buffer), each atomic; the
     model is written last, so a checkpoint that is there has its companions."""
-    from policies.residual.saved import save_replay_buffer
+    from forcetrack.policies.residual.saved import save_replay_buffer
 
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"{prefix}_{model.num_timesteps}_steps.zip"

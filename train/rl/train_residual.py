@@ -1,4 +1,4 @@
-"""Train a residual agent on ``TwoLinkWallResidual-v0`` (stable-baselines3).
+"""Train a residual agent on ``forcetrack/TwoLinkWallResidual-v0`` (stable-baselines3).
 
     forcetrack train --algo ppo --timesteps 1200000 --out runs/ppo_s0  # about 4 min
     forcetrack train --algo ppo --timesteps 1500000 --out runs/ppo_s0
@@ -53,13 +53,13 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-from policies.residual.agent import CONFIG_FILE
-from policies.residual.algorithms import algorithm
-from train.dataclass_cli import add_dataclass_arguments, from_namespace
-from train.jobs import HelpFormatter, interruptible, lock_out_dir, write_atomic
-from train.rl.config import RunConfig, algo_config, parse_overrides
-from train.rl.model import build_model, load_for_resume
-from train.rl.run_folder import (
+from forcetrack.policies.residual.agent import CONFIG_FILE
+from forcetrack.policies.residual.algorithms import algorithm
+from forcetrack.train.dataclass_cli import add_dataclass_arguments, from_namespace
+from forcetrack.train.jobs import HelpFormatter, interruptible, lock_out_dir, write_atomic
+from forcetrack.train.rl.config import RunConfig, algo_config, parse_overrides
+from forcetrack.train.rl.model import build_model, load_for_resume
+from forcetrack.train.rl.run_folder import (
     check_output,
     clear_run,
     provenance,
@@ -68,14 +68,15 @@ from train.rl.run_folder import (
     save_model,
     schedule_record,
 )
-from train.rl.training_curve import plot_training_curve
-from train.rl.venvs import make_envs
-from train.splits import VALIDATION, VALIDATION_SEED_BASE
+from forcetrack.train.rl.training_curve import plot_training_curve
+from forcetrack.train.rl.venvs import make_envs
+from forcetrack.train.splits import VALIDATION, VALIDATION_SEED_BASE
 
 
 # ------------------------------------------------------------------------------------- command
 def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    """The training options (of ``python -m train.rl.train_residual`` and ``forcetrack train``)."""
+    """The training options (of ``python -m forcetrack.train.rl.train_residual`` and
+    ``forcetrack train``)."""
     add_dataclass_arguments(parser, RunConfig)
     parser.add_argument(
         "--hp", action="append", default=[], metavar="KEY=VALUE",
@@ -98,7 +99,7 @@ def _make_callbacks(
     run: RunConfig, n_envs: int, venv: Any, eval_env: Any, start_steps: int = 0
 ) -> list:
     """Validation (with the best model's VecNormalize), checkpoints, failure rates."""
-    from train.rl.callbacks import (
+    from forcetrack.train.rl.callbacks import (
         AtomicCheckpointCallback,
         FailureRateLogger,
         SaveBestWithStatistics,
@@ -210,7 +211,7 @@ def run_from_args(
     file is written.
     """
     if args.check_gains:
-        from train.rl.gain_box import check_gains
+        from forcetrack.train.rl.gain_box import check_gains
 
         return 0 if check_gains(args.seed) else 1
     if command is None:
@@ -229,7 +230,9 @@ def run_from_args(
     return 0
 
 
-def build_parser(prog: str = "python -m train.rl.train_residual") -> argparse.ArgumentParser:
+def build_parser(
+    prog: str = "python -m forcetrack.train.rl.train_residual",
+) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog=prog,
         description=__doc__,
@@ -238,8 +241,11 @@ def build_parser(prog: str = "python -m train.rl.train_residual") -> argparse.Ar
     return add_arguments(parser)
 
 
-def main(argv: Sequence[str] | None = None, prog: str = "python -m train.rl.train_residual") -> int:
-    """``python -m train.rl.train_residual [options]``; ``prog`` is the command name recorded."""
+def main(
+    argv: Sequence[str] | None = None, prog: str = "python -m forcetrack.train.rl.train_residual"
+) -> int:
+    """``python -m forcetrack.train.rl.train_residual [options]``; ``prog`` is the command name
+    recorded."""
     args = build_parser(prog).parse_args(argv)
     argv_list = list(sys.argv[1:] if argv is None else argv)
     return run_from_args(args, shlex.join([*shlex.split(prog), *argv_list]), prog)

@@ -19,11 +19,11 @@ from typing import Any
 
 import gymnasium as gym
 
-from train.rl.config import RunConfig
-from train.scenarios import Scenario
-from train.splits import TRAIN_SEED_BASE, VALIDATION, VALIDATION_SEED_BASE
+from forcetrack.train.rl.config import RunConfig
+from forcetrack.train.scenarios import Scenario
+from forcetrack.train.splits import TRAIN_SEED_BASE, VALIDATION, VALIDATION_SEED_BASE
 
-ENV_ID = "policies.residual:TwoLinkWallResidual-v0"
+ENV_ID = "forcetrack.policies.residual:forcetrack/TwoLinkWallResidual-v0"
 
 
 def make_envs(run: RunConfig, n_envs: int, norm_reward: bool, gamma: float):
@@ -47,8 +47,8 @@ def make_validation_venv(run: RunConfig, scenarios: Sequence[Scenario] = VALIDAT
     """
     from gymnasium.vector import AutoresetMode
 
-    from train.rl.sb3_vec_env import NativeVecEnv
-    from train.rollout import per_env_keywords
+    from forcetrack.train.rl.sb3_vec_env import NativeVecEnv
+    from forcetrack.train.rollout import per_env_keywords
 
     runs = [(s.env_kwargs, s.options, VALIDATION_SEED_BASE + k) for k, s in enumerate(scenarios)]
     kwargs = {
@@ -79,7 +79,7 @@ def make_training_venv(run: RunConfig, n_envs: int) -> Any:
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
 
-    from train.rl.sb3_vec_env import NativeVecEnv
+    from forcetrack.train.rl.sb3_vec_env import NativeVecEnv
 
     monitor = _new_monitor_folder(Path(run.out) / "monitor")
     seed = TRAIN_SEED_BASE + 100 * run.seed

@@ -1,6 +1,7 @@
 """The residual-RL study, once the methods are frozen: test-set scores, statistics, the release.
 
-    python -m train.study --runs tuned=runs/ray/study_tuned/runs plain=runs/ray/study/runs \
+    python -m forcetrack.train.study \
+        --runs tuned=runs/ray/study_tuned/runs plain=runs/ray/study/runs \
         --out results/residual_study --release tuned:results/residual
 
 Reads one or more groups of seeds' runs (``forcetrack sweep seeds``; a group is one method, e.g.
@@ -31,10 +32,10 @@ from typing import Any
 
 import numpy as np
 
-from train.evaluate import evaluate
-from train.jobs import check_out_dir, check_writable, staged_output
-from train.metrics import failed
-from train.splits import HEADLINE_GROUPS, TEST_GROUPS, TEST_SET, group_of
+from forcetrack.train.evaluate import evaluate
+from forcetrack.train.jobs import check_out_dir, check_writable, staged_output
+from forcetrack.train.metrics import failed
+from forcetrack.train.splits import HEADLINE_GROUPS, TEST_GROUPS, TEST_SET, group_of
 
 # The classical methods the study scores: names in ``train.registry.POLICIES`` (the literal and
 # admittance baselines are not part of it).
@@ -229,7 +230,7 @@ def _agent_groups(items: Sequence[str]) -> dict[str, Path]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog="python -m train.study", description=__doc__.split("\n")[0],
+        prog="python -m forcetrack.train.study", description=__doc__.split("\n")[0],
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )  # fmt: skip
     parser.add_argument(

@@ -27,7 +27,8 @@ traceback stays in the trial's ``error.txt`` under ``--storage``), never Tune's 
 **Results**: ``seeds`` gathers every seed's ``train_summary.json``, validation score and curve
 into ``--out`` (default ``runs/residual_study``; ``results/residual_study`` is written only when
 named); ``baseline`` writes the best constant gains to ``--out`` (default
-``runs/annpftic_tuned.json``). The test set is not evaluated here (``python -m train.study``).
+``runs/annpftic_tuned.json``). The test set is not evaluated here (``python -m
+forcetrack.train.study``).
 """
 
 from __future__ import annotations
@@ -43,7 +44,7 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
-from train.distributed import init_ray
+from forcetrack.train.distributed import init_ray
 
 
 # ------------------------------------------------------------------------------- trainables
@@ -52,8 +53,8 @@ def seed_trial(config: dict[str, Any]) -> None:
     interrupted."""
     from ray import tune
 
-    from train.rl.config import EnvConfig, RunConfig
-    from train.rl.train_residual import train
+    from forcetrack.train.rl.config import EnvConfig, RunConfig
+    from forcetrack.train.rl.train_residual import train
 
     out = Path(config["runs_root"]) / f"seed_{config['seed']}"
     resume = _latest_checkpoint(out)
@@ -74,7 +75,7 @@ def seed_trial(config: dict[str, Any]) -> None:
     )
     summary = train(run, f"forcetrack sweep seeds (seed {run.seed})")
     score = validation_score(out / "model.zip")
-    from train.jobs import write_atomic
+    from forcetrack.train.jobs import write_atomic
 
     write_atomic(out / "validation.json", json.dumps(score, indent=1))
     tune.report({**summary, **{f"validation_{k}": v for k, v in score.items()}})
@@ -84,7 +85,7 @@ def baseline_trial(config: dict[str, Any]) -> None:
     """One Optuna-suggested constant gain set, scored on the tuning sample."""
     from ray import tune
 
-    from train.study.tune_baseline import action_of, objective
+    from forcetrack.train.study.tune_baseline import action_of, objective
 
     tune.report({"cost": objective(action_of(config))})
 
@@ -93,12 +94,12 @@ def validation_score(model: Path) -> dict[str, Any]:
     """The released agent on the validation set (plain env, ``train.metrics``), as in the tests."""
     import numpy as np
 
-    from train.evaluate import evaluate
-    from train.splits import VALIDATION, VALIDATION_SEED_BASE
+    from forcetrack.train.evaluate import evaluate
+    from forcetrack.train.splits import VALIDATION, VALIDATION_SEED_BASE
 
     runs = evaluate([str(model)], VALIDATION, seeds=1, workers=1, progress=False,
                     seed_base=VALIDATION_SEED_BASE)  # fmt: skip
-    from train.metrics import failed
+    from forcetrack.train.metrics import failed
 
     return {
         "mean_rms_force_error_N": float(np.mean([r["rms_force_error_N"] for r in runs])),
@@ -110,7 +111,7 @@ def validation_score(model: Path) -> dict[str, Any]:
 def _latest_checkpoint(out: Path) -> Path | None:
     """The newest checkpoint that loads; a damaged newer one (a kill mid-save) is reported and
     skipped, never blocking the seed."""
-    from train.rl.run_folder import latest_checkpoint
+    from forcetrack.train.rl.run_folder import latest_checkpoint
 
     path, skipped = latest_checkpoint(out)
     for problem in skipped:
@@ -127,7 +128,7 @@ def _tuner(trainable: Any, path: Path, make: Any, options: dict[str, Any]) -> An
     these), else build it with ``make()`` and store the options."""
     from ray import tune
 
-    from train.jobs import write_atomic
+    from forcetrack.train.jobs import write_atomic
 
     stored_file = path / OPTIONS_FILE
     if tune.Tuner.can_restore(str(path)):
@@ -264,7 +265,7 @@ def gather_seeds(runs_root: Path, out: Path, seeds: Sequence[int], finished: int
     """Per-seed summaries, validation scores and curves into ``out`` (small files only), all
     together (``train.jobs.staged_output``); refused if a seed is unfinished or if ``out``'s
     ``seeds.json`` held a seed this one lacks."""
-    from train.jobs import staged_output
+    from forcetrack.train.jobs import staged_output
 
     missing = [s for s in seeds if not (runs_root / f"seed_{s}" / "validation.json").is_file()]
     if missing:
@@ -303,7 +304,7 @@ def sweep_baseline(args: argparse.Namespace) -> dict[str, Any]:
     from ray.tune.search import ConcurrencyLimiter
     from ray.tune.search.optuna import OptunaSearch
 
-    from train.study.tune_baseline import (
+    from forcetrack.train.study.tune_baseline import (
         TuningResult,
         action_of,
         search_space,
@@ -352,7 +353,7 @@ def sweep_baseline(args: argparse.Namespace) -> dict[str, Any]:
 
 # ---------------------------------------------------------------------------------- command
 def _hp(item: str) -> tuple[str, Any]:
-    from train.rl.config import parse_overrides
+    from forcetrack.train.rl.config import parse_overrides
 
     return next(iter(parse_overrides([item]).items()))
 
@@ -393,7 +394,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
 
 def check_options(args: argparse.Namespace) -> None:
     """Every option, checked before Ray starts (``ValueError`` naming it)."""
-    from train.jobs import check_out_dir, check_out_file, check_writable
+    from forcetrack.train.jobs import check_out_dir, check_out_file, check_writable
 
     for name in ("timesteps", "eval_freq", "checkpoint_freq", "trials", "num_cpus"):
         value = getattr(args, name)
@@ -416,8 +417,8 @@ def check_options(args: argparse.Namespace) -> None:
 
 def _check_run_options(args: argparse.Namespace) -> None:
     """The options every seed's ``RunConfig`` will get: hyperparameters, frequencies, memory."""
-    from train.rl.config import EnvConfig, RunConfig
-    from train.rl.run_folder import check_output, schedule_record
+    from forcetrack.train.rl.config import EnvConfig, RunConfig
+    from forcetrack.train.rl.run_folder import check_output, schedule_record
 
     run = RunConfig(
         timesteps=args.timesteps, eval_freq=args.eval_freq, checkpoint_freq=args.checkpoint_freq,
@@ -448,10 +449,12 @@ def run(args: argparse.Namespace) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    from train.jobs import HelpFormatter, run_cli
+    from forcetrack.train.jobs import HelpFormatter, run_cli
 
     parser = argparse.ArgumentParser(
-        prog="python -m train.study.sweep", description=__doc__, formatter_class=HelpFormatter
+        prog="python -m forcetrack.train.study.sweep",
+        description=__doc__,
+        formatter_class=HelpFormatter,
     )
     add_arguments(parser)
     return run_cli(parser, argv, run)

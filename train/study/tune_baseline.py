@@ -1,7 +1,7 @@
 """``annpftic-tuned``: the best *constant* gain factors in the residual gain box, by Optuna.
 
     forcetrack sweep baseline --trials 96            # Optuna TPE trials as Ray Tune trials
-    python -m train.study.tune_baseline --trials 96        # the same search with plain Optuna
+    python -m forcetrack.train.study.tune_baseline --trials 96  # the same search, plain Optuna
 
 The baseline a residual agent must beat. The agent may set the factors (B, K, K_p, K_i, K_d) of
 ANNPFTIC's outer loop anew every 20 ms from what it observes; this baseline holds one set for
@@ -37,13 +37,13 @@ from typing import Any
 
 import numpy as np
 
-from policies import ANNPFTICConfig, ANNPFTICPolicy, PIDImpedanceGains
-from policies.residual.action import DEFAULT_ACTION, GAIN_NAMES, parse_residual_action
-from train.jobs import write_atomic
-from train.metrics import compute_metrics, failed
-from train.rollout import rollout_batch
-from train.scenarios import Scenario
-from train.splits import TRAINING, TUNING_SEED_BASE, VALIDATION, VALIDATION_SEED_BASE
+from forcetrack.policies import ANNPFTICConfig, ANNPFTICPolicy, PIDImpedanceGains
+from forcetrack.policies.residual.action import DEFAULT_ACTION, GAIN_NAMES, parse_residual_action
+from forcetrack.train.jobs import write_atomic
+from forcetrack.train.metrics import compute_metrics, failed
+from forcetrack.train.rollout import rollout_batch
+from forcetrack.train.scenarios import Scenario
+from forcetrack.train.splits import TRAINING, TUNING_SEED_BASE, VALIDATION, VALIDATION_SEED_BASE
 
 EPISODES_PER_TRIAL = 48
 TRIALS = 96
@@ -114,7 +114,7 @@ def validation_scores(
     (factor set, scenario)): each row runs ANNPFTIC with its factors from the first step, the
     same bits as ``constant_gain_policy`` (the factor multiplies §5's gain as ``tuned_gains``
     does; ``tests/test_study.py``)."""
-    from policies.residual.batch_policy import ResidualBatchPolicy
+    from forcetrack.policies.residual.batch_policy import ResidualBatchPolicy
 
     rows = [(k, s) for k in range(len(actions)) for s in scenarios]
     table = np.array([actions[k] for k, _ in rows], dtype=np.float64)
@@ -242,7 +242,7 @@ def load_tuned_gains(path: str | Path = TUNED_GAINS_FILE) -> PIDImpedanceGains:
     except FileNotFoundError:
         raise ValueError(
             f"{path} not found: run `forcetrack sweep baseline` (or python -m "
-            "train.study.tune_baseline) to tune annpftic-tuned"
+            "forcetrack.train.study.tune_baseline) to tune annpftic-tuned"
         ) from None
     except (json.JSONDecodeError, KeyError, TypeError, ValueError) as error:
         raise ValueError(f"{path} is not a tuned-gains file: {error}") from None
@@ -263,7 +263,7 @@ def write_result(result: TuningResult, out: Path) -> dict[str, Any]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog="python -m train.study.tune_baseline",
+        prog="python -m forcetrack.train.study.tune_baseline",
         description=__doc__.split("\n")[0],
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )

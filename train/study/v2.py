@@ -1,7 +1,7 @@
 """Study v2: can a learned residual improve the best classical controller (``annpftic-robust``)?
 
-    python -m train.study.v2 select --runs runs/study_v2/robust     # validation only (≈ 5 min)
-    python -m train.study.v2 score                                  # test_v2, once (≈ 10 min)
+    python -m forcetrack.train.study.v2 select --runs runs/study_v2/robust  # validation (≈ 5 min)
+    python -m forcetrack.train.study.v2 score                               # test_v2, once
 
 Two steps, so that nothing about the test set can inform a choice:
 
@@ -38,9 +38,9 @@ from typing import Any
 
 import numpy as np
 
-from train.jobs import check_out_dir, staged_output
-from train.metrics import failed
-from train.splits import (
+from forcetrack.train.jobs import check_out_dir, staged_output
+from forcetrack.train.metrics import failed
+from forcetrack.train.splits import (
     DEVELOPMENT_GROUPS,
     EPISODE_VARIATION,
     HEADLINE_GROUPS,
@@ -51,8 +51,8 @@ from train.splits import (
     VALIDATION,
     VALIDATION_SEED_BASE,
 )
-from train.study.report import bootstrap_interval
-from train.study.tune_baseline import validation_key
+from forcetrack.train.study.report import bootstrap_interval
+from forcetrack.train.study.tune_baseline import validation_key
 
 ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_OUT = ROOT / "results" / "residual_study_v2"
@@ -103,7 +103,7 @@ def score_set(
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
-    from train.agent_scoring import score_runs
+    from forcetrack.train.agent_scoring import score_runs
 
     episodes = [(kw, options, seed) for _, kw, options, seed in runs]
     print(f"scoring {list(specs)} on {len(runs)} episodes each", flush=True)
@@ -124,7 +124,7 @@ def convert_own_pickles(folder: Path) -> None:
     """This study's seeds were trained before statistics were saved as ``.npz``: rewrite each
     ``*.pkl`` of *our own* run folder as the ``.npz`` beside it (it unpickles: only for files
     this project's training wrote; ``policies.residual.saved.convert_pickled_vecnormalize``)."""
-    from policies.residual.saved import convert_pickled_vecnormalize
+    from forcetrack.policies.residual.saved import convert_pickled_vecnormalize
 
     for pickled in folder.rglob("*vecnormalize*.pkl"):
         target = pickled.with_suffix(".npz")
@@ -134,7 +134,7 @@ def convert_own_pickles(folder: Path) -> None:
 
 def _candidates(folder: Path) -> list[tuple[str, Path, Path]]:
     """(name, model, statistics) of every saved model of one seed's run."""
-    from train.rl.run_folder import checkpoint_steps, vecnormalize_for
+    from forcetrack.train.rl.run_folder import checkpoint_steps, vecnormalize_for
 
     found = []
     for path in sorted((folder / "checkpoints").glob("*_steps.zip"), key=checkpoint_steps):
@@ -151,11 +151,11 @@ def _candidates(folder: Path) -> list[tuple[str, Path, Path]]:
 def candidate_policy(folder: Path, candidates: Sequence[tuple[str, Path, Path]], rows: np.ndarray):
     """One ``ResidualBatchPolicy`` running candidate ``rows[i]`` on row i (each row's bits are the
     candidate's alone: the forward pass has no cross-row terms)."""
-    from policies.residual.action import ResidualActionConfig
-    from policies.residual.agent import load_vecnormalize
-    from policies.residual.batch_policy import ResidualBatchPolicy
-    from policies.residual.controller import base_controller_config
-    from policies.residual.forward import load_network
+    from forcetrack.policies.residual.action import ResidualActionConfig
+    from forcetrack.policies.residual.agent import load_vecnormalize
+    from forcetrack.policies.residual.batch_policy import ResidualBatchPolicy
+    from forcetrack.policies.residual.controller import base_controller_config
+    from forcetrack.policies.residual.forward import load_network
 
     saved = json.loads((folder / "residual_config.json").read_text())
     networks = [load_network(m, saved.get("algo", "ppo"), load_vecnormalize(s))
@@ -178,9 +178,9 @@ def candidate_policy(folder: Path, candidates: Sequence[tuple[str, Path, Path]],
 
 def select_seed(folder: Path) -> dict[str, Any]:
     """Every candidate of one seed on the validation set; the chosen one by ``validation_key``."""
-    from train.agent_scoring import BATCH_ROWS
-    from train.metrics import compute_metrics
-    from train.rollout import rollout_batch
+    from forcetrack.train.agent_scoring import BATCH_ROWS
+    from forcetrack.train.metrics import compute_metrics
+    from forcetrack.train.rollout import rollout_batch
 
     candidates = _candidates(folder)
     episodes = validation_runs()
@@ -209,7 +209,7 @@ def select_seed(folder: Path) -> dict[str, Any]:
 
 def classical_validation() -> dict[str, dict[str, Any]]:
     """The classical methods' validation scores (the same episodes as the agents')."""
-    from train.agent_scoring import score_runs
+    from forcetrack.train.agent_scoring import score_runs
 
     scores = {}
     for method in CLASSICAL:
@@ -492,7 +492,7 @@ def score(out: Path, episodes: int, development_episodes: int) -> dict[str, Any]
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog="python -m train.study.v2", description=__doc__.split("\n")[0],
+        prog="python -m forcetrack.train.study.v2", description=__doc__.split("\n")[0],
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )  # fmt: skip
     parser.add_argument("step", choices=("select", "score"))
@@ -517,7 +517,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         else:
             score(out, args.episodes, args.development_episodes)
     except ValueError as error:
-        print(f"python -m train.study.v2: error: {error}", file=sys.stderr)
+        print(f"python -m forcetrack.train.study.v2: error: {error}", file=sys.stderr)
         return 2
     return 0
 
