@@ -107,6 +107,28 @@ def bootstrap_interval(values: Sequence[float], seed: int = 0) -> tuple[float, f
     return float(low), float(high)
 
 
+def scenario_ratio_interval(
+    method: Sequence[float], reference: Sequence[float], seed: int = 0
+) -> tuple[float, float, float]:
+    """The ratio of two methods' mean errors over scenarios and its 95 % percentile-bootstrap
+    interval over *scenarios*: ``method[i]`` and ``reference[i]`` are scenario i's errors (each
+    averaged over its episodes and, for an agent, its training seeds); a resample draws scenarios
+    with replacement and keeps each one's pair together. This is the interval a claim about other
+    surfaces rests on (study v3's headline); an interval over training seeds only shows how much
+    the training seed moves the ratio on these exact scenarios."""
+    a, b = np.asarray(method, dtype=float), np.asarray(reference, dtype=float)
+    if a.shape != b.shape or a.ndim != 1:
+        raise ValueError(f"need one value per scenario for both methods, got {a.shape}, {b.shape}")
+    ratio = float(a.sum() / b.sum())
+    if a.size < 2:
+        return ratio, math.nan, math.nan
+    rng = np.random.default_rng(seed)
+    picks = rng.integers(0, a.size, size=(BOOTSTRAP_RESAMPLES, a.size))
+    ratios = a[picks].sum(axis=1) / b[picks].sum(axis=1)
+    low, high = np.percentile(ratios, [2.5, 97.5])
+    return ratio, float(low), float(high)
+
+
 def group_means(runs: list[dict[str, Any]], policy: str) -> dict[str, dict[str, float]]:
     """Mean RMS force error and failures of ``policy`` per test group and over the headline."""
     mine = [r for r in runs if r["policy"] == policy]
