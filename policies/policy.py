@@ -51,6 +51,7 @@ from forcetrack.policies.model import (
 from forcetrack.policies.outer_aftic import AFTICGains
 from forcetrack.policies.outer_pid import PIDImpedanceGains
 from forcetrack.policies.robust import RobustConfig
+from forcetrack.policies.wall_estimator import WallEstimatorConfig
 
 
 @dataclass
@@ -328,6 +329,34 @@ class ANNPFTICRobustConfig(ControllerConfig):
 
     outer: PIDImpedanceGains = field(default_factory=_robust_gains)
     robust: RobustConfig | None = field(default_factory=RobustConfig)
+
+
+def robust_dynamic_settings() -> RobustConfig:
+    """``annpftic-robust-dynamic``'s additions to robust (tuned on ``dynamic-tuning`` and own rows
+    only; docs/surfaces.md): the estimator restarts when its wall model stops fitting
+    (``change_threshold``, ``change_time``), a moving wall's x_e(t), ẋ_e(t) are observed from the
+    force (``motion_*``, ``policies.wall_motion``), a wall found softer is followed at once
+    (``change_softer``) and a stiffer one taken at once (``change_surge``)."""
+    estimator = WallEstimatorConfig(min_force_spread=10.0, stiffness_bounds=(300.0, 30000.0))
+    return RobustConfig(
+        estimator=estimator,
+        change_threshold=20.0,
+        motion_bandwidth=250.0,
+        motion_delay=0.3,
+        motion_noise_scale=0.15,
+        motion_start_force=2.0,
+        change_time=0.001,
+        change_softer=True,
+        change_surge=True,
+    )
+
+
+@dataclass(frozen=True)
+class ANNPFTICRobustDynamicConfig(ANNPFTICRobustConfig):
+    """``annpftic-robust-dynamic``: ``annpftic-robust`` for surfaces that change under the tool
+    (``robust_dynamic_settings``)."""
+
+    robust: RobustConfig | None = field(default_factory=robust_dynamic_settings)
 
 
 class ANNPFTICRobustPolicy(ANNPFTICPolicy):

@@ -32,11 +32,9 @@ from forcetrack.policies import (
     ControllerConfig,
     EnvironmentModel,
     ImpedancePolicy,
-    RobustConfig,
 )
-from forcetrack.policies.policy import RETUNED_GAINS
+from forcetrack.policies.policy import RETUNED_GAINS, ANNPFTICRobustDynamicConfig
 from forcetrack.policies.protocol import Policy
-from forcetrack.policies.wall_estimator import WallEstimatorConfig
 
 
 def _retuned() -> Policy:
@@ -64,24 +62,9 @@ def _oracle() -> Policy:
 
 
 def _robust_dynamic() -> Policy:
-    """``annpftic-robust`` for walls that change under the tool (issue 20): the estimator
-    restarts when its wall model stops fitting (``RobustConfig.change_threshold``), and a moving
-    wall's x_e(t), ẋ_e(t) are observed from the force (``RobustConfig.motion_bandwidth``,
-    ``policies.wall_motion``); a wall found softer is followed at once (``change_softer``)
-    and a stiffer one taken at once (``change_surge``)."""
-    estimator = WallEstimatorConfig(min_force_spread=10.0, stiffness_bounds=(300.0, 30000.0))
-    robust = RobustConfig(
-        estimator=estimator,
-        change_threshold=20.0,
-        motion_bandwidth=250.0,
-        motion_delay=0.3,
-        motion_noise_scale=0.15,
-        motion_start_force=2.0,
-        change_time=0.001,
-        change_softer=True,
-        change_surge=True,
-    )
-    return ANNPFTICRobustPolicy(ANNPFTICRobustConfig(robust=robust))
+    """``annpftic-robust`` for walls that change under the tool
+    (``policies.policy.robust_dynamic_settings``)."""
+    return ANNPFTICRobustPolicy(ANNPFTICRobustDynamicConfig())
 
 
 # The privileged reference every dynamic-surface comparison divides by (issue 20).

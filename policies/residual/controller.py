@@ -25,6 +25,7 @@ from forcetrack.policies.policy import (
     ANNPFTICConfig,
     ANNPFTICPolicy,
     ANNPFTICRobustConfig,
+    ANNPFTICRobustDynamicConfig,
     ControllerTrace,
 )
 from forcetrack.policies.residual.action import (
@@ -47,6 +48,7 @@ DEFAULT_SCOPE = "always"
 BASE_CONTROLLERS: dict[str, type[ControllerConfig]] = {
     "annpftic": ANNPFTICConfig,
     "annpftic-robust": ANNPFTICRobustConfig,
+    "annpftic-robust-dynamic": ANNPFTICRobustDynamicConfig,
 }
 
 
