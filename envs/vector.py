@@ -2,7 +2,8 @@
 call.
 
 The env itself: its constructor's per-env defaults, reset (seeding, options, noise) and step.
-Its kernels and row data are ``envs.vector_kernel``; what it shares with the single env about an
+Its kernels and row data are ``envs.vector_kernel``, its per-env defaults ``envs.vector_defaults``
+and its reset rules ``envs.vector_reset``; what it shares with the single env about an
 episode is ``envs.episode`` (arguments), ``envs.noise`` (sensor noise), ``envs.info`` (the info
 dict); per-env values are parsed by ``envs.per_env`` and seeds by ``envs.seeds``.
 """
@@ -26,33 +27,21 @@ from forcetrack.envs.checks import (
     check_real_array,
     check_vector,
 )
-from forcetrack.envs.config import (
-    N_PLANT_PARAMS,
-    P_BE,
-    P_M2,
-    P_NOISE,
-    PLANT_KEYS,
-    PlantParams,
-    RewardWeights,
-)
+from forcetrack.envs.config import P_NOISE, PLANT_KEYS, PlantParams
 from forcetrack.envs.episode import (
     DEFAULT_MAX_EPISODE_STEPS,
     DEFAULT_Q0,
     DEFAULT_TORQUE_LIMIT,
     build_plant,
     check_initial_outputs,
-    check_randomization,
     check_render_mode,
     check_reset_options,
-    check_reward_weights,
     check_substeps,
     episode_task,
     resolve_substeps,
-    resolve_task,
     termination_reward,
 )
 from forcetrack.envs.info import batch_info
-from forcetrack.envs.integrator import auto_substeps, stiffness_bound
 from forcetrack.envs.jit_cache import KernelEntries, entry_point
 from forcetrack.envs.keywords import (
     check_plant_keywords,
@@ -64,7 +53,17 @@ from forcetrack.envs.observation import OBS_DIM
 from forcetrack.envs.per_env import per_env_pairs, per_env_values
 from forcetrack.envs.seeds import seed_list
 from forcetrack.envs.simulation import A_REWARD, N_AUX, STATUS_OK
-from forcetrack.envs.task import N_TASK_PARAMS, SinusoidalTask, Task
+from forcetrack.envs.task import Task
+from forcetrack.envs.vector_defaults import (
+    check_max_episode_steps,
+    default_plants,
+    default_randomization,
+    default_speeds,
+    default_tasks,
+    default_weights,
+    row_substeps,
+    write_task_rows,
+)
 from forcetrack.envs.vector_kernel import (
     PARALLEL_MIN_ENVS,
     ArmBatch,
@@ -74,6 +73,14 @@ from forcetrack.envs.vector_kernel import (
     step_parallel,
     step_rows,
 )
+from forcetrack.envs.vector_reset import (
+    AutoresetDisabledError,
+    check_autoreset_mode,
+    check_finite_actions,
+    refuse_finished_rows,
+    reset_mask_rows,
+)
+from forcetrack.envs.vector_views import VectorRowViews
 
 __all__ = [
     "PARALLEL_MIN_ENVS",
@@ -84,26 +91,8 @@ __all__ = [
 ]
 
 
-class AutoresetDisabledError(error.ResetNeeded, AssertionError):
-    """A finished sub-env was stepped with ``autoreset_mode=DISABLED`` (``SyncVectorEnv``
-    asserts there, hence also an ``AssertionError``)."""
-
-
-def refuse_finished_rows(finished: np.ndarray) -> None:
-    """Raise ``AutoresetDisabledError`` if any sub-env in the bool mask ``finished`` has ended
-    its episode and not been reset since: ``autoreset_mode=DISABLED``'s rule, shared by both
-    native vector envs. Called before a step changes anything, so a refused step changes
-    nothing (``SyncVectorEnv`` steps the rows before the first finished one, then asserts)."""
-    if finished.any():
-        rows = np.flatnonzero(finished).tolist()
-        raise AutoresetDisabledError(
-            f"sub-envs {rows} have finished their episodes and autoreset is disabled: "
-            'reset them first (reset(options={"reset_mask": ...}))'
-        )
-
-
 @document_plant_keywords
-class TwoLinkWallVectorEnv(KernelEntries, VectorEnv):
+class TwoLinkWallVectorEnv(VectorRowViews, KernelEntries, VectorEnv):
     """
     ## Description
 
@@ -252,80 +241,25 @@ class TwoLinkWallVectorEnv(KernelEntries, VectorEnv):
         **plant: Any,
     ) -> None:
         n = self.num_envs = check_positive_int("num_envs", num_envs)
-        try:
-            self.autoreset_mode = AutoresetMode(autoreset_mode)
-        except ValueError:
-            modes = [m.value for m in AutoresetMode]
-            raise ValueError(
-                f"autoreset_mode must be one of {modes}, got {autoreset_mode!r}"
-            ) from None
+        self.autoreset_mode = check_autoreset_mode(autoreset_mode)
         self.metadata = {**self.metadata, "autoreset_mode": self.autoreset_mode}
         self.torque_limit = check_positive("torque_limit", torque_limit)
         self._substeps_setting = check_substeps(substeps)
         self.dt = check_positive("dt", dt)
-        if max_episode_steps is None or (
-            not isinstance(max_episode_steps, bool) and max_episode_steps == -1
-        ):
-            self.max_episode_steps: int | None = None
-        elif (
-            isinstance(max_episode_steps, bool)
-            or not isinstance(max_episode_steps, (int, np.integer))
-            or max_episode_steps < 1
-        ):
-            raise ValueError(
-                f"max_episode_steps must be a positive integer, None or -1, got "
-                f"{max_episode_steps!r}"
-            )
-        else:
-            self.max_episode_steps = int(max_episode_steps)
+        self.max_episode_steps = check_max_episode_steps(max_episode_steps)
         self.render_mode = check_render_mode(render_mode, self.metadata)
 
         # ---- per-env defaults (what a reset without options uses, autoresets included)
-        plant_kwargs = check_plant_keywords(plant, "TwoLinkWallVectorEnv.__init__")
-        per_env = {k: per_env_values(k, v, n) for k, v in plant_kwargs.items()}
-        self._plant_values = {k: per_env[k] or [v] * n for k, v in plant_kwargs.items()}
-        self._default_plant = np.empty((n, N_PLANT_PARAMS))
-        if not any(per_env.values()):
-            self._default_plant[:] = build_plant(plant_kwargs).to_array()
-        else:
-            for i in range(n):
-                build_plant(self._default_values(i)).to_array(self._default_plant[i])
-
-        cases, tasks = per_env_values("case", case, n), per_env_values("task", task, n)
-        if cases is None and tasks is None:
-            default_tasks = [resolve_task(case, task)] * n
-        else:
-            default_tasks = [
-                resolve_task(c, t)
-                for c, t in zip(cases or [case] * n, tasks or [task] * n, strict=True)
-            ]
-        self._default_tasks = np.empty(n, dtype=object)
-        self._default_tasks[:] = default_tasks
-        self._default_task_rows = np.zeros((n, N_TASK_PARAMS))
-        self._default_has_task = np.zeros(n, dtype=np.bool_)
-        self._write_task_rows(
-            np.arange(n), default_tasks, self._default_task_rows, self._default_has_task
-        )
-
-        self._default_substeps = self._row_substeps(self._default_plant)
+        plants = default_plants(check_plant_keywords(plant, "TwoLinkWallVectorEnv.__init__"), n)
+        self._plant_values, self._default_plant = plants
+        tasks = default_tasks(case, task, n)
+        self._default_tasks, self._default_task_rows, self._default_has_task = tasks
+        self._default_substeps = row_substeps(self._substeps_setting, self._default_plant, self.dt)
         self._default_q0 = per_env_pairs("q0", q0, n)
         self._default_dq0 = per_env_pairs("dq0", dq0, n)
-
-        speeds = per_env_values("max_joint_speed", max_joint_speed, n) or [max_joint_speed] * n
-        self._max_speed = np.array([check_positive("max_joint_speed", s) for s in speeds])
-
-        configs = per_env_values("randomization", randomization, n) or [randomization] * n
-        configs = [check_randomization(c) for c in configs]  # mappings become configs
-        self._randomization = configs
-        self._randomized = np.array([c is not None for c in configs], dtype=np.bool_)
-
-        rewards = per_env_values("reward_weights", reward_weights, n) or [reward_weights] * n
-        self._weights = np.empty((n, 3))
-        for i, w in enumerate(rewards):
-            if i > 0 and w is rewards[i - 1]:  # a shared object: one conversion
-                self._weights[i] = self._weights[i - 1]
-            else:
-                self._weights[i] = (check_reward_weights(w) or RewardWeights()).to_array()
+        self._max_speed = default_speeds(max_joint_speed, n)
+        self._randomization, self._randomized = default_randomization(randomization, n)
+        self._weights = default_weights(reward_weights, n)
 
         # ---- spaces
         self.single_action_space = spaces.Box(
@@ -336,8 +270,15 @@ class TwoLinkWallVectorEnv(KernelEntries, VectorEnv):
             -np.inf, np.inf, shape=(OBS_DIM,), dtype=np.float64
         )
         self.observation_space = batch_space(self.single_observation_space, n)
+        self._allocate_rows(n)
+        self._rngs: list[np.random.Generator | None] = [None] * n
+        self._seeds: list[int | None] = [None] * n
+        self._needs_reset = True
+        self._renderer = None
 
-        # ---- per-env state, preallocated: a step allocates only what it returns
+    def _allocate_rows(self, n: int) -> None:
+        """Per-env state, preallocated (a step allocates only what it returns), and the kernels'
+        entries for its bundles' types."""
         self._states = np.zeros((n, 4))
         self._plant = self._default_plant.copy()
         self._substeps = self._default_substeps.copy()
@@ -379,10 +320,6 @@ class TwoLinkWallVectorEnv(KernelEntries, VectorEnv):
         bundles = (self._model, self._arm, self._outputs, np.zeros((n, 2)), self._active)
         self._step_rows = entry_point(step_rows, 0, n, *bundles)
         self._step_parallel = entry_point(step_parallel, 1, *bundles)
-        self._rngs: list[np.random.Generator | None] = [None] * n
-        self._seeds: list[int | None] = [None] * n
-        self._needs_reset = True
-        self._renderer = None
 
     # ------------------------------------------------------------------ Gymnasium API
     def reset(
@@ -395,25 +332,7 @@ class TwoLinkWallVectorEnv(KernelEntries, VectorEnv):
         seeds = seed_list(seed, n)
         options = check_mapping("options", options)
         mask = options.pop("reset_mask", None)
-        if mask is not None:
-            if not isinstance(mask, np.ndarray):
-                raise TypeError(f"`options['reset_mask']` must be a numpy array, got {type(mask)}")
-            if mask.shape != (n,):
-                raise ValueError(
-                    f"`options['reset_mask']` must have shape `({n},)`, got {mask.shape}"
-                )
-            if mask.dtype != np.bool_:
-                raise TypeError(
-                    f"`options['reset_mask']` must have `dtype=np.bool_`, got {mask.dtype}"
-                )
-            if not np.any(mask):
-                raise ValueError(
-                    "`options['reset_mask']` must contain a boolean array with at least one "
-                    f"True value, got reset_mask={mask}"
-                )
-            rows = np.flatnonzero(mask)
-        else:
-            rows = np.arange(n)
+        rows = reset_mask_rows(mask, n)
         check_reset_options(options)
         per_env = {k: per_env_values(k, v, n) for k, v in options.items()}
         if options:
@@ -460,11 +379,7 @@ class TwoLinkWallVectorEnv(KernelEntries, VectorEnv):
             # SAME_STEP never leaves a finished row; DISABLED leaves it to the user.
             refuse_finished_rows(resetting)
         active = ~resetting if any_resetting else self._active
-        if not np.isfinite(actions).all():
-            bad = ~np.isfinite(actions).all(axis=1) & active
-            if bad.any():
-                rows = np.flatnonzero(bad).tolist()
-                raise ValueError(f"actions must be finite; non-finite rows {rows}")
+        check_finite_actions(actions, active)
         if self._noise.allocated:
             self._noise.refill(active, self._plant[:, P_NOISE], self._rng)
         if self._python_task_rows.size:
@@ -536,64 +451,6 @@ class TwoLinkWallVectorEnv(KernelEntries, VectorEnv):
             self._renderer.close()
             self._renderer = None
 
-    # ------------------------------------------------------------------ introspection
-    @property
-    def np_random(self) -> tuple[np.random.Generator, ...]:
-        """Each sub-env's generator (made now if it was not yet), as ``SyncVectorEnv``'s."""
-        return tuple(self._rng(i) for i in range(self.num_envs))
-
-    @property
-    def np_random_seed(self) -> tuple[int, ...]:
-        """Each sub-env's seed (as ``SyncVectorEnv``'s: a random one where none was given)."""
-        for i in range(self.num_envs):
-            self._rng(i)
-        return tuple(self._seeds)  # type: ignore[arg-type]
-
-    def arm_batch(self) -> ArmBatch:
-        """The per-row plant arrays (views) for kernels that step the arms themselves."""
-        return self._arm
-
-    def refill_noise(self, rows: np.ndarray) -> None:
-        """Draw a fresh noise block for each of ``rows`` (a bool mask) that has used its own."""
-        if self._noise.allocated:
-            self._noise.refill(rows, self._plant[:, P_NOISE], self._rng)
-
-    @property
-    def python_task_rows(self) -> np.ndarray:
-        """Rows whose task has no numba kernel (``CallableTask``): Python writes their reference."""
-        return self._python_task_rows
-
-    def step_info(
-        self, status: np.ndarray | None = None, mask: np.ndarray | None = None
-    ) -> dict[str, Any]:
-        """The info dict of the current state (as ``step`` returns it), for composing envs;
-        ``mask``: only these rows gave an info (a masked reset's layout: zeros elsewhere)."""
-        return self._info(mask, status)
-
-    @property
-    def time(self) -> np.ndarray:
-        """Simulation time of each sub-env's current state (s)."""
-        return self._step_index * self.dt
-
-    @property
-    def substeps(self) -> np.ndarray:
-        """RK4 substeps per control step of each sub-env's episode (auto: from its wall)."""
-        return self._substeps.copy()
-
-    @property
-    def plant_parameters(self) -> np.ndarray:
-        """A copy of the true plant of each sub-env's episode, one ``P_*`` row per sub-env."""
-        return self._plant.copy()
-
-    def plants(self) -> list[PlantParams]:
-        """The true plant of each sub-env's current episode."""
-        return [PlantParams.from_array(p) for p in self._plant]
-
-    @property
-    def tasks(self) -> tuple[Task, ...]:
-        """The task of each sub-env's current episode."""
-        return tuple(self._tasks)
-
     # ------------------------------------------------------------------ helpers
     def _arm_batch(self) -> ArmBatch:
         return ArmBatch(
@@ -605,25 +462,6 @@ class TwoLinkWallVectorEnv(KernelEntries, VectorEnv):
 
     def _default_values(self, i: int) -> dict[str, Any]:
         return {k: v[i] for k, v in self._plant_values.items()}
-
-    def _row_substeps(self, plant_rows: np.ndarray) -> np.ndarray:
-        """``resolve_substeps`` of each parameter row (one value when set explicitly)."""
-        if self._substeps_setting is not None:
-            return np.full(len(plant_rows), self._substeps_setting, dtype=np.int64)
-        stiffness = stiffness_bound(plant_rows)  # a profile's stiffest part counts
-        return auto_substeps(stiffness, plant_rows[:, P_BE], plant_rows[:, P_M2], self.dt)
-
-    @staticmethod
-    def _write_task_rows(
-        rows: np.ndarray, tasks: list[Task], task_rows: np.ndarray, has_task: np.ndarray
-    ) -> None:
-        converted: dict[int, np.ndarray] = {}  # a task shared by many rows is converted once
-        for i, task in zip(rows, tasks, strict=True):
-            has_task[i] = isinstance(task, SinusoidalTask)
-            if has_task[i]:
-                if id(task) not in converted:
-                    converted[id(task)] = task.to_array()
-                task_rows[i] = converted[id(task)]
 
     def _rng(self, i: int) -> np.random.Generator:
         rng = self._rngs[i]
@@ -691,7 +529,7 @@ class TwoLinkWallVectorEnv(KernelEntries, VectorEnv):
             self._substeps[i] = resolve_substeps(self._substeps_setting, plant, self.dt)
             self._tasks[i] = task
             self._states[i] = start
-        self._write_task_rows(rows, tasks, self._task_rows, self._has_task)
+        write_task_rows(rows, tasks, self._task_rows, self._has_task)
 
     def _build_rows(
         self,

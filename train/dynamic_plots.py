@@ -16,7 +16,8 @@ import os
 from collections.abc import Sequence
 from pathlib import Path
 
-from forcetrack.train.evaluate import EVAL_SEED_BASE, policy_label, table_label
+from forcetrack.train.eval_summary import policy_label, table_label
+from forcetrack.train.evaluate import EVAL_SEED_BASE
 from forcetrack.train.registry import ORACLE, build_policy, is_privileged
 from forcetrack.train.rollout import Trajectory, rollout
 from forcetrack.train.scenarios import DYNAMIC_SUITE, Scenario

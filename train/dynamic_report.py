@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from forcetrack.train.evaluate import table_label
+from forcetrack.train.eval_summary import table_label
 from forcetrack.train.metrics import failed
 from forcetrack.train.registry import ORACLE
 

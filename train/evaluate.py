@@ -29,16 +29,13 @@ scenario, plus failure counts), ``runs.json`` (every run's metrics), and ``vs_st
 from __future__ import annotations
 
 import argparse
-import csv
 import json
-import math
 import multiprocessing
 import os
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -46,6 +43,16 @@ from tqdm import tqdm
 
 from forcetrack.envs.checks import check_positive_int
 from forcetrack.train.agent_scoring import batch_policy, batchable
+from forcetrack.train.eval_summary import (
+    has_sweeps,
+    markdown_summary,
+    policy_label,
+    summarize,
+    sweep_overview,
+    table_label,
+    wall_overview,
+    write_outputs,
+)
 from forcetrack.train.jobs import (
     RUNS,
     HelpFormatter,
@@ -57,15 +64,37 @@ from forcetrack.train.jobs import (
     staged_output,
 )
 from forcetrack.train.metrics import (
-    FAILURE_FLAGS,
     compute_metrics,
-    failed,
     peak_force_error_after_change,
 )
-from forcetrack.train.registry import build_policy, is_import_spec, is_model, is_privileged
+from forcetrack.train.registry import build_policy, is_import_spec, is_model
 from forcetrack.train.rollout import N_COLUMNS, BadActionError, Trajectory, rollout, rollout_batch
-from forcetrack.train.scenarios import DEFAULT_SUITE, NOMINAL_SCENARIOS, SUITES, Scenario, get_suite
+from forcetrack.train.scenarios import DEFAULT_SUITE, SUITES, Scenario, get_suite
 from forcetrack.train.splits import TEST_SEED_BASE
+
+# The summaries live in train.eval_summary; these names are importable from here too.
+__all__ = [
+    "BACKENDS",
+    "DEFAULT_POLICIES",
+    "EVAL_SEED_BASE",
+    "EvaluationError",
+    "Job",
+    "build_policy",
+    "check_policy_specs",
+    "evaluate",
+    "main",
+    "markdown_summary",
+    "policy_label",
+    "run",
+    "run_batch",
+    "run_job",
+    "run_with_ray",
+    "summarize",
+    "sweep_overview",
+    "table_label",
+    "wall_overview",
+    "write_outputs",
+]
 
 EVAL_SEED_BASE = TEST_SEED_BASE  # 1000: never a training, tuning or validation seed
 DEFAULT_POLICIES = ("annpftic", "aftic")
@@ -76,29 +105,8 @@ BATCH_ROLLOUTS = 128
 # margin: what the estimate in ``check_memory`` counts.
 RUN_RESULT_BYTES = 16 * 1024
 
-# Metrics reported in the summary: (key, column title, format).
-SUMMARY_METRICS = (
-    ("overshoot_pct", "overshoot %", "{:.1f}"),
-    ("settling_time_s", "settle [s]", "{:.3f}"),
-    ("rms_force_error_N", "RMS e_F [N]", "{:.3f}"),
-    ("rms_y_error_contact_mm", "RMS e_y [mm]", "{:.2f}"),
-    ("peak_torque_after_0.5s_Nm", "peak τ [N·m]", "{:.0f}"),
-)
 
-
-# What an evaluation writes (a folder written before the outputs list: these were its files).
-OUTPUTS = ("runs.json", "summary.md", "summary.csv", "vs_stiffness.png", "vs_wall_offset.png")
 PARTIAL = "runs.partial.json"  # the finished rollouts of an evaluation a policy broke off
-
-
-def policy_label(spec: str) -> str:
-    return Path(spec).parent.name + "/" + Path(spec).stem if is_model(spec) else spec
-
-
-def table_label(spec: str) -> str:
-    """The name a results table shows: ``policy_label``'s, marked "(privileged)" where the policy
-    reads the true wall (a bound, not a controller)."""
-    return policy_label(spec) + (" (privileged)" if is_privileged(spec) else "")
 
 
 def check_policy_specs(policies: Sequence[str]) -> None:
@@ -341,244 +349,6 @@ def run_with_ray(
     return [results[i] for i in range(len(jobs))]
 
 
-# ---------------------------------------------------------------------- aggregation
-def _stats(values: list[float]) -> tuple[float, float]:
-    finite = [v for v in values if isinstance(v, (int, float)) and math.isfinite(v)]
-    if not finite:
-        return math.nan, math.nan
-    return float(np.mean(finite)), float(np.std(finite))
-
-
-def summarize(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Mean and std over seeds of the summary metrics and failure counts per policy, scenario."""
-    rows: list[dict[str, Any]] = []
-    keys: list[tuple[str, str]] = []
-    for run in runs:
-        key = (run["policy"], run["scenario"])
-        if key not in keys:
-            keys.append(key)
-    for policy, scenario in keys:
-        group = [r for r in runs if r["policy"] == policy and r["scenario"] == scenario]
-        row: dict[str, Any] = {"policy": policy, "scenario": scenario, "seeds": len(group)}
-        for metric, _, _ in SUMMARY_METRICS:
-            row[f"{metric}_mean"], row[f"{metric}_std"] = _stats([r[metric] for r in group])
-        for flag in FAILURE_FLAGS:
-            row[flag] = sum(bool(r[flag]) for r in group)
-        row["failures"] = sum(failed(r) for r in group)
-        rows.append(row)
-    return rows
-
-
-def _cell(row: dict[str, Any], metric: str, spec: str) -> str:
-    mean, std = row[f"{metric}_mean"], row[f"{metric}_std"]
-    if math.isnan(mean):
-        return "—"
-    spread = spec.format(std)
-    # Deterministic scenarios give the same run for every seed: show no "± 0".
-    return spec.format(mean) if float(spread) == 0.0 else f"{spec.format(mean)} ± {spread}"
-
-
-def _order(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Scenario-major, in suite order (the order of first appearance), then policy order."""
-    scenarios = list(dict.fromkeys(r["scenario"] for r in rows))
-    policies = list(dict.fromkeys(r["policy"] for r in rows))
-    return sorted(rows, key=lambda r: (scenarios.index(r["scenario"]), policies.index(r["policy"])))
-
-
-def sweep_overview(rows: list[dict[str, Any]], suite: Sequence[Scenario]) -> str:
-    """Per policy: mean RMS force error on the nominal cases and over the stiffness and wall-offset
-    sweeps (the mismatch the controllers do not know about), and failed runs."""
-    nominal = set(NOMINAL_SCENARIOS)
-    sweep = {s.name for s in suite if s.on_sweep} - nominal
-    lines = [
-        "| policy | mean RMS e_F, nominal [N] | mean RMS e_F, sweeps [N] | median RMS e_F, sweeps "
-        "[N] | failed runs, sweeps | failed runs, all |",
-        "|---|---|---|---|---|---|",
-    ]
-    for policy in dict.fromkeys(r["policy"] for r in rows):
-        mine = [r for r in rows if r["policy"] == policy]
-
-        def rms(names: set[str], stat=np.mean, rows_: list[dict[str, Any]] = mine) -> str:
-            # A controller that never touches the wall has no contact RMS: "—", not "nan".
-            values = [r["rms_force_error_N_mean"] for r in rows_ if r["scenario"] in names]
-            values = [v for v in values if math.isfinite(v)]
-            return "—" if not values else f"{stat(values):.3f}"
-
-        fails_sweep = sum(r["failures"] for r in mine if r["scenario"] in sweep)
-        total = sum(r["seeds"] for r in mine if r["scenario"] in sweep)
-        fails_all = sum(r["failures"] for r in mine)
-        cells = [policy_label(policy), rms(nominal), rms(sweep), rms(sweep, np.median)]
-        cells += [f"{fails_sweep}/{total}", f"{fails_all}/{sum(r['seeds'] for r in mine)}"]
-        lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines)
-
-
-def markdown_summary(rows: list[dict[str, Any]]) -> str:
-    header = ["scenario", "policy", *(title for _, title, _ in SUMMARY_METRICS), "failures"]
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    for row in _order(rows):
-        flags = [f"{flag} {row[flag]}" for flag in FAILURE_FLAGS if row[flag]]
-        failures = f"{row['failures']}/{row['seeds']}" + (f" ({', '.join(flags)})" if flags else "")
-        cells = [row["scenario"], policy_label(row["policy"])]
-        cells += [_cell(row, m, spec) for m, _, spec in SUMMARY_METRICS]
-        lines.append("| " + " | ".join([*cells, failures]) + " |")
-    return "\n".join(lines)
-
-
-def _spread(groups: list[list[dict[str, Any]]], metric: str) -> tuple[np.ndarray, ...]:
-    """Per plotted value: the mean of the scenario means and the error bars below / above it
-    (± std over seeds for a single scenario, the range of the scenario means for several)."""
-    mean, low, high = [], [], []
-    for group in groups:
-        means = np.array([r[f"{metric}_mean"] for r in group])
-        centre = float(np.mean(means))
-        if len(group) == 1:
-            std = group[0][f"{metric}_std"]
-            spread = (std, std)
-        else:
-            spread = (centre - float(np.min(means)), float(np.max(means)) - centre)
-        mean.append(centre)
-        low.append(spread[0])
-        high.append(spread[1])
-    return np.array(mean), np.array(low), np.array(high)
-
-
-def wall_overview(runs: list[dict[str, Any]], suite: Sequence[Scenario]) -> str:
-    """Per policy, over every run of the suite (issue 13's targets): median and worst RMS force
-    error without noise, worst with noise, worst overshoot, y RMS and peak torque, failures."""
-    noisy = {s.name for s in suite if s.noisy}
-    lines = [
-        "| policy | median RMS e_F, noise-free [N] | worst RMS e_F, noise-free [N] | worst RMS "
-        "e_F, σ = 0.5 N [N] | worst overshoot % | worst RMS e_y [mm] | worst peak τ after 0.5 s "
-        "[N·m] | failed runs |",
-        "|---|---|---|---|---|---|---|---|",
-    ]
-
-    def stat(values: list[float], reduce: Callable[..., Any]) -> str:
-        finite = [v for v in values if math.isfinite(v)]
-        return "—" if not finite else f"{reduce(finite):.3g}"
-
-    for policy in dict.fromkeys(r["policy"] for r in runs):
-        mine = [r for r in runs if r["policy"] == policy]
-        clean = [r["rms_force_error_N"] for r in mine if r["scenario"] not in noisy]
-        dirty = [r["rms_force_error_N"] for r in mine if r["scenario"] in noisy]
-        # A failed run's metrics may be nan: count it as infinitely bad in the worst cases.
-        cells = [
-            policy_label(policy),
-            stat(clean, np.median),
-            stat(clean, max),
-            stat(dirty, max),
-            stat([r["overshoot_pct"] for r in mine], max),
-            stat([r["rms_y_error_contact_mm"] for r in mine], max),
-            stat([r["peak_torque_after_0.5s_Nm"] for r in mine], max),
-            f"{sum(failed(r) for r in mine)}/{len(mine)}",
-        ]
-        lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines)
-
-
-def _plots(rows: list[dict[str, Any]], suite: Sequence[Scenario], out: Path) -> list[Path]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    written = []
-    for sweep, label, filename, log in (
-        (
-            "wall_stiffness",
-            "true wall stiffness K_e [N/m] (assumed 2000)",
-            "vs_stiffness.png",
-            True,
-        ),
-        ("wall_offset_cm", "true wall offset [cm] (assumed 0)", "vs_wall_offset.png", False),
-    ):
-        points = {s.name: v for s in suite if (v := s.axis_value(sweep)) is not None}
-        if sweep == "wall_offset_cm" and "nominal_case1" in {s.name for s in suite}:
-            points["nominal_case1"] = 0.0
-        if len(set(points.values())) < 2:
-            continue
-        fig, grid = plt.subplots(2, 3, figsize=(13, 7))
-        axes = grid.ravel()[: len(SUMMARY_METRICS)]
-        grid.ravel()[-1].axis("off")
-        for policy in dict.fromkeys(r["policy"] for r in rows):
-            mine = [r for r in rows if r["policy"] == policy and r["scenario"] in points]
-            xs = sorted({points[r["scenario"]] for r in mine})
-            at = [[r for r in mine if points[r["scenario"]] == x] for x in xs]
-            for axis, (metric, title, _) in zip(axes, SUMMARY_METRICS, strict=True):
-                mean, low, high = _spread(at, metric)
-                axis.errorbar(
-                    xs, mean, yerr=[low, high], marker="o", ms=4, capsize=2,
-                    label=policy_label(policy),
-                )  # fmt: skip
-                fails = [
-                    x for x, group in zip(xs, at, strict=True) if any(r["failures"] for r in group)
-                ]
-                axis.plot(fails, [axis.get_ylim()[1]] * len(fails), "x", color="red", ms=8)
-                axis.set_title(title)
-                axis.set_xlabel(label, fontsize=8)
-                if log:
-                    axis.set_xscale("log")
-                if metric in ("rms_force_error_N", "overshoot_pct"):
-                    axis.set_yscale(
-                        "symlog", linthresh=0.01 if metric == "rms_force_error_N" else 1
-                    )
-        axes[0].legend(fontsize=9)
-        several = any(list(points.values()).count(v) > 1 for v in points.values())
-        spread = "mean and range over the scenarios at each value" if several else "mean ± std"
-        fig.suptitle(f"{label}: {spread} over seeds; red × = at least one failed run")
-        fig.tight_layout()
-        path = out / filename
-        fig.savefig(path, dpi=100)
-        plt.close(fig)
-        written.append(path)
-    return written
-
-
-def _seeds(n: int) -> str:
-    return "1 seed" if n == 1 else f"{n} seeds"
-
-
-def _has_sweeps(suite: Sequence[Scenario]) -> bool:
-    """The suite has the default suite's one-parameter sweeps (else: the wall overview)."""
-    return any(s.on_sweep for s in suite)
-
-
-def write_outputs(
-    runs: list[dict[str, Any]], suite: Sequence[Scenario], out: Path, plots: bool = True
-) -> list[dict[str, Any]]:
-    """Write the summaries (and plots) into ``out``, atomically: all new files or none."""
-    rows = summarize(runs)
-    with staged_output(out, "evaluate", OUTPUTS) as stage:
-        _write_files(runs, rows, suite, stage, plots)
-    return rows
-
-
-def _write_files(
-    runs: list[dict[str, Any]],
-    rows: list[dict[str, Any]],
-    suite: Sequence[Scenario],
-    out: Path,
-    plots: bool,
-) -> None:
-    (out / "runs.json").write_text(json.dumps(runs, indent=1, allow_nan=True) + "\n")
-    with open(out / "summary.csv", "w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
-    scenario_notes = "\n".join(
-        f"- `{s.name}`: {s.description}" + (" (noisy)" if s.noisy else "") for s in suite
-    )
-    overview = sweep_overview(rows, suite) if _has_sweeps(suite) else wall_overview(runs, suite)
-    (out / "summary.md").write_text(
-        f"# Evaluation: mean ± std over {_seeds(rows[0]['seeds'])}\n\n"
-        f"{overview}\n\n{markdown_summary(rows)}\n\n"
-        f"Scenarios:\n\n{scenario_notes}\n"
-    )
-    if plots:
-        _plots(rows, suite, out)
-
-
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--policy",
@@ -636,7 +406,7 @@ def run(args: argparse.Namespace) -> int:
     rows = write_outputs(runs, suite, args.out, plots=not args.no_plots)
     print(markdown_summary(rows))
     print()
-    print(sweep_overview(rows, suite) if _has_sweeps(suite) else wall_overview(runs, suite))
+    print(sweep_overview(rows, suite) if has_sweeps(suite) else wall_overview(runs, suite))
     print(f"\n{len(runs)} rollouts in {time.perf_counter() - start:.1f} s; wrote {args.out}/")
     return 0
 

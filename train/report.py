@@ -116,7 +116,7 @@ def _suite(name: str):
 
 def eval_table(root: Path) -> str:
     """The default suite's overview (``results/eval/runs.json``, recomputed as evaluate does)."""
-    from forcetrack.train.evaluate import summarize, sweep_overview
+    from forcetrack.train.eval_summary import summarize, sweep_overview
 
     runs = _load(root, "results/eval/runs.json")
     table = sweep_overview(summarize(runs), _suite("default"))
@@ -128,7 +128,7 @@ WIDE_BOLD = "annpftic-robust"
 
 def eval_wide_table(root: Path) -> str:
     """The ``wide`` group, over every run (``results/eval_wide/runs.json``)."""
-    from forcetrack.train.evaluate import table_label
+    from forcetrack.train.eval_summary import table_label
     from forcetrack.train.metrics import failed
 
     runs = _load(root, "results/eval_wide/runs.json")
