@@ -1,9 +1,10 @@
-# Two commands for everything: `make reproduce` (set-up + the paper's simulation) and `make test`.
+# Two commands for everything: `make reproduce` (set-up + the paper's simulation) and `make test`
+# (ruff, `make docs`: the generated tables' check and the site's strict build, then the tests).
 #
 # The first run creates .venv and installs the project (CPU torch first). Variables:
-#   TORCH_INDEX_URL  pip index for torch. Empty (default): plain `pip install torch==...`, which
-#                    here finds a local CPU wheel; on an ordinary Linux machine that line pulls the
-#                    multi-GB CUDA build, so use TORCH_INDEX_URL=https://download.pytorch.org/whl/cpu
+#   TORCH_INDEX_URL  pip index for torch. Empty (default): plain `pip install torch==...`, which on
+#                    an ordinary Linux machine pulls the multi-GB CUDA build; for CPU torch use
+#                    TORCH_INDEX_URL=https://download.pytorch.org/whl/cpu
 #   OUT              where `make reproduce` writes (default runs/reproduce; OUT=results rewrites
 #                    the committed results)
 #   PYTHON           the interpreter that creates the venv (default python3)
@@ -13,20 +14,24 @@ VENV ?= .venv
 TORCH_VERSION ?= 2.13.0
 TORCH_INDEX_URL ?=
 OUT ?= runs/reproduce
-EXTRAS ?= rl,render,dev,distributed,zoo
+EXTRAS ?= rl,render,dev,distributed,zoo,docs
 
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 TORCH_INDEX := $(if $(TORCH_INDEX_URL),--index-url $(TORCH_INDEX_URL),)
 
-.PHONY: reproduce test lint venv clean-venv
+.PHONY: reproduce test lint docs venv clean-venv
 
 reproduce: $(STAMP)
 	$(BIN)/forcetrack reproduce --out $(OUT)
 
-test: $(STAMP) lint
-	$(BIN)/python -m forcetrack.train.report --check
+test: $(STAMP) lint docs
 	$(BIN)/python -m pytest -q
+
+# The generated tables must match results/, then the site must build without a warning (site/).
+docs: $(STAMP)
+	$(BIN)/python -m forcetrack.train.report --check
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --quiet --site-dir site
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

@@ -12,8 +12,7 @@ inner loop (which tracks X_c like a spring of some thousand N/m) and the wall F 
 B_e ẋ. Two things go wrong when the wall is not the assumed one: X_f (the feed-forward, the
 inverse of the assumed wall) is off by Δx_e + F_d(1/K_e − 1/K̂_e), which only the integral
 removes; and the loop gain grows with K_e until the loop rings or diverges (§5 gains: divergence
-from ~18,000 N/m). Measured with the true wall handed to the retuned gains (an oracle): median RMS
-0.025 N, worst 0.084 N (``/work/shared/findings.md``): the gap is estimation.
+from ~18,000 N/m).
 
 Algorithm
 ---------
@@ -29,9 +28,8 @@ Algorithm
 - **(R1) Gain schedule** on K̂_e: K_p × c, K_d × min(1, c), c = K_e,nom/K̂_e (p = 1), and
   K_i × (K_e,nom/K̂_e)^0.5. Outer gains at the nominal wall: ``annpftic-retuned``'s.
 - **Protecting the adaptation.** θ̂ (adaptive Jacobian, eq. 64) is frozen for
-  ``theta_freeze_time`` = 0.3 s after each engagement: the impact's force transient drove θ̂
-  away (θ̂₂ 1.0 → 0.8 within 0.1 s on 15,000 N/m with ``annpftic-ee``'s structure on the
-  retuned gains, y error 4 mm).
+  ``theta_freeze_time`` = 0.3 s after each engagement (the impact's force transient drives θ̂
+  away).
 - **(R4, R5) Approach governor.** From 3 cm before the nominal wall on (``approach_band``), the
   free-space x command's speed is bounded by v_lim(x) = √(v_a² + 2a(x_b − x)), braking at
   a = 5 m/s² to v_a = 0.1 m/s at x_b: the wall is met at ≤ 0.1 m/s wherever it is in the band or
@@ -39,58 +37,9 @@ Algorithm
 - **(R6) Force feed-through filter.** The measured force the inner loop feeds through (Ĵᵀ·F_e)
   and θ̂'s law use is low-passed at 50 rad/s.
 
-Why (measured on the tuning group, before the final evaluation)
----------------------------------------------------------------
-With ``annpftic-ee``'s structure on the retuned gains, 15,000–25,000 N/m walls failed: its X_f is
-a first-order filter whose target jumps when K̂_e does (Ẋ_f = (F − K̂(X_f − x_e))/B_e: −6 m/s when
-K̂_e went 2000 → 3200), torques ±2000 N·m. R2 + R3 removed every failure. The governor is what
-holds the impact: without it (``approach_band = 0``) the worst overshoot was 70 % and peak τ
-745 N·m; v_a = 0.2 m/s gave 4.2 %, 0.1 m/s 1.8 %. Schedule exponents: p = 0 (no schedule) gave
-0.70 N RMS under σ = 0.5 N on 25,000 N/m, p = 1 on all gains 0.21 N noisy but 0.43 N clean
-(the integral too slow on stiff walls: the arm, not the wall, then limits the loop's stiffness);
-p = 1 with K_i at p_i = 0.5: 0.093 N clean worst, 0.174 N noisy worst. Freezing θ̂: y RMS 0.77 →
-0.45 mm. R6: worst clean RMS 0.106 → 0.093 N (y 0.33 → 0.45 mm, within target).
-
-Rejected alternatives
----------------------
-- ``annpftic-ee``'s filtered inverse with a blended estimate (above: the blend drives Ẋ_f, Ẍ_f).
-- Scheduling K_i like K_p (p_i = 1): noise-robust but 0.2–0.4 N on stiff, offset walls.
-- Removing K_d (its K_d·ω_f(u − u_f) passes raw noise into ξ̈): the loop loses its phase lead and
-  diverges on every wall (28 of 48 tuning runs failed).
-- A lower force-error filter (ω_f = 20 rad/s): less noise (0.23 N) but 4.4 % overshoot.
-- Withholding the impact's samples from the estimator (``estimator_delay`` = 20 ms): no gain
-  once the governor makes the impact mild; kept as an option, default 0.
-
-Honest method
--------------
-Everything above was tuned on ``train.scenarios.TUNING_SUITE`` (400, 1500, 5000, 15,000, 25,000
-N/m × −1.5, 0, +1.5 cm × Case 1/2, σ = 0.5 N and F_d = 20 / 80 N rows, seeds 2000+), never on the
-``wide`` group. One change came after a first ``wide`` evaluation: the estimator's ready test
-needs ``min_force_spread`` of force spread, and the default 20 N is never passed at F_d = 20 N
-(18 N above the 2 N threshold), so on 30,000 N/m at 20 N the controller ran on the nominal wall
-throughout and overshot 9.2 %. It is 10 N here (chosen from that argument, checked on the tuning
-group: worst overshoot there 1.8 → 4.6 %, worst RMS 0.093 → 0.096 N clean, 0.174 → 0.178 N
-noisy, y 0.45 → 0.51 mm), then ``wide`` was rerun.
-
-Measured on ``wide`` (41 scenarios × 5 seeds, ``results/eval_wide``)
--------------------------------------------------------------------
-No failure in 205 runs; RMS force error median 0.038 N, worst 0.113 N without noise, worst
-0.185 N with σ = 0.5 N; worst overshoot 2.8 %; worst y RMS 0.61 mm; worst peak torque after
-0.5 s 221 N·m (the 30,000 N/m rows with the env's automatic 2 substeps; 0.109 N and 220 N·m with
-the single substep of the first run). Nominal §5 Case 1 (``results/eval``): overshoot 0.1 %,
-settle 0.197 s, RMS 0.019 N.
-
-Limits
-------
-- The governor costs free-space tracking inside the band: the command lags the path by up to
-  2.5 cm before contact (free-space RMS error 1.9 mm instead of 0.43 mm on the nominal run, max
-  25 mm), and contact starts ~0.25 s later (3.42 s instead of 3.16 s). A wall more than
-  ``approach_band`` before the nominal one is met at full speed.
-- K̂_e and x̂_e come from the contact onset (``policies.wall_estimator``, Limits): a wall that
-  changes during contact is followed only by the integral.
-- B_e is not estimated (fixed at 5 N·s/m); the estimator needs F_d ≳ 12 N to become ready.
-- θ̂(0) = [1, 1] as printed in §5 (errata D6), like every controller here.
-- The tuning stopped at 25,000 N/m; 30,000 N/m in ``wide`` is an extrapolation that held.
+Why each part is there, the values tried, what was rejected, how it was tuned (never on the
+``wide`` group it is scored on) and its limits: ``docs/robustness.md``, beside the results it was
+measured with (``results/eval_wide``).
 """
 
 from __future__ import annotations
@@ -107,7 +56,7 @@ from forcetrack.policies.wall_estimator import WallEstimatorConfig
 def _robust_estimator() -> WallEstimatorConfig:
     # The ready test must be passable at the smallest force asked for: with F_d = 20 N only
     # 18 N lie above the 2 N threshold, so the default 20 N spread was never reached there and
-    # the controller stayed on the nominal wall for the whole contact (see the docstring).
+    # the controller stayed on the nominal wall for the whole contact (docs/robustness.md).
     return WallEstimatorConfig(min_force_spread=10.0)
 
 
@@ -129,13 +78,12 @@ class RobustConfig:
     - ``feedthrough_filter_frequency`` (rad/s; 0 = raw): the measured force the inner loop feeds
       through (Ĵᵀ·F_e in eq. 58) and θ̂'s law (64) use is low-passed at this frequency.
     - ``change_threshold`` (N; 0 = off) and ``change_time`` (s): a wall that changes under the
-      tool (issue 20; ``annpftic-robust-dynamic``). Once the estimate is ready, an a-priori error
+      tool (``annpftic-robust-dynamic``). Once the estimate is ready, an a-priori error
       of the wall model |F − K̂(x − x̂_e) − B̂ẋ| above the threshold for ``change_time`` means the
       wall is no longer the one estimated: the estimator restarts from the wall in use (which the
       controller keeps until the new estimate is ready). Without it the least-squares fit of two
-      walls at once drifts (K̂ 2500 → 230 N/m after a 2.5× step), and the gain schedule then
-      destabilises the loop.
-    - ``motion_bandwidth`` (rad/s; 0 = off): a wall that moves under the tool (issue 20). Once the
+      walls at once drifts and the gain schedule then destabilises the loop (docs/dynamic.md).
+    - ``motion_bandwidth`` (rad/s; 0 = off): a wall that moves under the tool. Once the
       estimate is ready, x̂_e(t) and ẋ̂_e(t) are observed from each force sample
       (``policies.wall_motion``, critically damped α-β filter of this bandwidth) and inverted and
       fed forward in place of the RLS fit's slowly following x̂_e. ``motion_delay`` (s): it

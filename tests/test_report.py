@@ -1,4 +1,5 @@
-"""``forcetrack report``: the README's result tables are generated from the committed results."""
+"""``forcetrack report``: the result tables of the README and the docs pages are generated from the
+committed results."""
 
 from __future__ import annotations
 
@@ -14,22 +15,29 @@ from forcetrack.train.cli import main as cli
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def test_the_readme_tables_match_the_committed_results(capsys):
+def test_the_tables_match_the_committed_results(capsys):
     assert cli(["report", "--check"]) == 0
     assert "up to date" in capsys.readouterr().out
 
 
-def test_every_table_has_markers_in_the_readme():
-    text = (ROOT / "README.md").read_text()
+def test_every_table_has_markers_on_each_of_its_pages():
     for table in report.TABLES:
-        assert report.marker(table) in text
-        assert f"<!-- /report:{table.name} -->" in text
+        assert table.pages, table.name
+        for page in table.pages:
+            text = (ROOT / page).read_text()
+            assert report.marker(table) in text, (table.name, page)
+            assert f"<!-- /report:{table.name} -->" in text, (table.name, page)
+
+
+def test_the_readme_holds_the_reproduction_table():
+    assert "README.md" in report.TABLES[0].pages and report.TABLES[0].name == "reproduce"
 
 
 @pytest.fixture
 def tree(tmp_path: Path) -> Path:
-    """A copy of the README and of every table's sources."""
+    """A copy of the README, of the docs pages and of every table's sources."""
     shutil.copy(ROOT / "README.md", tmp_path / "README.md")
+    shutil.copytree(ROOT / "docs", tmp_path / "docs")
     for table in report.TABLES:
         for source in table.sources:
             (tmp_path / source).parent.mkdir(parents=True, exist_ok=True)
@@ -37,41 +45,63 @@ def tree(tmp_path: Path) -> Path:
     return tmp_path
 
 
+def check(tree: Path) -> int:
+    return cli(["report", "--check", "--pages", str(tree), "--root", str(tree)])
+
+
 def test_check_names_the_first_table_whose_result_changed(tree, capsys):
     metrics = json.loads((tree / "results/eval/runs.json").read_text())
     metrics[0]["rms_force_error_N"] += 1.0  # annpftic, nominal Case 1
     (tree / "results/eval/runs.json").write_text(json.dumps(metrics))
-    readme = tree / "README.md"
-    before = readme.read_text()
-    assert cli(["report", "--check", "--readme", str(readme), "--root", str(tree)]) == 1
-    assert "'eval'" in capsys.readouterr().err
-    assert readme.read_text() == before  # --check writes nothing
-    assert cli(["report", "--readme", str(readme), "--root", str(tree)]) == 0
+    page = tree / "docs/robustness.md"
+    before = page.read_text()
+    assert check(tree) == 1
+    assert "'eval' in docs/robustness.md" in capsys.readouterr().err
+    assert page.read_text() == before  # --check writes nothing
+    assert cli(["report", "--pages", str(tree), "--root", str(tree)]) == 0
     # one of 5 seeds of nominal Case 1 (0.020 N) + 1 N: (0.220 + 0.027) / 2 over the two cases
-    assert "| annpftic | 0.124 |" in readme.read_text()
-    assert cli(["report", "--check", "--readme", str(readme), "--root", str(tree)]) == 0
+    assert "| annpftic | 0.124 |" in page.read_text()
+    assert check(tree) == 0
 
 
-def test_a_hand_edit_of_a_generated_table_is_caught(tree, capsys):
-    readme = tree / "README.md"
-    readme.write_text(
-        readme.read_text().replace("| 1 | ANNPFTIC | 50.04 |", "| 1 | ANNPFTIC | 50.05 |")
+@pytest.mark.parametrize("page", ["README.md", "docs/controllers.md"])
+def test_a_hand_edit_of_a_generated_table_is_caught_on_every_page(tree, capsys, page):
+    path = tree / page
+    path.write_text(
+        path.read_text().replace("| 1 | ANNPFTIC | 50.04 |", "| 1 | ANNPFTIC | 50.05 |")
     )
-    assert cli(["report", "--check", "--readme", str(readme), "--root", str(tree)]) == 1
-    assert "'reproduce'" in capsys.readouterr().err
+    assert check(tree) == 1
+    assert f"'reproduce' in {page}" in capsys.readouterr().err
+    assert cli(["report", "--pages", str(tree), "--root", str(tree)]) == 0
+    assert "| 1 | ANNPFTIC | 50.04 |" in path.read_text()
+
+
+def test_a_copy_of_a_table_on_a_page_it_is_not_placed_on_is_refused(tree, capsys):
+    table = report.TABLES[0]
+    block = f"{report.marker(table)}\n| old |\n<!-- /report:{table.name} -->\n"
+    (tree / "docs/speed.md").write_text((tree / "docs/speed.md").read_text() + "\n" + block)
+    with pytest.raises(SystemExit, match="2"):
+        check(tree)
+    err = capsys.readouterr().err
+    assert "docs/speed.md" in err and "'reproduce'" in err
 
 
 def test_a_new_table_is_one_registry_entry(tree):
-    table = report.ReportTable("demo", ("results/metrics.json",), lambda root: "| a |\n|---|")
+    table = report.ReportTable(
+        "demo", ("results/metrics.json",), lambda root: "| a |\n|---|", ("docs/demo.md",)
+    )
     text = f"x\n{report.marker(table)}\nold\n<!-- /report:demo -->\ny\n"
-    new, changed = report.render_readme(text, tree, (table,))
+    new, changed = report.render_page(text, tree, (table,))
     assert changed == ["demo"]
     assert new == f"x\n{report.marker(table)}\n| a |\n|---|\n<!-- /report:demo -->\ny\n"
 
 
-def test_missing_markers_are_a_clear_error(tree):
-    with pytest.raises(ValueError, match="no markers for table 'reproduce'"):
-        report.render_readme("no tables here", tree)
+def test_missing_markers_are_a_clear_error(tree, capsys):
+    readme = tree / "README.md"
+    readme.write_text(readme.read_text().replace("<!-- /report:reproduce -->", ""))
+    with pytest.raises(SystemExit, match="2"):
+        check(tree)
+    assert "README.md: no markers for table 'reproduce'" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize(

@@ -1,7 +1,7 @@
 """A saved residual agent's network, evaluated deterministically in float64 (numba, no BLAS).
 
 Why: torch picks its float32 matrix kernels by CPU (AVX2, AVX-512, …), so the same ``model.zip``
-scored on two x86-64 machines gave rows up to 25 % apart (``/work/shared/findings.md``). Here the
+scored on two x86-64 machines gave rows up to 25 % apart (``docs/study-v2.md``). Here the
 policy's deterministic action is computed from the saved weights with explicit loops in a fixed
 summation order, in float64, without fast-math (so no reassociation and no FMA contraction):
 every machine computes the same bits, given the same libm ``tanh``/``exp`` the plant already
