@@ -74,16 +74,16 @@ def test_a_cleanrl_style_loop_on_make_vec():
     torch = pytest.importorskip("torch")
     torch.manual_seed(0)
     n, steps = 8, 64
-    vec = gym.make_vec(PLANT_ID, num_envs=n, max_joint_speed=3.0)  # NEXT_STEP autoreset
+    vec = gym.make_vec(PLANT_ID, num_envs=n, max_joint_speed=2.0)  # NEXT_STEP autoreset
     assert vec.metadata["autoreset_mode"] == gym.vector.AutoresetMode.NEXT_STEP
     obs_dim, act_dim = vec.single_observation_space.shape[0], vec.single_action_space.shape[0]
     actor = torch.nn.Sequential(torch.nn.Linear(obs_dim, 16), torch.nn.Tanh(),
                                 torch.nn.Linear(16, act_dim))  # fmt: skip
-    log_std = torch.nn.Parameter(torch.full((act_dim,), 5.0))  # σ ≈ 150 N·m: the arm runs away
+    log_std = torch.nn.Parameter(torch.full((act_dim,), 6.0))  # σ ≈ 400 N·m: the arm runs away
     optimizer = torch.optim.Adam([*actor.parameters(), log_std], lr=1e-3)
 
     obs, _ = vec.reset(seed=0)
-    log_probs, rewards, ended_before = [], [], np.zeros(n, bool)
+    log_probs, rewards, ended_before, resets = [], [], np.zeros(n, bool), 0
     for _ in range(steps):
         dist = torch.distributions.Normal(actor(torch.as_tensor(obs, dtype=torch.float32)),
                                           log_std.exp())  # fmt: skip
@@ -94,12 +94,14 @@ def test_a_cleanrl_style_loop_on_make_vec():
         time = forcetrack.envs.unpack_obs(obs).time
         assert np.all(time[ended_before] == 0.0) and np.all(reward[ended_before] == 0.0)
         rewards.append(torch.as_tensor(reward, dtype=torch.float32))
+        resets += int(ended_before.sum())
         ended_before = terminated | truncated
     returns = torch.stack(rewards).flip(0).cumsum(0).flip(0)
     loss = -(torch.stack(log_probs) * returns).mean()
     optimizer.zero_grad()
     loss.backward()
     optimizer.step()
+    assert resets > 0  # the loop saw rows end (the joint-speed limit) and start again
     assert torch.isfinite(loss) and all(torch.isfinite(p).all() for p in actor.parameters())
     # a terminated step is rewarded −HORIZON, every other step lies in (−1, 0]
     every = torch.stack(rewards).numpy()
