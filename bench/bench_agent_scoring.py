@@ -1,4 +1,4 @@
-"""Agent scoring, before and after issue 17: per-rollout (torch) vs one batched run (float64).
+"""Agent scoring, per-rollout (torch) vs one batched run (float64).
 
     python bench/bench_agent_scoring.py [--model results/residual/model.zip] [--sample 12]
 

@@ -45,7 +45,7 @@ class PlantParameter:
     ``replace``, pickling, completion on live objects in IPython), but static type checkers and
     the IDE completion built on them do not (they would flag ``ArmParams(m1=2.0)``; the project
     runs none). Declaring the fields by hand and checking them against the table at import would
-    please them, at the price of a second edit per parameter: the issue asked for one.
+    please them, at the price of a second edit per parameter: the design asks for one.
     """
 
     name: str  # the keyword, and the name in error messages
@@ -207,7 +207,7 @@ PLANT_PARAMETERS = (
     PlantParameter("force_noise_std", 0.0, "N", "standard deviation of white Gaussian noise on "
                    "each measured force component", check_non_negative, "force_noise_std",
                    randomize="uniform", draw=5),
-    # Surfaces that change under the tool (issue 20; envs.wall, docs/surfaces.md).
+    # Surfaces that change under the tool (envs.wall, docs/surfaces.md).
     PlantParameter("wall_friction", 0.0, "", "Coulomb friction coefficient μ of the wall's "
                    "surface (smoothed below 5 cm/s)", check_non_negative, "wall.friction",
                    randomize="uniform", draw=7),

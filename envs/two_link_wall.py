@@ -57,7 +57,7 @@ from forcetrack.envs.vector_kernel import ArmBatch
 
 # Frames per second of simulated time in the drawing modes: a sane video rate (a frame every
 # 40 steps at 1 ms), and 251 frames (~190 MB) for a 10 s episode. Rendering every 1 ms step would
-# be 7.5 GB, and labelled 50 fps it played 20x slow (issue 21).
+# be 7.5 GB, and labelled 50 fps it played 20x slow.
 RENDER_FPS = 25
 FRAME_MODES = ("human", "rgb_array_list")
 

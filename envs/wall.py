@@ -19,7 +19,7 @@ function below returns today's numbers exactly (adding 0.0 and multiplying by 1 
   relative velocity ẋ − ẋ_e: a wall moving with the tool exerts no damping force.
 - **Friction** (``wall_friction``): Coulomb, |F_y| = μ·F_x opposing the tool's sliding (the wall
   moves along x only, so the sliding velocity is ẏ), smoothed below ``FRICTION_SPEED``:
-  s(v) = tanh(v / v_s). The force *on the tool* is −F_e, so F_y,tool = −μ·F_x·s(ẏ), the issue's
+  s(v) = tanh(v / v_s). The force *on the tool* is −F_e, so F_y,tool = −μ·F_x·s(ẏ), the usual
   form; the sensor (and τ_e = JᵀF_e) sees F_e, the force on the wall.
 
 **Deviation from the paper.** Eq. (20) is a plain spring-damper. A spring-damper pulls on the arm

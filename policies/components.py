@@ -48,7 +48,7 @@ UPDATE_NONE, UPDATE_BLEND, UPDATE_BUMPLESS, UPDATE_PRIVILEGED = 0, 1, 2, 3  # wa
 INVERSE_FILTERED, INVERSE_ALGEBRAIC = 0, 1  # wall_inverse
 SCHEDULE_NONE, SCHEDULE_INVERSE, SCHEDULE_POWER = 0, 1, 2  # gain_schedule
 APPROACH_PATH, APPROACH_GOVERNOR = 0, 1  # approach
-RESTART_IN_USE, RESTART_SOFTER = 0, 1  # change_restart (a wall change detected, issue 20)
+RESTART_IN_USE, RESTART_SOFTER = 0, 1  # change_restart (a wall change detected)
 
 # Their fields in the configuration record (``policies.model.CONFIG_DTYPE``).
 COMPONENT_FIELDS = [
@@ -60,8 +60,8 @@ COMPONENT_FIELDS = [
     ("theta_freeze", np.bool_),
     ("motion", np.bool_),
     ("privileged_transfer", np.bool_),  # privileged K_e through robust's transfer (oracle)
-    ("change_restart", np.int64),  # what a detected wall change restarts from (issue 20)
-    ("change_surge", np.bool_),  # a detected stiffer wall handed over at once (issue 20)
+    ("change_restart", np.int64),  # what a detected wall change restarts from
+    ("change_surge", np.bool_),  # a detected stiffer wall handed over at once
 ]
 
 

@@ -60,8 +60,8 @@ CONFIG_DTYPE = np.dtype(
         ("r_estimator_delay", _F8), ("r_theta_freeze", _F8), ("r_theta_contact", _F8),
         ("r_approach_band", _F8), ("r_approach_speed", _F8), ("r_approach_decel", _F8),
         ("r_feedthrough_filter", _F8),
-        ("r_change_threshold", _F8), ("r_change_time", _F8),  # a wall that changes (issue 20)
-        # A moving wall (issue 20, policies.wall_motion): ω_o, delay, σ_n, σ̂_F's time constant, F_m.
+        ("r_change_threshold", _F8), ("r_change_time", _F8),  # a wall that changes
+        # A moving wall (policies.wall_motion): ω_o, delay, σ_n, σ̂_F's time constant, F_m.
         ("r_motion_bandwidth", _F8), ("r_motion_delay", _F8), ("r_motion_noise", _F8),
         ("r_motion_noise_time", _F8), ("r_motion_start", _F8),
     ],

@@ -1,4 +1,4 @@
-"""A wall that moves under the tool: x_e(t) and ẋ_e(t) observed from each force sample (issue 20).
+"""A wall that moves under the tool: x_e(t) and ẋ_e(t) observed from each force sample.
 
 ``annpftic-robust-dynamic``'s component ``motion`` (``policies.components.select_components``,
 on when ``RobustConfig.motion_bandwidth`` > 0). The RLS fit (``policies.wall_estimator``) sees the

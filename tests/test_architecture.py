@@ -71,11 +71,11 @@ def test_components_are_chosen_from_the_configuration_at_one_place():
     assert kinds == [UPDATE_PRIVILEGED, INVERSE_ALGEBRAIC, SCHEDULE_POWER, APPROACH_GOVERNOR, True]
 
 
-def test_the_readme_layout_names_every_module_and_only_existing_ones():
+def test_the_docs_layout_names_every_module_and_only_existing_ones():
     import re
 
-    readme = (ROOT / "README.md").read_text()
-    layout = readme[readme.index("## Layout\n") :].split("\n## ")[0]
+    page = (ROOT / "docs" / "contributing.md").read_text()
+    layout = page[page.index("## Where things live\n") :].split("\n## ")[0]
     for bullet in re.split(r"\n- ", layout)[1:]:
         folder = re.match(r"`([a-z/]+)/`", bullet)
         if folder is None or not (ROOT / folder.group(1)).is_dir():

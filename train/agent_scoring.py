@@ -1,6 +1,6 @@
 """Score residual agents in batch: a whole scenario set in one native vector run per agent.
 
-Before (issue 17): ``forcetrack evaluate`` ran each agent episode alone — one ``gym.make`` env,
+Before: ``forcetrack evaluate`` ran each agent episode alone — one ``gym.make`` env,
 one Python ``predict`` per 1 ms step and SB3's torch forward every 20 ms — while the classical
 controllers ran their whole suite as one batch. Here an agent's episodes run together too:
 ``train.rollout.rollout_batch`` steps one native ``forcetrack/TwoLinkWall-v0`` vector env with

@@ -83,7 +83,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     from forcetrack.train import report
 
-    job = add_job("report", "the README's result tables from results/", report.__doc__)
+    job = add_job("report", "the README's and docs' result tables from results/", report.__doc__)
     report.add_arguments(job)
     job.set_defaults(func=report.run)
     return parser

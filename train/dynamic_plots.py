@@ -1,4 +1,4 @@
-"""Force against time on the ``dynamic`` group (issue 20): across a stiffness change and under a
+"""Force against time on the ``dynamic`` group: across a stiffness change and under a
 moving wall, the policies overlaid and the PRIVILEGED oracle dashed.
 
     # after evaluate --suite dynamic:

@@ -1,5 +1,5 @@
-"""The ``dynamic`` group's tables (issue 20) from ``runs.json``: the goal's numbers per policy
-against the PRIVILEGED ``annpftic-oracle``, and each surface kind's median RMS force error.
+"""The ``dynamic`` group's tables from ``runs.json``: the goal's numbers per policy against
+the PRIVILEGED ``annpftic-oracle``, and each surface kind's median RMS force error.
 
     # writes goal.md there, prints it:
     python -m forcetrack.train.dynamic_report results/eval_dynamic

@@ -115,7 +115,7 @@ CHANGE_AFTERMATH = 0.5  # s: how long after leaving a stiffness change its trans
 
 def peak_force_error_after_change(traj: Trajectory, change_y: tuple[float, float]) -> float:
     """max |F − F_d| from the contact point's entry into the y range ``change_y`` (where a
-    stiffness change lies, issue 20) until ``CHANGE_AFTERMATH`` after it left it, inside the
+    stiffness change lies) until ``CHANGE_AFTERMATH`` after it left it, inside the
     contact window (the tool slides towards −y there); nan if it never got there in contact."""
     t_on, t_rel = contact_window(traj)
     y = traj.x[:, 1]

@@ -6,7 +6,7 @@ A scenario is data: constructor keywords for ``forcetrack/TwoLinkWall-v0`` (``en
 mismatch for them. To add one, append a ``Scenario`` to ``DEFAULT_SUITE`` (or build your own list
 and pass it to ``train.evaluate.evaluate``).
 
-``wide`` (issue 13) is a 100× range of unknown walls: K_e ∈ {300 … 30,000} N/m × offsets
+``wide`` is a 100× range of unknown walls: K_e ∈ {300 … 30,000} N/m × offsets
 {−2, 0, +2} cm × Case 1/2, plus σ = 0.5 N noise and F_d = 20 / 80 N on a few rows (41 scenarios).
 ``tuning`` is the same design on *other* walls (400 … 25,000 N/m, ±1.5 cm): ``annpftic-robust``
 was tuned there only, so ``wide`` scores it on walls it was never tuned on.
@@ -111,7 +111,7 @@ DEFAULT_SUITE: tuple[Scenario, ...] = (
 )
 
 # ---------------------------------------------------------------------- the wide group
-# A 100× range of walls no controller is told about (issue 13): every stiffness × offset × case,
+# A 100× range of walls no controller is told about: every stiffness × offset × case,
 # then σ = 0.5 N sensor noise and F_d = 20 / 80 N on a few of them. One table of env options.
 WIDE_STIFFNESS = (300.0, 1000.0, 3000.0, 10000.0, 30000.0)
 WIDE_OFFSETS_CM = (-2.0, 0.0, 2.0)
@@ -196,7 +196,7 @@ TUNING_SUITE = wall_group(
 
 
 # ---------------------------------------------------------------------- the dynamic group
-# Surfaces that change under the tool (issue 20, ``envs.wall``): the contact point slides from
+# Surfaces that change under the tool (``envs.wall``): the contact point slides from
 # y ≈ +0.9 to −0.98 m at 0.5–0.7 m/s while the path is inside the wall (t ≈ 3.2–6.3 s).
 # Every row is combined with a wall offset and Case 1 or 2; the seed moves what a seed can:
 # where the stiffness change lies (±2 cm), the phase of the wall's motion, μ (±0.02).

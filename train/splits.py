@@ -27,7 +27,7 @@ How the splits were made (and the rules that keep them apart):
 ``tests/test_splits.py`` asserts that no training or validation seed or scenario value appears in
 the test set.
 
-**Study v2** (issue 17): that test set has been seen, so it is now the *development* set
+**Study v2** (docs/study-v2.md): that test set has been seen, so it is now the *development* set
 (``DEVELOPMENT_GROUPS``), and the held-out test set is ``TEST_V2_GROUPS``: walls more than 10 %
 in stiffness or 3 mm in offset (``too_close``) from every fixed set any method, box or gain was
 tuned, checked or developed on, and episode seeds that each draw a small variation of their

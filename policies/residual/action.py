@@ -134,7 +134,7 @@ ROBUST_ACTION = ResidualActionConfig(up=(1.5, 2.0, 2.0, 2.0, 1.5), down=(1.5, 2.
 def parse_residual_action(
     action: np.ndarray | Sequence[float], config: ResidualActionConfig = DEFAULT_ACTION
 ) -> tuple[np.ndarray, float]:
-    """Gain factors (5,) and force offset (N) of a residual action (the issue's g_i = g_i0·r_i^a_i).
+    """Gain factors (5,) and force offset (N) of a residual action (g_i = g_i0·r_i^a_i).
 
     Entries are clipped to [−1, 1] (an agent's float32 output may round past the box; clipping
     keeps every reachable gain set inside the checked box). g_i = exp(a_i·ln r_i) with

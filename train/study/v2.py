@@ -22,7 +22,8 @@ Two steps, so that nothing about the test set can inform a choice:
    ``summary.json``, ``summary.md`` and ``learning_curves.png``: per group and headline the mean RMS
    force error; agents: mean ± std over seeds and a bootstrap 95 % interval over seeds; failures as
    distinct failed episodes; the headline ratio to ``annpftic-robust`` with its interval, against
-   the goal pre-registered in the README (≤ 0.8, interval's upper end < 1.0, no failed episode).
+   the goal pre-registered in docs/study-v2.md (≤ 0.8, the interval's upper end < 1.0, no failed
+   episode).
 """
 
 from __future__ import annotations
