@@ -49,13 +49,7 @@ forgetting discounts only along φ, so:
   that direction again; it is never forgotten for lack of excitation.
 
 P stays bounded: it grows only along Pφ and only while φᵀPφ < 1 − μ, and |φ| ≥ 1 thanks to the
-constant regressor. On the synthetic onset + hold of the tests (σ_F = 0.5 N, μ = 0.999), P_KK of
-plain exponential forgetting grew ×15 during a 3 s hold and ×1500 during 30 s; with directional
-forgetting it never exceeds its value at the end of the onset. The alternatives were weighed: a
-bounded-trace or constant-trace RLS [3] still forgets in the unexcited direction (only slower,
-and the trace bound is one more constant to tune), and "forget only when excited" needs an
-excitation threshold that σ_F = 0.5 N against ±0.1 mm wiggles makes delicate; directional
-forgetting needs no extra constant.
+constant regressor. Alternatives weighed, and the measurements: docs/robustness.md.
 
 Bounds, gating and fallback
 ---------------------------
@@ -65,15 +59,12 @@ Bounds, gating and fallback
 - The reported values are clamped to K_e ∈ [K_min, K_max], B_e ∈ [B_min, B_max] and
   |x_e − x_ref| ≤ ``position_range``. The internal θ is left unconstrained on purpose: it is the
   exact (weighted, regularized) least-squares solution, and clipping it in the Euclidean metric
-  breaks its consistency with P. Observed with B_e free and σ_F = 0.5 N: an early clip during the
-  first few samples left K_e stuck at its lower bound (80 % error) for the rest of the trace,
-  while the unconstrained estimate converges and matches the batch solution to 1e-9.
+  breaks its consistency with P (an early clip left K_e stuck at its bound:
+  docs/robustness.md).
 - Until ``min_samples`` samples were used *and* they span at least ``min_force_spread`` in F and
   ``min_position_spread`` in x (running min/max), ``wall_estimator_values`` reports the nominal
-  wall and ``ready = False``; once ready, the flag latches until the next reset. With the
-  defaults (30 samples, 20 N, 0.2 mm) the estimate is reported 30–50 ms after the first contact
-  and stays within 3 % of K_e from then on (4.7 % at 20 kN/m) with σ_F = 0.5 N over 60 seeds;
-  20 samples and 10 N gave up to 7 % at the first report.
+  wall and ``ready = False``; once ready, the flag latches until the next reset. How soon and how
+  accurately the defaults report: docs/robustness.md.
 
 B_e fixed by default
 --------------------
@@ -81,24 +72,20 @@ A zero initial damping variance (``initial_damping_std = 0``, the default) remov
 estimation exactly: row and column 1 of P stay zero, θ[1] stays at the nominal B_e, and the
 prediction still uses it. B_e·ẋ is ~2.5 N for a few ms of a 0.5 m/s impact and ~0 in the hold,
 and during a smooth onset ẋ ≈ (x_ss − x)/τ is nearly collinear with the other two regressors:
-only K_e − B_e/τ is well identified. With σ_F = 0.5 N, freeing B_e (σ_B = 20 N·s/m) raised the
-K_e error over the hold from 0.5 % to 6.4 % (synthetic onset, 2000 N/m) and from 0.2 % to 0.9 %
-(real plant), with x_e errors of 1.5 mm instead of 0.1 mm. The price of fixing it: a wrong
-nominal B_e biases K_e by about ΔB_e/τ (true 20 instead of 5 N·s/m: 17 % at 2000 N/m on the
-real plant). Set ``initial_damping_std`` ≈ 20–200 when the wall's damping is really unknown (on
-the real plant, true B_e ∈ {0, 20, 50}: B_e within 0.5 N·s/m, K_e within 5.5 % under σ_F = 0.5 N).
+only K_e − B_e/τ is well identified, and freeing B_e costs K_e accuracy (docs/robustness.md).
+The price of fixing it: a wrong nominal B_e biases K_e by about ΔB_e/τ. Set
+``initial_damping_std`` ≈ 20–200 when the wall's damping is really unknown.
 
 Limits (identifiability)
 ------------------------
 - K_e and x_e come from the onset (and any later change of force level). The hold alone only
   identifies F_ss = K_e(x_ss − x_e); a ±0.1 mm wiggle adds very little. A wall that changes
-  during contact is re-identified only partly: after a jump to another wall and a new 50 → 70 N
-  ramp, K_e was still 15 % off after 3 s (μ = 0.999), because the old onset's information is
+  during contact is re-identified only partly, because the old onset's information is
   forgotten only along the new regressors. Reset the estimator at every new contact.
-- The accuracy of K_e scales like σ_F / (√N · spread of x); with σ_F = 0.5 N the estimator's own
-  covariance predicts the final error well: √P_KK·σ_F ≈ 0.15 % (500 N/m) … 0.27 % (20 kN/m),
-  σ_xe ≈ 0.14 mm … 0.007 mm. Position-sensor noise (not simulated) is an errors-in-variables
-  problem that would bias K_e low, most for stiff walls (2.5 mm of travel at 20 kN/m).
+- The accuracy of K_e scales like σ_F / (√N · spread of x); the estimator's own covariance
+  predicts the final error well (docs/robustness.md). Position-sensor noise (not simulated) is
+  an errors-in-variables problem that would bias K_e low, most for stiff walls (2.5 mm of
+  travel at 20 kN/m).
 - ẋ must be the velocity the wall sees; an error there mainly hurts B_e (fixed by default).
 
 Using it in the controller

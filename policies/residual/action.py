@@ -13,35 +13,13 @@ offset exactly 0.0. With the default ``center`` (all 1.0) that is plain ANNPFTIC
 base (``--base tuned``, ``train.rl.config``) centres the box on ``annpftic-tuned``'s factors, so
 there a = 0 is ``annpftic-tuned``.
 
-Gain bounds (``ResidualActionConfig``) and how they were checked
------------------------------------------------------------------
+Gain bounds
+-----------
 g_i = r_i^{a_i}, with r_i = ``up[i]`` for a_i ≥ 0 and r_i = ``down[i]`` for a_i < 0, so
-g_i ∈ [1/down_i, up_i]:
-
-| gain | factor range | why                                                                   |
-|------|--------------|-----------------------------------------------------------------------|
-| B    | [1, 2]       | more damping restores stability on very stiff walls; any less (even   |
-|      |              | B/1.25) destabilizes K_e = 16,000 N/m, where ANNPFTIC is marginal     |
-| K    | [1/4, 2]     | a softer impedance raises the static loop gain (soft or shifted wall) |
-| K_p  | [1/4, 1.5]   | with K_d/2, K_p×2 oscillates at K_e ≥ 10,000 N/m                      |
-| K_i  | [1/4, 400]   | the paper's K_i = 0.025 barely integrates; ×400 removes the offsets   |
-| K_d  | [1/2, 1]     | K_d·ω_f·B_e/M sets the high-frequency loop gain (``policies.impedance``)|
-|      |              | any increase destabilizes 16,000 N/m; K_d/2 helps very stiff walls    |
-
-A bound of 1 makes that half of a_i inert (B for a_B < 0, K_d for a_Kd > 0): the box is the
-largest one found whose every corner passed the check below, not a symmetric one.
-
-Stability was checked by simulation (``python -m forcetrack.train.rl.gain_box``, 2 minutes):
-each of the 2⁵ corners of the box held for a whole episode, and random switching between corners
-every 20 ms, on walls with K_e ∈ {500, 1000, 2000, 5000, 10000, 16000} N/m, ±2 cm offsets,
-Case 2, an 80 N task and 16,000 N/m at −2 cm — the range on which plain ANNPFTIC itself is
-stable (it goes unstable between 16,000 and 18,000 N/m). Passing means no ``train.metrics``
-failure flag (divergence, saturation, contact loss), peak force ≤ 2·F_d and, for the constant
-corners, no sustained oscillation (RMS of F about its 100 ms moving average < 1 N). Wider boxes
-failed: with B ∈ [1/2, 2] and K_p, K_d ∈ [1/4, 4] the corner (B/2, K_p×4, K_d/4) oscillates
-even on the nominal wall (a large K_p/K_d ratio removes the phase lead of the K_d term near the
-crossover). On K_e = 20,000 N/m plain ANNPFTIC (a = 0) is unstable, so no box containing a = 0 is
-stable there; the box contains gain sets that are (B×2 alone, or K_d/2 alone: 0.9 N RMS).
+g_i ∈ [1/down_i, up_i] (``ResidualActionConfig``). Every corner of the default box, and random
+switching between corners, was checked stable by simulation
+(``python -m forcetrack.train.rl.gain_box``); why each bound is what it is, the walls it was
+checked on and the wider boxes that failed: docs/rl.md, "The gain box".
 """
 
 from __future__ import annotations
