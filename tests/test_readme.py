@@ -89,3 +89,40 @@ UNSEEN = re.compile(r"\bissues? \d+|\bitems? \d|/work/|findings\.md|on this mach
 def test_no_page_refers_to_what_a_reader_cannot_see(page):
     found = [line for line in page.read_text().splitlines() if UNSEEN.search(line)]
     assert not found, found
+
+
+# ```bash blocks' `forcetrack JOB ...` lines (continuations joined, comments dropped); a command
+# with a placeholder (`--seed K`) stands for many and is not parsed.
+BASH = re.compile(r"```bash\n(.*?)```", re.DOTALL)
+PLACEHOLDERS = {"K", "JOB", "DIR", "NAME"}
+
+
+def commands() -> list[tuple[str, list[str]]]:
+    import shlex
+
+    found = []
+    for page in pages():
+        for block in BASH.findall(page.read_text()):
+            for line in block.replace("\\\n", " ").splitlines():
+                if not line.startswith("forcetrack "):
+                    continue
+                words = shlex.split(line, comments=True)
+                if not PLACEHOLDERS & set(words):
+                    found.append((page.relative_to(ROOT).as_posix(), words[1:]))
+    return found
+
+
+def test_the_readme_shows_the_smoke_test_and_the_training():
+    jobs = [argv[0] for page, argv in commands() if page == "README.md"]
+    assert {"evaluate", "train"} <= set(jobs)
+    assert any("tiny" in argv for page, argv in commands() if page == "README.md")
+
+
+@pytest.mark.parametrize(
+    ("page", "argv"), commands(), ids=lambda v: v if isinstance(v, str) else " ".join(v)[:40]
+)
+def test_documented_commands_parse(page, argv):
+    from forcetrack.train.cli import build_parser
+
+    args = build_parser().parse_args(argv)  # an unknown or renamed option exits here
+    assert args.command == argv[0], page
