@@ -6,6 +6,9 @@ site_description: Force-tracking impedance control of robot arms in contact, as 
 docs_dir: docs
 site_dir: site
 strict: true
+# results/*.md join the site through mkdocs_hooks.py; pages link them, the nav does not
+not_in_nav: |
+  /results/**
 theme:
   name: material
   features:

@@ -3,6 +3,8 @@ cleanly where its tool is not installed. rl-zoo's are in tests/test_rl_zoo.py.""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -14,6 +16,13 @@ from forcetrack.policies import AFTICPolicy
 PLANT_ID = "forcetrack/TwoLinkWall-v0"
 RESIDUAL_ID = "forcetrack/TwoLinkWallResidual-v0"
 HORIZON = 10_000  # steps of a 10 s episode at 1 ms: the termination reward is −HORIZON
+
+
+def test_the_pages_record_video_one_liner_is_the_one_tested():
+    from test_rl_zoo import RECORD_VIDEO  # the one-liner tests/test_rl_zoo.py runs
+
+    page = (Path(__file__).resolve().parent.parent / "docs" / "third-party.md").read_text()
+    assert f'python -c "{RECORD_VIDEO}"' in page
 
 
 def test_register_envs_is_the_import():
