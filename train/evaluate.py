@@ -126,7 +126,7 @@ class Job:
 def _scored(job: Job, trajectory: Trajectory) -> dict[str, Any]:
     metrics = compute_metrics(trajectory)
     metrics["true_wall_position"] = trajectory.wall_position
-    if job.scenario.change_y is not None:  # a stiffness change along the surface
+    if job.scenario.change_y is not None:  # a stiffness change along the surface (issue 20)
         change = peak_force_error_after_change(trajectory, job.scenario.change_y)
         metrics["peak_force_error_after_change_N"] = change
     return {"policy": job.policy, "scenario": job.scenario.name, "seed": job.seed, **metrics}
@@ -444,9 +444,8 @@ def _spread(groups: list[list[dict[str, Any]]], metric: str) -> tuple[np.ndarray
 
 
 def wall_overview(runs: list[dict[str, Any]], suite: Sequence[Scenario]) -> str:
-    """Per policy, over every run of the suite (``annpftic-robust``'s targets): median and worst
-    RMS force error without noise, worst with noise, worst overshoot, y RMS and peak torque,
-    failures."""
+    """Per policy, over every run of the suite (issue 13's targets): median and worst RMS force
+    error without noise, worst with noise, worst overshoot, y RMS and peak torque, failures."""
     noisy = {s.name for s in suite if s.noisy}
     lines = [
         "| policy | median RMS e_F, noise-free [N] | worst RMS e_F, noise-free [N] | worst RMS "

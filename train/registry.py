@@ -64,7 +64,7 @@ def _oracle() -> Policy:
 
 
 def _robust_dynamic() -> Policy:
-    """``annpftic-robust`` for walls that change under the tool: the estimator
+    """``annpftic-robust`` for walls that change under the tool (issue 20): the estimator
     restarts when its wall model stops fitting (``RobustConfig.change_threshold``), and a moving
     wall's x_e(t), ẋ_e(t) are observed from the force (``RobustConfig.motion_bandwidth``,
     ``policies.wall_motion``); a wall found softer is followed at once (``change_softer``)
@@ -84,7 +84,7 @@ def _robust_dynamic() -> Policy:
     return ANNPFTICRobustPolicy(ANNPFTICRobustConfig(robust=robust))
 
 
-# The privileged reference every dynamic-surface comparison divides by (docs/dynamic.md).
+# The privileged reference every dynamic-surface comparison divides by (issue 20).
 ORACLE = "annpftic-oracle"
 
 POLICIES: dict[str, Callable[[], Policy]] = {
@@ -97,7 +97,7 @@ POLICIES: dict[str, Callable[[], Policy]] = {
     "annpftic-robust": ANNPFTICRobustPolicy,
     "annpftic-admittance": lambda: ImpedancePolicy(ControllerConfig(outer=AdmittanceGains())),
     "annpftic-robust-dynamic": _robust_dynamic,
-    ORACLE: _oracle,  # PRIVILEGED: reads the true wall (a bound)
+    ORACLE: _oracle,  # PRIVILEGED: reads the true wall (a bound, issue 20)
 }
 
 
