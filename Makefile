@@ -8,6 +8,7 @@
 #   OUT              where `make reproduce` writes (default runs/reproduce; OUT=results rewrites
 #                    the committed results)
 #   PYTHON           the interpreter that creates the venv (default python3)
+#   EXTRAS           the project's extras installed (the README's by-hand line names the same)
 
 PYTHON ?= python3
 VENV ?= .venv
