@@ -1,9 +1,10 @@
 # rl-baselines3-zoo hyperparameters: what `forcetrack train` trains (train/rl/config.py:
 # PPOConfig and EnvConfig's defaults; tests/test_rl_zoo.py checks that they agree).
 #
-#   python -m rl_zoo3.train --algo ppo --env forcetrack/TwoLinkWallResidual-v0 -conf hyperparams/ppo.yml
+#   python -m rl_zoo3.train --gym-packages forcetrack.policies.residual --algo ppo \
+#       --env forcetrack/TwoLinkWallResidual-v0 -conf hyperparams/ppo.yml
 #
-# (an installed forcetrack registers the id at `import gymnasium`: no --gym-packages needed)
+# (--gym-packages imports the package that registers the id; docs/third-party.md)
 #
 # Differences that rl-zoo cannot express: `forcetrack train` zero-initializes the actor's mean
 # layer (training starts exactly at a = 0, the tuned base) and steps the native vector env
