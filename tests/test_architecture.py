@@ -46,7 +46,7 @@ def test_the_shared_kernel_has_no_variant_flags():
 
 
 def test_each_outer_loop_owns_its_gains_in_its_module():
-    # Issue 19 §3: gains, equations, state record and phases of a loop in one module.
+    # Gains, equations, state record and phases of a loop in one module.
     for loop in OUTER_LOOPS:
         assert loop.gains.__module__ == loop.module.__name__, loop.module.NAME
         assert issubclass(loop.gains, OuterGains)

@@ -248,7 +248,7 @@ def test_reward_terms_sum_to_the_reward():
             for k in ("reward_force", "reward_position_x", "reward_position_y", "reward_effort")
         ]
         cost = -sum(terms)
-        assert r == pytest.approx(-cost / (1.0 + cost))  # bounded (issue 21)
+        assert r == pytest.approx(-cost / (1.0 + cost))  # bounded
         assert all(term <= 0.0 for term in terms)
         if info["in_contact"]:
             seen_contact = True

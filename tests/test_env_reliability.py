@@ -1,6 +1,7 @@
-"""Issue 12, env side: no silent garbage from bad or extreme inputs; a failed reset changes nothing.
+"""The env's reliability: no silent garbage from bad or extreme inputs; a failed reset changes
+nothing.
 
-Each test is a reproducer of the issue (it failed before the fix).
+Each test is a reproducer (it failed before the fix it guards).
 """
 
 from __future__ import annotations
@@ -199,7 +200,7 @@ def test_episode_steps_gives_ten_seconds_at_any_dt():
 
 
 def test_human_rendering_without_a_display_warns_draws_nowhere_and_starts_no_audio(monkeypatch):
-    # Issue 21: headless checkers (gymnasium's check_env, rl-zoo's enjoy) make every declared
+    # Headless checkers (gymnasium's check_env, rl-zoo's enjoy) make every declared
     # render mode; "human" must not raise there (as in Gymnasium's classic-control envs).
     pygame = pytest.importorskip("pygame")
     for variable in ("DISPLAY", "WAYLAND_DISPLAY", "SDL_VIDEODRIVER"):

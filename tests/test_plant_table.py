@@ -1,4 +1,4 @@
-"""The plant-parameter table and the named kernel data derived from it (issue 11, envs side)."""
+"""The plant-parameter table and the named kernel data derived from it (envs side)."""
 
 from __future__ import annotations
 
@@ -126,7 +126,7 @@ def test_randomization_draws_in_the_committed_order():
     assert [f.name for f in dataclasses.fields(RandomizationConfig)] == [
         "wall_stiffness", "wall_position", "m1", "m2",
         "friction_scale", "force_noise_std", "disturbance_scale",
-        "wall_friction", "wall_motion", "wall_stiffness_profile",  # issue 20: appended
+        "wall_friction", "wall_motion", "wall_stiffness_profile",  # appended last
     ]  # fmt: skip
 
 

@@ -35,7 +35,7 @@ def metrics(name: str, case: int) -> dict:
     return _CACHE[name, case]
 
 
-# ------------------------------------------------------------------ acceptance (issue 3)
+# ------------------------------------------------------------------ acceptance
 def test_annpftic_case1_force_onset():
     m = metrics("annpftic", 1)
     assert m["overshoot_pct"] <= 2.0
@@ -230,7 +230,7 @@ def test_invalid_configuration_raises_naming_the_field(build, field):
         build()
 
 
-# ------------------------------------------------------------------ annpftic-ee (issue 4)
+# ------------------------------------------------------------------ annpftic-ee
 def _ee_metrics(**options) -> dict:
     from forcetrack.policies import ANNPFTICEstimatorPolicy
 

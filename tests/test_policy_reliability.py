@@ -1,6 +1,6 @@
-"""Issue 12, controllers: finite near singularities, no state silently lost, bad configs named.
+"""Controllers' reliability: finite near singularities, no state silently lost, bad configs named.
 
-Each test is a reproducer of the issue (it failed before the fix).
+Each test is a reproducer (it failed before the fix it guards).
 """
 
 from __future__ import annotations

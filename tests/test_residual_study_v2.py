@@ -1,5 +1,5 @@
 """Study v2's residual machinery: the residual on annpftic-robust, the float64 forward pass and
-the batched agent scoring (issue 17, items 3, 5 and 6)."""
+the batched agent scoring (docs/study-v2.md)."""
 
 from __future__ import annotations
 

@@ -1,9 +1,9 @@
-"""``annpftic-robust`` (issue 13): its targets on a representative subset of the ``wide`` group,
+"""``annpftic-robust``: its targets on a representative subset of the ``wide`` group,
 its equations, its configuration's validation, and the ``wide`` scenario group itself.
 
 The subset is the group's extremes (300 and 30,000 N/m, −2 and +2 cm, Case 1 and 2, F_d = 80 N),
 one noisy row, every noise-free Case 1 row (for the median) and §5's nominal Case 1, run as one
-batch of 22 rollouts; the bounds are the issue's done-when targets.
+batch of 22 rollouts; the bounds are the targets it was designed to (docs/robustness.md).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Surfaces that change under the tool (issue 20): stiffness profile, moving wall, friction.
+"""Surfaces that change under the tool: stiffness profile, moving wall, friction.
 
 Physics tests that would catch an error in ``envs.wall`` / ``envs.integrator``, the defaults'
 bit-identity, and the table/options plumbing. See ``docs/surfaces.md``.

@@ -1,4 +1,4 @@
-"""annpftic-robust-dynamic's reaction to a softer wall (issue 20, ``RobustConfig.change_softer``).
+"""annpftic-robust-dynamic's reaction to a softer wall (``RobustConfig.change_softer``).
 
 The detector restarts the estimator when its model's a-priori error stays above the threshold;
 a change detected with the force *below* the model (a softer wall) is then followed at once:

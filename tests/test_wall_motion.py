@@ -1,11 +1,12 @@
-"""A wall that moves under the tool (issue 20): ``annpftic-robust-dynamic``'s motion observer
+"""A wall that moves under the tool: ``annpftic-robust-dynamic``'s motion observer
 (``policies.wall_motion``, M1–M5) against its equations and on the plant.
 
 Bounds: the observer's error on a prescribed motion is the filter's own steady-state response
 (``sinusoid_tracking_error``, computed from its transfer function), a ramp is tracked without
 error (a type-2 filter); on the plant, the 4 mm / 1.2 Hz tuning row must come within 2× of the
-PRIVILEGED oracle (the issue's per-scenario goal) and below a quarter of the controller without
-the observer (measured 0.043 N vs 0.33 N, oracle 0.030 N); still walls must not see it at all.
+PRIVILEGED oracle (the per-scenario goal, docs/dynamic.md) and below a quarter of the controller
+without the observer (measured 0.043 N vs 0.33 N, oracle 0.030 N); still walls must not see it
+at all.
 """
 
 from __future__ import annotations
