@@ -30,6 +30,7 @@ nav:
   - Residual RL:
       - Env, training, first study: rl.md
       - Study v2 (pre-registered): study-v2.md
+      - Study v3 (pre-registered): study-v3.md
   - Jobs: jobs.md
   - Speed: speed.md
   - Third-party tools: third-party.md
