@@ -19,14 +19,25 @@ The protocol and the pre-registered goal are in ``docs/study-v3.md``. Here: the 
 
 from __future__ import annotations
 
-import math
-import zlib
-from collections.abc import Iterable
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from forcetrack.policies.residual.surfaces import (  # their home: the envs draw from them
+    AMPLITUDE_TOLERANCE,
+    CHANGE_SHIFT_V3,
+    FREQUENCY_TOLERANCE,
+    FRICTION_TOLERANCE,
+    STIFFNESS_TOLERANCE,
+    SURFACE_VARIATION,
+    VARIATION_KEY_V3,
+    SurfaceDistribution,
+    SurfaceSampler,
+    SurfaceValues,
+    SurfaceVariation,
+    options_surface_values,
+    surfaces_close,
+)
 from forcetrack.train.scenarios import (
     DYNAMIC_SUITE,
     DYNAMIC_TUNING_SUITE,
@@ -34,85 +45,18 @@ from forcetrack.train.scenarios import (
     Scenario,
 )
 
+__all__ = [
+    "AMPLITUDE_TOLERANCE", "CHANGE_SHIFT_V3", "FREQUENCY_TOLERANCE", "FRICTION_TOLERANCE",
+    "STIFFNESS_TOLERANCE", "SURFACE_VARIATION", "TEST_V3", "TEST_V3_GROUPS", "TRAINING_V3",
+    "VALIDATION_V3", "VARIATION_KEY_V3", "SurfaceDistribution", "SurfaceSampler",
+    "SurfaceValues", "SurfaceVariation", "fixed_surface_sets", "held_out_surfaces",
+    "surface_values", "surfaces_close", "training_sampler_v3",
+]  # fmt: skip
+
 TEST_V3_SEED_BASE = 7_000  # + k: below every training (100 000+) and tuning (200 000+) seed
 VALIDATION_V3_SEED_BASE = 950_000
 VALIDATION_V3_DRAW_SEED = 737_373
-VARIATION_KEY_V3 = 23  # the variation's own stream: SeedSequence((KEY, crc32(name), seed))
 CHANGE_Y = 0.15  # m: where test_v3's changes are centred (dynamic: 0.3, tuning: 0.1, own: 0.2)
-CHANGE_SHIFT_V3 = 0.02  # m: the variation moves a change by up to this much either way
-
-# Tolerances of the disjointness rule (per component shared by two surfaces, after variation).
-STIFFNESS_TOLERANCE = 0.10  # relative, each stiffness of a change
-AMPLITUDE_TOLERANCE = 0.15  # relative
-FREQUENCY_TOLERANCE = 0.10  # relative
-FRICTION_TOLERANCE = 0.10  # relative
-
-
-@dataclass(frozen=True)
-class SurfaceVariation:
-    """What each episode seed draws around its scenario (uniform): initial joints ± ``joints``
-    rad; every stiffness (the wall's and each breakpoint of a change) × [1 − s, 1 + s], each its
-    own factor; the change moved along y by ± ``change_shift``; the wall ± ``position`` m; the
-    motion's amplitude × [1 ± ``amplitude``], frequency × [1 ± ``frequency``], phase in [0, 2π);
-    μ ± ``friction``; the sensor noise σ at least ``min_noise_std`` N."""
-
-    joints: float = 0.02
-    stiffness: float = 0.03
-    change_shift: float = CHANGE_SHIFT_V3
-    position: float = 0.001
-    amplitude: float = 0.05
-    frequency: float = 0.03
-    friction: float = 0.01
-    min_noise_std: float = 0.05
-
-    def rng(self, scenario: Scenario, seed: int) -> np.random.Generator:
-        """The stream of one (scenario, seed): keyed on the name, so scenarios never share it."""
-        return np.random.default_rng((VARIATION_KEY_V3, zlib.crc32(scenario.name.encode()), seed))
-
-    def options(self, scenario: Scenario, seed: int) -> dict[str, Any]:
-        """The reset options of ``scenario``'s episode ``seed``."""
-        from forcetrack.envs.two_link_wall import DEFAULT_Q0
-
-        rng, o = self.rng(scenario, seed), dict(scenario.options)
-        s = self.stiffness
-        o["q0"] = tuple(
-            float(v) for v in np.add(DEFAULT_Q0, rng.uniform(-self.joints, self.joints, 2))
-        )
-        o["wall_stiffness"] = float(o["wall_stiffness"] * rng.uniform(1 - s, 1 + s))
-        o["wall_position"] = float(o["wall_position"] + rng.uniform(-self.position, self.position))
-        if o.get("wall_stiffness_profile") is not None:
-            shift = rng.uniform(-self.change_shift, self.change_shift)
-            o["wall_stiffness_profile"] = tuple(
-                (float(y + shift), float(k * rng.uniform(1 - s, 1 + s)))
-                for y, k in o["wall_stiffness_profile"]
-            )
-        if o.get("wall_motion") is not None:
-            a, f, _ = o["wall_motion"]
-            o["wall_motion"] = (
-                float(a * rng.uniform(1 - self.amplitude, 1 + self.amplitude)),
-                float(f * rng.uniform(1 - self.frequency, 1 + self.frequency)),
-                float(rng.uniform(0.0, 2.0 * math.pi)),
-            )
-        if o.get("wall_friction", 0.0) > 0.0:
-            mu = o["wall_friction"]
-            o["wall_friction"] = float(mu + rng.uniform(-self.friction, self.friction))
-        o["force_noise_std"] = max(float(o.get("force_noise_std", 0.0)), self.min_noise_std)
-        return o
-
-
-SURFACE_VARIATION = SurfaceVariation()
-
-
-@dataclass(frozen=True)
-class SurfaceValues:
-    """The values that define a changing surface, compared by ``surfaces_close``: a change
-    (K before, K after) along the path, a motion (A m, f Hz) along the normal, a friction μ,
-    and the wall's offset from where the controllers assume it (m)."""
-
-    offset: float
-    change: tuple[float, float] | None = None
-    motion: tuple[float, float] | None = None
-    friction: float = 0.0
 
 
 def _middle(pair: Any) -> Any:
@@ -138,50 +82,7 @@ def surface_values(scenario: Scenario) -> SurfaceValues:
                 else (low + high) / 2.0
             )
             options[key] = middle
-    change = None
-    if (profile := options.get("wall_stiffness_profile")) is not None:
-        ordered = sorted(profile)  # by y: the tool meets the highest y first
-        change = (float(ordered[-1][1]), float(ordered[0][1]))
-    motion = options.get("wall_motion")
-    return SurfaceValues(
-        offset=float(options.get("wall_position", NOMINAL_WALL)) - NOMINAL_WALL,
-        change=change,
-        motion=None if motion is None or motion[0] == 0.0 else (float(motion[0]), float(motion[1])),
-        friction=float(options.get("wall_friction", 0.0)),
-    )
-
-
-def _near(a: float, b: float, relative: float, variation: float) -> bool:
-    """Whether ``a`` varied by ± ``variation`` (relative) lies within ``relative`` of ``b``."""
-    return a * (1 - variation) <= b * (1 + relative) and a * (1 + variation) >= b * (1 - relative)
-
-
-def surfaces_close(
-    test: SurfaceValues, fixed: SurfaceValues, variation: SurfaceVariation = SURFACE_VARIATION
-) -> bool:
-    """Whether a test surface (any of its episodes' variations) is within the tolerance of a fixed
-    one: at least one component (change, motion, friction) in both, and every component in both
-    near. The offset is not compared: a known change at another offset is not a new surface
-    (the estimator finds the offset within a few hundred ms). Conservative: a test change with
-    motion is close to a fixed change alone with the same stiffnesses."""
-    shared = []
-    if test.change is not None and fixed.change is not None:
-        shared.append(
-            all(
-                _near(k, kf, STIFFNESS_TOLERANCE, variation.stiffness)
-                for k, kf in zip(test.change, fixed.change, strict=True)
-            )
-        )
-    if test.motion is not None and fixed.motion is not None:
-        (a, f), (af, ff) = test.motion, fixed.motion
-        shared.append(
-            _near(a, af, AMPLITUDE_TOLERANCE, variation.amplitude)
-            and _near(f, ff, FREQUENCY_TOLERANCE, variation.frequency)
-        )
-    if test.friction > 0.0 and fixed.friction > 0.0:
-        limit = FRICTION_TOLERANCE * fixed.friction + variation.friction
-        shared.append(abs(test.friction - fixed.friction) <= limit)
-    return bool(shared) and all(shared)
+    return options_surface_values(options)
 
 
 # ------------------------------------------------------------------------ the held-out test set
@@ -301,71 +202,20 @@ def own_surfaces() -> list[SurfaceValues]:
 
 
 # ---------------------------------------------------------------- the training distribution
-@dataclass(frozen=True)
-class SurfaceDistribution:
-    """Study v3's training distribution: each episode is a static wall or a changing surface.
-
-    Kinds (probabilities ``weights``): static, change, motion, friction, combined (a change and
-    a motion, with friction half the time). Stiffness log-uniform over ``stiffness``; a change
-    multiplies it by a log-uniform factor within ``change_ratio`` either way (clipped to the
-    stiffness range), over ``width`` m centred in ``change_y``; motion amplitude uniform over
-    ``amplitude`` m, frequency log-uniform over ``frequency`` Hz, phase uniform; μ uniform; noise
-    σ uniform over ``noise`` N; offset uniform; Case 1 or 2.
-    Draws within the tolerance of an ``exclude`` surface are redrawn."""
-
-    weights: tuple[float, ...] = (0.2, 0.25, 0.2, 0.1, 0.25)
-    stiffness: tuple[float, float] = (300.0, 30_000.0)
-    change_ratio: float = 10.0
-    width: tuple[float, float] = (0.01, 0.06)
-    change_y: tuple[float, float] = (0.0, 0.4)
-    amplitude: tuple[float, float] = (0.0005, 0.006)
-    frequency: tuple[float, float] = (0.1, 3.0)
-    friction: tuple[float, float] = (0.05, 0.7)
-    noise: tuple[float, float] = (0.0, 0.6)
-    offset: tuple[float, float] = (-0.02, 0.02)
-
-    def draw(self, rng: np.random.Generator) -> dict[str, Any]:
-        """One episode's reset options (no exclusion)."""
-        kind = rng.choice(len(self.weights), p=np.divide(self.weights, sum(self.weights)))
-        log_k = np.log(self.stiffness)
-        k = float(np.exp(rng.uniform(*log_k)))
-        options: dict[str, Any] = {
-            "wall_stiffness": k,
-            "wall_position": float(NOMINAL_WALL + rng.uniform(*self.offset)),
-            "case": int(rng.integers(1, 3)),
-            "force_noise_std": float(rng.uniform(*self.noise)),
-        }
-        if kind in (1, 4):
-            ratio = float(np.exp(rng.uniform(-1.0, 1.0) * np.log(self.change_ratio)))
-            after = float(np.clip(k * ratio, *self.stiffness))
-            y, half = rng.uniform(*self.change_y), rng.uniform(*self.width) / 2.0
-            options["wall_stiffness_profile"] = ((float(y - half), after), (float(y + half), k))
-        if kind in (2, 4):
-            a = float(rng.uniform(*self.amplitude))
-            f = float(np.exp(rng.uniform(*np.log(self.frequency))))
-            options["wall_motion"] = (a, f, float(rng.uniform(0.0, 2.0 * math.pi)))
-        if kind == 3 or (kind == 4 and rng.uniform() < 0.5):
-            options["wall_friction"] = float(rng.uniform(*self.friction))
-        return options
-
-    def sample(
-        self, rng: np.random.Generator, exclude: Iterable[SurfaceValues] = ()
-    ) -> dict[str, Any]:
-        """One episode's reset options, redrawn while within the tolerance of ``exclude``."""
-        excluded = tuple(exclude)
-        while True:
-            options = self.draw(rng)
-            values = surface_values(Scenario("draw", options=options))
-            if not any(surfaces_close(values, fixed) for fixed in excluded):
-                return options
-
-
+# Study v3's training distribution: static walls and changing surfaces (``SurfaceDistribution``'s
+# defaults are its values), redrawn near the held-out surfaces.
 TRAINING_V3 = SurfaceDistribution()
 
 
 def held_out_surfaces() -> list[SurfaceValues]:
     """What neither training nor validation may come near: the test set."""
     return [surface_values(s) for s in TEST_V3]
+
+
+def training_sampler_v3() -> SurfaceSampler:
+    """The residual envs' episode sampler of ``TRAINING_V3`` (``--distribution v3``): every
+    training episode a draw of it away from the held-out surfaces."""
+    return SurfaceSampler(TRAINING_V3, tuple(held_out_surfaces()))
 
 
 def _validation_v3(n: int = 24) -> tuple[Scenario, ...]:

@@ -52,6 +52,7 @@ from forcetrack.policies.residual.observation import (
     derivative_lag_gain,
     observation_fields,
 )
+from forcetrack.policies.residual.surfaces import check_episode_sampler, episode_generator
 
 # The walls a residual agent is trained on by default, and the suite's ``randomized`` scenario
 # (``train.scenarios.RANDOMIZED`` is this one): stiffness log-uniform over 500…20000 N/m,
@@ -86,9 +87,11 @@ class ResidualEnvSettings:
     cost_cap: float = 7.0
     force_mean_range: tuple[float, float] | None = None
     force_amplitude_range: tuple[float, float] | None = None
+    episode_sampler: Any = None
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
+        set_(self, "episode_sampler", check_episode_sampler(self.episode_sampler))
         set_(self, "agent_period", check_positive_int("agent_period", self.agent_period))
         if self.scope not in AGENT_SCOPES:
             raise ValueError(f"scope must be one of {AGENT_SCOPES}, got {self.scope!r}")
@@ -296,6 +299,12 @@ class TwoLinkWallResidualEnv(KernelEntries, gym.Env):
       paper's path with F_d = mean + amplitude·sin 2t drawn uniformly from them, the amplitude
       capped at mean/2 (unless ``reset(options=...)`` names a ``task`` or ``case``); off by
       default (Case 1).
+    - ``episode_sampler``: None (default) or an object with ``sample(rng) -> reset options``
+      that set the same keys every draw (``policies.residual.surfaces.SurfaceSampler``, or its
+      ``to_dict`` record): every episode, the initial reset's and each later one, starts from a
+      draw, under the ``reset(options=...)`` given; the generator is the sampler's own
+      (``surfaces.episode_generator`` of the reset seed), so the vector env's row with the same
+      seed draws the same episodes. A draw with ``case`` or ``task`` sets the force task.
     - ``controller_config``: ANNPFTIC's ``ControllerConfig`` (§5's by default).
     - ``render_mode``: passed to the inner env (``render()`` is its rendering).
     - any other keyword (``case``, ``task``, ``wall_stiffness``, ``friction``, …) goes to the inner
@@ -356,6 +365,7 @@ class TwoLinkWallResidualEnv(KernelEntries, gym.Env):
         )  # fmt: skip
         self._pending: tuple[bool, bool, str | None] | None = None
         self._needs_reset = True
+        self._sampler_rng: np.random.Generator | None = None  # the episode sampler's draws
 
     # ------------------------------------------------------------------ Gymnasium API
     def reset(
@@ -363,14 +373,16 @@ class TwoLinkWallResidualEnv(KernelEntries, gym.Env):
     ) -> tuple[np.ndarray, dict[str, Any]]:
         seed = single_seed(seed)  # the vector env's rule (np.int64 yes, True no)
         generator = (self._np_random, copy.deepcopy(self._np_random), self._np_random_seed)
+        sampler_state = copy.deepcopy(self._sampler_rng)
         try:
             super().reset(seed=seed)
-            options = self._draw_task(options)
+            options = self._draw_task(self._draw_episode(seed, options))
             obs, _ = self.inner.reset(seed=seed, options=options)
-        except BaseException:  # a reset that raises changes nothing: not even the generator
+        except BaseException:  # a reset that raises changes nothing: not even the generators
             self._np_random, self._np_random_seed = generator[0], generator[2]
             if generator[0] is not None:
                 generator[0].bit_generator.state = generator[1].bit_generator.state
+            self._sampler_rng = sampler_state
             raise
         self.core.reset(obs)
         for field in self._episode:
@@ -426,6 +438,21 @@ class TwoLinkWallResidualEnv(KernelEntries, gym.Env):
         self.inner.close()
 
     # ------------------------------------------------------------------ internals
+    def _draw_episode(
+        self, seed: int | None, options: dict[str, Any] | None
+    ) -> dict[str, Any] | None:
+        """The episode sampler's reset options (if there is one), under the given ``options``.
+
+        Drawn from the sampler's own generator (``surfaces.episode_generator``), re-seeded by a
+        seeded reset and continued by an unseeded one, as each vector-env row's.
+        """
+        sampler = self.settings.episode_sampler
+        if sampler is None:
+            return options
+        if seed is not None or self._sampler_rng is None:
+            self._sampler_rng = episode_generator(seed)
+        return {**sampler.sample(self._sampler_rng), **(options or {})}
+
     def _draw_task(self, options: dict[str, Any] | None) -> dict[str, Any] | None:
         """The paper's path with a random force profile, if asked for and no task is given.
 

@@ -43,6 +43,7 @@ from forcetrack.policies.residual.observation import (
     observation_fields,
     observe_row,
 )
+from forcetrack.policies.residual.surfaces import episode_generator
 
 
 class TwoLinkWallResidualVectorEnv(VectorEnv):
@@ -177,7 +178,8 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
         k = settings.action_config.dim
         self._episodes = allocate_episodes(n, k)
         self._obs = np.zeros((n, N_BASE_FEATURES + k), dtype=np.float32)
-        self._rngs: list[np.random.Generator | None] = [None] * n
+        self._rngs: list[np.random.Generator | None] = [None] * n  # force profiles
+        self._sampler_rngs: list[np.random.Generator | None] = [None] * n  # episode sampler
         self._autoreset = np.zeros(n, dtype=np.bool_)
         self._needs_reset = True
 
@@ -207,10 +209,7 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
         # profiles drawn before it are put back then, so a reset that raises changes nothing.
         saved = self._save_generators()
         try:
-            tasks = self._draw_tasks(rows, seeds, options)
-            inner_options = dict(options)
-            if tasks is not None:
-                inner_options["task"] = tasks
+            inner_options = {**options, **self._draw_episodes(rows, seeds, options)}
             if mask is not None:
                 inner_options["reset_mask"] = mask
             self.inner.reset(seed=seeds, options=inner_options)
@@ -304,33 +303,53 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
         return gain_factors(self._controllers)
 
     # ------------------------------------------------------------------ internals
-    def _save_generators(self) -> list[tuple[np.random.Generator | None, Any]]:
-        return [(r, None if r is None else r.bit_generator.state) for r in self._rngs]
+    def _save_generators(self) -> list[list[tuple[np.random.Generator | None, Any]]]:
+        return [
+            [(r, None if r is None else r.bit_generator.state) for r in rngs]
+            for rngs in (self._rngs, self._sampler_rngs)
+        ]
 
-    def _restore_generators(self, saved: list[tuple[np.random.Generator | None, Any]]) -> None:
-        for i, (rng, state) in enumerate(saved):
-            if rng is not None:
-                rng.bit_generator.state = state
-            self._rngs[i] = rng
+    def _restore_generators(
+        self, saved: list[list[tuple[np.random.Generator | None, Any]]]
+    ) -> None:
+        for rngs, rows in zip((self._rngs, self._sampler_rngs), saved, strict=True):
+            for i, (rng, state) in enumerate(rows):
+                if rng is not None:
+                    rng.bit_generator.state = state
+                rngs[i] = rng
 
-    def _draw_tasks(
+    def _draw_episodes(
         self, rows: np.ndarray, seeds: list[int | None], options: dict[str, Any]
-    ) -> list[Any] | None:
-        """Per-row force profiles from each row's own generator (the single env's rule)."""
-        s = self.settings
-        if (s.force_mean_range, s.force_amplitude_range) == (None, None):
-            return None
-        if "task" in options or "case" in options:
-            return None
-        tasks: list[Any] = [None] * self.num_envs
-        for i in rows:
-            if seeds[i] is not None:
-                self._rngs[i] = seeding.np_random(seeds[i])[0]
-            elif self._rngs[i] is None:
-                self._rngs[i] = seeding.np_random(None)[0]
-            tasks[i] = draw_task(self._rngs[i], s.force_mean_range, s.force_amplitude_range)
-        fill = tasks[rows[0]]
-        return [t if t is not None else fill for t in tasks]
+    ) -> dict[str, list[Any]]:
+        """The reset options drawn for ``rows``, one list per key (the other rows get a copy of
+        the first's): the episode sampler's draws and the force profiles, each from the row's
+        own generator, under the given ``options`` (the single env's rules)."""
+        s, n = self.settings, self.num_envs
+        drawn: dict[int, dict[str, Any]] = {int(i): {} for i in rows}
+        if s.episode_sampler is not None and rows.size:
+            for i in rows:
+                if seeds[i] is not None or self._sampler_rngs[i] is None:
+                    self._sampler_rngs[i] = episode_generator(seeds[i])
+                sample = s.episode_sampler.sample(self._sampler_rngs[i])
+                drawn[int(i)] = {k: v for k, v in sample.items() if k not in options}
+            keys = {tuple(sorted(d)) for d in drawn.values()}
+            if len(keys) > 1:
+                raise ValueError(
+                    f"episode_sampler's draws must set the same keys each time, got {sorted(keys)}"
+                )
+        ranges = (s.force_mean_range, s.force_amplitude_range)
+        given = set(options) | (set(drawn[int(rows[0])]) if rows.size else set())
+        if ranges != (None, None) and not given & {"task", "case"}:
+            for i in rows:
+                if seeds[i] is not None:
+                    self._rngs[i] = seeding.np_random(seeds[i])[0]
+                elif self._rngs[i] is None:
+                    self._rngs[i] = seeding.np_random(None)[0]
+                drawn[int(i)]["task"] = draw_task(self._rngs[i], *ranges)
+        if not rows.size:
+            return {}
+        fill = drawn[int(rows[0])]
+        return {key: [drawn.get(i, fill)[key] for i in range(n)] for key in fill}
 
     def _start_episodes(self, rows: np.ndarray) -> None:
         """The single env's reset after its plant reset: controller, features, schedule."""
@@ -392,10 +411,7 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
         mask = np.zeros(self.num_envs, dtype=np.bool_)
         mask[rows] = True
         seeds: list[int | None] = [None] * self.num_envs
-        tasks = self._draw_tasks(rows, seeds, {})
-        options: dict[str, Any] = {"reset_mask": mask}
-        if tasks is not None:
-            options["task"] = tasks
+        options: dict[str, Any] = {"reset_mask": mask, **self._draw_episodes(rows, seeds, {})}
         self.inner.reset(options=options)
         self._start_episodes(rows)
         reset_info = self._info(rows=rows)

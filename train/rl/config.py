@@ -23,13 +23,17 @@ from forcetrack.train.splits import TRAINING
 __all__ = ["ALGORITHMS", "EnvConfig", "PPOConfig", "RunConfig", "SACConfig", "algo_config"]
 VEC_ENVS = ("native", "dummy", "subproc")
 # Training distributions: "broad" is the study's (``train.splits.TRAINING``); "suite" is the first
-# agent's (Case 1 on the suite's randomized walls, 500–20000 N/m, ±2 cm), kept to reproduce it.
-DISTRIBUTIONS = ("broad", "suite")
+# agent's (Case 1 on the suite's randomized walls, 500–20000 N/m, ±2 cm), kept to reproduce it;
+# "v3" is study v3's changing surfaces (``train.splits_v3.TRAINING_V3``, each episode a draw of
+# the residual env's episode sampler; validated on ``VALIDATION_V3``).
+DISTRIBUTIONS = ("broad", "suite", "v3")
 # What a = 0 is: plain ANNPFTIC (the first agent's) or annpftic-tuned, the best constant gains of
 # the same box — then the agent is a residual on the strongest fixed controller and starts there.
-BASES = ("tuned", "plain", "robust")
+BASES = ("tuned", "plain", "robust", "robust-dynamic")
 # "robust": a = 0 is annpftic-robust (policies.robust), the agent's factors multiply its
-# scheduled gains inside ``ROBUST_ACTION``'s box (study v2).
+# scheduled gains inside ``ROBUST_ACTION``'s box (study v2); "robust-dynamic": the same box on
+# annpftic-robust-dynamic (study v3).
+ROBUST_BASES = {"robust": "annpftic-robust", "robust-dynamic": "annpftic-robust-dynamic"}
 
 
 @dataclass
@@ -55,8 +59,8 @@ class EnvConfig:
         default="tuned",
         metadata={
             "choices": BASES,
-            "help": "a = 0 is plain ANNPFTIC, annpftic-tuned (results/annpftic_tuned.json) or "
-            "annpftic-robust",
+            "help": "a = 0 is plain ANNPFTIC, annpftic-tuned (results/annpftic_tuned.json), "
+            "annpftic-robust or annpftic-robust-dynamic",
         },
     )
 
@@ -79,7 +83,7 @@ class EnvConfig:
             from forcetrack.train.study.tune_baseline import load_tuned_factors
 
             center = load_tuned_factors()
-        elif self.base == "robust":
+        elif self.base in ROBUST_BASES:
             box, center = ROBUST_ACTION, ROBUST_ACTION.center
         action = dataclasses.replace(box, force_offset_limit=self.force_offset_limit, center=center)
         kwargs: dict[str, Any] = {
@@ -88,12 +92,16 @@ class EnvConfig:
             "end_on_release": self.end_on_release,
             "action_config": action,
         }
-        if self.base == "robust":
+        if self.base in ROBUST_BASES:
             from forcetrack.policies.residual.controller import base_controller_config
 
-            kwargs["controller_config"] = base_controller_config("annpftic-robust")
+            kwargs["controller_config"] = base_controller_config(ROBUST_BASES[self.base])
         if self.distribution == "broad":
             kwargs.update(TRAINING.residual_env_kwargs())
+        elif self.distribution == "v3":
+            from forcetrack.train.splits_v3 import training_sampler_v3
+
+            kwargs.update(randomization=None, episode_sampler=training_sampler_v3())
         return kwargs
 
 

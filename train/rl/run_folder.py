@@ -40,12 +40,13 @@ from forcetrack.policies.residual.saved import model_data, read_normalization, s
 from forcetrack.train.rl.config import RunConfig, algo_config, check_resources
 
 RUN_MARKERS = ("config.json", "model.zip", CONFIG_FILE)
+SAMPLER_FILE = "episode_sampler.json"  # the training episodes' sampler, where a run has one
 # Everything a training run writes into its folder (older runs' pickles included): what
 # ``--overwrite`` removes. Other files in the folder are not the run's and stay.
 RUN_FILES = (
     *RUN_MARKERS, VECNORMALIZE_FILE, "final_model.zip", "final_vecnormalize.npz", "command.txt",
     "evaluations.npz", "training_curve.png", "train_summary.json", "validation.json",
-    "vecnormalize.pkl", "final_vecnormalize.pkl",
+    "vecnormalize.pkl", "final_vecnormalize.pkl", SAMPLER_FILE,
 )  # fmt: skip
 RUN_FOLDERS = ("best", "checkpoints", "monitor", "tb")
 # Options a resumed run may change: how it runs, not what it trains.

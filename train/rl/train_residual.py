@@ -14,8 +14,11 @@ box's stability check is train.rl.gain_box.
 --out receives:
 
 - model.zip and vecnormalize.npz (the observation statistics, needed to run the agent):
-  the EvalCallback's best model on the validation set (train.splits.VALIDATION), with the
+  the EvalCallback's best model on the validation set (train.splits.VALIDATION, or
+  train.splits_v3.VALIDATION_V3 for --distribution v3), with the
   statistics of that moment; final_model.zip/final_vecnormalize.npz are the last ones;
+- episode_sampler.json (--distribution v3): the training episodes' sampler as data
+  (policies.residual.surfaces.SurfaceSampler.from_dict rebuilds it);
 - residual_config.json (agent period, scope, gain bounds, observation layout, algorithm) read
   by policies.residual.agent.ResidualANNPFTICPolicy;
 - command.txt (the exact command, the git commit and versions), config.json;
@@ -23,10 +26,12 @@ box's stability check is train.rl.gain_box.
   monitor/part<k>/ (episode returns, one part per run), checkpoints/ (written atomically),
   best/best_model.zip and tb/ (TensorBoard, with --tensorboard).
 
-The training episodes are draws of train.splits.TRAINING (--distribution broad, the default) or
-of the first agent's distribution (suite). Seeds: the training envs use
-TRAIN_SEED_BASE + 100*seed + i; the validation set runs as one native vector env, re-seeded
-VALIDATION_SEED_BASE + k before every evaluation. Nothing here looks at the test set.
+The training episodes are draws of train.splits.TRAINING (--distribution broad, the default), of
+the first agent's distribution (suite) or of study v3's changing surfaces
+(train.splits_v3.TRAINING_V3, v3: the residual env's episode sampler draws every episode). Seeds:
+the training envs use TRAIN_SEED_BASE + 100*seed + i; the validation set runs as one native
+vector env, re-seeded VALIDATION_SEED_BASE + k (v3: VALIDATION_V3_SEED_BASE + k) before every
+evaluation. Nothing here looks at the test set.
 
 A folder that holds another run is refused unless --overwrite (which first removes that run's
 files) or --resume (the same run: its options must be the saved ones, --timesteps and how it
@@ -60,6 +65,7 @@ from forcetrack.train.jobs import HelpFormatter, interruptible, lock_out_dir, wr
 from forcetrack.train.rl.config import RunConfig, algo_config, parse_overrides
 from forcetrack.train.rl.model import build_model, load_for_resume
 from forcetrack.train.rl.run_folder import (
+    SAMPLER_FILE,
     check_output,
     clear_run,
     provenance,
@@ -69,8 +75,7 @@ from forcetrack.train.rl.run_folder import (
     schedule_record,
 )
 from forcetrack.train.rl.training_curve import plot_training_curve
-from forcetrack.train.rl.venvs import make_envs
-from forcetrack.train.splits import VALIDATION, VALIDATION_SEED_BASE
+from forcetrack.train.rl.venvs import make_envs, validation_set
 
 
 # ------------------------------------------------------------------------------------- command
@@ -108,14 +113,15 @@ def _make_callbacks(
 
     out = Path(run.out)
     per_env = max(1, run.eval_freq // n_envs)  # callbacks count calls = steps per env
+    scenarios, seed_base = validation_set(run)
     return [
         ValidationEvalCallback(
             eval_env,
-            seed=VALIDATION_SEED_BASE,
+            seed=seed_base,
             resume_from=out / "evaluations.npz" if run.resume else None,
             start_steps=start_steps,
             callback_on_new_best=SaveBestWithStatistics(venv, out / "best" / "best_model.zip"),
-            n_eval_episodes=len(VALIDATION),
+            n_eval_episodes=len(scenarios),
             eval_freq=per_env,
             log_path=str(out),
             best_model_save_path=None,  # saved with its statistics by the callback above
@@ -168,6 +174,9 @@ def train(run: RunConfig, command: str) -> dict[str, Any]:
         json.dumps({"run": asdict(run), "hyperparameters": asdict(hp)}, indent=1, default=str),
     )
     write_atomic(out / CONFIG_FILE, json.dumps(schedule, indent=1))
+    sampler = run.env.env_kwargs().get("episode_sampler")
+    if sampler is not None:  # the episodes' distribution as data (--distribution v3)
+        write_atomic(out / SAMPLER_FILE, json.dumps(sampler.to_dict(), indent=1))
 
     callbacks = _make_callbacks(run, hp.n_envs, venv, eval_env, model.num_timesteps)
     start = time.perf_counter()

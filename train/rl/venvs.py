@@ -4,8 +4,9 @@
   ``TwoLinkWallResidualVectorEnv`` behind ``train.rl.sb3_vec_env.NativeVecEnv`` (or SB3's
   ``DummyVecEnv``/``SubprocVecEnv`` of single Python envs), seeded from the run's seed and
   monitored per episode;
-- ``make_validation_venv``: the validation set (``train.splits.VALIDATION``), one sub-env per
-  scenario, re-seeded before every evaluation so that each sees the same episodes;
+- ``make_validation_venv``: the validation set (``validation_set``: ``train.splits.VALIDATION``,
+  or ``train.splits_v3.VALIDATION_V3`` for ``--distribution v3``), one sub-env per scenario,
+  re-seeded before every evaluation so that each sees the same episodes;
 - ``make_envs``: both, wrapped as the training loop needs them (``VecNormalize``).
 
 Nothing here looks at the test set.
@@ -39,8 +40,18 @@ def make_envs(run: RunConfig, n_envs: int, norm_reward: bool, gamma: float):
     return venv, eval_env
 
 
-def make_validation_venv(run: RunConfig, scenarios: Sequence[Scenario] = VALIDATION) -> Any:
-    """The validation set as one native vector env: sub-env k runs scenario k, seed base + k.
+def validation_set(run: RunConfig) -> tuple[tuple[Scenario, ...], int]:
+    """The run's validation scenarios and their seed base (scenario k runs seed base + k)."""
+    if run.env.distribution == "v3":
+        from forcetrack.train.splits_v3 import VALIDATION_V3, VALIDATION_V3_SEED_BASE
+
+        return VALIDATION_V3, VALIDATION_V3_SEED_BASE
+    return VALIDATION, VALIDATION_SEED_BASE
+
+
+def make_validation_venv(run: RunConfig, scenarios: Sequence[Scenario] | None = None) -> Any:
+    """The validation set as one native vector env: sub-env k runs scenario k, seed base + k
+    (``validation_set``'s unless ``scenarios`` are given).
 
     EvalCallback runs one episode per sub-env (``n_eval_episodes = len(scenarios)``) and the
     callback re-seeds it before each evaluation, so every evaluation sees the same episodes.
@@ -50,19 +61,22 @@ def make_validation_venv(run: RunConfig, scenarios: Sequence[Scenario] = VALIDAT
     from forcetrack.train.rl.sb3_vec_env import NativeVecEnv
     from forcetrack.train.rollout import per_env_keywords
 
-    runs = [(s.env_kwargs, s.options, VALIDATION_SEED_BASE + k) for k, s in enumerate(scenarios)]
+    default, base = validation_set(run)
+    scenarios = default if scenarios is None else scenarios
+    runs = [(s.env_kwargs, s.options, base + k) for k, s in enumerate(scenarios)]
     kwargs = {
         **run.env.env_kwargs(),
         "randomization": None,
         "force_mean_range": None,
         "force_amplitude_range": None,
+        "episode_sampler": None,  # each sub-env its scenario
     }
     vector = gym.make_vec(
         ENV_ID, num_envs=len(scenarios), autoreset_mode=AutoresetMode.SAME_STEP,
         **kwargs, **per_env_keywords(runs),
     )  # fmt: skip
     venv = NativeVecEnv(vector, info_keys=("failure_reason",))
-    venv.seed(VALIDATION_SEED_BASE)
+    venv.seed(base)
     return venv
 
 
