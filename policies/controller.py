@@ -56,14 +56,15 @@ from forcetrack.policies.wall_update import engaged_wall, normal_velocity, read_
 def reset_controller(m: ControllerModel, d: ControllerData, i: int, force: float) -> None:
     """Row ``i`` afresh: free-space mode, θ̂ = θ̂(0), Ŵ = 0.
 
-    The gain factors and force offset (set from outside, by residual RL) are kept.
+    The gain factors, force offset and observer factors (set from outside, by residual RL) are
+    kept.
     """
     st = d.state[i]
     b, k, kp, ki, kd = st.factor_b, st.factor_k, st.factor_kp, st.factor_ki, st.factor_kd
-    offset = st.force_offset
+    offset, bandwidth, gate = st.force_offset, st.factor_bandwidth, st.factor_gate
     d.state[i] = m.initial_state[0]
     st.factor_b, st.factor_k, st.factor_kp, st.factor_ki, st.factor_kd = b, k, kp, ki, kd
-    st.force_offset = offset
+    st.force_offset, st.factor_bandwidth, st.factor_gate = offset, bandwidth, gate
     st.force_detect = force
     d.rbf_weights[i, :, :] = 0.0
 

@@ -73,6 +73,9 @@ FACTOR_FIELDS = ("factor_b", "factor_k", "factor_kp", "factor_ki", "factor_kd")
 N_FACTORS = len(FACTOR_FIELDS)
 # A factors row's entries (B, K, K_p, K_i, K_d), by name.
 FACTOR_B, FACTOR_K, FACTOR_KP, FACTOR_KI, FACTOR_KD = range(N_FACTORS)
+# The residual-RL factors on the motion observer (``policies.wall_update``, annpftic-robust-
+# dynamic): its bandwidth ω_o and its noise gate σ_n. 1: the configured values, bit for bit.
+OBSERVER_FIELDS = ("factor_bandwidth", "factor_gate")
 
 # One row's state record.
 STATE_DTYPE = np.dtype(
@@ -90,6 +93,7 @@ STATE_DTYPE = np.dtype(
         ("tau", _F8, (2,)),  # last torque
         *((name, _F8) for name in FACTOR_FIELDS),  # set from outside; a reset keeps them
         ("force_offset", _F8),  # N added to F_d (residual RL); kept by a reset
+        *((name, _F8) for name in OBSERVER_FIELDS),  # the same, on the motion observer
         ("wall_k", _F8), ("wall_b", _F8), ("wall_x", _F8),  # the wall the outer loop inverts
         ("wall_v", _F8),  # its velocity ẋ_e (privileged, or the motion observer's; else 0)
         ("motion_on", _B1),  # the motion observer runs (policies.wall_motion)
@@ -213,6 +217,7 @@ def forget_rows(data: ControllerData, rows: int | slice | np.ndarray) -> None:
     state = data.state
     state["initialized"][rows] = False
     set_gain_factors(data, rows, np.ones(N_FACTORS), 0.0)
+    set_observer_factors(data, rows, np.ones(len(OBSERVER_FIELDS)))
 
 
 def set_gain_factors(
@@ -223,6 +228,15 @@ def set_gain_factors(
     for k, name in enumerate(FACTOR_FIELDS):
         data.state[name][rows] = factors[..., k]
     data.state["force_offset"][rows] = offset
+
+
+def set_observer_factors(
+    data: ControllerData, rows: int | slice | np.ndarray, factors: np.ndarray
+) -> None:
+    """Rows' motion-observer factors (bandwidth, noise gate), shape (2,) or (n, 2) (no checks)."""
+    factors = np.asarray(factors, dtype=np.float64)
+    for k, name in enumerate(OBSERVER_FIELDS):
+        data.state[name][rows] = factors[..., k]
 
 
 def gain_factors(data: ControllerData) -> np.ndarray:

@@ -299,7 +299,7 @@ def observe_wall_motion(
     """
     ready = estimate[2]
     watch_force_noise(cfg, st, r)
-    quiet = observer_may_start(np.sqrt(st.motion_var), cfg.r_motion_noise)
+    quiet = observer_may_start(np.sqrt(st.motion_var), cfg.r_motion_noise * st.factor_gate)
     if st.motion_on and not quiet:
         hand_back(st)
     if not st.motion_on:
@@ -320,7 +320,7 @@ def observe_wall_motion(
         st.wall_x += z_new - z
         z = z_new
         shift_bumpless(cfg, st, xf_old, ki_old, force, dforce)
-    w = cfg.r_motion_bandwidth
+    w = cfg.r_motion_bandwidth * st.factor_bandwidth  # × 1 (a = 0): ω_o bit for bit
     st.wall_x, st.wall_v = alpha_beta_step(st.wall_x, st.wall_v, z, w, cfg.dt)
     return True
 
@@ -350,7 +350,7 @@ def shadow_wall_motion(cfg, st, r: Reading, dx: float) -> None:
     """Until it takes over, the observer (M1, M2) runs on its own state (``motion_x``,
     ``motion_v``) with the wall in use, from engagement on: it tells whether the wall moves."""
     z = wall_position_measurement(r.x, dx, r.fx, st.wall_k, st.wall_b, st.motion_v)
-    w = cfg.r_motion_bandwidth
+    w = cfg.r_motion_bandwidth * st.factor_bandwidth  # × 1 (a = 0): ω_o bit for bit
     st.motion_x, st.motion_v = alpha_beta_step(st.motion_x, st.motion_v, z, w, cfg.dt)
 
 

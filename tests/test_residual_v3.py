@@ -2,11 +2,17 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import gymnasium as gym
 import numpy as np
 
 from forcetrack.policies.policy import ANNPFTICRobustDynamicConfig, ANNPFTICRobustPolicy
-from forcetrack.policies.residual.action import ROBUST_ACTION
+from forcetrack.policies.residual.action import (
+    ROBUST_ACTION,
+    ResidualActionConfig,
+    parse_observer_factors,
+)
 from forcetrack.policies.residual.agent import ResidualANNPFTICPolicy
 from forcetrack.policies.residual.controller import base_controller_config, base_controller_name
 from forcetrack.train.registry import build_policy
@@ -67,3 +73,60 @@ def test_the_robust_dynamic_residual_envs_at_zero_step_the_same_bits():
         ANNPFTICRobustPolicy(ANNPFTICRobustDynamicConfig()), seed=3, options=SURFACE
     )
     assert info["contact_force"][0] == reference.force[info["inner_steps"] - 1]
+
+
+# ---------------------------------------------------------------- the action past the gains
+OBSERVER_ACTION = dataclasses.replace(ROBUST_ACTION, bandwidth_ratio=2.0, noise_gate_ratio=3.0)
+MOVING = {"wall_stiffness": 3000.0, "wall_position": 1.01, "case": 1, "force_noise_std": 0.05,
+          "wall_motion": (0.003, 1.0, 0.4)}  # fmt: skip
+
+
+def test_observer_entries_parse_to_exact_ones_at_zero_and_span_their_ratios():
+    assert OBSERVER_ACTION.dim == 7 and OBSERVER_ACTION.observer_ratios == (2.0, 3.0)
+    a = np.zeros((3, 7))
+    a[1, 5:] = 1.0
+    a[2, 5:] = -1.0
+    factors = parse_observer_factors(a, OBSERVER_ACTION)
+    assert np.array_equal(factors[0], [1.0, 1.0])  # exactly: ω_o·1, σ_n·1
+    assert np.allclose(factors[1], [2.0, 3.0]) and np.allclose(factors[2], [0.5, 1 / 3])
+    assert np.array_equal(parse_observer_factors(np.zeros((1, 5)), ROBUST_ACTION), [[1.0, 1.0]])
+    assert "bandwidth_ratio" not in ROBUST_ACTION.to_dict()  # old agents' records unchanged
+    assert ResidualActionConfig.from_dict(OBSERVER_ACTION.to_dict()) == OBSERVER_ACTION
+
+
+def _observer_policy(action):
+    return ResidualANNPFTICPolicy(
+        lambda obs, deterministic=True: action, agent_period=20, scope="contact",
+        action_config=OBSERVER_ACTION, controller_config=ANNPFTICRobustDynamicConfig(),
+    )  # fmt: skip
+
+
+def test_observer_action_at_zero_is_robust_dynamic_and_elsewhere_changes_the_observer():
+    reference = rollout(ANNPFTICRobustPolicy(ANNPFTICRobustDynamicConfig()), seed=3, options=MOVING)
+    zero = rollout(_observer_policy(np.zeros(7)), seed=3, options=MOVING)
+    assert np.array_equal(reference.torque, zero.torque)
+    for entry in (5, 6):  # the bandwidth alone, the noise gate alone: each is live
+        action = np.zeros(7)
+        action[entry] = -1.0 if entry == 6 else 1.0  # a wider ω_o; a gate 3x tighter
+        moved = rollout(_observer_policy(action), seed=3, options=MOVING)
+        assert not np.array_equal(reference.force, moved.force), entry
+
+
+def test_observer_action_single_and_vector_envs_step_the_same_bits():
+    kwargs = {"scope": "contact", "action_config": OBSERVER_ACTION, "randomization": None,
+              "controller_config": ANNPFTICRobustDynamicConfig(), "episode_time": 4.0}  # fmt: skip
+    single = gym.make(RESIDUAL_ID, **kwargs).unwrapped
+    vector = gym.make_vec(RESIDUAL_ID, num_envs=2, **kwargs)
+    obs, _ = single.reset(seed=3, options=MOVING)
+    obs_v, _ = vector.reset(seed=[3, 4], options=MOVING)
+    rng = np.random.default_rng(2)
+    for _ in range(60):
+        a = rng.uniform(-1, 1, 7).astype(np.float32)
+        obs, reward, terminated, truncated, _ = single.step(a)
+        obs_v, reward_v, *_ = vector.step(np.stack([a, a]))
+        assert np.array_equal(obs, obs_v[0]) and reward == reward_v[0]
+        if terminated or truncated:
+            break
+    state = single.core.controller.data.state[0]
+    assert state["factor_bandwidth"] == vector.unwrapped._controllers.state[0]["factor_bandwidth"]
+    assert state["factor_bandwidth"] != 1.0

@@ -48,7 +48,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
@@ -56,6 +56,7 @@ import numpy as np
 from forcetrack.policies.model import N_FACTORS
 
 GAIN_NAMES = ("B", "K", "Kp", "Ki", "Kd")  # the factors' order (policies.model.FACTOR_FIELDS)
+OBSERVER_RATIOS = ("bandwidth_ratio", "noise_gate_ratio")  # policies.model.OBSERVER_FIELDS' order
 
 
 @dataclass(frozen=True)
@@ -68,12 +69,23 @@ class ResidualActionConfig:
     ``center`` (inside the box) is the factor set of a = 0: 1 (plain ANNPFTIC) by default, or a
     tuned constant set (``annpftic-tuned``) so that the agent is a residual on the best fixed
     controller; each half of a_i then spans [center_i, up_i] or [1/down_i, center_i].
+
+    Past the gains, for a base with a motion observer (``annpftic-robust-dynamic``,
+    ``policies.wall_update``): ``bandwidth_ratio`` r > 1 adds an entry scaling the observer's
+    bandwidth ω_o by r^a ∈ [1/r, r], ``noise_gate_ratio`` r > 1 one scaling its noise gate σ_n
+    (the force noise below which it may run) by r^a; 1 (the default) leaves them out. Entries in
+    that order after the gains: [force offset], [bandwidth], [noise gate]. a = 0 gives factors of
+    exactly 1.0 (ω_o·1 and σ_n·1 are the configured values, bit for bit). These ranges are not
+    part of the gain box's stability check (the observer acts on the wall estimate, not on the
+    loop's gains); on a base without the observer they do nothing.
     """
 
     up: tuple[float, ...] = (2.0, 2.0, 1.5, 400.0, 1.0)
     down: tuple[float, ...] = (1.0, 4.0, 4.0, 4.0, 2.0)
     force_offset_limit: float = 0.0
     center: tuple[float, ...] = (1.0, 1.0, 1.0, 1.0, 1.0)
+    bandwidth_ratio: float = 1.0
+    noise_gate_ratio: float = 1.0
 
     def __post_init__(self) -> None:
         for name in ("up", "down", "center"):
@@ -97,11 +109,31 @@ class ResidualActionConfig:
         if not (math.isfinite(limit) and limit >= 0.0):
             raise ValueError(f"action.force_offset_limit must be finite and >= 0, got {limit}")
         object.__setattr__(self, "force_offset_limit", limit)
+        for name in OBSERVER_RATIOS:
+            ratio = float(getattr(self, name))
+            if not (math.isfinite(ratio) and ratio >= 1.0):
+                raise ValueError(f"action.{name} must be finite and >= 1, got {ratio}")
+            object.__setattr__(self, name, ratio)
 
     @property
     def dim(self) -> int:
-        """Number of action entries k: 5 gain factors, plus the force offset if enabled."""
-        return N_FACTORS + (1 if self.force_offset_limit > 0.0 else 0)
+        """Number of action entries k: 5 gain factors, plus the force offset and the observer's
+        factors where enabled."""
+        return N_FACTORS + (1 if self.force_offset_limit > 0.0 else 0) + len(self.observer_ratios)
+
+    @property
+    def observer_ratios(self) -> tuple[float, ...]:
+        """The enabled observer entries' ratios, in action order (bandwidth, noise gate)."""
+        return tuple(r for r in (self.bandwidth_ratio, self.noise_gate_ratio) if r > 1.0)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON record (``residual_config.json``'s ``action``): the observer ratios only
+        where enabled, so the records of agents without them stay as they were."""
+        record = asdict(self)
+        for name in OBSERVER_RATIOS:
+            if record[name] == 1.0:
+                del record[name]
+        return record
 
     def factor_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """(lowest, highest) reachable factor per gain."""
@@ -114,6 +146,8 @@ class ResidualActionConfig:
             down=tuple(values["down"]),
             force_offset_limit=values.get("force_offset_limit", 0.0),
             center=tuple(values.get("center", (1.0,) * N_FACTORS)),
+            bandwidth_ratio=values.get("bandwidth_ratio", 1.0),
+            noise_gate_ratio=values.get("noise_gate_ratio", 1.0),
         )
 
 
@@ -188,8 +222,25 @@ def parse_residual_actions(
     log_up, log_down = np.log(config.up) - log_center, np.log(config.down) + log_center
     log_r = np.where(gains >= 0.0, log_up, log_down)
     factors = np.asarray(config.center) * np.exp(gains * log_r)
-    if config.dim > N_FACTORS:
+    if config.force_offset_limit > 0.0:
         offsets = config.force_offset_limit * a[:, N_FACTORS]
     else:
         offsets = np.zeros(a.shape[0])
     return factors, offsets + 0.0  # + 0.0 turns a −0.0 offset into 0.0
+
+
+def parse_observer_factors(
+    actions: np.ndarray, config: ResidualActionConfig = DEFAULT_ACTION
+) -> np.ndarray:
+    """The motion observer's factors (n, 2) — bandwidth, noise gate — of a batch of actions
+    (n, k) already checked by ``parse_residual_actions``: r^a for an enabled entry (exactly 1.0
+    at a = 0), 1.0 for one left out."""
+    a = np.clip(np.asarray(actions, dtype=np.float64), -1.0, 1.0)
+    factors = np.ones((a.shape[0], len(OBSERVER_RATIOS)))
+    column = N_FACTORS + (1 if config.force_offset_limit > 0.0 else 0)
+    for k, name in enumerate(OBSERVER_RATIOS):
+        ratio = getattr(config, name)
+        if ratio > 1.0:
+            factors[:, k] = np.exp(a[:, column] * math.log(ratio))
+            column += 1
+    return factors

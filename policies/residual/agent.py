@@ -77,6 +77,28 @@ def load_vecnormalize(path: str | Path) -> _Normalizer:
     )  # fmt: skip
 
 
+class RecurrentAgent:
+    """A recurrent SB3 model (``RLAlgorithm.recurrent``) as an agent: ``agent(obs,
+    deterministic)`` steps it once, carrying its hidden state from one agent step to the next as
+    its training did (one step per agent decision, ``episode_start`` at an episode's first);
+    ``reset()`` starts a new episode."""
+
+    def __init__(self, model: Any) -> None:
+        self.model = model
+        self.reset()
+
+    def reset(self) -> None:
+        self.state: Any = None
+        self.episode_start = np.ones(1, dtype=bool)
+
+    def __call__(self, obs: np.ndarray, deterministic: bool = True) -> np.ndarray:
+        action, self.state = self.model.predict(
+            obs, state=self.state, episode_start=self.episode_start, deterministic=deterministic
+        )
+        self.episode_start = np.zeros(1, dtype=bool)
+        return action
+
+
 def load_sb3_model(path: str | Path, algo: str | None = None) -> Any:
     """The SB3 model of ``path`` as ``algo`` (``policies.residual.algorithms``), else as the
     method whose policy class the file names; nothing in the file is unpickled.
@@ -88,7 +110,11 @@ def load_sb3_model(path: str | Path, algo: str | None = None) -> Any:
     saved = model_data(path).get("policy_class", {})
     module = saved.get("__module__") if isinstance(saved, dict) else None
     for entry in ALGORITHMS.values():
-        if entry.policy_class().__module__ == module:
+        try:
+            policy_module = entry.policy_class().__module__
+        except ImportError:  # an optional package (sb3-contrib) that this file does not need
+            continue
+        if policy_module == module:
             return load_model(path, entry)
     raise ValueError(
         f"could not load an SB3 model from {path}: no algorithm has its policy {module}"
@@ -202,6 +228,8 @@ class ResidualANNPFTICPolicy:
             self._agent = lambda obs, deterministic: model.predict(
                 obs, deterministic=deterministic
             )[0]
+            if name is not None and name in ALGORITHMS and algorithm(name).recurrent:
+                self._agent = RecurrentAgent(model)
             if forward == "auto":  # the float64 pass where it knows the actor, else torch
                 forward = "float64" if name in ACTOR_LAYERS else "torch"
             float64 = forward == "float64"
@@ -224,6 +252,7 @@ class ResidualANNPFTICPolicy:
                 action_config,
                 scope if scope is not None else saved["scope"],
                 controller_config or base_controller_config(saved.get("controller", "annpftic")),
+                saved.get("error_window", 0),
             )
         except (TypeError, KeyError, AttributeError) as error:
             raise ValueError(f"{Path(str(agent)).parent / CONFIG_FILE}: {error!r}") from None
@@ -268,6 +297,7 @@ class ResidualANNPFTICPolicy:
             core.scope,
             core.action_config,
             core.controller.config,
+            core.error_window,
         )
 
     def reset(self) -> None:
@@ -291,6 +321,8 @@ class ResidualANNPFTICPolicy:
         core = self.core
         if self._fresh or t < self._t_last or (episode_start is not None and np.any(episode_start)):
             core.reset(obs)
+            if isinstance(self._agent, RecurrentAgent):  # a new episode: a fresh hidden state
+                self._agent.reset()
             self._fresh = False
         else:
             core.observe(obs)

@@ -144,6 +144,26 @@ class PPOConfig:
 
 
 @dataclass
+class RecurrentPPOConfig(PPOConfig):
+    """sb3-contrib's RecurrentPPO: PPO's settings with an LSTM before the actor and the critic
+    (memory of the episode so far: what a changing surface did a moment ago). A smaller LSTM
+    than sb3-contrib's default 256 units: the observation is 18–50 numbers."""
+
+    lstm_hidden_size: int = hp(64, COUNT)
+    n_lstm_layers: int = hp(1, COUNT)
+    shared_lstm: bool = hp(False)
+    enable_critic_lstm: bool = hp(True)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.shared_lstm and self.enable_critic_lstm:
+            raise ValueError(
+                "hyperparameters shared_lstm and enable_critic_lstm cannot both be True "
+                "(sb3-contrib: a shared LSTM already feeds the critic)"
+            )
+
+
+@dataclass
 class SACConfig:
     """SAC, from rl-baselines3-zoo's continuous-control entries (τ = 0.02, γ = 0.98), with several
     envs per step (the native vector env) and 2 gradient steps per 8 transitions (SAC's cost is
@@ -193,6 +213,15 @@ def ppo_kwargs(hp: PPOConfig) -> dict[str, Any]:
     }
 
 
+def recurrent_ppo_kwargs(hp: RecurrentPPOConfig) -> dict[str, Any]:
+    kwargs = ppo_kwargs(hp)
+    kwargs["policy_kwargs"].update(
+        lstm_hidden_size=hp.lstm_hidden_size, n_lstm_layers=hp.n_lstm_layers,
+        shared_lstm=hp.shared_lstm, enable_critic_lstm=hp.enable_critic_lstm,
+    )  # fmt: skip
+    return kwargs
+
+
 def sac_kwargs(hp: SACConfig) -> dict[str, Any]:
     return {
         "learning_rate": hp.learning_rate,
@@ -223,6 +252,10 @@ class RLAlgorithm:
         ``config.log_std_init`` (``None``: the policy's own ``log_std_init``)
     :param on_policy: learns from rollouts (PPO) or from a replay buffer (SAC)
     :param policy: the SB3 policy alias
+    :param recurrent: its ``predict`` takes and returns a hidden state (``state``,
+        ``episode_start``), which whoever runs it carries from one agent step to the next
+    :param run_time_state: further pickled entries of its ``model.zip`` that are run-time state
+        the class rebuilds when they are None (e.g. the LSTM's last states)
     """
 
     name: str
@@ -233,6 +266,8 @@ class RLAlgorithm:
     log_std_layer: str | None = None
     on_policy: bool = True
     policy: str = "MlpPolicy"
+    recurrent: bool = False
+    run_time_state: tuple[str, ...] = ()
 
     def sb3(self) -> type:
         """The algorithm's class (imported now: SB3 is only needed by those who train or load)."""
@@ -273,6 +308,13 @@ def algorithm(name: str) -> RLAlgorithm:
 
 
 register(RLAlgorithm("ppo", "stable_baselines3:PPO", PPOConfig, ppo_kwargs, "policy.action_net"))
+register(
+    RLAlgorithm(
+        "recurrent-ppo", "sb3_contrib:RecurrentPPO", RecurrentPPOConfig, recurrent_ppo_kwargs,
+        "policy.action_net", policy="MlpLstmPolicy", recurrent=True,
+        run_time_state=("_last_lstm_states",),
+    )
+)  # fmt: skip
 register(
     RLAlgorithm(
         "sac", "stable_baselines3:SAC", SACConfig, sac_kwargs, "actor.mu",

@@ -23,15 +23,20 @@ from numba import njit
 
 from forcetrack.envs.observation import OBS_DIM, TIME
 from forcetrack.policies.config import ControllerConfig
-from forcetrack.policies.model import N_FACTORS, forget_rows, set_gain_factors
+from forcetrack.policies.model import N_FACTORS, forget_rows, set_gain_factors, set_observer_factors
 from forcetrack.policies.modes import FREE
 from forcetrack.policies.policy import ANNPFTICConfig, ANNPFTICPolicy, ControllerTrace
-from forcetrack.policies.residual.action import ResidualActionConfig, parse_residual_actions
+from forcetrack.policies.residual.action import (
+    ResidualActionConfig,
+    parse_observer_factors,
+    parse_residual_actions,
+)
 from forcetrack.policies.residual.controller import AGENT_SCOPES
 from forcetrack.policies.residual.observation import (
-    N_BASE_FEATURES,
     allocate_features,
+    check_error_window,
     derivative_lag_gain,
+    observation_dim,
     observe_row,
     write_features,
 )
@@ -41,10 +46,12 @@ BatchAgent = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
 
 @njit(cache=True)
-def _observe_rows(f: np.ndarray, obs: np.ndarray, modes: np.ndarray, dt: float, lag: float) -> None:
+def _observe_rows(
+    f: np.ndarray, obs: np.ndarray, modes: np.ndarray, dt: float, lag: float, stride: int
+) -> None:
     """Each row's features one observation on (``observe_row``)."""
     for i in range(obs.shape[0]):
-        observe_row(f, i, obs[i], modes[i], dt, lag)
+        observe_row(f, i, obs[i], modes[i], dt, lag, stride)
 
 
 @njit(cache=True)
@@ -60,7 +67,7 @@ def _write_rows(
 class ResidualBatchPolicy:
     """``ResidualANNPFTICPolicy`` for a batch: n independent residual controllers, one agent.
 
-    ``agent(features, rows)`` maps (m, 13 + k) float32 features of the batch's rows ``rows`` to
+    ``agent(features, rows)`` maps (m, 13 + 2W + k) float32 features of the batch's rows ``rows`` to
     (m, k) actions (a trained network ignores ``rows``; a check of fixed gain sets uses them);
     ``reset(n)`` holds n
     rows; ``predict(obs, episode_start=...)`` restarts the flagged rows (and every row whose
@@ -74,11 +81,13 @@ class ResidualBatchPolicy:
         scope: str,
         action_config: ResidualActionConfig,
         controller_config: ControllerConfig | None = None,
+        error_window: int = 0,
     ) -> None:
         if scope not in AGENT_SCOPES:
             raise ValueError(f"scope must be one of {AGENT_SCOPES}, got {scope!r}")
         self.agent = agent
         self.agent_period = int(agent_period)
+        self.error_window = check_error_window(error_window)
         self.contact_only = scope == "contact"
         self.action_config = action_config
         self.controller = ANNPFTICPolicy(controller_config or ANNPFTICConfig())
@@ -128,7 +137,7 @@ class ResidualBatchPolicy:
         modes = self.controller.data.state["mode"].astype(np.float64)
         # A fresh row's first observation is observed in FREE mode (``ResidualController.reset``).
         modes[fresh] = FREE
-        _observe_rows(self.features, obs, modes, self.dt, self.lag_gain)
+        _observe_rows(self.features, obs, modes, self.dt, self.lag_gain, self.agent_period)
         self._fresh[:] = False
         self._t_last = t.copy()
         due = np.flatnonzero(self.steps % self.agent_period == 0)
@@ -147,12 +156,15 @@ class ResidualBatchPolicy:
         if self.contact_only:
             active = due[self.features["in_contact"][due]]
         if active.size:
-            feats = np.empty((active.size, N_BASE_FEATURES + k), dtype=np.float32)
+            dim = observation_dim(k, self.error_window)
+            feats = np.empty((active.size, dim), dtype=np.float32)
             _write_rows(self.features, active, obs, self.prev_action, self.assumed_wall, feats)
             chosen = np.asarray(self.agent(feats, active), dtype=np.float64).reshape(active.size, k)
             actions[np.searchsorted(due, active)] = chosen
         factors, offsets = parse_residual_actions(actions, self.action_config)
         set_gain_factors(self.controller.data, due, factors.reshape(-1, N_FACTORS), offsets)
+        observer = parse_observer_factors(actions, self.action_config)
+        set_observer_factors(self.controller.data, due, observer)
         self.prev_action[due] = np.clip(actions, -1.0, 1.0)
 
     def trace(self) -> ControllerTrace:

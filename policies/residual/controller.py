@@ -12,14 +12,13 @@ is kept up to date (``policies.residual.observation``). The vector env's kernel
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import asdict
 from typing import Any
 
 import numpy as np
 
 from forcetrack.envs.checks import check_positive_int
 from forcetrack.policies.config import ControllerConfig
-from forcetrack.policies.model import gain_factors
+from forcetrack.policies.model import gain_factors, set_observer_factors
 from forcetrack.policies.modes import FREE
 from forcetrack.policies.policy import (
     ANNPFTICConfig,
@@ -31,11 +30,13 @@ from forcetrack.policies.policy import (
 from forcetrack.policies.residual.action import (
     DEFAULT_ACTION,
     ResidualActionConfig,
+    parse_observer_factors,
     parse_residual_action,
 )
 from forcetrack.policies.residual.observation import (
-    N_BASE_FEATURES,
     ResidualObservationBuilder,
+    check_error_window,
+    observation_dim,
     observation_fields,
 )
 
@@ -88,6 +89,7 @@ class ResidualController:
         action_config: ResidualActionConfig = DEFAULT_ACTION,
         scope: str = DEFAULT_SCOPE,
         controller_config: ControllerConfig | None = None,
+        error_window: int = 0,
     ) -> None:
         check_positive_int("agent_period", agent_period)
         if not isinstance(action_config, ResidualActionConfig):
@@ -103,7 +105,10 @@ class ResidualController:
             )
         self.controller = ANNPFTICPolicy(controller_config or ANNPFTICConfig())
         config = self.controller.config
-        self.builder = ResidualObservationBuilder(config.dt, config.environment.position)
+        self.error_window = check_error_window(error_window)
+        self.builder = ResidualObservationBuilder(
+            config.dt, config.environment.position, self.agent_period, self.error_window
+        )
         self.prev_action = np.zeros(action_config.dim, dtype=np.float32)
         self.steps = 0
 
@@ -113,7 +118,7 @@ class ResidualController:
 
     @property
     def observation_dim(self) -> int:
-        return N_BASE_FEATURES + self.action_config.dim
+        return observation_dim(self.action_config.dim, self.error_window)
 
     @property
     def factors(self) -> np.ndarray:
@@ -154,7 +159,10 @@ class ResidualController:
         """Parse ``action`` and hand its factors and offset to the controller; returns them."""
         factors, offset = parse_residual_action(action, self.action_config)
         self.controller.set_gain_factors(factors, offset)
-        self.prev_action[:] = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+        a = np.asarray(action, dtype=np.float64)
+        observer = parse_observer_factors(a[None, :], self.action_config)
+        set_observer_factors(self.controller.data, 0, observer[0])
+        self.prev_action[:] = np.clip(a, -1.0, 1.0)
         return factors, offset
 
     def apply_neutral(self) -> None:
@@ -183,9 +191,11 @@ class ResidualController:
         record = {
             "agent_period": self.agent_period,
             "scope": self.scope,
-            "action": asdict(self.action_config),
-            "observation_fields": list(observation_fields(self.action_dim)),
+            "action": self.action_config.to_dict(),
+            "observation_fields": list(observation_fields(self.action_dim, self.error_window)),
         }
+        if self.error_window:  # memory; the files of agents without it stay as they were
+            record["error_window"] = self.error_window
         name = base_controller_name(self.controller.config)
         if name != "annpftic":  # plain ANNPFTIC is the default: the first agents' files stay as is
             if name is None:

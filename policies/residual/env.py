@@ -49,6 +49,7 @@ from forcetrack.policies.residual.kernel import (
 )
 from forcetrack.policies.residual.observation import (
     OBS_CLIP,
+    check_error_window,
     derivative_lag_gain,
     observation_fields,
 )
@@ -88,9 +89,11 @@ class ResidualEnvSettings:
     force_mean_range: tuple[float, float] | None = None
     force_amplitude_range: tuple[float, float] | None = None
     episode_sampler: Any = None
+    error_window: int = 0
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
+        set_(self, "error_window", check_error_window(self.error_window))
         set_(self, "episode_sampler", check_episode_sampler(self.episode_sampler))
         set_(self, "agent_period", check_positive_int("agent_period", self.agent_period))
         if self.scope not in AGENT_SCOPES:
@@ -332,8 +335,9 @@ class TwoLinkWallResidualEnv(KernelEntries, gym.Env):
         self.inner = TwoLinkWallEnv(randomization=randomization, **inner_kwargs)
         self.render_mode = self.inner.render_mode
         self.core = ResidualController(
-            settings.agent_period, settings.action_config, settings.scope, controller_config
-        )
+            settings.agent_period, settings.action_config, settings.scope, controller_config,
+            settings.error_window,
+        )  # fmt: skip
         self.agent_period = settings.agent_period
         self.scope = settings.scope
         self.horizon = round(settings.episode_time / self.inner.dt)
@@ -343,7 +347,7 @@ class TwoLinkWallResidualEnv(KernelEntries, gym.Env):
         self.observation_space = spaces.Box(
             -OBS_CLIP, OBS_CLIP, shape=(self.core.observation_dim,), dtype=np.float32
         )
-        self.observation_fields = observation_fields(k)
+        self.observation_fields = observation_fields(k, settings.error_window)
         # The schedule runs on the vector env's kernel (``policies.residual.kernel``) over a
         # one-row batch: the plant's buffers (``TwoLinkWallEnv.arm_batch``), the controller's
         # and the features' records, and the episode's bookkeeping (costs, the failure monitor's

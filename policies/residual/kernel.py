@@ -147,7 +147,7 @@ def _control_period(
         arm_row(arm, i, m.no_task), i, arm.step_index, arm.noise, arm.noise_index, tau1, tau2,
         m.dt, m.torque_limit,
     )  # fmt: skip
-    observe_row(f, i, obs, c.state[i].mode, m.dt, m.lag_gain)
+    observe_row(f, i, obs, c.state[i].mode, m.dt, m.lag_gain, m.agent_period)
     force = arm.aux[i, A_FX]
     r = read_observation(obs)
     fd = r.fd
@@ -176,6 +176,7 @@ def apply_neutral(i: int, m: ResidualModel, c: ControllerData, ep: EpisodeBatch)
     st.factor_b, st.factor_k, st.factor_kp = f[FACTOR_B], f[FACTOR_K], f[FACTOR_KP]
     st.factor_ki, st.factor_kd = f[FACTOR_KI], f[FACTOR_KD]
     st.force_offset = 0.0
+    st.factor_bandwidth = st.factor_gate = 1.0
     for k in range(ep.prev_action.shape[1]):
         ep.prev_action[i, k] = 0.0
 

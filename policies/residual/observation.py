@@ -67,9 +67,34 @@ def derivative_lag_gain(dt: float) -> float:
     return 1.0 - math.exp(-DERIVATIVE_FREQUENCY * dt)
 
 
-def observation_fields(action_dim: int) -> tuple[str, ...]:
-    """Names of the agent's observation entries: ``OBS_FIELDS`` then ``prev_action_0..k-1``."""
-    return OBS_FIELDS + tuple(f"prev_action_{i}" for i in range(action_dim))
+# The memory option: a window of the force and y errors at the last ``error_window`` agent
+# steps (sampled every ``agent_period`` observations, from the episode's first; 0 before it).
+MAX_ERROR_WINDOW = 16
+_RING = MAX_ERROR_WINDOW + 1  # the samples kept: the current one and the window behind it
+
+
+def check_error_window(value: object) -> int:
+    """An ``error_window`` (agent steps of memory, 0: none) in [0, ``MAX_ERROR_WINDOW``]."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise ValueError(f"error_window must be an integer, got {value!r}")
+    if not 0 <= value <= MAX_ERROR_WINDOW:
+        raise ValueError(f"error_window must be in [0, {MAX_ERROR_WINDOW}], got {value}")
+    return int(value)
+
+
+def observation_dim(action_dim: int, error_window: int = 0) -> int:
+    """The length of the agent's observation (layout ``observation_fields``)."""
+    return N_BASE_FEATURES + 2 * error_window + action_dim
+
+
+def observation_fields(action_dim: int, error_window: int = 0) -> tuple[str, ...]:
+    """Names of the agent's observation entries: ``OBS_FIELDS``, then (memory) the force errors
+    ``force_error_lag_1..W`` and y errors ``error_y_lag_1..W`` of the last W agent steps (as
+    ``force_error`` and ``error_y``), then ``prev_action_0..k-1``."""
+    window = tuple(f"force_error_lag_{j}" for j in range(1, error_window + 1)) + tuple(
+        f"error_y_lag_{j}" for j in range(1, error_window + 1)
+    )
+    return OBS_FIELDS + window + tuple(f"prev_action_{i}" for i in range(action_dim))
 
 
 # One row's state (what ``observe_row`` carries from one observation to the next).
@@ -86,6 +111,10 @@ FEATURE_DTYPE = np.dtype(
         ("t_engage", np.float64),  # t, x and F at engagement
         ("x_engage", np.float64),
         ("force_engage", np.float64),
+        ("observed", np.int64),  # observations seen this episode
+        ("head", np.int64),  # the window's next slot
+        ("window_force", np.float64, (_RING,)),  # F_d − F at each agent step (ring)
+        ("window_y", np.float64, (_RING,)),  # y − y_d at each agent step (ring)
     ],
     align=True,
 )
@@ -104,12 +133,15 @@ def _slog(value: float, scale: float) -> float:
 
 @njit(cache=True, error_model="numpy")
 def observe_row(
-    state: np.ndarray, i: int, obs: np.ndarray, mode: float, dt: float, lag_gain: float
-) -> bool:
+    state: np.ndarray, i: int, obs: np.ndarray, mode: float, dt: float, lag_gain: float,
+    stride: int,
+) -> bool:  # fmt: skip
     """Advance row ``i`` of ``state`` with one raw observation and the controller's mode; returns
     its ``in_contact`` (what the single env tests at every step, cheaper returned than read).
 
-    ``lag_gain`` is ``derivative_lag_gain(dt)`` (computed once by the caller).
+    ``lag_gain`` is ``derivative_lag_gain(dt)`` (computed once by the caller); ``stride`` the
+    agent period: every ``stride``-th observation from the episode's first (the agent's decision
+    points) is also kept in the error window.
     """
     s = state[i]
     r = read_observation(obs)
@@ -136,6 +168,11 @@ def observe_row(
         s.error_rate = 0.0
         s.integral = 0.0
     s.in_contact = contact
+    if s.observed % stride == 0:
+        s.window_force[s.head] = s.error
+        s.window_y[s.head] = r.y - r.yd
+        s.head = (s.head + 1) % _RING
+    s.observed += 1
     return contact
 
 
@@ -147,7 +184,8 @@ def write_features(
     """Row ``i``'s normalized observation (layout ``observation_fields``) into ``out`` (float32).
 
     ``obs`` is the observation last given to ``observe_row``; ``assumed_wall`` the controller's
-    x_e (m). Each entry is computed in float64 and rounded once, on its store into ``out``.
+    x_e (m). The error window's length W follows from ``out``'s (13 + 2W + k). Each entry is
+    computed in float64 and rounded once, on its store into ``out``.
     """
     s = state[i]
     r = read_observation(obs)
@@ -172,8 +210,13 @@ def write_features(
     out[O_PATH_VELOCITY] = r.dxd / 0.7
     out[O_FORCE_DES] = r.fd / 50.0
     out[O_TIME_IN_CONTACT] = min(r.t - s.t_engage, 3.0) / 3.0 if contact else 0.0
+    window = (out.shape[0] - N_BASE_FEATURES - prev_action.shape[0]) // 2
+    for j in range(1, window + 1):  # lag j: j agent steps before the current sample
+        slot = (s.head - 1 - j) % _RING
+        out[N_BASE_FEATURES + j - 1] = _slog(s.window_force[slot], 0.1) / SLOG_NORM
+        out[N_BASE_FEATURES + window + j - 1] = s.window_y[slot] / 1e-3
     for k in range(prev_action.shape[0]):
-        out[N_BASE_FEATURES + k] = prev_action[k]
+        out[N_BASE_FEATURES + 2 * window + k] = prev_action[k]
     for k in range(out.shape[0]):
         out[k] = min(max(out[k], -OBS_CLIP), OBS_CLIP)
 
@@ -186,16 +229,23 @@ class ResidualObservationBuilder(KernelEntries):
     assembles the normalized float32 vector with the previous action.
     """
 
-    def __init__(self, dt: float = 0.001, assumed_wall: float = 1.0) -> None:
+    def __init__(
+        self, dt: float = 0.001, assumed_wall: float = 1.0, agent_period: int = 20,
+        error_window: int = 0,
+    ) -> None:  # fmt: skip
         self.dt = float(dt)
         self.assumed_wall = float(assumed_wall)
         self.lag_gain = derivative_lag_gain(self.dt)
+        self.agent_period = int(agent_period)
+        self.error_window = check_error_window(error_window)
         self.state = allocate_features(1)
         # Compiled entries for these argument types: ``observe`` runs at every 1 ms step, and a
         # dispatcher call would type its arguments each time. Hence the dtype and layout checks
         # in ``observe`` and ``features``: an entry takes exactly these types.
         obs = np.zeros(OBS_DIM)
-        self._observe = entry_point(observe_row, self.state, 0, obs, 0.0, self.dt, self.lag_gain)
+        self._observe = entry_point(
+            observe_row, self.state, 0, obs, 0.0, self.dt, self.lag_gain, self.agent_period
+        )
         self._write = entry_point(
             write_features, self.state, 0, obs, np.zeros(1, np.float32), self.assumed_wall,
             np.zeros(1, np.float32),
@@ -216,7 +266,9 @@ class ResidualObservationBuilder(KernelEntries):
         """Advance the builder's state with one raw observation and the controller's mode."""
         if obs.dtype != np.float64 or not obs.flags.c_contiguous:
             obs = np.ascontiguousarray(obs, dtype=np.float64)
-        self._in_contact = self._observe(self.state, 0, obs, float(mode), self.dt, self.lag_gain)
+        self._in_contact = self._observe(
+            self.state, 0, obs, float(mode), self.dt, self.lag_gain, self.agent_period
+        )
         self._obs = obs
 
     def adopt(self, obs: np.ndarray) -> None:
@@ -226,8 +278,8 @@ class ResidualObservationBuilder(KernelEntries):
         self._in_contact = bool(self.state["in_contact"][0])
 
     def features(self, prev_action: np.ndarray) -> np.ndarray:
-        """The normalized observation (float32, ``N_BASE_FEATURES + len(prev_action)``)."""
+        """The normalized observation (float32, ``observation_dim(len(prev_action), W)``)."""
         prev = np.ascontiguousarray(prev_action, dtype=np.float32).reshape(-1)
-        out = np.empty(N_BASE_FEATURES + prev.shape[0], dtype=np.float32)
+        out = np.empty(observation_dim(prev.shape[0], self.error_window), dtype=np.float32)
         self._write(self.state, 0, self._obs, prev, self.assumed_wall, out)
         return out

@@ -201,7 +201,7 @@ def load_model(
         "policy_class": algo.policy_class(),
         "observation_space": observation_space,
         "action_space": action_space,
-        **dict.fromkeys(_STATE),
+        **dict.fromkeys((*_STATE, *algo.run_time_state)),
         # Schedules and other pickled settings (SAC's train_freq): rebuilt from the run's
         # hyperparameters (the table's model_kwargs; defaults for inference, where they play no
         # part); SB3 rebuilds lr_schedule from learning_rate when it sets the model up.

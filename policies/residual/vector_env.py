@@ -18,10 +18,19 @@ from forcetrack.envs.seeds import seed_list
 from forcetrack.envs.simulation import TERMINATION_REASONS
 from forcetrack.envs.vector import TwoLinkWallVectorEnv, refuse_finished_rows
 from forcetrack.policies.config import ControllerConfig
-from forcetrack.policies.model import forget_rows, gain_factors, set_gain_factors
+from forcetrack.policies.model import (
+    forget_rows,
+    gain_factors,
+    set_gain_factors,
+    set_observer_factors,
+)
 from forcetrack.policies.modes import FREE
 from forcetrack.policies.policy import ANNPFTICConfig, ANNPFTICPolicy
-from forcetrack.policies.residual.action import check_numeric_action, parse_residual_actions
+from forcetrack.policies.residual.action import (
+    check_numeric_action,
+    parse_observer_factors,
+    parse_residual_actions,
+)
 from forcetrack.policies.residual.env import (
     DEFAULT_RANDOMIZATION,
     ResidualEnvSettings,
@@ -37,9 +46,9 @@ from forcetrack.policies.residual.kernel import (
     write_features_rows,
 )
 from forcetrack.policies.residual.observation import (
-    N_BASE_FEATURES,
     OBS_CLIP,
     allocate_features,
+    observation_dim,
     observation_fields,
     observe_row,
 )
@@ -177,7 +186,8 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
         self._features = allocate_features(n)
         k = settings.action_config.dim
         self._episodes = allocate_episodes(n, k)
-        self._obs = np.zeros((n, N_BASE_FEATURES + k), dtype=np.float32)
+        dim = observation_dim(k, settings.error_window)
+        self._obs = np.zeros((n, dim), dtype=np.float32)
         self._rngs: list[np.random.Generator | None] = [None] * n  # force profiles
         self._sampler_rngs: list[np.random.Generator | None] = [None] * n  # episode sampler
         self._autoreset = np.zeros(n, dtype=np.bool_)
@@ -186,10 +196,10 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
         self.single_action_space = spaces.Box(-1.0, 1.0, shape=(k,), dtype=np.float32)
         self.action_space = batch_space(self.single_action_space, n)
         self.single_observation_space = spaces.Box(
-            -OBS_CLIP, OBS_CLIP, shape=(N_BASE_FEATURES + k,), dtype=np.float32
+            -OBS_CLIP, OBS_CLIP, shape=(dim,), dtype=np.float32
         )
         self.observation_space = batch_space(self.single_observation_space, n)
-        self.observation_fields = observation_fields(k)
+        self.observation_fields = observation_fields(k, settings.error_window)
 
     # ------------------------------------------------------------------ Gymnasium API
     def reset(
@@ -249,6 +259,8 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
         factors, offsets = parse_residual_actions(actions[stepped], self.settings.action_config)
         prev = ep.prev_action[stepped].astype(np.float64)
         set_gain_factors(self._controllers, stepped, factors, offsets)
+        observer = parse_observer_factors(actions[stepped], self.settings.action_config)
+        set_observer_factors(self._controllers, stepped, observer)
         ep.prev_action[stepped] = np.clip(actions[stepped], -1.0, 1.0)
         rate = np.mean((ep.prev_action[stepped] - prev) ** 2, axis=1)
         ep.reward_force[stepped] = 0.0
@@ -367,7 +379,8 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
             field[rows] = 0
         arm = self.inner.arm_batch()
         for i in rows:
-            observe_row(f, i, arm.obs[i], FREE, self._model.dt, self._model.lag_gain)
+            m = self._model
+            observe_row(f, i, arm.obs[i], FREE, m.dt, m.lag_gain, m.agent_period)
         if self.settings.scope == "contact":
             for i in rows:
                 apply_neutral(i, self._model, c, ep)

@@ -51,6 +51,18 @@ class EnvConfig:
     force_offset_limit: float = field(
         default=0.0, metadata={"help": "N; > 0 adds a force-setpoint offset action"}
     )
+    bandwidth_ratio: float = field(
+        default=1.0,
+        metadata={"help": "> 1 adds an action scaling the motion observer's bandwidth by r^a"},
+    )
+    noise_gate_ratio: float = field(
+        default=1.0,
+        metadata={"help": "> 1 adds an action scaling the motion observer's noise gate by r^a"},
+    )
+    error_window: int = field(
+        default=0,
+        metadata={"help": "agent steps of force/y-error memory in the observation (0: none)"},
+    )
     distribution: str = field(
         default="broad",
         metadata={"choices": DISTRIBUTIONS, "help": "training distribution (train.splits)"},
@@ -85,13 +97,18 @@ class EnvConfig:
             center = load_tuned_factors()
         elif self.base in ROBUST_BASES:
             box, center = ROBUST_ACTION, ROBUST_ACTION.center
-        action = dataclasses.replace(box, force_offset_limit=self.force_offset_limit, center=center)
+        action = dataclasses.replace(
+            box, force_offset_limit=self.force_offset_limit, center=center,
+            bandwidth_ratio=self.bandwidth_ratio, noise_gate_ratio=self.noise_gate_ratio,
+        )  # fmt: skip
         kwargs: dict[str, Any] = {
             "agent_period": self.agent_period,
             "scope": self.scope,
             "end_on_release": self.end_on_release,
             "action_config": action,
         }
+        if self.error_window:  # memory (left out at 0: the first agents' keywords as they were)
+            kwargs["error_window"] = self.error_window
         if self.base in ROBUST_BASES:
             from forcetrack.policies.residual.controller import base_controller_config
 

@@ -117,6 +117,7 @@ def _schedule(run: RunConfig) -> dict[str, Any]:
         "scope": kwargs["scope"],
         "action_config": kwargs["action_config"],
         "controller_config": kwargs.get("controller_config"),
+        "error_window": kwargs.get("error_window", 0),
     }
 
 
