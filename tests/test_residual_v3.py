@@ -130,3 +130,17 @@ def test_observer_action_single_and_vector_envs_step_the_same_bits():
     state = single.core.controller.data.state[0]
     assert state["factor_bandwidth"] == vector.unwrapped._controllers.state[0]["factor_bandwidth"]
     assert state["factor_bandwidth"] != 1.0
+
+
+def test_forcetrack_train_options_reach_the_action_and_its_record():
+    from forcetrack.policies.residual.controller import ResidualController
+    from forcetrack.train.rl.config import EnvConfig
+
+    kwargs = EnvConfig(base="robust-dynamic", bandwidth_ratio=2.0, noise_gate_ratio=3.0,
+                       error_window=3).env_kwargs()  # fmt: skip
+    action = kwargs["action_config"]
+    assert action.dim == 7 and action.observer_ratios == (2.0, 3.0) and kwargs["error_window"] == 3
+    record = ResidualController(20, action, "contact", kwargs["controller_config"], 3).to_dict()
+    assert ResidualActionConfig.from_dict(record["action"]) == action
+    assert record["error_window"] == 3 and len(record["observation_fields"]) == 13 + 6 + 7
+    assert "error_window" not in EnvConfig(base="robust").env_kwargs()
