@@ -617,7 +617,7 @@ def test_a_new_rl_method_is_one_table_entry(tmp_path):
         assert entry.rollout_steps(DummyConfig(n_envs=2, n_steps=64, batch_size=64)) == 128
     finally:
         del algorithms.ALGORITHMS["dummy"]
-    with pytest.raises(ValueError, match=r"algo must be one of \['ppo', 'sac'\]"):
+    with pytest.raises(ValueError, match=r"algo must be one of \['ppo', 'recurrent-ppo', 'sac'\]"):
         RunConfig(algo="dummy")
 
 
