@@ -241,6 +241,10 @@ class TwoLinkWallResidualEnv(KernelEntries, gym.Env):
     | 12    | `time_in_contact`      | min(t − t_engage, 3 s)/3 s                            |
     | 13…   | `prev_action_i`        | the previous action (the factors in force are r^a)    |
 
+    With ``error_window`` W > 0 (memory; 0 by default), ``force_error_lag_1…W`` and
+    ``error_y_lag_1…W`` (fields 0 and 7 as they were 1…W agent steps ago, 0 before the episode)
+    come between ``time_in_contact`` and the previous action: (13 + 2W + k,).
+
     Only what the controller measures is used (measured force and position, the reference); the
     current gain factors are a function of the previous action, so they are not repeated.
 
@@ -308,6 +312,7 @@ class TwoLinkWallResidualEnv(KernelEntries, gym.Env):
       draw, under the ``reset(options=...)`` given; the generator is the sampler's own
       (``surfaces.episode_generator`` of the reset seed), so the vector env's row with the same
       seed draws the same episodes. A draw with ``case`` or ``task`` sets the force task.
+    - ``error_window``: agent steps of force/y-error memory in the observation (0, at most 16).
     - ``controller_config``: ANNPFTIC's ``ControllerConfig`` (§5's by default).
     - ``render_mode``: passed to the inner env (``render()`` is its rendering).
     - any other keyword (``case``, ``task``, ``wall_stiffness``, ``friction``, …) goes to the inner

@@ -2,8 +2,9 @@
 
 The agent sees 13 normalized features of what the controller measures (``OBS_FIELDS``: force
 error, its filtered rate and integral since engagement, contact flag, force, penetration,
-velocity, y error, a stiffness estimate, path depth and speed, F_d, time in contact) followed by
-its previous action. They need a small state per episode (filters, integral, the engagement
+velocity, y error, a stiffness estimate, path depth and speed, F_d, time in contact), optionally
+(memory, ``error_window`` W > 0) the force and y errors of its last W decisions, and its previous
+action. They need a small state per episode (filters, integral, the engagement
 point): ``FEATURE_DTYPE``, one record per row. Two njit functions are the only definition of the
 equations:
 
