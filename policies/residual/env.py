@@ -49,9 +49,11 @@ from forcetrack.policies.residual.kernel import (
 )
 from forcetrack.policies.residual.observation import (
     OBS_CLIP,
+    check_error_window,
     derivative_lag_gain,
     observation_fields,
 )
+from forcetrack.policies.residual.surfaces import check_episode_sampler, episode_generator
 
 # The walls a residual agent is trained on by default, and the suite's ``randomized`` scenario
 # (``train.scenarios.RANDOMIZED`` is this one): stiffness log-uniform over 500…20000 N/m,
@@ -86,9 +88,13 @@ class ResidualEnvSettings:
     cost_cap: float = 7.0
     force_mean_range: tuple[float, float] | None = None
     force_amplitude_range: tuple[float, float] | None = None
+    episode_sampler: Any = None
+    error_window: int = 0
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
+        set_(self, "error_window", check_error_window(self.error_window))
+        set_(self, "episode_sampler", check_episode_sampler(self.episode_sampler))
         set_(self, "agent_period", check_positive_int("agent_period", self.agent_period))
         if self.scope not in AGENT_SCOPES:
             raise ValueError(f"scope must be one of {AGENT_SCOPES}, got {self.scope!r}")
@@ -235,6 +241,10 @@ class TwoLinkWallResidualEnv(KernelEntries, gym.Env):
     | 12    | `time_in_contact`      | min(t − t_engage, 3 s)/3 s                            |
     | 13…   | `prev_action_i`        | the previous action (the factors in force are r^a)    |
 
+    With ``error_window`` W > 0 (memory; 0 by default), ``force_error_lag_1…W`` and
+    ``error_y_lag_1…W`` (fields 0 and 7 as they were 1…W agent steps ago, 0 before the episode)
+    come between ``time_in_contact`` and the previous action: (13 + 2W + k,).
+
     Only what the controller measures is used (measured force and position, the reference); the
     current gain factors are a function of the previous action, so they are not repeated.
 
@@ -296,6 +306,13 @@ class TwoLinkWallResidualEnv(KernelEntries, gym.Env):
       paper's path with F_d = mean + amplitude·sin 2t drawn uniformly from them, the amplitude
       capped at mean/2 (unless ``reset(options=...)`` names a ``task`` or ``case``); off by
       default (Case 1).
+    - ``episode_sampler``: None (default) or an object with ``sample(rng) -> reset options``
+      that set the same keys every draw (``policies.residual.surfaces.SurfaceSampler``, or its
+      ``to_dict`` record): every episode, the initial reset's and each later one, starts from a
+      draw, under the ``reset(options=...)`` given; the generator is the sampler's own
+      (``surfaces.episode_generator`` of the reset seed), so the vector env's row with the same
+      seed draws the same episodes. A draw with ``case`` or ``task`` sets the force task.
+    - ``error_window``: agent steps of force/y-error memory in the observation (0, at most 16).
     - ``controller_config``: ANNPFTIC's ``ControllerConfig`` (§5's by default).
     - ``render_mode``: passed to the inner env (``render()`` is its rendering).
     - any other keyword (``case``, ``task``, ``wall_stiffness``, ``friction``, …) goes to the inner
@@ -323,8 +340,9 @@ class TwoLinkWallResidualEnv(KernelEntries, gym.Env):
         self.inner = TwoLinkWallEnv(randomization=randomization, **inner_kwargs)
         self.render_mode = self.inner.render_mode
         self.core = ResidualController(
-            settings.agent_period, settings.action_config, settings.scope, controller_config
-        )
+            settings.agent_period, settings.action_config, settings.scope, controller_config,
+            settings.error_window,
+        )  # fmt: skip
         self.agent_period = settings.agent_period
         self.scope = settings.scope
         self.horizon = round(settings.episode_time / self.inner.dt)
@@ -334,7 +352,7 @@ class TwoLinkWallResidualEnv(KernelEntries, gym.Env):
         self.observation_space = spaces.Box(
             -OBS_CLIP, OBS_CLIP, shape=(self.core.observation_dim,), dtype=np.float32
         )
-        self.observation_fields = observation_fields(k)
+        self.observation_fields = observation_fields(k, settings.error_window)
         # The schedule runs on the vector env's kernel (``policies.residual.kernel``) over a
         # one-row batch: the plant's buffers (``TwoLinkWallEnv.arm_batch``), the controller's
         # and the features' records, and the episode's bookkeeping (costs, the failure monitor's
@@ -356,6 +374,7 @@ class TwoLinkWallResidualEnv(KernelEntries, gym.Env):
         )  # fmt: skip
         self._pending: tuple[bool, bool, str | None] | None = None
         self._needs_reset = True
+        self._sampler_rng: np.random.Generator | None = None  # the episode sampler's draws
 
     # ------------------------------------------------------------------ Gymnasium API
     def reset(
@@ -363,14 +382,16 @@ class TwoLinkWallResidualEnv(KernelEntries, gym.Env):
     ) -> tuple[np.ndarray, dict[str, Any]]:
         seed = single_seed(seed)  # the vector env's rule (np.int64 yes, True no)
         generator = (self._np_random, copy.deepcopy(self._np_random), self._np_random_seed)
+        sampler_state = copy.deepcopy(self._sampler_rng)
         try:
             super().reset(seed=seed)
-            options = self._draw_task(options)
+            options = self._draw_task(self._draw_episode(seed, options))
             obs, _ = self.inner.reset(seed=seed, options=options)
-        except BaseException:  # a reset that raises changes nothing: not even the generator
+        except BaseException:  # a reset that raises changes nothing: not even the generators
             self._np_random, self._np_random_seed = generator[0], generator[2]
             if generator[0] is not None:
                 generator[0].bit_generator.state = generator[1].bit_generator.state
+            self._sampler_rng = sampler_state
             raise
         self.core.reset(obs)
         for field in self._episode:
@@ -426,6 +447,21 @@ class TwoLinkWallResidualEnv(KernelEntries, gym.Env):
         self.inner.close()
 
     # ------------------------------------------------------------------ internals
+    def _draw_episode(
+        self, seed: int | None, options: dict[str, Any] | None
+    ) -> dict[str, Any] | None:
+        """The episode sampler's reset options (if there is one), under the given ``options``.
+
+        Drawn from the sampler's own generator (``surfaces.episode_generator``), re-seeded by a
+        seeded reset and continued by an unseeded one, as each vector-env row's.
+        """
+        sampler = self.settings.episode_sampler
+        if sampler is None:
+            return options
+        if seed is not None or self._sampler_rng is None:
+            self._sampler_rng = episode_generator(seed)
+        return {**sampler.sample(self._sampler_rng), **(options or {})}
+
     def _draw_task(self, options: dict[str, Any] | None) -> dict[str, Any] | None:
         """The paper's path with a random force profile, if asked for and no task is given.
 
