@@ -118,6 +118,13 @@ def measure(
     aux[A_IN_CONTACT] = 1.0 if x >= wall_motion(t, p)[0] else 0.0
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def bounded_reward(total: float) -> float:
+    """r = −c/(1 + c) ∈ (−1, 0] of a step's summed reward terms ``total`` = −c ≤ 0: the bounded
+    form of both arms' rewards (``reward`` below, ``envs.panda.env``)."""
+    return total / (1.0 - total)
+
+
 @njit(cache=True, error_model="numpy")
 def reward(obs: np.ndarray, aux: np.ndarray, weights: np.ndarray) -> float:
     """The step's reward r = −c/(1 + c) ∈ (−1, 0] of the cost c = −(sum of the ``RewardWeights``
@@ -137,7 +144,7 @@ def reward(obs: np.ndarray, aux: np.ndarray, weights: np.ndarray) -> float:
     r_effort = -weights[W_EFFORT] * (aux[A_TAU1] * aux[A_TAU1] + aux[A_TAU2] * aux[A_TAU2])
     aux[A_R_FORCE], aux[A_R_X], aux[A_R_Y], aux[A_R_EFFORT] = r_force, r_x, r_y, r_effort
     total = r_force + r_x + r_y + r_effort  # −c (an overflow to −inf gives nan: non-finite)
-    bounded = total / (1.0 - total)
+    bounded = bounded_reward(total)
     aux[A_REWARD] = bounded
     return bounded
 

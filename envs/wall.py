@@ -146,4 +146,13 @@ def friction_force(normal_force: float, sliding_velocity: float, p: np.ndarray) 
     mu = p[P_MU]
     if mu == 0.0:
         return 0.0
-    return mu * normal_force * math.tanh(sliding_velocity / FRICTION_SPEED)
+    return coulomb_friction(mu, normal_force, sliding_velocity)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def coulomb_friction(mu: float, normal_force: float, sliding_speed: float) -> float:
+    """μ·F_n·tanh(v/v_s): the smoothed Coulomb friction's magnitude along the sliding velocity
+    (signed: odd in ``sliding_speed``). One home for both arms: the two-link wall's F_y, and the
+    Panda's table, where ``sliding_speed`` is the tangential speed |v_t| and the force acts along
+    −v_t/|v_t| (``envs.panda.surface``)."""
+    return mu * normal_force * math.tanh(sliding_speed / FRICTION_SPEED)
