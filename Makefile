@@ -13,7 +13,7 @@ VENV ?= .venv
 TORCH_VERSION ?= 2.13.0
 TORCH_INDEX_URL ?=
 OUT ?= runs/reproduce
-EXTRAS ?= rl,render,dev,distributed,zoo
+EXTRAS ?= rl,render,dev,distributed,zoo,panda
 
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed

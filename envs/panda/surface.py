@@ -36,7 +36,7 @@ S_TIP, S_TIP_VEL = 0, 3
 def table_contact(t: float, sensordata: np.ndarray, p: np.ndarray, out: np.ndarray) -> None:
     """The surface's force on the tool at time ``t`` for the tip state in ``sensordata``
     (written into ``out``, ``C_*`` layout), from the wall row ``p``."""
-    x, y, z = sensordata[S_TIP], sensordata[S_TIP + 1], sensordata[S_TIP + 2]
+    y, z = sensordata[S_TIP + 1], sensordata[S_TIP + 2]
     vx, vy, vz = sensordata[S_TIP_VEL], sensordata[S_TIP_VEL + 1], sensordata[S_TIP_VEL + 2]
     height, velocity = wall_motion(t, p)
     stiffness = local_stiffness(y, p)
@@ -56,7 +56,6 @@ def table_contact(t: float, sensordata: np.ndarray, p: np.ndarray, out: np.ndarr
     out[C_STIFFNESS] = stiffness
     out[C_HEIGHT] = height
     out[C_VELOCITY] = velocity
-    del x
 
 
 @njit(cache=True, error_model="numpy")

@@ -31,6 +31,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from forcetrack.envs.task import Reference
 
@@ -65,6 +66,7 @@ ASCENT = (8.5, 10.0)
 CASE_FORCES = {1: (20.0, 0.0, 2.0), 2: (20.0, 8.0, 2.0)}  # (mean N, amplitude N, ω rad/s)
 
 
+@njit(cache=True, error_model="numpy", inline="always")
 def minimum_jerk(t: float, t0: float, t1: float) -> tuple[float, float, float]:
     """s(τ) = 10τ³ − 15τ⁴ + 6τ⁵ of τ = (t − t0)/(t1 − t0) clamped to [0, 1], and its first two
     time derivatives: a rest-to-rest blend from 0 to 1 with zero velocity and acceleration at
@@ -79,6 +81,37 @@ def minimum_jerk(t: float, t0: float, t1: float) -> tuple[float, float, float]:
     ds = 30.0 * tau * tau * (1.0 - tau) ** 2 / duration
     dds = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau) / duration**2
     return s, ds, dds
+
+
+# Layout of ``PandaTask.to_array``, the row ``write_panda_reference`` reads.
+(K_MEAN, K_AMPLITUDE, K_OMEGA, K_SURFACE, K_X, K_Y0, K_LENGTH, K_APPROACH, K_DEPTH,
+ K_NORMAL) = range(10)  # fmt: skip
+N_TASK_ROW = K_NORMAL + 3
+
+
+@njit(cache=True, error_model="numpy")
+def write_panda_reference(row: np.ndarray, t: float, out: np.ndarray, start: int) -> None:
+    """Write X_d, Ẋ_d, Ẍ_d, F_d·n, Ḟ_d·n (15 floats, the observation's order) of the task row
+    ``row`` at ``t`` into ``out[start:]``."""
+    top = row[K_SURFACE] + row[K_APPROACH]
+    drop = top - (row[K_SURFACE] - row[K_DEPTH])
+    down, ddown, dddown = minimum_jerk(t, DESCENT[0], DESCENT[1])
+    up, dup, ddup = minimum_jerk(t, ASCENT[0], ASCENT[1])
+    slide, dslide, ddslide = minimum_jerk(t, SLIDE[0], SLIDE[1])
+    length = row[K_LENGTH]
+    out[start], out[start + 1], out[start + 2] = (
+        row[K_X],
+        row[K_Y0] + length * slide,
+        top - drop * (down - up),
+    )
+    out[start + 3], out[start + 4], out[start + 5] = 0.0, length * dslide, -drop * (ddown - dup)
+    out[start + 6], out[start + 7], out[start + 8] = 0.0, length * ddslide, -drop * (dddown - ddup)
+    phase = row[K_OMEGA] * t
+    magnitude = row[K_MEAN] + row[K_AMPLITUDE] * math.sin(phase)
+    rate = row[K_AMPLITUDE] * row[K_OMEGA] * math.cos(phase)
+    for i in range(3):
+        out[start + 9 + i] = magnitude * row[K_NORMAL + i]
+        out[start + 12 + i] = rate * row[K_NORMAL + i]
 
 
 @dataclass(frozen=True)
@@ -108,24 +141,19 @@ class PandaTask:
         z = self.surface_height + self.approach_height
         return np.array([self.path_x, self.path_y_start, z])
 
+    def to_array(self) -> np.ndarray:
+        """The task's row for ``write_panda_reference`` (layout ``K_*``)."""
+        return np.array(
+            [self.force_mean, self.force_amplitude, self.force_omega, self.surface_height,
+             self.path_x, self.path_y_start, self.slide_length, self.approach_height,
+             self.depth, *self.normal]
+        )  # fmt: skip
+
     def reference(self, t: float) -> Reference:
         """X_d, Ẋ_d, Ẍ_d, F_d·n and its derivative at ``t`` (world 3-vectors)."""
-        top = self.surface_height + self.approach_height
-        bottom = self.surface_height - self.depth
-        down, ddown, dddown = minimum_jerk(t, *DESCENT)
-        up, dup, ddup = minimum_jerk(t, *ASCENT)
-        slide, dslide, ddslide = minimum_jerk(t, *SLIDE)
-        drop = top - bottom
-        x = np.array(
-            [self.path_x, self.path_y_start + self.slide_length * slide, top - drop * (down - up)]
-        )
-        dx = np.array([0.0, self.slide_length * dslide, -drop * (ddown - dup)])
-        ddx = np.array([0.0, self.slide_length * ddslide, -drop * (dddown - ddup)])
-        phase = self.force_omega * t
-        magnitude = self.force_mean + self.force_amplitude * math.sin(phase)
-        rate = self.force_amplitude * self.force_omega * math.cos(phase)
-        n = np.asarray(self.normal)
-        return Reference(x, dx, ddx, magnitude * n, rate * n)
+        out = np.empty(15)
+        write_panda_reference(self.to_array(), float(t), out, 0)
+        return Reference(out[0:3], out[3:6], out[6:9], out[9:12], out[12:15])
 
     def path_in_surface(self, t: float) -> bool:
         """Whether X_d(t) lies below the nominal surface (the contact window's path test)."""
