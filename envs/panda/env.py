@@ -269,11 +269,12 @@ class PandaWallEnv(gym.Env):
         if self._needs_reset:
             raise RuntimeError("call reset() before step()")
         status = self.advance(action)
-        info = self._info()
         if status != STATUS_OK:
+            info = self._info()
             info["termination_reason"] = TERMINATION_REASONS[status]
             return self._obs.copy(), self._termination_reward, True, False, info
-        return self._obs.copy(), self._reward(), False, False, info
+        reward = self._reward()  # before the info, which reports its terms
+        return self._obs.copy(), reward, False, False, self._info()
 
     def advance(self, action: np.ndarray) -> int:
         """The step's physics and observation (no reward, no info); ``STATUS_OK``, or a
