@@ -224,3 +224,49 @@ def test_payload_link_masses_and_joint_friction_reach_the_model():
     np.testing.assert_array_equal(model.dof_frictionloss, 0.5)
     env.reset(seed=0, options={"payload_mass": 0.0})
     assert env.physics.model.body("payload").mass[0] == 0.0
+
+
+def test_stiffness_profile_and_surface_motion_are_the_two_link_functions():
+    """K_e at the tip's y is the profile's interpolation, z_e(t) = z_e + A·sin(2πft + φ): the
+    info's truth and the sensed force follow them (noise-free)."""
+    profile = ((-0.1, 1000.0), (0.0, 5000.0))
+    motion = (0.002, 1.5, 0.3)
+    env = PandaWallEnv(wall_stiffness_profile=profile, wall_motion=motion, wall_position=0.354,
+                       wall_damping=0.0)  # fmt: skip
+    obs, info = env.reset(seed=0)
+    hold = hold_torque(env, np.array(Q_HOME))
+    for k in range(300):
+        o = unpack_panda_obs(obs)
+        push = tip_push(env, np.array([0.0, 20.0, -5.0]))  # slide towards +y through the ramp
+        obs, _, terminated, _, info = env.step(hold + 30.0 * (np.array(Q_HOME) - o.q) + push)
+        assert not terminated
+        o = unpack_panda_obs(obs)
+        t = float(o.time)
+        height = 0.354 + motion[0] * math.sin(2 * math.pi * motion[1] * t + motion[2])
+        y = o.x[1]
+        stiffness = float(np.interp(y, [-0.1, 0.0], [1000.0, 5000.0]))
+        assert info["surface_height"] == pytest.approx(height, abs=1e-15)
+        assert info["surface_stiffness"] == pytest.approx(stiffness, rel=1e-12)
+        expected = max(0.0, stiffness * (height - o.x[2])) if o.x[2] < height else 0.0
+        assert o.force[2] == pytest.approx(expected, rel=1e-9, abs=1e-9), k
+
+
+def test_privileged_channel_is_the_true_table_and_plant():
+    from forcetrack.envs.panda.privileged import PRIVILEGED_OBS_DIM, PrivilegedPandaWall
+
+    env = PrivilegedPandaWall(
+        PandaWallEnv(
+            wall_motion=(0.01, 1.0, 0.0),
+            payload_mass=0.4,
+            joint_friction=0.1,
+            link_mass_scale=(1.1,) * 7,
+        )
+    )
+    obs, info = env.reset(seed=0)
+    for _ in range(3):
+        obs, _, _, _, info = env.step(np.zeros(7))
+    assert obs.shape == (PRIVILEGED_OBS_DIM,)
+    np.testing.assert_array_equal(
+        obs[39:42], [info["surface_stiffness"], info["surface_height"], info["surface_velocity"]]
+    )
+    np.testing.assert_array_equal(obs[42:], [0.4, *(1.1,) * 7, 0.1])
