@@ -48,13 +48,15 @@ from forcetrack.envs.panda.step import (
     R_FORCE,
     R_NORMAL,
     R_TANGENT,
+    R_TOTAL,
     STATUS_OK,
     TERMINATION_REASONS,
     TORQUE_NOT_FINITE,
+    StepBuffers,
+    command,
+    finish,
     measure,
     panda_reward,
-    saturate,
-    state_status,
 )
 from forcetrack.envs.panda.surface import (
     C_HEIGHT,
@@ -140,19 +142,18 @@ class PandaPhysics:
         mujoco.mj_step1(self.model, self.data)
         apply_contact(t, self.sensordata, self.wall, self.contact, self.xfrc)
 
-    def advance(self, torque: np.ndarray, t: float, dt: float) -> None:
-        """One control period from ``t`` under the held ``torque``: per physics step, the
-        contact force at the current state, then ``mj_step2`` and ``mj_step1`` (the new state
-        evaluated). The contact at the end state is left in ``contact``."""
+    def advance(self, t: float, dt: float) -> None:
+        """One control period from ``t`` under the torque held in ``ctrl``: per physics step,
+        the contact force at the current state (the first one was applied at the end of the
+        previous step, ``envs.panda.step.finish``), then ``mj_step2`` and ``mj_step1`` (the new
+        state evaluated)."""
         model, data = self.model, self.data
-        data.ctrl[:] = torque
         h = dt / self.substeps
         for k in range(self.substeps):
-            if k > 0:  # the first one was evaluated at the end of the previous step
+            if k > 0:
                 apply_contact(t + k * h, self.sensordata, self.wall, self.contact, self.xfrc)
             mujoco.mj_step2(model, data)
             mujoco.mj_step1(model, data)
-        apply_contact(t + dt, self.sensordata, self.wall, self.contact, self.xfrc)
 
 
 def resolve_substeps(
@@ -260,8 +261,9 @@ class PandaWallEnv(gym.Env):
         self._torque[:] = 0.0
         self._saturated = False
         self.physics.start(q0, dq0, 0.0)
+        self.bundle()
         self._measure(0.0)
-        self._reward()
+        panda_reward(self._obs, self.physics.contact, self._torque, self._weights, self._terms)
         self._needs_reset = False
         return self._obs.copy(), self._info()
 
@@ -284,23 +286,32 @@ class PandaWallEnv(gym.Env):
             action = check_real_array("action", action)
         if action.shape != (N_JOINTS,):
             raise ValueError(f"action must have shape ({N_JOINTS},), got shape {action.shape}")
-        clipped = saturate(action, self.torque_limit, self._torque)
+        clipped = command(action, self.torque_limit, self._torque, self._ctrl)
         if clipped == TORQUE_NOT_FINITE:
             raise ValueError(f"action must be finite, got {action.tolist()}")
         self._saturated = clipped == 1
         t = self._step_index * self.dt
-        physics = self.physics
-        data = physics.data
-        physics.advance(self._torque, t, self.dt)
-        status = state_status(data.qpos, data.qvel, self.max_joint_speed)
+        self.physics.advance(t, self.dt)
+        std = self.plant.force_noise_std
+        noise = std * self.np_random.standard_normal(3) if std != 0.0 else self._no_noise
+        status = finish(self._buffers, t + self.dt, noise, self.max_joint_speed)
         if status != STATUS_OK:
             # The observation stays the last finite one; MuJoCo's state is lost (restoring it
             # would cost a copy every step): the episode must be reset.
             self._needs_reset = True
             return status
         self._step_index += 1
-        self._measure(t + self.dt)
         return STATUS_OK
+
+    def bundle(self) -> None:
+        """Gather the step's buffers (``StepBuffers``) after any of them was replaced (a reset,
+        or a vector env that made them rows of its batch)."""
+        physics, data = self.physics, self.physics.data
+        self._ctrl = data.ctrl
+        self._buffers = StepBuffers(
+            data.qpos, data.qvel, physics.sensordata, physics.wall, physics.contact, physics.xfrc,
+            self._task_row, self._obs, self._torque, self._weights, self._terms,
+        )  # fmt: skip
 
     def _measure(self, t: float) -> None:
         """The observation of the current (evaluated) state at time ``t``."""
@@ -311,11 +322,9 @@ class PandaWallEnv(gym.Env):
                 self._task_row, self._obs)  # fmt: skip
 
     def _reward(self) -> float:
-        """The bounded reward of the current observation and applied torque (class docstring);
-        the terms (signed as −c's) go to ``info``."""
-        return float(
-            panda_reward(self._obs, self.physics.contact, self._torque, self._weights, self._terms)
-        )
+        """The bounded reward of the current observation and applied torque (class docstring),
+        as ``finish`` wrote it; the terms (signed as −c's) go to ``info``."""
+        return float(self._terms[R_TOTAL])
 
     def _info(self) -> dict[str, Any]:
         contact = self.physics.contact
@@ -364,6 +373,8 @@ class PandaWallEnv(gym.Env):
         state = self.__dict__.copy()
         physics = state.pop("physics")
         state.pop("_renderer")
+        state.pop("_buffers", None)  # views of MuJoCo's data: gathered again on loading
+        state.pop("_ctrl", None)
         for name in ("_visual", "_visual_data"):
             state.pop(name, None)
         saved = np.empty(mujoco.mj_stateSize(physics.model, INTEGRATION))
@@ -386,6 +397,7 @@ class PandaWallEnv(gym.Env):
         mujoco.mj_step1(physics.model, physics.data)
         physics.contact[:] = contact
         physics.xfrc[0:3] = contact[0:3]
+        self.bundle()
 
 
 def resolve_task(case: int, task: PandaTask | None) -> PandaTask:

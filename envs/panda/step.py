@@ -5,6 +5,7 @@ row of ``envs.panda.vector``)."""
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -23,7 +24,13 @@ from forcetrack.envs.panda.observation import (
     Q,
     X,
 )
-from forcetrack.envs.panda.surface import C_IN_CONTACT, C_NORMAL, S_TIP, S_TIP_VEL
+from forcetrack.envs.panda.surface import (
+    C_IN_CONTACT,
+    C_NORMAL,
+    S_TIP,
+    S_TIP_VEL,
+    apply_contact,
+)
 from forcetrack.envs.panda.task import write_panda_reference
 from forcetrack.envs.simulation import bounded_reward
 
@@ -33,9 +40,9 @@ TERMINATION_REASONS = {
     STATUS_NON_FINITE: "non_finite_state",
     STATUS_JOINT_SPEED: "joint_speed_limit",
 }
-# ``terms`` layout: the reward's terms, signed as −c's.
-R_FORCE, R_NORMAL, R_TANGENT, R_EFFORT = 0, 1, 2, 3
-N_TERMS = 4
+# ``terms`` layout: the reward's terms, signed as −c's, and the bounded reward.
+R_FORCE, R_NORMAL, R_TANGENT, R_EFFORT, R_TOTAL = 0, 1, 2, 3, 4
+N_TERMS = 5
 
 
 @njit(cache=True, error_model="numpy")
@@ -114,7 +121,48 @@ def panda_reward(
     terms[R_TANGENT] = -weights[W_POSITION] * (ex * ex + ey * ey)
     terms[R_EFFORT] = -weights[W_EFFORT] * effort
     total = terms[R_FORCE] + terms[R_NORMAL] + terms[R_TANGENT] + terms[R_EFFORT]
-    return bounded_reward(total)
+    terms[R_TOTAL] = bounded_reward(total)
+    return terms[R_TOTAL]
+
+
+@njit(cache=True, error_model="numpy")
+def command(action: np.ndarray, limit: np.ndarray, torque: np.ndarray, ctrl: np.ndarray) -> int:
+    """``saturate`` into ``torque``, copied into MuJoCo's ``ctrl``; ``saturate``'s code."""
+    code = saturate(action, limit, torque)
+    if code != TORQUE_NOT_FINITE:
+        for i in range(N_JOINTS):
+            ctrl[i] = torque[i]
+    return code
+
+
+class StepBuffers(NamedTuple):
+    """One arm's buffers ``finish`` reads and writes (views into an env's and MuJoCo's)."""
+
+    qpos: np.ndarray
+    qvel: np.ndarray
+    sensordata: np.ndarray  # tip position, velocity
+    wall: np.ndarray  # the wall row
+    contact: np.ndarray  # C_* of the new state
+    xfrc: np.ndarray  # the payload body's xfrc_applied row
+    task: np.ndarray  # the task row
+    obs: np.ndarray
+    torque: np.ndarray  # the applied torque
+    weights: np.ndarray  # RewardWeights.to_array
+    terms: np.ndarray  # R_* reward terms and total
+
+
+@njit(cache=True, error_model="numpy")
+def finish(b: StepBuffers, t: float, noise: np.ndarray, max_joint_speed: float) -> int:
+    """After the physics of a step ending at ``t``: the contact at the new state (applied for
+    the next physics step), the runaway check, then the observation and the reward into
+    ``terms``; the ``STATUS_*`` code (on a failure the observation and terms are untouched)."""
+    apply_contact(t, b.sensordata, b.wall, b.contact, b.xfrc)
+    status = state_status(b.qpos, b.qvel, max_joint_speed)
+    if status != STATUS_OK:
+        return status
+    measure(t, b.qpos, b.qvel, b.sensordata, b.contact, noise, b.task, b.obs)
+    panda_reward(b.obs, b.contact, b.torque, b.weights, b.terms)
+    return STATUS_OK
 
 
 assert OBS_DIM == TIME + 1

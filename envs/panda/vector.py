@@ -29,6 +29,7 @@ from forcetrack.envs.panda.step import (
     R_FORCE,
     R_NORMAL,
     R_TANGENT,
+    R_TOTAL,
     STATUS_OK,
     TERMINATION_REASONS,
 )
@@ -140,7 +141,7 @@ class PandaWallVectorEnv(VectorEnv):
             self._status[i] = status
             self._elapsed[i] += 1
             if status == STATUS_OK:
-                self._rewards[i] = env._reward()
+                self._rewards[i] = env._terms[R_TOTAL]
                 self._terminated[i] = False
             else:
                 self._rewards[i] = env._termination_reward
@@ -188,8 +189,7 @@ class PandaWallVectorEnv(VectorEnv):
     # ------------------------------------------------------------------ helpers
     def _reset_row(self, i: int, seed: int | None, options: dict[str, Any]) -> None:
         env = self.envs[i]
-        env.reset(seed=seed, options=options)
-        env.physics.contact = self._contact[i]  # configure() keeps it; a rebuild would not
+        env.reset(seed=seed, options=options)  # configure() keeps the rows' buffers
         self._elapsed[i] = 0
         self._saturated[i] = False
         self._status[i] = STATUS_OK
