@@ -93,6 +93,7 @@ class PandaWallVectorEnv(VectorEnv):
         self._status = np.zeros(n, dtype=np.int64)
         self._elapsed = np.zeros(n, dtype=np.int64)
         self._autoreset = np.zeros(n, dtype=np.bool_)
+        self._termination_reward = first._termination_reward
         self._needs_reset = True
 
     # ------------------------------------------------------------------ Gymnasium API
@@ -130,24 +131,24 @@ class PandaWallVectorEnv(VectorEnv):
             rows = np.flatnonzero(resetting).tolist()
             raise error.ResetNeeded(f"sub-envs {rows} have finished and autoreset is disabled: "
                                     "reset them (options={'reset_mask': ...})")  # fmt: skip
-        self._status[:] = STATUS_OK
-        for i, env in enumerate(self.envs):
-            if resetting[i]:  # NEXT_STEP: this step resets the row, as SyncVectorEnv does
-                self._reset_row(i, None, {})
-                self._rewards[i] = 0.0
-                self._terminated[i] = self._truncated[i] = False
-                continue
-            status = env.advance(actions[i])
-            self._status[i] = status
-            self._elapsed[i] += 1
-            if status == STATUS_OK:
-                self._rewards[i] = env._terms[R_TOTAL]
-                self._terminated[i] = False
-            else:
-                self._rewards[i] = env._termination_reward
-                self._terminated[i] = True
-            self._saturated[i] = env._saturated
-            self._truncated[i] = self._elapsed[i] >= self.max_episode_steps
+        envs = self.envs
+        if resetting.any():  # NEXT_STEP: this step resets those rows, as SyncVectorEnv does
+            status = [
+                self._reset_row(i, None, {}) if resetting[i] else env.advance(action)
+                for i, (env, action) in enumerate(zip(envs, actions, strict=True))
+            ]
+        else:
+            status = [env.advance(action) for env, action in zip(envs, actions, strict=True)]
+        self._status[:] = status
+        stepped = ~resetting
+        ok = self._status == STATUS_OK
+        # The rows' rewards are in their terms (rows of the batch's), a termination's is −H.
+        np.copyto(self._rewards, np.where(ok, self._terms[:, R_TOTAL], self._termination_reward))
+        self._rewards[resetting] = 0.0
+        np.logical_and(~ok, stepped, out=self._terminated)
+        self._elapsed += stepped
+        np.logical_and(self._elapsed >= self.max_episode_steps, stepped, out=self._truncated)
+        self._saturated[:] = [env._saturated for env in envs]
         np.logical_or(self._terminated, self._truncated, out=self._autoreset)
         if self.autoreset_mode == AutoresetMode.SAME_STEP and self._autoreset.any():
             return self._same_step_autoreset()
@@ -187,12 +188,14 @@ class PandaWallVectorEnv(VectorEnv):
         return tuple(env.np_random for env in self.envs)
 
     # ------------------------------------------------------------------ helpers
-    def _reset_row(self, i: int, seed: int | None, options: dict[str, Any]) -> None:
+    def _reset_row(self, i: int, seed: int | None, options: dict[str, Any]) -> int:
+        """Reset row ``i``; ``STATUS_OK`` (the status a reset row reports)."""
         env = self.envs[i]
         env.reset(seed=seed, options=options)  # configure() keeps the rows' buffers
         self._elapsed[i] = 0
         self._saturated[i] = False
         self._status[i] = STATUS_OK
+        return STATUS_OK
 
     def _info(self, rows: np.ndarray | None, status: np.ndarray | None = None) -> dict[str, Any]:
         """What ``SyncVectorEnv`` builds from the rows' ``PandaWallEnv`` infos (``rows``: those
