@@ -270,3 +270,25 @@ def test_privileged_channel_is_the_true_table_and_plant():
         obs[39:42], [info["surface_stiffness"], info["surface_height"], info["surface_velocity"]]
     )
     np.testing.assert_array_equal(obs[42:], [0.4, *(1.1,) * 7, 0.1])
+
+
+def test_joint_friction_is_coulomb():
+    """Zero gravity, a torque on the wrist (joint 7) alone for 50 ms: with 0.5 N·m of friction,
+    0.3 N·m barely moves it (MuJoCo's dry friction is a soft constraint: it creeps at < 5 % of
+    the frictionless speed), and 0.8 N·m accelerates it as 0.3 N·m does without friction (the
+    0.5 N·m subtracted; to 5 %)."""
+
+    def wrist_speed(friction: float, torque: float) -> float:
+        env = PandaWallEnv(joint_friction=friction, wall_position=-10.0)
+        env.physics.model.opt.gravity[:] = 0.0
+        env.reset(seed=0)
+        action = np.zeros(7)
+        action[6] = torque
+        for _ in range(50):
+            obs, _, terminated, _, _ = env.step(action)
+            assert not terminated
+        return float(unpack_panda_obs(obs).dq[6])
+
+    free = wrist_speed(0.0, 0.3)
+    assert abs(wrist_speed(0.5, 0.3)) < 0.05 * free
+    assert wrist_speed(0.5, 0.8) == pytest.approx(free, rel=0.05)
