@@ -118,7 +118,8 @@ def test_pickled_env_continues_bit_for_bit_and_is_small():
         ({"substeps": 0}, "substeps"),
         ({"q0": (0.0, 1.0)}, "q0"),
         ({"case": 3}, "case"),
-        ({"randomization": {"payload_mass": (0.0, 1.0)}}, "randomization"),
+        ({"randomization": {"payload_mas": (0.0, 1.0)}}, "randomization"),
+        ({"randomization": "none"}, "randomization"),
         ({"wall_stiffnes": 10.0}, "wall_stiffnes"),
     ],
 )
@@ -201,3 +202,34 @@ def test_make_vec_gives_the_native_vector_env_and_disabled_mode_refuses_finished
         vec.step(pd(obs))
     obs, _ = vec.reset(options={"reset_mask": np.array([True, True])})
     vec.step(pd(obs))
+
+
+def test_per_env_keyword_lists_match_single_envs_with_those_keywords():
+    rows = [
+        {"wall_stiffness": 300.0, "payload_mass": 0.0, "wall_position": 0.356},
+        {"wall_stiffness": 30_000.0, "payload_mass": 1.0, "wall_position": 0.352},
+        {"wall_stiffness": 2000.0, "payload_mass": 0.5, "wall_position": 0.36},
+    ]
+    columns = {key: [row[key] for row in rows] for key in rows[0]}
+    vec = gym.make_vec(ENV_ID, num_envs=3, q0=Q_HOME, **columns)
+    ref = SyncVectorEnv([lambda row=row: gym.make(ENV_ID, q0=Q_HOME, **row) for row in rows])
+    a, _ = vec.reset(seed=5)
+    b, _ = ref.reset(seed=5)
+    for _ in range(60):
+        actions = pd(a)
+        a, ra, *_, info_a = vec.step(actions)
+        b, rb, *_, info_b = ref.step(actions)
+        assert np.array_equal(a, b) and np.array_equal(ra, rb)
+        assert_same_infos(info_a, info_b)
+    assert len(set(info_a["surface_stiffness"])) == 3
+    with pytest.raises(ValueError, match="wall_stiffness"):
+        PandaWallVectorEnv(2, wall_stiffness=[1.0, 2.0, 3.0])
+
+
+def test_randomization_as_a_plain_mapping_is_the_dataclass():
+    plain = {"surface": {"wall_stiffness": [500.0, 20_000.0]}, "payload_mass": [0.0, 1.0]}
+    a = rollout(gym.make(ENV_ID, randomization=plain), 4, 20)
+    b = rollout(gym.make(ENV_ID, randomization=PandaRandomization(
+        surface=RandomizationConfig(wall_stiffness=(500.0, 20_000.0)), payload_mass=(0.0, 1.0)
+    )), 4, 20)  # fmt: skip
+    assert all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))

@@ -15,7 +15,13 @@ from typing import Any
 
 import numpy as np
 
-from forcetrack.envs.checks import check_non_negative, check_positive, check_range, check_vector
+from forcetrack.envs.checks import (
+    check_non_negative,
+    check_positive,
+    check_range,
+    check_vector,
+    dataclass_from,
+)
 from forcetrack.envs.config import PlantParams, RandomizationConfig, WallParams
 from forcetrack.envs.panda.model import N_JOINTS
 from forcetrack.envs.panda.task import SURFACE_HEIGHT
@@ -154,9 +160,24 @@ class PandaRandomization:
 
 def check_randomization(config: object) -> PandaRandomization | None:
     """``config`` as a ``PandaRandomization``: one, a two-link ``RandomizationConfig`` of table
-    fields (the surface alone), or ``None``; else ``ValueError``."""
+    fields (the surface alone), a mapping of its fields (a JSON spec's form: ``surface`` a
+    mapping of ``RandomizationConfig``'s, lists for pairs), or ``None``; else ``ValueError``."""
     if config is None or isinstance(config, PandaRandomization):
         return config
     if isinstance(config, RandomizationConfig):
         return PandaRandomization(surface=config)
+    if isinstance(config, Mapping):
+        known = {f.name for f in fields(PandaRandomization)}
+        unknown = sorted(set(config) - known)
+        if unknown:
+            raise ValueError(f"randomization: unknown field(s) {unknown}; known: {sorted(known)}")
+        values = dict(config)
+        surface = dataclass_from(
+            RandomizationConfig, "randomization.surface", values.get("surface")
+        )
+        values["surface"] = surface
+        for name in ("payload_mass", "joint_friction", "link_mass_scale"):
+            if values.get(name) is not None:
+                values[name] = tuple(values[name])
+        return PandaRandomization(**values)
     raise ValueError(f"randomization must be a PandaRandomization or None, got {config!r}")

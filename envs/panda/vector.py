@@ -7,7 +7,9 @@ already batched: no per-row ``step`` call, wrapper stack or info dict. The resul
 ``SyncVectorEnv``'s over N ``gym.make`` envs (``TimeLimit`` at 10 s included) bit for bit, with
 its three autoreset modes (``tests/test_panda_vector.py``).
 
-Keywords are those of ``PandaWallEnv``, shared by every row.
+Keywords are those of ``PandaWallEnv``: a value is shared by every row, except a ``list`` of
+``num_envs`` values, which gives one per row (``wall_stiffness=[300.0, 2000.0, …]``; a vector
+value shared by all rows is a tuple or an array, ``q0=(…)``). The batch's spaces are row 0's.
 """
 
 from __future__ import annotations
@@ -72,7 +74,7 @@ class PandaWallVectorEnv(VectorEnv):
         self.metadata = {**self.metadata, "autoreset_mode": self.autoreset_mode}
         self.num_envs = n = num_envs
         self.max_episode_steps = max_episode_steps
-        self.envs = [PandaWallEnv(**kwargs) for _ in range(n)]
+        self.envs = [PandaWallEnv(**row) for row in row_keywords(kwargs, n)]
         first = self.envs[0]
         self.single_observation_space = first.observation_space
         self.single_action_space = first.action_space
@@ -240,3 +242,16 @@ class PandaWallVectorEnv(VectorEnv):
                 info["termination_reason"] = reasons
                 info["_termination_reason"] = failed
         return info
+
+
+def row_keywords(kwargs: dict[str, Any], n: int) -> list[dict[str, Any]]:
+    """Each row's keywords: a ``list`` value gives one per row (it must have ``n``), any other
+    value is shared."""
+    per_row = {key: value for key, value in kwargs.items() if isinstance(value, list)}
+    for key, values in per_row.items():
+        if len(values) != n:
+            raise ValueError(
+                f"{key}: a list gives one value per sub-env, so it needs num_envs={n} values, "
+                f"got {len(values)} (a value shared by all is a tuple or an array)"
+            )
+    return [{**kwargs, **{key: values[i] for key, values in per_row.items()}} for i in range(n)]
