@@ -233,3 +233,20 @@ def test_randomization_as_a_plain_mapping_is_the_dataclass():
         surface=RandomizationConfig(wall_stiffness=(500.0, 20_000.0)), payload_mass=(0.0, 1.0)
     )), 4, 20)  # fmt: skip
     assert all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
+
+
+def test_threads_change_no_number_and_the_vector_env_pickles():
+    kwargs = {**PRESSING, "randomization": RANDOM}
+    one = PandaWallVectorEnv(4, threads=1, **kwargs)
+    two = PandaWallVectorEnv(4, threads=2, **kwargs)
+    a, _ = one.reset(seed=2)
+    b, _ = two.reset(seed=2)
+    for _ in range(30):
+        actions = pd(a)
+        a, ra, *_ = one.step(actions)
+        b, rb, *_ = two.step(actions)
+        assert np.array_equal(a, b) and np.array_equal(ra, rb)
+    copy = pickle.loads(pickle.dumps(two))
+    actions = pd(b)
+    assert np.array_equal(two.step(actions)[0], copy.step(actions)[0])
+    two.close()

@@ -45,7 +45,7 @@ R_FORCE, R_NORMAL, R_TANGENT, R_EFFORT, R_TOTAL = 0, 1, 2, 3, 4
 N_TERMS = 5
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def saturate(action: np.ndarray, limit: np.ndarray, out: np.ndarray) -> int:
     """Clip ``action`` to ±``limit`` into ``out``: 1 if any entry was clipped, 0 if none,
     ``TORQUE_NOT_FINITE`` (``out`` untouched) if any is not finite."""
@@ -63,7 +63,7 @@ def saturate(action: np.ndarray, limit: np.ndarray, out: np.ndarray) -> int:
     return clipped
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def state_status(qpos: np.ndarray, qvel: np.ndarray, max_joint_speed: float) -> int:
     """``STATUS_NON_FINITE`` for a non-finite state, ``STATUS_JOINT_SPEED`` for a joint faster
     than ``max_joint_speed``, else ``STATUS_OK``."""
@@ -75,7 +75,7 @@ def state_status(qpos: np.ndarray, qvel: np.ndarray, max_joint_speed: float) -> 
     return STATUS_JOINT_SPEED if fastest > max_joint_speed else STATUS_OK
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def measure(
     t: float,
     qpos: np.ndarray,
@@ -99,7 +99,7 @@ def measure(
     obs[TIME] = t
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def panda_reward(
     obs: np.ndarray, contact: np.ndarray, torque: np.ndarray, weights: np.ndarray, terms: np.ndarray
 ) -> float:
@@ -125,7 +125,7 @@ def panda_reward(
     return terms[R_TOTAL]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def command(action: np.ndarray, limit: np.ndarray, torque: np.ndarray, ctrl: np.ndarray) -> int:
     """``saturate`` into ``torque``, copied into MuJoCo's ``ctrl``; ``saturate``'s code."""
     code = saturate(action, limit, torque)
@@ -151,7 +151,7 @@ class StepBuffers(NamedTuple):
     terms: np.ndarray  # R_* reward terms and total
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def finish(b: StepBuffers, t: float, noise: np.ndarray, max_joint_speed: float) -> int:
     """After the physics of a step ending at ``t``: the contact at the new state (applied for
     the next physics step), the runaway check, then the observation and the reward into

@@ -32,7 +32,7 @@ N_CONTACT = 8
 S_TIP, S_TIP_VEL = 0, 3
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def table_contact(t: float, sensordata: np.ndarray, p: np.ndarray, out: np.ndarray) -> None:
     """The surface's force on the tool at time ``t`` for the tip state in ``sensordata``
     (written into ``out``, ``C_*`` layout), from the wall row ``p``."""
@@ -58,7 +58,7 @@ def table_contact(t: float, sensordata: np.ndarray, p: np.ndarray, out: np.ndarr
     out[C_VELOCITY] = velocity
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def apply_contact(
     t: float, sensordata: np.ndarray, p: np.ndarray, out: np.ndarray, xfrc: np.ndarray
 ) -> None:

@@ -14,6 +14,9 @@ value shared by all rows is a tuple or an array, ``q0=(…)``). The batch's spac
 
 from __future__ import annotations
 
+import itertools
+import os
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any, ClassVar
 
 import numpy as np
@@ -60,6 +63,7 @@ class PandaWallVectorEnv(VectorEnv):
         *,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         max_episode_steps: int = MAX_EPISODE_STEPS,
+        threads: int | str = 1,
         **kwargs: Any,
     ) -> None:
         if not (isinstance(num_envs, int) and num_envs >= 1):
@@ -96,6 +100,12 @@ class PandaWallVectorEnv(VectorEnv):
         self._elapsed = np.zeros(n, dtype=np.int64)
         self._autoreset = np.zeros(n, dtype=np.bool_)
         self._termination_reward = first._termination_reward
+        self.threads = resolve_threads(threads, n)
+        # Rows in contiguous chunks, one per thread: MuJoCo's calls and the compiled kernels
+        # release the GIL, each row's generator is its own, so threads change no number.
+        self._pool = ThreadPoolExecutor(self.threads) if self.threads > 1 else None
+        bounds = np.linspace(0, n, self.threads + 1).astype(int)
+        self._bounds = list(itertools.pairwise(bounds.tolist()))
         self._needs_reset = True
 
     # ------------------------------------------------------------------ Gymnasium API
@@ -139,8 +149,12 @@ class PandaWallVectorEnv(VectorEnv):
                 self._reset_row(i, None, {}) if resetting[i] else env.advance(action)
                 for i, (env, action) in enumerate(zip(envs, actions, strict=True))
             ]
+        elif self._pool is not None:
+            status = [
+                s for part in self._pool.map(_advance_rows, self._chunks(actions)) for s in part
+            ]
         else:
-            status = [env.advance(action) for env, action in zip(envs, actions, strict=True)]
+            status = _advance_rows((envs, actions))
         self._status[:] = status
         stepped = ~resetting
         ok = self._status == STATUS_OK
@@ -184,6 +198,25 @@ class PandaWallVectorEnv(VectorEnv):
     def close_extras(self, **kwargs: Any) -> None:
         for env in self.envs:
             env.close()
+        if self._pool is not None:
+            self._pool.shutdown()
+            self._pool = None
+
+    def _chunks(self, actions: np.ndarray) -> list[tuple[list[PandaWallEnv], np.ndarray]]:
+        return [(self.envs[a:b], actions[a:b]) for a, b in self._bounds]
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["_pool"] = None  # a thread pool does not pickle: started again on loading
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._pool = ThreadPoolExecutor(self.threads) if self.threads > 1 else None
+        for i, env in enumerate(self.envs):  # the rows' buffers are rows of the batch again
+            env._obs, env._torque, env._terms = self._obs[i], self._torque[i], self._terms[i]
+            env.physics.contact = self._contact[i]
+            env.bundle()
 
     @property
     def np_random(self) -> tuple[np.random.Generator, ...]:
@@ -255,3 +288,22 @@ def row_keywords(kwargs: dict[str, Any], n: int) -> list[dict[str, Any]]:
                 f"got {len(values)} (a value shared by all is a tuple or an array)"
             )
     return [{**kwargs, **{key: values[i] for key, values in per_row.items()}} for i in range(n)]
+
+
+# Rows per thread below which a thread's hand-over costs more than it saves.
+MIN_ROWS_PER_THREAD = 16
+
+
+def resolve_threads(threads: int | str, n: int) -> int:
+    """``threads``, or ("auto") one per ``MIN_ROWS_PER_THREAD`` rows up to the CPU count."""
+    if threads == "auto":
+        return max(1, min(os.cpu_count() or 1, n // MIN_ROWS_PER_THREAD))
+    if not (isinstance(threads, int) and threads >= 1):
+        raise ValueError(f"threads must be a positive int or 'auto', got {threads!r}")
+    return threads
+
+
+def _advance_rows(chunk: tuple[list[PandaWallEnv], np.ndarray]) -> list[int]:
+    """One step of each row of ``chunk`` (its envs and actions); their status codes."""
+    envs, actions = chunk
+    return [env.advance(action) for env, action in zip(envs, actions, strict=True)]
