@@ -64,6 +64,28 @@ def time_vector(vec: gym.vector.VectorEnv, action: np.ndarray, steps: int) -> fl
     return (time.perf_counter() - start) / (steps * vec.num_envs)
 
 
+def time_raw_mujoco(models: int, steps: int) -> float:
+    """Seconds per ``mj_step2`` + ``mj_step1`` cycling over ``models`` Panda models and datas:
+    the floor under a row's step (the vector env's rows are such separate pairs)."""
+    from forcetrack.envs.panda.model import load_panda_model
+
+    pairs = []
+    for _ in range(models):
+        model = load_panda_model()
+        data = mujoco.MjData(model)
+        data.qpos[:] = Q_HOME
+        mujoco.mj_forward(model, data)
+        data.ctrl[:] = data.qfrc_bias
+        pairs.append((model, data))
+    rounds = max(1, steps // models)
+    start = time.perf_counter()
+    for _ in range(rounds):
+        for model, data in pairs:
+            mujoco.mj_step2(model, data)
+            mujoco.mj_step1(model, data)
+    return (time.perf_counter() - start) / (rounds * models)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=5000)
@@ -79,18 +101,22 @@ def main() -> None:
     pusher_actions = [pusher.action_space.sample() for _ in range(1000)]
     vec = gym.make_vec(PANDA, num_envs=args.num_envs)
     vector_steps = args.vector_steps
-    best = {"panda": np.inf, "pusher": np.inf, "vector": np.inf}
-    for _ in range(args.repeats):  # alternating, so load changes hit all three alike
+    best = {key: np.inf for key in ("panda", "pusher", "vector", "raw1", "rawN")}
+    for _ in range(args.repeats):  # alternating, so load changes hit all alike
         best["panda"] = min(best["panda"], time_single(panda, [hold], args.steps))
         best["pusher"] = min(best["pusher"], time_single(pusher, pusher_actions, args.steps))
         best["vector"] = min(best["vector"], time_vector(vec, hold, vector_steps))
-    print(f"{'env':<34} {'µs/step':>9} {'steps/s':>10}")
+        best["raw1"] = min(best["raw1"], time_raw_mujoco(1, args.steps))
+        best["rawN"] = min(best["rawN"], time_raw_mujoco(args.num_envs, args.steps))
+    print(f"{'env':<40} {'µs/step':>9} {'steps/s':>10}")
     for name, label in (
         ("panda", f"{PANDA} (gym.make)"),
         ("pusher", "Pusher-v5 (gym.make)"),
         ("vector", f"{PANDA} vector, N = {args.num_envs}"),
+        ("raw1", "mj_step2 + mj_step1, 1 model"),
+        ("rawN", f"mj_step2 + mj_step1, {args.num_envs} models"),
     ):
-        print(f"{label:<34} {best[name] * 1e6:9.2f} {1 / best[name]:10.0f}")
+        print(f"{label:<40} {best[name] * 1e6:9.2f} {1 / best[name]:10.0f}")
     print(f"Panda step / Pusher-v5 step: {best['panda'] / best['pusher']:.2f} (goal <= 1)")
     print(f"vector / single steps/s at N = {args.num_envs}: "
           f"{best['panda'] / best['vector']:.2f}x (goal >= 4)")  # fmt: skip
