@@ -171,6 +171,9 @@ def test_vector_env_is_sync_vector_env_bit_for_bit(mode):
         [lambda: gym.make(ENV_ID, max_episode_steps=horizon, **kwargs) for _ in range(n)],
         autoreset_mode=mode,
     )
+    from forcetrack.envs.panda import native
+
+    assert (vec._native is not None) == native.available()  # the compiled loop where it can
     a, info_a = vec.reset(seed=11)
     b, info_b = ref.reset(seed=11)
     assert np.array_equal(a, b)

@@ -25,6 +25,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from forcetrack.envs.checks import check_mapping, check_real_array
+from forcetrack.envs.panda import native
 from forcetrack.envs.panda.env import PandaWallEnv
 from forcetrack.envs.panda.model import N_JOINTS
 from forcetrack.envs.panda.observation import OBS_DIM
@@ -98,12 +99,17 @@ class PandaWallVectorEnv(VectorEnv):
         self._truncated = np.zeros(n, dtype=np.bool_)
         self._status = np.zeros(n, dtype=np.int64)
         self._elapsed = np.zeros(n, dtype=np.int64)
+        self._steps = np.zeros(n, dtype=np.int64)  # the rows' step indices (their time / dt)
+        self._dt = np.array([env.dt for env in self.envs])
         self._autoreset = np.zeros(n, dtype=np.bool_)
+        self._active = np.ones(n, dtype=np.bool_)
+        self._no_rows = np.zeros(n, dtype=np.bool_)
         self._termination_reward = first._termination_reward
         self.threads = resolve_threads(threads, n)
         # Rows in contiguous chunks, one per thread: MuJoCo's calls and the compiled kernels
         # release the GIL, each row's generator is its own, so threads change no number.
         self._pool = ThreadPoolExecutor(self.threads) if self.threads > 1 else None
+        self._native = self._native_tables() if self.threads == 1 and native.available() else None
         bounds = np.linspace(0, n, self.threads + 1).astype(int)
         self._bounds = list(itertools.pairwise(bounds.tolist()))
         self._needs_reset = True
@@ -144,17 +150,28 @@ class PandaWallVectorEnv(VectorEnv):
             raise error.ResetNeeded(f"sub-envs {rows} have finished and autoreset is disabled: "
                                     "reset them (options={'reset_mask': ...})")  # fmt: skip
         envs = self.envs
+        if self._native is not None and (resetting.any() or self._pool is not None):
+            self._sync_rows()
         if resetting.any():  # NEXT_STEP: this step resets those rows, as SyncVectorEnv does
             status = [
                 self._reset_row(i, None, {}) if resetting[i] else env.advance(action)
                 for i, (env, action) in enumerate(zip(envs, actions, strict=True))
             ]
+        elif self._native is not None:
+            return self._step_native(actions)
         elif self._pool is not None:
             status = [
                 s for part in self._pool.map(_advance_rows, self._chunks(actions)) for s in part
             ]
         else:
             status = _advance_rows((envs, actions))
+        self._steps[:] = [env._step_index for env in envs]
+        self._saturated[:] = [env._saturated for env in envs]
+        return self._finish_step(status, resetting)
+
+    def _finish_step(self, status: Any, resetting: np.ndarray) -> tuple:
+        """The batch's rewards, terminations, truncations and infos from the rows' codes (the
+        rows' step counts and saturation flags already in ``_steps``, ``_saturated``)."""
         self._status[:] = status
         stepped = ~resetting
         ok = self._status == STATUS_OK
@@ -164,7 +181,6 @@ class PandaWallVectorEnv(VectorEnv):
         np.logical_and(~ok, stepped, out=self._terminated)
         self._elapsed += stepped
         np.logical_and(self._elapsed >= self.max_episode_steps, stepped, out=self._truncated)
-        self._saturated[:] = [env._saturated for env in envs]
         np.logical_or(self._terminated, self._truncated, out=self._autoreset)
         if self.autoreset_mode == AutoresetMode.SAME_STEP and self._autoreset.any():
             return self._same_step_autoreset()
@@ -202,10 +218,72 @@ class PandaWallVectorEnv(VectorEnv):
             self._pool.shutdown()
             self._pool = None
 
+    # ------------------------------------------------------------------ the compiled loop
+    def _native_tables(self) -> dict[str, np.ndarray]:
+        """The batch's per-row constants and MuJoCo addresses for ``native.step_rows``."""
+        n, envs = self.num_envs, self.envs
+        return {
+            "pointers": np.zeros((n, native.N_POINTERS), dtype=np.uint64),
+            "limits": np.array([env.torque_limit for env in envs]),
+            "substeps": np.ones(n, dtype=np.int64),
+            "dt": np.array([env.dt for env in envs]),
+            "max_speed": np.array([env.max_joint_speed for env in envs]),
+            "wall": np.zeros((n, envs[0].physics.wall.size)),
+            "task": np.zeros((n, envs[0]._task_row.size)),
+            "weights": np.array([env._weights for env in envs]),
+            "noise": np.zeros((n, 3)),
+            "noise_std": np.zeros(n),
+            "clipped": np.zeros(n, dtype=np.int64),
+        }
+
+    def _native_row(self, i: int) -> None:
+        """Row ``i``'s entries after its reset (a new MjData, plant and task)."""
+        if self._native is None:
+            return
+        env, tables = self.envs[i], self._native
+        tables["pointers"][i] = native.row_pointers(env.physics)
+        tables["substeps"][i] = env.physics.substeps
+        tables["wall"][i] = env.physics.wall
+        tables["task"][i] = env._task_row
+        tables["noise_std"][i] = env.plant.force_noise_std
+
+    def _step_native(self, actions: np.ndarray) -> tuple:
+        """``step`` for rows that all step (no autoreset due): one ``native.step_rows`` call."""
+        envs, tables = self.envs, self._native
+        if not np.isfinite(actions).all():
+            raise ValueError("actions must be finite")
+        noise = tables["noise"]
+        for i in np.flatnonzero(tables["noise_std"]):  # each row's generator, as the single env
+            noise[i] = tables["noise_std"][i] * envs[i].np_random.standard_normal(3)
+        time = self._steps * tables["dt"]
+        actions = np.ascontiguousarray(actions, dtype=np.float64)
+        native.kernel()(
+            tables["pointers"], actions, tables["limits"], tables["substeps"], time,
+            tables["dt"], tables["max_speed"], tables["wall"], self._contact, noise,
+            tables["task"], self._obs, self._torque, tables["weights"], self._terms,
+            self._active, tables["clipped"], self._status,
+        )  # fmt: skip
+        # The rows' envs get their step counts and flags back in ``_sync_rows`` when needed.
+        ok = self._status == STATUS_OK
+        self._steps += ok
+        np.equal(tables["clipped"], 1, out=self._saturated)
+        for i in np.flatnonzero(~ok):
+            envs[i]._needs_reset = True
+        return self._finish_step(self._status, self._no_rows)
+
+    def _sync_rows(self) -> None:
+        """Hand the batch's step counts and saturation flags back to the rows' envs (the
+        compiled loop keeps them in the batch only)."""
+        for env, steps, saturated in zip(self.envs, self._steps, self._saturated, strict=True):
+            env._step_index = int(steps)
+            env._saturated = bool(saturated)
+
     def _chunks(self, actions: np.ndarray) -> list[tuple[list[PandaWallEnv], np.ndarray]]:
         return [(self.envs[a:b], actions[a:b]) for a, b in self._bounds]
 
     def __getstate__(self) -> dict[str, Any]:
+        if self._native is not None:
+            self._sync_rows()
         state = self.__dict__.copy()
         state["_pool"] = None  # a thread pool does not pickle: started again on loading
         return state
@@ -217,6 +295,7 @@ class PandaWallVectorEnv(VectorEnv):
             env._obs, env._torque, env._terms = self._obs[i], self._torque[i], self._terms[i]
             env.physics.contact = self._contact[i]
             env.bundle()
+            self._native_row(i)
 
     @property
     def np_random(self) -> tuple[np.random.Generator, ...]:
@@ -228,8 +307,10 @@ class PandaWallVectorEnv(VectorEnv):
         env = self.envs[i]
         env.reset(seed=seed, options=options)  # configure() keeps the rows' buffers
         self._elapsed[i] = 0
+        self._steps[i] = 0
         self._saturated[i] = False
         self._status[i] = STATUS_OK
+        self._native_row(i)
         return STATUS_OK
 
     def _info(self, rows: np.ndarray | None, status: np.ndarray | None = None) -> dict[str, Any]:
@@ -242,12 +323,14 @@ class PandaWallVectorEnv(VectorEnv):
             mask[rows] = True
 
         def masked(values: np.ndarray) -> np.ndarray:
-            out = np.zeros_like(values)
+            if rows is None:  # every row gave one (a step): a plain copy
+                return np.array(values, order="C")
+            out = np.zeros_like(values, order="C")
             out[mask] = values[mask]
             return out
 
         contact = self._contact
-        time = np.array([env.time for env in self.envs])
+        time = self._steps * self._dt
         info: dict[str, Any] = {}
         columns = {
             "time": time,
@@ -263,9 +346,10 @@ class PandaWallVectorEnv(VectorEnv):
             "surface_height": contact[:, C_HEIGHT],
             "surface_velocity": contact[:, C_VELOCITY],
         }
-        for key, values in columns.items():
-            info[key] = masked(np.ascontiguousarray(values))
-            info[f"_{key}"] = mask.copy()
+        masks = np.repeat(mask[None, :], len(columns), axis=0)  # one block for the "_key"s
+        for k, (key, values) in enumerate(columns.items()):
+            info[key] = masked(values)
+            info[f"_{key}"] = masks[k]
         if status is not None:
             failed = mask & (status != STATUS_OK)
             if failed.any():
