@@ -100,26 +100,30 @@ def main() -> None:
     pusher.action_space.seed(0)
     pusher_actions = [pusher.action_space.sample() for _ in range(1000)]
     vec = gym.make_vec(PANDA, num_envs=args.num_envs)
+    serial = gym.make_vec(PANDA, num_envs=args.num_envs, threads=1)
     vector_steps = args.vector_steps
-    best = {key: np.inf for key in ("panda", "pusher", "vector", "raw1", "rawN")}
+    best = {key: np.inf for key in ("panda", "pusher", "vector", "serial", "raw1", "rawN")}
     for _ in range(args.repeats):  # alternating, so load changes hit all alike
         best["panda"] = min(best["panda"], time_single(panda, [hold], args.steps))
         best["pusher"] = min(best["pusher"], time_single(pusher, pusher_actions, args.steps))
         best["vector"] = min(best["vector"], time_vector(vec, hold, vector_steps))
+        best["serial"] = min(best["serial"], time_vector(serial, hold, vector_steps))
         best["raw1"] = min(best["raw1"], time_raw_mujoco(1, args.steps))
         best["rawN"] = min(best["rawN"], time_raw_mujoco(args.num_envs, args.steps))
     print(f"{'env':<40} {'µs/step':>9} {'steps/s':>10}")
     for name, label in (
         ("panda", f"{PANDA} (gym.make)"),
         ("pusher", "Pusher-v5 (gym.make)"),
-        ("vector", f"{PANDA} vector, N = {args.num_envs}"),
+        ("vector", f"vector, N = {args.num_envs}, threads auto ({vec.unwrapped.threads})"),
+        ("serial", f"vector, N = {args.num_envs}, threads=1"),
         ("raw1", "mj_step2 + mj_step1, 1 model"),
         ("rawN", f"mj_step2 + mj_step1, {args.num_envs} models"),
     ):
         print(f"{label:<40} {best[name] * 1e6:9.2f} {1 / best[name]:10.0f}")
     print(f"Panda step / Pusher-v5 step: {best['panda'] / best['pusher']:.2f} (goal <= 1)")
-    print(f"vector / single steps/s at N = {args.num_envs}: "
-          f"{best['panda'] / best['vector']:.2f}x (goal >= 4)")  # fmt: skip
+    auto, one = best["panda"] / best["vector"], best["panda"] / best["serial"]
+    print(f"vector / single steps/s at N = {args.num_envs}: {auto:.2f}x (threads auto), "
+          f"{one:.2f}x (threads=1); goal >= 4")  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -21,9 +21,10 @@ import os
 from typing import Any
 
 import numpy as np
-from numba import carray, njit, types
+from numba import carray, njit, prange, types
 from numba.extending import intrinsic
 
+from forcetrack.envs.openmp import prefer_passive_wait
 from forcetrack.envs.panda.model import N_JOINTS
 from forcetrack.envs.panda.step import (
     TORQUE_NOT_FINITE,
@@ -32,6 +33,8 @@ from forcetrack.envs.panda.step import (
     finish,
 )
 from forcetrack.envs.panda.surface import apply_contact
+
+prefer_passive_wait()  # the parallel kernel's OpenMP threads (envs.openmp)
 
 # Columns of the pointer table: MuJoCo's model and data, and the arrays a step touches.
 P_MODEL, P_DATA, P_QPOS, P_QVEL, P_SENSOR, P_XFRC, P_CTRL = range(7)
@@ -70,16 +73,42 @@ def _as_pointer(typingctx: Any, address: Any) -> Any:
     return signature, codegen
 
 
-@functools.lru_cache(maxsize=1)
-def kernel() -> Any:
+@functools.lru_cache(maxsize=2)
+def kernel(parallel: bool = False) -> Any:
     """``step_rows`` compiled against this process's MuJoCo (not cached on disk: it embeds the
-    library's addresses)."""
+    library's addresses); ``parallel``: the rows spread over numba's threads (each row's
+    (model, data) is its own, so MuJoCo runs them concurrently, and no number changes)."""
     library = _library()
     prototype = ctypes.CFUNCTYPE(None, ctypes.c_size_t, ctypes.c_size_t)
     step1 = prototype(ctypes.cast(library.mj_step1, ctypes.c_void_p).value)
     step2 = prototype(ctypes.cast(library.mj_step2, ctypes.c_void_p).value)
 
-    @njit(nogil=True, error_model="numpy")
+    @njit(nogil=True, error_model="numpy", inline="always")
+    def _step_row(
+        i, p, actions, limits, substeps, time, dt, max_speed, wall, contact, noise, task, obs,
+        torque, weights, terms, status,
+    ):  # fmt: skip
+        """Row ``i``: ``command``, the physics steps, ``finish``; ``command``'s code."""
+        ctrl = carray(_as_pointer(p[P_CTRL]), N_JOINTS)
+        code = command(actions[i], limits[i], torque[i], ctrl)
+        if code != TORQUE_NOT_FINITE:
+            sensordata = carray(_as_pointer(p[P_SENSOR]), N_SENSOR)
+            xfrc = carray(_as_pointer(p[P_XFRC]), 6)
+            h = dt[i] / substeps[i]
+            for k in range(substeps[i]):
+                if k > 0:
+                    apply_contact(time[i] + k * h, sensordata, wall[i], contact[i], xfrc)
+                step2(p[P_MODEL], p[P_DATA])
+                step1(p[P_MODEL], p[P_DATA])
+            buffers = StepBuffers(
+                carray(_as_pointer(p[P_QPOS]), N_JOINTS), carray(_as_pointer(p[P_QVEL]), N_JOINTS),
+                sensordata, wall[i], contact[i], xfrc, task[i], obs[i], torque[i], weights[i],
+                terms[i],
+            )  # fmt: skip
+            status[i] = finish(buffers, time[i] + dt[i], noise[i], max_speed[i])
+        return code
+
+    @njit(nogil=True, error_model="numpy", parallel=parallel)
     def step_rows(
         pointers: np.ndarray,
         actions: np.ndarray,
@@ -103,29 +132,12 @@ def kernel() -> Any:
         """One control step of every ``active`` row (``PandaWallEnv.advance``'s sequence);
         ``clipped``: ``command``'s code, ``status``: ``finish``'s (``TORQUE_NOT_FINITE`` rows
         are left untouched)."""
-        for i in range(pointers.shape[0]):
-            if not active[i]:
-                continue
-            p = pointers[i]
-            ctrl = carray(_as_pointer(p[P_CTRL]), N_JOINTS)
-            code = command(actions[i], limits[i], torque[i], ctrl)
-            clipped[i] = code
-            if code == TORQUE_NOT_FINITE:
-                continue
-            sensordata = carray(_as_pointer(p[P_SENSOR]), N_SENSOR)
-            xfrc = carray(_as_pointer(p[P_XFRC]), 6)
-            h = dt[i] / substeps[i]
-            for k in range(substeps[i]):
-                if k > 0:
-                    apply_contact(time[i] + k * h, sensordata, wall[i], contact[i], xfrc)
-                step2(p[P_MODEL], p[P_DATA])
-                step1(p[P_MODEL], p[P_DATA])
-            buffers = StepBuffers(
-                carray(_as_pointer(p[P_QPOS]), N_JOINTS), carray(_as_pointer(p[P_QVEL]), N_JOINTS),
-                sensordata, wall[i], contact[i], xfrc, task[i], obs[i], torque[i], weights[i],
-                terms[i],
-            )  # fmt: skip
-            status[i] = finish(buffers, time[i] + dt[i], noise[i], max_speed[i])
+        for i in prange(pointers.shape[0]):
+            if active[i]:
+                clipped[i] = _step_row(
+                    i, pointers[i], actions, limits, substeps, time, dt, max_speed, wall,
+                    contact, noise, task, obs, torque, weights, terms, status,
+                )  # fmt: skip
 
     return step_rows
 

@@ -19,6 +19,7 @@ import os
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any, ClassVar
 
+import numba
 import numpy as np
 from gymnasium import error
 from gymnasium.vector import AutoresetMode, VectorEnv
@@ -108,8 +109,10 @@ class PandaWallVectorEnv(VectorEnv):
         self.threads = resolve_threads(threads, n)
         # Rows in contiguous chunks, one per thread: MuJoCo's calls and the compiled kernels
         # release the GIL, each row's generator is its own, so threads change no number.
-        self._pool = ThreadPoolExecutor(self.threads) if self.threads > 1 else None
-        self._native = self._native_tables() if self.threads == 1 and native.available() else None
+        self._native = self._native_tables() if native.available() else None
+        # Without the compiled loop, rows in contiguous chunks, one per Python thread (MuJoCo's
+        # calls and the nogil kernels release the GIL; each row's generator is its own).
+        self._pool = self._python_pool()
         bounds = np.linspace(0, n, self.threads + 1).astype(int)
         self._bounds = list(itertools.pairwise(bounds.tolist()))
         self._needs_reset = True
@@ -257,7 +260,9 @@ class PandaWallVectorEnv(VectorEnv):
             noise[i] = tables["noise_std"][i] * envs[i].np_random.standard_normal(3)
         time = self._steps * tables["dt"]
         actions = np.ascontiguousarray(actions, dtype=np.float64)
-        native.kernel()(
+        if self.threads > 1:
+            numba.set_num_threads(min(self.threads, numba.config.NUMBA_NUM_THREADS))
+        native.kernel(self.threads > 1)(
             tables["pointers"], actions, tables["limits"], tables["substeps"], time,
             tables["dt"], tables["max_speed"], tables["wall"], self._contact, noise,
             tables["task"], self._obs, self._torque, tables["weights"], self._terms,
@@ -278,6 +283,10 @@ class PandaWallVectorEnv(VectorEnv):
             env._step_index = int(steps)
             env._saturated = bool(saturated)
 
+    def _python_pool(self) -> ThreadPoolExecutor | None:
+        use = self.threads > 1 and self._native is None
+        return ThreadPoolExecutor(self.threads) if use else None
+
     def _chunks(self, actions: np.ndarray) -> list[tuple[list[PandaWallEnv], np.ndarray]]:
         return [(self.envs[a:b], actions[a:b]) for a, b in self._bounds]
 
@@ -290,7 +299,7 @@ class PandaWallVectorEnv(VectorEnv):
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
-        self._pool = ThreadPoolExecutor(self.threads) if self.threads > 1 else None
+        self._pool = self._python_pool()
         for i, env in enumerate(self.envs):  # the rows' buffers are rows of the batch again
             env._obs, env._torque, env._terms = self._obs[i], self._torque[i], self._terms[i]
             env.physics.contact = self._contact[i]
