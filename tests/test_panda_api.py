@@ -253,3 +253,20 @@ def test_threads_change_no_number_and_the_vector_env_pickles():
     actions = pd(b)
     assert np.array_equal(two.step(actions)[0], copy.step(actions)[0])
     two.close()
+
+
+def test_a_row_reset_behind_the_vector_envs_back_is_readdressed():
+    """The compiled loop addresses each row's MuJoCo data; a row env reset directly gets a new
+    one, which the next step must use (not the freed old one)."""
+    vec = PandaWallVectorEnv(2, **PRESSING)
+    obs, _ = vec.reset(seed=0)
+    for _ in range(3):
+        obs, *_ = vec.step(pd(obs))
+    vec.envs[1].reset(seed=9, options={"wall_position": 0.353})
+    single = PandaWallEnv(**PRESSING)
+    obs[1], _ = single.reset(seed=9, options={"wall_position": 0.353})
+    for _ in range(5):
+        actions = pd(obs)
+        obs, *_ = vec.step(actions)
+        expected, *_ = single.step(actions[1])
+        assert np.array_equal(obs[1], expected)

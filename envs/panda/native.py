@@ -58,8 +58,13 @@ def _library() -> Any:
 
 
 def available() -> bool:
-    """Whether MuJoCo's shared library (and so ``step_rows``) can be used here."""
-    return _library() is not None
+    """Whether MuJoCo's shared library (and so ``step_rows``) can be used here: the library
+    and the bindings' ``_address`` of a model and a data."""
+    import mujoco
+
+    return _library() is not None and all(
+        hasattr(cls, "_address") for cls in (mujoco.MjModel, mujoco.MjData)
+    )
 
 
 @intrinsic

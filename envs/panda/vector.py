@@ -110,6 +110,7 @@ class PandaWallVectorEnv(VectorEnv):
         # Rows in contiguous chunks, one per thread: MuJoCo's calls and the compiled kernels
         # release the GIL, each row's generator is its own, so threads change no number.
         self._native = self._native_tables() if native.available() else None
+        self._native_data: list[Any] = [None] * n
         # Without the compiled loop, rows in contiguous chunks, one per Python thread (MuJoCo's
         # calls and the nogil kernels release the GIL; each row's generator is its own).
         self._pool = self._python_pool()
@@ -239,12 +240,22 @@ class PandaWallVectorEnv(VectorEnv):
             "clipped": np.zeros(n, dtype=np.int64),
         }
 
+    def _check_pointers(self) -> None:
+        """Refresh the rows whose MuJoCo data was replaced behind the batch's back (a row env
+        reset directly): the table must never address a stale data."""
+        for i, (env, data) in enumerate(zip(self.envs, self._native_data, strict=True)):
+            if env.physics.data is not data:
+                self._native_row(i)
+                self._steps[i] = env._step_index  # its new episode's
+                self._elapsed[i] = 0
+
     def _native_row(self, i: int) -> None:
         """Row ``i``'s entries after its reset (a new MjData, plant and task)."""
         if self._native is None:
             return
         env, tables = self.envs[i], self._native
         tables["pointers"][i] = native.row_pointers(env.physics)
+        self._native_data[i] = env.physics.data  # keeps the addressed data alive
         tables["substeps"][i] = env.physics.substeps
         tables["wall"][i] = env.physics.wall
         tables["task"][i] = env._task_row
@@ -253,6 +264,7 @@ class PandaWallVectorEnv(VectorEnv):
     def _step_native(self, actions: np.ndarray) -> tuple:
         """``step`` for rows that all step (no autoreset due): one ``native.step_rows`` call."""
         envs, tables = self.envs, self._native
+        self._check_pointers()
         if not np.isfinite(actions).all():
             raise ValueError("actions must be finite")
         noise = tables["noise"]
@@ -295,6 +307,7 @@ class PandaWallVectorEnv(VectorEnv):
             self._sync_rows()
         state = self.__dict__.copy()
         state["_pool"] = None  # a thread pool does not pickle: started again on loading
+        state["_native_data"] = [None] * self.num_envs  # the rows' own pickles carry them
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
