@@ -131,6 +131,14 @@ def build_panda_spec(visual: bool = False) -> mujoco.MjSpec:
     payload.mass = 0.0
     payload.inertia = (0.0, 0.0, 0.0)
     if not visual:
+        # The visual meshes carry no mass (class panda_viz): drop them before the compile that
+        # computes the inertia from the collision meshes (a third of the loading time).
+        for geom in list(spec.geoms):
+            if geom.meshname.endswith("_viz"):
+                spec.delete(geom)
+        for mesh in list(spec.meshes):
+            if mesh.name.endswith("_viz"):
+                spec.delete(mesh)
         compiled = spec.compile()
         for body in spec.bodies[1:]:
             i = compiled.body(body.name).id
