@@ -99,7 +99,7 @@ def main() -> None:
     pusher = gym.make("Pusher-v5")
     pusher.action_space.seed(0)
     pusher_actions = [pusher.action_space.sample() for _ in range(1000)]
-    vec = gym.make_vec(PANDA, num_envs=args.num_envs)
+    vec = gym.make_vec(PANDA, num_envs=args.num_envs, threads="auto")
     serial = gym.make_vec(PANDA, num_envs=args.num_envs, threads=1)
     vector_steps = args.vector_steps
     best = {key: np.inf for key in ("panda", "pusher", "vector", "serial", "raw1", "rawN")}
