@@ -292,3 +292,27 @@ def test_joint_friction_is_coulomb():
     free = wrist_speed(0.0, 0.3)
     assert abs(wrist_speed(0.5, 0.3)) < 0.05 * free
     assert wrist_speed(0.5, 0.8) == pytest.approx(free, rel=0.05)
+
+
+def test_the_failure_monitor_reads_the_panda_path_through_its_coordinate():
+    """``envs.failure``'s window, fed ``PandaTask.monitor_coordinate``: it enters at the first
+    step after the touch with the path in the nominal surface and closes at the first step the
+    path is out of it again (the ascent, after 8.5 s)."""
+    from forcetrack.envs.failure import allocate_windows, watch_contact
+
+    task = panda_task(1)
+    window = allocate_windows(1)
+    entered_at = left_at = None
+    for k in range(10_000):
+        t = 0.001 * k
+        force = 10.0 if t >= 1.5 else 0.0  # touching from 1.5 s on
+        watch_contact(window, 0, t, force, task.monitor_coordinate(task.reference(t).x[2]), False)
+        if window.entered[0] and entered_at is None:
+            entered_at = t
+        if window.left[0] and left_at is None:
+            left_at = t
+    times = 0.001 * np.arange(10_000)
+    inside = np.array([task.path_in_surface(t) for t in times])
+    assert entered_at == times[np.flatnonzero(inside & (times >= 1.5))[0]]
+    assert left_at == times[np.flatnonzero(~inside & (times > entered_at))[0]]
+    assert 8.5 < left_at < 9.5

@@ -33,6 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from forcetrack.envs.failure import TASK_WALL
 from forcetrack.envs.task import Reference
 
 SQRT_HALF = math.sqrt(0.5)
@@ -156,8 +157,16 @@ class PandaTask:
         return Reference(out[0:3], out[3:6], out[6:9], out[9:12], out[12:15])
 
     def path_in_surface(self, t: float) -> bool:
-        """Whether X_d(t) lies below the nominal surface (the contact window's path test)."""
-        return bool(self.reference(t).x[2] < self.surface_height)
+        """Whether X_d(t) lies in the nominal surface (z_d ≤ its height: the contact window's
+        path test, as the two-link path's x_d ≥ the wall)."""
+        return bool(self.reference(t).x[2] <= self.surface_height)
+
+    def monitor_coordinate(self, z_des: np.ndarray | float) -> np.ndarray | float:
+        """The path coordinate ``envs.failure``'s monitor reads as ``x_des`` (it opens and closes
+        the contact window where x_des crosses ``TASK_WALL``): TASK_WALL + (surface height −
+        z_d), which is ≥ TASK_WALL exactly where the path is in the nominal surface. So the
+        one monitor serves both arms."""
+        return TASK_WALL + (self.surface_height - z_des)
 
 
 def panda_task(case: int = 1) -> PandaTask:
