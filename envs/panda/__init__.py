@@ -2,6 +2,8 @@
 
 What is specific to this plant lives here: the model loader (``model``), the table's contact
 (``surface``), the plant's keywords (``plant``), the task (``task``), the observation layout
-(``observation``), the env (``env``) and its native vector env (``vector``). ``observation`` and
+(``observation``), the step's kernels (``step``), the env (``env``), its native vector env
+(``vector``) and that env's compiled loop over MuJoCo's C step (``native``), and the oracle's
+privileged channel (``privileged``). ``observation`` and
 ``task`` import neither MuJoCo nor the assets: controllers read them as configuration.
 """
