@@ -15,7 +15,7 @@ VENV ?= .venv
 TORCH_VERSION ?= 2.13.0
 TORCH_INDEX_URL ?=
 OUT ?= runs/reproduce
-EXTRAS ?= rl,render,dev,distributed,zoo,docs
+EXTRAS ?= rl,render,dev,distributed,zoo,docs,panda
 
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed

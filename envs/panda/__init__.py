@@ -1,0 +1,9 @@
+"""The Franka Panda on MuJoCo: ``forcetrack/PandaWall-v0`` (needs the ``panda`` extra).
+
+What is specific to this plant lives here: the model loader (``model``), the table's contact
+(``surface``), the plant's keywords (``plant``), the task (``task``), the observation layout
+(``observation``), the step's kernels (``step``), the env (``env``), its native vector env
+(``vector``) and that env's compiled loop over MuJoCo's C step (``native``), and the oracle's
+privileged channel (``privileged``). ``observation`` and
+``task`` import neither MuJoCo nor the assets: controllers read them as configuration.
+"""
