@@ -164,7 +164,13 @@ def test_nothing_generic_is_declared_for_site_packages():
         for layer in ("envs", "policies", "train")
         for init in (ROOT / layer).rglob("__init__.py")
     }
-    assert set(config["tool"]["setuptools"]["packages"]) == on_disk  # none left out of a wheel
+    packages = set(config["tool"]["setuptools"]["packages"])
+    # The data packages (the released files, rl-zoo's hyperparameters) hold no code.
+    data = {p for p in packages if p.split(".")[1] in ("results", "hyperparams")}
+    for package in data:
+        folder = ROOT.joinpath(*package.split(".")[1:])
+        assert folder.is_dir() and not list(folder.glob("*.py")), package
+    assert packages - data == on_disk  # none left out of a wheel
 
 
 # ---------------------------------------------------------------------- item 4: checkers

@@ -18,13 +18,14 @@ from pathlib import Path
 
 from forcetrack.train.eval_summary import policy_label, table_label
 from forcetrack.train.evaluate import EVAL_SEED_BASE
+from forcetrack.train.locations import RESIDUAL_AGENT
 from forcetrack.train.registry import ORACLE, build_policy, is_privileged
 from forcetrack.train.rollout import Trajectory, rollout
 from forcetrack.train.scenarios import DYNAMIC_SUITE, Scenario
 
 DEFAULT_POLICIES = (
     "annpftic", "aftic", "annpftic-robust", "annpftic-robust-dynamic",
-    "results/residual/model.zip", ORACLE,
+    str(RESIDUAL_AGENT), ORACLE,
 )  # fmt: skip
 # Each figure: its scenarios and its force axis (N).
 FIGURES = {

@@ -28,8 +28,10 @@ from typing import Any
 import numpy as np
 
 from forcetrack.train.jobs import run_cli, write_atomic
+from forcetrack.train.locations import source_checkout
 
-ROOT = Path(__file__).resolve().parent.parent
+# The checkout the package runs from; from a wheel install, the folder the command runs in.
+ROOT = source_checkout() or Path.cwd()
 
 
 @dataclass(frozen=True)

@@ -22,6 +22,7 @@ is a pickle (``policies.residual.saved``).
 
 from __future__ import annotations
 
+import importlib.metadata
 import json
 import os
 import platform
@@ -37,6 +38,7 @@ import numpy as np
 
 from forcetrack.policies.residual.agent import CONFIG_FILE, VECNORMALIZE_FILE
 from forcetrack.policies.residual.saved import model_data, read_normalization, save_normalization
+from forcetrack.train.locations import source_checkout
 from forcetrack.train.rl.config import RunConfig, algo_config, check_resources
 
 RUN_MARKERS = ("config.json", "model.zip", CONFIG_FILE)
@@ -53,28 +55,12 @@ RESUMABLE_CHANGES = frozenset(
     ("timesteps", "out", "resume", "overwrite", "tensorboard", "progress_bar", "torch_threads",
      "eval_freq", "checkpoint_freq", "vec_env")
 )  # fmt: skip
-_REPO = Path(__file__).resolve().parents[2]  # git runs here: Ray trials run in their own cwd
 
 
 def provenance(command: str) -> str:
     """``command.txt``: ``command``, then the git commit (and whether the tree was dirty), the
     versions of Python, Gymnasium, stable-baselines3 and torch, and the CPU torch ran on."""
-    lines = [command]
-    try:
-        commit = subprocess.run(
-            ["git", "rev-parse", "HEAD"],
-            capture_output=True,
-            text=True,
-            check=True,
-            timeout=10,
-            cwd=_REPO,
-        ).stdout.strip()
-        dirty = subprocess.run(
-            ["git", "status", "--porcelain"], capture_output=True, text=True, timeout=10, cwd=_REPO
-        ).stdout.strip()
-        lines.append(f"# git {commit}{' (with uncommitted changes)' if dirty else ''}")
-    except (OSError, subprocess.SubprocessError):
-        lines.append("# git: unavailable")
+    lines = [command, _git_line()]
     import gymnasium
     import stable_baselines3
     import torch
@@ -87,6 +73,30 @@ def provenance(command: str) -> str:
     # kernel family (an AVX2 and an AVX-512 machine train and score different last bits).
     lines.append(f"# torch cpu capability {torch.backends.cpu.get_cpu_capability()}, {_cpu_name()}")
     return "\n".join(lines) + "\n"
+
+
+def _git_line() -> str:
+    """The commit (and whether the tree was dirty) of the checkout the package runs from. git
+    runs there, not in the cwd (Ray trials run in their own); a wheel install has no checkout, and
+    the folder around its site-packages may be another project's repository."""
+    checkout = source_checkout()
+    if checkout is None:
+        return f"# git: no checkout (installed forcetrack {_version()})"
+    try:
+        run = {"capture_output": True, "text": True, "timeout": 10, "cwd": checkout}
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], check=True, **run).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain"], **run).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "# git: unavailable"
+    return f"# git {commit}{' (with uncommitted changes)' if dirty else ''}"
+
+
+def _version() -> str:
+    """The installed distribution's version (a checkout run from ``PYTHONPATH`` has none)."""
+    try:
+        return importlib.metadata.version("forcetrack")
+    except importlib.metadata.PackageNotFoundError:
+        return "not installed"
 
 
 def _cpu_name() -> str:

@@ -40,6 +40,7 @@ import numpy as np
 from forcetrack.policies import ANNPFTICConfig, ANNPFTICPolicy, PIDImpedanceGains
 from forcetrack.policies.residual.action import DEFAULT_ACTION, GAIN_NAMES, parse_residual_action
 from forcetrack.train.jobs import write_atomic
+from forcetrack.train.locations import TUNED_GAINS_FILE
 from forcetrack.train.metrics import compute_metrics, failed
 from forcetrack.train.rollout import rollout_batch
 from forcetrack.train.scenarios import Scenario
@@ -48,8 +49,6 @@ from forcetrack.train.splits import TRAINING, TUNING_SEED_BASE, VALIDATION, VALI
 EPISODES_PER_TRIAL = 48
 TRIALS = 96
 FAILURE_COST = 10.0  # N: a failed episode costs more than any RMS error of a held contact
-# In the repository, wherever the job runs (Ray trials run in their own folders).
-TUNED_GAINS_FILE = Path(__file__).resolve().parents[2] / "results" / "annpftic_tuned.json"
 _BASE = PIDImpedanceGains()
 
 

@@ -39,6 +39,7 @@ from typing import Any
 import numpy as np
 
 from forcetrack.train.jobs import check_out_dir, staged_output
+from forcetrack.train.locations import RESIDUAL_AGENT
 from forcetrack.train.metrics import failed
 from forcetrack.train.splits import (
     DEVELOPMENT_GROUPS,
@@ -54,10 +55,10 @@ from forcetrack.train.splits import (
 from forcetrack.train.study.report import bootstrap_interval
 from forcetrack.train.study.tune_baseline import validation_key
 
-ROOT = Path(__file__).resolve().parents[2]
-DEFAULT_OUT = ROOT / "results" / "residual_study_v2"
-DEFAULT_RELEASE = ROOT / "results" / "residual_robust"
-V1_AGENT = ROOT / "results" / "residual" / "model.zip"  # the first study's residual on tuned
+# The study's own folders, relative to where it runs (a checkout's root: the committed study).
+DEFAULT_OUT = Path("results") / "residual_study_v2"
+DEFAULT_RELEASE = Path("results") / "residual_robust"
+V1_AGENT = RESIDUAL_AGENT  # the first study's residual on tuned (released package data)
 # The classical methods of the question: the residuals' bases (the first study's table has
 # the others, ``results/residual_study``).
 CLASSICAL = ("annpftic-tuned", "annpftic-robust")

@@ -1,0 +1,60 @@
+"""Where the jobs find the files they read: the released data, and the source checkout if any.
+
+The released data are committed under ``results/`` and ship in the wheel as package data
+(``forcetrack/results/``, ``pyproject.toml``'s ``package-data``): ``annpftic-tuned``'s gains
+(``annpftic_tuned.json``, also the default base of ``forcetrack train``) and the two released
+residual agents, each ``model.zip`` with its ``vecnormalize.npz`` and ``residual_config.json``.
+``forcetrack.results`` maps to the repository's ``results/`` as ``forcetrack.train`` maps to
+``train/``, so the same relative path finds them in a checkout, an editable and a wheel install.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+__all__ = [
+    "RELEASED_FILES",
+    "RESIDUAL_AGENT",
+    "RESULTS",
+    "ROBUST_AGENT",
+    "TUNED_GAINS_FILE",
+    "released",
+    "source_checkout",
+]
+
+_PACKAGE = Path(__file__).resolve().parent.parent  # the checkout, or site-packages/forcetrack
+RESULTS = _PACKAGE / "results"
+# Every released file, relative to results/: what the wheel ships (tests/test_wheel.py checks
+# that pyproject.toml's package-data lists exactly these).
+RELEASED_FILES = (
+    "annpftic_tuned.json",
+    *(
+        f"{agent}/{name}"
+        for agent in ("residual", "residual_robust")
+        for name in ("model.zip", "vecnormalize.npz", "residual_config.json")
+    ),
+)
+TUNED_GAINS_FILE = RESULTS / "annpftic_tuned.json"
+RESIDUAL_AGENT = RESULTS / "residual" / "model.zip"  # the first study's residual on tuned
+ROBUST_AGENT = RESULTS / "residual_robust" / "model.zip"  # the second study's, on robust
+
+
+def released(name: str) -> Path:
+    """The released file ``name`` (relative to ``results/``); ``ValueError`` in one line if this
+    install lacks it."""
+    path = RESULTS / name
+    if name not in RELEASED_FILES or not path.is_file():
+        raise ValueError(
+            f"released file results/{name} not found in {RESULTS}: reinstall forcetrack, or "
+            "pass the file's path explicitly"
+        )
+    return path
+
+
+def source_checkout() -> Path | None:
+    """The repository this package runs from (an editable install or ``PYTHONPATH``), or
+    ``None`` for a wheel install: then no git command may run in a parent folder that is
+    someone else's repository."""
+    if (_PACKAGE / "pyproject.toml").is_file() and (_PACKAGE / "train" / "locations.py").is_file():
+        return _PACKAGE
+    return None
