@@ -9,9 +9,11 @@ Importing this package is cheap: the names below (the env, its configuration, ta
 load their modules, and numba, on first access. Its side effects, each on purpose (~3 ms):
 
 - ``jit_cache.invalidate_stale_caches()`` **deletes numba's cache files** (``*.nbi``, ``*.nbc``)
-  of ``forcetrack.envs`` and ``forcetrack.policies`` when their sources changed since the caches
-  were written (numba would otherwise load kernels compiled from older inlined code), and stamps
-  the new digest; nothing happens when the sources are unchanged or the tree is read-only;
+  of ``forcetrack.envs`` and ``forcetrack.policies`` in their cache folder
+  (``jit_cache.cache_folder()``, in the user cache folder, never site-packages) when their
+  sources changed since the caches were written (numba would otherwise load kernels compiled
+  from older inlined code), and stamps the new digest; nothing happens when the sources are
+  unchanged or the cache folder is not writable;
 - nothing is printed: the one-line note that the kernels compile (first run only) comes with
   the first kernel, not the import;
 - ``forcetrack/TwoLinkWall-v0`` is registered with Gymnasium (idempotent).

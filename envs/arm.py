@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
+from forcetrack.envs.jit import njit
 
 
 @njit(cache=True, error_model="numpy", inline="always")

@@ -34,8 +34,8 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
+from forcetrack.envs.jit import njit
 from forcetrack.envs.jit_cache import KernelEntries, entry_point
 
 LOST_CONTACT_TOLERANCE = 0.010  # s of zero true force (cumulated) inside the contact window

@@ -41,7 +41,6 @@ import math
 from typing import Any
 
 import numpy as np
-from numba import njit
 
 from forcetrack.envs.arm import (
     coriolis_matrix,
@@ -64,6 +63,7 @@ from forcetrack.envs.config import (
     P_PROFILE,
     PROFILE_MAX,
 )
+from forcetrack.envs.jit import njit
 from forcetrack.envs.wall import (
     NO_SEGMENT,
     friction_force,

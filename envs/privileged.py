@@ -33,8 +33,8 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.vector import VectorEnv, VectorWrapper
 from gymnasium.vector.utils import batch_space
-from numba import njit
 
+from forcetrack.envs.jit import njit
 from forcetrack.envs.observation import OBS_DIM, TIME, X
 from forcetrack.envs.wall import local_stiffness, wall_motion
 

@@ -29,11 +29,11 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
 from forcetrack.envs.arm import forward_kinematics, jacobian
 from forcetrack.envs.config import P_L1, P_L2, W_EFFORT, W_FORCE, W_POSITION
 from forcetrack.envs.integrator import contact_force, integrate
+from forcetrack.envs.jit import njit
 from forcetrack.envs.observation import (
     I_DQ1,
     I_DQ2,

@@ -23,9 +23,9 @@ from dataclasses import dataclass
 from typing import NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
-from numba import njit
 
 from forcetrack.envs.checks import check_finite, check_non_negative, check_vector
+from forcetrack.envs.jit import njit
 
 
 class Reference(NamedTuple):

@@ -12,9 +12,10 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit, prange
+from numba import prange
 
 from forcetrack.envs.config import P_NOISE
+from forcetrack.envs.jit import njit
 from forcetrack.envs.openmp import prefer_passive_wait
 from forcetrack.envs.simulation import (
     A_REWARD,

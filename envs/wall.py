@@ -37,9 +37,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from forcetrack.envs.config import P_KE, P_MOTION, P_MU, P_PROFILE, P_XE, PROFILE_MAX
+from forcetrack.envs.jit import njit
 
 # Sliding speed below which friction is smoothed (m/s): s(v) = tanh(v/v_s). Near v = 0 friction
 # acts as a viscous damper of μF_x/v_s; at v_s = 5 cm/s, μ ≤ 1 and F_x ≤ 100 N that is

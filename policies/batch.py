@@ -10,8 +10,9 @@ alone: the results are bit-identical to the serial ``controller_step_batch``
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import prange
 
+from forcetrack.envs.jit import njit
 from forcetrack.envs.jit_cache import KernelEntries
 from forcetrack.envs.observation import OBS_DIM
 from forcetrack.envs.openmp import prefer_passive_wait

@@ -37,8 +37,8 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from numba import njit
 
+from forcetrack.envs.jit import njit
 from forcetrack.policies.modes import CONTACT, FREE
 from forcetrack.policies.reading import Reading, with_force
 from forcetrack.policies.robust import approach_governor, feedthrough_force, stiffness_schedule

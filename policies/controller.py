@@ -24,8 +24,8 @@ rows, ``st`` one row's state record, so a batch of N independent controllers is 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
+from forcetrack.envs.jit import njit
 from forcetrack.policies.adaptive_jacobian import update_theta
 from forcetrack.policies.components import (
     approach_command,

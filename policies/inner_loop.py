@@ -37,9 +37,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from forcetrack.envs.arm import coriolis_matrix, gravity_vector, jacobian, jacobian_dot, mass_matrix
+from forcetrack.envs.jit import njit
 from forcetrack.policies.rbf import (
     CHI_DQ1,
     CHI_DQ2,

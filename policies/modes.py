@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
+from forcetrack.envs.jit import njit
 
 FREE = 0.0
 CONTACT = 1.0

@@ -25,9 +25,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from forcetrack.envs.checks import check_non_negative
+from forcetrack.envs.jit import njit
 from forcetrack.policies.impedance import force_error_filter_step
 from forcetrack.policies.outer_gains import OuterGains
 

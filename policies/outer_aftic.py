@@ -24,9 +24,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from forcetrack.envs.checks import check_non_negative, check_positive
+from forcetrack.envs.jit import njit
 from forcetrack.policies.impedance import force_error_filter_step
 from forcetrack.policies.outer_gains import OuterGains
 

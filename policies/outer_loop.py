@@ -25,9 +25,10 @@ import warnings
 from typing import NamedTuple
 
 import numpy as np
-from numba import literal_unroll, njit
+from numba import literal_unroll
 from numba.core.errors import NumbaExperimentalFeatureWarning
 
+from forcetrack.envs.jit import njit
 from forcetrack.policies import outer_admittance, outer_aftic, outer_pid
 from forcetrack.policies.outer_admittance import AdmittanceGains
 from forcetrack.policies.outer_aftic import AFTICGains

@@ -32,9 +32,9 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
 from forcetrack.envs.checks import check_non_negative, check_positive
+from forcetrack.envs.jit import njit
 from forcetrack.policies.components import scheduled_gains
 from forcetrack.policies.outer_gains import OuterGains
 from forcetrack.policies.wall_inverse import feedforward, feedforward_at_engage, feedforward_next

@@ -33,9 +33,9 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from numba import njit
 
 from forcetrack.envs.checks import check_bool, check_positive_int, check_real_array
+from forcetrack.envs.jit import njit
 from forcetrack.envs.jit_cache import KernelEntries, entry_point
 from forcetrack.envs.observation import OBS_DIM, TIME
 from forcetrack.envs.privileged import PRIVILEGED_OBS_DIM

@@ -25,7 +25,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from forcetrack.envs.checks import (
     check_finite,
@@ -33,6 +32,7 @@ from forcetrack.envs.checks import (
     check_positive,
     check_positive_int,
 )
+from forcetrack.envs.jit import njit
 
 N_INPUTS = 10
 # The network's input χ = [q, q̇_r, q̈_r, l̂] (eq. 27's Z, inner_loop writes it): their indices.

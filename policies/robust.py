@@ -98,9 +98,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from numba import njit
-
 from forcetrack.envs.checks import check_bool, check_non_negative, check_positive
+from forcetrack.envs.jit import njit
 from forcetrack.policies.wall_estimator import WallEstimatorConfig
 
 

@@ -128,7 +128,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from forcetrack.envs.checks import (
     check_finite,
@@ -136,6 +135,7 @@ from forcetrack.envs.checks import (
     check_positive,
     check_positive_int,
 )
+from forcetrack.envs.jit import njit
 
 # The estimator's state record (one per estimator; all float64).
 WALL_STATE = np.dtype(

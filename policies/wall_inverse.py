@@ -10,8 +10,7 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
-
+from forcetrack.envs.jit import njit
 from forcetrack.policies.components import INVERSE_ALGEBRAIC, wall_moves
 from forcetrack.policies.robust import wall_target
 

@@ -43,7 +43,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from forcetrack.envs.jit import njit
 
 
 @njit(cache=True, error_model="numpy", inline="always")

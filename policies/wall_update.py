@@ -16,9 +16,9 @@ that changes under the tool is detected by ``detect_wall_change`` (``annpftic-ro
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 from forcetrack.envs.arm import jacobian
+from forcetrack.envs.jit import njit
 from forcetrack.envs.privileged import WALL_POSITION_NOW, WALL_STIFFNESS_LOCAL, WALL_VELOCITY_NOW
 from forcetrack.policies.components import (
     RESTART_SOFTER,

@@ -181,8 +181,8 @@ def test_a_new_loop_is_its_module_plus_its_registry_entry(request, tmp_path):
     cache = getattr(request.config, "cache", None)
     root = cache.mkdir("outer-loop-probe") if cache is not None else tmp_path
     _package_with_probe(root)
-    env = {**os.environ, "PYTHONPATH": str(root)}
-    env.pop("NUMBA_CACHE_DIR", None)  # the copy's caches stay in the copy
+    # The copy's caches stay with the copy (kept for the next run; jit_cache sees edits).
+    env = {**os.environ, "PYTHONPATH": str(root), "NUMBA_CACHE_DIR": str(root / "numba-cache")}
     result = subprocess.run(
         [sys.executable, "-c", textwrap.dedent(DRIVE)],
         cwd=root, env=env, capture_output=True, text=True, timeout=600, check=False,

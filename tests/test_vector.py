@@ -39,7 +39,7 @@ ATOL = 1e-12
 # tracked.
 STALE_CACHE_HINT = (
     "parallel and serial controllers disagree; if a numba cache is stale after an edit, "
-    "delete envs/__pycache__/*.nb[ic] and policies/__pycache__/*.nb[ic]"
+    "delete its folder (envs.jit_cache.cache_folder())"
 )
 CONSTRUCTOR_DEFAULTS = {
     name: parameter.default

@@ -19,8 +19,8 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
-from numba import njit
 
+from forcetrack.envs.jit import njit
 from forcetrack.envs.observation import OBS_DIM, TIME
 from forcetrack.policies.config import ControllerConfig
 from forcetrack.policies.model import N_FACTORS, forget_rows, set_gain_factors

@@ -31,7 +31,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numba import njit
+
+from forcetrack.envs.jit import njit
 
 ACTIVATIONS = {"tanh": 0, "relu": 1}
 # The actor's layers in an SB3 state dict, per algorithm: (hidden layer prefix, mean layer).

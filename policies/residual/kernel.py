@@ -30,10 +30,11 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit, prange
+from numba import prange
 
 from forcetrack.envs.config import P_NOISE
 from forcetrack.envs.failure import OK, ContactWindow, allocate_windows, watch_step
+from forcetrack.envs.jit import njit
 from forcetrack.envs.openmp import prefer_passive_wait
 from forcetrack.envs.simulation import A_FX, A_SATURATED, STATUS_OK
 from forcetrack.envs.vector_kernel import ArmBatch, arm_row, step_row

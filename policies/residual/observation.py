@@ -23,8 +23,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from forcetrack.envs.jit import njit
 from forcetrack.envs.jit_cache import KernelEntries, entry_point
 from forcetrack.envs.observation import OBS_DIM
 from forcetrack.policies.modes import CONTACT
