@@ -35,11 +35,15 @@ lint: $(STAMP)
 venv: $(STAMP)
 
 # Re-installed when pyproject.toml changes.
+# pip's own progress shows; the whole install takes 3-5 minutes (torch and the extras' downloads).
 $(STAMP): pyproject.toml
+	@echo "make: installing forcetrack into $(VENV) with torch and the extras $(EXTRAS): about 3-5 min"
 	$(PYTHON) -m venv $(VENV)
+	@date +%s > $(VENV)/.install-start
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet $(TORCH_INDEX) torch==$(TORCH_VERSION)
-	$(BIN)/python -m pip install --quiet -e ".[$(EXTRAS)]"
+	$(BIN)/python -m pip install --progress-bar on $(TORCH_INDEX) torch==$(TORCH_VERSION)
+	$(BIN)/python -m pip install --progress-bar on -e ".[$(EXTRAS)]"
+	@echo "make: installed in $$(( $$(date +%s) - $$(cat $(VENV)/.install-start) )) s"
 	touch $(STAMP)
 
 clean-venv:

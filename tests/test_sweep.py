@@ -50,9 +50,10 @@ def test_tiny_baseline_search_writes_the_tuned_gains(tmp_path, no_ray_left, monk
     argv = ["baseline", "--trials", "2", "--num-cpus", "2", "--storage", str(tmp_path / "ray"),
             "--out", str(out)]  # fmt: skip
     assert sweep.main(argv) == 0
-    # Our one line per finished trial instead of Tune's tables.
+    # Our lines per started and finished trial instead of Tune's tables.
     printed = capsys.readouterr().out
     assert "trial 2 of 2 finished" in printed and "Trial status" not in printed
+    assert "trial 1 of 2 started (a fresh worker compiles the kernels first)" in printed
     payload = json.loads(out.read_text())
     assert payload["trials"] == 2
     assert payload["validation"]["episodes"] == 24

@@ -16,8 +16,11 @@ import os
 from collections.abc import Sequence
 from pathlib import Path
 
+from tqdm import tqdm
+
 from forcetrack.train.eval_summary import policy_label, table_label
 from forcetrack.train.evaluate import EVAL_SEED_BASE
+from forcetrack.train.jobs import HelpFormatter, run_cli
 from forcetrack.train.locations import RESIDUAL_AGENT
 from forcetrack.train.registry import ORACLE, build_policy, is_privileged
 from forcetrack.train.rollout import Trajectory, rollout
@@ -61,24 +64,30 @@ def _panel(ax, scenario: Scenario, runs: dict[str, Trajectory], limits: tuple) -
     ax.set_ylabel("F_x [N]")
 
 
-def write_figures(out: Path, policies: Sequence[str] = DEFAULT_POLICIES) -> list[Path]:
-    """Roll every policy out on each figure's scenarios and write the figures into ``out``."""
+def write_figures(
+    out: Path, policies: Sequence[str] = DEFAULT_POLICIES, progress: bool = True
+) -> list[Path]:
+    """Roll every policy out on each figure's scenarios and write the figures into ``out``
+    (a progress bar on stderr counts the rollouts: about a minute for the defaults)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     written = []
+    total = sum(len(names) for names in FIGURES.values()) * len(policies)
+    bar = tqdm(total=total, desc="dynamic_plots rollouts", unit="run", disable=not progress)
     for filename, names in FIGURES.items():
         fig, axes = plt.subplots(1, len(names), figsize=(6 * len(names), 4), squeeze=False)
         for ax, name in zip(axes[0], names, strict=True):
             scenario = _scenario(name)
-            runs = {
-                policy_label(spec): rollout(
-                    build_policy(spec), scenario.env_kwargs, EVAL_SEED_BASE, scenario.options
+            runs = {}
+            for spec in policies:
+                policy = build_policy(spec)
+                runs[policy_label(spec)] = rollout(
+                    policy, scenario.env_kwargs, EVAL_SEED_BASE, scenario.options
                 )
-                for spec in policies
-            }
+                bar.update()
             _panel(ax, scenario, runs, LIMITS[filename])
         axes[0, 0].legend(fontsize=7, loc="upper left")
         fig.tight_layout()
@@ -88,19 +97,27 @@ def write_figures(out: Path, policies: Sequence[str] = DEFAULT_POLICIES) -> list
         plt.close(fig)
         os.replace(temporary, target)
         written.append(target)
+    bar.close()
     return written
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", required=True, help="an existing folder (the evaluation's)")
-    parser.add_argument("--policy", nargs="+", default=list(DEFAULT_POLICIES))
-    args = parser.parse_args(argv)
-    out = Path(args.out)
-    if not out.is_dir():
-        print(f"error: {out} is not a folder")
-        return 2
-    for path in write_figures(out, args.policy):
+    parser = argparse.ArgumentParser(
+        prog="python -m forcetrack.train.dynamic_plots",
+        description=__doc__,
+        formatter_class=HelpFormatter,
+    )
+    parser.add_argument("--out", type=Path, required=True, help="an existing folder (the "
+                        "evaluation's)")  # fmt: skip
+    parser.add_argument("--policy", nargs="+", default=list(DEFAULT_POLICIES),
+                        help="policy specs, as evaluate's --policy")  # fmt: skip
+    return run_cli(parser, argv, _run)
+
+
+def _run(args: argparse.Namespace) -> int:
+    if not args.out.is_dir():
+        raise ValueError(f"--out {args.out} is not a folder")
+    for path in write_figures(args.out, args.policy):
         print(f"wrote {path}")
     return 0
 

@@ -7,10 +7,9 @@ against the PRIVILEGED ``annpftic-oracle``, and each surface kind's median RMS f
 
 from __future__ import annotations
 
+import argparse
 import json
 import math
-import os
-import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -18,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from forcetrack.train.eval_summary import table_label
+from forcetrack.train.jobs import HelpFormatter, run_cli, write_atomic
 from forcetrack.train.metrics import failed
 from forcetrack.train.registry import ORACLE
 
@@ -118,25 +118,30 @@ def markdown(runs: list[dict[str, Any]]) -> str:
     ]
     for r in rows:
         cells = " | ".join(_ratio(r[f"median_rms_{k}"], oracle[f"median_rms_{k}"]) for k in KINDS)
-        lines.append(f"| {r['policy']} | {cells} |")
+        lines.append(f"| {table_label(r['policy'])} | {cells} |")
     return "\n".join(lines) + "\n"
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = list(sys.argv[1:] if argv is None else argv)
-    if len(args) != 1:
-        print("error: usage: python -m forcetrack.train.dynamic_report RESULTS_FOLDER")
-        return 2
-    folder = Path(args[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m forcetrack.train.dynamic_report",
+        description=__doc__,
+        formatter_class=HelpFormatter,
+    )
+    parser.add_argument(
+        "folder", type=Path, help="an evaluation folder of the dynamic suite (its runs.json)"
+    )
+    return run_cli(parser, argv, _run)
+
+
+def _run(args: argparse.Namespace) -> int:
+    path = args.folder / "runs.json"
     try:
-        runs = json.loads((folder / "runs.json").read_text())
+        runs = json.loads(path.read_text())
     except (OSError, ValueError) as problem:
-        print(f"error: {folder / 'runs.json'}: {problem}")
-        return 2
+        raise ValueError(f"{path}: {problem}") from None
     text = markdown(runs)
-    temporary = folder / ".goal.md.tmp"
-    temporary.write_text(text)
-    os.replace(temporary, folder / "goal.md")
+    write_atomic(args.folder / "goal.md", text)
     print(text)
     return 0
 

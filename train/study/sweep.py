@@ -21,8 +21,10 @@ most ``checkpoint_freq`` steps are redone. A restore with other options than the
 interrupted trial exits non-zero and leaves ``--out`` as it was; a results file is never
 replaced by one with fewer results.
 
-**Console**: one line per finished trial; a failed trial is one ``error:`` line at the end (its
-traceback stays in the trial's ``error.txt`` under ``--storage``), never Tune's own tables.
+**Console**: one line per started and per finished trial, and one every 30 s while trials run
+(the trials' own output stays in their folders); a failed trial is one ``error:`` line at the
+end (its traceback stays in the trial's ``error.txt`` under ``--storage``), never Tune's own
+tables.
 
 **Results**: ``seeds`` gathers every seed's ``train_summary.json``, validation score and curve
 into ``--out`` (default ``runs/residual_study``; ``results/residual_study`` is written only when
@@ -174,8 +176,8 @@ class SweepIncompleteError(RuntimeError):
 
 
 def _run_config(name: str, storage: Path, trials: int) -> Any:
-    """Tune's console output off (``verbose=0``: no tables, no error tables); our own one line
-    per finished trial instead (``_Progress``)."""
+    """Tune's console output off (``verbose=0``: no tables, no error tables); our own lines
+    instead (``_progress_callback``)."""
     from ray import tune
 
     return tune.RunConfig(
@@ -183,19 +185,43 @@ def _run_config(name: str, storage: Path, trials: int) -> Any:
     )
 
 
+# Seconds between the sweep's "still running" lines while no trial finishes (a trial compiles its
+# kernels for ~1-2 min in a fresh worker, then a PPO seed trains for minutes).
+HEARTBEAT_S = 30.0
+
+
 def _progress_callback(total: int) -> Any:
-    """A Tune callback that prints ``trial k of n finished`` (failures are reported once, at the
-    end, by ``_check_complete``)."""
+    """A Tune callback that prints a line when a trial starts and when it finishes, and every
+    ``HEARTBEAT_S`` while trials run (failures are reported once, at the end, by
+    ``_check_complete``): the workers' own output does not reach the console."""
+    import time
+
     from ray.tune import Callback
 
     class _Progress(Callback):
         def __init__(self) -> None:
-            self.done = 0
+            self.started = self.done = 0
+            self.start = self.last = time.monotonic()
+
+        def _say(self, text: str) -> None:
+            self.last = time.monotonic()
+            elapsed = self.last - self.start
+            print(f"forcetrack sweep: {text} ({elapsed:.0f} s)", flush=True)
 
         # Tune passes these by keyword.
+        def on_trial_start(self, iteration: int, trials: list, trial: Any, **info: Any) -> None:
+            self.started += 1
+            first = " (a fresh worker compiles the kernels first)" if self.started == 1 else ""
+            self._say(f"trial {self.started} of {total} started{first}")
+
         def on_trial_complete(self, iteration: int, trials: list, trial: Any, **info: Any) -> None:
             self.done += 1
-            print(f"forcetrack sweep: trial {self.done} of {total} finished", flush=True)
+            self._say(f"trial {self.done} of {total} finished")
+
+        def on_step_end(self, iteration: int, trials: list, **info: Any) -> None:
+            if time.monotonic() - self.last >= HEARTBEAT_S:
+                running = sum(t.status == "RUNNING" for t in trials)
+                self._say(f"{running} trial(s) running, {self.done} of {total} finished")
 
     return _Progress()
 
