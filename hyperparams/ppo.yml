@@ -1,9 +1,11 @@
 # rl-baselines3-zoo hyperparameters: what `forcetrack train` trains (train/rl/config.py:
 # PPOConfig and EnvConfig's defaults; tests/test_rl_zoo.py checks that they agree).
 #
-#   python -m rl_zoo3.train --algo ppo --env forcetrack/TwoLinkWallResidual-v0 -conf hyperparams/ppo.yml
+#   python -m rl_zoo3.train --algo ppo --env forcetrack/TwoLinkWallResidual-v0 \
+#       --gym-packages forcetrack.policies.residual -conf hyperparams/ppo.yml
 #
-# (an installed forcetrack registers the id at `import gymnasium`: no --gym-packages needed)
+# (--gym-packages imports the module that registers the id). The file ships in the wheel: from an
+# install, -conf "$(python -c 'import forcetrack.train.locations as l; print(l.PPO_HYPERPARAMS)')"
 #
 # Differences that rl-zoo cannot express: `forcetrack train` zero-initializes the actor's mean
 # layer (training starts exactly at a = 0, the tuned base) and steps the native vector env

@@ -1,7 +1,8 @@
 """Where the jobs find the files they read: the released data, and the source checkout if any.
 
 The released data are committed under ``results/`` and ship in the wheel as package data
-(``forcetrack/results/``, ``pyproject.toml``'s ``package-data``): ``annpftic-tuned``'s gains
+(``forcetrack/results/``, ``pyproject.toml``'s ``package-data``), as does rl-zoo's
+``hyperparams/ppo.yml``: ``annpftic-tuned``'s gains
 (``annpftic_tuned.json``, also the default base of ``forcetrack train``) and the two released
 residual agents, each ``model.zip`` with its ``vecnormalize.npz`` and ``residual_config.json``.
 ``forcetrack.results`` maps to the repository's ``results/`` as ``forcetrack.train`` maps to
@@ -13,12 +14,12 @@ from __future__ import annotations
 from pathlib import Path
 
 __all__ = [
+    "PPO_HYPERPARAMS",
     "RELEASED_FILES",
     "RESIDUAL_AGENT",
     "RESULTS",
     "ROBUST_AGENT",
     "TUNED_GAINS_FILE",
-    "released",
     "source_checkout",
 ]
 
@@ -37,18 +38,8 @@ RELEASED_FILES = (
 TUNED_GAINS_FILE = RESULTS / "annpftic_tuned.json"
 RESIDUAL_AGENT = RESULTS / "residual" / "model.zip"  # the first study's residual on tuned
 ROBUST_AGENT = RESULTS / "residual_robust" / "model.zip"  # the second study's, on robust
-
-
-def released(name: str) -> Path:
-    """The released file ``name`` (relative to ``results/``); ``ValueError`` in one line if this
-    install lacks it."""
-    path = RESULTS / name
-    if name not in RELEASED_FILES or not path.is_file():
-        raise ValueError(
-            f"released file results/{name} not found in {RESULTS}: reinstall forcetrack, or "
-            "pass the file's path explicitly"
-        )
-    return path
+# rl-baselines3-zoo's hyperparameters for the residual env (its -conf file).
+PPO_HYPERPARAMS = _PACKAGE / "hyperparams" / "ppo.yml"
 
 
 def source_checkout() -> Path | None:

@@ -126,6 +126,11 @@ class ResidualEnvSettings:
             + self.cost_cap * (self.force_weight + self.y_weight) * agent_steps_left
         )
 
+    def agent_step_fps(self, dt: float) -> float:
+        """Frames per simulated second when one frame is drawn per agent step (``render()``
+        after each step, as video recorders call it): 1/(agent_period·dt), 50 at the defaults."""
+        return 1.0 / (self.agent_period * dt)
+
     def kernel_model(
         self, dt: float, torque_limit: float, assumed_wall: float, step_by_step: bool = False
     ) -> ResidualModel:
@@ -343,6 +348,11 @@ class TwoLinkWallResidualEnv(KernelEntries, gym.Env):
         # In the drawing modes the plant draws a frame every 40th step: the kernel pauses after
         # each step for it (slow, as drawing is).
         self._frames = self.render_mode in FRAME_MODES
+        # render_fps, exact so that recorded videos play in real time: in rgb_array mode a frame
+        # per render() call, one per agent step; the drawing modes keep the plant's own rate.
+        fps = self.inner.metadata["render_fps"] if self._frames else None
+        fps = fps or settings.agent_step_fps(self.inner.dt)
+        self.metadata = {**self.metadata, "render_fps": fps}
         self._model = settings.kernel_model(
             self.inner.dt, self.inner.torque_limit, config.environment.position, self._frames
         )

@@ -147,12 +147,15 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
                 f"autoreset_mode must be an AutoresetMode or one of {names}, got {autoreset_mode!r}"
             ) from None
         self.autoreset_mode = mode
-        self.metadata = {**self.metadata, "autoreset_mode": mode}
         randomization = resolve_randomization(randomization)
         self.inner = TwoLinkWallVectorEnv(
             num_envs, randomization=randomization, max_episode_steps=None,
             render_mode=render_mode, **inner_kwargs,
         )  # fmt: skip
+        # One frame set per step, one per agent step of simulated time (exact: videos in real
+        # time).
+        fps = settings.agent_step_fps(self.inner.dt)
+        self.metadata = {**self.metadata, "autoreset_mode": mode, "render_fps": fps}
         n = self.num_envs = self.inner.num_envs
         self.render_mode = render_mode
         self.horizon = round(settings.episode_time / self.inner.dt)
