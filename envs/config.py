@@ -491,10 +491,13 @@ class RandomizationConfig:
 class RewardWeights:
     """Weights and normalizing scales of the reward terms (see ``TwoLinkWallEnv``'s docstring).
 
-    r = −( force·((F_x − F_d,x)/force_scale)²   while in contact
-         + position·((x − x_d)/position_scale)²   while not in contact
-         + position·((y − y_d)/position_scale)²   always
-         + effort·(‖τ‖/torque_scale)² )
+    The step's cost and its bounded reward (``envs.simulation.reward``):
+
+    c = force·((F_x − F_d,x)/force_scale)²   while in contact
+      + position·((x − x_d)/position_scale)²   while not in contact
+      + position·((y − y_d)/position_scale)²   always
+      + effort·(‖τ‖/torque_scale)²,
+    r = −c/(1 + c) ∈ (−1, 0].
     """
 
     force: float = 1.0

@@ -27,7 +27,8 @@ configuration record, set by ``select_components`` from the ``ControllerConfig``
   (``robust.change_softer``), and a stiffer one taken at once (``change_surge``,
   ``robust.change_surge``; both ``annpftic-robust-dynamic``).
 
-So ``annpftic-robust`` is ANNPFTIC with five components switched (``policies.robust`` holds its
+So ``annpftic-robust`` is ANNPFTIC with six components switched (the wall, wall inverse, gain
+schedule, approach, feed-through and θ̂ in contact above; ``policies.robust`` holds its
 equations R1–R6 and its tuning), and a new variant is one more value of a field here, not a
 branch in the shared kernel. The hooks are inlined: an unused variant costs nothing measurable.
 """

@@ -47,7 +47,7 @@ from forcetrack.policies.modes import (
 )
 from forcetrack.policies.outer_loop import advance_outer, engage_outer, outer_command
 from forcetrack.policies.rbf import rbf_update
-from forcetrack.policies.reading import Reading, read_observation
+from forcetrack.policies.reading import Reading, read_observation, starts_episode_kernel
 from forcetrack.policies.wall_estimator import wall_estimator_reset
 from forcetrack.policies.wall_update import engaged_wall, normal_velocity, read_wall, update_wall
 
@@ -155,8 +155,8 @@ def controller_step(
     cfg = m.config[0]
     st = d.state[i]
     r = read_observation(obs)
-    # A clock that does not advance is a new episode too (one that ended at its first step).
-    if not st.initialized or r.t <= st.t_last:
+    # A clock that does not advance is a new episode (``starts_episode``).
+    if not st.initialized or starts_episode_kernel(r.t, st.t_last):
         reset_controller(m, d, i, r.fx)
     read_wall(cfg, st, obs)
     dt = cfg.dt

@@ -6,7 +6,7 @@ indices come from ``envs.observation``, the one home of the layout.
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -70,6 +70,20 @@ def read_observation(obs: np.ndarray) -> Reading:
         obs[_XD], obs[_XD + 1], obs[_DXD], obs[_DXD + 1], obs[_DDXD], obs[_DDXD + 1], obs[_FD],
         obs[_DFD], obs[TIME],
     )  # fmt: skip
+
+
+def starts_episode(t: Any, t_last: Any) -> Any:
+    """Whether an observation at time ``t`` starts a new episode after one at ``t_last``: the
+    observed clock did not advance (``t <= t_last``; floats or arrays of them). Every controller
+    and residual policy uses this one rule: a reset's first observation has t = 0, so a clock
+    equal to the last one seen is an episode that ended at its first step, reset and seen again
+    (or the same observation predicted twice, which a stateful controller cannot take as a
+    step)."""
+    return t <= t_last
+
+
+# The kernels' form of the same rule (inlined into the controller kernel).
+starts_episode_kernel = njit(cache=True, inline="always")(starts_episode)
 
 
 @njit(cache=True, error_model="numpy", inline="always")

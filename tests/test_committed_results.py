@@ -82,8 +82,9 @@ def test_the_committed_agent_names_an_old_module_but_loads_without_it(monkeypatc
 @pytest.mark.slow
 def test_the_committed_agent_still_scores_its_validation_result(monkeypatch):
     """``results/residual/validation.json`` (``train.study.sweep.validation_score``), with the old
-    module paths unimportable. Within 1 %, not bit for bit: the policy network runs in torch's
-    float32 kernels, which differ between machines and versions (0.1 % seen)."""
+    module paths unimportable. Within 1 %, not bit for bit: the recorded score is training's
+    (SB3's EvalCallback, torch's float32 kernels, which differ between machines and versions:
+    0.1 % seen), while evaluate scores with the float64 forward pass."""
     _without_the_old_modules(monkeypatch)
     from forcetrack.train.evaluate import evaluate
     from forcetrack.train.metrics import failed

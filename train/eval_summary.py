@@ -37,10 +37,15 @@ def policy_label(spec: str) -> str:
     return Path(spec).parent.name + "/" + Path(spec).stem if is_model(spec) else spec
 
 
+def privileged_mark(spec: str) -> str:
+    """The mark of a policy that reads the true wall (a bound, not a controller), "" for any
+    other: the one mark of every table, CSV and plot."""
+    return " (privileged)" if is_privileged(spec) else ""
+
+
 def table_label(spec: str) -> str:
-    """The name a results table shows: ``policy_label``'s, marked "(privileged)" where the policy
-    reads the true wall (a bound, not a controller)."""
-    return policy_label(spec) + (" (privileged)" if is_privileged(spec) else "")
+    """The name every table and plot shows: ``policy_label``'s with ``privileged_mark``."""
+    return policy_label(spec) + privileged_mark(spec)
 
 
 def _stats(values: list[float]) -> tuple[float, float]:
@@ -108,7 +113,7 @@ def sweep_overview(rows: list[dict[str, Any]], suite: Sequence[Scenario]) -> str
         fails_sweep = sum(r["failures"] for r in mine if r["scenario"] in sweep)
         total = sum(r["seeds"] for r in mine if r["scenario"] in sweep)
         fails_all = sum(r["failures"] for r in mine)
-        cells = [policy_label(policy), rms(nominal), rms(sweep), rms(sweep, np.median)]
+        cells = [table_label(policy), rms(nominal), rms(sweep), rms(sweep, np.median)]
         cells += [f"{fails_sweep}/{total}", f"{fails_all}/{sum(r['seeds'] for r in mine)}"]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
@@ -120,7 +125,7 @@ def markdown_summary(rows: list[dict[str, Any]]) -> str:
     for row in _order(rows):
         flags = [f"{flag} {row[flag]}" for flag in FAILURE_FLAGS if row[flag]]
         failures = f"{row['failures']}/{row['seeds']}" + (f" ({', '.join(flags)})" if flags else "")
-        cells = [row["scenario"], policy_label(row["policy"])]
+        cells = [row["scenario"], table_label(row["policy"])]
         cells += [_cell(row, m, spec) for m, _, spec in SUMMARY_METRICS]
         lines.append("| " + " | ".join([*cells, failures]) + " |")
     return "\n".join(lines)
@@ -165,7 +170,7 @@ def wall_overview(runs: list[dict[str, Any]], suite: Sequence[Scenario]) -> str:
         dirty = [r["rms_force_error_N"] for r in mine if r["scenario"] in noisy]
         # A failed run's metrics may be nan: count it as infinitely bad in the worst cases.
         cells = [
-            policy_label(policy),
+            table_label(policy),
             stat(clean, np.median),
             stat(clean, max),
             stat(dirty, max),
@@ -210,7 +215,7 @@ def sweep_plots(rows: list[dict[str, Any]], suite: Sequence[Scenario], out: Path
                 mean, low, high = _spread(at, metric)
                 axis.errorbar(
                     xs, mean, yerr=[low, high], marker="o", ms=4, capsize=2,
-                    label=policy_label(policy),
+                    label=table_label(policy),
                 )  # fmt: skip
                 fails = [
                     x for x, group in zip(xs, at, strict=True) if any(r["failures"] for r in group)
@@ -266,7 +271,10 @@ def _write_files(
     with open(out / "summary.csv", "w", newline="") as handle:
         writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
         writer.writeheader()
-        writer.writerows(rows)
+        # The spec itself (a model's path), marked as the tables mark it.
+        writer.writerows(
+            {**row, "policy": row["policy"] + privileged_mark(row["policy"])} for row in rows
+        )
     scenario_notes = "\n".join(
         f"- `{s.name}`: {s.description}" + (" (noisy)" if s.noisy else "") for s in suite
     )

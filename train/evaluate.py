@@ -14,8 +14,8 @@ env (``gym.make_vec``, every row its own scenario and seed) and one batched cont
 (``train.agent_scoring``: its float64 forward pass on the whole batch); ``--backend processes``
 runs single-env rollouts in worker processes (all cores by default). A progress bar counts the
 rollouts.
-Evaluation seeds are 1000, 1001, … so they never coincide with training seeds
-(``train.rl.train_residual`` trains on seeds below 1000).
+Evaluation seeds are 1000, 1001, … (``train.splits.TEST_SEED_BASE``), so they never coincide
+with the training, tuning and validation seeds (``train.splits``: 100,000 and above).
 
 A model ``.zip`` runs with the files of its folder (``vecnormalize.npz``,
 ``residual_config.json``); nothing in them is unpickled, but a model folder decides what the arm

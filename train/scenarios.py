@@ -356,7 +356,7 @@ SUITES: dict[str, tuple[Scenario, ...]] = {
 
 
 def get_suite(name: str) -> tuple[Scenario, ...]:
-    """A suite by name (``default``, ``nominal``, ``tiny``, ``wide``, ``tuning``)."""
+    """A suite by name (a key of ``SUITES``)."""
     if name not in SUITES:
         raise ValueError(f"unknown suite {name!r}; known: {sorted(SUITES)}")
     return SUITES[name]

@@ -26,7 +26,7 @@ import numpy as np
 from forcetrack.envs.observation import OBS_DIM
 from forcetrack.policies.config import ControllerConfig
 from forcetrack.policies.policy import ControllerTrace
-from forcetrack.policies.reading import I_T
+from forcetrack.policies.reading import I_T, starts_episode
 from forcetrack.policies.residual.action import DEFAULT_ACTION, ResidualActionConfig
 from forcetrack.policies.residual.algorithms import ALGORITHMS, algorithm
 from forcetrack.policies.residual.controller import (
@@ -270,8 +270,14 @@ class ResidualANNPFTICPolicy:
             core.controller.config,
         )
 
-    def reset(self) -> None:
-        """Forget the episode: the next ``predict`` starts a new one."""
+    def reset(self, n_envs: int | None = None) -> None:
+        """Forget the episode: the next ``predict`` starts a new one. One observation at a time:
+        ``n_envs`` may be ``None`` or 1 (``batch()`` gives the batched policy)."""
+        if n_envs is not None and n_envs != 1:
+            raise ValueError(
+                f"ResidualANNPFTICPolicy runs one observation at a time, got n_envs={n_envs!r}: "
+                "use its batch() for a batch"
+            )
         self._fresh = True
 
     def predict(
@@ -289,7 +295,8 @@ class ResidualANNPFTICPolicy:
             raise ValueError("observation must be finite")
         t = float(obs[I_T])
         core = self.core
-        if self._fresh or t < self._t_last or (episode_start is not None and np.any(episode_start)):
+        restart = episode_start is not None and np.any(episode_start)
+        if self._fresh or starts_episode(t, self._t_last) or restart:
             core.reset(obs)
             self._fresh = False
         else:

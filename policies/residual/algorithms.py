@@ -218,9 +218,15 @@ class RLAlgorithm:
         ``__post_init__`` validates)
     :param model_kwargs: the class's keyword arguments from a ``config`` instance (callables such as
         learning-rate schedules included: SB3 pickles those, so loading rebuilds them from here)
-    :param mean_layer: attribute path, from the model, of the actor's mean layer (zeroed at start)
-    :param log_std_layer: attribute path of a state-dependent log-σ layer, started at
-        ``config.log_std_init`` (``None``: the policy's own ``log_std_init``)
+    :param mean_layer: the actor's mean layer, as an attribute path from the SB3 policy
+        (``model.policy``) and so also the prefix of its keys in the policy's state dict: zeroed
+        at the start of training (``train.rl.model``), read by the float64 forward pass
+        (``policies.residual.forward``)
+    :param hidden_layers: the actor's hidden ``Sequential`` in the same form (its state-dict
+        keys are ``<hidden_layers>.<index>.weight``)
+    :param hidden_activation: that Sequential's activation (SB3's default for the method)
+    :param log_std_layer: attribute path, from the policy, of a state-dependent log-σ layer,
+        started at ``config.log_std_init`` (``None``: the policy's own ``log_std_init``)
     :param on_policy: learns from rollouts (PPO) or from a replay buffer (SAC)
     :param policy: the SB3 policy alias
     """
@@ -230,6 +236,8 @@ class RLAlgorithm:
     config: type
     model_kwargs: Callable[[Any], dict[str, Any]]
     mean_layer: str
+    hidden_layers: str
+    hidden_activation: str
     log_std_layer: str | None = None
     on_policy: bool = True
     policy: str = "MlpPolicy"
@@ -272,10 +280,16 @@ def algorithm(name: str) -> RLAlgorithm:
     return ALGORITHMS[name]
 
 
-register(RLAlgorithm("ppo", "stable_baselines3:PPO", PPOConfig, ppo_kwargs, "policy.action_net"))
 register(
     RLAlgorithm(
-        "sac", "stable_baselines3:SAC", SACConfig, sac_kwargs, "actor.mu",
-        log_std_layer="actor.log_std", on_policy=False,
+        "ppo", "stable_baselines3:PPO", PPOConfig, ppo_kwargs, mean_layer="action_net",
+        hidden_layers="mlp_extractor.policy_net", hidden_activation="tanh",
+    )
+)  # fmt: skip
+register(
+    RLAlgorithm(
+        "sac", "stable_baselines3:SAC", SACConfig, sac_kwargs, mean_layer="actor.mu",
+        hidden_layers="actor.latent_pi", hidden_activation="relu", log_std_layer="actor.log_std",
+        on_policy=False,
     )
 )  # fmt: skip

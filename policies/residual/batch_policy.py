@@ -26,6 +26,7 @@ from forcetrack.policies.config import ControllerConfig
 from forcetrack.policies.model import N_FACTORS, forget_rows, set_gain_factors
 from forcetrack.policies.modes import FREE
 from forcetrack.policies.policy import ANNPFTICConfig, ANNPFTICPolicy, ControllerTrace
+from forcetrack.policies.reading import starts_episode
 from forcetrack.policies.residual.action import ResidualActionConfig, parse_residual_actions
 from forcetrack.policies.residual.controller import AGENT_SCOPES
 from forcetrack.policies.residual.observation import (
@@ -115,7 +116,7 @@ class ResidualBatchPolicy:
         if obs.shape != (self._n, OBS_DIM):
             raise ValueError(f"observation must have shape ({self._n}, {OBS_DIM}), got {obs.shape}")
         t = obs[:, TIME]
-        fresh = self._fresh | (t < self._t_last)
+        fresh = self._fresh | starts_episode(t, self._t_last)
         if episode_start is not None:
             fresh |= np.asarray(episode_start, dtype=bool).reshape(-1)
         if fresh.any():

@@ -33,14 +33,15 @@ from typing import Any
 import numpy as np
 
 from forcetrack.envs.jit import njit
+from forcetrack.policies.residual.algorithms import ALGORITHMS
 
 ACTIVATIONS = {"tanh": 0, "relu": 1}
-# The actor's layers in an SB3 state dict, per algorithm: (hidden layer prefix, mean layer).
+# The actor's layers in an SB3 state dict, per algorithm: (hidden layer prefix, mean layer
+# prefix), and the hidden activation; named once, in the algorithms' table.
 ACTOR_LAYERS = {
-    "ppo": ("mlp_extractor.policy_net.", "action_net."),
-    "sac": ("actor.latent_pi.", "actor.mu."),
+    name: (f"{entry.hidden_layers}.", f"{entry.mean_layer}.") for name, entry in ALGORITHMS.items()
 }
-HIDDEN_ACTIVATION = {"ppo": "tanh", "sac": "relu"}  # SB3's defaults, the ones our models use
+HIDDEN_ACTIVATION = {name: entry.hidden_activation for name, entry in ALGORITHMS.items()}
 
 
 @dataclass(frozen=True)

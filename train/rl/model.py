@@ -29,11 +29,11 @@ def zero_init_actor_mean(model: Any, entry: RLAlgorithm, log_std_init: float) ->
     import torch
 
     with torch.no_grad():
-        mean = operator.attrgetter(entry.mean_layer)(model)
+        mean = operator.attrgetter(entry.mean_layer)(model.policy)
         mean.weight.zero_()
         mean.bias.zero_()
         if entry.log_std_layer is not None:
-            log_std = operator.attrgetter(entry.log_std_layer)(model)
+            log_std = operator.attrgetter(entry.log_std_layer)(model.policy)
             if isinstance(log_std, torch.nn.Linear):  # state-dependent log σ: start at σ_0
                 log_std.weight.zero_()
                 log_std.bias.fill_(log_std_init)
