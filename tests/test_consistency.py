@@ -103,3 +103,26 @@ def test_the_summaries_mark_a_privileged_policy_everywhere(tmp_path):
         marked = [line for line in text.splitlines() if ORACLE in line]
         assert marked and all("(privileged)" in line for line in marked)
         assert not [line for line in text.splitlines() if "| annpftic (privileged)" in line]
+
+
+def test_the_residual_defaults_agree_between_the_env_the_policy_and_training():
+    from forcetrack.policies.residual.controller import (
+        AGENT_SCOPES,
+        DEFAULT_AGENT_PERIOD,
+        DEFAULT_END_ON_RELEASE,
+        DEFAULT_SCOPE,
+        ResidualController,
+    )
+    from forcetrack.policies.residual.env import ResidualEnvSettings
+    from forcetrack.train.rl.config import EnvConfig
+
+    env, train = ResidualEnvSettings(), EnvConfig()
+    assert (env.agent_period, env.scope, env.end_on_release) == (
+        DEFAULT_AGENT_PERIOD, DEFAULT_SCOPE, DEFAULT_END_ON_RELEASE
+    )  # fmt: skip
+    assert (train.agent_period, train.scope, train.end_on_release) == (
+        env.agent_period, env.scope, env.end_on_release
+    )  # fmt: skip
+    assert ResidualController().scope == DEFAULT_SCOPE
+    released = json.loads((RESIDUAL_AGENT.parent / "residual_config.json").read_text())
+    assert released["scope"] == DEFAULT_SCOPE and DEFAULT_SCOPE in AGENT_SCOPES

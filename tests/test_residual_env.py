@@ -23,6 +23,8 @@ from forcetrack.train.rollout import rollout
 from forcetrack.train.scenarios import RANDOMIZED
 
 ENV_ID = "forcetrack.policies.residual:forcetrack/TwoLinkWallResidual-v0"
+# The agent acts at every agent step of a whole 10 s episode (500 of them), not only in contact.
+WHOLE_EPISODE = {"scope": "always", "end_on_release": False}
 RANDOM_WALL_SEED = 7  # a randomized wall far from the nominal one (checked below)
 
 
@@ -54,7 +56,13 @@ def test_spaces_layout_and_defaults():
     assert env.unwrapped.observation_fields == observation_fields(5)
     assert obs.dtype == np.float32 and obs.shape == (18,)
     assert env.unwrapped.inner.randomization == RANDOMIZED  # the suite's ranges by default
-    assert info["reward_force"] == 0.0
+    # The released agents' schedule: the agent acts in contact, an episode ends at release;
+    # reset runs the approach (a = 0) up to contact, whose force error it already counts.
+    settings = env.unwrapped.settings
+    assert (settings.scope, settings.end_on_release) == ("contact", True)
+    assert info["reward_force"] < 0.0
+    _, info = gym.make(ENV_ID, **WHOLE_EPISODE).reset(seed=0)
+    assert info["reward_force"] == 0.0  # acting from the first step: nothing counted yet
 
 
 def test_force_profile_randomization_is_seeded_and_leaves_the_wall_draws_alone():
@@ -93,7 +101,7 @@ def plain_annpftic_observations(seed: int, **env_kwargs) -> list[np.ndarray]:
 @pytest.mark.parametrize("scope", ["always", "contact"])
 def test_zero_action_reproduces_plain_annpftic_bit_for_bit(scope):
     plain = plain_annpftic_observations(RANDOM_WALL_SEED, randomization=RANDOMIZED)
-    env = gym.make(ENV_ID, scope=scope)
+    env = gym.make(ENV_ID, scope=scope, end_on_release=False)
     env.reset(seed=RANDOM_WALL_SEED)
     wall = env.unwrapped.inner.plant.wall
     assert abs(wall.position - 1.0) > 0.005 or abs(math.log(wall.stiffness / 2000.0)) > 0.5
@@ -125,14 +133,14 @@ def test_zero_agent_policy_reproduces_the_annpftic_trajectory_bit_for_bit():
 def test_env_and_evaluation_policy_share_one_code_path():
     """A non-trivial agent gives the same inner trajectory in the env and through the policy."""
     options = {"wall_stiffness": 800.0, "wall_position": 1.01}
-    env = gym.make(ENV_ID, randomization=None)
+    env = gym.make(ENV_ID, randomization=None, **WHOLE_EPISODE)
     obs, _ = env.reset(seed=0, options=options)
     inner_obs, done = {}, False
     while not done:
         obs, _, terminated, truncated, info = env.step(wobbly_agent(obs)[0])
         inner_obs[info["inner_steps"]] = env.unwrapped.plant_observation
         done = terminated or truncated
-    traj = rollout(ResidualANNPFTICPolicy(wobbly_agent), seed=0, options=options)
+    traj = rollout(ResidualANNPFTICPolicy(wobbly_agent, scope="always"), seed=0, options=options)
     for k, obs_k in inner_obs.items():
         assert np.array_equal(obs_k[4:6], traj.x[k - 1]) and obs_k[6] == traj.force_measured[k - 1]
     assert len(inner_obs) == 500
@@ -140,7 +148,7 @@ def test_env_and_evaluation_policy_share_one_code_path():
 
 def test_determinism_and_reward_terms():
     def episode(seed: int) -> tuple[list[np.ndarray], list[float], dict]:
-        env = gym.make(ENV_ID)
+        env = gym.make(ENV_ID, **WHOLE_EPISODE)
         env.action_space.seed(1)
         obs, _ = env.reset(seed=seed)
         observations, rewards, done = [obs], [], False

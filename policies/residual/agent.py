@@ -31,6 +31,7 @@ from forcetrack.policies.residual.action import DEFAULT_ACTION, ResidualActionCo
 from forcetrack.policies.residual.algorithms import ALGORITHMS, algorithm
 from forcetrack.policies.residual.controller import (
     DEFAULT_AGENT_PERIOD,
+    DEFAULT_SCOPE,
     ResidualController,
     base_controller_config,
 )
@@ -205,9 +206,9 @@ class ResidualANNPFTICPolicy:
             if forward == "auto":  # the float64 pass where it knows the actor, else torch
                 forward = "float64" if name in ACTOR_LAYERS else "torch"
             float64 = forward == "float64"
-        if callable(agent):  # a hand-made agent: the first agent's schedule unless given
+        if callable(agent):  # a hand-made agent: the released agents' schedule unless given
             agent_period = DEFAULT_AGENT_PERIOD if agent_period is None else agent_period
-            scope = "always" if scope is None else scope
+            scope = DEFAULT_SCOPE if scope is None else scope
             action_config = action_config or DEFAULT_ACTION
         given = {"agent_period": agent_period, "scope": scope, "action": action_config}
         missing = [key for key in SCHEDULE_KEYS if given[key] is None and key not in saved]

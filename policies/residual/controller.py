@@ -41,7 +41,10 @@ from forcetrack.policies.residual.observation import (
 AGENT_SCOPES = ("always", "contact")  # when the agent acts (see ``ResidualController``)
 # The schedule's defaults, for this class and the residual envs (``ResidualEnvSettings``).
 DEFAULT_AGENT_PERIOD = 20  # 1 ms steps per agent step: the agent acts at 50 Hz
-DEFAULT_SCOPE = "always"
+# The schedule the released agents and ``forcetrack train`` use: the agent acts only in contact
+# (the only time the outer-loop gains act) and a training episode ends at contact release.
+DEFAULT_SCOPE = "contact"
+DEFAULT_END_ON_RELEASE = True
 # The classical controllers an agent can be a residual on, by the name its run folder records
 # (``residual_config.json``'s ``controller``; a folder without it is on plain ANNPFTIC).
 BASE_CONTROLLERS: dict[str, type[ControllerConfig]] = {

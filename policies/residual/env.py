@@ -37,6 +37,7 @@ from forcetrack.policies.residual.action import (
 from forcetrack.policies.residual.controller import (
     AGENT_SCOPES,
     DEFAULT_AGENT_PERIOD,
+    DEFAULT_END_ON_RELEASE,
     DEFAULT_SCOPE,
     ResidualController,
 )
@@ -73,7 +74,7 @@ class ResidualEnvSettings:
 
     agent_period: int = DEFAULT_AGENT_PERIOD
     scope: str = DEFAULT_SCOPE
-    end_on_release: bool = False
+    end_on_release: bool = DEFAULT_END_ON_RELEASE
     action_config: ResidualActionConfig = DEFAULT_ACTION
     episode_time: float = 10.0
     force_margin: float = 50.0
@@ -282,8 +283,8 @@ class TwoLinkWallResidualEnv(KernelEntries, gym.Env):
 
     ```python
     gym.make("forcetrack.policies.residual:forcetrack/TwoLinkWallResidual-v0", agent_period=20,
-             scope="always", action_config=ResidualActionConfig(), randomization="suite",
-             end_on_release=False)
+             scope="contact", action_config=ResidualActionConfig(), randomization="suite",
+             end_on_release=True)
     ```
 
     - ``agent_period``: inner 1 ms steps per agent step (20).

@@ -36,6 +36,9 @@ BASES = ("tuned", "plain", "robust")
 class EnvConfig:
     """How the residual env is built for training (see ``policies.residual.env``)."""
 
+    # The residual env's own defaults (policies.residual.controller: DEFAULT_AGENT_PERIOD,
+    # DEFAULT_SCOPE, DEFAULT_END_ON_RELEASE), repeated so that this module stays light to import;
+    # tests/test_consistency.py checks that they agree.
     agent_period: int = field(default=20, metadata={"help": "1 ms steps per agent step"})
     scope: str = field(
         default="contact",
