@@ -196,3 +196,19 @@ def test_the_first_kernel_entry_announces_the_compilation_once(monkeypatch, caps
     assert "compiling kernel 1 of up to 1" in err and "another_fresh_kernel" in err
     jit_cache.entry_point(another_fresh_kernel, 1.0)  # compiled: no second notice
     assert capsys.readouterr().err == ""
+
+
+def test_every_kernel_module_takes_njit_from_the_project():
+    # numba's own njit would cache beside the sources (site-packages), out of the guard's reach.
+    import re
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    own = re.compile(r"^from numba import [^\n]*\bnjit\b|\bnumba\.njit\b|^import numba\b", re.M)
+    offenders = [
+        str(path.relative_to(root))
+        for package in ("envs", "policies")
+        for path in sorted((root / package).rglob("*.py"))
+        if path.name != "jit.py" and own.search(path.read_text())
+    ]
+    assert offenders == []
