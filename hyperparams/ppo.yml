@@ -1,10 +1,11 @@
 # rl-baselines3-zoo hyperparameters: what `forcetrack train` trains (train/rl/config.py:
 # PPOConfig and EnvConfig's defaults; tests/test_rl_zoo.py checks that they agree).
 #
-#   python -m rl_zoo3.train --gym-packages forcetrack.policies.residual --algo ppo \
-#       --env forcetrack/TwoLinkWallResidual-v0 -conf hyperparams/ppo.yml
+#   python -m rl_zoo3.train --algo ppo --env forcetrack/TwoLinkWallResidual-v0 \
+#       --gym-packages forcetrack.policies.residual -conf hyperparams/ppo.yml
 #
-# (--gym-packages imports the package that registers the id; docs/third-party.md)
+# (--gym-packages imports the module that registers the id). The file ships in the wheel: from an
+# install, -conf "$(python -c 'import forcetrack.train.locations as l; print(l.PPO_HYPERPARAMS)')"
 #
 # Differences that rl-zoo cannot express: `forcetrack train` zero-initializes the actor's mean
 # layer (training starts exactly at a = 0, the tuned base) and steps the native vector env

@@ -24,8 +24,8 @@ rows, ``st`` one row's state record, so a batch of N independent controllers is 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
+from forcetrack.envs.jit import njit
 from forcetrack.policies.adaptive_jacobian import update_theta
 from forcetrack.policies.components import (
     approach_command,
@@ -47,7 +47,7 @@ from forcetrack.policies.modes import (
 )
 from forcetrack.policies.outer_loop import advance_outer, engage_outer, outer_command
 from forcetrack.policies.rbf import rbf_update
-from forcetrack.policies.reading import Reading, read_observation
+from forcetrack.policies.reading import Reading, read_observation, starts_episode_kernel
 from forcetrack.policies.wall_estimator import wall_estimator_reset
 from forcetrack.policies.wall_update import engaged_wall, normal_velocity, read_wall, update_wall
 
@@ -156,8 +156,8 @@ def controller_step(
     cfg = m.config[0]
     st = d.state[i]
     r = read_observation(obs)
-    # A clock that does not advance is a new episode too (one that ended at its first step).
-    if not st.initialized or r.t <= st.t_last:
+    # A clock that does not advance is a new episode (``starts_episode``).
+    if not st.initialized or starts_episode_kernel(r.t, st.t_last):
         reset_controller(m, d, i, r.fx)
     read_wall(cfg, st, obs)
     dt = cfg.dt

@@ -21,9 +21,10 @@ import os
 from typing import Any
 
 import numpy as np
-from numba import carray, njit, prange, types
+from numba import carray, prange, types
 from numba.extending import intrinsic
 
+from forcetrack.envs.jit import njit
 from forcetrack.envs.openmp import prefer_passive_wait
 from forcetrack.envs.panda.model import N_JOINTS
 from forcetrack.envs.panda.step import (

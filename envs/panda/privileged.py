@@ -27,8 +27,8 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.vector import VectorEnv, VectorWrapper
 from gymnasium.vector.utils import batch_space
-from numba import njit
 
+from forcetrack.envs.jit import njit
 from forcetrack.envs.panda.model import N_JOINTS
 from forcetrack.envs.panda.observation import OBS_DIM, TIME, X
 from forcetrack.envs.panda.plant import PandaPlant

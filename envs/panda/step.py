@@ -8,9 +8,9 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
 from forcetrack.envs.config import W_EFFORT, W_FORCE, W_POSITION
+from forcetrack.envs.jit import njit
 from forcetrack.envs.panda.observation import (
     DQ,
     DX,

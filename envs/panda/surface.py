@@ -19,9 +19,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from forcetrack.envs.config import P_BE, P_MU
+from forcetrack.envs.jit import njit
 from forcetrack.envs.wall import coulomb_friction, local_stiffness, wall_force, wall_motion
 
 # ``contact`` output layout (per row): the force on the tool, its normal part and the surface.

@@ -31,9 +31,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from forcetrack.envs.failure import TASK_WALL
+from forcetrack.envs.jit import njit
 from forcetrack.envs.task import Reference
 
 SQRT_HALF = math.sqrt(0.5)

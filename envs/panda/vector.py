@@ -19,11 +19,12 @@ import os
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any, ClassVar
 
-import numba
 import numpy as np
 from gymnasium import error
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
+from numba import config as numba_config
+from numba import set_num_threads
 
 from forcetrack.envs.checks import check_mapping, check_real_array
 from forcetrack.envs.panda import native
@@ -273,7 +274,7 @@ class PandaWallVectorEnv(VectorEnv):
         time = self._steps * tables["dt"]
         actions = np.ascontiguousarray(actions, dtype=np.float64)
         if self.threads > 1:
-            numba.set_num_threads(min(self.threads, numba.config.NUMBA_NUM_THREADS))
+            set_num_threads(min(self.threads, numba_config.NUMBA_NUM_THREADS))
         native.kernel(self.threads > 1)(
             tables["pointers"], actions, tables["limits"], tables["substeps"], time,
             tables["dt"], tables["max_speed"], tables["wall"], self._contact, noise,

@@ -26,11 +26,12 @@ import numpy as np
 from forcetrack.envs.observation import OBS_DIM
 from forcetrack.policies.config import ControllerConfig
 from forcetrack.policies.policy import ControllerTrace
-from forcetrack.policies.reading import I_T
+from forcetrack.policies.reading import I_T, starts_episode
 from forcetrack.policies.residual.action import DEFAULT_ACTION, ResidualActionConfig
 from forcetrack.policies.residual.algorithms import ALGORITHMS, algorithm
 from forcetrack.policies.residual.controller import (
     DEFAULT_AGENT_PERIOD,
+    DEFAULT_SCOPE,
     ResidualController,
     base_controller_config,
 )
@@ -233,9 +234,9 @@ class ResidualANNPFTICPolicy:
             if forward == "auto":  # the float64 pass where it knows the actor, else torch
                 forward = "float64" if name in ACTOR_LAYERS else "torch"
             float64 = forward == "float64"
-        if callable(agent):  # a hand-made agent: the first agent's schedule unless given
+        if callable(agent):  # a hand-made agent: the released agents' schedule unless given
             agent_period = DEFAULT_AGENT_PERIOD if agent_period is None else agent_period
-            scope = "always" if scope is None else scope
+            scope = DEFAULT_SCOPE if scope is None else scope
             action_config = action_config or DEFAULT_ACTION
         given = {"agent_period": agent_period, "scope": scope, "action": action_config}
         missing = [key for key in SCHEDULE_KEYS if given[key] is None and key not in saved]
@@ -300,8 +301,14 @@ class ResidualANNPFTICPolicy:
             core.error_window,
         )
 
-    def reset(self) -> None:
-        """Forget the episode: the next ``predict`` starts a new one."""
+    def reset(self, n_envs: int | None = None) -> None:
+        """Forget the episode: the next ``predict`` starts a new one. One observation at a time:
+        ``n_envs`` may be ``None`` or 1 (``batch()`` gives the batched policy)."""
+        if n_envs is not None and n_envs != 1:
+            raise ValueError(
+                f"ResidualANNPFTICPolicy runs one observation at a time, got n_envs={n_envs!r}: "
+                "use its batch() for a batch"
+            )
         self._fresh = True
 
     def predict(
@@ -319,7 +326,8 @@ class ResidualANNPFTICPolicy:
             raise ValueError("observation must be finite")
         t = float(obs[I_T])
         core = self.core
-        if self._fresh or t < self._t_last or (episode_start is not None and np.any(episode_start)):
+        restart = episode_start is not None and np.any(episode_start)
+        if self._fresh or starts_episode(t, self._t_last) or restart:
             core.reset(obs)
             if isinstance(self._agent, RecurrentAgent):  # a new episode: a fresh hidden state
                 self._agent.reset()

@@ -19,13 +19,14 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
-from numba import njit
 
+from forcetrack.envs.jit import njit
 from forcetrack.envs.observation import OBS_DIM, TIME
 from forcetrack.policies.config import ControllerConfig
 from forcetrack.policies.model import N_FACTORS, forget_rows, set_gain_factors, set_observer_factors
 from forcetrack.policies.modes import FREE
 from forcetrack.policies.policy import ANNPFTICConfig, ANNPFTICPolicy, ControllerTrace
+from forcetrack.policies.reading import starts_episode
 from forcetrack.policies.residual.action import (
     ResidualActionConfig,
     parse_observer_factors,
@@ -124,7 +125,7 @@ class ResidualBatchPolicy:
         if obs.shape != (self._n, OBS_DIM):
             raise ValueError(f"observation must have shape ({self._n}, {OBS_DIM}), got {obs.shape}")
         t = obs[:, TIME]
-        fresh = self._fresh | (t < self._t_last)
+        fresh = self._fresh | starts_episode(t, self._t_last)
         if episode_start is not None:
             fresh |= np.asarray(episode_start, dtype=bool).reshape(-1)
         if fresh.any():

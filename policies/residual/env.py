@@ -37,6 +37,7 @@ from forcetrack.policies.residual.action import (
 from forcetrack.policies.residual.controller import (
     AGENT_SCOPES,
     DEFAULT_AGENT_PERIOD,
+    DEFAULT_END_ON_RELEASE,
     DEFAULT_SCOPE,
     ResidualController,
 )
@@ -75,7 +76,7 @@ class ResidualEnvSettings:
 
     agent_period: int = DEFAULT_AGENT_PERIOD
     scope: str = DEFAULT_SCOPE
-    end_on_release: bool = False
+    end_on_release: bool = DEFAULT_END_ON_RELEASE
     action_config: ResidualActionConfig = DEFAULT_ACTION
     episode_time: float = 10.0
     force_margin: float = 50.0
@@ -131,6 +132,11 @@ class ResidualEnvSettings:
             self.failure_penalty
             + self.cost_cap * (self.force_weight + self.y_weight) * agent_steps_left
         )
+
+    def agent_step_fps(self, dt: float) -> float:
+        """Frames per simulated second when one frame is drawn per agent step (``render()``
+        after each step, as video recorders call it): 1/(agent_period·dt), 50 at the defaults."""
+        return 1.0 / (self.agent_period * dt)
 
     def kernel_model(
         self, dt: float, torque_limit: float, assumed_wall: float, step_by_step: bool = False
@@ -287,8 +293,8 @@ class TwoLinkWallResidualEnv(KernelEntries, gym.Env):
 
     ```python
     gym.make("forcetrack.policies.residual:forcetrack/TwoLinkWallResidual-v0", agent_period=20,
-             scope="always", action_config=ResidualActionConfig(), randomization="suite",
-             end_on_release=False)
+             scope="contact", action_config=ResidualActionConfig(), randomization="suite",
+             end_on_release=True)
     ```
 
     - ``agent_period``: inner 1 ms steps per agent step (20).
@@ -361,6 +367,11 @@ class TwoLinkWallResidualEnv(KernelEntries, gym.Env):
         # In the drawing modes the plant draws a frame every 40th step: the kernel pauses after
         # each step for it (slow, as drawing is).
         self._frames = self.render_mode in FRAME_MODES
+        # render_fps, exact so that recorded videos play in real time: in rgb_array mode a frame
+        # per render() call, one per agent step; the drawing modes keep the plant's own rate.
+        fps = self.inner.metadata["render_fps"] if self._frames else None
+        fps = fps or settings.agent_step_fps(self.inner.dt)
+        self.metadata = {**self.metadata, "render_fps": fps}
         self._model = settings.kernel_model(
             self.inner.dt, self.inner.torque_limit, config.environment.position, self._frames
         )
