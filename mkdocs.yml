@@ -21,6 +21,7 @@ hooks:
 nav:
   - Home: index.md
   - Environments: environments.md
+  - The Panda: panda.md
   - Controllers and §5: controllers.md
   - Errata: errata.md
   - Robustness: robustness.md
