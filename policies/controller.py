@@ -49,7 +49,13 @@ from forcetrack.policies.outer_loop import advance_outer, engage_outer, outer_co
 from forcetrack.policies.rbf import rbf_update
 from forcetrack.policies.reading import Reading, read_observation
 from forcetrack.policies.wall_estimator import wall_estimator_reset
-from forcetrack.policies.wall_update import engaged_wall, normal_velocity, read_wall, update_wall
+from forcetrack.policies.wall_update import (
+    engaged_wall,
+    normal_velocity,
+    read_wall,
+    two_link_normal_velocity,
+    update_wall,
+)
 
 
 @njit(cache=True, error_model="numpy")
@@ -136,6 +142,20 @@ def contact_command(
 
 
 @njit(cache=True, error_model="numpy")
+def normal_axis_command(cfg, st, r: Reading) -> tuple[float, float, float, float, float]:
+    """Modes and the outer loop along the surface normal, for any arm: the force detector, the
+    free-space command, engagement and the outer loop's X_c, Ẋ_c, Ẍ_c, F_d*, Ḟ_d*.
+
+    ``r`` holds the normal axis in its x fields (``r.x`` the position along the normal into the
+    surface, ``r.fx`` the normal force); ``st.dx_normal`` must be this step's ẋ estimate."""
+    dt = cfg.dt
+    st.force_detect += dt / (cfg.detect_tau + dt) * (r.fx - st.force_detect)
+    fd = r.fd + st.force_offset
+    xc, dxc, ddxc = free_space_command(cfg, st, r)
+    return contact_command(cfg, st, r, fd, r.dfd, xc, dxc, ddxc)
+
+
+@njit(cache=True, error_model="numpy")
 def adapt(cfg, st, r: Reading, errors: tuple[float, float, float, float], weights, phi) -> None:
     """The adaptive laws one period on: Ŵ (eq. 65) and θ̂ (eq. 64); ``errors`` = (r_q, E_x)."""
     r1, r2, ex1, ex2 = errors
@@ -159,12 +179,8 @@ def controller_step(
     if not st.initialized or r.t <= st.t_last:
         reset_controller(m, d, i, r.fx)
     read_wall(cfg, st, obs)
-    dt = cfg.dt
-    st.force_detect += dt / (cfg.detect_tau + dt) * (r.fx - st.force_detect)
-    fd = r.fd + st.force_offset
-
-    xc, dxc, ddxc = free_space_command(cfg, st, r)
-    xc, dxc, ddxc, force, dforce = contact_command(cfg, st, r, fd, r.dfd, xc, dxc, ddxc)
+    st.dx_normal = two_link_normal_velocity(st, r)
+    xc, dxc, ddxc, force, dforce = normal_axis_command(cfg, st, r)
 
     inner = sensed_reading(cfg, st, r)  # the force the inner loop and θ̂ see
     weights, phi = d.rbf_weights[i], d.phi[i]

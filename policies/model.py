@@ -85,6 +85,7 @@ STATE_DTYPE = np.dtype(
         ("t_engage", _F8), ("onset_e0", _F8), ("onset_de0", _F8),  # the contact onset
         ("t_release", _F8), ("release_d0", _F8), ("release_v0", _F8), ("release_a0", _F8),
         ("theta", _F8, (2,)),  # θ̂, the adaptive Jacobian's link lengths
+        ("dx_normal", _F8),  # ẋ along the normal, n·Ĵq̇ this step (wall_update.normal_velocity)
         ("xc", _F8, (2,)), ("dxc", _F8, (2,)), ("ddxc", _F8, (2,)),  # last command X_c
         ("force_des", _F8),  # last F_d*
         ("tau", _F8, (2,)),  # last torque

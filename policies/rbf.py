@@ -65,10 +65,10 @@ class RBFConfig:
         check_positive("rbf.width", self.width)
         check_non_negative("rbf.learning_rate", self.learning_rate)
 
-    def centres(self) -> np.ndarray:
-        """Centre matrix, shape (n_neurons, 10)."""
+    def centres(self, n_inputs: int = N_INPUTS) -> np.ndarray:
+        """Centre matrix, shape (n_neurons, n_inputs) (10 inputs for the two-link arm)."""
         diagonal = np.linspace(self.centre_low, self.centre_high, self.n_neurons)
-        return np.repeat(diagonal[:, None], N_INPUTS, axis=1)
+        return np.repeat(diagonal[:, None], n_inputs, axis=1)
 
     def inverse_width_squared(self) -> np.ndarray:
         """1/δ_j², shape (n_neurons,)."""
@@ -108,3 +108,25 @@ def rbf_update(
     for j in range(phi.shape[0]):
         weights[j, 0] += gain * phi[j] * r1
         weights[j, 1] += gain * phi[j] * r2
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def rbf_outputs(weights: np.ndarray, phi: np.ndarray, out: np.ndarray) -> None:
+    """Ŵᵀφ (eq. 4) for any number of outputs, added into ``out`` (n-joint arms)."""
+    for k in range(weights.shape[1]):
+        s = 0.0
+        for j in range(phi.shape[0]):
+            s += weights[j, k] * phi[j]
+        out[k] += s
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def rbf_update_outputs(
+    weights: np.ndarray, phi: np.ndarray, r: np.ndarray, learning_rate: float, dt: float
+) -> None:
+    """One explicit-Euler step of Ŵ̇ = +Γ_W·φ·r_qᵀ (eq. 65, corrected sign) for any number of
+    outputs (n-joint arms)."""
+    gain = learning_rate * dt
+    for j in range(phi.shape[0]):
+        for k in range(weights.shape[1]):
+            weights[j, k] += gain * phi[j] * r[k]

@@ -45,10 +45,17 @@ from forcetrack.policies.wall_motion import (
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def normal_velocity(st, r: Reading) -> float:
-    """ẋ estimated as the first row of Ĵ(q, θ̂)·q̇ (eq. 36)."""
+def two_link_normal_velocity(st, r: Reading) -> float:
+    """ẋ estimated as the first row of Ĵ(q, θ̂)·q̇ (eq. 36), the two-link arm's."""
     j11, j12, _, _ = jacobian(r.q1, r.q2, st.theta[0], st.theta[1])
     return j11 * r.dq1 + j12 * r.dq2
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def normal_velocity(st, r: Reading) -> float:
+    """ẋ along the normal, n·Ĵ(q, θ̂)q̇ (eq. 36): the arm's kernel sets ``st.dx_normal`` once per
+    step, before the outer loop (θ̂ changes only after it), so every arm's outer loop reads it."""
+    return st.dx_normal
 
 
 @njit(cache=True, error_model="numpy", inline="always")
