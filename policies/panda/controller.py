@@ -99,12 +99,14 @@ def panda_step(obs: np.ndarray, m: PandaModel, d: PandaData, i: int) -> np.ndarr
     dxc = dxd + (dsd - dsc) * n
     ddxc = ddxd + (ddsd - ddsc) * n
 
-    sensed = f
-    if cfg.feedthrough:  # annpftic-robust's filtered feed-through (R6), per component
-        for c in range(3):
+    # F_e, the force on the surface (eq. 58); the sensor gives the surface's force on the tool.
+    fe = np.empty(3)
+    for c in range(3):
+        if cfg.feedthrough:  # annpftic-robust's filtered feed-through (R6), per component
             ps.feed_f[c] = feedthrough_force(ps.feed_f[c], f[c], cfg.r_feedthrough_filter, cfg.dt)
-        sensed = ps.feed_f
-    fe = -sensed  # the force on the surface (eq. 58's F_e); the sensor gives the one on the tool
+            fe[c] = -ps.feed_f[c]
+        else:
+            fe[c] = -f[c]
     weights, phi = d.rbf_weights[i], d.phi[i]
     tau, rq, ex = panda_inner_loop_torque(
         pc, ps, q, dq, x, kin, jp, (xc, dxc, ddxc), fe, weights, phi, m.centres,

@@ -9,12 +9,14 @@ The derivation is in ``docs/panda-controllers.md``; in short, with the 6×7 task
     ν = [Ẋ_c + ΛE_x; Λ_o e_o],  ν̂ = [Ẍ_c + ΛÊ_x; Λ_o ê_o]                      (eq. 40, 51)
     q̇_v = Ĵ⁺ν + N q̇_0,  q̇_0 = −k_0(q − q_home),  r_q = q̇_v − q̇               (eq. 47, 48)
     q̈_v = Ĵ⁺(ν̂ − (dĴ/dt)q̇_v) + N q̈_0,  q̈_0 = −k_0 q̇                          (eq. 52)
-    τ = Ĵ_pᵀ(L_p E_x + L_v Ê_x + F_e) + J_oᵀ(L_o e_o + L_ω ê_o) + Ĥ_0 + Ŵᵀφ(χ)
-        + K_r r_q + ρ r_q/max(‖r_q‖, ε)                                          (eq. 58, 63)
+    τ = Ĵ_pᵀ(L_p E_x + L_v Ê_x + F_e) + J_oᵀ(L_o e_o + L_ω ê_o) + Ĥ_0(q, q̇, q̈_v + k_r r_q)
+        + Ŵᵀφ(χ) + ρ r_q/max(‖r_q‖, ε)                                             (eq. 58, 63)
 
 with the two-link loop's corrections (the + sign of eq. 58, errata E2; the nominal model Ĥ_0)
-and two terms of ours: K_r r_q, the joint-space damping of the Slotine–Li form, which alone acts
-in the null space (the task-space PD has no component there), and the posture q̇_0. dN/dt is
+and two terms of ours: M̂k_r r_q, the joint-space damping of the Slotine–Li form, which alone
+acts in the null space (the task-space PD has no component there) and is scaled by the nominal
+inertia because the wrist's is ~100 times smaller than the shoulder's (a constant gain stable at
+1 kHz on joint 1 makes joint 7 oscillate), and the posture q̇_0. dN/dt is
 neglected in q̈_v (it multiplies q̇_0, which is small near q_home).
 """
 
@@ -165,8 +167,9 @@ def panda_inner_loop_torque(pc, ps, q, dq, x, kin, jp, command, fe, weights, phi
     mrot = pc.lo * eo - pc.lw * w
     tau = _jt(jp, fpos)
     tau += _jt(jac[3:], mrot)
-    if pc.use_model:
-        tau += inverse_dynamics(q, dq, qa, pc.origin, pc.mass, pc.moment, pc.inertia, pc.g)
+    if pc.use_model:  # Ĥ_0 with the damping k_r·r_q as an acceleration (scaled by M̂)
+        accel = qa + pc.kr * rq
+        tau += inverse_dynamics(q, dq, accel, pc.origin, pc.mass, pc.moment, pc.inertia, pc.g)
     rbf_outputs(weights, phi, tau)
     norm = math.sqrt(np.sum(rq * rq))
     scale = 0.0
@@ -174,5 +177,5 @@ def panda_inner_loop_torque(pc, ps, q, dq, x, kin, jp, command, fe, weights, phi
         scale = pc.rho / max(norm, pc.bl)
     elif norm > 0.0:
         scale = pc.rho / norm
-    tau += (pc.kr + scale) * rq
+    tau += scale * rq
     return tau, rq, ex
