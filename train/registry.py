@@ -101,6 +101,32 @@ POLICIES: dict[str, Callable[[], Policy]] = {
 }
 
 
+# The Panda's controllers (``policies.panda``, ``forcetrack/PandaWall-v0``): the two-link names
+# run the Panda's n-joint version of the same controller when the env is the Panda's
+# (``build_policy(spec, plant=PANDA)``); the bound has its own name. docs/panda-controllers.md.
+PANDA = "panda"
+PANDA_ORACLE = "panda-osc-oracle"
+PANDA_POLICIES = ("annpftic", "aftic", "annpftic-robust", PANDA_ORACLE)
+
+
+def plant_of_env(env_id: str) -> str:
+    """The plant an env id simulates: ``PANDA`` for ``PandaWall``, else ``"two-link"``."""
+    return PANDA if "PandaWall" in env_id else "two-link"
+
+
+def _panda_policy(spec: str) -> Policy:
+    from forcetrack.envs.panda.task import panda_task
+    from forcetrack.policies.panda.config import PandaGeometry
+    from forcetrack.policies.panda.osc_oracle import PandaOSCOracle
+    from forcetrack.policies.panda.policy import PandaImpedancePolicy, panda_controller_config
+
+    task = panda_task(1)  # the geometry is the same for both cases; F_d is observed
+    if spec == PANDA_ORACLE:
+        return PandaOSCOracle(task.q_home, task.R_des)
+    geometry = PandaGeometry(q_home=task.q_home, r_des=task.R_des, normal=task.normal)
+    return PandaImpedancePolicy(panda_controller_config(spec, geometry, task.surface_height))
+
+
 def is_model(spec: str) -> bool:
     """An SB3 residual model's path."""
     return spec.endswith(".zip")
@@ -133,8 +159,16 @@ def _import_builder(spec: str) -> Callable[[], Policy]:
     return builder
 
 
-def build_policy(spec: str) -> Policy:
-    """A fresh policy from a name, a ``package.module:Class`` spec or a model ``.zip`` path."""
+def build_policy(spec: str, plant: str = "two-link") -> Policy:
+    """A fresh policy from a name, a ``package.module:Class`` spec or a model ``.zip`` path;
+    ``plant=PANDA`` (``plant_of_env``) picks the Panda's controllers for the names that have one.
+    """
+    if plant == PANDA:
+        if spec not in PANDA_POLICIES:
+            raise ValueError(f"policy {spec!r} has no Panda version; known: {PANDA_POLICIES}")
+        return _panda_policy(spec)
+    if spec == PANDA_ORACLE:
+        raise ValueError(f"policy {spec!r} runs on forcetrack/PandaWall-v0 only")
     if is_model(spec):
         from forcetrack.policies.residual.agent import ResidualANNPFTICPolicy
 
@@ -162,4 +196,6 @@ def build_policy(spec: str) -> Policy:
 def is_privileged(spec: str) -> bool:
     """Whether ``spec`` names a registered policy that reads the true wall (``Policy.privileged``):
     a bound, never a controller; tables label it so."""
+    if spec == PANDA_ORACLE:
+        return True
     return spec in POLICIES and bool(getattr(POLICIES[spec](), "privileged", False))

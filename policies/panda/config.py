@@ -19,7 +19,8 @@ from forcetrack.policies.rbf import RBFConfig
 class PandaInnerGains:
     """Eq. (58) for n joints (*ours*): L_p (N/m), L_v (N·s/m), Λ (1/s) along the position;
     L_o (N·m/rad), L_ω (N·m·s/rad), Λ_o (1/s) on the orientation; the posture gain k_0 (1/s), the
-    joint damping k_r (1/s, applied as M̂k_r r_q), ρ (N·m) with its boundary layer ε (rad/s), the right inverse's
+    joint damping k_r (1/s, applied as M̂k_r r_q), ρ (N·m) with its boundary layer ε (rad/s),
+    the right inverse's
     damping λ² and whether Ĥ_0 (the nominal model) is used."""
 
     Lp: float = 2000.0

@@ -23,11 +23,11 @@ from forcetrack.envs.panda.observation import (
     DDX_DES,
     DFORCE_DES,
     DQ,
+    DX_DES,
     FORCE,
     FORCE_DES,
     TIME,
     X_DES,
-    DX_DES,
     Q,
     X,
 )

@@ -71,7 +71,9 @@ def frame_rotations(q: np.ndarray) -> np.ndarray:
         p = rot[i]
         for r in range(3):
             for c in range(3):
-                rot[i + 1, r, c] = p[r, 0] * local[0, c] + p[r, 1] * local[1, c] + p[r, 2] * local[2, c]
+                rot[i + 1, r, c] = (
+                    p[r, 0] * local[0, c] + p[r, 1] * local[1, c] + p[r, 2] * local[2, c]
+                )
     return rot
 
 

@@ -79,13 +79,11 @@ def build_panda_model(config: PandaControllerConfig) -> PandaModel:
     body = nominal_rigid_body_model(theta)
     r["origin"], r["mass"], r["moment"], r["inertia"], r["g"] = body
     rbf = a.rbf
-    # Γ_θ lives in the normal axis' record too, where robust's freeze (contact_gamma_theta) reads it.
+    # Γ_θ lives in the normal axis' record too: robust's freeze (contact_gamma_theta) reads it.
     normal = config.normal.replace(
         adaptation=dataclasses.replace(config.normal.adaptation, gamma_theta=a.gamma_theta)
     )
-    return PandaModel(
-        build_model(normal), c, rbf.centres(N_CHI), rbf.inverse_width_squared()
-    )
+    return PandaModel(build_model(normal), c, rbf.centres(N_CHI), rbf.inverse_width_squared())
 
 
 def allocate_panda_data(model: PandaModel, n: int) -> PandaData:

@@ -12,7 +12,8 @@ the tip's state (privileged, noise-free; the tangential part from the sensor). T
 acceleration a holds the tool's orientation and tracks X_d in the tangent directions
 (critically damped, ω_t), and along the normal tracks the depth at which the true wall gives
 F_d: z*(t) = z_e(t) − F_d(t)/K_e (B_e's term vanishes at rest), with its rate from Ḟ_d and ż_e,
-blended in over the path's first ``ENGAGE_DEPTH`` below the true surface (before that, the path). Null-space:
+blended in over the path's first ``ENGAGE_DEPTH`` below the true surface (before that, the path).
+Null-space:
 a posture pull to q_home with M-weighted damping.
 """
 
@@ -31,9 +32,9 @@ from forcetrack.envs.panda.observation import (
     FORCE,
     FORCE_DES,
     OBS_DIM,
+    X_DES,
     Q,
     X,
-    X_DES,
 )
 from forcetrack.policies.panda.inner_loop import orientation_error
 from forcetrack.policies.panda.kinematics import arm_kinematics, jacobian_dot_times, nominal_theta
@@ -152,7 +153,8 @@ class PandaOSCOracle:
         force = lam @ (a - jdq) - contact
         tau = jac.T @ force + d.qfrc_bias
         null = np.eye(m.nv) - jac.T @ lam @ minv_jt.T  # Nᵀ, dynamically consistent
-        posture = self.mass @ (self.posture_gain * (self.q_home - q) - 2.0 * np.sqrt(
-            self.posture_gain) * dq)
+        posture = self.mass @ (
+            self.posture_gain * (self.q_home - q) - 2.0 * np.sqrt(self.posture_gain) * dq
+        )
         tau += null @ posture
         return tau, None
