@@ -12,7 +12,6 @@ flagged in ``episode_start`` (or whose clock does not advance) start afresh.
 
 from __future__ import annotations
 
-import dataclasses
 from typing import Any
 
 import numpy as np
@@ -27,6 +26,7 @@ from forcetrack.policies.panda.config import PandaControllerConfig, PandaGeometr
 from forcetrack.policies.panda.controller import panda_step, panda_step_batch
 from forcetrack.policies.panda.kinematics import N_JOINTS
 from forcetrack.policies.panda.model import allocate_panda_data, build_panda_model
+from forcetrack.policies.policy import RETUNED_GAINS
 from forcetrack.policies.robust import RobustConfig
 
 KINDS = ("annpftic", "aftic", "annpftic-robust")
@@ -56,7 +56,7 @@ def panda_controller_config(
             outer=PANDA_AFTIC_GAINS, contact=ContactLogicConfig(force_filter_frequency=400.0)
         )
     elif kind == "annpftic-robust":
-        normal = normal.replace(outer=dataclasses.replace(PANDA_PID_GAINS), robust=RobustConfig())
+        normal = normal.replace(outer=RETUNED_GAINS, robust=RobustConfig())
     if normal_changes:
         normal = normal.replace(**normal_changes)
     return PandaControllerConfig(normal=normal, geometry=geometry)
