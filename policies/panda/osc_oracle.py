@@ -36,17 +36,22 @@ from forcetrack.envs.panda.observation import (
     Q,
     X,
 )
+from forcetrack.envs.panda.privileged import PRIVILEGED_OBS_DIM
 from forcetrack.policies.panda.inner_loop import orientation_error
-from forcetrack.policies.panda.kinematics import arm_kinematics, jacobian_dot_times, nominal_theta
+from forcetrack.policies.panda.kinematics import (
+    N_JOINTS,
+    arm_kinematics,
+    jacobian_dot_times,
+    nominal_theta,
+)
 
-# The privileged entries after the observation (``envs.panda`` privileged wrapper): the true
-# local stiffness, the surface height and its velocity, then the plant: payload mass, 7 link-mass
-# factors, joint friction.
+# The privileged entries after the observation (``envs.panda.privileged``).
 PRIV_STIFFNESS, PRIV_HEIGHT, PRIV_VELOCITY = OBS_DIM, OBS_DIM + 1, OBS_DIM + 2
 PRIV_PAYLOAD = OBS_DIM + 3
-PRIV_SCALES = slice(OBS_DIM + 4, OBS_DIM + 11)
-PRIV_FRICTION = OBS_DIM + 11
-PANDA_PRIVILEGED_DIM = OBS_DIM + 12
+PRIV_SCALES = slice(OBS_DIM + 4, OBS_DIM + 4 + N_JOINTS)
+PRIV_FRICTION = OBS_DIM + 4 + N_JOINTS
+assert PRIV_FRICTION + 1 == PRIVILEGED_OBS_DIM
+PANDA_PRIVILEGED_DIM = PRIVILEGED_OBS_DIM
 ENGAGE_DEPTH = 0.01  # m
 
 
