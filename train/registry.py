@@ -105,7 +105,7 @@ def _panda_policy(spec: str) -> Policy:
 
     task = panda_task(1)  # the geometry is the same for both cases; F_d is observed
     if spec == PANDA_ORACLE:
-        return PandaOSCOracle(task.q_home, task.R_des)
+        return PandaOSCOracle(task.q_home, task.R_des, surface_height=task.surface_height)
     geometry = PandaGeometry(q_home=task.q_home, r_des=task.R_des, normal=task.normal)
     return PandaImpedancePolicy(panda_controller_config(spec, geometry, task.surface_height))
 

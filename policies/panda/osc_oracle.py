@@ -12,7 +12,7 @@ the tip's state (privileged, noise-free; the tangential part from the sensor). T
 acceleration a holds the tool's orientation and tracks X_d in the tangent directions
 (critically damped, ω_t), and along the normal tracks the depth at which the true wall gives
 F_d: z*(t) = z_e(t) − F_d(t)/K_e (B_e's term vanishes at rest), with its rate from Ḟ_d and ż_e,
-blended in over the path's first ``ENGAGE_DEPTH`` below the true surface (before that, the path).
+blended in (critically damped, ``BLEND_FREQUENCY``) while the path is below the task's table.
 Null-space:
 a posture pull to q_home with M-weighted damping.
 """
@@ -32,6 +32,7 @@ from forcetrack.envs.panda.observation import (
     FORCE,
     FORCE_DES,
     OBS_DIM,
+    TIME,
     X_DES,
     Q,
     X,
@@ -52,7 +53,7 @@ PRIV_SCALES = slice(OBS_DIM + 4, OBS_DIM + 4 + N_JOINTS)
 PRIV_FRICTION = OBS_DIM + 4 + N_JOINTS
 assert PRIV_FRICTION + 1 == PRIVILEGED_OBS_DIM
 PANDA_PRIVILEGED_DIM = PRIVILEGED_OBS_DIM
-ENGAGE_DEPTH = 0.01  # m
+BLEND_FREQUENCY = 15.0  # rad/s: the force reference's entry and exit
 
 
 class PandaOSCOracle:
@@ -72,6 +73,8 @@ class PandaOSCOracle:
         orientation_frequency: float = 60.0,
         posture_gain: float = 25.0,
         tool_length: float = 0.1,
+        surface_height: float = 0.3,
+        dt: float = 0.001,
     ) -> None:
         self.q_home = np.asarray(q_home, dtype=float)
         self.r_des = np.asarray(r_des, dtype=float)
@@ -79,12 +82,18 @@ class PandaOSCOracle:
         self.wt, self.wn, self.wo = tangent_frequency, normal_frequency, orientation_frequency
         self.posture_gain = float(posture_gain)
         self._plant: tuple | None = None
+        self.surface_height = float(surface_height)
+        self.dt = float(dt)
+        self._share = np.zeros(2)
+        self._t_last = -np.inf
         self.theta = nominal_theta(tool_length)
         self.reset()
 
     def reset(self, n_envs: int | None = None) -> None:
         if n_envs not in (None, 1):
             raise ValueError("panda-osc-oracle runs one episode at a time (n_envs = 1)")
+        self._share = np.zeros(2)
+        self._t_last = -np.inf
 
     def _model(self, obs: np.ndarray):
         import mujoco
@@ -133,14 +142,25 @@ class PandaOSCOracle:
         ke = obs[PRIV_STIFFNESS]
         ze, dze = obs[PRIV_HEIGHT], obs[PRIV_VELOCITY]
         fd, dfd = obs[FORCE_DES][2], obs[DFORCE_DES][2]
-        # The depth at which the true wall gives F_d, entered as the path goes below the true
-        # surface (the force reference ramps in over the path's first ENGAGE_DEPTH in it).
-        share = min(max((ze - xd[2]) / ENGAGE_DEPTH, 0.0), 1.0)
-        if share > 0.0:
-            dshare = -dxd[2] / ENGAGE_DEPTH if share < 1.0 else 0.0
-            xd[2] = ze - share * fd / ke
-            dxd[2] = dze - (share * dfd + dshare * fd) / ke
-            ddxd[2] = 0.0
+        # The depth at which the true wall gives F_d, blended in while the path is below the
+        # task's table (the contact window the metrics and the controllers use), by a critically
+        # damped share (BLEND_FREQUENCY) so the reference stays smooth.
+        t = obs[TIME]
+        if t <= self._t_last:
+            self._share = np.zeros(2)
+        self._t_last = t
+        target_share = 1.0 if xd[2] < self.surface_height else 0.0
+        share, dshare = self._share
+        w = BLEND_FREQUENCY
+        ddshare = w * w * (target_share - share) - 2.0 * w * dshare
+        self._share = np.array([share + self.dt * dshare, dshare + self.dt * ddshare])
+        depth = ze - fd / ke
+        ddepth = dze - dfd / ke
+        xd[2], dxd[2], ddxd[2] = (
+            xd[2] + share * (depth - xd[2]),
+            dxd[2] + share * (ddepth - dxd[2]) + dshare * (depth - xd[2]),
+            (1.0 - share) * ddxd[2] + 2.0 * dshare * (ddepth - dxd[2]) + ddshare * (depth - xd[2]),
+        )
         a = np.empty(6)
         wt, wn = self.wt, self.wn
         gains = np.array([wt, wt, wn])
