@@ -67,7 +67,8 @@ from forcetrack.train.metrics import (
     compute_metrics,
     peak_force_error_after_change,
 )
-from forcetrack.train.registry import build_policy, is_import_spec, is_model
+from forcetrack.train.panda_rollout import PANDA_ENV, rollout_panda
+from forcetrack.train.registry import PANDA, build_policy, is_import_spec, is_model, plant_of_env
 from forcetrack.train.rollout import N_COLUMNS, BadActionError, Trajectory, rollout, rollout_batch
 from forcetrack.train.scenarios import DEFAULT_SUITE, SUITES, Scenario, get_suite
 from forcetrack.train.splits import TEST_SEED_BASE
@@ -97,6 +98,7 @@ __all__ = [
 ]
 
 EVAL_SEED_BASE = TEST_SEED_BASE  # 1000: never a training, tuning or validation seed
+TWO_LINK_ENV = "forcetrack/TwoLinkWall-v0"
 DEFAULT_POLICIES = ("annpftic", "aftic")
 # A classical policy's suite runs as vector batches of at most this many rollouts, so memory stays
 # bounded (each rollout records 10,000 steps × N_COLUMNS floats, 1.8 MB) however many seeds.
@@ -129,6 +131,7 @@ class Job:
     policy: str
     scenario: Scenario
     seed: int
+    env_id: str = TWO_LINK_ENV  # forcetrack/PandaWall-v0: the Panda's controllers and rollout
 
 
 def _scored(job: Job, trajectory: Trajectory) -> dict[str, Any]:
@@ -143,9 +146,11 @@ def _scored(job: Job, trajectory: Trajectory) -> dict[str, Any]:
 def run_job(job: Job) -> dict[str, Any]:
     """One rollout through ``gym.make``, scored (runs in a worker process)."""
     scenario = job.scenario
-    policy = build_policy(job.policy)
+    plant = plant_of_env(job.env_id)
+    policy = build_policy(job.policy, plant)
+    run = rollout_panda if plant == PANDA else rollout
     try:
-        trajectory = rollout(policy, scenario.env_kwargs, seed=job.seed, options=scenario.options)
+        trajectory = run(policy, scenario.env_kwargs, seed=job.seed, options=scenario.options)
     except BadActionError as error:
         raise ValueError(f"{_where(job)}: {error}") from None
     return _scored(job, trajectory)
@@ -214,6 +219,7 @@ def evaluate(
     progress: bool = True,
     backend: str = "auto",
     seed_base: int = EVAL_SEED_BASE,
+    env_id: str = TWO_LINK_ENV,
 ) -> list[dict[str, Any]]:
     """Every policy on every scenario and seed; returns one metrics dict per run.
 
@@ -223,6 +229,8 @@ def evaluate(
     ``train.agent_scoring``); ``processes`` runs single-env rollouts in ``workers`` processes;
     ``auto`` picks ``vector`` for registered names and models and ``processes`` for imported
     policies (they need not predict on batches). Both give identical metrics.
+    ``env_id``: ``forcetrack/PandaWall-v0`` runs the Panda's controllers (``train.registry``:
+    the same names) in single-env rollouts (``train.panda_rollout``).
     """
     if backend not in BACKENDS:
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
@@ -231,12 +239,15 @@ def evaluate(
     if workers is not None:
         workers = check_positive_int("workers", workers)
     check_memory(len(policies) * len(suite) * seeds, workers or 1)
+    plant = plant_of_env(env_id)
     for spec in policies:  # fail fast, before spawning workers
-        build_policy(spec)
+        build_policy(spec, plant)
+    if plant == PANDA:
+        backend = "processes"  # the Panda's rollouts are single-env ones (train.panda_rollout)
     if backend == "vector":
         for spec in policies:
             _check_batchable(spec)
-    jobs = [Job(p, s, seed_base + k) for p in policies for s in suite for k in range(seeds)]
+    jobs = [Job(p, s, seed_base + k, env_id) for p in policies for s in suite for k in range(seeds)]
     if backend == "ray":
         return run_with_ray(jobs, workers, progress)
     batched = {
@@ -382,6 +393,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="vector: a policy's suite as one batch; processes: one env per rollout",
     )
     parser.add_argument("--no-plots", action="store_true", help="summaries only")
+    parser.add_argument(
+        "--env",
+        default=TWO_LINK_ENV,
+        choices=(TWO_LINK_ENV, PANDA_ENV),
+        help="the plant: the two-link arm or the Panda (its suite: --suite panda)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -392,7 +409,9 @@ def run(args: argparse.Namespace) -> int:
     check_out_dir(args.out)
     start = time.perf_counter()
     try:
-        runs = evaluate(policies, suite, args.seeds, args.workers, backend=args.backend)
+        runs = evaluate(
+            policies, suite, args.seeds, args.workers, backend=args.backend, env_id=args.env
+        )
     except EvaluationError as error:
         if not error.finished:
             raise

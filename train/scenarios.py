@@ -355,6 +355,16 @@ SUITES: dict[str, tuple[Scenario, ...]] = {
 }
 
 
+def _add_panda_suite() -> None:
+    # forcetrack/PandaWall-v0's group lives beside this module (it imports Scenario from here).
+    from forcetrack.train.panda_scenarios import PANDA_SUITE
+
+    SUITES["panda"] = PANDA_SUITE
+
+
+_add_panda_suite()
+
+
 def get_suite(name: str) -> tuple[Scenario, ...]:
     """A suite by name (``default``, ``nominal``, ``tiny``, ``wide``, ``tuning``)."""
     if name not in SUITES:

@@ -86,6 +86,7 @@ class PandaOSCOracle:
         self.dt = float(dt)
         self._share = np.zeros(2)
         self._t_last = -np.inf
+        self._k_last: float | None = None
         self.theta = nominal_theta(tool_length)
         self.reset()
 
@@ -148,19 +149,25 @@ class PandaOSCOracle:
         t = obs[TIME]
         if t <= self._t_last:
             self._share = np.zeros(2)
+            self._k_last = None
         self._t_last = t
         target_share = 1.0 if xd[2] < self.surface_height else 0.0
         share, dshare = self._share
         w = BLEND_FREQUENCY
         ddshare = w * w * (target_share - share) - 2.0 * w * dshare
         self._share = np.array([share + self.dt * dshare, dshare + self.dt * ddshare])
+        # K_e(y) changes along a stiffness profile: its rate, from the last step's (privileged).
+        dke = 0.0 if self._k_last is None else (ke - self._k_last) / self.dt
+        self._k_last = ke
         depth = ze - fd / ke
-        ddepth = dze - dfd / ke
+        ddepth = dze - dfd / ke + fd * dke / (ke * ke)
         xd[2], dxd[2], ddxd[2] = (
             xd[2] + share * (depth - xd[2]),
             dxd[2] + share * (ddepth - dxd[2]) + dshare * (depth - xd[2]),
             (1.0 - share) * ddxd[2] + 2.0 * dshare * (ddepth - dxd[2]) + ddshare * (depth - xd[2]),
         )
+        if xd[2] < depth:  # never deeper than where the true wall gives F_d (a stiff wall's impact)
+            xd[2], dxd[2], ddxd[2] = depth, ddepth, 0.0
         a = np.empty(6)
         wt, wn = self.wt, self.wn
         gains = np.array([wt, wt, wn])
