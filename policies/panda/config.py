@@ -21,7 +21,8 @@ class PandaInnerGains:
     L_o (N·m/rad), L_ω (N·m·s/rad), Λ_o (1/s) on the orientation; the posture gain k_0 (1/s), the
     joint damping k_r (1/s, applied as M̂k_r r_q), ρ (N·m) with its boundary layer ε (rad/s),
     the right inverse's
-    damping λ² and whether Ĥ_0 (the nominal model) is used."""
+    damping λ², the bound on the outer loop's Ẍ_c along the normal (m/s²) and whether Ĥ_0 (the
+    nominal model) is used."""
 
     Lp: float = 2000.0
     Lv: float = 60.0
@@ -34,6 +35,7 @@ class PandaInnerGains:
     rho: float = 0.5
     boundary_layer: float = 0.5
     damping: float = 1e-6
+    max_normal_acceleration: float = 2.0
     use_nominal_model: bool = True
 
     def __post_init__(self) -> None:

@@ -95,6 +95,10 @@ def panda_step(obs: np.ndarray, m: PandaModel, d: PandaData, i: int) -> np.ndarr
         _dot3(n, obs[FORCE_DES]), _dot3(n, obs[DFORCE_DES]), t,
     )  # fmt: skip
     sc, dsc, ddsc, force, dforce = normal_axis_command(cfg, st, r)
+    # The outer loop's Ẍ_c carries K_d·u̇_f, the force error's filtered derivative: bounded here,
+    # as the 7-joint arm's torque limits are met by its spikes (impact, noise) long before the
+    # path's accelerations (< 0.1 m/s²) matter.
+    ddsc = min(max(ddsc, -pc.max_accel), pc.max_accel)
     xc = xd + (sd - sc) * n
     dxc = dxd + (dsd - dsc) * n
     ddxc = ddxd + (ddsd - ddsc) * n

@@ -23,7 +23,7 @@ PANDA_CONFIG = np.dtype(
     [
         ("lp", _F8), ("lv", _F8), ("lam", _F8), ("lo", _F8), ("lw", _F8), ("lam_o", _F8),
         ("k_posture", _F8), ("kr", _F8), ("rho", _F8), ("bl", _F8), ("dls", _F8),
-        ("use_model", _B1),
+        ("use_model", _B1), ("max_accel", _F8),
         ("gamma_theta", _F8), ("theta0", _F8, (N_THETA,)), ("theta_lo", _F8, (N_THETA,)),
         ("theta_hi", _F8, (N_THETA,)), ("gamma_w", _F8),
         ("q_home", _F8, (N_JOINTS,)), ("r_des", _F8, (3, 3)), ("base", _F8, (3,)),
@@ -71,6 +71,7 @@ def build_panda_model(config: PandaControllerConfig) -> PandaModel:
         i.posture_gain, i.Kr, i.rho, i.boundary_layer, i.damping,
     )  # fmt: skip
     r["use_model"] = i.use_nominal_model
+    r["max_accel"] = i.max_normal_acceleration
     theta = nominal_theta(g.tool_length)
     r["gamma_theta"], r["theta0"] = a.gamma_theta, theta
     r["theta_lo"], r["theta_hi"] = theta - a.theta_margin, theta + a.theta_margin
