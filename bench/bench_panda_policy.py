@@ -32,12 +32,8 @@ def _panda_observations(steps: int) -> list[np.ndarray]:
         t = 2.5 + k * 0.001
         ref = task.reference(t)
         force = np.array([0.0, 0.0, 20.0])
-        out.append(
-            np.concatenate(
-                [data.qpos, data.qvel, x, np.zeros(3), force, ref.x, ref.dx, ref.ddx, ref.force,
-                 ref.dforce, [t]]
-            )  # fmt: skip
-        )
+        fields = [data.qpos, data.qvel, x, np.zeros(3), force]
+        out.append(np.concatenate([*fields, ref.x, ref.dx, ref.ddx, ref.force, ref.dforce, [t]]))
     return out
 
 

@@ -281,6 +281,13 @@ def eval_dynamic_table(root: Path) -> str:
     return markdown(_load(root, "results/eval_dynamic/runs.json")).rstrip("\n")
 
 
+def eval_panda_table(root: Path) -> str:
+    """The Panda's goal table and per-scenario medians (``train.panda_report``)."""
+    from forcetrack.train.panda_report import markdown
+
+    return markdown(_load(root, "results/eval_panda/runs.json")).rstrip("\n")
+
+
 TABLES: tuple[ReportTable, ...] = (
     ReportTable("reproduce", ("results/metrics.json",), reproduce_table),
     ReportTable("eval", ("results/eval/runs.json",), eval_table),
@@ -300,6 +307,7 @@ TABLES: tuple[ReportTable, ...] = (
         "study_v2_development", (STUDY_V2,), lambda root: _study_v2_table(root, "development")
     ),
     ReportTable("eval_dynamic", ("results/eval_dynamic/runs.json",), eval_dynamic_table),
+    ReportTable("eval_panda", ("results/eval_panda/runs.json",), eval_panda_table),
 )
 
 
