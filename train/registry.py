@@ -89,7 +89,7 @@ POLICIES: dict[str, Callable[[], Policy]] = {
 # (``build_policy(spec, plant=PANDA)``); the bound has its own name. docs/panda-controllers.md.
 PANDA = "panda"
 PANDA_ORACLE = "panda-osc-oracle"
-PANDA_POLICIES = ("annpftic", "aftic", "annpftic-robust", PANDA_ORACLE)
+PANDA_POLICIES = ("annpftic", "aftic", "annpftic-robust", "annpftic-robust-dynamic", PANDA_ORACLE)
 
 
 def plant_of_env(env_id: str) -> str:

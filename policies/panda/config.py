@@ -35,7 +35,7 @@ class PandaInnerGains:
     rho: float = 0.5
     boundary_layer: float = 0.5
     damping: float = 1e-6
-    max_normal_acceleration: float = 2.0
+    max_normal_acceleration: float = 20.0
     use_nominal_model: bool = True
 
     def __post_init__(self) -> None:

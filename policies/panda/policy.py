@@ -26,10 +26,10 @@ from forcetrack.policies.panda.config import PandaControllerConfig, PandaGeometr
 from forcetrack.policies.panda.controller import panda_step, panda_step_batch
 from forcetrack.policies.panda.kinematics import N_JOINTS
 from forcetrack.policies.panda.model import allocate_panda_data, build_panda_model
-from forcetrack.policies.policy import RETUNED_GAINS
+from forcetrack.policies.policy import RETUNED_GAINS, robust_dynamic_settings
 from forcetrack.policies.robust import RobustConfig
 
-KINDS = ("annpftic", "aftic", "annpftic-robust")
+KINDS = ("annpftic", "aftic", "annpftic-robust", "annpftic-robust-dynamic")
 # The outer loops' gains on the Panda (*ours*, docs/panda-controllers.md): the impedance in
 # metres per newton along the normal.
 PANDA_PID_GAINS = PIDImpedanceGains(M=1.0, B=70.0, K=330.0, Kp=8.0, Ki=0.025, Kd=0.5)
@@ -57,6 +57,8 @@ def panda_controller_config(
         )
     elif kind == "annpftic-robust":
         normal = normal.replace(outer=RETUNED_GAINS, robust=RobustConfig())
+    elif kind == "annpftic-robust-dynamic":
+        normal = normal.replace(outer=RETUNED_GAINS, robust=robust_dynamic_settings())
     if normal_changes:
         normal = normal.replace(**normal_changes)
     return PandaControllerConfig(normal=normal, geometry=geometry)
