@@ -24,30 +24,32 @@ BOUND = PANDA_ORACLE
 
 
 def _num(value: float) -> str:
-    from forcetrack.train.report import num
+    """Three significant digits (the bound's errors reach 1e-5 N)."""
+    from forcetrack.train.report import sig3
 
-    return num(value)
+    return sig3(value)
 
 
 def scenario_medians(runs: list[dict[str, Any]], policy: str) -> dict[str, float]:
-    """Per scenario, the median over seeds of the RMS force error (N)."""
+    """Per scenario, the median over seeds of the RMS force error (N); a run with no steady
+    contact window (a diverged one) has none (NaN) and counts among the failed runs instead."""
     out: dict[str, list[float]] = {}
     for r in runs:
         if r["policy"] == policy:
             out.setdefault(r["scenario"], []).append(r["rms_force_error_N"])
-    return {s: float(np.median(v)) for s, v in out.items()}
+    return {s: float(np.nanmedian(v)) if np.isfinite(v).any() else math.nan for s, v in out.items()}
 
 
 def goal_rows(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """One row per policy: failed runs, median and worst scenario (N), and as multiples of the
     bound's."""
     bound = scenario_medians(runs, BOUND)
-    bound_median = float(np.median(list(bound.values())))
-    bound_worst = max(bound.values())
+    bound_median = float(np.median([v for v in bound.values() if math.isfinite(v)]))
+    bound_worst = max(v for v in bound.values() if math.isfinite(v))
     rows = []
     for policy in dict.fromkeys(r["policy"] for r in runs):
         medians = scenario_medians(runs, policy)
-        values = list(medians.values())
+        values = [v for v in medians.values() if math.isfinite(v)]
         mine = [r for r in runs if r["policy"] == policy]
         worst = max(medians, key=lambda s: medians[s] if math.isfinite(medians[s]) else math.inf)
         rows.append({
