@@ -25,7 +25,7 @@ BOUND = PANDA_ORACLE
 
 def _num(value: float) -> str:
     """Three significant digits (the bound's errors reach 1e-5 N)."""
-    from forcetrack.train.report import sig3
+    from forcetrack.train.tables import sig3
 
     return sig3(value)
 
@@ -69,7 +69,7 @@ def goal_rows(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
 def markdown(runs: list[dict[str, Any]]) -> str:
     """The goal table, then every scenario's median RMS force error per policy."""
     from forcetrack.train.eval_summary import table_label
-    from forcetrack.train.report import markdown_table
+    from forcetrack.train.tables import markdown_table
 
     rows = goal_rows(runs)
     header = ("policy", "failed runs", "median RMS e_F [N]", "× bound", "worst scenario [N]",
