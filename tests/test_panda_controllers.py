@@ -149,7 +149,9 @@ def _closed_loop(policy, stiffness: float, seconds: float, extra=None) -> np.nda
 
 @needs_panda
 @pytest.mark.slow
-@pytest.mark.parametrize("kind", ["annpftic", "aftic", "annpftic-robust"])
+@pytest.mark.parametrize(
+    "kind", ["annpftic", "aftic", "annpftic-robust", "annpftic-robust-dynamic"]
+)
 def test_controllers_hold_the_force_on_the_nominal_table(kind: str) -> None:
     """On the assumed table (2000 N/m, 0.30 m) the environment inverse is exact, so the steady
     force error vanishes; what remains is the slide's start. Bound: 2.5 % of F_d = 20 N."""
