@@ -21,7 +21,9 @@ hooks:
 nav:
   - Home: index.md
   - Environments: environments.md
-  - The Panda: panda.md
+  - The Panda:
+      - The env: panda.md
+      - Controllers and results: panda-controllers.md
   - Controllers and §5: controllers.md
   - Errata: errata.md
   - Robustness: robustness.md
