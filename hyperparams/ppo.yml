@@ -36,6 +36,8 @@ forcetrack/TwoLinkWallResidual-v0:
       down: [1.0, 4.0, 4.0, 4.0, 2.0]
       force_offset_limit: 0.0
       center: [1.9779014281411864, 0.2685607859165847, 1.195706318100692, 183.78787387938752, 0.5280419117488944]
+      bandwidth_ratio: 1.0
+      noise_gate_ratio: 1.0
     randomization:
       wall_stiffness: [300.0, 30000.0]
       wall_position: [0.98, 1.02]

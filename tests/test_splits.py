@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from forcetrack.train.rl import train_residual
 from forcetrack.train.rl import venvs as residual_venvs
 from forcetrack.train.rl.config import RunConfig
 from forcetrack.train.splits import (
@@ -39,7 +38,8 @@ def test_seed_ranges_are_disjoint():
     # The jobs use exactly these bases.
     assert residual_venvs.TRAIN_SEED_BASE == TRAIN_SEED_BASE
     assert residual_venvs.VALIDATION_SEED_BASE == VALIDATION_SEED_BASE
-    assert train_residual.VALIDATION_SEED_BASE == VALIDATION_SEED_BASE  # the callback's re-seed
+    # the callback's re-seed: the run's validation set and its seed base
+    assert residual_venvs.validation_set(RunConfig()) == (VALIDATION, VALIDATION_SEED_BASE)
 
 
 def test_validation_and_tuning_share_no_scenario_value_with_the_test_set():
