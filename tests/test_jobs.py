@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from forcetrack.train import cli, evaluate, reproduce
-from forcetrack.train.jobs import RUNS, staged_output
+from forcetrack.train.jobs import MANIFEST_FILE, RUNS, staged_output
 from forcetrack.train.scenarios import get_suite
 
 
@@ -34,23 +34,35 @@ def test_a_file_as_out_is_refused_before_any_work(job, tmp_path, monkeypatch, ca
         assert f"forcetrack {job}: error: --out:" in err and "Traceback" not in err
 
 
+def _previous_run(folder: Path, job: str, *names: str) -> None:
+    """``folder`` as a previous run of ``job`` left it: its files and its manifest."""
+    (folder / MANIFEST_FILE).write_text(json.dumps({job: list(names)}))
+
+
 def test_a_folder_where_a_file_goes_leaves_the_old_results_whole(tmp_path):
     (tmp_path / "summary.md").write_text("old")
+    _previous_run(tmp_path, "job", "summary.md")
     (tmp_path / "runs.json").mkdir()  # the new runs.json cannot replace a folder
-    with pytest.raises(ValueError, match=r"runs\.json"), staged_output(tmp_path) as stage:
+    with pytest.raises(ValueError, match=r"runs\.json.*kept in"), staged_output(tmp_path) as stage:
         (stage / "summary.md").write_text("new")
         (stage / "runs.json").write_text("new")
     assert (tmp_path / "summary.md").read_text() == "old"
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["runs.json", "summary.md"]
+    kept = [p for p in tmp_path.iterdir() if p.name.startswith("job-unsaved-")]
+    assert len(kept) == 1 and (kept[0] / "summary.md").read_text() == "new"  # the work survives
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
+        [MANIFEST_FILE, kept[0].name, "runs.json", "summary.md"]
+    )
 
 
 def test_a_job_that_fails_while_writing_changes_nothing(tmp_path):
     (tmp_path / "metrics.json").write_text("old")
+    _previous_run(tmp_path, "job", "metrics.json")
     with pytest.raises(RuntimeError), staged_output(tmp_path) as stage:
         (stage / "metrics.json").write_text("new")
         raise RuntimeError("a figure failed")
     assert (tmp_path / "metrics.json").read_text() == "old"
-    assert [p.name for p in tmp_path.iterdir()] == ["metrics.json"]  # no staging left behind
+    names = sorted(p.name for p in tmp_path.iterdir())
+    assert names == [MANIFEST_FILE, "metrics.json"]  # no staging left behind
 
 
 def test_default_outputs_are_in_the_ignored_runs_folder():

@@ -57,7 +57,8 @@ def test_a1_overwrite_leaves_only_the_new_runs_files(run0, tmp_path):
     from forcetrack.policies.residual.saved import model_data
 
     run1 = _copy(run0, tmp_path / "r1")
-    (run1 / "checkpoints" / "ppo_99999_steps.zip").write_bytes(b"an old run's checkpoint")
+    assert (run1 / "checkpoints" / "ppo_256_steps.zip").is_file()  # the previous run's, listed
+    (run1 / "checkpoints" / "ppo_99999_steps.zip").write_bytes(b"a file no run listed")
     argv = [
         "--out",
         str(run1),
@@ -69,8 +70,8 @@ def test_a1_overwrite_leaves_only_the_new_runs_files(run0, tmp_path):
         "net_arch=(16,)",
     ]
     assert _train(argv) == 0
-    assert not (run1 / "checkpoints" / "ppo_99999_steps.zip").exists()
-    steps = {p.name for p in (run1 / "checkpoints").iterdir()}
+    assert (run1 / "checkpoints" / "ppo_99999_steps.zip").exists()  # not the run's: it stays
+    steps = {p.name for p in (run1 / "checkpoints").iterdir()} - {"ppo_99999_steps.zip"}
     assert steps == {"ppo_128_steps.zip", "ppo_vecnormalize_128_steps.npz"}
     # The release is this run's model (net_arch [16]), never the previous run's best.
     for name in ("model.zip", "best/best_model.zip", "final_model.zip"):
@@ -272,7 +273,8 @@ def test_a8_an_evaluation_replaces_the_previous_one_whole(tmp_path, capsys):
 
     out = tmp_path / "eval"
     out.mkdir()
-    (out / "vs_wall_offset.png").write_bytes(b"a plot of another suite")  # no list yet
+    (out / "vs_wall_offset.png").write_bytes(b"a plot of another suite")
+    (out / ".forcetrack-outputs.json").write_text('{"evaluate": ["vs_wall_offset.png"]}')
     (out / "notes.txt").write_text("the user's own file")
     evaluate.main(["--policy", "annpftic", "--suite", "tiny", "--seeds", "1", "--out", str(out)])
     assert "replaced the previous evaluate output" in capsys.readouterr().err
@@ -287,6 +289,8 @@ def test_a8_a_failing_move_puts_every_old_file_back(tmp_path, monkeypatch):
 
     (tmp_path / "runs.json").write_text("old runs")
     (tmp_path / "summary.md").write_text("old summary")
+    manifest = '{"evaluate": ["runs.json", "summary.md"]}'
+    (tmp_path / ".forcetrack-outputs.json").write_text(manifest)
     real = os.replace
     calls = []
 
@@ -297,12 +301,15 @@ def test_a8_a_failing_move_puts_every_old_file_back(tmp_path, monkeypatch):
         return real(src, dst)
 
     monkeypatch.setattr(jobs.os, "replace", flaky)
-    with pytest.raises(OSError), jobs.staged_output(tmp_path, "evaluate") as stage:
+    refused = pytest.raises(ValueError, match=r"disk full.*kept in")
+    with refused, jobs.staged_output(tmp_path, "evaluate") as stage:
         (stage / "runs.json").write_text("new")
         (stage / "summary.md").write_text("new")
     assert (tmp_path / "runs.json").read_text() == "old runs"
     assert (tmp_path / "summary.md").read_text() == "old summary"
-    assert _visible(tmp_path) == ["runs.json", "summary.md"]
+    (kept,) = tmp_path.glob("evaluate-unsaved-*")  # the finished work survives, named
+    assert _visible(kept) == ["runs.json", "summary.md"]
+    assert (tmp_path / ".forcetrack-outputs.json").read_text() == manifest
 
 
 def test_a8_a_second_job_on_a_folder_is_refused_while_the_first_runs(tmp_path, capsys):
@@ -333,6 +340,8 @@ def test_a8_a_release_replaces_the_previous_release_whole(run0, tmp_path):
     target.mkdir()
     (target / "vecnormalize.npz").write_bytes(b"the previous release's statistics")
     (target / "vecnormalize.pkl").write_bytes(b"an old pickle")
+    listed = {"release": ["vecnormalize.npz", "vecnormalize.pkl"]}
+    (target / ".forcetrack-outputs.json").write_text(json.dumps(listed))
     release(seed, target)
     assert (target / "vecnormalize.npz").read_bytes() == (seed / "vecnormalize.npz").read_bytes()
     assert not (target / "vecnormalize.pkl").exists()  # the older release's file is gone
@@ -544,6 +553,7 @@ def test_c_a_failed_trial_is_one_error_line_without_tunes_output(tmp_path):
     out = tmp_path / "study"
     out.mkdir()
     (out / "seeds.json").write_text('{"seeds": {}}\n')
+    (out / ".forcetrack-outputs.json").write_text('{"sweep seeds": ["seeds.json"]}')
     script = (
         "import sys\n"
         "from train.study import sweep\n"
@@ -568,7 +578,7 @@ def test_c_a_failed_trial_is_one_error_line_without_tunes_output(tmp_path):
     for tune_output in ("Traceback", "\x1b[", "Trial status", "errored", "Error file", "╭"):
         assert tune_output not in both, both
     assert (out / "seeds.json").read_text() == '{"seeds": {}}\n'
-    assert sorted(p.name for p in out.iterdir()) == ["seeds.json"]
+    assert sorted(p.name for p in out.iterdir()) == [".forcetrack-outputs.json", "seeds.json"]
 
 
 def test_c_evaluate_refuses_a_policy_twice_and_labels_that_collide(tmp_path, capsys):
@@ -819,7 +829,12 @@ def test_a8_the_outputs_list_cannot_remove_files_outside_the_folder(tmp_path):
     out.mkdir()
     outside.write_text("keep me")
     (out / ".forcetrack-outputs.json").write_text(json.dumps({"evaluate": ["../precious.txt"]}))
-    with staged_output(out, "evaluate") as stage:
+    with (
+        pytest.raises(
+            ValueError, match=r"outputs\.json: \['evaluate'\]\[0\] must be a path inside"
+        ),
+        staged_output(out, "evaluate") as stage,
+    ):
         (stage / "runs.json").write_text("[]")
     assert outside.read_text() == "keep me"
 

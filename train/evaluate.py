@@ -86,8 +86,6 @@ SUMMARY_METRICS = (
 )
 
 
-# What an evaluation writes (a folder written before the outputs list: these were its files).
-OUTPUTS = ("runs.json", "summary.md", "summary.csv", "vs_stiffness.png", "vs_wall_offset.png")
 PARTIAL = "runs.partial.json"  # the finished rollouts of an evaluation a policy broke off
 
 
@@ -549,7 +547,7 @@ def write_outputs(
 ) -> list[dict[str, Any]]:
     """Write the summaries (and plots) into ``out``, atomically: all new files or none."""
     rows = summarize(runs)
-    with staged_output(out, "evaluate", OUTPUTS) as stage:
+    with staged_output(out, "evaluate") as stage:
         _write_files(runs, rows, suite, stage, plots)
     return rows
 
@@ -627,7 +625,7 @@ def run(args: argparse.Namespace) -> int:
         if not error.finished:
             raise
         # The finished rollouts are kept, apart from the (all-or-nothing) evaluation's files.
-        with staged_output(args.out, "evaluate (partial)", (PARTIAL,)) as stage:
+        with staged_output(args.out, "evaluate (partial)") as stage:
             text = json.dumps(error.finished, indent=1, allow_nan=True) + "\n"
             (stage / PARTIAL).write_text(text)
         raise ValueError(

@@ -5,13 +5,14 @@
 - ``check_out_dir``: refuse an output folder that cannot be written *before* any work is done,
   and take its lock (an advisory ``flock`` on the folder itself, held until the process ends): a
   second job on the same folder is refused while the first runs;
+  A folder holding files but no ``.forcetrack-outputs.json`` (the list of what each job wrote)
+  is refused: a job writes only into a new or empty folder or over its own previous run
+  (``train.out_folder``);
 - ``staged_output``: the job writes into a hidden staging folder inside ``--out``; only when all
-  of it is written are the files moved into place, all or nothing (the files they replace are
-  kept aside and put back if any move fails), and the files an earlier run of the *same* job left
-  there that this run did not write (a plot of another suite, a file of an older release) are
-  removed: a folder never mixes two runs of a job. What each job wrote is listed in
-  ``.forcetrack-outputs.json``; for a folder written before that list existed, the job's
-  ``owned`` name patterns say what was its;
+  of it is written are the files moved into place, all or nothing (``train.out_folder.commit``),
+  and the files an earlier run of the *same* job listed that this run did not write (a plot of
+  another suite, a file of an older release) are removed: a folder never mixes two runs of a
+  job. No other file is replaced or removed;
 - ``write_atomic``: one file through a temporary file and a rename;
 - ``interruptible``: SIGTERM ends a job as Ctrl-C does (its ``finally`` blocks run, no staging
   folder is left), and ``run_cli`` reports either as one line, exit status 130.
@@ -23,8 +24,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import fnmatch
-import json
 import os
 import shutil
 import signal
@@ -34,11 +33,21 @@ from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
+from forcetrack.train.out_folder import MANIFEST_FILE as MANIFEST_FILE
+from forcetrack.train.out_folder import (
+    STAGE_MARK,
+    STAGE_PREFIX,
+    check_owned,
+    commit,
+    inside,
+    recover,
+)
+from forcetrack.train.out_folder import write_atomic as write_atomic
+
 RUNS = Path("runs")
 # Errors that are the user's input (a value, a path), reported without a traceback. Anything else
 # is a bug and keeps its traceback.
 USER_ERRORS = (ValueError, OSError)
-MANIFEST_FILE = ".forcetrack-outputs.json"
 INTERRUPTED = 130  # the shell's status for a job ended by SIGINT
 
 
@@ -137,6 +146,8 @@ def check_out_dir(out: Path, subfolders: Sequence[str] = ()) -> Path:
     """
     out = check_writable(out, subfolders)
     lock_out_dir(out)
+    recover(out)
+    check_owned(out)
     return out
 
 
@@ -147,6 +158,8 @@ def check_writable(folder: Path, subfolders: Sequence[str] = (), option: str = "
     for path in (folder, *(folder / sub for sub in subfolders)):
         if path.exists() and not path.is_dir():
             raise ValueError(f"{option}: {path} exists and is not a folder")
+        if path != folder and not inside(path, folder):
+            raise ValueError(f"{option}: {path} leads outside {folder} (a symbolic link)")
         existing = path
         while not existing.exists():
             existing = existing.parent
@@ -197,93 +210,28 @@ def unlock_out_dir(out: Path) -> None:
         os.close(handle)
 
 
-def _read_manifest(out: Path) -> dict[str, list[str]]:
-    try:
-        manifest = json.loads((out / MANIFEST_FILE).read_text())
-    except (OSError, ValueError):
-        return {}
-    return manifest if isinstance(manifest, dict) else {}
-
-
-def _previous_outputs(out: Path, job: str, owned: Sequence[str]) -> set[Path]:
-    """The files an earlier run of ``job`` left in ``out`` (its manifest entry, else by name)."""
-    manifest = _read_manifest(out)
-    if job in manifest and isinstance(manifest[job], list):
-        root = out.resolve()
-        listed = {out / name for name in manifest[job] if isinstance(name, str)}
-        # Only files inside ``out``: the list is a file in the folder, not to be trusted further.
-        return {p for p in listed if p.is_file() and p.resolve().is_relative_to(root)}
-    found = set()
-    for path in out.rglob("*"):
-        rel = path.relative_to(out).as_posix()
-        if (
-            path.is_file()
-            and not rel.startswith(".")
-            and "/." not in rel
-            and any(fnmatch.fnmatch(rel, pattern) for pattern in owned)
-        ):
-            found.add(path)
-    return found
-
-
 @contextlib.contextmanager
-def staged_output(out: Path, job: str = "job", owned: Sequence[str] = ()) -> Iterator[Path]:
+def staged_output(out: Path, job: str = "job") -> Iterator[Path]:
     """Yield a staging folder; on success ``out`` holds its files (same relative paths).
 
-    All or nothing: every target is checked first, the files replaced are kept aside until all
-    moves succeeded (and put back otherwise); files of an earlier run of ``job`` that this run
-    did not write are removed (see the module docstring). On an exception (Ctrl-C and SIGTERM
-    included) nothing in ``out`` changes, and the staging folder is removed either way.
+    All or nothing (``out_folder.commit``): every target is checked first (a file the user
+    wrote, or a path leading out of ``out``, is refused, the finished work then kept in a named
+    folder), the files replaced are kept aside until all moves succeeded; files of an earlier
+    run of ``job`` that this run did not write are removed (see the module docstring). On an
+    exception (Ctrl-C and SIGTERM included) nothing in ``out`` changes, and the staging folder
+    is removed.
     """
     out = Path(out)
     lock_out_dir(out)
-    stage = Path(tempfile.mkdtemp(prefix=".staging-", dir=out))
+    recover(out)
+    check_owned(out)
+    stage = Path(tempfile.mkdtemp(prefix=STAGE_PREFIX, dir=out))
+    (stage / STAGE_MARK).write_text(job + "\n")
     try:
         yield stage
-        _commit(stage, out, job, owned)
+        commit(stage, out, job)
     finally:
         shutil.rmtree(stage, ignore_errors=True)
-
-
-def _commit(stage: Path, out: Path, job: str, owned: Sequence[str]) -> None:
-    files = sorted(path for path in stage.rglob("*") if path.is_file())
-    targets = [out / path.relative_to(stage) for path in files]
-    for target in targets:  # check every target before moving any file
-        if target.is_dir():
-            raise ValueError(f"--out: {target} is a folder, cannot write a file there")
-        parent = target.parent
-        while not parent.exists():
-            parent = parent.parent
-        if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
-            raise ValueError(f"--out: {parent} is not writable")
-    stale = _previous_outputs(out, job, owned) - set(targets)
-    manifest = _read_manifest(out)
-    manifest[job] = sorted(t.relative_to(out).as_posix() for t in targets)
-    aside = Path(tempfile.mkdtemp(prefix=".replaced-", dir=out))
-    moved: list[tuple[Path, Path]] = []  # (kept aside, original place)
-    placed: list[Path] = []
-    try:
-        for k, old in enumerate(sorted(stale | {t for t in targets if t.exists()})):
-            keep = aside / str(k)
-            os.replace(old, keep)
-            moved.append((keep, old))
-        for path, target in zip(files, targets, strict=True):
-            target.parent.mkdir(parents=True, exist_ok=True)
-            os.replace(path, target)
-            placed.append(target)
-        write_atomic(out / MANIFEST_FILE, json.dumps(manifest, indent=1) + "\n")
-        if moved:  # never silently: say that an earlier output was replaced
-            print(
-                f"{out}: replaced the previous {job} output ({len(moved)} files)", file=sys.stderr
-            )
-    except BaseException:
-        for target in placed:
-            target.unlink(missing_ok=True)
-        for keep, old in moved:
-            os.replace(keep, old)
-        raise
-    finally:
-        shutil.rmtree(aside, ignore_errors=True)
 
 
 def available_memory() -> int | None:
@@ -295,16 +243,3 @@ def available_memory() -> int | None:
     with contextlib.suppress(AttributeError, ValueError, OSError):
         return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
     return None
-
-
-def write_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file and a rename (never half written)."""
-    path = Path(path)
-    handle, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(handle, "w") as stream:
-            stream.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise

@@ -47,8 +47,6 @@ from forcetrack.train.registry import build_policy
 from forcetrack.train.rollout import Trajectory, rollout
 
 CASE_FOLDERS = ("case1", "case2")
-# What a reproduction writes (a folder written before the outputs list: these were its files).
-OUTPUTS = ("metrics.json", "metrics.md", "case1/*", "case2/*")
 
 
 @dataclass(frozen=True)
@@ -307,7 +305,7 @@ def reproduce(config: ReproduceConfig) -> dict[str, Any]:
         f"case{case}": {name: compute_metrics(traj) for name, traj in by_name.items()}
         for case, by_name in runs.items()
     }
-    with staged_output(config.out, "reproduce", OUTPUTS) as stage:
+    with staged_output(config.out, "reproduce") as stage:
         (stage / "metrics.json").write_text(json.dumps(metrics, indent=2, allow_nan=True) + "\n")
         (stage / "metrics.md").write_text(metrics_markdown(metrics))
         if config.figures:

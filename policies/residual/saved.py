@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
+import secrets
 import zipfile
 from collections.abc import Callable
 from pathlib import Path
@@ -37,10 +37,24 @@ NORMALIZATION_KEYS = (
 )  # fmt: skip
 
 
+def temporary_beside(path: Path, suffix: str = ".tmp") -> tuple[int, Path]:
+    """An open, new, empty file next to ``path`` (a hidden name) and its path, for a write that
+    ends in ``os.replace``. Its mode is the user's umask's (as ``open`` gives), not
+    ``mkstemp``'s 0600: a shared run or release folder stays readable to the group."""
+    path = Path(path)
+    for _ in range(100):
+        tmp = path.with_name(f".{path.name}.{secrets.token_hex(4)}{suffix}")
+        try:
+            return os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666), tmp
+        except FileExistsError:
+            continue
+    raise FileExistsError(f"no free temporary name next to {path}")
+
+
 def _write_npz(path: Path, arrays: dict[str, np.ndarray]) -> None:
     """``np.savez`` through a temporary file and a rename: never half written."""
     path = Path(path)
-    handle, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    handle, tmp = temporary_beside(path)
     try:
         with os.fdopen(handle, "wb") as stream:
             np.savez(stream, **arrays)

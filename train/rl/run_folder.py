@@ -11,8 +11,9 @@ is a pickle (``policies.residual.saved``).
 - ``check_output``: refuse, before any file is written, what would lose or mix up data (another
   run's folder without ``--overwrite``, a resume with other options than the run's, a checkpoint
   of another schedule or that does not load, nothing to train);
-- ``clear_run``: ``--overwrite`` removes the previous run's files first, so the folder holds only
-  the new run's (and its release can only pick a model of its own run);
+- ``clear_run``: ``--overwrite`` removes the previous run's files first (exactly those listed in
+  ``.forcetrack-outputs.json``, after every check passed), so the folder holds only the new
+  run's (and its release can only pick a model of its own run); ``record_run`` lists them;
 - ``schedule_record``, ``provenance``: what ``residual_config.json`` and ``command.txt`` hold;
 - ``save_checkpoint``, ``latest_checkpoint``, ``vecnormalize_for``, ``checkpoint_steps``:
   checkpoints, written atomically (statistics first, the model last, each through a rename),
@@ -28,7 +29,6 @@ import platform
 import shutil
 import subprocess
 import sys
-import tempfile
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -36,12 +36,27 @@ from typing import Any
 import numpy as np
 
 from forcetrack.policies.residual.agent import CONFIG_FILE, VECNORMALIZE_FILE
-from forcetrack.policies.residual.saved import model_data, read_normalization, save_normalization
+from forcetrack.policies.residual.saved import (
+    model_data,
+    read_normalization,
+    save_normalization,
+    temporary_beside,
+)
+from forcetrack.train.out_folder import (
+    MANIFEST_FILE,
+    check_owned,
+    inside,
+    read_json_record,
+    read_manifest,
+    stale_files,
+    write_atomic,
+)
 from forcetrack.train.rl.config import RunConfig, algo_config, check_resources
 
 RUN_MARKERS = ("config.json", "model.zip", CONFIG_FILE)
-# Everything a training run writes into its folder (older runs' pickles included): what
-# ``--overwrite`` removes. Other files in the folder are not the run's and stay.
+# The files a training run writes at the top of its folder (older runs' pickles included), and
+# its folders: none may be a symbolic link or a file the run did not write. What
+# ``--overwrite`` removes is the manifest's list, never these names.
 RUN_FILES = (
     *RUN_MARKERS, VECNORMALIZE_FILE, "final_model.zip", "final_vecnormalize.npz", "command.txt",
     "evaluations.npz", "training_curve.png", "train_summary.json", "validation.json",
@@ -136,12 +151,14 @@ def check_output(run: RunConfig, schedule: dict[str, Any]) -> Path | None:
 
     action_dim = ResidualActionConfig.from_dict(schedule["action"]).dim
     check_resources(run, len(schedule["observation_fields"]), action_dim)
-    holds_run = out.is_dir() and any((out / name).exists() for name in RUN_MARKERS)
+    manifest = _check_owned(out, bool(run.resume))
+    holds_run = "train" in manifest or any((out / name).exists() for name in RUN_MARKERS)
     if holds_run and not (run.resume or run.overwrite):
         raise ValueError(
             f"out {out} holds another run; pass --overwrite to replace it or --resume CHECKPOINT "
             "to continue it"
         )
+    _check_targets(out, manifest, replacing=bool(run.resume or run.overwrite))
     if not run.resume:
         return None
     checkpoint = Path(run.resume)
@@ -170,21 +187,79 @@ def check_output(run: RunConfig, schedule: dict[str, Any]) -> Path | None:
     return checkpoint
 
 
+def resumed_run(checkpoint: Path) -> tuple[Path, int] | None:
+    """(the run folder, its total ``--timesteps``) of the run ``checkpoint`` belongs to: the
+    folder holding ``config.json`` beside it or one up (``checkpoints/``, ``best/``); ``None``
+    if there is none."""
+    checkpoint = Path(checkpoint)
+    for folder in (checkpoint.parent, checkpoint.parent.parent):
+        config_file = folder / "config.json"
+        if config_file.is_file():
+            saved = _json_object(config_file)
+            steps = (
+                saved.get("run", {}).get("timesteps")
+                if isinstance(saved.get("run"), dict)
+                else None
+            )
+            if not isinstance(steps, int) or isinstance(steps, bool) or steps < 1:
+                raise ValueError(
+                    f"--resume: {config_file} has no positive run.timesteps: not a run's "
+                    "config, so the run cannot be continued"
+                )
+            return folder, steps
+    return None
+
+
+def _check_owned(out: Path, resuming: bool) -> dict[str, list[str]]:
+    """``out``'s manifest; a folder holding files but none is refused (``check_owned``), except
+    to resume a run written before manifests existed (resuming removes nothing)."""
+    if resuming and out.is_dir() and read_manifest(out) is None:
+        return {}
+    return check_owned(out)
+
+
+def _check_targets(out: Path, manifest: dict[str, list[str]], replacing: bool) -> None:
+    """Every file and folder a run writes must be inside ``out`` (no symbolic link), and a file
+    it would replace must be one a job listed (with ``--overwrite``/``--resume``, the run's)."""
+    listed = {name for files in manifest.values() for name in files}
+    for name in (*RUN_FILES, *RUN_FOLDERS):
+        path = out / name
+        if path.is_symlink() or (path.exists() and not inside(path, out)):
+            raise ValueError(
+                f"out: {path} is a symbolic link; a run writes only inside its own folder, "
+                "nothing was changed"
+            )
+        if name in RUN_FOLDERS and path.exists() and not path.is_dir():
+            raise ValueError(f"out: {path} is not a folder; nothing was changed")
+        mine = name in listed or (replacing and not manifest)  # a run older than manifests
+        if name in RUN_FILES and path.exists() and not mine:
+            raise ValueError(
+                f"out: {path} is not a file of a forcetrack run (no manifest lists it); it is not "
+                "replaced: move it or choose another folder"
+            )
+
+
 def _json_object(path: Path) -> dict[str, Any]:
-    try:
-        value = json.loads(path.read_text())
-    except (OSError, ValueError) as error:
-        raise ValueError(f"{path} is not readable JSON: {error}") from None
+    value = read_json_record(path)
     if not isinstance(value, dict):
         raise ValueError(f"{path} must hold a JSON object")
     return value
 
 
 def _check_same_run(run: RunConfig, config_file: Path) -> None:
-    """A resumed run's options must be those its model was built with (``config.json``)."""
+    """A resumed run's options must be those its model was built with (``config.json``): a
+    folder without its ``run`` and ``hyperparameters`` blocks cannot be checked, so is refused."""
     if not config_file.is_file():
-        return
+        raise ValueError(
+            f"--resume: {config_file} does not exist: the run's options cannot be checked"
+        )
     saved = _json_object(config_file)
+    for block in ("run", "hyperparameters"):
+        if not isinstance(saved.get(block), dict) or not saved[block]:
+            raise ValueError(
+                f"--resume: {config_file} has no {block!r} block: the run's options cannot be "
+                "checked, so it cannot be continued"
+            )
     now = json.loads(json.dumps(
         {"run": asdict(run), "hyperparameters": asdict(algo_config(run.algo, run.hyperparameters))},
         default=str,
@@ -195,7 +270,7 @@ def _check_same_run(run: RunConfig, config_file: Path) -> None:
             continue
         if before_run[key] != value:
             option = "--" + key.replace("_", "-")
-            if key == "env":
+            if key == "env" and isinstance(before_run[key], dict):
                 changed = [k for k in value if before_run[key].get(k) != value[k]]
                 option = "--" + (changed[0] if changed else key).replace("_", "-")
             raise ValueError(
@@ -218,17 +293,46 @@ def _shown(value: Any, key: str) -> str:
 
 
 def clear_run(out: Path) -> list[str]:
-    """Remove a previous run's files from ``out`` (``RUN_FILES``, ``RUN_FOLDERS``); their names."""
-    removed = []
-    for name in RUN_FILES:
-        if (out / name).is_file():
-            (out / name).unlink()
-            removed.append(name)
-    for name in RUN_FOLDERS:
-        if (out / name).is_dir():
-            shutil.rmtree(out / name)
-            removed.append(name + "/")
+    """Remove the previous run's files from ``out``: exactly those its manifest lists (no
+    folder is removed whole, no name matched); their names. Call after ``check_output``."""
+    manifest = read_manifest(out) or {}
+    removed = stale_files(out, manifest.pop("train", []), set())
+    for rel in removed:
+        (out / rel).unlink()
+    for folder in sorted({(out / rel).parent for rel in removed}, key=lambda p: -len(p.parts)):
+        while folder != out and folder.is_dir() and not any(folder.iterdir()):
+            folder.rmdir()  # a folder the run made, now empty; one holding other files stays
+            folder = folder.parent
+    if removed:
+        write_atomic(out / MANIFEST_FILE, json.dumps(manifest, indent=1) + "\n")
     return removed
+
+
+def files_before(out: Path) -> dict[str, tuple[int, int]]:
+    """Every plain file in ``out`` (relative path -> inode, modification time), our records and
+    temporary files aside: what was there before a run started (``record_run``)."""
+    found = {}
+    for path in out.rglob("*") if out.is_dir() else ():
+        rel = path.relative_to(out).as_posix()
+        if path.is_file() and not path.is_symlink() and not rel.startswith(".") and "/." not in rel:
+            status = path.stat()
+            found[rel] = (status.st_ino, status.st_mtime_ns)
+    return found
+
+
+def record_run(out: Path, before: dict[str, tuple[int, int]]) -> None:
+    """List what this run wrote in ``out``'s manifest: the files that were not there, or not as
+    they are now, when it started (``before``), with those of the run it resumed. A file it
+    replaced that another job listed is now the run's."""
+    manifest = read_manifest(out) or {}
+    now = files_before(out)
+    written = {rel for rel, stamp in now.items() if before.get(rel) != stamp}
+    mine = {rel for rel in manifest.get("train", []) if rel in now} | written
+    for job, files in manifest.items():
+        if job != "train":
+            manifest[job] = [f for f in files if f not in written]
+    manifest["train"] = sorted(mine)
+    write_atomic(out / MANIFEST_FILE, json.dumps(manifest, indent=1) + "\n")
 
 
 def checkpoint_steps(checkpoint: Path) -> int | None:
@@ -303,7 +407,7 @@ def latest_checkpoint(out: Path) -> tuple[Path | None, list[str]]:
 
 
 def _save_model_atomic(model: Any, path: Path) -> None:
-    handle, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".zip", dir=path.parent)
+    handle, tmp = temporary_beside(path, ".zip")
     os.close(handle)
     try:
         model.save(tmp)
@@ -342,7 +446,7 @@ def save_interrupted(model: Any, venv: Any, out: Path, prefix: str) -> Path:
 
 
 def _copy_atomic(source: Path, target: Path) -> None:
-    handle, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    handle, tmp = temporary_beside(target)
     os.close(handle)
     try:
         shutil.copyfile(source, tmp)

@@ -28,10 +28,13 @@ of the first agent's distribution (suite). Seeds: the training envs use
 TRAIN_SEED_BASE + 100*seed + i; the validation set runs as one native vector env, re-seeded
 VALIDATION_SEED_BASE + k before every evaluation. Nothing here looks at the test set.
 
-A folder that holds another run is refused unless --overwrite (which first removes that run's
-files) or --resume (the same run: its options must be the saved ones, --timesteps and how it
-runs aside); options, hyperparameter ranges and the replay buffer's memory are checked before
-any file is written; Ctrl-C or SIGTERM saves a checkpoint and says how to resume.
+A run writes only into a new or empty folder or over its own previous run (docs/output-folders.md):
+a folder that holds another run is refused unless --overwrite (which first removes exactly the
+files that run listed in .forcetrack-outputs.json) or --resume CHECKPOINT (that checkpoint's
+run, in its folder, to its --timesteps unless given; its options must be the saved ones); a
+folder holding files no job listed is refused. Options, hyperparameter ranges and the buffers'
+memory are checked before any file is written; Ctrl-C or SIGTERM saves a checkpoint and prints
+the command that continues the run.
 
 Trust: no file of a run folder is unpickled (policies.residual.saved), but a model folder
 decides what the arm does: treat one from elsewhere as you would its author's code.
@@ -45,11 +48,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import shlex
 import sys
 import time
 from collections.abc import Sequence
-from dataclasses import asdict
+from dataclasses import asdict, fields
 from pathlib import Path
 from typing import Any
 
@@ -62,8 +66,11 @@ from forcetrack.train.rl.model import build_model, load_for_resume
 from forcetrack.train.rl.run_folder import (
     check_output,
     clear_run,
+    files_before,
     provenance,
+    record_run,
     release,
+    resumed_run,
     save_interrupted,
     save_model,
     schedule_record,
@@ -78,6 +85,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """The training options (of ``python -m forcetrack.train.rl.train_residual`` and
     ``forcetrack train``)."""
     add_dataclass_arguments(parser, RunConfig)
+    # --resume continues the checkpoint's own run, so these two default to that run's values.
+    for action in parser._actions:
+        if action.dest in _RESUMED:
+            action.help = f"{action.help} (default: {action.default}; with --resume, the run's)"
+            action.default = None
     parser.add_argument(
         "--hp", action="append", default=[], metavar="KEY=VALUE",
         help="override a hyperparameter of the algorithm's dataclass, e.g. --hp learning_rate=1e-4",
@@ -89,9 +101,60 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     return parser
 
 
+_RESUMED = ("out", "timesteps")
+
+
 def run_config(args: argparse.Namespace) -> RunConfig:
-    """A validated ``RunConfig`` from parsed arguments."""
-    return from_namespace(RunConfig, args, hyperparameters=parse_overrides(args.hp))
+    """A validated ``RunConfig`` from parsed arguments. ``--resume CHECKPOINT`` continues *that*
+    run: its folder and its total ``--timesteps``, unless given (a given ``--out`` must be the
+    run's folder; a given ``--timesteps`` extends or shortens the run)."""
+    given = {name: getattr(args, name, None) for name in _RESUMED}
+    values = {name: value for name, value in given.items() if value is not None}
+    found = resumed_run(Path(args.resume)) if args.resume else None
+    if args.resume and found is None and given["out"] is None:
+        raise ValueError(
+            f"--resume: no config.json beside {args.resume} or one folder up; give --out, the "
+            "run's folder"
+        )
+    if found is not None:
+        folder, steps = found
+        if given["out"] is not None and not _same_folder(Path(given["out"]), folder):
+            raise ValueError(
+                f"--resume: {args.resume} is a checkpoint of the run in {folder}, not of --out "
+                f"{given['out']}; drop --out to continue that run"
+            )
+        values = {"out": str(folder), "timesteps": steps, **values}
+    defaults = {f.name: f.default for f in fields(RunConfig) if f.name in _RESUMED}
+    values = {**defaults, **values}
+    return from_namespace(
+        RunConfig, argparse.Namespace(**{**vars(args), **values}),
+        hyperparameters=parse_overrides(args.hp),
+        **{name: value for name, value in values.items() if name in _RESUMED},
+    )  # fmt: skip
+
+
+def _same_folder(a: Path, b: Path) -> bool:
+    return os.path.realpath(a) == os.path.realpath(b)
+
+
+def resume_command(command: str, run: RunConfig, checkpoint: Path) -> str:
+    """``command`` with ``--out``, ``--timesteps`` and ``--resume checkpoint`` in place of the
+    options of the same name (and without ``--overwrite``): what continues this run."""
+    words = shlex.split(command)
+    kept: list[str] = []
+    skip = False
+    for word in words:
+        if skip:
+            skip = False
+            continue
+        name = word.split("=", 1)[0]
+        if name in ("--out", "--timesteps", "--resume"):
+            skip = "=" not in word
+            continue
+        if name not in ("--overwrite", "--no-overwrite"):
+            kept.append(word)
+    tail = ["--out", str(run.out), "--timesteps", str(run.timesteps), "--resume", str(checkpoint)]
+    return shlex.join([*kept, *tail])
 
 
 # ------------------------------------------------------------------------------- training loop
@@ -137,12 +200,13 @@ def train(run: RunConfig, command: str) -> dict[str, Any]:
     hp = algo_config(run.algo, run.hyperparameters)
     out = Path(run.out)
     schedule = schedule_record(run)
-    checkpoint = check_output(run, schedule)  # everything is validated before a file is touched
     lock_out_dir(out)  # one job on a folder at a time
+    checkpoint = check_output(run, schedule)  # everything is validated before a file is touched
     if checkpoint is None:
         removed = clear_run(out)  # --overwrite: the folder holds this run's files only
         if removed:
-            print(f"--overwrite: removed the previous run's {', '.join(removed)} from {out}")
+            print(f"--overwrite: removed the previous run's {len(removed)} files from {out}")
+    before = files_before(out)
     rollout = algorithm(run.algo).rollout_steps(hp)
     if run.timesteps % rollout:
         total = -(-run.timesteps // rollout) * rollout
@@ -168,6 +232,7 @@ def train(run: RunConfig, command: str) -> dict[str, Any]:
         json.dumps({"run": asdict(run), "hyperparameters": asdict(hp)}, indent=1, default=str),
     )
     write_atomic(out / CONFIG_FILE, json.dumps(schedule, indent=1))
+    record_run(out, before)  # listed at once: a killed run's next --overwrite removes these
 
     callbacks = _make_callbacks(run, hp.n_envs, venv, eval_env, model.num_timesteps)
     start = time.perf_counter()
@@ -183,8 +248,11 @@ def train(run: RunConfig, command: str) -> dict[str, Any]:
     except KeyboardInterrupt:
         saved = save_interrupted(model, venv, out, run.algo)
         print(f"\ninterrupted at {model.num_timesteps} steps; saved {saved} and its "
-              f"statistics next to it: continue with --resume {saved}", flush=True)  # fmt: skip
+              f"statistics next to it; continue with:\n  {resume_command(command, run, saved)}",
+              flush=True)  # fmt: skip
         raise
+    finally:
+        record_run(out, before)
     elapsed = time.perf_counter() - start
     save_model(model, venv, out / "final_model.zip")
     summary = {
@@ -195,6 +263,7 @@ def train(run: RunConfig, command: str) -> dict[str, Any]:
     }
     write_atomic(out / "train_summary.json", json.dumps(summary, indent=1))
     plot_training_curve(out)
+    record_run(out, before)
     venv.close()
     eval_env.close()
     print(f"saved {out / 'model.zip'}: {summary}")

@@ -71,10 +71,6 @@ def choose_release(folders: dict[int, Path]) -> int:
     return min(folders, key=key)
 
 
-# What the study report writes (a folder written before the outputs list: these were its files).
-OUTPUTS = ("test_runs.json", "summary.json", "summary.md", "learning_curves_*.png")
-
-
 # Without these the agent does not run as trained; the other release files are its record.
 RELEASE_REQUIRED = RELEASE_FILES[:3]
 
@@ -90,7 +86,7 @@ def release(folder: Path, target: Path) -> None:
     """Replace the release in ``target`` by ``folder``'s files, all together (``staged_output``):
     the target then holds this run's release only, never a file of an earlier one."""
     check_release(folder)
-    with staged_output(target, "release", (*RELEASE_FILES, "vecnormalize.pkl")) as stage:
+    with staged_output(target, "release") as stage:
         for name in RELEASE_FILES:
             if (folder / name).is_file():  # a missing record file is not left from an old release
                 shutil.copyfile(folder / name, stage / name)
@@ -265,7 +261,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     runs = classical + learned
     summary = summarize_study(runs, agents)
     payload = {**summary, "released_seed": released}
-    with staged_output(out, "study", OUTPUTS) as stage:  # all files replaced together, or none
+    with staged_output(out, "study") as stage:  # all files replaced together, or none
         (stage / "test_runs.json").write_text(json.dumps(runs, indent=1, allow_nan=True) + "\n")
         (stage / "summary.json").write_text(json.dumps(payload, indent=1, allow_nan=True) + "\n")
         (stage / "summary.md").write_text(summary_markdown(summary, released))

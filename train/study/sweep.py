@@ -38,6 +38,7 @@ import contextlib
 import json
 import logging
 import os
+import re
 import shutil
 import sys
 from collections.abc import Iterator, Sequence
@@ -280,7 +281,7 @@ def gather_seeds(runs_root: Path, out: Path, seeds: Sequence[int], finished: int
                 "another --out (a results file is never replaced by fewer results)"
             )
     per_seed = {}
-    with staged_output(out, "sweep seeds", ("seeds.json", "seed_*/*")) as stage:
+    with staged_output(out, "sweep seeds") as stage:
         for seed in seeds:
             folder = runs_root / f"seed_{seed}"
             per_seed[str(seed)] = {
@@ -358,6 +359,14 @@ def _hp(item: str) -> tuple[str, Any]:
     return next(iter(parse_overrides([item]).items()))
 
 
+# The options of one sweep only, with their defaults: given to the other, they are refused.
+ONLY_FOR = {
+    "seeds": {"seeds": [0, 1, 2, 3, 4], "timesteps": 1_200_000, "eval_freq": 50_000,
+              "checkpoint_freq": 100_000, "hp": [], "base": "tuned", "distribution": "broad"},
+    "baseline": {"trials": 96, "seed": 0},
+}  # fmt: skip
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument("what", choices=("seeds", "baseline"), help="which sweep")
     parser.add_argument(
@@ -371,31 +380,57 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument("--out", default=None,
                         help="where to gather the results (default: runs/residual_study for "
                         "seeds, runs/annpftic_tuned.json for baseline)")  # fmt: skip
-    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4],
+    parser.add_argument("--seeds", type=int, nargs="+", default=None,
                         help="seeds: one training run per seed (distinct, >= 0)")  # fmt: skip
-    parser.add_argument(
-        "--timesteps", type=int, default=1_200_000, help="seeds: agent steps per seed"
-    )
-    parser.add_argument("--eval-freq", type=int, default=50_000,
+    parser.add_argument("--timesteps", type=int, default=None, help="seeds: agent steps per seed")
+    parser.add_argument("--eval-freq", type=int, default=None,
                         help="seeds: agent steps between validation evaluations")  # fmt: skip
-    parser.add_argument("--checkpoint-freq", type=int, default=100_000,
+    parser.add_argument("--checkpoint-freq", type=int, default=None,
                         help="seeds: agent steps between checkpoints")  # fmt: skip
-    parser.add_argument("--hp", type=_hp, action="append", default=[], metavar="KEY=VALUE",
-                        help="a PPO hyperparameter override for every seed")  # fmt: skip
-    parser.add_argument("--base", choices=("tuned", "plain", "robust"), default="tuned",
+    parser.add_argument("--hp", type=_hp, action="append", default=None, metavar="KEY=VALUE",
+                        help="seeds: a PPO hyperparameter override for every seed")  # fmt: skip
+    parser.add_argument("--base", choices=("tuned", "plain", "robust"), default=None,
                         help="seeds: a = 0 is annpftic-tuned, plain ANNPFTIC or "
                         "annpftic-robust")  # fmt: skip
-    parser.add_argument("--distribution", choices=("broad", "suite"), default="broad",
+    parser.add_argument("--distribution", choices=("broad", "suite"), default=None,
                         help="seeds: the training distribution")  # fmt: skip
-    parser.add_argument("--trials", type=int, default=96, help="baseline: Optuna trials")
-    parser.add_argument("--seed", type=int, default=0, help="baseline: the sampler's seed")
+    parser.add_argument("--trials", type=int, default=None, help="baseline: Optuna trials")
+    parser.add_argument("--seed", type=int, default=None, help="baseline: the sampler's seed")
+    # Given to the other sweep these are refused (``apply_defaults``): their default is shown.
+    defaults = {name: value for options in ONLY_FOR.values() for name, value in options.items()}
+    for action in parser._actions:
+        if action.dest in defaults and defaults[action.dest] != []:
+            action.help = f"{action.help} (default: {defaults[action.dest]})"
     return parser
+
+
+_PLAIN_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]*")
+
+
+def apply_defaults(args: argparse.Namespace) -> None:
+    """Refuse an option of the other sweep (it would be ignored), then fill in the defaults."""
+    for what, options in ONLY_FOR.items():
+        for name, default in options.items():
+            if getattr(args, name) is None:
+                setattr(args, name, default)
+            elif what != args.what:
+                raise ValueError(
+                    f"--{name.replace('_', '-')} is an option of `sweep {what}`, not of "
+                    f"`sweep {args.what}`"
+                )
+    args.name = args.name or ("study" if args.what == "seeds" else "baseline")
+    if not _PLAIN_NAME.fullmatch(args.name):
+        raise ValueError(
+            f"--name must be a plain name (letters, digits, '.', '_', '-'; no folder), got "
+            f"{args.name!r}: the experiment is a folder inside --storage"
+        )
 
 
 def check_options(args: argparse.Namespace) -> None:
     """Every option, checked before Ray starts (``ValueError`` naming it)."""
     from forcetrack.train.jobs import check_out_dir, check_out_file, check_writable
 
+    apply_defaults(args)
     for name in ("timesteps", "eval_freq", "checkpoint_freq", "trials", "num_cpus"):
         value = getattr(args, name)
         if value is not None and value < 1:
@@ -431,7 +466,6 @@ def _check_run_options(args: argparse.Namespace) -> None:
 def run(args: argparse.Namespace) -> int:
     import ray
 
-    args.name = args.name or ("study" if args.what == "seeds" else "baseline")
     args.out = args.out or (
         "runs/residual_study" if args.what == "seeds" else "runs/annpftic_tuned.json"
     )
