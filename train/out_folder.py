@@ -37,20 +37,13 @@ _SHOWN = 5  # files named in a refusal
 
 # --------------------------------------------------------------------------- reading records
 def read_json_record(path: Path) -> Any:
-    """The JSON value of one of our record files, or a ``ValueError`` naming it (never a
-    ``RecursionError``, ``UnicodeDecodeError`` or raw errno text)."""
-    if path.is_symlink() or (path.exists() and not path.is_file()):
+    """The JSON value of one of our record files (``saved.read_json``: one line naming it for
+    anything malformed); a symbolic link is refused too (a record is a file in the folder)."""
+    from forcetrack.policies.residual.saved import read_json
+
+    if path.is_symlink():
         raise ValueError(f"{path} is not a plain file")
-    try:
-        return json.loads(path.read_bytes().decode("utf-8"))
-    except UnicodeDecodeError:
-        raise ValueError(f"{path} is not UTF-8 text") from None
-    except RecursionError:
-        raise ValueError(f"{path} is nested too deeply to be one of our records") from None
-    except ValueError as error:
-        raise ValueError(f"{path} is not readable JSON: {error}") from None
-    except OSError as error:
-        raise ValueError(f"{path} cannot be read: {error.strerror or error}") from None
+    return read_json(path)
 
 
 def _relative(value: Any, where: str) -> str:

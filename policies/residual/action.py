@@ -46,7 +46,6 @@ stable there; the box contains gain sets that are (B×2 alone, or K_d/2 alone: 0
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -56,6 +55,12 @@ import numpy as np
 from forcetrack.policies.model import N_FACTORS
 
 GAIN_NAMES = ("B", "K", "Kp", "Ki", "Kd")  # the factors' order (policies.model.FACTOR_FIELDS)
+
+
+# Bounds of a gain factor and of the force offset: far beyond any box checked (up to 400 and
+# 4), they keep a corrupted file from multiplying the gains into an overflow (a NaN torque).
+MAX_FACTOR = 1e6
+MAX_FORCE_OFFSET = 1e4  # N
 
 
 @dataclass(frozen=True)
@@ -83,8 +88,8 @@ class ResidualActionConfig:
                 raise ValueError(f"action.{name} must be {N_FACTORS} numbers") from None
             if len(values) != N_FACTORS:
                 raise ValueError(f"action.{name} must have {N_FACTORS} entries, got {values}")
-            if name != "center" and not all(math.isfinite(v) and v >= 1.0 for v in values):
-                raise ValueError(f"action.{name} must be finite and >= 1, got {values}")
+            if name != "center" and not all(1.0 <= v <= MAX_FACTOR for v in values):
+                raise ValueError(f"action.{name} must be in [1, {MAX_FACTOR:g}], got {values}")
             object.__setattr__(self, name, values)
         low, high = self.factor_bounds()
         center = np.array(self.center)
@@ -94,8 +99,10 @@ class ResidualActionConfig:
                 f"{high.tolist()}], got {list(self.center)}"
             )
         limit = float(self.force_offset_limit)
-        if not (math.isfinite(limit) and limit >= 0.0):
-            raise ValueError(f"action.force_offset_limit must be finite and >= 0, got {limit}")
+        if not 0.0 <= limit <= MAX_FORCE_OFFSET:
+            raise ValueError(
+                f"action.force_offset_limit must be in [0, {MAX_FORCE_OFFSET:g}] N, got {limit}"
+            )
         object.__setattr__(self, "force_offset_limit", limit)
 
     @property
@@ -109,6 +116,16 @@ class ResidualActionConfig:
 
     @classmethod
     def from_dict(cls, values: dict[str, Any]) -> ResidualActionConfig:
+        if not isinstance(values, dict):
+            raise ValueError(f"action must be an object, got {type(values).__name__}")
+        for name in ("up", "down", "center"):
+            if name in values and not isinstance(values[name], (list, tuple)):
+                raise ValueError(f"action.{name} must be {N_FACTORS} numbers")
+        for name in ("up", "down", "center", "force_offset_limit"):
+            flat = values.get(name, ())
+            for v in flat if isinstance(flat, (list, tuple)) else (flat,):
+                if isinstance(v, (bool, str)) or not isinstance(v, (int, float)):
+                    raise ValueError(f"action.{name} must hold real numbers, got {v!r}")
         return cls(
             up=tuple(values["up"]),
             down=tuple(values["down"]),

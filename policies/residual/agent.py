@@ -14,7 +14,6 @@ it, never a silently different policy. No file is unpickled (``policies.residual
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -35,7 +34,7 @@ from forcetrack.policies.residual.controller import (
     base_controller_config,
 )
 from forcetrack.policies.residual.forward import ACTOR_LAYERS, load_network
-from forcetrack.policies.residual.saved import load_model, model_data, read_normalization
+from forcetrack.policies.residual.saved import load_model, model_data, read_json, read_normalization
 
 CONFIG_FILE = "residual_config.json"
 VECNORMALIZE_FILE = "vecnormalize.npz"
@@ -123,15 +122,12 @@ def _locate(
                 "run it on raw observations on purpose)"
             )
     config_file = model.parent / CONFIG_FILE
-    try:
-        config = json.loads(config_file.read_text())
-    except FileNotFoundError:
+    if not config_file.exists():
         raise ValueError(
             f"{config_file} does not exist: the agent's schedule (agent period, scope, gain box) "
             "is unknown; pass agent_period, scope and action_config to give it"
-        ) from None
-    except json.JSONDecodeError as error:
-        raise ValueError(f"{config_file} is not valid JSON: {error}") from None
+        )
+    config = read_json(config_file)
     if not isinstance(config, dict):
         raise ValueError(f"{config_file} must hold a JSON object, got {type(config).__name__}")
     return _RunFiles(model, stats, config)
@@ -225,8 +221,9 @@ class ResidualANNPFTICPolicy:
                 scope if scope is not None else saved["scope"],
                 controller_config or base_controller_config(saved.get("controller", "annpftic")),
             )
-        except (TypeError, KeyError, AttributeError) as error:
-            raise ValueError(f"{Path(str(agent)).parent / CONFIG_FILE}: {error!r}") from None
+        except (TypeError, KeyError, AttributeError, ValueError) as error:
+            detail = str(error) if isinstance(error, ValueError) else repr(error)
+            raise ValueError(f"{Path(str(agent)).parent / CONFIG_FILE}: {detail}") from None
         if model is not None:
             self._check_model(model, agent)
         if model is not None and float64:  # machine-independent (policies.residual.forward)

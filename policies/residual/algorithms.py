@@ -249,10 +249,13 @@ class RLAlgorithm:
         return hp.n_envs * hp.train_freq
 
     def buffer_bytes(self, hp: Any, obs_dim: int, action_dim: int) -> int:
-        """Memory of the replay buffer (float32 observations, next observations, actions,
-        rewards, dones, timeouts), allocated at once when the model is built; 0 on-policy."""
+        """Memory of the buffer SB3 allocates at once when the model is built: off-policy, the
+        replay buffer (float32 observations, next observations, actions, rewards, dones,
+        timeouts); on-policy, the rollout buffer (observations, actions and six per-step
+        scalars: rewards, returns, episode starts, values, log-probabilities, advantages), twice
+        over, as its ``get`` copies it flattened."""
         if self.on_policy:
-            return 0
+            return 2 * int(hp.n_steps) * int(hp.n_envs) * (obs_dim + action_dim + 6) * 4
         return int(hp.buffer_size) * (2 * obs_dim + action_dim + 3) * 4
 
 

@@ -38,6 +38,9 @@ from forcetrack.policies.residual.observation import (
     observation_fields,
 )
 
+# Steps between agent decisions: at most one decision per 10-s episode at the 1 kHz step.
+MAX_AGENT_PERIOD = 10_000
+
 AGENT_SCOPES = ("always", "contact")  # when the agent acts (see ``ResidualController``)
 # The schedule's defaults, for this class and the residual envs (``ResidualEnvSettings``).
 DEFAULT_AGENT_PERIOD = 20  # 1 ms steps per agent step: the agent acts at 50 Hz
@@ -87,7 +90,11 @@ class ResidualController:
         scope: str = DEFAULT_SCOPE,
         controller_config: ControllerConfig | None = None,
     ) -> None:
-        check_positive_int("agent_period", agent_period)
+        if check_positive_int("agent_period", agent_period) > MAX_AGENT_PERIOD:
+            raise ValueError(
+                f"agent_period must be at most {MAX_AGENT_PERIOD} steps (one decision per "
+                f"episode), got {agent_period!r}"
+            )
         if not isinstance(action_config, ResidualActionConfig):
             raise ValueError(f"action_config must be a ResidualActionConfig, got {action_config!r}")
         if scope not in AGENT_SCOPES:

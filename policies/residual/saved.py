@@ -20,6 +20,7 @@ runs nothing.
 from __future__ import annotations
 
 import json
+import math
 import os
 import secrets
 import zipfile
@@ -64,15 +65,41 @@ def _write_npz(path: Path, arrays: dict[str, np.ndarray]) -> None:
         raise
 
 
+def read_json(path: Path, what: str = "") -> Any:
+    """The JSON value of ``path``, or one ``ValueError`` line naming it: missing, a folder, not
+    UTF-8, not JSON, nested too deeply (never a ``RecursionError`` or raw errno text)."""
+    path = Path(path)
+    label = f"{what} {path}".strip()
+    if path.is_symlink() and not path.exists():
+        raise ValueError(f"{label} is a broken symbolic link")
+    if path.exists() and not path.is_file():
+        raise ValueError(f"{label} is not a plain file")
+    try:
+        return json.loads(path.read_bytes().decode("utf-8"))
+    except UnicodeDecodeError:
+        raise ValueError(f"{label} is not UTF-8 text") from None
+    except RecursionError:
+        raise ValueError(f"{label} is nested too deeply") from None
+    except ValueError as error:
+        raise ValueError(f"{label} is not readable JSON: {error}") from None
+    except OSError as error:
+        raise ValueError(f"{label} cannot be read: {error.strerror or error}") from None
+
+
 def _read_npz(path: Path, what: str, keys: tuple[str, ...]) -> dict[str, np.ndarray]:
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"{what} file {path} does not exist")
     try:
         with np.load(path, allow_pickle=False) as data:
+            if not hasattr(data, "files"):
+                raise ValueError("it is a single array, not an .npz archive")
             arrays = {key: data[key] for key in data.files}
     except Exception as error:  # a truncated or foreign file: zipfile, ValueError, EOFError, …
         raise ValueError(f"{what} file {path} is not a readable .npz: {error}") from None
+    raw = [key for key, value in arrays.items() if not isinstance(value, np.ndarray)]
+    if raw:  # a member stored without ``.npy``: np.load hands back its bytes
+        raise ValueError(f"{what} file {path}: {raw} are not .npy arrays")
     missing = [key for key in keys if key not in arrays]
     if missing:
         raise ValueError(f"{what} file {path} lacks {missing}")
@@ -104,15 +131,48 @@ def save_normalization(venv: Any, path: str | Path) -> None:
     )
 
 
+# The one-number entries of a statistics file and the range each must lie in.
+_SCALARS = {
+    "obs_count": (0.0, math.inf), "ret_count": (0.0, math.inf), "ret_mean": (-math.inf, math.inf),
+    "ret_var": (0.0, math.inf), "clip_obs": (0.0, math.inf), "clip_reward": (0.0, math.inf),
+    "epsilon": (0.0, math.inf), "gamma": (0.0, 1.0),
+}  # fmt: skip
+_POSITIVE = ("clip_obs", "clip_reward", "epsilon")
+
+
 def read_normalization(path: str | Path) -> dict[str, Any]:
-    """The statistics saved by ``save_normalization`` (``ValueError`` naming a bad file)."""
+    """The statistics saved by ``save_normalization`` (``ValueError`` naming a bad file and
+    key): real, finite numbers of the right shape, variances ≥ 0, clips and ε > 0, flags
+    booleans (a string ``"False"`` is not one)."""
     arrays = _read_npz(Path(path), "normalization", NORMALIZATION_KEYS)
+
+    def bad(key: str, why: str) -> ValueError:
+        return ValueError(f"normalization file {path}: {key} {why}")
+
+    for key in ("norm_obs", "norm_reward"):
+        if arrays[key].shape != () or arrays[key].dtype != np.bool_:
+            raise bad(key, f"must be a boolean, got {arrays[key].dtype} {arrays[key].shape}")
+    for key in (*_SCALARS, "obs_mean", "obs_var"):
+        value = arrays[key]
+        if value.dtype.kind not in "fiu":  # complex, strings, objects: not a statistic
+            raise bad(key, f"must be real numbers, got {value.dtype}")
+        if key in _SCALARS and value.shape != ():
+            raise bad(key, f"must be one number, got shape {value.shape}")
+        if not np.all(np.isfinite(value)):
+            raise bad(key, "must be finite")
+    for key, (low, high) in _SCALARS.items():
+        value = float(arrays[key].reshape(()))
+        if not low <= value <= high or (key in _POSITIVE and value == 0):
+            raise bad(
+                key, f"must be in {'(' if key in _POSITIVE else '['}{low}, {high}], got {value}"
+            )
     mean, var = arrays["obs_mean"], arrays["obs_var"]
-    if mean.ndim != 1 or var.shape != mean.shape or not np.all(np.isfinite(mean)):
-        raise ValueError(f"normalization file {path}: obs_mean/obs_var are not one finite vector")
+    if mean.ndim != 1 or var.shape != mean.shape:
+        raise ValueError(f"normalization file {path}: obs_mean/obs_var are not one vector each")
     if not np.all(var >= 0):
-        raise ValueError(f"normalization file {path}: obs_var has negative entries")
-    return {key: arrays[key] for key in NORMALIZATION_KEYS}
+        raise bad("obs_var", "has negative entries")
+    return {key: arrays[key].astype(np.float64) if key not in ("norm_obs", "norm_reward")
+            else arrays[key] for key in NORMALIZATION_KEYS}  # fmt: skip
 
 
 def restore_normalization(path: str | Path, venv: Any, training: bool = True) -> Any:

@@ -166,7 +166,7 @@ def check_resources(run: RunConfig, observation_dim: int, action_dim: int) -> No
     """Refuse a run that could not train as asked, before any file is written.
 
     - ``timesteps`` below one rollout (SB3 would train a whole one anyway: not what was asked);
-    - a replay buffer larger than the memory available (SB3 allocates it at once).
+    - a replay or rollout buffer larger than the memory available (SB3 allocates it at once).
     """
     entry = algorithm(run.algo)
     hp = algo_config(run.algo, run.hyperparameters)
@@ -181,9 +181,15 @@ def check_resources(run: RunConfig, observation_dim: int, action_dim: int) -> No
     needed = entry.buffer_bytes(hp, observation_dim, action_dim)
     available = available_memory()
     if needed and available is not None and needed > 0.8 * available:
+        given = (
+            f"n_steps={hp.n_steps} × n_envs={hp.n_envs}"
+            if entry.on_policy
+            else f"buffer_size={hp.buffer_size}"
+        )
+        kind = "rollout" if entry.on_policy else "replay"
         raise ValueError(
-            f"hyperparameter buffer_size={hp.buffer_size} needs {needed / 2**30:.1f} GiB for the "
-            f"replay buffer, {available / 2**30:.1f} GiB is available"
+            f"hyperparameters {given} need {needed / 2**30:.1f} GiB for the {kind} buffer, "
+            f"{available / 2**30:.1f} GiB is available"
         )
 
 
