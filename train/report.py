@@ -16,7 +16,6 @@ the table's Markdown; then put the two markers where it belongs in the README.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import re
 import sys
@@ -74,11 +73,30 @@ def bold(cells: Sequence[str]) -> list[str]:
 
 
 def _load(root: Path, name: str) -> Any:
-    path = root / name
+    from forcetrack.policies.residual.saved import read_json
+
+    if not (root / name).exists():
+        raise ValueError(f"cannot read the result file {name}: it does not exist")
+    return read_json(root / name, "the result file")
+
+
+# What a crafted or damaged result file makes a table's code raise: reported as one line naming
+# the table's files, never as a traceback.
+_MALFORMED = (KeyError, IndexError, TypeError, AttributeError, StopIteration, RecursionError,
+              ValueError, ZeroDivisionError, OverflowError)  # fmt: skip
+
+
+def _render(table: ReportTable, root: Path) -> str:
     try:
-        return json.loads(path.read_text())
-    except (OSError, ValueError) as error:
-        raise ValueError(f"cannot read the result file {name}: {error}") from error
+        return table.render(root)
+    except _MALFORMED as error:
+        if isinstance(error, ValueError) and "result file" in str(error):
+            raise
+        detail = "nested too deeply" if isinstance(error, RecursionError) else repr(error)
+        raise ValueError(
+            f"table {table.name}: its result files ({', '.join(table.sources)}) do not hold what "
+            f"it reads: {detail}"
+        ) from None
 
 
 # ---------------------------------------------------------------------- the tables
@@ -329,7 +347,7 @@ def render_readme(
         found = pattern.search(text)
         if found is None:
             raise ValueError(f"README has no markers for table {table.name!r}")
-        new = f"{marker(table)}\n{table.render(root)}\n"
+        new = f"{marker(table)}\n{_render(table, root)}\n"
         if found.group(1) + found.group(2) != new:
             changed.append(table.name)
         text = text[: found.start()] + new + found.group(3) + text[found.end() :]
