@@ -143,13 +143,31 @@ def check_profile_range(name: str, value: object) -> tuple[Any, Any]:
     return low, high
 
 
+# Bounds of a moving wall x_e(t) = x_e + A·sin(2π f t + φ). At the paper's 1 kHz control step
+# f ≤ 50 Hz keeps at least 20 steps per period (the controllers and the motion observer see a
+# sampled sine, not an alias of one); A ≤ 0.1 m (a tenth of a link) keeps the wall's peak speed
+# 2π·A·f ≤ 31 m/s, so its force stays finite (a 1e300 Hz wall gave an infinite reward).
+MAX_MOTION_FREQUENCY = 50.0  # Hz
+MAX_MOTION_AMPLITUDE = 0.1  # m
+
+
+def _check_motion_bounds(name: str, motion: np.ndarray, value: object) -> None:
+    if motion[0] < 0.0 or motion[1] < 0.0:
+        raise ValueError(f"{name}: amplitude and frequency must be non-negative, got {value!r}")
+    if motion[0] > MAX_MOTION_AMPLITUDE or motion[1] > MAX_MOTION_FREQUENCY:
+        raise ValueError(
+            f"{name}: amplitude must be at most {MAX_MOTION_AMPLITUDE} m and frequency at most "
+            f"{MAX_MOTION_FREQUENCY:g} Hz (20 steps per period at the 1 kHz step), got {value!r}"
+        )
+
+
 def check_motion(name: str, value: object) -> tuple[float, float, float] | None:
-    """``None`` (a still wall), or (A [m] ≥ 0, f [Hz] ≥ 0, φ [rad]); A = 0 is ``None``."""
+    """``None`` (a still wall), or (A [m] ≥ 0, f [Hz] ≥ 0, φ [rad]) within ``MAX_MOTION_*``;
+    A = 0 is ``None``."""
     if value is None:
         return None
     motion = check_vector(name, value, 3)
-    if motion[0] < 0.0 or motion[1] < 0.0:
-        raise ValueError(f"{name}: amplitude and frequency must be non-negative, got {value!r}")
+    _check_motion_bounds(name, motion, value)
     if motion[0] == 0.0:
         return None
     return float(motion[0]), float(motion[1]), float(motion[2])
@@ -170,6 +188,7 @@ def check_motion_range(name: str, value: object) -> tuple[Any, Any]:
     low, high = check_vector(f"{name}[0]", low, 3), check_vector(f"{name}[1]", high, 3)
     if np.any(low > high) or low[0] < 0.0 or low[1] < 0.0:
         raise ValueError(f"{name} must have 0 <= low <= high (A, f), low <= high (φ): {value!r}")
+    _check_motion_bounds(f"{name}[1]", high, value)
     return tuple(low.tolist()), tuple(high.tolist())
 
 

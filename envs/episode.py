@@ -16,7 +16,7 @@ import numpy as np
 
 from forcetrack.envs.checks import check_positive, check_positive_int, dataclass_from
 from forcetrack.envs.config import PLANT_KEYS, PlantParams, RandomizationConfig, RewardWeights
-from forcetrack.envs.integrator import auto_substeps, stiffness_bound
+from forcetrack.envs.integrator import auto_substeps, has_profile, stiffness_bound
 from forcetrack.envs.observation import FIELDS
 from forcetrack.envs.task import Task, paper_task
 
@@ -106,8 +106,9 @@ def resolve_substeps(setting: int | None, plant: PlantParams, dt: float) -> int:
     """``setting``, or (auto) enough substeps for this plant's wall (``envs.integrator``)."""
     if setting is not None:
         return setting
-    stiffness = stiffness_bound(plant.to_array())  # a profile's stiffest part counts
-    return auto_substeps(stiffness, plant.wall.damping, plant.arm.m2, dt)
+    rows = plant.to_array()
+    stiffness = stiffness_bound(rows)  # a profile's stiffest part counts
+    return auto_substeps(stiffness, plant.wall.damping, plant.arm.m2, dt, has_profile(rows))
 
 
 def check_initial_outputs(obs: np.ndarray, reward_value: float) -> None:

@@ -91,28 +91,44 @@ MAX_STEP_PER_TIME_SCALE = 0.1
 MAX_AUTO_SUBSTEPS = 1000  # beyond this the wall is too stiff (or the tip too light) to simulate
 
 
-def auto_substeps(stiffness: Any, damping: Any, tip_mass: Any, dt: float) -> Any:
+def auto_substeps(
+    stiffness: Any, damping: Any, tip_mass: Any, dt: float, profiled: Any = False
+) -> Any:
     """Enough RK4 substeps per control period ``dt`` to resolve the wall's dynamics.
 
     In contact the end-effector is a mass on the wall's spring-damper. Its effective mass along
     any direction is at least the tip mass m2 (the tip's own kinetic energy alone is ½m2·v²), so
     the contact's eigenvalues satisfy |s| ≤ √(K_e/m2) + B_e/m2: the bound used here. Scalars give
     an int, arrays (one plant per row) an int64 array. Refuses (``ValueError``) a plant that needs
-    more than ``MAX_AUTO_SUBSTEPS``: pass ``substeps`` explicitly to simulate it anyway.
+    more than ``MAX_AUTO_SUBSTEPS``: pass ``substeps`` explicitly to simulate it anyway. The
+    message names the stiffness's source: ``wall_stiffness_profile`` where ``profiled`` (its
+    stiffest breakpoint, ``stiffness_bound``), else ``wall_stiffness``.
     """
     rate = np.sqrt(np.divide(stiffness, tip_mass)) + np.divide(damping, tip_mass)
     needed = np.maximum(1.0, np.ceil(rate * dt / MAX_STEP_PER_TIME_SCALE))
     too_many = ~(needed <= MAX_AUTO_SUBSTEPS)
     if np.any(too_many):
         where = "" if needed.ndim == 0 else f" (sub-envs {np.flatnonzero(too_many).tolist()})"
+        from_profile = bool(np.any(np.broadcast_to(profiled, too_many.shape)[too_many]))
+        worst = float(np.max(np.broadcast_to(stiffness, too_many.shape)[too_many]))
+        source = (
+            f"wall_stiffness_profile (its stiffest K_e, {worst:g} N/m)"
+            if from_profile
+            else f"wall_stiffness ({worst:g} N/m)"
+        )
         raise ValueError(
-            f"dt={dt:g} s is too long a control step for this wall{where}: wall_stiffness, "
+            f"dt={dt:g} s is too long a control step for this wall{where}: {source}, "
             f"wall_damping and m2 would need more than {MAX_AUTO_SUBSTEPS} RK4 substeps per step "
             "to be accurate; use a smaller dt (the paper's is 0.001 s), or pass substeps=... "
             "explicitly to accept that"
         )
     count = needed.astype(np.int64)
     return int(count) if count.ndim == 0 else count
+
+
+def has_profile(rows: np.ndarray) -> Any:
+    """Whether each plant row's wall has a stiffness profile (a row gives a bool)."""
+    return np.asarray(rows, dtype=np.float64)[..., P_PROFILE] > 0.0
 
 
 def stiffness_bound(rows: np.ndarray) -> Any:

@@ -52,7 +52,7 @@ from forcetrack.envs.episode import (
     termination_reward,
 )
 from forcetrack.envs.info import batch_info
-from forcetrack.envs.integrator import auto_substeps, stiffness_bound
+from forcetrack.envs.integrator import auto_substeps, has_profile, stiffness_bound
 from forcetrack.envs.jit_cache import KernelEntries, entry_point
 from forcetrack.envs.keywords import (
     check_plant_keywords,
@@ -418,8 +418,10 @@ class TwoLinkWallVectorEnv(KernelEntries, VectorEnv):
         per_env = {k: per_env_values(k, v, n) for k, v in options.items()}
         if options:
             # A reset that raises must change nothing: check the options before seeds and noise
-            # are touched (randomized draws come from validated ranges and cannot fail).
-            self._build_rows(rows, options, per_env, randomize=False)
+            # are touched (randomized draws come from validated ranges and cannot fail). Every
+            # row's values are checked, also those of rows a reset_mask leaves out: a bad value
+            # is a bad call, whichever rows it resets.
+            self._build_rows(np.arange(n), options, per_env, randomize=False)
 
         for i in rows:
             if seeds[i] is not None:
@@ -611,7 +613,9 @@ class TwoLinkWallVectorEnv(KernelEntries, VectorEnv):
         if self._substeps_setting is not None:
             return np.full(len(plant_rows), self._substeps_setting, dtype=np.int64)
         stiffness = stiffness_bound(plant_rows)  # a profile's stiffest part counts
-        return auto_substeps(stiffness, plant_rows[:, P_BE], plant_rows[:, P_M2], self.dt)
+        return auto_substeps(
+            stiffness, plant_rows[:, P_BE], plant_rows[:, P_M2], self.dt, has_profile(plant_rows)
+        )
 
     @staticmethod
     def _write_task_rows(
