@@ -10,7 +10,7 @@
 from __future__ import annotations
 
 import inspect
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, fields
 from typing import Any
 
@@ -110,10 +110,36 @@ class BadActionError(ValueError):
         self.row = row
 
 
+def policy_call(what: str, call: Callable[[], Any]) -> Any:
+    """``call()`` (a policy's ``reset`` or ``predict``); whatever it raises is a
+    ``BadActionError`` saying which method, which the caller names with the policy (one line,
+    never a traceback from a plug-in's code). Ctrl-C and SIGTERM pass through."""
+    try:
+        return call()
+    except BadActionError:
+        raise
+    except Exception as error:
+        raise BadActionError(f"{what} raised {type(error).__name__}: {error}") from None
+
+
+def predicted(policy: Any, obs: np.ndarray, **kwargs: Any) -> Any:
+    """The action of ``policy.predict(obs, **kwargs)``, which must return ``(action, state)``
+    as SB3's does; else ``BadActionError``."""
+    returned = policy_call("predict", lambda: policy.predict(obs, **kwargs))
+    if not isinstance(returned, tuple) or len(returned) != 2:
+        shown = (
+            f"a {len(returned)}-tuple" if isinstance(returned, tuple) else type(returned).__name__
+        )
+        raise BadActionError(f"predict must return (action, state), got {shown}")
+    return returned[0]
+
+
 def checked_action(action: Any, shape: tuple[int, ...]) -> np.ndarray:
-    """``action`` as a float array of ``shape``, finite; else ``BadActionError``."""
+    """``action`` as a float array of ``shape``, real and finite; else ``BadActionError``."""
     if action is None:
         raise BadActionError("predict returned None instead of a torque")
+    if np.iscomplexobj(action):
+        raise BadActionError("predict returned a complex torque; torques are real")
     try:
         array = np.asarray(action, dtype=np.float64)
     except (TypeError, ValueError):
@@ -149,7 +175,7 @@ def rollout(
         env = PrivilegedWall(env)
     obs, _ = env.reset(seed=seed, options=options)
     if hasattr(policy, "reset"):
-        policy.reset()
+        policy_call("reset", policy.reset)
     has_trace = hasattr(policy, "trace")
     horizon = env.spec.max_episode_steps or 10_000
     rows = np.full((horizon, N_COLUMNS), np.nan)
@@ -158,12 +184,12 @@ def rollout(
     info: dict[str, Any] = {}
     terminated = truncated = False
     while not (terminated or truncated) and k < horizon:
-        action, _ = policy.predict(obs, deterministic=True)
+        action = predicted(policy, obs, deterministic=True)
         obs, _, terminated, truncated, info = env.step(checked_action(action, (2,)))
         _record(rows[k], obs, info)
         saturated[k] = info["torque_saturated"]
         if has_trace:
-            _record_trace(rows[k], policy.trace())
+            _record_trace(rows[k], policy_call("trace", policy.trace))
         k += 1
     wall = env.unwrapped.plant.wall.position
     env.close()
@@ -200,7 +226,7 @@ def rollout_batch(
     obs, _ = vector.reset(seed=[seed for _, _, seed in runs])
     walls = vector.unwrapped.plant_parameters[:, P_XE]  # this episode's (randomized) walls
     if hasattr(policy, "reset"):
-        policy.reset(n)
+        policy_call("reset", lambda: policy.reset(n))
     horizon = vector.unwrapped.max_episode_steps or 10_000
     rows = np.full((horizon, n, N_COLUMNS), np.nan)  # time-major: one contiguous block a step
     saturated = np.zeros((horizon, n), dtype=bool)
@@ -210,14 +236,14 @@ def rollout_batch(
     running = np.ones(n, dtype=bool)
     starts = np.ones(n, dtype=bool)
     for k in range(horizon):
-        actions, _ = policy.predict(obs, episode_start=starts, deterministic=True)
+        actions = predicted(policy, obs, episode_start=starts, deterministic=True)
         starts[:] = False
         obs, _, term, trunc, info = vector.step(checked_action(actions, (n, 2)))
         # Rows past their first episode are recorded too (autoreset) but cut off by ``length``.
         _record(rows[k], obs, info)
         saturated[k] = info["torque_saturated"]
         if hasattr(policy, "trace"):
-            _record_trace(rows[k], policy.trace())
+            _record_trace(rows[k], policy_call("trace", policy.trace))
         length[running] = k + 1
         ended = running & (term | trunc)
         for i in np.flatnonzero(ended & term):

@@ -295,6 +295,13 @@ def load_model(
             str(path), env=env, device="cpu", custom_objects=replacements, force_reset=True
         )
     except Exception as error:  # zipfile.BadZipFile, KeyError, RuntimeError (shapes), …
+        if "weights_only" in str(error):  # torch's safe loader refused a pickled object
+            # Not torch's advice to pass weights_only=False: for a file from elsewhere, that is
+            # exactly what would run its code.
+            raise ValueError(
+                f"could not load an SB3 model from {path}: its weights (.pth) hold objects other "
+                "than tensors, which are refused (loading them could run code from the file)"
+            ) from None
         raise ValueError(f"could not load an SB3 model from {path}: {error!r}") from None
 
 
