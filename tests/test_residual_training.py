@@ -118,9 +118,10 @@ def test_bad_training_options_are_usage_errors_and_touch_nothing(tmp_path, capsy
 
 def test_resume_refuses_another_schedule_or_an_older_target(tmp_path, capsys):
     import json
+    from dataclasses import asdict
 
     from forcetrack.train.rl import train_residual
-    from forcetrack.train.rl.config import RunConfig
+    from forcetrack.train.rl.config import RunConfig, algo_config
     from forcetrack.train.rl.run_folder import schedule_record
 
     out = tmp_path / "run"
@@ -130,6 +131,12 @@ def test_resume_refuses_another_schedule_or_an_older_target(tmp_path, capsys):
     (out / "checkpoints" / "ppo_vecnormalize_4096_steps.npz").write_bytes(b"npz")
     saved = schedule_record(RunConfig())
     (out / "residual_config.json").write_text(json.dumps(saved))
+    # The run's options, which a resume is checked against (a folder without them is refused).
+    record = {
+        "run": asdict(RunConfig(out=str(out))),
+        "hyperparameters": asdict(algo_config("ppo", {})),
+    }
+    (out / "config.json").write_text(json.dumps(record, default=str))
     common = ["--out", str(out), "--resume", str(checkpoint)]
     assert train_residual.main([*common, "--agent-period", "10", "--timesteps", "9000"]) == 2
     assert "agent_period=20" in capsys.readouterr().err
@@ -187,7 +194,7 @@ def test_a_missing_or_bad_schedule_file_is_an_error(tiny_run, tmp_path):
         run / "model.zip", agent_period=20, scope="contact", action_config=DEFAULT_ACTION
     )
     (run / "residual_config.json").write_text("{not json")
-    with pytest.raises(ValueError, match="not valid JSON"):
+    with pytest.raises(ValueError, match=r"residual_config\.json is not readable JSON"):
         ResidualANNPFTICPolicy(run / "model.zip")
 
 
