@@ -337,8 +337,10 @@ class TwoLinkWallVectorEnv(VectorRowViews, KernelEntries, VectorEnv):
         per_env = {k: per_env_values(k, v, n) for k, v in options.items()}
         if options:
             # A reset that raises must change nothing: check the options before seeds and noise
-            # are touched (randomized draws come from validated ranges and cannot fail).
-            self._build_rows(rows, options, per_env, randomize=False)
+            # are touched (randomized draws come from validated ranges and cannot fail). Every
+            # row's values are checked, also those of rows a reset_mask leaves out: a bad value
+            # is a bad call, whichever rows it resets.
+            self._build_rows(np.arange(n), options, per_env, randomize=False)
 
         for i in rows:
             if seeds[i] is not None:

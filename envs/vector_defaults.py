@@ -19,7 +19,7 @@ from forcetrack.envs.episode import (
     check_reward_weights,
     resolve_task,
 )
-from forcetrack.envs.integrator import auto_substeps, stiffness_bound
+from forcetrack.envs.integrator import auto_substeps, has_profile, stiffness_bound
 from forcetrack.envs.per_env import per_env_values
 from forcetrack.envs.task import N_TASK_PARAMS, SinusoidalTask, Task
 
@@ -116,7 +116,9 @@ def row_substeps(setting: int | None, plant_rows: np.ndarray, dt: float) -> np.n
     if setting is not None:
         return np.full(len(plant_rows), setting, dtype=np.int64)
     stiffness = stiffness_bound(plant_rows)  # a profile's stiffest part counts
-    return auto_substeps(stiffness, plant_rows[:, P_BE], plant_rows[:, P_M2], dt)
+    return auto_substeps(
+        stiffness, plant_rows[:, P_BE], plant_rows[:, P_M2], dt, has_profile(plant_rows)
+    )
 
 
 def default_speeds(max_joint_speed: Any, n: int) -> np.ndarray:

@@ -29,9 +29,6 @@ SUMMARY_METRICS = (
     ("peak_torque_after_0.5s_Nm", "peak τ [N·m]", "{:.0f}"),
 )
 
-# What an evaluation writes (a folder written before the outputs list: these were its files).
-OUTPUTS = ("runs.json", "summary.md", "summary.csv", "vs_stiffness.png", "vs_wall_offset.png")
-
 
 def policy_label(spec: str) -> str:
     return Path(spec).parent.name + "/" + Path(spec).stem if is_model(spec) else spec
@@ -255,7 +252,7 @@ def write_outputs(
 ) -> list[dict[str, Any]]:
     """Write the summaries (and plots) into ``out``, atomically: all new files or none."""
     rows = summarize(runs)
-    with staged_output(out, "evaluate", OUTPUTS) as stage:
+    with staged_output(out, "evaluate") as stage:
         _write_files(runs, rows, suite, stage, plots)
     return rows
 

@@ -416,7 +416,7 @@ def run(args: argparse.Namespace) -> int:
         if not error.finished:
             raise
         # The finished rollouts are kept, apart from the (all-or-nothing) evaluation's files.
-        with staged_output(args.out, "evaluate (partial)", (PARTIAL,)) as stage:
+        with staged_output(args.out, "evaluate (partial)") as stage:
             text = json.dumps(error.finished, indent=1, allow_nan=True) + "\n"
             (stage / PARTIAL).write_text(text)
         raise ValueError(

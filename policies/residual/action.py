@@ -37,6 +37,12 @@ GAIN_NAMES = ("B", "K", "Kp", "Ki", "Kd")  # the factors' order (policies.model.
 OBSERVER_RATIOS = ("bandwidth_ratio", "noise_gate_ratio")  # policies.model.OBSERVER_FIELDS' order
 
 
+# Bounds of a gain factor and of the force offset: far beyond any box checked (up to 400 and
+# 4), they keep a corrupted file from multiplying the gains into an overflow (a NaN torque).
+MAX_FACTOR = 1e6
+MAX_FORCE_OFFSET = 1e4  # N
+
+
 @dataclass(frozen=True)
 class ResidualActionConfig:
     """Bounds of the residual action (see the module docstring for how they were checked).
@@ -73,8 +79,8 @@ class ResidualActionConfig:
                 raise ValueError(f"action.{name} must be {N_FACTORS} numbers") from None
             if len(values) != N_FACTORS:
                 raise ValueError(f"action.{name} must have {N_FACTORS} entries, got {values}")
-            if name != "center" and not all(math.isfinite(v) and v >= 1.0 for v in values):
-                raise ValueError(f"action.{name} must be finite and >= 1, got {values}")
+            if name != "center" and not all(1.0 <= v <= MAX_FACTOR for v in values):
+                raise ValueError(f"action.{name} must be in [1, {MAX_FACTOR:g}], got {values}")
             object.__setattr__(self, name, values)
         low, high = self.factor_bounds()
         center = np.array(self.center)
@@ -84,8 +90,10 @@ class ResidualActionConfig:
                 f"{high.tolist()}], got {list(self.center)}"
             )
         limit = float(self.force_offset_limit)
-        if not (math.isfinite(limit) and limit >= 0.0):
-            raise ValueError(f"action.force_offset_limit must be finite and >= 0, got {limit}")
+        if not 0.0 <= limit <= MAX_FORCE_OFFSET:
+            raise ValueError(
+                f"action.force_offset_limit must be in [0, {MAX_FORCE_OFFSET:g}] N, got {limit}"
+            )
         object.__setattr__(self, "force_offset_limit", limit)
         for name in OBSERVER_RATIOS:
             ratio = float(getattr(self, name))
@@ -119,6 +127,16 @@ class ResidualActionConfig:
 
     @classmethod
     def from_dict(cls, values: dict[str, Any]) -> ResidualActionConfig:
+        if not isinstance(values, dict):
+            raise ValueError(f"action must be an object, got {type(values).__name__}")
+        for name in ("up", "down", "center"):
+            if name in values and not isinstance(values[name], (list, tuple)):
+                raise ValueError(f"action.{name} must be {N_FACTORS} numbers")
+        for name in ("up", "down", "center", "force_offset_limit"):
+            flat = values.get(name, ())
+            for v in flat if isinstance(flat, (list, tuple)) else (flat,):
+                if isinstance(v, (bool, str)) or not isinstance(v, (int, float)):
+                    raise ValueError(f"action.{name} must hold real numbers, got {v!r}")
         return cls(
             up=tuple(values["up"]),
             down=tuple(values["down"]),
