@@ -9,14 +9,16 @@ non-privileged policy with the fewest failed runs, then the lowest median."""
 from __future__ import annotations
 
 import argparse
-import json
 import math
+import os
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from forcetrack.policies.residual.saved import read_json
+from forcetrack.train.jobs import write_atomic
 from forcetrack.train.metrics import failed
 from forcetrack.train.registry import PANDA_ORACLE, is_privileged
 
@@ -124,8 +126,11 @@ def plots(out: Path, policies: Sequence[str], scenario: str) -> None:
     axes[0].legend(fontsize=8)
     axes[0].set_title(f"PandaWall-v0, {scenario}")
     fig.tight_layout()
-    fig.savefig(out / f"{scenario}.png", dpi=110)
+    target = out / f"{scenario}.png"
+    temporary = target.with_name(f".{target.name}.tmp.png")  # a killed run leaves no half figure
+    fig.savefig(temporary, dpi=110)
     plt.close(fig)
+    os.replace(temporary, target)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -133,8 +138,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("folder", type=Path, help="an evaluation folder with runs.json")
     parser.add_argument("--plots", nargs="*", default=None, help="scenarios to plot")
     args = parser.parse_args(argv)
-    runs = json.loads((args.folder / "runs.json").read_text())
-    (args.folder / "goal.md").write_text(markdown(runs))
+    runs = read_json(args.folder / "runs.json")
+    write_atomic(args.folder / "goal.md", markdown(runs))
     print(markdown(runs))
     policies = list(dict.fromkeys(r["policy"] for r in runs))
     for scenario in args.plots or ():
