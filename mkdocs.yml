@@ -35,6 +35,7 @@ nav:
       - Study v2 (pre-registered): study-v2.md
       - Study v3 (pre-registered): study-v3.md
   - Jobs: jobs.md
+  - Output folders: output-folders.md
   - Speed: speed.md
   - Third-party tools: third-party.md
   - Architecture: architecture.md

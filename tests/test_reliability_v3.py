@@ -362,3 +362,96 @@ def test_a11_sweep_options_that_do_not_apply_are_refused(argv, message, tmp_path
     assert exit_info.value.code == 2
     assert message in capsys.readouterr().err
     assert not (tmp_path / "escape").exists()
+
+
+def test_a2_a_single_file_output_never_replaces_a_users_file(tmp_path, capsys):
+    """``sweep baseline --out FILE`` / ``tune_baseline --out FILE`` replace only a tuned-gains
+    result they wrote, never another file of that name (nor one behind a symbolic link)."""
+    import shutil
+
+    from forcetrack.train.jobs import check_out_file
+    from forcetrack.train.study import tune_baseline
+
+    mine = tmp_path / "notes.json"
+    mine.write_text('{"my": "notes"}\n')
+    with pytest.raises(SystemExit) as stop:
+        tune_baseline.main(["--trials", "1", "--out", str(mine)])
+    assert stop.value.code == 2
+    assert "is not a result of this job" in capsys.readouterr().err
+    assert mine.read_text() == '{"my": "notes"}\n'
+    tuned = tmp_path / "tuned.json"
+    shutil.copyfile(Path(__file__).resolve().parents[1] / "results" / "annpftic_tuned.json", tuned)
+    assert check_out_file(tuned, ours=tune_baseline.is_tuned_gains_file) == tuned  # its own
+    link = tmp_path / "link.json"
+    link.symlink_to(tuned)
+    with pytest.raises(ValueError, match="not a result of this job"):
+        check_out_file(link, ours=tune_baseline.is_tuned_gains_file)
+    assert check_out_file(tmp_path / "new.json") == tmp_path / "new.json"
+
+
+class _InProcessPool:
+    """A stand-in for the process pool: study v2's select validates candidates in-process."""
+
+    def __init__(self, *args, **kwargs):
+        pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+    def map(self, function, items):
+        return [function(item) for item in items]
+
+
+def _fake_seed_runs(root: Path, seeds) -> Path:
+    for k in seeds:
+        folder = root / f"seed_{k}"
+        folder.mkdir(parents=True)
+        for name in ("train_summary.json", "model.zip", "vecnormalize.npz", "command.txt"):
+            (folder / name).write_text(f"{name} of seed {k}\n")
+    return root
+
+
+def test_a_study_v2_select_stages_its_files_and_carries_earlier_seeds(tmp_path, monkeypatch):
+    """select writes only its own files, all at once, into a folder it owns; seeds chosen by
+    an earlier select stay; a folder holding a user's files is refused untouched."""
+    import concurrent.futures
+
+    from forcetrack.train.study import v2
+
+    def fake_select_seed(folder: Path) -> dict:
+        k = int(folder.name.split("_")[1])
+        score = {"failures": 0, "mean_rms_force_error_N": 1.0 + k}
+        files = {
+            "model": str(folder / "model.zip"),
+            "vecnormalize": str(folder / "vecnormalize.npz"),
+        }
+        return {**files, "chosen": "final", "validation": score}
+
+    monkeypatch.setattr(concurrent.futures, "ProcessPoolExecutor", _InProcessPool)
+    monkeypatch.setattr(v2, "select_seed", fake_select_seed)
+    monkeypatch.setattr(v2, "convert_own_pickles", lambda folder: None)
+    monkeypatch.setattr(v2, "classical_validation", dict)
+    runs = _fake_seed_runs(tmp_path / "runs", (0, 1))
+    taken = tmp_path / "taken"
+    taken.mkdir()
+    (taken / "notes.txt").write_text("mine\n")
+    with pytest.raises(ValueError):
+        v2.select(runs, taken, None, seeds=[0])
+    assert sorted(p.name for p in taken.iterdir()) == ["notes.txt"]
+    out, release = tmp_path / "out", tmp_path / "release"
+    v2.select(runs, out, release, seeds=[1])
+    payload = v2.select(runs, out, release, seeds=[0])
+    assert sorted(payload["seeds"]) == ["seed_0", "seed_1"] and payload["released"] == "seed_0"
+    assert (out / "seeds" / "seed_1" / "model.zip").read_text() == "model.zip of seed 1\n"
+    assert (release / "model.zip").read_text() == "model.zip of seed 0\n"
+    listed = json.loads((out / MANIFEST_FILE).read_text())["study_v2_select"]
+    assert "selection.json" in listed and "seeds/seed_1/validation.json" in listed
+    user_release = tmp_path / "user_release"
+    user_release.mkdir()
+    (user_release / "model.zip").write_text("the user's model\n")
+    with pytest.raises(ValueError):
+        v2.select(runs, out, user_release, seeds=[0])
+    assert (user_release / "model.zip").read_text() == "the user's model\n"

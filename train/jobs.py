@@ -168,11 +168,20 @@ def check_writable(folder: Path, subfolders: Sequence[str] = (), option: str = "
     return folder
 
 
-def check_out_file(path: Path, option: str = "--out") -> Path:
-    """``path`` if a file can be written there (not a folder, its folder writable)."""
+def check_out_file(
+    path: Path, option: str = "--out", ours: Callable[[Path], bool] | None = None
+) -> Path:
+    """``path`` if a file can be written there: not a folder, its folder writable, and either
+    new or a file this job wrote before (``ours(path)``: its content is the job's result). A
+    job never replaces a file it did not write."""
     path = Path(path)
     if path.is_dir():
         raise ValueError(f"{option}: {path} is a folder, not a file")
+    if (path.exists() or path.is_symlink()) and (ours is None or not ours(path)):
+        raise ValueError(
+            f"{option}: {path} exists and is not a result of this job; choose another path, or "
+            "move that file away first"
+        )
     check_writable(path.parent, option=option)
     return path
 

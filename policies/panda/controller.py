@@ -17,8 +17,8 @@ One call of ``panda_step`` maps one observation (``envs.panda.observation``) to 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
+from forcetrack.envs.jit import njit
 from forcetrack.envs.panda.observation import (
     DDX_DES,
     DFORCE_DES,

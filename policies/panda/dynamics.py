@@ -20,8 +20,8 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
+from forcetrack.envs.jit import njit
 from forcetrack.policies.panda.kinematics import DH_ALPHA, N_JOINTS
 
 # Links 1–7: (mass kg, centre of mass in the link frame m, inertia about it kg·m² as

@@ -25,8 +25,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from forcetrack.envs.jit import njit
 from forcetrack.policies.panda.dynamics import inverse_dynamics
 from forcetrack.policies.panda.kinematics import N_JOINTS, N_THETA, jacobian_dot_times
 from forcetrack.policies.rbf import rbf_features, rbf_outputs

@@ -33,7 +33,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from forcetrack.envs.jit import njit
 
 N_JOINTS = 7
 N_THETA = 7

@@ -473,7 +473,9 @@ def check_options(args: argparse.Namespace) -> None:
     if args.what == "seeds":
         check_out_dir(Path(args.out))
     else:
-        check_out_file(Path(args.out))
+        from forcetrack.train.study.tune_baseline import is_tuned_gains_file
+
+        check_out_file(Path(args.out), ours=is_tuned_gains_file)
 
 
 def _check_run_options(args: argparse.Namespace) -> None:

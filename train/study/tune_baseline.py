@@ -39,7 +39,7 @@ import numpy as np
 
 from forcetrack.policies import ANNPFTICConfig, ANNPFTICPolicy, PIDImpedanceGains
 from forcetrack.policies.residual.action import DEFAULT_ACTION, GAIN_NAMES, parse_residual_action
-from forcetrack.train.jobs import write_atomic
+from forcetrack.train.jobs import check_out_file, write_atomic
 from forcetrack.train.locations import TUNED_GAINS_FILE
 from forcetrack.train.metrics import compute_metrics, failed
 from forcetrack.train.rollout import rollout_batch
@@ -247,6 +247,18 @@ def load_tuned_gains(path: str | Path = TUNED_GAINS_FILE) -> PIDImpedanceGains:
         raise ValueError(f"{path} is not a tuned-gains file: {error}") from None
 
 
+def is_tuned_gains_file(path: Path) -> bool:
+    """Whether ``path`` holds a tuned-gains result (what ``write_result`` writes, never a
+    symbolic link): the one kind of existing file the tuning may replace."""
+    if Path(path).is_symlink():
+        return False
+    try:
+        load_tuned_gains(path)
+    except ValueError:
+        return False
+    return True
+
+
 def load_tuned_factors(path: str | Path = TUNED_GAINS_FILE) -> tuple[float, ...]:
     """The tuned gains as factors of §5's (B, K, K_p, K_i, K_d): the residual box's center."""
     gains = load_tuned_gains(path)
@@ -272,9 +284,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.trials < 1:
         parser.error(f"--trials must be positive, got {args.trials}")
-    out = Path(args.out)
-    if out.exists() and not out.is_file():
-        parser.error(f"--out {out} exists and is not a file")
+    try:
+        out = check_out_file(Path(args.out), ours=is_tuned_gains_file)
+    except ValueError as error:
+        parser.error(str(error))
     result = tune_with_optuna(args.trials, args.seed)
     payload = write_result(result, out)
     print(json.dumps({k: payload[k] for k in ("factors", "training_cost_N", "validation")}))

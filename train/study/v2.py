@@ -224,6 +224,20 @@ def classical_validation() -> dict[str, dict[str, Any]]:
     return scores
 
 
+def _stage_seed(folder: Path, record: dict[str, Any], target: Path) -> None:
+    """A seed's chosen agent and its record into ``target`` (paths in the record made relative
+    to the run folder)."""
+    target.mkdir(parents=True)
+    shutil.copyfile(record["model"], target / "model.zip")
+    shutil.copyfile(record["vecnormalize"], target / "vecnormalize.npz")
+    for name in AGENT_FILES[2:]:
+        if (folder / name).is_file():
+            shutil.copyfile(folder / name, target / name)
+    record["model"] = f"{folder.name}/{Path(record['model']).relative_to(folder)}"
+    record["vecnormalize"] = f"{folder.name}/{Path(record['vecnormalize']).relative_to(folder)}"
+    (target / "validation.json").write_text(json.dumps(record, indent=1) + "\n")
+
+
 def select(
     runs_root: Path, out: Path, release_to: Path | None, seeds: Sequence[int] | None = None
 ) -> dict[str, Any]:
@@ -246,34 +260,33 @@ def select(
     context = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=WORKERS, mp_context=context) as pool:
         records = list(pool.map(select_seed, folders))
-    for folder, record in zip(folders, records, strict=True):
-        target = out / SEEDS_DIR / folder.name
-        target.mkdir(parents=True, exist_ok=True)
-        shutil.copyfile(record["model"], target / "model.zip")
-        shutil.copyfile(record["vecnormalize"], target / "vecnormalize.npz")
-        for name in AGENT_FILES[2:]:
-            if (folder / name).is_file():
-                shutil.copyfile(folder / name, target / name)
-        record["model"] = f"{folder.name}/{Path(record['model']).relative_to(folder)}"
-        record["vecnormalize"] = f"{folder.name}/{Path(record['vecnormalize']).relative_to(folder)}"
-        (target / "validation.json").write_text(json.dumps(record, indent=1) + "\n")
-        print(f"{folder.name}: {record['chosen']} {record['validation']}", flush=True)
-    chosen = {
-        f.parent.name: json.loads(f.read_text())
-        for f in sorted((out / SEEDS_DIR).glob("seed_*/validation.json"))
-    }
-    released = min(chosen, key=lambda name: validation_key(chosen[name]["validation"]))
-    payload = {"rule": "fewest validation failures, then lowest validation mean RMS force error",
-               "seeds": {k: {"chosen": v["chosen"], "validation": v["validation"]}
-                         for k, v in chosen.items()}, "released": released,
-               "classical_validation": classical_validation()}  # fmt: skip
-    (out / "selection.json").write_text(json.dumps(payload, indent=1) + "\n")
+    earlier = sorted(p.parent for p in (out / SEEDS_DIR).glob("seed_*/validation.json"))
+    # All or nothing, and only over this job's own files (docs/output-folders.md): the seeds
+    # chosen now, the seeds chosen by an earlier select carried forward, the selection.
+    with staged_output(out, job="study_v2_select") as stage:
+        for folder, record in zip(folders, records, strict=True):
+            _stage_seed(folder, record, stage / SEEDS_DIR / folder.name)
+            print(f"{folder.name}: {record['chosen']} {record['validation']}", flush=True)
+        for previous in earlier:
+            if not (stage / SEEDS_DIR / previous.name).exists():
+                shutil.copytree(previous, stage / SEEDS_DIR / previous.name)
+        chosen = {
+            f.parent.name: json.loads(f.read_text())
+            for f in sorted((stage / SEEDS_DIR).glob("seed_*/validation.json"))
+        }
+        released = min(chosen, key=lambda name: validation_key(chosen[name]["validation"]))
+        rule = "fewest validation failures, then lowest validation mean RMS force error"
+        payload = {"rule": rule,
+                   "seeds": {k: {"chosen": v["chosen"], "validation": v["validation"]}
+                             for k, v in chosen.items()}, "released": released,
+                   "classical_validation": classical_validation()}  # fmt: skip
+        (stage / "selection.json").write_text(json.dumps(payload, indent=1) + "\n")
     if release_to is not None:
-        release_to.mkdir(parents=True, exist_ok=True)
-        for name in (*AGENT_FILES, "validation.json"):
-            source = out / SEEDS_DIR / released / name
-            if source.is_file():
-                shutil.copyfile(source, release_to / name)
+        with staged_output(release_to, job="release") as stage:
+            for name in (*AGENT_FILES, "validation.json"):
+                source = out / SEEDS_DIR / released / name
+                if source.is_file():
+                    shutil.copyfile(source, stage / name)
         print(f"released {released} into {release_to}")
     return payload
 
