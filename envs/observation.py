@@ -22,7 +22,7 @@ The end-effector *velocity* is deliberately absent: the paper estimates it as Ĵ
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -73,23 +73,24 @@ class Observation(NamedTuple):
     time: np.ndarray
 
 
+def split_observation(
+    obs: np.ndarray, parts: tuple[slice | int, ...], record: type[Any], dim: int
+) -> Any:
+    """One home for both plants' unpacking: ``record`` (a NamedTuple of views, no copy) of the
+    observation ``obs`` (shape (dim,)) or batch (shape (..., dim)) cut into ``parts`` in order.
+    Raises ``ValueError`` on a wrong last dimension."""
+    array = np.asarray(obs)
+    if array.ndim == 0 or array.shape[-1] != dim:
+        raise ValueError(f"obs must have last dimension {dim}, got shape {array.shape}")
+    return record(*(array[..., part] for part in parts))
+
+
+PARTS = (Q, DQ, X, FORCE, X_DES, DX_DES, DDX_DES, FORCE_DES, DFORCE_DES, TIME)  # FIELDS' order
+
+
 def unpack_obs(obs: np.ndarray) -> Observation:
     """Split an observation (shape (19,)) or a batch (shape (..., 19)) into named fields.
 
     The fields are views of ``obs`` (no copy). Raises ``ValueError`` on a wrong last dimension.
     """
-    array = np.asarray(obs)
-    if array.ndim == 0 or array.shape[-1] != OBS_DIM:
-        raise ValueError(f"obs must have last dimension {OBS_DIM}, got shape {array.shape}")
-    return Observation(
-        array[..., Q],
-        array[..., DQ],
-        array[..., X],
-        array[..., FORCE],
-        array[..., X_DES],
-        array[..., DX_DES],
-        array[..., DDX_DES],
-        array[..., FORCE_DES],
-        array[..., DFORCE_DES],
-        array[..., TIME],
-    )
+    return split_observation(obs, PARTS, Observation, OBS_DIM)

@@ -91,7 +91,23 @@ class PrivilegedWall(gym.Wrapper):
         return out[0]
 
 
-class PrivilegedWallVector(VectorWrapper):
+class ExtendedObservationVector(VectorWrapper):
+    """A vector env whose observations are its own with privileged entries appended by
+    ``_extend`` (one home for both plants' privileged vector wrappers)."""
+
+    def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
+        obs, info = self.env.reset(**kwargs)
+        return self._extend(obs), info
+
+    def step(self, actions: Any) -> tuple[np.ndarray, Any, Any, Any, dict[str, Any]]:
+        obs, rewards, terminated, truncated, info = self.env.step(actions)
+        return self._extend(obs), rewards, terminated, truncated, info
+
+    def _extend(self, obs: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+
+class PrivilegedWallVector(ExtendedObservationVector):
     """The native vector env (``gym.make_vec("forcetrack/TwoLinkWall-v0", …)``) whose
     observations also carry each sub-env's true local wall (PRIVILEGED); autoreset rows get
     their new plant's."""
@@ -102,14 +118,6 @@ class PrivilegedWallVector(VectorWrapper):
             raise ValueError("PrivilegedWallVector needs the native TwoLinkWall vector env")
         self.single_observation_space = _extended_box(env.single_observation_space)
         self.observation_space = batch_space(self.single_observation_space, env.num_envs)
-
-    def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
-        obs, info = self.env.reset(**kwargs)
-        return self._extend(obs), info
-
-    def step(self, actions: Any) -> tuple[np.ndarray, Any, Any, Any, dict[str, Any]]:
-        obs, rewards, terminated, truncated, info = self.env.step(actions)
-        return self._extend(obs), rewards, terminated, truncated, info
 
     def _extend(self, obs: np.ndarray) -> np.ndarray:
         out = np.empty((obs.shape[0], PRIVILEGED_OBS_DIM))

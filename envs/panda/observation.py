@@ -28,6 +28,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from forcetrack.envs.observation import split_observation
+
 N_JOINTS = 7
 Q = slice(0, 7)
 DQ = slice(7, 14)
@@ -88,7 +90,4 @@ def unpack_panda_obs(obs: np.ndarray) -> PandaObservation:
 
     The fields are views of ``obs`` (no copy). Raises ``ValueError`` on a wrong last dimension.
     """
-    array = np.asarray(obs)
-    if array.ndim == 0 or array.shape[-1] != OBS_DIM:
-        raise ValueError(f"obs must have last dimension {OBS_DIM}, got shape {array.shape}")
-    return PandaObservation(*(array[..., part] for part in _SLICES))
+    return split_observation(obs, _SLICES, PandaObservation, OBS_DIM)

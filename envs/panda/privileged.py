@@ -25,13 +25,14 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
-from gymnasium.vector import VectorEnv, VectorWrapper
+from gymnasium.vector import VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from forcetrack.envs.jit import njit
 from forcetrack.envs.panda.model import N_JOINTS
 from forcetrack.envs.panda.observation import OBS_DIM, TIME, X
 from forcetrack.envs.panda.plant import PandaPlant
+from forcetrack.envs.privileged import ExtendedObservationVector
 from forcetrack.envs.wall import local_stiffness, wall_motion
 
 PRIVILEGED_FIELDS = (
@@ -99,7 +100,7 @@ class PrivilegedPandaWall(gym.Wrapper):
         return out[0]
 
 
-class PrivilegedPandaWallVector(VectorWrapper):
+class PrivilegedPandaWallVector(ExtendedObservationVector):
     """The native vector env with each row's true table and plant appended (PRIVILEGED);
     autoreset rows get their new plant's."""
 
@@ -109,14 +110,6 @@ class PrivilegedPandaWallVector(VectorWrapper):
             raise ValueError("PrivilegedPandaWallVector needs the native PandaWall vector env")
         self.single_observation_space = _extended_box(env.single_observation_space)
         self.observation_space = batch_space(self.single_observation_space, env.num_envs)
-
-    def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
-        obs, info = self.env.reset(**kwargs)
-        return self._extend(obs), info
-
-    def step(self, actions: Any) -> tuple[np.ndarray, Any, Any, Any, dict[str, Any]]:
-        obs, rewards, terminated, truncated, info = self.env.step(actions)
-        return self._extend(obs), rewards, terminated, truncated, info
 
     def _extend(self, obs: np.ndarray) -> np.ndarray:
         rows = self.env.unwrapped.envs
