@@ -59,13 +59,32 @@ def write_privileged_wall(obs: np.ndarray, plant: np.ndarray, out: np.ndarray) -
         out[i, WALL_VELOCITY_NOW] = velocity
 
 
+def extended_box(space: spaces.Box, obs_dim: int, privileged_dim: int) -> spaces.Box:
+    """A privileged channel's observation space: a plant's (``obs_dim``,) box extended to
+    ``privileged_dim`` entries (one home for both plants)."""
+    if not isinstance(space, spaces.Box) or space.shape != (obs_dim,):
+        raise ValueError(f"the privileged channel needs the ({obs_dim},) observation, got {space}")
+    return spaces.Box(-np.inf, np.inf, shape=(privileged_dim,), dtype=np.float64)
+
+
 def _extended_box(space: spaces.Box) -> spaces.Box:
-    if not isinstance(space, spaces.Box) or space.shape != (OBS_DIM,):
-        raise ValueError(f"the privileged channel needs the (19,) observation, got {space}")
-    return spaces.Box(-np.inf, np.inf, shape=(PRIVILEGED_OBS_DIM,), dtype=np.float64)
+    return extended_box(space, OBS_DIM, PRIVILEGED_OBS_DIM)
 
 
-class PrivilegedWall(gym.Wrapper):
+class ExtendedObservation(gym.Wrapper):
+    """A single env whose observation is its own with privileged entries appended by
+    ``_extend`` (one home for both plants' privileged wrappers; ``reset`` is each plant's: it
+    reads that episode's truth)."""
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        return self._extend(obs), reward, terminated, truncated, info
+
+    def _extend(self, obs: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+
+class PrivilegedWall(ExtendedObservation):
     """``forcetrack/TwoLinkWall-v0`` whose observation also carries the true local wall
     (PRIVILEGED)."""
 
@@ -78,10 +97,6 @@ class PrivilegedWall(gym.Wrapper):
         obs, info = self.env.reset(**kwargs)
         self._plant_row = self.env.unwrapped.plant.to_array()[None, :]  # this episode's
         return self._extend(obs), info
-
-    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        obs, reward, terminated, truncated, info = self.env.step(action)
-        return self._extend(obs), reward, terminated, truncated, info
 
     def _extend(self, obs: np.ndarray) -> np.ndarray:
         out = np.empty((1, PRIVILEGED_OBS_DIM))

@@ -32,7 +32,11 @@ from forcetrack.envs.jit import njit
 from forcetrack.envs.panda.model import N_JOINTS
 from forcetrack.envs.panda.observation import OBS_DIM, TIME, X
 from forcetrack.envs.panda.plant import PandaPlant
-from forcetrack.envs.privileged import ExtendedObservationVector
+from forcetrack.envs.privileged import (
+    ExtendedObservation,
+    ExtendedObservationVector,
+    extended_box,
+)
 from forcetrack.envs.wall import local_stiffness, wall_motion
 
 PRIVILEGED_FIELDS = (
@@ -70,12 +74,10 @@ def write_privileged(obs: np.ndarray, wall: np.ndarray, truth: np.ndarray, out: 
 
 
 def _extended_box(space: spaces.Box) -> spaces.Box:
-    if not isinstance(space, spaces.Box) or space.shape != (OBS_DIM,):
-        raise ValueError(f"the privileged channel needs the ({OBS_DIM},) observation, got {space}")
-    return spaces.Box(-np.inf, np.inf, shape=(PRIVILEGED_OBS_DIM,), dtype=np.float64)
+    return extended_box(space, OBS_DIM, PRIVILEGED_OBS_DIM)
 
 
-class PrivilegedPandaWall(gym.Wrapper):
+class PrivilegedPandaWall(ExtendedObservation):
     """``forcetrack/PandaWall-v0`` whose observation also carries the true table and plant
     (PRIVILEGED)."""
 
@@ -89,10 +91,6 @@ class PrivilegedPandaWall(gym.Wrapper):
         plant = self.env.unwrapped.plant  # this episode's
         self._wall, self._truth = plant.wall_row()[None, :], plant_truth(plant)[None, :]
         return self._extend(obs), info
-
-    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        obs, reward, terminated, truncated, info = self.env.step(action)
-        return self._extend(obs), reward, terminated, truncated, info
 
     def _extend(self, obs: np.ndarray) -> np.ndarray:
         out = np.empty((1, PRIVILEGED_OBS_DIM))
