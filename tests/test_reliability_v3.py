@@ -455,3 +455,70 @@ def test_a_study_v2_select_stages_its_files_and_carries_earlier_seeds(tmp_path, 
     with pytest.raises(ValueError):
         v2.select(runs, out, user_release, seeds=[0])
     assert (user_release / "model.zip").read_text() == "the user's model\n"
+
+
+def _journal(folder: Path, moves: list, files: list, phase: str = "aside") -> None:
+    journal = {"job": "evaluate", "stage": ".staging-x", "aside": ".replaced-x", "moves": moves,
+               "files": files, "manifest": {}, "phase": phase}  # fmt: skip
+    (folder / ".forcetrack-commit.json").write_text(json.dumps(journal))
+
+
+def test_a6_a_crafted_journal_in_a_users_folder_deletes_nothing(tmp_path):
+    """A journal in a folder no job owns is not recovered: the folder is refused untouched."""
+    folder = tmp_path / "j1"
+    folder.mkdir()
+    (folder / "mythesis.tex").write_text("thesis\n")
+    _journal(folder, [["0", "mythesis.tex"]], [])
+    with pytest.raises(ValueError, match="holds files no forcetrack job wrote"):
+        check_out_dir(folder)
+    unlock_out_dir(folder)
+    assert (folder / "mythesis.tex").read_text() == "thesis\n"
+
+
+def test_a6_a_journal_may_move_only_listed_files_and_place_only_inside(tmp_path):
+    owned = tmp_path / "j2"
+    owned.mkdir()
+    (owned / MANIFEST_FILE).write_text('{"evaluate": ["runs.json"]}\n')
+    (owned / "runs.json").write_text("[]\n")
+    (owned / "mythesis.tex").write_text("thesis\n")
+    _journal(owned, [["0", "mythesis.tex"]], [])
+    with pytest.raises(ValueError, match="moves files no job listed"):
+        check_out_dir(owned)
+    unlock_out_dir(owned)
+    assert (owned / "mythesis.tex").read_text() == "thesis\n"
+    outside = tmp_path / "outside"
+    outside.mkdir()
+    (owned / "case1").symlink_to(outside)
+    (owned / ".staging-x" / "case1").mkdir(parents=True)
+    (owned / ".staging-x" / "case1" / "evil.txt").write_text("payload\n")
+    _journal(owned, [], ["case1/evil.txt"], phase="place")
+    with pytest.raises(ValueError, match="places files outside the folder"):
+        check_out_dir(owned)
+    unlock_out_dir(owned)
+    assert list(outside.iterdir()) == []
+
+
+def test_a6_train_completes_an_interrupted_commit_before_it_writes(tmp_path, monkeypatch, capsys):
+    from forcetrack.train.rl import train_residual
+
+    def stop(run, schedule):
+        raise ValueError("stop here")
+
+    called = []
+    monkeypatch.setattr(train_residual, "recover", lambda out: called.append(Path(out)))
+    monkeypatch.setattr(train_residual, "check_output", stop)
+    with pytest.raises(ValueError, match="stop here"):
+        train_residual.train(train_residual.RunConfig(out=str(tmp_path / "t")), "cmd")
+    unlock_out_dir(tmp_path / "t")
+    assert called == [tmp_path / "t"]  # after the lock, before anything is checked or written
+
+
+def test_a6_study_v2_refuses_a_release_inside_the_runs_or_the_out_folder(tmp_path):
+    from forcetrack.train.study import v2
+
+    runs = _fake_seed_runs(tmp_path / "runs", (0,))
+    with pytest.raises(ValueError, match="inside --runs"):
+        v2.select(runs, tmp_path / "out", runs / "seed_0")
+    with pytest.raises(ValueError, match="must be separate folders"):
+        v2.select(runs, tmp_path / "same", tmp_path / "same")
+    assert (runs / "seed_0" / "model.zip").read_text() == "model.zip of seed 0\n"

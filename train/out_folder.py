@@ -277,14 +277,41 @@ def _read_journal(out: Path) -> dict[str, Any]:
     return journal
 
 
+def _a_jobs_folder(out: Path) -> bool:
+    """Whether ``out`` is a job's folder: it holds a manifest, or nothing but a job's leftovers
+    (staging folders, a journal). Only such a folder's leftovers are recovered or removed."""
+    if (out / MANIFEST_FILE).is_file():
+        return True
+    leftovers = (STAGE_PREFIX, ASIDE_PREFIX, JOURNAL_FILE)
+    return all(p.name.startswith(leftovers) for p in out.iterdir())
+
+
+def _check_journal_targets(out: Path, journal: dict[str, Any]) -> None:
+    """A journal may only move aside files a job listed and only place files inside ``out``:
+    anything else is not a commit of ours (a crafted or foreign file), refused untouched."""
+    listed = {rel for files in (read_manifest(out) or {}).values() for rel in files}
+    foreign = [rel for _, rel in journal["moves"] if rel not in listed]
+    outside = [rel for rel in journal["files"] if not inside((out / rel).parent, out)]
+    if foreign or outside:
+        what = (
+            f"moves files no job listed ({_listing(out, foreign)})"
+            if foreign
+            else (f"places files outside the folder ({_listing(out, outside)})")
+        )
+        raise ValueError(
+            f"{out / JOURNAL_FILE} is not a commit journal of ours: it {what}; nothing was done"
+        )
+
+
 def recover(out: Path) -> None:
     """Complete a commit a killed job left half done (its journal), and remove the staging
     folders of jobs killed before their commit; say what was done. Call with the lock held."""
     out = Path(out)
-    if not out.is_dir():
-        return
+    if not out.is_dir() or not _a_jobs_folder(out):
+        return  # someone else's folder: check_owned refuses it, nothing here touches it
     if (out / JOURNAL_FILE).exists() or (out / JOURNAL_FILE).is_symlink():
         journal = _read_journal(out)
+        _check_journal_targets(out, journal)
         stage, aside = out / journal["stage"], out / journal["aside"]
         try:
             if journal["phase"] == "aside":

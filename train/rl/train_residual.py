@@ -66,6 +66,7 @@ from forcetrack.policies.residual.agent import CONFIG_FILE
 from forcetrack.policies.residual.algorithms import algorithm
 from forcetrack.train.dataclass_cli import add_dataclass_arguments, from_namespace
 from forcetrack.train.jobs import HelpFormatter, interruptible, lock_out_dir, write_atomic
+from forcetrack.train.out_folder import recover
 from forcetrack.train.rl.config import RunConfig, algo_config, parse_overrides
 from forcetrack.train.rl.model import build_model, load_for_resume
 from forcetrack.train.rl.run_folder import (
@@ -207,6 +208,7 @@ def train(run: RunConfig, command: str) -> dict[str, Any]:
     out = Path(run.out)
     schedule = schedule_record(run)
     lock_out_dir(out)  # one job on a folder at a time
+    recover(out)  # an interrupted commit of another job on this folder: completed, and said
     checkpoint = check_output(run, schedule)  # everything is validated before a file is touched
     if checkpoint is None:
         removed = clear_run(out)  # --overwrite: the folder holds this run's files only

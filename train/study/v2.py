@@ -31,6 +31,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import shutil
 import sys
 from collections.abc import Sequence
@@ -238,11 +239,24 @@ def _stage_seed(folder: Path, record: dict[str, Any], target: Path) -> None:
     (target / "validation.json").write_text(json.dumps(record, indent=1) + "\n")
 
 
+def _check_release_target(runs_root: Path, out: Path, release_to: Path | None) -> None:
+    """The release is a folder of its own: not inside the training runs (a seed's run would
+    lose its files), not ``--out`` nor inside or around it."""
+    if release_to is None:
+        return
+    release, runs, chosen = (Path(os.path.realpath(p)) for p in (release_to, runs_root, out))
+    if release.is_relative_to(runs):
+        raise ValueError(f"--release {release_to} is inside --runs {runs_root}: choose another")
+    if release.is_relative_to(chosen) or chosen.is_relative_to(release):
+        raise ValueError(f"--release {release_to} and --out {out} must be separate folders")
+
+
 def select(
     runs_root: Path, out: Path, release_to: Path | None, seeds: Sequence[int] | None = None
 ) -> dict[str, Any]:
     """``select``: each finished seed's validation-chosen candidate into ``out/seeds`` (only
     ``seeds``, if given); then release the best of all seeds chosen so far."""
+    _check_release_target(runs_root, out, release_to)
     folders = sorted(runs_root.glob("seed_*"), key=lambda p: int(p.name.split("_")[1]))
     if seeds is not None:
         folders = [f for f in folders if int(f.name.split("_")[1]) in set(seeds)]
