@@ -68,9 +68,14 @@ def test_a1_overwrite_leaves_only_the_new_runs_files(run0, tmp_path):
         "--hp",
         "net_arch=(16,)",
     ]
-    assert _train(argv) == 0
+    # A file no run listed in the run's folders: refused before anything is removed (a
+    # checkpoint of its name would replace it); once the user moves it, --overwrite runs.
+    assert _train(argv) == 2
     assert (run1 / "checkpoints" / "ppo_99999_steps.zip").exists()  # not the run's: it stays
-    steps = {p.name for p in (run1 / "checkpoints").iterdir()} - {"ppo_99999_steps.zip"}
+    assert (run1 / "checkpoints" / "ppo_256_steps.zip").is_file()  # nothing was removed
+    (run1 / "checkpoints" / "ppo_99999_steps.zip").rename(tmp_path / "moved.zip")
+    assert _train(argv) == 0
+    steps = {p.name for p in (run1 / "checkpoints").iterdir()}
     assert steps == {"ppo_128_steps.zip", "ppo_vecnormalize_128_steps.npz"}
     # The release is this run's model (net_arch [16]), never the previous run's best.
     for name in ("model.zip", "best/best_model.zip", "final_model.zip"):

@@ -522,3 +522,34 @@ def test_a6_study_v2_refuses_a_release_inside_the_runs_or_the_out_folder(tmp_pat
     with pytest.raises(ValueError, match="must be separate folders"):
         v2.select(runs, tmp_path / "same", tmp_path / "same")
     assert (runs / "seed_0" / "model.zip").read_text() == "model.zip of seed 0\n"
+
+
+def test_a3_a_fresh_run_refuses_user_files_in_its_folders(tmp_path, capsys):
+    """A user's file named like a checkpoint inside checkpoints/ is never replaced: a fresh run
+    refuses the folder before it writes (the run's folders are checked file by file)."""
+    out = tmp_path / "t1"
+    (out / "checkpoints").mkdir(parents=True)
+    (out / MANIFEST_FILE).write_text("{}\n")
+    (out / "checkpoints" / "ppo_128_steps.zip").write_text("mine\n")
+    assert _train(["--out", str(out), "--timesteps", "256", *TINY]) == 2
+    assert "checkpoints/ppo_128_steps.zip" in capsys.readouterr().err
+    assert (out / "checkpoints" / "ppo_128_steps.zip").read_text() == "mine\n"
+    assert _files(out) == [MANIFEST_FILE, "checkpoints/ppo_128_steps.zip"]
+
+
+def test_a3_a_run_claims_only_its_own_names():
+    """record_run lists what the run wrote by the run's names: a user's notes edited or added
+    in the folder while it trained stay the user's (and --overwrite then leaves them)."""
+    from forcetrack.train.rl.run_folder import a_run_path, would_write
+
+    assert a_run_path("model.zip") and a_run_path("checkpoints/ppo_128_steps.zip")
+    assert a_run_path("monitor/part0/train.monitor.csv") and a_run_path("tb/PPO_1/events")
+    assert not a_run_path("notes.txt") and not a_run_path("plan.md")
+    assert not a_run_path("checkpoints") and not a_run_path("mine/model.zip")
+    # where a fresh run would write a file of that name (a user's file there is refused)
+    assert would_write("checkpoints/ppo_128_steps.zip", "ppo") and would_write(
+        "best/best_model.zip", "ppo"
+    )
+    assert not would_write("checkpoints/mine.zip", "ppo") and not would_write(
+        "tb/my_notes.txt", "ppo"
+    )

@@ -171,6 +171,8 @@ def check_output(run: RunConfig, schedule: dict[str, Any]) -> Path | None:
             "to continue it"
         )
     _check_targets(out, manifest, replacing=bool(run.resume or run.overwrite))
+    if not run.resume:  # a fresh run (or --overwrite) writes into its folders from scratch
+        _check_run_folders(out, manifest, run.algo, legacy=bool(run.overwrite) and not manifest)
     if not run.resume:
         return None
     checkpoint = Path(run.resume)
@@ -249,6 +251,48 @@ def _check_targets(out: Path, manifest: dict[str, list[str]], replacing: bool) -
                 f"out: {path} is not a file of a forcetrack run (no manifest lists it); it is not "
                 "replaced: move it or choose another folder"
             )
+
+
+def _check_run_folders(out: Path, manifest: dict[str, list[str]], algo: str, legacy: bool) -> None:
+    """No file a job did not list sits where this run will write one (``would_write``): a
+    checkpoint or best model of the same name would replace the user's file. Other files of the
+    user's in the run's folders stay; a run written before manifests existed (``legacy``) is
+    exempt."""
+    listed = {name for files in manifest.values() for name in files}
+    strays = [
+        rel
+        for name in RUN_FOLDERS
+        if (out / name).is_dir() and not legacy
+        for path in sorted((out / name).rglob("*"))
+        if path.is_file()
+        and (rel := path.relative_to(out).as_posix()) not in listed
+        and would_write(rel, algo)
+    ]
+    if strays:
+        shown = ", ".join(strays[:5]) + (f" and {len(strays) - 5} more" if len(strays) > 5 else "")
+        raise ValueError(
+            f"out: {out} holds files no forcetrack run listed where this run writes its own "
+            f"({shown}); they are not replaced: move them or choose another folder"
+        )
+
+
+def would_write(rel: str, algo: str) -> bool:
+    """Whether a run of ``algo`` may write the file ``rel`` of its folders: the best model and
+    its statistics, a checkpoint (``<algo>_..._steps.*``), a monitor part (TensorBoard's event
+    files carry a host and time in their names and never meet a user's)."""
+    first, _, rest = rel.partition("/")
+    if first == "best":
+        return rest in ("best_model.zip", "vecnormalize.npz")
+    if first == "checkpoints":
+        return rest.startswith(f"{algo}_") and "_steps." in rest
+    return first == "monitor" and rest.startswith("part")
+
+
+def a_run_path(rel: str) -> bool:
+    """Whether a path relative to a run folder is one a run writes: a run file at the top, or a
+    file in one of the run's folders (what ``record_run`` may claim)."""
+    first, _, rest = rel.partition("/")
+    return rel in RUN_FILES or (bool(rest) and first in RUN_FOLDERS)
 
 
 def _json_object(path: Path) -> dict[str, Any]:
@@ -338,7 +382,8 @@ def record_run(out: Path, before: dict[str, tuple[int, int]]) -> None:
     replaced that another job listed is now the run's."""
     manifest = read_manifest(out) or {}
     now = files_before(out)
-    written = {rel for rel, stamp in now.items() if before.get(rel) != stamp}
+    # Only the run's own names: a user's file edited or added meanwhile stays the user's.
+    written = {rel for rel, stamp in now.items() if before.get(rel) != stamp and a_run_path(rel)}
     mine = {rel for rel in manifest.get("train", []) if rel in now} | written
     for job, files in manifest.items():
         if job != "train":
