@@ -12,6 +12,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from forcetrack.train import cli, evaluate, jobs, reproduce
@@ -553,3 +554,27 @@ def test_a3_a_run_claims_only_its_own_names():
     assert not would_write("checkpoints/mine.zip", "ppo") and not would_write(
         "tb/my_notes.txt", "ppo"
     )
+
+
+@pytest.mark.parametrize(
+    ("action", "message"),
+    [
+        (np.array(["1", "2"]), "<U1 values, not a torque"),
+        (np.array([True, False]), "bool values, not a torque"),
+        ([[1.0], [1.0, 2.0]], "list, not a torque"),
+        (np.array([1 + 1j, 2.0]), "complex torque"),
+    ],
+)
+def test_b_a_plug_ins_string_bool_ragged_or_complex_torque_is_refused(action, message):
+    from forcetrack.train.rollout import BadActionError, checked_action
+
+    with pytest.raises(BadActionError, match=message):
+        checked_action(action, (2,))
+    assert checked_action(np.array([1, 2]), (2,)).dtype == np.float64  # integers are numbers
+
+
+def test_a_overwrite_and_resume_together_are_refused():
+    from forcetrack.train.rl.config import RunConfig
+
+    with pytest.raises(ValueError, match="--overwrite and --resume exclude each other"):
+        RunConfig(overwrite=True, resume="runs/r/checkpoints/ppo_128_steps.zip")

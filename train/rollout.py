@@ -138,8 +138,14 @@ def checked_action(action: Any, shape: tuple[int, ...]) -> np.ndarray:
     """``action`` as a float array of ``shape``, real and finite; else ``BadActionError``."""
     if action is None:
         raise BadActionError("predict returned None instead of a torque")
-    if np.iscomplexobj(action):
+    try:
+        dtype = np.asarray(action).dtype
+    except (TypeError, ValueError):  # e.g. a ragged list
+        raise BadActionError(f"predict returned {type(action).__name__}, not a torque") from None
+    if dtype.kind == "c" or np.iscomplexobj(action):
         raise BadActionError("predict returned a complex torque; torques are real")
+    if dtype.kind in "bSUV":  # booleans and strings are not torques (numpy would cast them)
+        raise BadActionError(f"predict returned {dtype} values, not a torque")
     try:
         array = np.asarray(action, dtype=np.float64)
     except (TypeError, ValueError):

@@ -169,6 +169,10 @@ class RunConfig:
             _positive(name, getattr(self, name))
         if not isinstance(self.out, str) or not self.out.strip():
             raise ValueError(f"out must be a folder path, got {self.out!r}")
+        if self.overwrite and self.resume:
+            raise ValueError(
+                "--overwrite and --resume exclude each other: a resumed run keeps its files"
+            )
         algo_config(self.algo, self.hyperparameters)  # fail early on a bad override
 
 
