@@ -268,6 +268,41 @@ def _study_v2_table(root: Path, part: str) -> str:
     return "\n".join(lines)
 
 
+STUDY_V3 = "results/residual_study_v3/summary.json"
+
+
+def study_v3_headline(root: Path) -> str:
+    """Study v3's headline: the validation-chosen agent on test_v3 per group, and both goals."""
+    from forcetrack.train.study.v3 import (
+        AGENT_GROUP,
+        GOAL,
+        STATIC_GOAL,
+        group_table,
+        headline_lines,
+    )
+
+    summary = _load(root, STUDY_V3)
+    chosen = summary["variants"][summary["variant"]]
+    label = f"{AGENT_GROUP} ({summary['variant']}, chosen on validation)"
+    lines = [*group_table(chosen["test_v3"]), ""]
+    lines += headline_lines(chosen["test_v3"], GOAL, label)
+    lines += headline_lines(chosen["test_v2"], STATIC_GOAL, f"{label} on test_v2")
+    return "\n".join(lines)
+
+
+def study_v3_details(root: Path) -> str:
+    """Study v3 in full: both variants on test_v3 and test_v2, and the agents' actions."""
+    from forcetrack.train.study.v3 import action_table, variant_section
+
+    summary = _load(root, STUDY_V3)
+    lines = []
+    for name, variant in summary["variants"].items():
+        lines += variant_section(name, variant, name == summary["variant"])
+    lines += ["What the agents do on test_v3 (mean |a| per entry, in brackets the share of "
+              "decisions at the box edge):", "", *action_table(summary["actions"])]  # fmt: skip
+    return "\n".join(lines)
+
+
 def eval_dynamic_table(root: Path) -> str:
     """The dynamic group's goal table and per-surface medians (``train.dynamic_report``)."""
     from forcetrack.train.dynamic_report import markdown
@@ -280,6 +315,7 @@ CONTROLLERS = "docs/controllers.md"
 ROBUSTNESS = "docs/robustness.md"
 RL = "docs/rl.md"
 STUDY_V2_PAGE = "docs/study-v2.md"
+STUDY_V3_PAGE = "docs/study-v3.md"
 DYNAMIC = "docs/dynamic.md"
 PANDA_PAGE = "docs/panda-controllers.md"
 

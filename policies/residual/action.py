@@ -108,6 +108,14 @@ class ResidualActionConfig:
         return N_FACTORS + (1 if self.force_offset_limit > 0.0 else 0) + len(self.observer_ratios)
 
     @property
+    def names(self) -> tuple[str, ...]:
+        """The action entries' names, in action order (reports of what an agent does)."""
+        observer = tuple(name.removesuffix("_ratio") for name in OBSERVER_RATIOS
+                         if getattr(self, name) > 1.0)  # fmt: skip
+        return (*GAIN_NAMES, *(("force_offset",) if self.force_offset_limit > 0.0 else ()),
+                *observer)  # fmt: skip
+
+    @property
     def observer_ratios(self) -> tuple[float, ...]:
         """The enabled observer entries' ratios, in action order (bandwidth, noise gate)."""
         return tuple(r for r in (self.bandwidth_ratio, self.noise_gate_ratio) if r > 1.0)

@@ -73,6 +73,7 @@ WORKERS = 3  # processes scoring methods (or validating seeds) side by side
 AGENT_FILES = (
     "model.zip", "vecnormalize.npz", "residual_config.json", "evaluations.npz",
     "train_summary.json", "config.json", "command.txt", "training_curve.png",
+    "episode_sampler.json",
 )  # fmt: skip
 
 
@@ -176,17 +177,19 @@ def candidate_policy(folder: Path, candidates: Sequence[tuple[str, Path, Path]],
         agent, saved["agent_period"], saved["scope"],
         ResidualActionConfig.from_dict(saved["action"]),
         base_controller_config(saved.get("controller", "annpftic")),
+        saved.get("error_window", 0),
     )  # fmt: skip
 
 
-def select_seed(folder: Path) -> dict[str, Any]:
-    """Every candidate of one seed on the validation set; the chosen one by ``validation_key``."""
+def select_seed(folder: Path, episodes: Sequence[Any] | None = None) -> dict[str, Any]:
+    """Every candidate of one seed on the validation set (``episodes``: (env keywords, reset
+    options, seed) runs, by default study v2's); the chosen one by ``validation_key``."""
     from forcetrack.train.agent_scoring import BATCH_ROWS
     from forcetrack.train.metrics import compute_metrics
     from forcetrack.train.rollout import rollout_batch
 
     candidates = _candidates(folder)
-    episodes = validation_runs()
+    episodes = validation_runs() if episodes is None else list(episodes)
     rows = [(k, run) for k in range(len(candidates)) for run in episodes]
     owner = np.array([k for k, _ in rows])
     metrics: list[dict[str, Any]] = []
@@ -464,7 +467,11 @@ def summary_markdown(
     return "\n".join(lines) + "\n"
 
 
-def plot_learning_curves(folders: Sequence[Path], path: Path) -> None:
+def plot_learning_curves(
+    folders: Sequence[Path],
+    path: Path,
+    title: str = "residual on annpftic-robust: PPO on the training distribution",
+) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -476,7 +483,7 @@ def plot_learning_curves(folders: Sequence[Path], path: Path) -> None:
         ax.plot(data["timesteps"], data["results"].mean(axis=1), label=folder.name)
     ax.set_xlabel("agent steps")
     ax.set_ylabel("validation return (EvalCallback, torch)")
-    ax.set_title("residual on annpftic-robust: PPO on the training distribution")
+    ax.set_title(title)
     ax.legend()
     fig.tight_layout()
     fig.savefig(path, dpi=110)
