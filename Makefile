@@ -21,10 +21,28 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 TORCH_INDEX := $(if $(TORCH_INDEX_URL),--index-url $(TORCH_INDEX_URL),)
 
-.PHONY: reproduce test lint docs venv clean-venv
+.PHONY: reproduce test lint docs venv clean-venv study-v3
 
 reproduce: $(STAMP)
 	$(BIN)/forcetrack reproduce --out $(OUT)
+
+# Study v3 (docs/study-v3.md): ten training runs into runs/study_v3 (a finished run is kept),
+# selection on validation, then test_v3 and test_v2 scored into results/residual_study_v3 and the
+# released agent into results/residual_dynamic; about an hour on 2 idle cores.
+STUDY_V3_TRAIN := --base robust-dynamic --distribution v3 --timesteps 600000 --eval-freq 50000 \
+	--checkpoint-freq 100000 --no-progress-bar
+study-v3: $(STAMP)
+	for k in 0 1 2 3 4; do \
+	  for variant in no-memory window4; do \
+	    out=runs/study_v3/$$variant/seed_$$k; \
+	    window=$$( [ $$variant = window4 ] && echo "--error-window 4" ); \
+	    [ -f $$out/train_summary.json ] || \
+	      $(BIN)/forcetrack train $(STUDY_V3_TRAIN) --seed $$k $$window --out $$out || exit 1; \
+	  done; \
+	done
+	$(BIN)/python -m forcetrack.train.study.v3 select --runs runs/study_v3
+	$(BIN)/python -m forcetrack.train.study.v3 score
+	$(BIN)/forcetrack report
 
 test: $(STAMP) lint docs
 	$(BIN)/python -m pytest -q

@@ -55,3 +55,51 @@ def test_the_goal_verdict_needs_ratio_interval_and_no_failure():
     assert v3.verdict({**good, "scenario_ci95": [0.6, 1.01]}, v3.GOAL) == "not reached"
     assert v3.verdict({**good, "failed_episodes": 1}, v3.GOAL) == "not reached"
     assert v3.verdict({**good, "ratio": 0.81}, v3.GOAL) == "not reached"
+
+
+def test_the_committed_tables_follow_from_the_committed_runs():
+    """summary.json and summary.md are what ``train.study.v3`` computes from its run files."""
+    summary = json.loads((STUDY / "summary.json").read_text())
+    test_rows = json.loads((STUDY / "test_runs.json").read_text())
+    static_rows = json.loads((STUDY / "test_v2_runs.json").read_text())
+    variants = v3.summarize_variants(test_rows, static_rows, v3.agent_specs(STUDY))
+    assert json.loads(json.dumps(variants)) == summary["variants"]
+    assert v3.summary_markdown(summary) == (STUDY / "summary.md").read_text()
+    # Every agent seed and method scored every episode once.
+    runs = v3.test_v3_runs(summary["episodes"])
+    methods = {r["policy"] for r in test_rows}
+    assert len(test_rows) == len(methods) * len(runs)
+    assert len(methods) == 3 + sum(len(s) for s in v3.agent_specs(STUDY).values()) == 13
+
+
+def test_the_committed_agent_rows_rescore_bit_for_bit():
+    """Re-scoring the released seed and the reference on two committed test_v3 episodes gives
+    the committed numbers exactly (the float64 pass: machine-independent)."""
+    from forcetrack.train.agent_scoring import score_runs
+
+    summary = json.loads((STUDY / "summary.json").read_text())
+    rows = json.loads((STUDY / "test_runs.json").read_text())
+    runs = {(name, seed): (kw, options, seed)
+            for name, kw, options, seed in v3.test_v3_runs(summary["episodes"])}  # fmt: skip
+    label = summary["released"]
+    spec = str(STUDY / "seeds" / label / "model.zip")
+    for policy, model in ((label, spec), (v3.REFERENCE, v3.REFERENCE)):
+        mine = [r for r in rows if r["policy"] == policy]
+        picked = [mine[0], max(mine, key=lambda r: r["rms_force_error_N"])]
+        fresh = score_runs(model, [runs[(r["scenario"], r["seed"])] for r in picked])
+        for committed, metrics in zip(picked, fresh, strict=True):
+            assert metrics["rms_force_error_N"] == committed["rms_force_error_N"], policy
+
+
+def test_the_released_dynamic_agent_is_the_chosen_seed_and_loads_through_the_registry():
+    from forcetrack.policies.policy import ANNPFTICRobustDynamicConfig
+    from forcetrack.train.registry import build_policy
+
+    release = ROOT / "results" / "residual_dynamic"
+    summary = json.loads((STUDY / "summary.json").read_text())
+    chosen = STUDY / "seeds" / summary["released"]
+    for name in ("model.zip", "vecnormalize.npz", "residual_config.json", "validation.json"):
+        assert (release / name).read_bytes() == (chosen / name).read_bytes(), name
+    policy = build_policy(str(release / "model.zip"))
+    assert policy.core.controller.config == ANNPFTICRobustDynamicConfig()
+    assert summary["released"].startswith(summary["variant"] + "/")

@@ -358,6 +358,8 @@ TABLES: tuple[ReportTable, ...] = (
         "eval_dynamic", ("results/eval_dynamic/runs.json",), eval_dynamic_table, (DYNAMIC,)
     ),
     ReportTable("eval_panda", ("results/eval_panda/runs.json",), eval_panda_table, (PANDA_PAGE,)),
+    ReportTable("study_v3_headline", (STUDY_V3,), study_v3_headline, (README,)),
+    ReportTable("study_v3_details", (STUDY_V3,), study_v3_details, (STUDY_V3_PAGE,)),
 )
 
 

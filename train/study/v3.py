@@ -86,8 +86,9 @@ def test_v3_runs(episodes: int) -> list[Run]:
 
 # ------------------------------------------------------------------------------ selection
 def seed_folders(root: Path) -> list[Path]:
-    """The ``seed_k`` folders under ``root``, by k."""
-    return sorted(root.glob("seed_*"), key=lambda p: int(p.name.split("_")[1]))
+    """The ``seed_k`` folders under ``root``, by k (not the runs' ``seed_k.log`` beside them)."""
+    found = [p for p in root.glob("seed_*") if p.is_dir() and p.name[5:].isdigit()]
+    return sorted(found, key=lambda p: int(p.name[5:]))
 
 
 def variant_key(records: Sequence[dict[str, Any]]) -> tuple[int, float]:
@@ -356,10 +357,12 @@ def action_table(actions: dict[str, Any]) -> list[str]:
 
 
 def _best_share(ratio: dict[str, Any]) -> str:
-    share = ratio["best_scenario_share_of_gain"]
+    share, best = ratio["best_scenario_share_of_gain"], ratio["best_scenario"]
     if not np.isfinite(share):
-        return "no gain over all scenarios"
-    return f"the best scenario ({ratio['best_scenario']}) carries {100 * share:.0f} % of the gain"
+        return "no net gain over all scenarios"
+    if share > 1.0:  # the other scenarios lose, together, more than the best one gains
+        return f"the best scenario ({best}) alone gains {share:.0f}× the net gain"
+    return f"the best scenario ({best}) carries {100 * share:.0f} % of the gain"
 
 
 def headline_lines(summary: dict[str, Any], goal: dict[str, float], name: str) -> list[str]:
