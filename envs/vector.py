@@ -328,6 +328,12 @@ class TwoLinkWallVectorEnv(VectorRowViews, KernelEntries, VectorEnv):
         seed: int | list[int | None] | None = None,
         options: dict[str, Any] | None = None,
     ) -> tuple[np.ndarray, dict[str, Any]]:
+        return self._reset(seed, options, check_all=True)
+
+    def _reset(
+        self, seed: int | list[int | None] | None, options: dict[str, Any] | None, check_all: bool
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """``reset``; ``check_all=False`` checks only the reset rows' options (``reset_rows``)."""
         n = self.num_envs
         seeds = seed_list(seed, n)
         options = check_mapping("options", options)
@@ -339,8 +345,10 @@ class TwoLinkWallVectorEnv(VectorRowViews, KernelEntries, VectorEnv):
             # A reset that raises must change nothing: check the options before seeds and noise
             # are touched (randomized draws come from validated ranges and cannot fail). Every
             # row's values are checked, also those of rows a reset_mask leaves out: a bad value
-            # is a bad call, whichever rows it resets.
-            self._build_rows(np.arange(n), options, per_env, randomize=False)
+            # is a bad call, whichever rows it resets (unless a composing env says that those
+            # rows hold placeholders: ``reset_rows``).
+            checked = np.arange(n) if check_all else rows
+            self._build_rows(checked, options, per_env, randomize=False)
 
         for i in rows:
             if seeds[i] is not None:

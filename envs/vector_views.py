@@ -36,6 +36,13 @@ class VectorRowViews:
         """The per-row plant arrays (views) for kernels that step the arms themselves."""
         return self._arm
 
+    def reset_rows(self, mask: np.ndarray, options: dict[str, Any]) -> dict[str, Any]:
+        """``reset(options={"reset_mask": mask, **options})`` without seeds, for a composing env
+        whose per-env option lists hold placeholders in the rows it does not reset: only the
+        masked rows' values are checked (``reset`` checks every row's, ~0.3 ms per row). Returns
+        the reset's info."""
+        return self._reset(None, {**options, "reset_mask": mask}, check_all=False)[1]
+
     def refill_noise(self, rows: np.ndarray) -> None:
         """Draw a fresh noise block for each of ``rows`` (a bool mask) that has used its own."""
         if self._noise.allocated:

@@ -358,6 +358,30 @@ def test_reset_mask_resets_only_the_masked_envs_like_sync_vector_env():
         assert_infos_equal(info_v, info_r)
 
 
+def test_reset_rows_reads_only_the_masked_rows_and_resets_as_reset():
+    """``reset_rows`` (composing envs: placeholders in the other rows) resets the masked rows as
+    ``reset`` with the mask does, bit for bit, and ignores the other rows' values, which
+    ``reset`` refuses."""
+    per_env = [{"force_noise_std": 0.5}, {"randomization": RANDOMIZATION}, {}]
+    vec, ref = vector_from(per_env), vector_from(per_env)
+    for env in (vec, ref):
+        env.reset(seed=3)
+    mask = np.array([True, False, True])
+    options = {"wall_stiffness": [2000.0, -1.0, 5000.0]}  # row 1's: a placeholder here
+    with pytest.raises(ValueError, match="wall_stiffness"):
+        ref.reset(options={**options, "reset_mask": mask})
+    good = {"wall_stiffness": [2000.0, 3000.0, 5000.0]}
+    info_v = vec.reset_rows(mask, options)
+    obs_r, info_r = ref.reset(options={**good, "reset_mask": mask})
+    np.testing.assert_array_equal(vec.arm_batch().obs, obs_r)
+    assert_infos_equal(info_v, info_r)
+    for _ in range(200):
+        actions = push_policy(obs_r)
+        obs_v, *_ = vec.step(actions)
+        obs_r, *_ = ref.step(actions)
+        np.testing.assert_array_equal(obs_v, obs_r)
+
+
 def test_python_tasks_fall_back_per_env_and_match_single_envs():
     paper = envs.paper_task(2)
 

@@ -427,8 +427,8 @@ class TwoLinkWallResidualVectorEnv(VectorEnv):
         mask = np.zeros(self.num_envs, dtype=np.bool_)
         mask[rows] = True
         seeds: list[int | None] = [None] * self.num_envs
-        options: dict[str, Any] = {"reset_mask": mask, **self._draw_episodes(rows, seeds, {})}
-        self.inner.reset(options=options)
+        # The draws' lists repeat the first row's values in the rows not reset: placeholders.
+        self.inner.reset_rows(mask, self._draw_episodes(rows, seeds, {}))
         self._start_episodes(rows)
         reset_info = self._info(rows=rows)
         for key, value in reset_info.items():
