@@ -8,9 +8,12 @@ Both single envs go through ``gym.make``'s wrapper stack. The Panda holds its ho
 constant gravity-compensating torque (computed once from the model: the bench's own use), so no
 episode ends and nothing but the step is timed; Pusher-v5 gets actions drawn beforehand. The
 measurements alternate between the envs, ``--repeats`` rounds, and each prints its best round
-(the usual estimator of the cost without interference from the rest of the machine). Goals
-(issue's): a Panda step no slower than Pusher-v5's; the vector env ≥ 4× the single env's
-steps/s at N = 64.
+(the usual estimator of the cost without interference from the rest of the machine), and the
+vector env's ratio to the single env is also given round by round (median and range: each
+round's envs ran within a second of each other, under the same load). ``threads="auto"`` steps
+the rows on up to all cores (``envs.panda.native.RowWorkers``): the only entry here that may use
+more than one. Goals (issue's): a Panda step no slower than Pusher-v5's; the vector env ≥ 4× the
+single env's steps/s at N = 64.
 """
 
 from __future__ import annotations
@@ -102,14 +105,17 @@ def main() -> None:
     vec = gym.make_vec(PANDA, num_envs=args.num_envs, threads="auto")
     serial = gym.make_vec(PANDA, num_envs=args.num_envs, threads=1)
     vector_steps = args.vector_steps
-    best = {key: np.inf for key in ("panda", "pusher", "vector", "serial", "raw1", "rawN")}
+    rounds: dict[str, list[float]] = {
+        key: [] for key in ("panda", "pusher", "vector", "serial", "raw1", "rawN")
+    }
     for _ in range(args.repeats):  # alternating, so load changes hit all alike
-        best["panda"] = min(best["panda"], time_single(panda, [hold], args.steps))
-        best["pusher"] = min(best["pusher"], time_single(pusher, pusher_actions, args.steps))
-        best["vector"] = min(best["vector"], time_vector(vec, hold, vector_steps))
-        best["serial"] = min(best["serial"], time_vector(serial, hold, vector_steps))
-        best["raw1"] = min(best["raw1"], time_raw_mujoco(1, args.steps))
-        best["rawN"] = min(best["rawN"], time_raw_mujoco(args.num_envs, args.steps))
+        rounds["panda"].append(time_single(panda, [hold], args.steps))
+        rounds["pusher"].append(time_single(pusher, pusher_actions, args.steps))
+        rounds["vector"].append(time_vector(vec, hold, vector_steps))
+        rounds["serial"].append(time_vector(serial, hold, vector_steps))
+        rounds["raw1"].append(time_raw_mujoco(1, args.steps))
+        rounds["rawN"].append(time_raw_mujoco(args.num_envs, args.steps))
+    best = {key: min(values) for key, values in rounds.items()}
     print(f"{'env':<40} {'µs/step':>9} {'steps/s':>10}")
     for name, label in (
         ("panda", f"{PANDA} (gym.make)"),
@@ -122,8 +128,12 @@ def main() -> None:
         print(f"{label:<40} {best[name] * 1e6:9.2f} {1 / best[name]:10.0f}")
     print(f"Panda step / Pusher-v5 step: {best['panda'] / best['pusher']:.2f} (goal <= 1)")
     auto, one = best["panda"] / best["vector"], best["panda"] / best["serial"]
-    print(f"vector / single steps/s at N = {args.num_envs}: {auto:.2f}x (threads auto), "
-          f"{one:.2f}x (threads=1); goal >= 4")  # fmt: skip
+    print(f"vector / single steps/s at N = {args.num_envs}, best rounds: {auto:.2f}x (threads "
+          f"auto), {one:.2f}x (threads=1); goal >= 4")  # fmt: skip
+    for key, label in (("vector", "threads auto"), ("serial", "threads=1")):
+        ratios = np.array(rounds["panda"]) / np.array(rounds[key])
+        print(f"  round by round, {label}: median {np.median(ratios):.2f}x, "
+              f"range {ratios.min():.2f}-{ratios.max():.2f}x")  # fmt: skip
 
 
 if __name__ == "__main__":

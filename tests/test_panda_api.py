@@ -255,6 +255,32 @@ def test_threads_change_no_number_and_the_vector_env_pickles():
     two.close()
 
 
+@pytest.mark.parametrize("mode", [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP])
+def test_row_workers_change_no_number_through_autoresets_and_stop_on_close(mode):
+    """Three threads claiming rows of an odd batch (more threads than rows per thread), with
+    noise, randomization and episodes that end (both autoreset modes): threads=1's numbers."""
+    import threading
+
+    kwargs = {**PRESSING, "randomization": RANDOM, "max_episode_steps": 17,
+              "autoreset_mode": mode}  # fmt: skip
+    one = PandaWallVectorEnv(5, threads=1, **kwargs)
+    before = threading.active_count()
+    three = PandaWallVectorEnv(5, threads=3, **kwargs)
+    if three._native is not None:  # the compiled loop's two row workers
+        assert threading.active_count() - before == 2
+    a, info_a = one.reset(seed=4)
+    b, info_b = three.reset(seed=4)
+    for _ in range(40):
+        actions = pd(a)
+        a, ra, ta, tra, info_a = one.step(actions)
+        b, rb, tb, trb, info_b = three.step(actions)
+        for x, y in ((a, b), (ra, rb), (ta, tb), (tra, trb)):
+            assert np.array_equal(x, y)
+        assert_same_infos(info_a, info_b)
+    three.close()
+    assert threading.active_count() == before
+
+
 def test_a_row_reset_behind_the_vector_envs_back_is_readdressed():
     """The compiled loop addresses each row's MuJoCo data; a row env reset directly gets a new
     one, which the next step must use (not the freed old one)."""

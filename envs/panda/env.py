@@ -111,6 +111,9 @@ class PandaPhysics:
     xfrc: np.ndarray  # view: the payload body's xfrc_applied row
     sensordata: np.ndarray  # view: tip position and velocity
     substeps: int
+    # How many times any arm's data was replaced (``configure``): a vector env whose compiled
+    # loop addresses its rows' data checks them only when this has moved.
+    replacements: ClassVar[int] = 0
 
     @classmethod
     def build(cls, plant: PandaPlant, dt: float, setting: int | None, q0: np.ndarray) -> Any:
@@ -131,6 +134,7 @@ class PandaPhysics:
         self.substeps = resolve_substeps(setting, plant, self.model, q0, dt)
         self.model.opt.timestep = dt / self.substeps
         self.data = mujoco.MjData(self.model)
+        PandaPhysics.replacements += 1
         self.xfrc = self.data.xfrc_applied[self.model.body(PAYLOAD_BODY).id]
         self.sensordata = self.data.sensordata
 

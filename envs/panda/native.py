@@ -8,6 +8,12 @@ It runs exactly the single env's sequence (``PandaWallEnv.advance``: ``command``
 step the contact then ``mj_step2``, ``mj_step1``, then ``finish``) with the same compiled
 functions, so each row's numbers are the single env's, bit for bit (``tests/test_panda_api.py``).
 
+With ``threads`` > 1 the rows are shared by the calling thread and ``RowWorkers``' threads, each
+taking the next unclaimed row (an atomic counter) until none is left: no thread waits for
+another to start, so a busy machine costs the batch at most the rows a late thread has claimed.
+MuJoCo's step and the kernels run without the GIL, and each row's arithmetic is its own, so the
+threads change no number.
+
 ``available()`` is False where the library or its symbols cannot be found (another platform's
 file name, say); the vector env then steps its rows from Python.
 """
@@ -18,14 +24,14 @@ import ctypes
 import functools
 import glob
 import os
-from typing import Any
+import threading
+from typing import Any, NamedTuple
 
 import numpy as np
-from numba import carray, prange, types
+from numba import carray, types
 from numba.extending import intrinsic
 
 from forcetrack.envs.jit import njit
-from forcetrack.envs.openmp import prefer_passive_wait
 from forcetrack.envs.panda.model import N_JOINTS
 from forcetrack.envs.panda.step import (
     TORQUE_NOT_FINITE,
@@ -34,8 +40,6 @@ from forcetrack.envs.panda.step import (
     finish,
 )
 from forcetrack.envs.panda.surface import apply_contact
-
-prefer_passive_wait()  # the parallel kernel's OpenMP threads (envs.openmp)
 
 # Columns of the pointer table: MuJoCo's model and data, and the arrays a step touches.
 P_MODEL, P_DATA, P_QPOS, P_QVEL, P_SENSOR, P_XFRC, P_CTRL = range(7)
@@ -79,11 +83,35 @@ def _as_pointer(typingctx: Any, address: Any) -> Any:
     return signature, codegen
 
 
-@functools.lru_cache(maxsize=2)
-def kernel(parallel: bool = False) -> Any:
-    """``step_rows`` compiled against this process's MuJoCo (not cached on disk: it embeds the
-    library's addresses); ``parallel``: the rows spread over numba's threads (each row's
-    (model, data) is its own, so MuJoCo runs them concurrently, and no number changes)."""
+@intrinsic
+def _fetch_add(typingctx: Any, counter: Any, value: Any) -> Any:
+    """Atomically add ``value`` to ``counter[0]`` (an int64 array) and return the old value
+    (sequentially consistent: what a thread wrote before it is seen by the thread that reads
+    the new value)."""
+    if not (isinstance(counter, types.Array) and counter.dtype == types.int64):
+        return None
+    signature = types.int64(counter, types.int64)
+
+    def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
+        array = context.make_array(sig.args[0])(context, builder, args[0])
+        return builder.atomic_rmw("add", array.data, args[1], "seq_cst")
+
+    return signature, codegen
+
+
+class Kernels(NamedTuple):
+    """The compiled loops over the rows (``kernels``); all take ``step_rows``' arguments."""
+
+    serial: Any  # step_rows: every active row, in order, on the calling thread
+    claiming: Any  # claim_rows(claims, done, *step_rows' arguments): rows claimed one by one
+    leading: Any  # lead_rows(claims, done, *…): claim_rows, then wait until every row is done
+
+
+@functools.lru_cache(maxsize=1)
+def kernels() -> Kernels:
+    """The loops compiled against this process's MuJoCo (not cached on disk: they embed the
+    library's addresses). Each row's (model, data) and buffers are its own, so any number of
+    threads may step different rows at once, and no number changes."""
     library = _library()
     prototype = ctypes.CFUNCTYPE(None, ctypes.c_size_t, ctypes.c_size_t)
     step1 = prototype(ctypes.cast(library.mj_step1, ctypes.c_void_p).value)
@@ -114,38 +142,57 @@ def kernel(parallel: bool = False) -> Any:
             status[i] = finish(buffers, time[i] + dt[i], noise[i], max_speed[i])
         return code
 
-    @njit(nogil=True, error_model="numpy", parallel=parallel)
+    @njit(nogil=True, error_model="numpy")
     def step_rows(
-        pointers: np.ndarray,
-        actions: np.ndarray,
-        limits: np.ndarray,
-        substeps: np.ndarray,
-        time: np.ndarray,
-        dt: np.ndarray,
-        max_speed: np.ndarray,
-        wall: np.ndarray,
-        contact: np.ndarray,
-        noise: np.ndarray,
-        task: np.ndarray,
-        obs: np.ndarray,
-        torque: np.ndarray,
-        weights: np.ndarray,
-        terms: np.ndarray,
-        active: np.ndarray,
-        clipped: np.ndarray,
-        status: np.ndarray,
-    ) -> None:
+        pointers, actions, limits, substeps, time, dt, max_speed, wall, contact, noise, task,
+        obs, torque, weights, terms, active, clipped, status,
+    ):  # fmt: skip
         """One control step of every ``active`` row (``PandaWallEnv.advance``'s sequence);
         ``clipped``: ``command``'s code, ``status``: ``finish``'s (``TORQUE_NOT_FINITE`` rows
         are left untouched)."""
-        for i in prange(pointers.shape[0]):
+        for i in range(pointers.shape[0]):
             if active[i]:
                 clipped[i] = _step_row(
                     i, pointers[i], actions, limits, substeps, time, dt, max_speed, wall,
                     contact, noise, task, obs, torque, weights, terms, status,
                 )  # fmt: skip
 
-    return step_rows
+    @njit(nogil=True, error_model="numpy")
+    def claim_rows(
+        claims, done, pointers, actions, limits, substeps, time, dt, max_speed, wall, contact,
+        noise, task, obs, torque, weights, terms, active, clipped, status,
+    ):  # fmt: skip
+        """Step rows one at a time, each the next unclaimed one (``claims[0]``, atomically),
+        until none is left; ``done[0]`` counts the rows finished. Threads that run it together
+        share the rows without waiting for each other: one that starts late, or not at all,
+        leaves its share to the others."""
+        n = pointers.shape[0]
+        while True:
+            i = _fetch_add(claims, 1)
+            if i >= n:
+                return
+            if active[i]:
+                clipped[i] = _step_row(
+                    i, pointers[i], actions, limits, substeps, time, dt, max_speed, wall,
+                    contact, noise, task, obs, torque, weights, terms, status,
+                )  # fmt: skip
+            _fetch_add(done, 1)
+
+    @njit(nogil=True, error_model="numpy")
+    def lead_rows(
+        claims, done, pointers, actions, limits, substeps, time, dt, max_speed, wall, contact,
+        noise, task, obs, torque, weights, terms, active, clipped, status,
+    ):  # fmt: skip
+        """``claim_rows``, then wait for the rows other threads claimed to finish (only those:
+        never for a thread that has not started)."""
+        claim_rows(
+            claims, done, pointers, actions, limits, substeps, time, dt, max_speed, wall,
+            contact, noise, task, obs, torque, weights, terms, active, clipped, status,
+        )  # fmt: skip
+        while _fetch_add(done, 0) < pointers.shape[0]:
+            pass
+
+    return Kernels(step_rows, claim_rows, lead_rows)
 
 
 def row_pointers(physics: Any) -> np.ndarray:
@@ -156,3 +203,62 @@ def row_pointers(physics: Any) -> np.ndarray:
          physics.sensordata.ctypes.data, physics.xfrc.ctypes.data, data.ctrl.ctypes.data],
         dtype=np.uint64,
     )  # fmt: skip
+
+
+class RowWorkers:
+    """``count`` threads that step rows beside the calling thread, all through ``claim_rows``
+    on the same arguments ``args`` (the batch's persistent arrays, refilled before each step).
+
+    ``step`` lets the workers go and steps rows itself (``lead_rows``): the caller waits only
+    for rows a worker has claimed, never for a worker the system has not scheduled yet, which
+    on a machine whose other cores are busy is what a fork–join (numba's ``prange``) waits for.
+    A worker that wakes late finds the rows claimed, or claims rows of the next step, whose
+    arguments are then in place: each row is stepped once per step, by whichever thread.
+    """
+
+    def __init__(self, count: int, args: tuple[np.ndarray, ...]) -> None:
+        self.claims = np.zeros(1, dtype=np.int64)
+        self.done = np.zeros(1, dtype=np.int64)
+        self.args = args
+        self._stop = threading.Event()
+        self._go = [threading.Event() for _ in range(count)]
+        self._threads = [
+            threading.Thread(
+                target=_serve, args=(go, self._stop, self.claims, self.done, args), daemon=True
+            )
+            for go in self._go
+        ]
+        for thread in self._threads:
+            thread.start()
+
+    def step(self) -> None:
+        """One step of every row (the arguments already filled in)."""
+        self.done[0] = 0  # before the claims: a worker's count must never be wiped
+        self.claims[0] = 0
+        for go in self._go:
+            go.set()
+        kernels().leading(self.claims, self.done, *self.args)
+
+    def close(self) -> None:
+        self._stop.set()
+        for go in self._go:
+            go.set()
+        for thread in self._threads:
+            thread.join()
+
+
+def _serve(
+    go: threading.Event,
+    stop: threading.Event,
+    claims: np.ndarray,
+    done: np.ndarray,
+    args: tuple[np.ndarray, ...],
+) -> None:
+    """A worker's loop (``RowWorkers``): wait for a step, claim rows until none is left."""
+    claim = kernels().claiming
+    while True:
+        go.wait()
+        go.clear()
+        if stop.is_set():
+            return
+        claim(claims, done, *args)

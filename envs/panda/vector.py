@@ -23,12 +23,11 @@ import numpy as np
 from gymnasium import error
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
-from numba import config as numba_config
-from numba import set_num_threads
 
 from forcetrack.envs.checks import check_mapping, check_real_array
+from forcetrack.envs.jit import njit
 from forcetrack.envs.panda import native
-from forcetrack.envs.panda.env import PandaWallEnv
+from forcetrack.envs.panda.env import PandaPhysics, PandaWallEnv
 from forcetrack.envs.panda.model import N_JOINTS
 from forcetrack.envs.panda.observation import OBS_DIM
 from forcetrack.envs.panda.step import (
@@ -108,10 +107,10 @@ class PandaWallVectorEnv(VectorEnv):
         self._no_rows = np.zeros(n, dtype=np.bool_)
         self._termination_reward = first._termination_reward
         self.threads = resolve_threads(threads, n)
-        # Rows in contiguous chunks, one per thread: MuJoCo's calls and the compiled kernels
-        # release the GIL, each row's generator is its own, so threads change no number.
         self._native = self._native_tables() if native.available() else None
         self._native_data: list[Any] = [None] * n
+        self._seen_replacements = -1  # PandaPhysics.replacements when the rows were checked
+        self._workers = self._row_workers()
         # Without the compiled loop, rows in contiguous chunks, one per Python thread (MuJoCo's
         # calls and the nogil kernels release the GIL; each row's generator is its own).
         self._pool = self._python_pool()
@@ -178,15 +177,9 @@ class PandaWallVectorEnv(VectorEnv):
         """The batch's rewards, terminations, truncations and infos from the rows' codes (the
         rows' step counts and saturation flags already in ``_steps``, ``_saturated``)."""
         self._status[:] = status
-        stepped = ~resetting
-        ok = self._status == STATUS_OK
-        # The rows' rewards are in their terms (rows of the batch's), a termination's is −H.
-        np.copyto(self._rewards, np.where(ok, self._terms[:, R_TOTAL], self._termination_reward))
-        self._rewards[resetting] = 0.0
-        np.logical_and(~ok, stepped, out=self._terminated)
-        self._elapsed += stepped
-        np.logical_and(self._elapsed >= self.max_episode_steps, stepped, out=self._truncated)
-        np.logical_or(self._terminated, self._truncated, out=self._autoreset)
+        settle(self._status, self._terms, resetting, self._termination_reward,
+               self.max_episode_steps, self._elapsed, self._rewards, self._terminated,
+               self._truncated, self._autoreset)  # fmt: skip
         if self.autoreset_mode == AutoresetMode.SAME_STEP and self._autoreset.any():
             return self._same_step_autoreset()
         return (
@@ -222,6 +215,9 @@ class PandaWallVectorEnv(VectorEnv):
         if self._pool is not None:
             self._pool.shutdown()
             self._pool = None
+        if self._workers is not None:
+            self._workers.close()
+            self._workers = None
 
     # ------------------------------------------------------------------ the compiled loop
     def _native_tables(self) -> dict[str, np.ndarray]:
@@ -239,11 +235,29 @@ class PandaWallVectorEnv(VectorEnv):
             "noise": np.zeros((n, 3)),
             "noise_std": np.zeros(n),
             "clipped": np.zeros(n, dtype=np.int64),
+            "actions": np.zeros((n, N_JOINTS)),
+            "time": np.zeros(n),
         }
+
+    def _kernel_args(self) -> tuple[np.ndarray, ...]:
+        """``native.step_rows``' arguments: the tables' and the batch's persistent arrays."""
+        t = self._native
+        return (
+            t["pointers"], t["actions"], t["limits"], t["substeps"], t["time"], t["dt"],
+            t["max_speed"], t["wall"], self._contact, t["noise"], t["task"], self._obs,
+            self._torque, t["weights"], self._terms, self._active, t["clipped"], self._status,
+        )  # fmt: skip
+
+    def _row_workers(self) -> native.RowWorkers | None:
+        """With ``threads`` > 1, the compiled loop's other threads (``native.RowWorkers``)."""
+        if self._native is None or self.threads == 1:
+            return None
+        return native.RowWorkers(self.threads - 1, self._kernel_args())
 
     def _check_pointers(self) -> None:
         """Refresh the rows whose MuJoCo data was replaced behind the batch's back (a row env
         reset directly): the table must never address a stale data."""
+        self._seen_replacements = PandaPhysics.replacements
         for i, (env, data) in enumerate(zip(self.envs, self._native_data, strict=True)):
             if env.physics.data is not data:
                 self._native_row(i)
@@ -263,30 +277,28 @@ class PandaWallVectorEnv(VectorEnv):
         tables["noise_std"][i] = env.plant.force_noise_std
 
     def _step_native(self, actions: np.ndarray) -> tuple:
-        """``step`` for rows that all step (no autoreset due): one ``native.step_rows`` call."""
+        """``step`` for rows that all step (no autoreset due): one pass of the compiled loop
+        (``native.kernels``), on this thread or shared with the row workers."""
         envs, tables = self.envs, self._native
-        self._check_pointers()
+        if PandaPhysics.replacements != self._seen_replacements:  # some env got a new data
+            self._check_pointers()
         if not np.isfinite(actions).all():
             raise ValueError("actions must be finite")
         noise = tables["noise"]
         for i in np.flatnonzero(tables["noise_std"]):  # each row's generator, as the single env
             noise[i] = tables["noise_std"][i] * envs[i].np_random.standard_normal(3)
-        time = self._steps * tables["dt"]
-        actions = np.ascontiguousarray(actions, dtype=np.float64)
-        if self.threads > 1:
-            set_num_threads(min(self.threads, numba_config.NUMBA_NUM_THREADS))
-        native.kernel(self.threads > 1)(
-            tables["pointers"], actions, tables["limits"], tables["substeps"], time,
-            tables["dt"], tables["max_speed"], tables["wall"], self._contact, noise,
-            tables["task"], self._obs, self._torque, tables["weights"], self._terms,
-            self._active, tables["clipped"], self._status,
-        )  # fmt: skip
+        np.multiply(self._steps, tables["dt"], out=tables["time"])
+        tables["actions"][:] = actions
+        if self._workers is not None:
+            self._workers.step()
+        else:
+            native.kernels().serial(*self._kernel_args())
         # The rows' envs get their step counts and flags back in ``_sync_rows`` when needed.
-        ok = self._status == STATUS_OK
-        self._steps += ok
-        np.equal(tables["clipped"], 1, out=self._saturated)
-        for i in np.flatnonzero(~ok):
-            envs[i]._needs_reset = True
+        if count_rows_stepped(self._status, tables["clipped"], self._steps, self._saturated) < (
+            self.num_envs
+        ):
+            for i in np.flatnonzero(self._status != STATUS_OK):
+                envs[i]._needs_reset = True
         return self._finish_step(self._status, self._no_rows)
 
     def _sync_rows(self) -> None:
@@ -308,12 +320,15 @@ class PandaWallVectorEnv(VectorEnv):
             self._sync_rows()
         state = self.__dict__.copy()
         state["_pool"] = None  # a thread pool does not pickle: started again on loading
+        state["_workers"] = None
+        state["_seen_replacements"] = -1  # another process's count: check the rows again
         state["_native_data"] = [None] * self.num_envs  # the rows' own pickles carry them
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
         self._pool = self._python_pool()
+        self._workers = self._row_workers()
         for i, env in enumerate(self.envs):  # the rows' buffers are rows of the batch again
             env._obs, env._torque, env._terms = self._obs[i], self._torque[i], self._terms[i]
             env.physics.contact = self._contact[i]
@@ -344,35 +359,24 @@ class PandaWallVectorEnv(VectorEnv):
         if rows is not None:
             mask[:] = False
             mask[rows] = True
-
-        def masked(values: np.ndarray) -> np.ndarray:
-            if rows is None:  # every row gave one (a step): a plain copy
-                return np.array(values, order="C")
-            out = np.zeros_like(values, order="C")
-            out[mask] = values[mask]
-            return out
-
-        contact = self._contact
-        time = self._steps * self._dt
-        info: dict[str, Any] = {}
-        columns = {
-            "time": time,
-            "contact_force": contact[:, 0:3],
-            "in_contact": contact[:, C_IN_CONTACT] > 0.5,
-            "applied_torque": self._torque,
-            "torque_saturated": self._saturated,
-            "reward_force": self._terms[:, R_FORCE],
-            "reward_position_normal": self._terms[:, R_NORMAL],
-            "reward_position_tangent": self._terms[:, R_TANGENT],
-            "reward_effort": self._terms[:, R_EFFORT],
-            "surface_stiffness": contact[:, C_STIFFNESS],
-            "surface_height": contact[:, C_HEIGHT],
-            "surface_velocity": contact[:, C_VELOCITY],
-        }
+        contact, terms = self._contact, self._terms
+        columns = (  # in INFO_KEYS' order; the first and third are fresh arrays already
+            self._steps * self._dt, contact[:, 0:3], contact[:, C_IN_CONTACT] > 0.5,
+            self._torque, self._saturated, terms[:, R_FORCE], terms[:, R_NORMAL],
+            terms[:, R_TANGENT], terms[:, R_EFFORT], contact[:, C_STIFFNESS],
+            contact[:, C_HEIGHT], contact[:, C_VELOCITY],
+        )  # fmt: skip
         masks = np.repeat(mask[None, :], len(columns), axis=0)  # one block for the "_key"s
-        for k, (key, values) in enumerate(columns.items()):
-            info[key] = masked(values)
-            info[f"_{key}"] = masks[k]
+        info: dict[str, Any] = {}
+        for k, (key, mask_key, values) in enumerate(
+            zip(INFO_KEYS, INFO_MASK_KEYS, columns, strict=True)
+        ):
+            if rows is None:  # every row gave one (a step): a plain copy
+                info[key] = values if k in FRESH_COLUMNS else np.array(values, order="C")
+            else:
+                info[key] = np.zeros_like(values, order="C")
+                info[key][mask] = values[mask]
+            info[mask_key] = masks[k]
         if status is not None:
             failed = mask & (status != STATUS_OK)
             if failed.any():
@@ -382,6 +386,58 @@ class PandaWallVectorEnv(VectorEnv):
                 info["termination_reason"] = reasons
                 info["_termination_reason"] = failed
         return info
+
+
+# The infos' keys (``PandaWallEnv``'s, in its order), the masks' keys, and the columns of
+# ``_info`` that are computed afresh (not views of the batch's buffers, so not copied).
+INFO_KEYS = (
+    "time", "contact_force", "in_contact", "applied_torque", "torque_saturated",
+    "reward_force", "reward_position_normal", "reward_position_tangent", "reward_effort",
+    "surface_stiffness", "surface_height", "surface_velocity",
+)  # fmt: skip
+INFO_MASK_KEYS = tuple(f"_{key}" for key in INFO_KEYS)
+FRESH_COLUMNS = (0, 2)
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
+def settle(
+    status: np.ndarray,
+    terms: np.ndarray,
+    resetting: np.ndarray,
+    termination_reward: float,
+    max_episode_steps: int,
+    elapsed: np.ndarray,
+    rewards: np.ndarray,
+    terminated: np.ndarray,
+    truncated: np.ndarray,
+    autoreset: np.ndarray,
+) -> None:
+    """The batch's rewards (the rows' bounded rewards, a termination's ``termination_reward``,
+    0 for a row reset this step), terminations, truncations (``TimeLimit``'s, on the rows'
+    ``elapsed`` steps, counted here) and the rows due for an autoreset, from the rows' codes."""
+    for i in range(status.shape[0]):
+        ok = status[i] == STATUS_OK
+        stepped = not resetting[i]
+        rewards[i] = 0.0 if not stepped else (terms[i, R_TOTAL] if ok else termination_reward)
+        terminated[i] = stepped and not ok
+        elapsed[i] += stepped
+        truncated[i] = stepped and elapsed[i] >= max_episode_steps
+        autoreset[i] = terminated[i] or truncated[i]
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
+def count_rows_stepped(
+    status: np.ndarray, clipped: np.ndarray, steps: np.ndarray, saturated: np.ndarray
+) -> int:
+    """After the compiled loop: each row's step count and saturation flag; how many rows
+    stepped without a termination."""
+    count = 0
+    for i in range(status.shape[0]):
+        saturated[i] = clipped[i] == 1
+        if status[i] == STATUS_OK:
+            steps[i] += 1
+            count += 1
+    return count
 
 
 def row_keywords(kwargs: dict[str, Any], n: int) -> list[dict[str, Any]]:
