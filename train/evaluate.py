@@ -70,7 +70,13 @@ from forcetrack.train.metrics import (
 from forcetrack.train.panda_rollout import PANDA_ENV, rollout_panda
 from forcetrack.train.registry import PANDA, build_policy, is_import_spec, is_model, plant_of_env
 from forcetrack.train.rollout import N_COLUMNS, BadActionError, Trajectory, rollout, rollout_batch
-from forcetrack.train.scenarios import DEFAULT_SUITE, SUITES, Scenario, get_suite
+from forcetrack.train.scenarios import (
+    DEFAULT_SUITE,
+    SUITE_SEED_BASES,
+    SUITES,
+    Scenario,
+    get_suite,
+)
 from forcetrack.train.splits import TEST_SEED_BASE
 
 # The summaries live in train.eval_summary; these names are importable from here too.
@@ -410,8 +416,9 @@ def run(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     try:
         runs = evaluate(
-            policies, suite, args.seeds, args.workers, backend=args.backend, env_id=args.env
-        )
+            policies, suite, args.seeds, args.workers, backend=args.backend, env_id=args.env,
+            seed_base=SUITE_SEED_BASES.get(args.suite, EVAL_SEED_BASE),
+        )  # fmt: skip
     except EvaluationError as error:
         if not error.finished:
             raise

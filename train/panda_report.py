@@ -110,7 +110,7 @@ def plots(out: Path, policies: Sequence[str], scenario: str) -> None:
     from forcetrack.train.registry import PANDA, build_policy
     from forcetrack.train.scenarios import get_suite
 
-    row = {s.name: s for s in get_suite("panda")}[scenario]
+    row = {s.name: s for group in ("panda", "panda-test") for s in get_suite(group)}[scenario]
     fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
     for spec in policies:
         traj = rollout_panda(build_policy(spec, PANDA), row.env_kwargs, 1000, row.options)

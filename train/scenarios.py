@@ -380,6 +380,62 @@ PANDA_SUITE: tuple[Scenario, ...] = (
 )  # fmt: skip
 
 
+# The ``panda-test`` group: held out. Two controller choices (the outer loop's acceleration bound,
+# adding annpftic-robust-dynamic) were made on the ``panda`` group's first results, so ``panda`` is
+# a development set; ``panda-test`` covers the same axes on other values, fixed before any of its
+# numbers were seen and scored once. Every row's surface is off the assumed one in stiffness and
+# height (each a value no ``panda`` row uses), and every other condition it sets is ≥ 15 % from
+# the ``panda`` group's value of it (``tests/test_panda_evaluation.py`` checks the tolerances:
+# ``PANDA_TEST_TOLERANCES``); its seeds are ``PANDA_TEST_SEED_BASE`` + k.
+PANDA_TEST_SEED_BASE = 3_000  # no other group's seeds (1000+, 5000+, 7000+, 100 000+)
+# Relative distance for stiffness (10 %) and every other value (15 %), absolute for offsets (m).
+PANDA_TEST_TOLERANCES = {"stiffness": 0.10, "offset": 0.003, "other": 0.15}
+
+
+def _test_row(name: str, description: str, stiffness: float | None, offset_mm: float,
+              **options: object) -> Scenario:  # fmt: skip
+    """A ``panda-test`` row: its table at ``offset_mm`` from the assumed height, with stiffness
+    ``stiffness`` (None: a ``wall_stiffness_profile`` in ``options``)."""
+    if stiffness is not None:
+        options["wall_stiffness"] = stiffness
+    options["wall_position"] = round(_NOMINAL_HEIGHT + offset_mm / 1000.0, 6)
+    return Scenario(f"panda_test_{name}", options=options, description=description)
+
+
+PANDA_TEST_SUITE: tuple[Scenario, ...] = (
+    _test_row("k5000_low8_case2", "K_e 5000 N/m, table 8 mm low, Case 2", 5000.0, -8.0, case=2),
+    _test_row("k340_high8", "K_e 340 N/m, table 8 mm high", 340.0, 8.0),
+    _test_row("k500_low14_case2", "K_e 500 N/m, table 14 mm low, Case 2", 500.0, -14.0, case=2),
+    _test_row("k12000_high14", "K_e 12 000 N/m, table 14 mm high", 12_000.0, 14.0),
+    _test_row("k26000_low5", "K_e 26 000 N/m, table 5 mm low", 26_000.0, -5.0),
+    _test_row("k20000_low17_case2", "K_e 20 000 N/m, table 17 mm low, Case 2", 20_000.0, -17.0,
+              case=2),
+    _test_row("k1200_high17", "K_e 1200 N/m, table 17 mm high", 1200.0, 17.0),
+    _test_row("noise_0.3N", "σ = 0.3 N noise; K_e 1200 N/m, 5 mm low", 1200.0, -5.0,
+              force_noise_std=0.3),
+    _test_row("noise_0.7N_case2", "σ = 0.7 N noise, Case 2; K_e 5000 N/m, 8 mm high", 5000.0,
+              8.0, force_noise_std=0.7, case=2),
+    _test_row("payload_0.6kg", "an unknown 0.6 kg payload; K_e 3000 N/m, 14 mm low", 3000.0,
+              -14.0, payload_mass=0.6),
+    _test_row("friction", "joint friction 0.3 N·m, surface μ = 0.35; K_e 12 000 N/m, 5 mm high",
+              12_000.0, 5.0, joint_friction=0.3, wall_friction=0.35),
+    _test_row("link_masses", "links 1–4 −15 %, 5–7 +15 %, 0.3 kg payload; K_e 1200 N/m, 8 mm low",
+              1200.0, -8.0, link_mass_scale=(0.85, 0.85, 0.85, 0.85, 1.15, 1.15, 1.15),
+              payload_mass=0.3),
+    _test_row("stiffness_drop", "K_e from 5000 to 1200 N/m across y = +3.5 cm; 5 mm high", None,
+              5.0, wall_stiffness_profile=((0.025, 5000.0), (0.045, 1200.0))),
+    _test_row("stiffness_rise_case2", "K_e from 500 to 12 000 N/m across y = −3.5 cm, Case 2; "
+              "5 mm low", None, -5.0, wall_stiffness_profile=((-0.045, 500.0), (-0.025, 12_000.0)),
+              case=2),
+    _test_row("moving_fast", "the table moving ±3 mm at 0.8 Hz; K_e 3000 N/m, 8 mm high", 3000.0,
+              8.0, wall_motion=(0.003, 0.8, 1.0)),
+    _test_row("moving_slow_case2", "the table moving ±7 mm at 0.3 Hz, Case 2; K_e 12 000 N/m, "
+              "8 mm low", 12_000.0, -8.0, wall_motion=(0.007, 0.3, 0.0), case=2),
+)  # fmt: skip
+# The seeds a group's episodes get (``forcetrack evaluate``), where not ``EVAL_SEED_BASE``.
+SUITE_SEED_BASES: dict[str, int] = {"panda-test": PANDA_TEST_SEED_BASE}
+
+
 SUITES: dict[str, tuple[Scenario, ...]] = {
     "default": DEFAULT_SUITE,
     "nominal": DEFAULT_SUITE[:2],
@@ -389,6 +445,7 @@ SUITES: dict[str, tuple[Scenario, ...]] = {
     "dynamic": DYNAMIC_SUITE,
     "dynamic-tuning": DYNAMIC_TUNING_SUITE,
     "panda": PANDA_SUITE,
+    "panda-test": PANDA_TEST_SUITE,
 }
 
 
