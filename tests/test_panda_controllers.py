@@ -177,3 +177,32 @@ def test_osc_oracle_holds_the_force_with_the_true_model() -> None:
     extra = np.array([2000.0, task.surface_height, 0.0, 0.0, *([1.0] * 7), 0.0])
     assert oracle.privileged
     assert _closed_loop(oracle, 2000.0, 4.0, extra).max() < 0.05
+
+
+@needs_panda
+@pytest.mark.slow
+def test_trace_reports_the_last_steps_mode_command_force_and_theta() -> None:
+    """After 3.5 s of Case 1 on the nominal table the controller is in contact, its F_d* is the
+    task's 20 N, its command X_c follows the path tangentially (position control there: X_c's
+    x and y are the reference's) and θ̂ stays inside its bounds; the trace holds copies."""
+    from forcetrack.policies.modes import CONTACT
+    from forcetrack.policies.panda.config import PandaGeometry
+    from forcetrack.policies.panda.policy import PandaImpedancePolicy, panda_controller_config
+
+    task = panda_task(1)
+    geometry = PandaGeometry(q_home=task.q_home, r_des=task.R_des)
+    policy = PandaImpedancePolicy(
+        panda_controller_config("annpftic", geometry, task.surface_height)
+    )
+    _closed_loop(policy, 2000.0, 3.5)
+    trace = policy.trace()
+    assert trace.mode.tolist() == [CONTACT]
+    assert trace.force_des[0] == pytest.approx(20.0)
+    reference = task.reference(3.499)  # the last step's
+    np.testing.assert_allclose(trace.command[0, :2], reference.x[:2], atol=1e-12)
+    config = policy.model.config[0]
+    assert np.all(trace.theta[0] >= config["theta_lo"]) and np.all(
+        trace.theta[0] <= config["theta_hi"]
+    )
+    trace.theta[0] += 1.0
+    assert not np.array_equal(policy.trace().theta, trace.theta)

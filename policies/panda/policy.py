@@ -26,7 +26,7 @@ from forcetrack.policies.panda.config import PandaControllerConfig, PandaGeometr
 from forcetrack.policies.panda.controller import panda_step, panda_step_batch
 from forcetrack.policies.panda.kinematics import N_JOINTS
 from forcetrack.policies.panda.model import allocate_panda_data, build_panda_model
-from forcetrack.policies.policy import RETUNED_GAINS, robust_dynamic_settings
+from forcetrack.policies.policy import RETUNED_GAINS, ControllerTrace, robust_dynamic_settings
 from forcetrack.policies.robust import RobustConfig
 
 KINDS = ("annpftic", "aftic", "annpftic-robust", "annpftic-robust-dynamic")
@@ -118,6 +118,15 @@ class PandaImpedancePolicy:
         actions = np.empty((n, N_JOINTS))
         panda_step_batch(np.ascontiguousarray(obs), self.model, self.data, actions)
         return actions, None
+
+    def trace(self) -> ControllerTrace:
+        """Per row, of the last step: the mode (0 free, 1 contact, 2 release), the command X_c
+        (world, m), F_d* and θ̂ (the kinematic parameters), as the two-link policies'."""
+        normal, state = self.data.normal.state, self.data.state
+        return ControllerTrace(
+            normal["mode"].copy(), state["xc"].copy(), normal["force_des"].copy(),
+            state["theta"].copy(),
+        )  # fmt: skip
 
     def _allocate(self, n: int) -> None:
         self._n = n
