@@ -259,6 +259,7 @@ def test_threads_change_no_number_and_the_vector_env_pickles():
 def test_row_workers_change_no_number_through_autoresets_and_stop_on_close(mode):
     """Three threads claiming rows of an odd batch (more threads than rows per thread), with
     noise, randomization and episodes that end (both autoreset modes): threads=1's numbers."""
+    import gc
     import threading
 
     kwargs = {**PRESSING, "randomization": RANDOM, "max_episode_steps": 17,
@@ -278,6 +279,11 @@ def test_row_workers_change_no_number_through_autoresets_and_stop_on_close(mode)
             assert np.array_equal(x, y)
         assert_same_infos(info_a, info_b)
     three.close()
+    assert threading.active_count() == before
+    dropped = PandaWallVectorEnv(5, threads=3, **kwargs)
+    dropped.reset(seed=0)
+    del dropped  # never closed: its workers stop when it is collected
+    gc.collect()
     assert threading.active_count() == before
 
 

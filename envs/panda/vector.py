@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import itertools
 import os
+import weakref
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any, ClassVar
 
@@ -252,7 +253,9 @@ class PandaWallVectorEnv(VectorEnv):
         """With ``threads`` > 1, the compiled loop's other threads (``native.RowWorkers``)."""
         if self._native is None or self.threads == 1:
             return None
-        return native.RowWorkers(self.threads - 1, self._kernel_args())
+        workers = native.RowWorkers(self.threads - 1, self._kernel_args())
+        weakref.finalize(self, workers.close)  # an env dropped unclosed stops its threads too
+        return workers
 
     def _check_pointers(self) -> None:
         """Refresh the rows whose MuJoCo data was replaced behind the batch's back (a row env
