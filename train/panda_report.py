@@ -1,5 +1,6 @@
-"""The ``panda`` group's goal table and per-scenario medians (``results/eval_panda/runs.json``),
-and its figures (``python -m forcetrack.train.panda_report --plots results/eval_panda``).
+"""The Panda groups' goal table and per-scenario medians (``results/eval_panda/runs.json``, the
+held-out ``results/eval_panda_test/runs.json``), and their figures (``python -m
+forcetrack.train.panda_report results/eval_panda --plots SCENARIO ...``).
 
 The goal (issue text, README): on the ``panda`` group the best non-privileged controller fails
 no episode, has a median RMS force error ≤ 2× the privileged bound's and its worst scenario
@@ -30,6 +31,14 @@ def _num(value: float) -> str:
     from forcetrack.train.tables import sig3
 
     return sig3(value)
+
+
+def _percent(force: float) -> str:
+    """A force error as a percentage of F_d's mean (20 N in both of the task's cases)."""
+    from forcetrack.envs.panda.task import CASE_FORCES
+
+    mean = CASE_FORCES[1][0]  # Case 2's mean is Case 1's constant F_d
+    return f"{_num(100.0 * force / mean)} %"
 
 
 def scenario_medians(runs: list[dict[str, Any]], policy: str) -> dict[str, float]:
@@ -84,10 +93,15 @@ def markdown(runs: list[dict[str, Any]]) -> str:
     candidates = [r for r in rows if not r["privileged"]]
     best = min(candidates, key=lambda r: (r["failed"], r["median"]))
     met = best["failed"] == 0 and best["median_ratio"] <= 2.0 and best["worst_ratio"] <= 3.0
+    bound = next(r for r in rows if r["policy"] == BOUND)
     verdict = (
         f"Best non-privileged: **{best['policy']}** — fails {best['failed']} of {best['runs']} "
         f"runs, median {_num(best['median_ratio'])}× and worst {_num(best['worst_ratio'])}× the "
-        f"bound's: goal {'met' if met else 'not met'}."
+        f"bound's: goal {'met' if met else 'not met'}. In newtons: its median scenario "
+        f"{_num(best['median'])} N ({_percent(best['median'])} of F_d's mean), the bound's "
+        f"{_num(bound['median'])} N ({_percent(bound['median'])}); its worst "
+        f"{_num(best['worst'])} N ({_percent(best['worst'])}), the bound's worst "
+        f"{_num(bound['worst'])} N ({_percent(bound['worst'])})."
     )
     policies = [r["policy"] for r in rows]
     per = {p: scenario_medians(runs, p) for p in policies}

@@ -284,11 +284,11 @@ DYNAMIC = "docs/dynamic.md"
 PANDA_PAGE = "docs/panda-controllers.md"
 
 
-def eval_panda_table(root: Path) -> str:
-    """The Panda's goal table and per-scenario medians (``train.panda_report``)."""
+def eval_panda_table(root: Path, folder: str = "results/eval_panda") -> str:
+    """A Panda group's goal table and per-scenario medians (``train.panda_report``)."""
     from forcetrack.train.panda_report import markdown
 
-    return markdown(_load(root, "results/eval_panda/runs.json")).rstrip("\n")
+    return markdown(_load(root, f"{folder}/runs.json")).rstrip("\n")
 
 
 TABLES: tuple[ReportTable, ...] = (
@@ -322,6 +322,12 @@ TABLES: tuple[ReportTable, ...] = (
         "eval_dynamic", ("results/eval_dynamic/runs.json",), eval_dynamic_table, (DYNAMIC,)
     ),
     ReportTable("eval_panda", ("results/eval_panda/runs.json",), eval_panda_table, (PANDA_PAGE,)),
+    ReportTable(
+        "eval_panda_test",
+        ("results/eval_panda_test/runs.json",),
+        lambda root: eval_panda_table(root, "results/eval_panda_test"),
+        (PANDA_PAGE,),
+    ),
 )
 
 
