@@ -95,6 +95,13 @@ def test_b_a_member_without_npy_is_one_line(run0, tmp_path):
         (lambda c: {**c, "action": [1, 2]}, "action must be an object"),
         (lambda c: {**c, "action": {**c["action"], "up": "22222"}}, "action.up must be 5"),
         (lambda c: {**c, "scope": ["contact"]}, "scope must be one of"),
+        # observation_fields must be the layout the schedule builds
+        (lambda c: {k: v for k, v in c.items() if k != "observation_fields"}, "must be the list"),
+        (lambda c: {**c, "observation_fields": c["observation_fields"][:-1]}, "missing ['prev"),
+        (lambda c: {**c, "observation_fields": [*c["observation_fields"], "x"]}, "extra ['x']"),
+        (lambda c: {**c, "observation_fields": ["f", *c["observation_fields"][1:]]}, "extra"),
+        (lambda c: {**c, "observation_fields": c["observation_fields"][::-1]}, "another order"),
+        (lambda c: {**c, "observation_fields": "force_error"}, "observation_fields must be"),
     ],
 )
 def test_b_a_bad_schedule_names_the_file_and_key(run0, tmp_path, edit, message):
@@ -140,6 +147,20 @@ def test_b_an_env_block_of_another_type_is_one_line(run0, tmp_path, capsys):
     assert train_residual.main(["--resume", str(checkpoint), "--timesteps", "384", *TINY]) == 2
     err = capsys.readouterr().err
     assert "--resume:" in err and "--env" in err and "Traceback" not in err, err
+
+
+def test_b_resume_refuses_a_run_whose_observation_fields_differ(run0, tmp_path, capsys):
+    from forcetrack.train.rl import train_residual
+
+    run = _copy(run0, tmp_path / "r")
+    config = json.loads((run / "residual_config.json").read_text())
+    config["observation_fields"] = config["observation_fields"][:-1]
+    (run / "residual_config.json").write_text(json.dumps(config))
+    checkpoint = run / "checkpoints" / "ppo_128_steps.zip"
+    assert train_residual.main(["--resume", str(checkpoint), "--timesteps", "384", *TINY]) == 2
+    err = capsys.readouterr().err
+    assert "observation_fields" in err and "Traceback" not in err, err
+    assert len(err.strip().splitlines()) == 1, err
 
 
 def test_b_a_crafted_pth_does_not_advise_weights_only_false(run0, tmp_path):

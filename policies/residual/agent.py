@@ -7,9 +7,10 @@ classical
 policies' API, through the same ``ResidualController`` as the training env. A run folder holds
 ``model.zip`` (the SB3 model), ``vecnormalize.npz`` (the observation statistics it was trained
 with) and ``residual_config.json`` (its schedule: agent period, scope, gain box, observation
-layout); every one of them is required (every key of the schedule too), and the model must fit
-the schedule's observation and action shapes: a missing or mismatched file is an error naming
-it, never a silently different policy. No file is unpickled (``policies.residual.saved``).
+layout); every one of them is required (every key of the schedule too), its
+``observation_fields`` must be the layout the schedule builds, and the model must fit the
+schedule's observation and action shapes: a missing or mismatched file is an error naming it,
+never a silently different policy. No file is unpickled (``policies.residual.saved``).
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ from forcetrack.policies.residual.controller import (
     base_controller_config,
 )
 from forcetrack.policies.residual.forward import ACTOR_LAYERS, load_network
+from forcetrack.policies.residual.observation import observation_fields
 from forcetrack.policies.residual.saved import load_model, model_data, read_json, read_normalization
 
 CONFIG_FILE = "residual_config.json"
@@ -160,6 +162,36 @@ def _locate(
     return _RunFiles(model, stats, config)
 
 
+def check_observation_fields(saved: dict[str, Any], core: ResidualController, file: Path) -> None:
+    """``saved["observation_fields"]`` must be the layout ``core``'s schedule builds (action
+    size, memory window): a file naming other, missing or extra entries describes an agent that
+    saw other observations, which this policy would silently feed the wrong numbers."""
+    fields = saved.get("observation_fields")
+    wanted = list(observation_fields(core.action_dim, core.error_window))
+    if fields == wanted:
+        return
+    if not isinstance(fields, list) or not all(isinstance(name, str) for name in fields):
+        raise ValueError(
+            f"{file}: observation_fields must be the list of the agent's observation names, "
+            f"got {_short(fields)}"
+        )
+    missing = [name for name in wanted if name not in fields]
+    extra = [name for name in fields if name not in wanted]
+    detail = f"missing {missing}" if missing else ""
+    detail += ("; " if detail and extra else "") + (f"extra {_short(extra)}" if extra else "")
+    raise ValueError(
+        f"{file}: observation_fields is not the layout its schedule builds "
+        f"({detail or 'another order'}; {len(wanted)} fields from the action's size "
+        f"{core.action_dim} and error_window {core.error_window})"
+    )
+
+
+def _short(value: Any, limit: int = 80) -> str:
+    """``repr(value)`` cut to ``limit`` characters (a crafted file's value in one short line)."""
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 1] + "…"
+
+
 def _schedule_given(agent_period: Any, scope: Any, action_config: Any) -> bool:
     return None not in (agent_period, scope, action_config)
 
@@ -254,6 +286,8 @@ class ResidualANNPFTICPolicy:
         except (TypeError, KeyError, AttributeError, ValueError) as error:
             detail = str(error) if isinstance(error, ValueError) else repr(error)
             raise ValueError(f"{Path(str(agent)).parent / CONFIG_FILE}: {detail}") from None
+        if saved:  # the file's layout must be the one its schedule implies
+            check_observation_fields(saved, self.core, Path(str(agent)).parent / CONFIG_FILE)
         if model is not None:
             self._check_model(model, agent)
         if model is not None and float64:  # machine-independent (policies.residual.forward)

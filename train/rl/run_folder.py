@@ -182,7 +182,7 @@ def check_output(run: RunConfig, schedule: dict[str, Any]) -> Path | None:
     if saved_file.is_file():
         saved = _json_object(saved_file)
         wanted = json.loads(json.dumps(schedule))  # tuples as lists, as saved
-        for key in ("algo", "agent_period", "scope", "action"):
+        for key in ("algo", "agent_period", "scope", "action", "observation_fields"):
             if key in saved and saved[key] != wanted[key]:
                 raise ValueError(
                     f"--resume: the run in {out} has {key}={saved[key]!r}, this command "
