@@ -244,6 +244,49 @@ class Complex(_Base):
 class WrongShape(_Base):
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
         return np.zeros(3), None
+
+
+class ExitsZero(_Base):
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        raise SystemExit(0)
+
+
+class RaisesKeyboardInterrupt(_Base):
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        raise KeyboardInterrupt("the plug-in's own")
+
+
+class Custom(BaseException):
+    pass
+
+
+class RaisesBaseException(_Base):
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        raise Custom("not an Exception")
+
+
+class DiesInPredict(_Base):
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        import os
+
+        os._exit(3)
+
+
+class KilledInPredict(_Base):
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        import os
+        import signal
+
+        os.kill(os.getpid(), signal.SIGKILL)
+
+
+class CtrlC(_Base):
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        import os
+        import signal
+
+        os.kill(os.getpid(), signal.SIGINT)  # a real Ctrl-C, as the terminal sends it
+        return np.zeros(np.shape(observation)[:-1] + (2,)), None
 """
 
 
@@ -264,22 +307,51 @@ def plugins(tmp_path, monkeypatch):
         ("RaisesInReset", "reset raised RuntimeError: reset broke"),
         ("Complex", "complex torque"),
         ("WrongShape", "predict returned shape (3,)"),
+        # a BaseException is the plug-in's failure too (SystemExit(0) ended the job with rc 0)
+        ("ExitsZero", "predict raised SystemExit: 0"),
+        ("RaisesKeyboardInterrupt", "predict raised KeyboardInterrupt: the plug-in's own"),
+        ("RaisesBaseException", "predict raised Custom: not an Exception"),
     ],
 )
 @pytest.mark.parametrize("backend", ["processes", "vector"])
 def test_b_a_bad_plugin_is_one_line_naming_it(plugins, tmp_path, capsys, name, message, backend):
+    _one_error_line(tmp_path, capsys, name, message, backend)
+
+
+def _one_error_line(tmp_path, capsys, name, message, backend, code=2):
     from forcetrack.train import cli
 
     spec = f"v3plugins:{name}"
     argv = ["evaluate", "--policy", spec, "--suite", "tiny", "--seeds", "1", "--workers", "2",
             "--backend", backend, "--no-plots", "--out", str(tmp_path / "o")]  # fmt: skip
-    with pytest.raises(SystemExit) as exit_info:
-        cli.main(argv)
-    assert exit_info.value.code == 2
+    try:
+        status = cli.main(argv)
+    except SystemExit as exit_info:
+        status = exit_info.code
+    assert status == code
     err = capsys.readouterr().err
-    lines = [line for line in err.splitlines() if "error:" in line]
+    lines = [line for line in err.splitlines() if "error:" in line or "interrupted" in line]
     assert len(lines) == 1 and "Traceback" not in err, err
     assert spec in lines[0] and message in lines[0], lines[0]
+
+
+@pytest.mark.parametrize("name", ["DiesInPredict", "KilledInPredict"])
+def test_b_a_plugin_whose_worker_dies_is_one_line_naming_it(plugins, tmp_path, capsys, name):
+    # A BrokenProcessPool traceback before: the dead worker's job is named from what it started.
+    _one_error_line(tmp_path, capsys, name, "the worker process running it died", "processes")
+
+
+def test_b_a_real_ctrl_c_inside_a_plugin_still_interrupts(plugins, tmp_path, capsys):
+    from forcetrack.train import cli
+
+    spec = "v3plugins:CtrlC"
+    argv = ["evaluate", "--policy", spec, "--suite", "tiny", "--seeds", "1", "--workers", "1",
+            "--backend", "vector", "--no-plots", "--out", str(tmp_path / "o")]  # fmt: skip
+    assert cli.main(argv) == 130
+    assert "interrupted" in capsys.readouterr().err
+    from forcetrack.train.jobs import real_interrupt
+
+    assert real_interrupt()  # no job watches the signals any more: every interrupt is real
 
 
 # -------------------------------------------------------------------------- memory

@@ -34,7 +34,8 @@ import multiprocessing
 import os
 import time
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from typing import Any
 
@@ -62,6 +63,7 @@ from forcetrack.train.jobs import (
     positive_int,
     run_cli,
     staged_output,
+    watch_interrupts,
 )
 from forcetrack.train.metrics import (
     compute_metrics,
@@ -300,16 +302,64 @@ def _run_jobs(
             results[i] = run_job(jobs[i])
             bar.update()
     elif rest:
-        # "spawn", not fork: the batched runs above may have started numba's OpenMP threads, and
-        # a forked child of a process with OpenMP threads can deadlock (it did here).
-        context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-            chunk = max(1, len(rest) // (8 * workers))
-            for i, result in zip(
-                rest, pool.map(run_job, [jobs[i] for i in rest], chunksize=chunk), strict=True
-            ):
-                results[i] = result
+        _run_in_workers(jobs, rest, workers, results, bar)
+
+
+# In a worker process: where it reports each job it starts, (its pid, the job's index). A worker
+# that dies inside a policy's code (``os._exit``, SIGKILL, a crash in an extension) returns
+# nothing; this is how the parent still names the policy it was running.
+_STARTED: Any = None
+
+
+def _worker_start(started: Any) -> None:
+    global _STARTED
+    _STARTED = started
+    # A KeyboardInterrupt the plug-in raises is its failure, a real Ctrl-C is not
+    # (train.rollout.policy_call); SIGTERM stays the default, so the pool can end its workers.
+    watch_interrupts(sigterm=False)
+
+
+def _run_started(item: tuple[int, Job]) -> dict[str, Any]:
+    index, job = item
+    _STARTED.put((os.getpid(), index))
+    return run_job(job)
+
+
+def _run_in_workers(
+    jobs: Sequence[Job], rest: Sequence[int], workers: int, results: dict[int, Any], bar: Any
+) -> None:
+    """``jobs[rest]`` in a pool of ``workers`` processes, into ``results``; a worker that dies
+    is one ``ValueError`` naming the policy (and scenario, seed) it was running."""
+    # "spawn", not fork: the batched runs before may have started numba's OpenMP threads, and a
+    # forked child of a process with OpenMP threads can deadlock (it did here).
+    context = multiprocessing.get_context("spawn")
+    started = context.SimpleQueue()  # its put writes at once: a worker killed after it is seen
+    with ProcessPoolExecutor(
+        max_workers=workers, mp_context=context, initializer=_worker_start, initargs=(started,)
+    ) as pool:
+        futures = {pool.submit(_run_started, (i, jobs[i])): i for i in rest}
+        try:
+            for future in as_completed(futures):
+                results[futures[future]] = future.result()
                 bar.update()
+        except BrokenProcessPool:
+            raise ValueError(_died(jobs, [i for i in rest if i not in results], started)) from None
+
+
+def _died(jobs: Sequence[Job], unfinished: Sequence[int], started: Any) -> str:
+    """The message for a worker that died: the unfinished jobs a worker had started last (the
+    pool then ends the others, so which one died first is not known when several ran)."""
+    last: dict[int, int] = {}
+    while not started.empty():
+        pid, index = started.get()
+        last[pid] = index
+    running = [i for i in last.values() if i in unfinished] or list(unfinished)
+    policies = dict.fromkeys(f"policy {jobs[i].policy!r}" for i in running)
+    what = _where(jobs[running[0]]) if len(running) == 1 else " or ".join(policies)
+    return (
+        f"{what}: the worker process running it died (the policy's code exited or was killed: "
+        "os._exit, a signal, a crash in compiled code)"
+    )
 
 
 def run_with_ray(

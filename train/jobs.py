@@ -120,22 +120,56 @@ def run_cli(
         return INTERRUPTED
 
 
+class _Signals:
+    """Whether a job records the signals that interrupt it (``watching``), and whether one came
+    (``received``): a ``KeyboardInterrupt`` raised by a plug-in's own code is then told apart from
+    a real Ctrl-C (``real_interrupt``)."""
+
+    watching = 0
+    received = False
+
+
+def _stop(signum: int, frame: Any) -> None:
+    _Signals.received = True
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
+def real_interrupt() -> bool:
+    """Whether a ``KeyboardInterrupt`` caught now came from Ctrl-C or SIGTERM, not from code that
+    raised it; where no job records the signals (a library call), every one is taken as real."""
+    return _Signals.received or not _Signals.watching
+
+
+def watch_interrupts(sigterm: bool = True) -> dict[int, Any]:
+    """Record Ctrl-C (SIGINT, where Python's own handler is in place: an ignored SIGINT stays
+    ignored) and, if ``sigterm``, SIGTERM, each raising ``KeyboardInterrupt`` as Ctrl-C does;
+    returns the handlers replaced. ``ValueError`` outside the main thread."""
+    previous = {}
+    if sigterm:
+        previous[signal.SIGTERM] = signal.signal(signal.SIGTERM, _stop)
+    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+        previous[signal.SIGINT] = signal.signal(signal.SIGINT, _stop)
+    _Signals.watching += 1
+    return previous
+
+
 @contextlib.contextmanager
 def interruptible() -> Iterator[None]:
-    """SIGTERM raises ``KeyboardInterrupt`` in the main thread while inside (as Ctrl-C does)."""
-
-    def stop(signum: int, frame: Any) -> None:
-        raise KeyboardInterrupt(f"signal {signum}")
-
+    """SIGTERM raises ``KeyboardInterrupt`` in the main thread while inside (as Ctrl-C does);
+    both are recorded (``real_interrupt``)."""
     try:
-        previous = signal.signal(signal.SIGTERM, stop)
+        previous = watch_interrupts()
     except ValueError:  # not the main thread: leave signals alone
         yield
         return
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+        _Signals.watching -= 1
+        if not _Signals.watching:
+            _Signals.received = False
 
 
 def check_out_dir(out: Path, subfolders: Sequence[str] = ()) -> Path:

@@ -25,6 +25,7 @@ from forcetrack.envs.privileged import PrivilegedWall, PrivilegedWallVector
 from forcetrack.envs.task import paper_task
 from forcetrack.envs.two_link_wall import TwoLinkWallEnv
 from forcetrack.policies.protocol import Policy
+from forcetrack.train.jobs import real_interrupt
 
 N_COLUMNS = 22  # of the per-step record (see _record)
 
@@ -113,12 +114,19 @@ class BadActionError(ValueError):
 def policy_call(what: str, call: Callable[[], Any]) -> Any:
     """``call()`` (a policy's ``reset`` or ``predict``); whatever it raises is a
     ``BadActionError`` saying which method, which the caller names with the policy (one line,
-    never a traceback from a plug-in's code). Ctrl-C and SIGTERM pass through."""
+    never a traceback from a plug-in's code). Only a real Ctrl-C or SIGTERM passes through
+    (``train.jobs.real_interrupt``): a ``SystemExit(0)``, a ``KeyboardInterrupt`` the plug-in
+    raised itself or any other ``BaseException`` would otherwise end the job as a success or
+    an interruption, naming no one."""
     try:
         return call()
     except BadActionError:
         raise
-    except Exception as error:
+    except KeyboardInterrupt as error:
+        if real_interrupt():
+            raise
+        raise BadActionError(f"{what} raised KeyboardInterrupt: {error}") from None
+    except BaseException as error:  # SystemExit, GeneratorExit, a custom BaseException
         raise BadActionError(f"{what} raised {type(error).__name__}: {error}") from None
 
 
