@@ -111,3 +111,71 @@ def test_missing_markers_are_a_clear_error(tree, capsys):
 )  # fmt: skip
 def test_three_significant_digits(value, text):
     assert report.sig3(value) == text
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "message"),
+    [
+        ("rms_force_error_N", "0.1", "[7]['rms_force_error_N'] must be a number, got '0.1'"),
+        ("rms_force_error_N", None, "[7]['rms_force_error_N'] must be a number, got None"),
+        ("overshoot_pct", True, "[7]['overshoot_pct'] must be a number, got True"),
+        ("diverged", 0, "[7]['diverged'] must be true or false, got 0"),
+        ("seed", 1.5, "[7]['seed'] must be an integer"),
+        ("theta_final", [1.0], "[7]['theta_final'] must be a list of two numbers"),
+        ("settling_time_s", ..., "[7]['settling_time_s'] must be a number, got nothing"),
+    ],
+)
+def test_a_malformed_metric_is_refused_naming_file_record_and_key(
+    tree, capsys, key, value, message
+):
+    # Before: summarize dropped a string or None silently (the table changed) and read a boolean
+    # as 1.0; a missing key named no record.
+    runs = json.loads((tree / "results/eval/runs.json").read_text())
+    if value is ...:
+        del runs[7][key]
+    else:
+        runs[7][key] = value
+    (tree / "results/eval/runs.json").write_text(json.dumps(runs))
+    with pytest.raises(SystemExit, match="2"):
+        check(tree)
+    lines = [line for line in capsys.readouterr().err.splitlines() if "error:" in line]
+    assert len(lines) == 1 and "results/eval/runs.json" in lines[0] and message in lines[0], lines
+
+
+def _link_page(tree: Path, target: Path) -> Path:
+    page = tree / "docs/robustness.md"
+    target.write_text(page.read_text().replace("| annpftic |", "| annpftic (stale) |", 1))
+    page.unlink()
+    page.symlink_to(target)
+    return page
+
+
+def test_a_symlinked_page_inside_the_pages_is_written_through(tree):
+    # Before: the link was replaced by a regular file.
+    (tree / "shared").mkdir()
+    page = _link_page(tree, tree / "shared/robustness.md")
+    assert cli(["report", "--pages", str(tree), "--root", str(tree)]) == 0
+    assert page.is_symlink() and "(stale)" not in page.read_text()
+    assert check(tree) == 0
+
+
+def test_a_symlinked_page_out_of_the_pages_is_refused(tree, tmp_path_factory, capsys):
+    outside = tmp_path_factory.mktemp("elsewhere") / "robustness.md"
+    page = _link_page(tree, outside)
+    before = outside.read_text()
+    readme = (tree / "README.md").read_text()
+    (tree / "README.md").write_text(readme.replace("| 1 | ANNPFTIC | 50.04 |", "| 1 | X | 5 |"))
+    with pytest.raises(SystemExit, match="2"):
+        cli(["report", "--pages", str(tree), "--root", str(tree)])
+    err = capsys.readouterr().err
+    assert "docs/robustness.md" in err and "outside" in err, err
+    assert page.is_symlink() and outside.read_text() == before
+    assert "| 1 | X | 5 |" in (tree / "README.md").read_text()  # no page written
+
+
+def test_run_metrics_are_what_evaluate_writes():
+    from forcetrack.train.metrics import FAILURE_FLAGS, RUN_METRICS
+
+    runs = json.loads((ROOT / "results/eval/runs.json").read_text())
+    labels = {"policy", "scenario", "seed", "theta_final", "true_wall_position"}
+    assert set(runs[0]) == labels | set(FAILURE_FLAGS) | set(RUN_METRICS)

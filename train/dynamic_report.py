@@ -8,7 +8,6 @@ the PRIVILEGED ``annpftic-oracle``, and each surface kind's median RMS force err
 from __future__ import annotations
 
 import argparse
-import json
 import math
 from collections.abc import Sequence
 from pathlib import Path
@@ -135,11 +134,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
+    from forcetrack.policies.residual.saved import read_json
+    from forcetrack.train.metrics import check_run_records
+
     path = args.folder / "runs.json"
-    try:
-        runs = json.loads(path.read_text())
-    except (OSError, ValueError) as problem:
-        raise ValueError(f"{path}: {problem}") from None
+    runs = check_run_records(read_json(path), str(path))
     text = markdown(runs)
     write_atomic(args.folder / "goal.md", text)
     print(text)

@@ -136,3 +136,54 @@ FAILURE_FLAGS = ("diverged", "no_contact", "lost_contact", "torque_saturated")
 def failed(metrics: dict[str, Any]) -> bool:
     """Any failure flag set."""
     return any(metrics[flag] for flag in FAILURE_FLAGS)
+
+
+# The real-valued metrics every run record holds (``compute_metrics``' keys other than the flags
+# and ``theta_final``); NaN where a metric does not apply (no contact, no free space).
+RUN_METRICS = (
+    "contact_onset_s", "release_s", "peak_force_N", "overshoot_N", "overshoot_pct",
+    "settling_time_s", "rms_force_error_N", "rms_y_error_contact_mm", "max_y_error_contact_mm",
+    "rms_free_space_error_mm", "max_free_space_error_mm", "peak_torque_Nm",
+    "peak_torque_after_0.5s_Nm", "torque_chatter_Nm_per_step", "lost_contact_s",
+)  # fmt: skip
+RUN_LABELS = ("policy", "scenario")  # strings; ``seed`` an integer
+
+
+def _real(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def check_run_records(runs: Any, source: str) -> list[dict[str, Any]]:
+    """``runs`` (a ``runs.json``'s list of run records) if each is an object with string
+    ``policy`` and ``scenario``, an integer ``seed``, boolean ``FAILURE_FLAGS``, a real number
+    (NaN allowed) for each of ``RUN_METRICS`` and any other metric, and two for
+    ``theta_final``; else one ``ValueError`` naming ``source``, the record's index and the key
+    (a summary must not silently drop a value it cannot read)."""
+    if not isinstance(runs, list) or not runs:
+        raise ValueError(f"{source} must hold a non-empty list of run records")
+    for i, run in enumerate(runs):
+        if not isinstance(run, dict):
+            raise ValueError(f"{source}: [{i}] must be a run record (an object)")
+
+        def bad(key: str, wanted: str, run: dict = run, i: int = i) -> ValueError:
+            shown = repr(run[key])[:60] if key in run else "nothing"
+            return ValueError(f"{source}: [{i}][{key!r}] must be {wanted}, got {shown}")
+
+        for key in RUN_LABELS:
+            if not isinstance(run.get(key), str):
+                raise bad(key, "a string")
+        if not isinstance(run.get("seed"), int) or isinstance(run.get("seed"), bool):
+            raise bad("seed", "an integer")
+        for key in FAILURE_FLAGS:
+            if not isinstance(run.get(key), bool):
+                raise bad(key, "true or false")
+        for key in RUN_METRICS:
+            if not _real(run.get(key)):
+                raise bad(key, "a number")
+        for key, value in run.items():
+            if key == "theta_final":
+                if not (isinstance(value, list) and len(value) == 2 and all(map(_real, value))):
+                    raise bad(key, "a list of two numbers")
+            elif key not in (*RUN_LABELS, "seed", *FAILURE_FLAGS) and not _real(value):
+                raise bad(key, "a number")
+    return runs

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import re
 import sys
 from collections.abc import Callable, Sequence
@@ -54,6 +55,14 @@ def _load(root: Path, name: str) -> Any:
     if not (root / name).exists():
         raise ValueError(f"cannot read the result file {name}: it does not exist")
     return read_json(root / name, "the result file")
+
+
+def _load_runs(root: Path, name: str) -> list[dict[str, Any]]:
+    """An evaluation's ``runs.json``, every record checked (``train.metrics.check_run_records``:
+    a value it cannot read names the file, the record's index and the key)."""
+    from forcetrack.train.metrics import check_run_records
+
+    return check_run_records(_load(root, name), f"the result file {name}")
 
 
 # What a crafted or damaged result file makes a table's code raise: reported as one line naming
@@ -112,7 +121,7 @@ def eval_table(root: Path) -> str:
     """The default suite's overview (``results/eval/runs.json``, recomputed as evaluate does)."""
     from forcetrack.train.eval_summary import summarize, sweep_overview
 
-    runs = _load(root, "results/eval/runs.json")
+    runs = _load_runs(root, "results/eval/runs.json")
     table = sweep_overview(summarize(runs), _suite("default"))
     return table.replace("| residual/model |", "| residual/model (RL) |")
 
@@ -125,7 +134,7 @@ def eval_wide_table(root: Path) -> str:
     from forcetrack.train.eval_summary import table_label
     from forcetrack.train.metrics import failed
 
-    runs = _load(root, "results/eval_wide/runs.json")
+    runs = _load_runs(root, "results/eval_wide/runs.json")
     noisy = {s.name for s in _suite("wide") if s.noisy}
     header = (
         "policy", "median RMS e_F, noise-free [N]", "worst RMS e_F, noise-free [N]",
@@ -272,7 +281,7 @@ def eval_dynamic_table(root: Path) -> str:
     """The dynamic group's goal table and per-surface medians (``train.dynamic_report``)."""
     from forcetrack.train.dynamic_report import markdown
 
-    return markdown(_load(root, "results/eval_dynamic/runs.json")).rstrip("\n")
+    return markdown(_load_runs(root, "results/eval_dynamic/runs.json")).rstrip("\n")
 
 
 README = "README.md"
@@ -288,7 +297,7 @@ def eval_panda_table(root: Path) -> str:
     """The Panda's goal table and per-scenario medians (``train.panda_report``)."""
     from forcetrack.train.panda_report import markdown
 
-    return markdown(_load(root, "results/eval_panda/runs.json")).rstrip("\n")
+    return markdown(_load_runs(root, "results/eval_panda/runs.json")).rstrip("\n")
 
 
 TABLES: tuple[ReportTable, ...] = (
@@ -413,6 +422,24 @@ def render_pages(folder: Path, root: Path) -> list[PageUpdate]:
     return updates
 
 
+def page_target(folder: Path, page: str) -> Path:
+    """Where ``page`` (relative to ``folder``) is written: itself, or the real file a symbolic
+    link (the page's, or a folder's on its path) points to if that is inside ``folder``; a link
+    out of ``folder`` is refused (never replaced by a regular file, never written through)."""
+    path = folder / page
+    real = Path(os.path.realpath(path))
+    if real == Path(os.path.abspath(path)):
+        return path
+    if not real.is_relative_to(os.path.realpath(folder)):
+        raise ValueError(
+            f"{page}: is a symbolic link to {real}, outside {folder}: not written (replace the "
+            "link by the page, or run with --pages where the page is)"
+        )
+    if not real.is_file():
+        raise ValueError(f"{page}: is a symbolic link to {real}, which is not a file")
+    return real
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--check", action="store_true",
@@ -443,9 +470,10 @@ def run(args: argparse.Namespace) -> int:
         count = sum(map(len, placed.values()))
         print(f"tables up to date ({count} on {len(placed)} pages)")
         return 0
-    for update in updates:
+    targets = {u.page: page_target(args.pages, u.page) for u in updates if u.changed}
+    for update in updates:  # every target checked first: a refused link leaves all pages as is
         if update.changed:
-            write_atomic(args.pages / update.page, update.text)
+            write_atomic(targets[update.page], update.text)
     names = ", ".join(f"{name} ({page})" for page, name in stale)
     print(f"rewrote {len(stale)} table(s): {names or 'none changed'}")
     return 0
