@@ -96,6 +96,20 @@ class PlantParameter:
 
 
 PROFILE_MAX = 8  # breakpoints of a stiffness profile (its fixed slots in the row)
+MIN_STIFFNESS = 1.0  # N/m: the softest wall K_e (uniform or any profile breakpoint); see below
+
+
+def check_stiffness(name: str, value: object) -> float:
+    """``value`` as a float K_e in N/m; ``ValueError`` naming ``name`` unless it is finite and at
+    least ``MIN_STIFFNESS``. A softer "wall" is no wall for these arms: at 1 N/m it pushes back
+    2 N across the two-link arm's whole 2 m reach, less than the tasks' force setpoints; and
+    K_e → 0 makes the contact terms B_e/K_e and √(K_e/m) (the release event and the substep
+    count, ``envs.integrator``) overflow or vanish (1e-300 was accepted). The one rule of both
+    plants (the Panda's table is a ``WallParams`` too)."""
+    number = check_finite(name, value)
+    if number < MIN_STIFFNESS:
+        raise ValueError(f"{name} must be at least {MIN_STIFFNESS:g} N/m, got {value!r}")
+    return number
 
 
 def check_profile(name: str, value: object) -> tuple[tuple[float, float], ...] | None:
@@ -113,8 +127,8 @@ def check_profile(name: str, value: object) -> tuple[tuple[float, float], ...] |
         raise ValueError(
             f"{name}: y must increase (a step is two breakpoints at one y), got {value!r}"
         )
-    if np.any(k <= 0.0):
-        raise ValueError(f"{name}: every K_e must be positive, got {value!r}")
+    if np.any(k < MIN_STIFFNESS):  # the uniform wall's rule (check_stiffness)
+        raise ValueError(f"{name}: every K_e must be at least {MIN_STIFFNESS:g} N/m, got {value!r}")
     return tuple((float(a), float(b)) for a, b in table)
 
 
@@ -208,7 +222,7 @@ PLANT_PARAMETERS = (
     PlantParameter("l1", 1.0, "m", "true length of link 1", check_positive, "arm.l1"),
     PlantParameter("l2", 1.0, "m", "true length of link 2", check_positive, "arm.l2"),
     PlantParameter("g", 9.8, "m/s²", "gravity", check_non_negative, "arm.g"),
-    PlantParameter("wall_stiffness", 2000.0, "N/m", "wall stiffness K_e", check_positive,
+    PlantParameter("wall_stiffness", 2000.0, "N/m", "wall stiffness K_e", check_stiffness,
                    "wall.stiffness", randomize="log-uniform", draw=0),  # spans decades
     PlantParameter("wall_damping", 5.0, "N·s/m", "wall damping B_e", check_non_negative,
                    "wall.damping"),

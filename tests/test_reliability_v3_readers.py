@@ -373,6 +373,8 @@ def test_b_an_on_policy_buffer_too_large_is_refused_before_any_file(tmp_path, ca
         ({"wall_motion": (0.005, 1e300, 0.0)}, "frequency at most 50 Hz"),
         ({"wall_motion": (1e3, 1.0, 0.0)}, "amplitude must be at most 0.1 m"),
         ({"wall_stiffness_profile": ((-1.0, 1e12), (1.0, 1e12))}, "wall_stiffness_profile"),
+        ({"wall_stiffness": 1e-300}, "wall_stiffness must be at least 1 N/m"),  # was accepted
+        ({"wall_stiffness_profile": ((-1.0, 1e-300), (1.0, 2e3))}, "K_e must be at least 1 N/m"),
     ],
 )
 def test_b_surface_keywords_are_bounded_and_named(kwargs, message):
@@ -385,6 +387,17 @@ def test_b_surface_keywords_are_bounded_and_named(kwargs, message):
     assert message in str(error.value), str(error.value)
     if "wall_stiffness_profile" in kwargs:
         assert "wall_stiffness (" not in str(error.value)
+
+
+def test_b_both_plants_share_the_softest_wall():
+    import gymnasium as gym
+
+    pytest.importorskip("mujoco")
+    import forcetrack.envs.panda  # noqa: F401
+
+    for env_id in ("forcetrack/TwoLinkWall-v0", "forcetrack/PandaWall-v0"):
+        with pytest.raises(ValueError, match="wall_stiffness must be at least 1 N/m"):
+            gym.make(env_id, wall_stiffness=0.5).reset(seed=0)
 
 
 def test_b_the_rows_a_reset_mask_leaves_out_are_checked_too():
