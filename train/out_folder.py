@@ -33,6 +33,12 @@ STAGE_PREFIX = ".staging-"
 ASIDE_PREFIX = ".replaced-"
 STAGE_MARK = ".forcetrack-stage"  # inside a staging folder: it is a job's, removable
 _SHOWN = 5  # files named in a refusal
+# Bounds on a record file (manifest, journal, a run's config): a job lists tens to a few thousand
+# files, each path a few dozen bytes, so these leave a wide margin and keep a crafted file from
+# costing minutes (a 22 MB manifest took 98 s) before it is refused.
+MAX_RECORD_BYTES = 4 * 2**20
+MAX_LISTED = 100_000  # files in one manifest, all jobs together
+MAX_PATH_CHARS = 1024  # one listed path
 
 
 # --------------------------------------------------------------------------- reading records
@@ -43,6 +49,11 @@ def read_json_record(path: Path) -> Any:
 
     if path.is_symlink():
         raise ValueError(f"{path} is not a plain file")
+    if path.is_file() and path.stat().st_size > MAX_RECORD_BYTES:
+        raise ValueError(
+            f"{path} is {path.stat().st_size / 2**20:.1f} MiB, more than a record file of ours "
+            f"holds (at most {MAX_RECORD_BYTES // 2**20} MiB): not read"
+        )
     return read_json(path)
 
 
@@ -50,6 +61,10 @@ def _relative(value: Any, where: str) -> str:
     """``value`` if it is a relative path that stays inside the folder, else a ``ValueError``."""
     if not isinstance(value, str) or not value:
         raise ValueError(f"{where} must be a file path, got {value!r}")
+    if len(value) > MAX_PATH_CHARS:
+        raise ValueError(f"{where} is a path of {len(value)} characters, at most {MAX_PATH_CHARS}")
+    if any(ord(c) < 32 or ord(c) == 127 for c in value):  # NUL, newlines, escapes: no file of ours
+        raise ValueError(f"{where} holds a control character, got {value[:80]!r}")
     parts = Path(value).parts
     if Path(value).is_absolute() or ".." in parts or value != Path(value).as_posix():
         raise ValueError(f"{where} must be a path inside the folder, got {value!r}")
@@ -66,6 +81,10 @@ def read_manifest(out: Path) -> dict[str, list[str]] | None:
     if not isinstance(value, dict):
         kind = type(value).__name__
         raise ValueError(f"{path} must hold a JSON object of job: [files], got a {kind}")
+    listed = sum(len(files) for files in value.values() if isinstance(files, list))
+    if listed > MAX_LISTED:
+        raise ValueError(f"{path} lists {listed} files, more than a job writes (at most "
+                         f"{MAX_LISTED}): not read")  # fmt: skip
     for job, files in value.items():
         if not isinstance(files, list):
             raise ValueError(f"{path}: [{job!r}] must be a list of files")

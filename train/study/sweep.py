@@ -431,6 +431,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
 
 
 _PLAIN_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]*")
+# An experiment's name is a folder name inside --storage, and Ray's trial folders add their own
+# to it: 100 characters stay well under a file system's 255 per name (300 gave a raw errno).
+MAX_NAME_CHARS = 100
 
 
 def apply_defaults(args: argparse.Namespace) -> None:
@@ -445,10 +448,12 @@ def apply_defaults(args: argparse.Namespace) -> None:
                     f"`sweep {args.what}`"
                 )
     args.name = args.name or ("study" if args.what == "seeds" else "baseline")
-    if not _PLAIN_NAME.fullmatch(args.name):
+    if not _PLAIN_NAME.fullmatch(args.name) or len(args.name) > MAX_NAME_CHARS:
+        shown = args.name if len(args.name) <= 60 else f"{args.name[:60]}… ({len(args.name)} chars)"
         raise ValueError(
-            f"--name must be a plain name (letters, digits, '.', '_', '-'; no folder), got "
-            f"{args.name!r}: the experiment is a folder inside --storage"
+            f"--name must be a plain name (letters, digits, '.', '_', '-'; no folder; at most "
+            f"{MAX_NAME_CHARS} characters), got {shown!r}: the experiment is a folder inside "
+            "--storage"
         )
 
 
