@@ -63,3 +63,73 @@ def test_a_sweep_name_longer_than_100_characters_is_refused(name, tmp_path, caps
     assert exit_info.value.code == 2
     err = capsys.readouterr().err
     assert "--name must be a plain name" in err and "at most 100 characters" in err, err
+
+
+# ----------------------------------------------------------------- a SIGKILLed train run
+TINY = [
+    "--no-progress-bar", "--eval-freq", "128", "--checkpoint-freq", "128", "--hp", "n_envs=2",
+    "--hp", "n_steps=64", "--hp", "batch_size=64", "--hp", "n_epochs=1",
+]  # fmt: skip
+
+
+def _listed(out: Path) -> set[str]:
+    return set(json.loads((out / MANIFEST_FILE).read_text()).get("train", []))
+
+
+def _killed_run(out: Path) -> None:
+    """A tiny run SIGKILLed once it has written two checkpoints (past its first listing)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    argv = [sys.executable, "-m", "forcetrack.train.rl.train_residual", "--out", str(out),
+            "--timesteps", "100000", *TINY]  # fmt: skip
+    env = {**os.environ, "NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
+    process = subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 240
+        while len(list((out / "checkpoints").glob("*_steps.zip"))) < 2:
+            assert process.poll() is None, process.stderr.read().decode()
+            assert time.monotonic() < deadline, "the run wrote no checkpoints"
+            time.sleep(0.1)
+    finally:
+        process.send_signal(signal.SIGKILL)
+        process.wait()
+
+
+def test_a_sigkilled_run_is_listed_by_the_next_run(tmp_path, capsys):
+    # Before: its checkpoints, best model and evaluations sat unlisted, and the next run in the
+    # folder (--overwrite or --resume) was refused for "files no job listed".
+    from forcetrack.train.rl import train_residual
+
+    out = tmp_path / "r"
+    _killed_run(out)
+    on_disk = {p.relative_to(out).as_posix() for p in out.rglob("*") if p.is_file()}
+    assert "evaluations.npz" in on_disk and "evaluations.npz" not in _listed(out)
+    (out / "checkpoints" / "notes.txt").write_text("mine")  # the user's, added after the kill
+    argv = ["--out", str(out), "--overwrite", "--timesteps", "256", *TINY]
+    assert train_residual.main(argv) == 0
+    err = capsys.readouterr().err
+    assert "files of a train run that was killed before it listed them" in err, err
+    assert (out / "checkpoints" / "notes.txt").read_text() == "mine"  # not the run's: kept
+    now = {p.relative_to(out).as_posix() for p in out.rglob("*") if p.is_file()}
+    assert _listed(out) == {rel for rel in now if not rel.startswith(".")} - {
+        "checkpoints/notes.txt"
+    }
+    assert not (out / ".forcetrack-train.json").exists()
+
+
+def test_a_run_journal_in_a_users_folder_claims_nothing(tmp_path, capsys):
+    from forcetrack.train.rl import train_residual
+
+    out = tmp_path / "r"
+    out.mkdir()
+    (out / "thesis.tex").write_text("mine")
+    (out / "config.json").write_text("{}")
+    (out / ".forcetrack-train.json").write_text(json.dumps({"job": "train", "before": {}}))
+    assert train_residual.main(["--out", str(out), "--timesteps", "256", *TINY]) == 2
+    err = capsys.readouterr().err
+    assert "a run journal in a folder holding files no run writes" in err, err
+    assert not (out / MANIFEST_FILE).exists()

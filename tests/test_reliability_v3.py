@@ -544,7 +544,11 @@ def test_a3_a_run_claims_only_its_own_names():
     from forcetrack.train.rl.run_folder import a_run_path, would_write
 
     assert a_run_path("model.zip") and a_run_path("checkpoints/ppo_128_steps.zip")
-    assert a_run_path("monitor/part0/train.monitor.csv") and a_run_path("tb/PPO_1/events")
+    assert a_run_path("monitor/part0/train.monitor.csv")
+    assert a_run_path("tb/ppo_1/events.out.tfevents.1703370000.host.42.0")
+    # the user's files in the run's folders are not claimed (--overwrite would remove them)
+    assert not a_run_path("checkpoints/notes.txt") and not a_run_path("tb/ppo_1/notes.txt")
+    assert not a_run_path("best/mine.zip") and not a_run_path("monitor/part0/plot.png")
     assert not a_run_path("notes.txt") and not a_run_path("plan.md")
     assert not a_run_path("checkpoints") and not a_run_path("mine/model.zip")
     # where a fresh run would write a file of that name (a user's file there is refused)

@@ -57,7 +57,7 @@ def read_json_record(path: Path) -> Any:
     return read_json(path)
 
 
-def _relative(value: Any, where: str) -> str:
+def relative_path(value: Any, where: str) -> str:
     """``value`` if it is a relative path that stays inside the folder, else a ``ValueError``."""
     if not isinstance(value, str) or not value:
         raise ValueError(f"{where} must be a file path, got {value!r}")
@@ -89,7 +89,7 @@ def read_manifest(out: Path) -> dict[str, list[str]] | None:
         if not isinstance(files, list):
             raise ValueError(f"{path}: [{job!r}] must be a list of files")
         for k, name in enumerate(files):
-            _relative(name, f"{path}: [{job!r}][{k}]")
+            relative_path(name, f"{path}: [{job!r}][{k}]")
     return value
 
 
@@ -283,10 +283,10 @@ def _read_journal(out: Path) -> dict[str, Any]:
             and journal["phase"] in ("aside", "place") and isinstance(journal["job"], str)
         )  # fmt: skip
         for k, (key, rel) in enumerate(journal["moves"]):
-            _relative(rel, f"{path}: moves[{k}]")
+            relative_path(rel, f"{path}: moves[{k}]")
             ok = ok and isinstance(key, str) and key.isdigit()
         for k, rel in enumerate(journal["files"]):
-            _relative(rel, f"{path}: files[{k}]")
+            relative_path(rel, f"{path}: files[{k}]")
         manifest = journal["manifest"]
         ok = ok and isinstance(manifest, dict)
     except (KeyError, TypeError, ValueError) as error:

@@ -276,23 +276,29 @@ def _check_run_folders(out: Path, manifest: dict[str, list[str]], algo: str, leg
         )
 
 
-def would_write(rel: str, algo: str) -> bool:
-    """Whether a run of ``algo`` may write the file ``rel`` of its folders: the best model and
-    its statistics, a checkpoint (``<algo>_..._steps.*``), a monitor part (TensorBoard's event
-    files carry a host and time in their names and never meet a user's)."""
+def would_write(rel: str, algo: str | None) -> bool:
+    """Whether a run of ``algo`` (``None``: of any) may write the file ``rel`` of its folders:
+    the best model and its statistics, a checkpoint (``<algo>_..._steps.zip|npz``), a monitor
+    part (TensorBoard's event files carry a host and time in their names and never meet a
+    user's)."""
     first, _, rest = rel.partition("/")
     if first == "best":
         return rest in ("best_model.zip", "vecnormalize.npz")
     if first == "checkpoints":
-        return rest.startswith(f"{algo}_") and "_steps." in rest
-    return first == "monitor" and rest.startswith("part")
+        prefix = f"{algo}_" if algo else ""
+        ends = rest.endswith(("_steps.zip", "_steps.npz"))
+        return rest.startswith(prefix) and "/" not in rest and ends
+    return first == "monitor" and rest.startswith("part") and rest.endswith(".monitor.csv")
 
 
 def a_run_path(rel: str) -> bool:
-    """Whether a path relative to a run folder is one a run writes: a run file at the top, or a
-    file in one of the run's folders (what ``record_run`` may claim)."""
-    first, _, rest = rel.partition("/")
-    return rel in RUN_FILES or (bool(rest) and first in RUN_FOLDERS)
+    """Whether a path relative to a run folder is one a run writes (what ``record_run`` may
+    claim): a run file at the top, a name ``would_write`` gives in the run's folders (of any
+    algorithm), or a TensorBoard event file under ``tb/``. A user's ``checkpoints/notes.txt``
+    is not one: claimed, ``--overwrite`` would have removed it."""
+    if rel.startswith("tb/"):
+        return Path(rel).name.startswith("events.out.tfevents.")
+    return rel in RUN_FILES or would_write(rel, None)
 
 
 def _json_object(path: Path) -> dict[str, Any]:
@@ -376,10 +382,14 @@ def files_before(out: Path) -> dict[str, tuple[int, int]]:
     return found
 
 
-def record_run(out: Path, before: dict[str, tuple[int, int]]) -> None:
+RUN_JOURNAL = ".forcetrack-train.json"  # a started run's files_before (train.rl.run_journal)
+
+
+def record_run(out: Path, before: dict[str, tuple[int, int]], finished: bool = False) -> None:
     """List what this run wrote in ``out``'s manifest: the files that were not there, or not as
     they are now, when it started (``before``), with those of the run it resumed. A file it
-    replaced that another job listed is now the run's."""
+    replaced that another job listed is now the run's. ``finished``: the run writes nothing
+    more, its journal (``run_journal.start_listing``) goes."""
     manifest = read_manifest(out) or {}
     now = files_before(out)
     # Only the run's own names: a user's file edited or added meanwhile stays the user's.
@@ -390,6 +400,8 @@ def record_run(out: Path, before: dict[str, tuple[int, int]]) -> None:
             manifest[job] = [f for f in files if f not in written]
     manifest["train"] = sorted(mine)
     write_atomic(out / MANIFEST_FILE, json.dumps(manifest, indent=1) + "\n")
+    if finished:
+        (out / RUN_JOURNAL).unlink(missing_ok=True)
 
 
 def checkpoint_steps(checkpoint: Path) -> int | None:

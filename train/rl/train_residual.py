@@ -73,7 +73,6 @@ from forcetrack.train.rl.run_folder import (
     SAMPLER_FILE,
     check_output,
     clear_run,
-    files_before,
     provenance,
     record_run,
     release,
@@ -82,6 +81,7 @@ from forcetrack.train.rl.run_folder import (
     save_model,
     schedule_record,
 )
+from forcetrack.train.rl.run_journal import recover_run, start_listing
 from forcetrack.train.rl.training_curve import plot_training_curve
 from forcetrack.train.rl.venvs import make_envs, validation_set
 
@@ -209,12 +209,13 @@ def train(run: RunConfig, command: str) -> dict[str, Any]:
     schedule = schedule_record(run)
     lock_out_dir(out)  # one job on a folder at a time
     recover(out)  # an interrupted commit of another job on this folder: completed, and said
+    recover_run(out)  # a run killed before it listed its files: they are listed, and said
     checkpoint = check_output(run, schedule)  # everything is validated before a file is touched
     if checkpoint is None:
         removed = clear_run(out)  # --overwrite: the folder holds this run's files only
         if removed:
             print(f"--overwrite: removed the previous run's {len(removed)} files from {out}")
-    before = files_before(out)
+    before = start_listing(out)  # journal-first: a SIGKILL leaves what the next run lists
     rollout = algorithm(run.algo).rollout_steps(hp)
     if run.timesteps % rollout:
         total = -(-run.timesteps // rollout) * rollout
@@ -274,7 +275,7 @@ def train(run: RunConfig, command: str) -> dict[str, Any]:
     }
     write_atomic(out / "train_summary.json", json.dumps(summary, indent=1))
     plot_training_curve(out)
-    record_run(out, before)
+    record_run(out, before, finished=True)
     venv.close()
     eval_env.close()
     print(f"saved {out / 'model.zip'}: {summary}")
@@ -298,6 +299,7 @@ def run_from_args(
         command = shlex.join([Path(sys.argv[0]).name, *sys.argv[1:]])
     try:
         run = run_config(args)
+        recover_run(Path(run.out))  # a killed run's files listed first: checked as the run's
         check_output(run, schedule_record(run))
         with interruptible():
             train(run, command)
