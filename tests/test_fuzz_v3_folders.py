@@ -133,3 +133,31 @@ def test_a_run_journal_in_a_users_folder_claims_nothing(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "a run journal in a folder holding files no run writes" in err, err
     assert not (out / MANIFEST_FILE).exists()
+
+
+def test_a_journal_whose_manifest_is_crafted_changes_nothing(tmp_path):
+    # Before: the next job completed the commit and wrote the journal's manifest as the folder's,
+    # which then refused every job (a path leaving the folder in it).
+    from forcetrack.train.out_folder import JOURNAL_FILE, recover
+
+    (tmp_path / "runs.json").write_text("[]")
+    (tmp_path / MANIFEST_FILE).write_text(json.dumps({"evaluate": ["runs.json"]}))
+    crafted = {"evaluate": ["../elsewhere/notes.txt"]}
+    journal = {"job": "evaluate", "phase": "place", "stage": ".staging-x", "aside": ".replaced-x",
+               "moves": [], "files": [], "manifest": crafted}  # fmt: skip
+    (tmp_path / JOURNAL_FILE).write_text(json.dumps(journal))
+    with pytest.raises(ValueError, match=r"manifest: \['evaluate'\]\[0\] must be a path inside"):
+        recover(tmp_path)
+    assert json.loads((tmp_path / MANIFEST_FILE).read_text()) == {"evaluate": ["runs.json"]}
+
+
+def test_a_journal_moving_too_many_files_is_refused_unread(tmp_path):
+    # Before: a crafted 3 MB journal of 600,000 entries was checked entry by entry for minutes.
+    from forcetrack.train.out_folder import JOURNAL_FILE, recover
+
+    (tmp_path / MANIFEST_FILE).write_text("{}")
+    journal = {"job": "evaluate", "phase": "place", "stage": ".staging-x", "aside": ".replaced-x",
+               "moves": [], "files": ["x"] * 600_000, "manifest": {}}  # fmt: skip
+    (tmp_path / JOURNAL_FILE).write_text(json.dumps(journal))
+    with pytest.raises(ValueError, match="it moves more than 100000 files"):
+        recover(tmp_path)

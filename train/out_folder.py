@@ -77,19 +77,24 @@ def read_manifest(out: Path) -> dict[str, list[str]] | None:
     path = Path(out) / MANIFEST_FILE
     if not path.exists() and not path.is_symlink():
         return None
-    value = read_json_record(path)
+    return check_manifest(read_json_record(path), str(path))
+
+
+def check_manifest(value: Any, where: str) -> dict[str, list[str]]:
+    """``value`` if it is a manifest (job -> relative paths inside the folder, at most
+    ``MAX_LISTED`` in all), else a ``ValueError`` naming ``where`` and the key."""
     if not isinstance(value, dict):
         kind = type(value).__name__
-        raise ValueError(f"{path} must hold a JSON object of job: [files], got a {kind}")
+        raise ValueError(f"{where} must hold a JSON object of job: [files], got a {kind}")
     listed = sum(len(files) for files in value.values() if isinstance(files, list))
     if listed > MAX_LISTED:
-        raise ValueError(f"{path} lists {listed} files, more than a job writes (at most "
+        raise ValueError(f"{where} lists {listed} files, more than a job writes (at most "
                          f"{MAX_LISTED}): not read")  # fmt: skip
     for job, files in value.items():
         if not isinstance(files, list):
-            raise ValueError(f"{path}: [{job!r}] must be a list of files")
+            raise ValueError(f"{where}: [{job!r}] must be a list of files")
         for k, name in enumerate(files):
-            relative_path(name, f"{path}: [{job!r}][{k}]")
+            relative_path(name, f"{where}: [{job!r}][{k}]")
     return value
 
 
@@ -282,13 +287,15 @@ def _read_journal(out: Path) -> dict[str, Any]:
             and isinstance(aside, str) and aside.startswith(ASIDE_PREFIX) and "/" not in aside
             and journal["phase"] in ("aside", "place") and isinstance(journal["job"], str)
         )  # fmt: skip
+        if len(journal["moves"]) + len(journal["files"]) > MAX_LISTED:
+            raise ValueError(f"it moves more than {MAX_LISTED} files")
         for k, (key, rel) in enumerate(journal["moves"]):
             relative_path(rel, f"{path}: moves[{k}]")
             ok = ok and isinstance(key, str) and key.isdigit()
         for k, rel in enumerate(journal["files"]):
             relative_path(rel, f"{path}: files[{k}]")
-        manifest = journal["manifest"]
-        ok = ok and isinstance(manifest, dict)
+        # the manifest it writes at the end: a crafted one would replace the folder's
+        check_manifest(journal["manifest"], f"{path}: manifest")
     except (KeyError, TypeError, ValueError) as error:
         raise ValueError(f"{path} is not a commit journal of ours: {error}") from None
     if not ok:
