@@ -102,6 +102,8 @@ def test_b_a_member_without_npy_is_one_line(run0, tmp_path):
         (lambda c: {**c, "observation_fields": ["f", *c["observation_fields"][1:]]}, "extra"),
         (lambda c: {**c, "observation_fields": c["observation_fields"][::-1]}, "another order"),
         (lambda c: {**c, "observation_fields": "force_error"}, "observation_fields must be"),
+        (lambda c: {**c, "algo": ["ppo"]}, "algo must be one of"),  # was unhashable TypeError
+        (lambda c: {**c, "algo": "x"}, "algo must be one of"),  # named no file
     ],
 )
 def test_b_a_bad_schedule_names_the_file_and_key(run0, tmp_path, edit, message):

@@ -247,6 +247,11 @@ class ResidualANNPFTICPolicy:
             saved = files.config
             stats = load_vecnormalize(files.vecnormalize) if files.vecnormalize else None
             name = algo or saved.get("algo")
+            if algo is None and name is not None:  # the file's: named with it when wrong
+                try:
+                    algorithm(name)
+                except ValueError as error:
+                    raise ValueError(f"{files.model.parent / CONFIG_FILE}: {error}") from None
             if forward not in ("auto", "float64", "torch"):
                 raise ValueError(f"forward must be 'auto', 'float64' or 'torch', got {forward!r}")
             # SB3's model is loaded either way: the loader checks the file (no pickled code runs)

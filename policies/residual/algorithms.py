@@ -313,7 +313,7 @@ def register(algorithm: RLAlgorithm) -> RLAlgorithm:
 
 def algorithm(name: str) -> RLAlgorithm:
     """The table's entry for ``name``; ``ValueError`` naming the known ones otherwise."""
-    if name not in ALGORITHMS:
+    if not isinstance(name, str) or name not in ALGORITHMS:  # a crafted file's list: no hash
         raise ValueError(f"algo must be one of {sorted(ALGORITHMS)}, got {name!r}")
     return ALGORITHMS[name]
 
