@@ -165,6 +165,20 @@ def test_b_resume_refuses_a_run_whose_observation_fields_differ(run0, tmp_path, 
     assert len(err.strip().splitlines()) == 1, err
 
 
+def test_b_a_model_whose_data_is_nested_too_deeply_is_one_line(run0, tmp_path):
+    # Before: a RecursionError traceback (the fuzz round's model.zip "data" of 100,000 brackets).
+    run = _copy(run0, tmp_path / "r")
+    with zipfile.ZipFile(run0 / "model.zip") as archive:
+        members = {name: archive.read(name) for name in archive.namelist()}
+    members["data"] = b"[" * 100_000 + b"]" * 100_000
+    with zipfile.ZipFile(run / "model.zip", "w") as archive:
+        for name, data in members.items():
+            archive.writestr(name, data)
+    with pytest.raises(ValueError) as error:
+        ResidualANNPFTICPolicy(run / "model.zip")
+    assert "nested too deeply" in _one_line(error, str(run / "model.zip"))
+
+
 def test_b_a_crafted_pth_does_not_advise_weights_only_false(run0, tmp_path):
     run = _copy(run0, tmp_path / "r")
     with zipfile.ZipFile(run0 / "model.zip") as archive:
@@ -282,6 +296,22 @@ class KilledInPredict(_Base):
         os.kill(os.getpid(), signal.SIGKILL)
 
 
+class InitExits(_Base):
+    def __init__(self):
+        raise SystemExit(0)
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        return np.zeros(np.shape(observation)[:-1] + (2,)), None
+
+
+class TraceBad(_Base):
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        return np.zeros(np.shape(observation)[:-1] + (2,)), None
+
+    def trace(self):
+        return "not a trace"
+
+
 class CtrlC(_Base):
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
         import os
@@ -313,6 +343,9 @@ def plugins(tmp_path, monkeypatch):
         ("ExitsZero", "predict raised SystemExit: 0"),
         ("RaisesKeyboardInterrupt", "predict raised KeyboardInterrupt: the plug-in's own"),
         ("RaisesBaseException", "predict raised Custom: not an Exception"),
+        # fuzz round: SystemExit(0) in __init__ ended with rc 0; a str trace was a traceback
+        ("InitExits", "building it raised SystemExit: 0"),
+        ("TraceBad", "trace() must return a ControllerTrace"),
     ],
 )
 @pytest.mark.parametrize("backend", ["processes", "vector"])
@@ -335,6 +368,20 @@ def _one_error_line(tmp_path, capsys, name, message, backend, code=2):
     lines = [line for line in err.splitlines() if "error:" in line or "interrupted" in line]
     assert len(lines) == 1 and "Traceback" not in err, err
     assert spec in lines[0] and message in lines[0], lines[0]
+
+
+def test_b_a_plugin_module_that_exits_on_import_is_one_line(plugins, tmp_path, capsys):
+    # Before: a module raising SystemExit(0) while imported ended evaluate with rc 0, silently.
+    (tmp_path / "v3exits.py").write_text("raise SystemExit(0)\n")
+    from forcetrack.train import cli
+
+    argv = ["evaluate", "--policy", "v3exits:X", "--suite", "tiny", "--seeds", "1", "--no-plots",
+            "--out", str(tmp_path / "o")]  # fmt: skip
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main(argv)
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert "v3exits:X" in err and "importing it raised SystemExit" in err, err
 
 
 @pytest.mark.parametrize("name", ["DiesInPredict", "KilledInPredict"])
@@ -376,6 +423,7 @@ def test_b_an_on_policy_buffer_too_large_is_refused_before_any_file(tmp_path, ca
         ({"wall_motion": (1e3, 1.0, 0.0)}, "amplitude must be at most 0.1 m"),
         ({"wall_stiffness_profile": ((-1.0, 1e12), (1.0, 1e12))}, "wall_stiffness_profile"),
         ({"wall_stiffness": 1e-300}, "wall_stiffness must be at least 1 N/m"),  # was accepted
+        ({"wall_damping": 10**400}, "wall_damping must be finite"),  # was an OverflowError
         ({"wall_stiffness_profile": ((-1.0, 1e-300), (1.0, 2e3))}, "K_e must be at least 1 N/m"),
     ],
 )

@@ -123,6 +123,9 @@ def test_three_significant_digits(value, text):
         ("seed", 1.5, "[7]['seed'] must be an integer"),
         ("theta_final", [1.0], "[7]['theta_final'] must be a list of two numbers"),
         ("settling_time_s", ..., "[7]['settling_time_s'] must be a number, got nothing"),
+        # fuzz round: 10**400 was an OverflowError naming no record (or accepted, unused)
+        ("rms_force_error_N", 10**400, "[7]['rms_force_error_N'] must be a number"),
+        ("rms_free_space_error_mm", 10**400, "[7]['rms_free_space_error_mm'] must be a number"),
     ],
 )
 def test_a_malformed_metric_is_refused_naming_file_record_and_key(

@@ -150,7 +150,10 @@ RUN_LABELS = ("policy", "scenario")  # strings; ``seed`` an integer
 
 
 def _real(value: Any) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool)
+    """A JSON number a float holds (NaN and ±inf allowed; 10**400 is not one)."""
+    if not isinstance(value, (int, float)) or isinstance(value, bool):
+        return False
+    return not isinstance(value, int) or abs(value) <= 2**1023
 
 
 def check_run_records(runs: Any, source: str) -> list[dict[str, Any]]:

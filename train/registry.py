@@ -35,6 +35,7 @@ from forcetrack.policies import (
 )
 from forcetrack.policies.policy import RETUNED_GAINS, ANNPFTICRobustDynamicConfig
 from forcetrack.policies.protocol import Policy
+from forcetrack.train.rollout import BadActionError, policy_call
 
 
 def _retuned() -> Policy:
@@ -132,10 +133,10 @@ def _import_builder(spec: str) -> Callable[[], Policy]:
         )
     if os.getcwd() not in sys.path and "" not in sys.path:
         sys.path.insert(0, os.getcwd())  # a module in the working directory, as `python -m` finds
-    try:
-        module = importlib.import_module(module_name)
-    except Exception as error:  # ImportError, or anything the module raises while importing
-        raise ValueError(f"policy {spec!r}: cannot import {module_name!r} ({error!r})") from None
+    try:  # ImportError, or anything the module raises while importing (a SystemExit(0) too)
+        module = policy_call("importing it", lambda: importlib.import_module(module_name))
+    except BadActionError as error:
+        raise ValueError(f"policy {spec!r}: cannot import {module_name!r} ({error})") from None
     builder = getattr(module, attribute, None)
     if not callable(builder):
         raise ValueError(f"policy {spec!r}: {module_name!r} has no callable {attribute!r}")
@@ -158,11 +159,11 @@ def build_policy(spec: str, plant: str = "two-link") -> Policy:
         return ResidualANNPFTICPolicy(spec)
     if is_import_spec(spec):
         builder = _import_builder(spec)
-        try:
-            policy = builder()
-        except Exception as error:  # needs arguments (TypeError), or its __init__ raised
+        try:  # it needs arguments (TypeError), or its __init__ raised (a SystemExit(0) too)
+            policy = policy_call("building it", builder)
+        except BadActionError as error:
             raise ValueError(
-                f"policy {spec!r}: building it with no arguments failed ({error!r})"
+                f"policy {spec!r}: building it with no arguments failed ({error})"
             ) from None
         if not isinstance(policy, Policy):
             raise ValueError(f"policy {spec!r} lacks predict/reset (see policies.protocol)")

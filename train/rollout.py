@@ -70,11 +70,18 @@ def _record(rows: np.ndarray, obs: np.ndarray, info: dict[str, Any]) -> None:
 
 
 def _record_trace(rows: np.ndarray, trace: Any) -> None:
-    """The controller's mode, command, F_d* and θ̂ (one row, or a batch)."""
-    rows[..., 16] = trace.mode if rows.ndim > 1 else trace.mode[0]
-    rows[..., 17:19] = trace.command if rows.ndim > 1 else trace.command[0]
-    rows[..., 19] = trace.force_des if rows.ndim > 1 else trace.force_des[0]
-    rows[..., 20:22] = trace.theta if rows.ndim > 1 else trace.theta[0]
+    """The controller's mode, command, F_d* and θ̂ (one row, or a batch); a plug-in's ``trace``
+    of another kind is a ``BadActionError`` (it was an AttributeError traceback)."""
+    try:
+        rows[..., 16] = trace.mode if rows.ndim > 1 else trace.mode[0]
+        rows[..., 17:19] = trace.command if rows.ndim > 1 else trace.command[0]
+        rows[..., 19] = trace.force_des if rows.ndim > 1 else trace.force_des[0]
+        rows[..., 20:22] = trace.theta if rows.ndim > 1 else trace.theta[0]
+    except (AttributeError, TypeError, ValueError, IndexError) as error:
+        raise BadActionError(
+            f"trace() must return a ControllerTrace (mode, command, force_des, theta), got "
+            f"{type(trace).__name__} ({type(error).__name__}: {error})"
+        ) from None
 
 
 def _trajectory(

@@ -213,6 +213,9 @@ def model_data(path: str | Path) -> dict[str, Any]:
     try:
         with zipfile.ZipFile(path) as archive:
             data = json.loads(archive.read("data"))
+    except RecursionError:
+        raise ValueError(f"could not load an SB3 model from {path}: its data is nested too "
+                         "deeply") from None  # fmt: skip
     except (zipfile.BadZipFile, KeyError, ValueError, OSError, EOFError) as error:
         raise ValueError(f"could not load an SB3 model from {path}: {error}") from None
     if not isinstance(data, dict):
