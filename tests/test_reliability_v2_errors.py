@@ -243,7 +243,7 @@ def plugins(tmp_path, monkeypatch):
         (["reproduce", "--seed", "-5"], "--seed: must be an integer >= 0"),
         (["evaluate", "--policy", ":"], "policy ':' must be package.module:Class"),
         (["evaluate", "--policy", ".rel:X"], "policy '.rel:X' must be package.module:Class"),
-        (["evaluate", "--policy", "relplugins:Raises"], "RuntimeError('no licence')"),
+        (["evaluate", "--policy", "relplugins:Raises"], "(it raised RuntimeError: no licence)"),
         (["evaluate", "--policy", "relplugins:NeedsArgs"], "building it with no arguments failed"),
     ],
 )

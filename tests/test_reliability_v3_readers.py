@@ -344,7 +344,7 @@ def plugins(tmp_path, monkeypatch):
         ("RaisesKeyboardInterrupt", "predict raised KeyboardInterrupt: the plug-in's own"),
         ("RaisesBaseException", "predict raised Custom: not an Exception"),
         # fuzz round: SystemExit(0) in __init__ ended with rc 0; a str trace was a traceback
-        ("InitExits", "building it raised SystemExit: 0"),
+        ("InitExits", "building it with no arguments failed (it raised SystemExit: 0)"),
         ("TraceBad", "trace() must return a ControllerTrace"),
     ],
 )
@@ -381,7 +381,7 @@ def test_b_a_plugin_module_that_exits_on_import_is_one_line(plugins, tmp_path, c
         cli.main(argv)
     assert exit_info.value.code == 2
     err = capsys.readouterr().err
-    assert "v3exits:X" in err and "importing it raised SystemExit" in err, err
+    assert "v3exits:X" in err and "cannot import 'v3exits' (it raised SystemExit" in err, err
 
 
 @pytest.mark.parametrize("name", ["DiesInPredict", "KilledInPredict"])

@@ -134,7 +134,7 @@ def _import_builder(spec: str) -> Callable[[], Policy]:
     if os.getcwd() not in sys.path and "" not in sys.path:
         sys.path.insert(0, os.getcwd())  # a module in the working directory, as `python -m` finds
     try:  # ImportError, or anything the module raises while importing (a SystemExit(0) too)
-        module = policy_call("importing it", lambda: importlib.import_module(module_name))
+        module = policy_call("it", lambda: importlib.import_module(module_name))
     except BadActionError as error:
         raise ValueError(f"policy {spec!r}: cannot import {module_name!r} ({error})") from None
     builder = getattr(module, attribute, None)
@@ -160,7 +160,7 @@ def build_policy(spec: str, plant: str = "two-link") -> Policy:
     if is_import_spec(spec):
         builder = _import_builder(spec)
         try:  # it needs arguments (TypeError), or its __init__ raised (a SystemExit(0) too)
-            policy = policy_call("building it", builder)
+            policy = policy_call("it", builder)
         except BadActionError as error:
             raise ValueError(
                 f"policy {spec!r}: building it with no arguments failed ({error})"
