@@ -95,6 +95,15 @@ def test_b_a_member_without_npy_is_one_line(run0, tmp_path):
         (lambda c: {**c, "action": [1, 2]}, "action must be an object"),
         (lambda c: {**c, "action": {**c["action"], "up": "22222"}}, "action.up must be 5"),
         (lambda c: {**c, "scope": ["contact"]}, "scope must be one of"),
+        # observation_fields must be the layout the schedule builds
+        (lambda c: {k: v for k, v in c.items() if k != "observation_fields"}, "must be the list"),
+        (lambda c: {**c, "observation_fields": c["observation_fields"][:-1]}, "missing ['prev"),
+        (lambda c: {**c, "observation_fields": [*c["observation_fields"], "x"]}, "extra ['x']"),
+        (lambda c: {**c, "observation_fields": ["f", *c["observation_fields"][1:]]}, "extra"),
+        (lambda c: {**c, "observation_fields": c["observation_fields"][::-1]}, "another order"),
+        (lambda c: {**c, "observation_fields": "force_error"}, "observation_fields must be"),
+        (lambda c: {**c, "algo": ["ppo"]}, "algo must be one of"),  # was unhashable TypeError
+        (lambda c: {**c, "algo": "x"}, "algo must be one of"),  # named no file
     ],
 )
 def test_b_a_bad_schedule_names_the_file_and_key(run0, tmp_path, edit, message):
@@ -140,6 +149,34 @@ def test_b_an_env_block_of_another_type_is_one_line(run0, tmp_path, capsys):
     assert train_residual.main(["--resume", str(checkpoint), "--timesteps", "384", *TINY]) == 2
     err = capsys.readouterr().err
     assert "--resume:" in err and "--env" in err and "Traceback" not in err, err
+
+
+def test_b_resume_refuses_a_run_whose_observation_fields_differ(run0, tmp_path, capsys):
+    from forcetrack.train.rl import train_residual
+
+    run = _copy(run0, tmp_path / "r")
+    config = json.loads((run / "residual_config.json").read_text())
+    config["observation_fields"] = config["observation_fields"][:-1]
+    (run / "residual_config.json").write_text(json.dumps(config))
+    checkpoint = run / "checkpoints" / "ppo_128_steps.zip"
+    assert train_residual.main(["--resume", str(checkpoint), "--timesteps", "384", *TINY]) == 2
+    err = capsys.readouterr().err
+    assert "observation_fields" in err and "Traceback" not in err, err
+    assert len(err.strip().splitlines()) == 1, err
+
+
+def test_b_a_model_whose_data_is_nested_too_deeply_is_one_line(run0, tmp_path):
+    # Before: a RecursionError traceback (the fuzz round's model.zip "data" of 100,000 brackets).
+    run = _copy(run0, tmp_path / "r")
+    with zipfile.ZipFile(run0 / "model.zip") as archive:
+        members = {name: archive.read(name) for name in archive.namelist()}
+    members["data"] = b"[" * 100_000 + b"]" * 100_000
+    with zipfile.ZipFile(run / "model.zip", "w") as archive:
+        for name, data in members.items():
+            archive.writestr(name, data)
+    with pytest.raises(ValueError) as error:
+        ResidualANNPFTICPolicy(run / "model.zip")
+    assert "nested too deeply" in _one_line(error, str(run / "model.zip"))
 
 
 def test_b_a_crafted_pth_does_not_advise_weights_only_false(run0, tmp_path):
@@ -223,6 +260,65 @@ class Complex(_Base):
 class WrongShape(_Base):
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
         return np.zeros(3), None
+
+
+class ExitsZero(_Base):
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        raise SystemExit(0)
+
+
+class RaisesKeyboardInterrupt(_Base):
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        raise KeyboardInterrupt("the plug-in's own")
+
+
+class Custom(BaseException):
+    pass
+
+
+class RaisesBaseException(_Base):
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        raise Custom("not an Exception")
+
+
+class DiesInPredict(_Base):
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        import os
+
+        os._exit(3)
+
+
+class KilledInPredict(_Base):
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        import os
+        import signal
+
+        os.kill(os.getpid(), signal.SIGKILL)
+
+
+class InitExits(_Base):
+    def __init__(self):
+        raise SystemExit(0)
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        return np.zeros(np.shape(observation)[:-1] + (2,)), None
+
+
+class TraceBad(_Base):
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        return np.zeros(np.shape(observation)[:-1] + (2,)), None
+
+    def trace(self):
+        return "not a trace"
+
+
+class CtrlC(_Base):
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        import os
+        import signal
+
+        os.kill(os.getpid(), signal.SIGINT)  # a real Ctrl-C, as the terminal sends it
+        return np.zeros(np.shape(observation)[:-1] + (2,)), None
 """
 
 
@@ -243,22 +339,68 @@ def plugins(tmp_path, monkeypatch):
         ("RaisesInReset", "reset raised RuntimeError: reset broke"),
         ("Complex", "complex torque"),
         ("WrongShape", "predict returned shape (3,)"),
+        # a BaseException is the plug-in's failure too (SystemExit(0) ended the job with rc 0)
+        ("ExitsZero", "predict raised SystemExit: 0"),
+        ("RaisesKeyboardInterrupt", "predict raised KeyboardInterrupt: the plug-in's own"),
+        ("RaisesBaseException", "predict raised Custom: not an Exception"),
+        # fuzz round: SystemExit(0) in __init__ ended with rc 0; a str trace was a traceback
+        ("InitExits", "building it with no arguments failed (it raised SystemExit: 0)"),
+        ("TraceBad", "trace() must return a ControllerTrace"),
     ],
 )
 @pytest.mark.parametrize("backend", ["processes", "vector"])
 def test_b_a_bad_plugin_is_one_line_naming_it(plugins, tmp_path, capsys, name, message, backend):
+    _one_error_line(tmp_path, capsys, name, message, backend)
+
+
+def _one_error_line(tmp_path, capsys, name, message, backend, code=2):
     from forcetrack.train import cli
 
     spec = f"v3plugins:{name}"
     argv = ["evaluate", "--policy", spec, "--suite", "tiny", "--seeds", "1", "--workers", "2",
             "--backend", backend, "--no-plots", "--out", str(tmp_path / "o")]  # fmt: skip
+    try:
+        status = cli.main(argv)
+    except SystemExit as exit_info:
+        status = exit_info.code
+    assert status == code
+    err = capsys.readouterr().err
+    lines = [line for line in err.splitlines() if "error:" in line or "interrupted" in line]
+    assert len(lines) == 1 and "Traceback" not in err, err
+    assert spec in lines[0] and message in lines[0], lines[0]
+
+
+def test_b_a_plugin_module_that_exits_on_import_is_one_line(plugins, tmp_path, capsys):
+    # Before: a module raising SystemExit(0) while imported ended evaluate with rc 0, silently.
+    (tmp_path / "v3exits.py").write_text("raise SystemExit(0)\n")
+    from forcetrack.train import cli
+
+    argv = ["evaluate", "--policy", "v3exits:X", "--suite", "tiny", "--seeds", "1", "--no-plots",
+            "--out", str(tmp_path / "o")]  # fmt: skip
     with pytest.raises(SystemExit) as exit_info:
         cli.main(argv)
     assert exit_info.value.code == 2
     err = capsys.readouterr().err
-    lines = [line for line in err.splitlines() if "error:" in line]
-    assert len(lines) == 1 and "Traceback" not in err, err
-    assert spec in lines[0] and message in lines[0], lines[0]
+    assert "v3exits:X" in err and "cannot import 'v3exits' (it raised SystemExit" in err, err
+
+
+@pytest.mark.parametrize("name", ["DiesInPredict", "KilledInPredict"])
+def test_b_a_plugin_whose_worker_dies_is_one_line_naming_it(plugins, tmp_path, capsys, name):
+    # A BrokenProcessPool traceback before: the dead worker's job is named from what it started.
+    _one_error_line(tmp_path, capsys, name, "the worker process running it died", "processes")
+
+
+def test_b_a_real_ctrl_c_inside_a_plugin_still_interrupts(plugins, tmp_path, capsys):
+    from forcetrack.train import cli
+
+    spec = "v3plugins:CtrlC"
+    argv = ["evaluate", "--policy", spec, "--suite", "tiny", "--seeds", "1", "--workers", "1",
+            "--backend", "vector", "--no-plots", "--out", str(tmp_path / "o")]  # fmt: skip
+    assert cli.main(argv) == 130
+    assert "interrupted" in capsys.readouterr().err
+    from forcetrack.train.jobs import real_interrupt
+
+    assert real_interrupt()  # no job watches the signals any more: every interrupt is real
 
 
 # -------------------------------------------------------------------------- memory
@@ -280,6 +422,9 @@ def test_b_an_on_policy_buffer_too_large_is_refused_before_any_file(tmp_path, ca
         ({"wall_motion": (0.005, 1e300, 0.0)}, "frequency at most 50 Hz"),
         ({"wall_motion": (1e3, 1.0, 0.0)}, "amplitude must be at most 0.1 m"),
         ({"wall_stiffness_profile": ((-1.0, 1e12), (1.0, 1e12))}, "wall_stiffness_profile"),
+        ({"wall_stiffness": 1e-300}, "wall_stiffness must be at least 1 N/m"),  # was accepted
+        ({"wall_damping": 10**400}, "wall_damping must be finite"),  # was an OverflowError
+        ({"wall_stiffness_profile": ((-1.0, 1e-300), (1.0, 2e3))}, "K_e must be at least 1 N/m"),
     ],
 )
 def test_b_surface_keywords_are_bounded_and_named(kwargs, message):
@@ -292,6 +437,17 @@ def test_b_surface_keywords_are_bounded_and_named(kwargs, message):
     assert message in str(error.value), str(error.value)
     if "wall_stiffness_profile" in kwargs:
         assert "wall_stiffness (" not in str(error.value)
+
+
+def test_b_both_plants_share_the_softest_wall():
+    import gymnasium as gym
+
+    pytest.importorskip("mujoco")
+    import forcetrack.envs.panda  # noqa: F401
+
+    for env_id in ("forcetrack/TwoLinkWall-v0", "forcetrack/PandaWall-v0"):
+        with pytest.raises(ValueError, match="wall_stiffness must be at least 1 N/m"):
+            gym.make(env_id, wall_stiffness=0.5).reset(seed=0)
 
 
 def test_b_the_rows_a_reset_mask_leaves_out_are_checked_too():

@@ -33,6 +33,12 @@ STAGE_PREFIX = ".staging-"
 ASIDE_PREFIX = ".replaced-"
 STAGE_MARK = ".forcetrack-stage"  # inside a staging folder: it is a job's, removable
 _SHOWN = 5  # files named in a refusal
+# Bounds on a record file (manifest, journal, a run's config): a job lists tens to a few thousand
+# files, each path a few dozen bytes, so these leave a wide margin and keep a crafted file from
+# costing minutes (a 22 MB manifest took 98 s) before it is refused.
+MAX_RECORD_BYTES = 4 * 2**20
+MAX_LISTED = 100_000  # files in one manifest, all jobs together
+MAX_PATH_CHARS = 1024  # one listed path
 
 
 # --------------------------------------------------------------------------- reading records
@@ -43,13 +49,22 @@ def read_json_record(path: Path) -> Any:
 
     if path.is_symlink():
         raise ValueError(f"{path} is not a plain file")
+    if path.is_file() and path.stat().st_size > MAX_RECORD_BYTES:
+        raise ValueError(
+            f"{path} is {path.stat().st_size / 2**20:.1f} MiB, more than a record file of ours "
+            f"holds (at most {MAX_RECORD_BYTES // 2**20} MiB): not read"
+        )
     return read_json(path)
 
 
-def _relative(value: Any, where: str) -> str:
+def relative_path(value: Any, where: str) -> str:
     """``value`` if it is a relative path that stays inside the folder, else a ``ValueError``."""
     if not isinstance(value, str) or not value:
         raise ValueError(f"{where} must be a file path, got {value!r}")
+    if len(value) > MAX_PATH_CHARS:
+        raise ValueError(f"{where} is a path of {len(value)} characters, at most {MAX_PATH_CHARS}")
+    if any(ord(c) < 32 or ord(c) == 127 for c in value):  # NUL, newlines, escapes: no file of ours
+        raise ValueError(f"{where} holds a control character, got {value[:80]!r}")
     parts = Path(value).parts
     if Path(value).is_absolute() or ".." in parts or value != Path(value).as_posix():
         raise ValueError(f"{where} must be a path inside the folder, got {value!r}")
@@ -62,15 +77,24 @@ def read_manifest(out: Path) -> dict[str, list[str]] | None:
     path = Path(out) / MANIFEST_FILE
     if not path.exists() and not path.is_symlink():
         return None
-    value = read_json_record(path)
+    return check_manifest(read_json_record(path), str(path))
+
+
+def check_manifest(value: Any, where: str) -> dict[str, list[str]]:
+    """``value`` if it is a manifest (job -> relative paths inside the folder, at most
+    ``MAX_LISTED`` in all), else a ``ValueError`` naming ``where`` and the key."""
     if not isinstance(value, dict):
         kind = type(value).__name__
-        raise ValueError(f"{path} must hold a JSON object of job: [files], got a {kind}")
+        raise ValueError(f"{where} must hold a JSON object of job: [files], got a {kind}")
+    listed = sum(len(files) for files in value.values() if isinstance(files, list))
+    if listed > MAX_LISTED:
+        raise ValueError(f"{where} lists {listed} files, more than a job writes (at most "
+                         f"{MAX_LISTED}): not read")  # fmt: skip
     for job, files in value.items():
         if not isinstance(files, list):
-            raise ValueError(f"{path}: [{job!r}] must be a list of files")
+            raise ValueError(f"{where}: [{job!r}] must be a list of files")
         for k, name in enumerate(files):
-            _relative(name, f"{path}: [{job!r}][{k}]")
+            relative_path(name, f"{where}: [{job!r}][{k}]")
     return value
 
 
@@ -263,13 +287,15 @@ def _read_journal(out: Path) -> dict[str, Any]:
             and isinstance(aside, str) and aside.startswith(ASIDE_PREFIX) and "/" not in aside
             and journal["phase"] in ("aside", "place") and isinstance(journal["job"], str)
         )  # fmt: skip
+        if len(journal["moves"]) + len(journal["files"]) > MAX_LISTED:
+            raise ValueError(f"it moves more than {MAX_LISTED} files")
         for k, (key, rel) in enumerate(journal["moves"]):
-            _relative(rel, f"{path}: moves[{k}]")
+            relative_path(rel, f"{path}: moves[{k}]")
             ok = ok and isinstance(key, str) and key.isdigit()
         for k, rel in enumerate(journal["files"]):
-            _relative(rel, f"{path}: files[{k}]")
-        manifest = journal["manifest"]
-        ok = ok and isinstance(manifest, dict)
+            relative_path(rel, f"{path}: files[{k}]")
+        # the manifest it writes at the end: a crafted one would replace the folder's
+        check_manifest(journal["manifest"], f"{path}: manifest")
     except (KeyError, TypeError, ValueError) as error:
         raise ValueError(f"{path} is not a commit journal of ours: {error}") from None
     if not ok:

@@ -25,6 +25,7 @@ from forcetrack.envs.privileged import PrivilegedWall, PrivilegedWallVector
 from forcetrack.envs.task import paper_task
 from forcetrack.envs.two_link_wall import TwoLinkWallEnv
 from forcetrack.policies.protocol import Policy
+from forcetrack.train.jobs import real_interrupt
 
 N_COLUMNS = 22  # of the per-step record (see _record)
 
@@ -69,11 +70,18 @@ def _record(rows: np.ndarray, obs: np.ndarray, info: dict[str, Any]) -> None:
 
 
 def _record_trace(rows: np.ndarray, trace: Any) -> None:
-    """The controller's mode, command, F_d* and θ̂ (one row, or a batch)."""
-    rows[..., 16] = trace.mode if rows.ndim > 1 else trace.mode[0]
-    rows[..., 17:19] = trace.command if rows.ndim > 1 else trace.command[0]
-    rows[..., 19] = trace.force_des if rows.ndim > 1 else trace.force_des[0]
-    rows[..., 20:22] = trace.theta if rows.ndim > 1 else trace.theta[0]
+    """The controller's mode, command, F_d* and θ̂ (one row, or a batch); a plug-in's ``trace``
+    of another kind is a ``BadActionError`` (it was an AttributeError traceback)."""
+    try:
+        rows[..., 16] = trace.mode if rows.ndim > 1 else trace.mode[0]
+        rows[..., 17:19] = trace.command if rows.ndim > 1 else trace.command[0]
+        rows[..., 19] = trace.force_des if rows.ndim > 1 else trace.force_des[0]
+        rows[..., 20:22] = trace.theta if rows.ndim > 1 else trace.theta[0]
+    except (AttributeError, TypeError, ValueError, IndexError) as error:
+        raise BadActionError(
+            f"trace() must return a ControllerTrace (mode, command, force_des, theta), got "
+            f"{type(trace).__name__} ({type(error).__name__}: {error})"
+        ) from None
 
 
 def _trajectory(
@@ -113,12 +121,19 @@ class BadActionError(ValueError):
 def policy_call(what: str, call: Callable[[], Any]) -> Any:
     """``call()`` (a policy's ``reset`` or ``predict``); whatever it raises is a
     ``BadActionError`` saying which method, which the caller names with the policy (one line,
-    never a traceback from a plug-in's code). Ctrl-C and SIGTERM pass through."""
+    never a traceback from a plug-in's code). Only a real Ctrl-C or SIGTERM passes through
+    (``train.jobs.real_interrupt``): a ``SystemExit(0)``, a ``KeyboardInterrupt`` the plug-in
+    raised itself or any other ``BaseException`` would otherwise end the job as a success or
+    an interruption, naming no one."""
     try:
         return call()
     except BadActionError:
         raise
-    except Exception as error:
+    except KeyboardInterrupt as error:
+        if real_interrupt():
+            raise
+        raise BadActionError(f"{what} raised KeyboardInterrupt: {error}") from None
+    except BaseException as error:  # SystemExit, GeneratorExit, a custom BaseException
         raise BadActionError(f"{what} raised {type(error).__name__}: {error}") from None
 
 
