@@ -112,6 +112,20 @@ def check_stiffness(name: str, value: object) -> float:
     return number
 
 
+MAX_LINK_LENGTH = 10.0  # m: the longest link the plant accepts; see below
+
+
+def check_link_length(name: str, value: object) -> float:
+    """``value`` as a float link length in m; ``ValueError`` naming ``name`` unless it is positive
+    and at most ``MAX_LINK_LENGTH``: the arm must reach a wall at about a metre with a workspace the
+    tasks' references live in, and a far longer link makes the tip's terms overflow (1e308 m was
+    refused only as "a non-finite reward at reset", naming no field)."""
+    number = check_positive(name, value)
+    if number > MAX_LINK_LENGTH:
+        raise ValueError(f"{name} must be at most {MAX_LINK_LENGTH:g} m, got {value!r}")
+    return number
+
+
 def check_profile(name: str, value: object) -> tuple[tuple[float, float], ...] | None:
     """``None``, or a stiffness profile: 1 … ``PROFILE_MAX`` (y [m], K_e [N/m]) breakpoints with y
     non-decreasing (at most two at one y: a step) and K_e > 0, as a tuple of float pairs."""
@@ -219,8 +233,8 @@ PLANT_PARAMETERS = (
                    randomize="uniform", draw=2),
     PlantParameter("m2", 3.0, "kg", "true mass of link 2 (the tip)", check_positive, "arm.m2",
                    randomize="uniform", draw=3),
-    PlantParameter("l1", 1.0, "m", "true length of link 1", check_positive, "arm.l1"),
-    PlantParameter("l2", 1.0, "m", "true length of link 2", check_positive, "arm.l2"),
+    PlantParameter("l1", 1.0, "m", "true length of link 1", check_link_length, "arm.l1"),
+    PlantParameter("l2", 1.0, "m", "true length of link 2", check_link_length, "arm.l2"),
     PlantParameter("g", 9.8, "m/s²", "gravity", check_non_negative, "arm.g"),
     PlantParameter("wall_stiffness", 2000.0, "N/m", "wall stiffness K_e", check_stiffness,
                    "wall.stiffness", randomize="log-uniform", draw=0),  # spans decades

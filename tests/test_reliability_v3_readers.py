@@ -425,6 +425,7 @@ def test_b_an_on_policy_buffer_too_large_is_refused_before_any_file(tmp_path, ca
         ({"wall_stiffness": 1e-300}, "wall_stiffness must be at least 1 N/m"),  # was accepted
         ({"wall_damping": 10**400}, "wall_damping must be finite"),  # was an OverflowError
         ({"wall_stiffness_profile": ((-1.0, 1e-300), (1.0, 2e3))}, "K_e must be at least 1 N/m"),
+        ({"l1": 1e308}, "l1 must be at most 10 m"),  # was "a non-finite reward at reset"
     ],
 )
 def test_b_surface_keywords_are_bounded_and_named(kwargs, message):

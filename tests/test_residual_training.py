@@ -212,6 +212,10 @@ def test_truncated_mismatched_or_foreign_model_files_fail_at_load(tiny_run, tmp_
     config = json.loads((run / "residual_config.json").read_text())
     config["action"]["force_offset_limit"] = 5.0  # a 6-entry action: not this model's
     (run / "residual_config.json").write_text(json.dumps(config))
+    with pytest.raises(ValueError, match=r"observation_fields is not the layout"):
+        ResidualANNPFTICPolicy(run / "model.zip")  # the record contradicts itself
+    config["observation_fields"].append("prev_action_5")  # consistent, but not the model's
+    (run / "residual_config.json").write_text(json.dumps(config))
     with pytest.raises(ValueError, match=r"needs \(19,\) to \(6,\)"):
         ResidualANNPFTICPolicy(run / "model.zip")
     (run / "residual_config.json").write_text((tiny_run / "residual_config.json").read_text())
