@@ -163,7 +163,14 @@ def test_extreme_finite_task_and_plant_values_are_flagged():
         envs.SinusoidalTask(omega=1e300)
     with pytest.raises(ValueError, match="dforce_des"):
         envs.SinusoidalTask(force_amplitude=1e200, force_omega=1e200)
-    env = gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0", l1=1e300)
+    with pytest.raises(ValueError, match="l1 must be at most 10 m"):
+        gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0", l1=1e300).reset(seed=0)
+    # A value no keyword bounds (a callable path far away) is still caught at reset.
+    far = envs.CallableTask(
+        lambda t: (np.array([1e200, 0.0]), np.zeros(2), np.zeros(2)),
+        lambda t: (np.zeros(2), np.zeros(2)),
+    )
+    env = gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0", task=far)
     with pytest.raises(ValueError, match="non-finite reward"):
         env.reset(seed=0)
 

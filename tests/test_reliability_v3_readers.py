@@ -391,7 +391,20 @@ def test_b_a_plugin_whose_worker_dies_is_one_line_naming_it(plugins, tmp_path, c
 
 
 def test_b_a_real_ctrl_c_inside_a_plugin_still_interrupts(plugins, tmp_path, capsys):
+    import signal
+
     from forcetrack.train import cli
+
+    # Python's own Ctrl-C handler, as in a terminal: a test run started in the background by a
+    # non-interactive shell inherits SIGINT ignored, and an ignored SIGINT stays ignored.
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        _real_ctrl_c(cli, tmp_path, capsys)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _real_ctrl_c(cli, tmp_path, capsys):
 
     spec = "v3plugins:CtrlC"
     argv = ["evaluate", "--policy", spec, "--suite", "tiny", "--seeds", "1", "--workers", "1",
