@@ -1,17 +1,19 @@
 """Study v3: a residual with memory on ``annpftic-robust-dynamic``, on changing surfaces.
 
-    python -m forcetrack.train.study.v3 select --runs runs/study_v3/seeds  # validation
-    python -m forcetrack.train.study.v3 score                              # test_v3, once
+    python -m forcetrack.train.study.v3 select --runs runs/study_v3  # validation
+    python -m forcetrack.train.study.v3 score                        # test_v3, once
 
 The protocol and the pre-registered goal are in docs/study-v3.md; the splits in
 ``train.splits_v3``. Two steps, so that nothing about the test set can inform a choice:
 
-1. ``select`` (needs the training runs ``seed_k``, ``forcetrack train --base robust-dynamic
-   --distribution v3 --seed k``): every saved candidate of every seed (each checkpoint, the
+1. ``select`` (needs the training runs ``VARIANT/seed_k``, ``forcetrack train --base
+   robust-dynamic --distribution v3 --seed k`` with or without ``--error-window 4``, as
+   ``make study-v3`` runs them): every saved candidate of every seed (each checkpoint, the
    EvalCallback's best, the final model) is scored on ``validation_v3`` with the float64 forward
    pass, and each seed keeps its best by the studies' one rule (``validation_key``: fewest failed
-   episodes, then the lowest mean RMS force error). The chosen agents go to ``OUT/seeds/seed_k/``;
-   the best seed on validation is released (``--release``, default ``results/residual_dynamic``).
+   episodes, then the lowest mean RMS force error). The chosen agents go to
+   ``OUT/seeds/VARIANT/seed_k/``; the variant is chosen by the same rule over its seeds, and its
+   best seed is released (``--release``, default ``results/residual_dynamic``).
 2. ``score`` (from the committed agents; a fresh clone reproduces the tables bit for bit): every
    method on ``test_v3`` (``--episodes`` episodes per scenario, each its own variation drawn per
    (scenario, seed), seeds 7000 + k) and on study v2's static ``test_v2`` ("does no harm"). The
@@ -520,7 +522,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )  # fmt: skip
     parser.add_argument("step", choices=("select", "score"))
-    parser.add_argument("--runs", default="runs/study_v3/seeds", help="select: seed_* runs")
+    parser.add_argument("--runs", default="runs/study_v3",
+                        help="select: the variants' folders of seed_* runs")  # fmt: skip
     parser.add_argument("--out", default=str(DEFAULT_OUT), help="the study's folder")
     parser.add_argument("--release", default=str(DEFAULT_RELEASE),
                         help="select: where the validation-chosen seed's agent goes")  # fmt: skip
