@@ -108,6 +108,9 @@ def main() -> None:
     rounds: dict[str, list[float]] = {
         key: [] for key in ("panda", "pusher", "vector", "serial", "raw1", "rawN")
     }
+    time_single(panda, [hold], 1000)  # a first round, not kept: caches and first calls
+    time_vector(vec, hold, 20)
+    time_vector(serial, hold, 20)
     for _ in range(args.repeats):  # alternating, so load changes hit all alike
         rounds["panda"].append(time_single(panda, [hold], args.steps))
         rounds["pusher"].append(time_single(pusher, pusher_actions, args.steps))

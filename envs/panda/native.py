@@ -99,12 +99,61 @@ def _fetch_add(typingctx: Any, counter: Any, value: Any) -> Any:
     return signature, codegen
 
 
+@intrinsic
+def _load(typingctx: Any, counter: Any) -> Any:
+    """``counter[0]`` (an int64 array) read atomically (acquire): a loop that polls it sees
+    another thread's writes, which a plain read the compiler may hoist never would."""
+    if not (isinstance(counter, types.Array) and counter.dtype == types.int64):
+        return None
+    signature = types.int64(counter)
+
+    def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
+        array = context.make_array(sig.args[0])(context, builder, args[0])
+        return builder.load_atomic(array.data, "acquire", 8)
+
+    return signature, codegen
+
+
+@intrinsic
+def _store(typingctx: Any, counter: Any, value: Any) -> Any:
+    """``counter[0] = value`` atomically (sequentially consistent), for the step's resets."""
+    if not (isinstance(counter, types.Array) and counter.dtype == types.int64):
+        return None
+    signature = types.int64(counter, types.int64)
+
+    def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
+        array = context.make_array(sig.args[0])(context, builder, args[0])
+        return builder.atomic_rmw("xchg", array.data, args[1], "seq_cst")
+
+    return signature, codegen
+
+
+# A worker's polls for the next step's rows before it goes back to sleep (``serve_rows``),
+# each after a ``sched_yield``: ~1.3 ms on an idle core (a busy core's other threads lengthen
+# it), longer than a policy's forward pass between two steps and far shorter than a learner's
+# update, during which it sleeps. Waking a sleeping thread costs 10-40 µs, a tenth of a step
+# at N = 64. The yield hands the core to any other runnable thread (the caller's, another
+# program's), so polling costs only an otherwise idle core.
+SPIN_POLLS = 1_000
+
+
+@functools.lru_cache(maxsize=1)
+def _sched_yield() -> Any:
+    """The C library's ``sched_yield`` (POSIX), or None where there is none to be found."""
+    try:
+        function = ctypes.CDLL(None).sched_yield
+    except (OSError, AttributeError, TypeError):
+        return None
+    return ctypes.CFUNCTYPE(ctypes.c_int)(ctypes.cast(function, ctypes.c_void_p).value)
+
+
 class Kernels(NamedTuple):
     """The compiled loops over the rows (``kernels``); all take ``step_rows``' arguments."""
 
     serial: Any  # step_rows: every active row, in order, on the calling thread
     claiming: Any  # claim_rows(claims, done, *step_rows' arguments): rows claimed one by one
-    leading: Any  # lead_rows(claims, done, *…): claim_rows, then wait until every row is done
+    leading: Any  # lead_rows(claims, done, *…): a new step's rows, claimed, then all waited for
+    serving: Any  # serve_rows(claims, done, stop, *…): a worker's claims, then its polls
 
 
 @functools.lru_cache(maxsize=1)
@@ -116,6 +165,10 @@ def kernels() -> Kernels:
     prototype = ctypes.CFUNCTYPE(None, ctypes.c_size_t, ctypes.c_size_t)
     step1 = prototype(ctypes.cast(library.mj_step1, ctypes.c_void_p).value)
     step2 = prototype(ctypes.cast(library.mj_step2, ctypes.c_void_p).value)
+    sched_yield = _sched_yield()
+    polls_between_steps = SPIN_POLLS if sched_yield is not None else 0
+    if sched_yield is None:  # never called then; a stand-in the loops compile against
+        sched_yield = ctypes.CFUNCTYPE(ctypes.c_int)(lambda: 0)
 
     @njit(nogil=True, error_model="numpy", inline="always")
     def _step_row(
@@ -183,16 +236,41 @@ def kernels() -> Kernels:
         claims, done, pointers, actions, limits, substeps, time, dt, max_speed, wall, contact,
         noise, task, obs, torque, weights, terms, active, clipped, status,
     ):  # fmt: skip
-        """``claim_rows``, then wait for the rows other threads claimed to finish (only those:
-        never for a thread that has not started)."""
+        """Open a step (its arguments already in place) to every thread, ``claim_rows``, then
+        wait for the rows other threads claimed to finish (only those: never for a thread
+        that has not started). ``done`` is reset before ``claims``: a worker that claims a
+        row of this step counts it after the reset."""
+        _store(done, 0)
+        _store(claims, 0)
         claim_rows(
             claims, done, pointers, actions, limits, substeps, time, dt, max_speed, wall,
             contact, noise, task, obs, torque, weights, terms, active, clipped, status,
         )  # fmt: skip
-        while _fetch_add(done, 0) < pointers.shape[0]:
-            pass
+        while _load(done) < pointers.shape[0]:
+            sched_yield()  # the rows left are a worker's: let it run if it shares this core
 
-    return Kernels(step_rows, claim_rows, lead_rows)
+    @njit(nogil=True, error_model="numpy")
+    def serve_rows(
+        claims, done, stop, pointers, actions, limits, substeps, time, dt, max_speed, wall,
+        contact, noise, task, obs, torque, weights, terms, active, clipped, status,
+    ):  # fmt: skip
+        """A worker's turn: claim rows whenever a step has some left, and between steps poll
+        for the next one, up to ``SPIN_POLLS`` polls without work (or until ``stop[0]``)."""
+        n = pointers.shape[0]
+        polls = 0
+        while polls < polls_between_steps and _load(stop) == 0:
+            if _load(claims) < n:
+                claim_rows(
+                    claims, done, pointers, actions, limits, substeps, time, dt, max_speed,
+                    wall, contact, noise, task, obs, torque, weights, terms, active, clipped,
+                    status,
+                )  # fmt: skip
+                polls = 0
+            else:
+                polls += 1
+                sched_yield()
+
+    return Kernels(step_rows, claim_rows, lead_rows, serve_rows)
 
 
 def row_pointers(physics: Any) -> np.ndarray:
@@ -209,38 +287,37 @@ class RowWorkers:
     """``count`` threads that step rows beside the calling thread, all through ``claim_rows``
     on the same arguments ``args`` (the batch's persistent arrays, refilled before each step).
 
-    ``step`` lets the workers go and steps rows itself (``lead_rows``): the caller waits only
-    for rows a worker has claimed, never for a worker the system has not scheduled yet, which
-    on a machine whose other cores are busy is what a fork–join (numba's ``prange``) waits for.
-    A worker that wakes late finds the rows claimed, or claims rows of the next step, whose
-    arguments are then in place: each row is stepped once per step, by whichever thread.
+    ``step`` opens a step and steps rows itself (``lead_rows``): the caller waits only for rows
+    a worker has claimed, never for a worker the system has not scheduled yet, which on a
+    machine whose other cores are busy is what a fork–join (numba's ``prange``) waits for. A
+    worker polls for the next step for ``SPIN_POLLS`` polls after its last row (a policy's
+    forward pass comes between two steps), then sleeps until ``step`` wakes it: a worker that
+    wakes late finds the rows claimed, or claims rows of the next step, whose arguments are
+    then in place, so each row is stepped once per step, by whichever thread.
     """
 
     def __init__(self, count: int, args: tuple[np.ndarray, ...]) -> None:
-        self.claims = np.zeros(1, dtype=np.int64)
+        rows = args[0].shape[0]  # the pointer table's
+        self.claims = np.full(1, rows, dtype=np.int64)  # no row to claim before a step
         self.done = np.zeros(1, dtype=np.int64)
+        self.stop = np.zeros(1, dtype=np.int64)
         self.args = args
-        self._stop = threading.Event()
         self._go = [threading.Event() for _ in range(count)]
+        shared = (self.claims, self.done, self.stop, args)
         self._threads = [
-            threading.Thread(
-                target=_serve, args=(go, self._stop, self.claims, self.done, args), daemon=True
-            )
-            for go in self._go
+            threading.Thread(target=_serve, args=(go, *shared), daemon=True) for go in self._go
         ]
         for thread in self._threads:
             thread.start()
 
     def step(self) -> None:
         """One step of every row (the arguments already filled in)."""
-        self.done[0] = 0  # before the claims: a worker's count must never be wiped
-        self.claims[0] = 0
-        for go in self._go:
+        for go in self._go:  # a polling worker finds it set later and polls once more
             go.set()
         kernels().leading(self.claims, self.done, *self.args)
 
     def close(self) -> None:
-        self._stop.set()
+        self.stop[0] = 1
         for go in self._go:
             go.set()
         for thread in self._threads:
@@ -249,16 +326,17 @@ class RowWorkers:
 
 def _serve(
     go: threading.Event,
-    stop: threading.Event,
     claims: np.ndarray,
     done: np.ndarray,
+    stop: np.ndarray,
     args: tuple[np.ndarray, ...],
 ) -> None:
-    """A worker's loop (``RowWorkers``): wait for a step, claim rows until none is left."""
-    claim = kernels().claiming
+    """A worker's loop (``RowWorkers``): sleep until a step, then serve rows until it polls
+    ``SPIN_POLLS`` times without work."""
+    serve = kernels().serving
     while True:
         go.wait()
         go.clear()
-        if stop.is_set():
+        if stop[0]:
             return
-        claim(claims, done, *args)
+        serve(claims, done, stop, *args)

@@ -110,6 +110,7 @@ class PandaWallVectorEnv(VectorEnv):
         self.threads = resolve_threads(threads, n)
         self._native = self._native_tables() if native.available() else None
         self._native_data: list[Any] = [None] * n
+        self._noisy_rows: list[int] = []  # the rows with sensor noise (``_native_row``)
         self._seen_replacements = -1  # PandaPhysics.replacements when the rows were checked
         self._workers = self._row_workers()
         # Without the compiled loop, rows in contiguous chunks, one per Python thread (MuJoCo's
@@ -150,14 +151,15 @@ class PandaWallVectorEnv(VectorEnv):
         if actions.shape != (n, N_JOINTS):
             raise ValueError(f"actions must have shape ({n}, {N_JOINTS}), got {actions.shape}")
         resetting = self._autoreset.copy()
-        if resetting.any() and self.autoreset_mode == AutoresetMode.DISABLED:
+        any_resetting = bool(resetting.any())
+        if any_resetting and self.autoreset_mode == AutoresetMode.DISABLED:
             rows = np.flatnonzero(resetting).tolist()
             raise error.ResetNeeded(f"sub-envs {rows} have finished and autoreset is disabled: "
                                     "reset them (options={'reset_mask': ...})")  # fmt: skip
         envs = self.envs
-        if self._native is not None and (resetting.any() or self._pool is not None):
+        if self._native is not None and (any_resetting or self._pool is not None):
             self._sync_rows()
-        if resetting.any():  # NEXT_STEP: this step resets those rows, as SyncVectorEnv does
+        if any_resetting:  # NEXT_STEP: this step resets those rows, as SyncVectorEnv does
             status = [
                 self._reset_row(i, None, {}) if resetting[i] else env.advance(action)
                 for i, (env, action) in enumerate(zip(envs, actions, strict=True))
@@ -174,9 +176,10 @@ class PandaWallVectorEnv(VectorEnv):
         self._saturated[:] = [env._saturated for env in envs]
         return self._finish_step(status, resetting)
 
-    def _finish_step(self, status: Any, resetting: np.ndarray) -> tuple:
+    def _finish_step(self, status: Any, resetting: np.ndarray, any_failed: bool = True) -> tuple:
         """The batch's rewards, terminations, truncations and infos from the rows' codes (the
-        rows' step counts and saturation flags already in ``_steps``, ``_saturated``)."""
+        rows' step counts and saturation flags already in ``_steps``, ``_saturated``;
+        ``any_failed`` False: no row's code is a termination, so no reason to look up)."""
         self._status[:] = status
         settle(self._status, self._terms, resetting, self._termination_reward,
                self.max_episode_steps, self._elapsed, self._rewards, self._terminated,
@@ -188,7 +191,7 @@ class PandaWallVectorEnv(VectorEnv):
             self._rewards.copy(),
             self._terminated.copy(),
             self._truncated.copy(),
-            self._info(None, self._status),
+            self._info(None, self._status if any_failed else None),
         )
 
     def _same_step_autoreset(self) -> tuple:
@@ -278,6 +281,7 @@ class PandaWallVectorEnv(VectorEnv):
         tables["wall"][i] = env.physics.wall
         tables["task"][i] = env._task_row
         tables["noise_std"][i] = env.plant.force_noise_std
+        self._noisy_rows = np.flatnonzero(tables["noise_std"]).tolist()
 
     def _step_native(self, actions: np.ndarray) -> tuple:
         """``step`` for rows that all step (no autoreset due): one pass of the compiled loop
@@ -288,7 +292,7 @@ class PandaWallVectorEnv(VectorEnv):
         if not np.isfinite(actions).all():
             raise ValueError("actions must be finite")
         noise = tables["noise"]
-        for i in np.flatnonzero(tables["noise_std"]):  # each row's generator, as the single env
+        for i in self._noisy_rows:  # each row's generator, as the single env
             noise[i] = tables["noise_std"][i] * envs[i].np_random.standard_normal(3)
         np.multiply(self._steps, tables["dt"], out=tables["time"])
         tables["actions"][:] = actions
@@ -297,12 +301,12 @@ class PandaWallVectorEnv(VectorEnv):
         else:
             native.kernels().serial(*self._kernel_args())
         # The rows' envs get their step counts and flags back in ``_sync_rows`` when needed.
-        if count_rows_stepped(self._status, tables["clipped"], self._steps, self._saturated) < (
-            self.num_envs
-        ):
+        stepped = count_rows_stepped(self._status, tables["clipped"], self._steps, self._saturated)
+        any_failed = stepped < self.num_envs
+        if any_failed:
             for i in np.flatnonzero(self._status != STATUS_OK):
                 envs[i]._needs_reset = True
-        return self._finish_step(self._status, self._no_rows)
+        return self._finish_step(self._status, self._no_rows, any_failed)
 
     def _sync_rows(self) -> None:
         """Hand the batch's step counts and saturation flags back to the rows' envs (the
@@ -356,30 +360,32 @@ class PandaWallVectorEnv(VectorEnv):
 
     def _info(self, rows: np.ndarray | None, status: np.ndarray | None = None) -> dict[str, Any]:
         """What ``SyncVectorEnv`` builds from the rows' ``PandaWallEnv`` infos (``rows``: those
-        that gave one; None: all), with ``termination_reason`` where ``status`` says."""
+        that gave one; None: all), with ``termination_reason`` where ``status`` says. Same keys,
+        values, shapes and dtypes; to keep a step cheap the arrays are views into blocks
+        allocated afresh for each call (as the two-link batch's ``envs.info.batch_info``)."""
         n = self.num_envs
-        mask = np.ones(n, dtype=np.bool_)
-        if rows is not None:
-            mask[:] = False
-            mask[rows] = True
-        contact, terms = self._contact, self._terms
-        columns = (  # in INFO_KEYS' order; the first and third are fresh arrays already
-            self._steps * self._dt, contact[:, 0:3], contact[:, C_IN_CONTACT] > 0.5,
-            self._torque, self._saturated, terms[:, R_FORCE], terms[:, R_NORMAL],
-            terms[:, R_TANGENT], terms[:, R_EFFORT], contact[:, C_STIFFNESS],
-            contact[:, C_HEIGHT], contact[:, C_VELOCITY],
+        contact, terms = self._contact.copy(), self._terms.copy()
+        flags = np.empty((2, n), dtype=np.bool_)
+        np.greater(contact[:, C_IN_CONTACT], 0.5, out=flags[0])
+        flags[1] = self._saturated
+        masks = np.ones((len(INFO_KEYS), n), dtype=np.bool_)
+        columns = (  # in INFO_KEYS' order
+            self._steps * self._dt, contact[:, 0:3], flags[0], self._torque.copy(), flags[1],
+            terms[:, R_FORCE], terms[:, R_NORMAL], terms[:, R_TANGENT], terms[:, R_EFFORT],
+            contact[:, C_STIFFNESS], contact[:, C_HEIGHT], contact[:, C_VELOCITY],
         )  # fmt: skip
-        masks = np.repeat(mask[None, :], len(columns), axis=0)  # one block for the "_key"s
+        mask = masks[0]
+        if rows is not None:
+            masks[:] = False
+            masks[:, rows] = True
+            for values in columns:
+                values[~mask] = 0  # SyncVectorEnv leaves zeros where a row gave no info
         info: dict[str, Any] = {}
-        for k, (key, mask_key, values) in enumerate(
-            zip(INFO_KEYS, INFO_MASK_KEYS, columns, strict=True)
+        for key, mask_key, values, key_mask in zip(
+            INFO_KEYS, INFO_MASK_KEYS, columns, masks, strict=True
         ):
-            if rows is None:  # every row gave one (a step): a plain copy
-                info[key] = values if k in FRESH_COLUMNS else np.array(values, order="C")
-            else:
-                info[key] = np.zeros_like(values, order="C")
-                info[key][mask] = values[mask]
-            info[mask_key] = masks[k]
+            info[key] = values
+            info[mask_key] = key_mask
         if status is not None:
             failed = mask & (status != STATUS_OK)
             if failed.any():
@@ -391,15 +397,13 @@ class PandaWallVectorEnv(VectorEnv):
         return info
 
 
-# The infos' keys (``PandaWallEnv``'s, in its order), the masks' keys, and the columns of
-# ``_info`` that are computed afresh (not views of the batch's buffers, so not copied).
+# The infos' keys (``PandaWallEnv``'s, in its order) and the masks' keys.
 INFO_KEYS = (
     "time", "contact_force", "in_contact", "applied_torque", "torque_saturated",
     "reward_force", "reward_position_normal", "reward_position_tangent", "reward_effort",
     "surface_stiffness", "surface_height", "surface_velocity",
 )  # fmt: skip
 INFO_MASK_KEYS = tuple(f"_{key}" for key in INFO_KEYS)
-FRESH_COLUMNS = (0, 2)
 
 
 @njit(cache=True, error_model="numpy", nogil=True)
