@@ -287,6 +287,28 @@ def test_row_workers_change_no_number_through_autoresets_and_stop_on_close(mode)
     assert threading.active_count() == before
 
 
+def test_row_workers_asleep_or_polling_step_every_row_once():
+    """A worker polls for the next step, then sleeps: steps that come while it polls and
+    after it has gone to sleep (its polls last ~1 ms) give threads=1's numbers, and each
+    step's rows are all counted done."""
+    import time
+
+    one = PandaWallVectorEnv(6, threads=1, **PRESSING)
+    two = PandaWallVectorEnv(6, threads=2, **PRESSING)
+    a, _ = one.reset(seed=3)
+    b, _ = two.reset(seed=3)
+    for k in range(24):
+        if k % 6 == 5:
+            time.sleep(0.02)  # longer than the worker's polls: it is asleep at the next step
+        actions = pd(a)
+        a, ra, *_ = one.step(actions)
+        b, rb, *_ = two.step(actions)
+        assert np.array_equal(a, b) and np.array_equal(ra, rb)
+    if two._workers is not None:
+        assert two._workers.done[0] == 6 and two._workers.claims[0] >= 6
+    two.close()
+
+
 def test_a_row_reset_behind_the_vector_envs_back_is_readdressed():
     """The compiled loop addresses each row's MuJoCo data; a row env reset directly gets a new
     one, which the next step must use (not the freed old one)."""
