@@ -63,12 +63,14 @@ def _library() -> Any:
 
 
 def available() -> bool:
-    """Whether MuJoCo's shared library (and so ``step_rows``) can be used here: the library
-    and the bindings' ``_address`` of a model and a data."""
+    """Whether MuJoCo's shared library (and so ``step_rows``) can be used here: the library,
+    the bindings' ``_address`` of a model and a data, and the C library's ``sched_yield``."""
     import mujoco
 
-    return _library() is not None and all(
-        hasattr(cls, "_address") for cls in (mujoco.MjModel, mujoco.MjData)
+    return (
+        _library() is not None
+        and _sched_yield() is not None
+        and all(hasattr(cls, "_address") for cls in (mujoco.MjModel, mujoco.MjData))
     )
 
 
@@ -166,9 +168,6 @@ def kernels() -> Kernels:
     step1 = prototype(ctypes.cast(library.mj_step1, ctypes.c_void_p).value)
     step2 = prototype(ctypes.cast(library.mj_step2, ctypes.c_void_p).value)
     sched_yield = _sched_yield()
-    polls_between_steps = SPIN_POLLS if sched_yield is not None else 0
-    if sched_yield is None:  # never called then; a stand-in the loops compile against
-        sched_yield = ctypes.CFUNCTYPE(ctypes.c_int)(lambda: 0)
 
     @njit(nogil=True, error_model="numpy", inline="always")
     def _step_row(
@@ -258,7 +257,7 @@ def kernels() -> Kernels:
         for the next one, up to ``SPIN_POLLS`` polls without work (or until ``stop[0]``)."""
         n = pointers.shape[0]
         polls = 0
-        while polls < polls_between_steps and _load(stop) == 0:
+        while polls < SPIN_POLLS and _load(stop) == 0:
             if _load(claims) < n:
                 claim_rows(
                     claims, done, pointers, actions, limits, substeps, time, dt, max_speed,
