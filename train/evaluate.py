@@ -11,9 +11,11 @@ Every (policy, scenario, seed) is one episode scored by ``train.metrics`` — th
 as ``forcetrack reproduce``. A classical policy's whole suite runs as one batch: one native vector
 env (``gym.make_vec``, every row its own scenario and seed) and one batched controller
 (``train.rollout.rollout_batch``, bit-identical to single rollouts); so does a residual agent's
-(``train.agent_scoring``: its float64 forward pass on the whole batch); ``--backend processes``
-runs single-env rollouts in worker processes (all cores by default). A progress bar counts the
-rollouts.
+(``train.agent_scoring``: its float64 forward pass on the whole batch); so do the Panda's
+n-joint controllers on ``--env forcetrack/PandaWall-v0`` (``train.panda_rollout``: its native
+vector env, bit-identical to single rollouts), whose privileged bound ``panda-osc-oracle`` runs one
+episode at a time; ``--backend processes`` runs single-env rollouts in worker processes (all
+cores by default). A progress bar counts the rollouts.
 Evaluation seeds are 1000, 1001, … (``train.splits.TEST_SEED_BASE``), so they never coincide
 with the training, tuning and validation seeds (``train.splits``: 100,000 and above).
 
@@ -69,8 +71,15 @@ from forcetrack.train.metrics import (
     compute_metrics,
     peak_force_error_after_change,
 )
-from forcetrack.train.panda_rollout import PANDA_ENV, rollout_panda
-from forcetrack.train.registry import PANDA, build_policy, is_import_spec, is_model, plant_of_env
+from forcetrack.train.panda_rollout import PANDA_ENV, rollout_panda, rollout_panda_batch
+from forcetrack.train.registry import (
+    PANDA,
+    PANDA_ORACLE,
+    build_policy,
+    is_import_spec,
+    is_model,
+    plant_of_env,
+)
 from forcetrack.train.rollout import N_COLUMNS, BadActionError, Trajectory, rollout, rollout_batch
 from forcetrack.train.scenarios import (
     DEFAULT_SUITE,
@@ -168,16 +177,30 @@ def _where(job: Job) -> str:
     return f"policy {job.policy!r}, scenario {job.scenario.name}, seed {job.seed}"
 
 
+def one_at_a_time(spec: str, env_id: str) -> bool:
+    """Whether ``spec`` runs its episodes one by one whatever the backend: the Panda's bound
+    (it builds its own MuJoCo model of one episode's plant: ``n_envs`` 1 only)."""
+    return plant_of_env(env_id) == PANDA and spec == PANDA_ORACLE
+
+
+def _batch_trajectories(spec: str, env_id: str, runs: list[Any]) -> list[Trajectory]:
+    """The runs' first episodes as one vector batch of ``spec`` on ``env_id``'s plant."""
+    if plant_of_env(env_id) == PANDA:
+        return rollout_panda_batch(build_policy(spec, PANDA), runs)
+    # A model runs batched too (train.agent_scoring: the float64 pass, the same rows).
+    return rollout_batch(batch_policy(spec), runs)
+
+
 def run_batch(jobs: Sequence[Job]) -> list[dict[str, Any]]:
-    """Jobs of one classical policy as native vector envs and batched controllers, in chunks of
-    ``BATCH_ROLLOUTS`` (rows are independent: chunking changes no result)."""
+    """Jobs of one classical policy (on one plant) as native vector envs and batched
+    controllers, in chunks of ``BATCH_ROLLOUTS`` (rows are independent: chunking changes no
+    result)."""
     scored: list[dict[str, Any]] = []
     for start in range(0, len(jobs), BATCH_ROLLOUTS):
         chunk = jobs[start : start + BATCH_ROLLOUTS]
         runs = [(j.scenario.env_kwargs, j.scenario.options, j.seed) for j in chunk]
         try:
-            # A model runs batched too (train.agent_scoring: the float64 pass, the same rows).
-            trajectories = rollout_batch(batch_policy(chunk[0].policy), runs)
+            trajectories = _batch_trajectories(chunk[0].policy, chunk[0].env_id, runs)
         except BadActionError as error:
             where = _where(chunk[error.row]) if error.row is not None else repr(chunk[0].policy)
             raise ValueError(f"{where}: {error}") from None
@@ -238,7 +261,8 @@ def evaluate(
     ``auto`` picks ``vector`` for registered names and models and ``processes`` for imported
     policies (they need not predict on batches). Both give identical metrics.
     ``env_id``: ``forcetrack/PandaWall-v0`` runs the Panda's controllers (``train.registry``:
-    the same names) in single-env rollouts (``train.panda_rollout``).
+    the same names; batched by ``train.panda_rollout.rollout_panda_batch``), its bound
+    ``panda-osc-oracle`` one episode at a time under every backend (``one_at_a_time``).
     """
     if backend not in BACKENDS:
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
@@ -250,9 +274,7 @@ def evaluate(
     plant = plant_of_env(env_id)
     for spec in policies:  # fail fast, before spawning workers
         build_policy(spec, plant)
-    if plant == PANDA:
-        backend = "processes"  # the Panda's rollouts are single-env ones (train.panda_rollout)
-    if backend == "vector":
+    if backend == "vector" and plant != PANDA:  # the Panda's names all batch (but the bound)
         for spec in policies:
             _check_batchable(spec)
     jobs = [Job(p, s, seed_base + k, env_id) for p in policies for s in suite for k in range(seeds)]
@@ -261,11 +283,14 @@ def evaluate(
     batched = {
         spec
         for spec in policies
-        if backend == "vector"
-        or (
-            backend == "auto"
-            and not is_import_spec(spec)
-            and (not is_model(spec) or batchable(spec))
+        if not one_at_a_time(spec, env_id)
+        and (
+            backend == "vector"
+            or (
+                backend == "auto"
+                and not is_import_spec(spec)
+                and (not is_model(spec) or batchable(spec))
+            )
         )
     }
     results: dict[int, dict[str, Any]] = {}
@@ -388,7 +413,7 @@ def run_with_ray(
         pending: dict[Any, list[int]] = {}
         for spec in dict.fromkeys(job.policy for job in jobs):
             mine = [i for i, job in enumerate(jobs) if job.policy == spec]
-            if is_model(spec) or is_import_spec(spec):
+            if is_model(spec) or is_import_spec(spec) or one_at_a_time(spec, jobs[mine[0]].env_id):
                 pending.update({job_task.remote(jobs[i]): [i] for i in mine})
                 continue
             for chunk in np.array_split(np.array(mine), min(workers, len(mine))):
@@ -440,7 +465,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--workers",
         type=positive_int,
         default=None,
-        help="processes for SB3 models and imported policies (default: all cores)",
+        help="processes for SB3 models, imported policies and the Panda's bound (default: all "
+        "cores)",
     )
     parser.add_argument(
         "--backend",

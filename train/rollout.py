@@ -231,6 +231,56 @@ def per_env_keywords(runs: Sequence[tuple[dict[str, Any], dict[str, Any], int]])
     return keywords
 
 
+@dataclass
+class FirstEpisodes:
+    """How each row's first episode of a vector run ended: its steps, whether it terminated
+    and why (``None`` for a truncation)."""
+
+    length: np.ndarray  # (n,) int
+    terminated: np.ndarray  # (n,) bool
+    reasons: list[str | None]
+
+
+def batch_horizon(vector: Any) -> int:
+    """The most steps a row's first episode can take (the vector env's ``TimeLimit``)."""
+    return vector.unwrapped.max_episode_steps or 10_000
+
+
+def run_first_episodes(
+    policy: Policy,
+    vector: Any,
+    obs: np.ndarray,
+    action_dim: int,
+    record: Callable[[int, np.ndarray, dict[str, Any]], None],
+) -> FirstEpisodes:
+    """Step ``vector`` (just reset, its observations ``obs``) with ``policy`` predicting on the
+    whole batch until every row's first episode has ended; ``record(k, obs, info)`` stores
+    step ``k`` of all rows. Rows past their first episode (autoreset) are recorded too but
+    cut off by ``length``. Serves both plants (``rollout_batch``, ``train.panda_rollout``)."""
+    n = vector.num_envs
+    if hasattr(policy, "reset"):
+        policy_call("reset", lambda: policy.reset(n))
+    length = np.zeros(n, dtype=int)
+    terminated = np.zeros(n, dtype=bool)
+    reasons: list[str | None] = [None] * n
+    running = np.ones(n, dtype=bool)
+    starts = np.ones(n, dtype=bool)
+    for k in range(batch_horizon(vector)):
+        actions = predicted(policy, obs, episode_start=starts, deterministic=True)
+        starts[:] = False
+        obs, _, term, trunc, info = vector.step(checked_action(actions, (n, action_dim)))
+        record(k, obs, info)
+        length[running] = k + 1
+        ended = running & (term | trunc)
+        for i in np.flatnonzero(ended & term):
+            terminated[i] = True
+            reasons[i] = info["termination_reason"][i]
+        running &= ~ended
+        if not running.any():
+            break
+    return FirstEpisodes(length, terminated, reasons)
+
+
 def rollout_batch(
     policy: Policy, runs: Sequence[tuple[dict[str, Any], dict[str, Any], int]]
 ) -> list[Trajectory]:
@@ -246,37 +296,22 @@ def rollout_batch(
         vector = PrivilegedWallVector(vector)
     obs, _ = vector.reset(seed=[seed for _, _, seed in runs])
     walls = vector.unwrapped.plant_parameters[:, P_XE]  # this episode's (randomized) walls
-    if hasattr(policy, "reset"):
-        policy_call("reset", lambda: policy.reset(n))
-    horizon = vector.unwrapped.max_episode_steps or 10_000
+    horizon = batch_horizon(vector)
     rows = np.full((horizon, n, N_COLUMNS), np.nan)  # time-major: one contiguous block a step
     saturated = np.zeros((horizon, n), dtype=bool)
-    length = np.zeros(n, dtype=int)
-    terminated = np.zeros(n, dtype=bool)
-    reasons: list[str | None] = [None] * n
-    running = np.ones(n, dtype=bool)
-    starts = np.ones(n, dtype=bool)
-    for k in range(horizon):
-        actions = predicted(policy, obs, episode_start=starts, deterministic=True)
-        starts[:] = False
-        obs, _, term, trunc, info = vector.step(checked_action(actions, (n, 2)))
-        # Rows past their first episode are recorded too (autoreset) but cut off by ``length``.
+    has_trace = hasattr(policy, "trace")
+
+    def record(k: int, obs: np.ndarray, info: dict[str, Any]) -> None:
         _record(rows[k], obs, info)
         saturated[k] = info["torque_saturated"]
-        if hasattr(policy, "trace"):
+        if has_trace:
             _record_trace(rows[k], policy_call("trace", policy.trace))
-        length[running] = k + 1
-        ended = running & (term | trunc)
-        for i in np.flatnonzero(ended & term):
-            terminated[i] = True
-            reasons[i] = info["termination_reason"][i]
-        running &= ~ended
-        if not running.any():
-            break
+
+    ends = run_first_episodes(policy, vector, obs, 2, record)
     vector.close()
     return [
-        _trajectory(
-            rows[: length[i], i], saturated[: length[i], i], terminated[i], reasons[i], walls[i]
+        _trajectory(rows[:steps, i], saturated[:steps, i], ended, reason, walls[i])
+        for i, (steps, ended, reason) in enumerate(
+            zip(ends.length, ends.terminated, ends.reasons, strict=True)
         )
-        for i in range(n)
     ]
