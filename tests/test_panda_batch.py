@@ -127,3 +127,36 @@ def test_the_oracle_runs_one_episode_at_a_time_and_bad_names_fail_as_before() ->
         with pytest.raises(ValueError, match=r"annpftic-ee.*no Panda version") as error:
             evaluate(["annpftic-ee"], _scenarios(), 1, backend=backend, env_id=PANDA_ENV)
         assert "\n" not in str(error.value)
+
+
+class _PrivilegedAnnpftic:
+    """A privileged policy that predicts on batches: ANNPFTIC on the first 39 entries of the
+    privileged observation, noting the widths it was given."""
+
+    privileged = True
+
+    def __init__(self) -> None:
+        from forcetrack.train.registry import PANDA, build_policy
+
+        self.inner, self.widths = build_policy("annpftic", PANDA), set()
+
+    def reset(self, n_envs: int | None = None) -> None:
+        self.inner.reset(n_envs)
+
+    def predict(self, obs: np.ndarray, **kwargs: object) -> tuple[np.ndarray, None]:
+        self.widths.add(obs.shape[-1])
+        return self.inner.predict(np.ascontiguousarray(obs[..., :39]), **kwargs)
+
+
+def test_a_privileged_batch_sees_the_privileged_observation() -> None:
+    """A privileged policy's batch runs on ``PrivilegedPandaWallVector`` (51 entries a row) and
+    each row is its ``rollout_panda`` (on ``PrivilegedPandaWall``) bit for bit."""
+    from forcetrack.train.panda_rollout import rollout_panda, rollout_panda_batch
+
+    runs = _runs()[2:4]  # the stiff table, two seeds
+    policy = _PrivilegedAnnpftic()
+    batch = rollout_panda_batch(policy, runs)
+    assert policy.widths == {51}
+    for (kwargs, options, seed), row in zip(runs, batch, strict=True):
+        single = rollout_panda(_PrivilegedAnnpftic(), kwargs, seed, options).to_dict()
+        assert all(_same(value, row.to_dict()[k]) for k, value in single.items())

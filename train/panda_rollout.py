@@ -181,8 +181,10 @@ def rollout_panda_batch(policy: Policy, runs: Sequence[Run], threads: int = 1) -
     heights = np.array([env.task.surface_height for env in envs])
     true_heights = [env.plant.wall.position for env in envs]  # before any autoreset replaces it
     recorder = _Recorder.allocate(batch_horizon(vector), heights)
-    ends = run_first_episodes(policy, vector, obs, N_TORQUES, recorder.record)
-    vector.close()
+    try:
+        ends = run_first_episodes(policy, vector, obs, N_TORQUES, recorder.record)
+    finally:  # a policy's bad action too: the rows' MuJoCo models and any row threads go
+        vector.close()
     return [
         recorder.trajectory(int(steps), bool(ended), reason, true_height, i)
         for i, (steps, ended, reason, true_height) in enumerate(

@@ -5,6 +5,7 @@
 - ``rollout_batch``: the first episode of many (env keywords, reset options, seed) runs at once,
   in one native vector env (``envs.vector``) with the policy predicting on the whole batch —
   for batched policies (the classical controllers). Each row reproduces ``rollout`` exactly.
+  Its loop, ``run_first_episodes``, is the Panda's batch's too (``train.panda_rollout``).
 """
 
 from __future__ import annotations
