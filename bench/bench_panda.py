@@ -2,7 +2,7 @@
 7-joint MuJoCo arm) in one run, and the native vector env's steps/s at N = 64 against the single
 env's.
 
-    python bench/bench_panda.py [--steps 5000] [--repeats 5] [--num-envs 64] [--vector-steps 300]
+    python bench/bench_panda.py [--steps 5000] [--repeats 5] [--num-envs 64] [--vector-steps 1500]
 
 Both single envs go through ``gym.make``'s wrapper stack. The Panda holds its home pose under a
 constant gravity-compensating torque (computed once from the model: the bench's own use), so no
@@ -67,9 +67,10 @@ def time_vector(vec: gym.vector.VectorEnv, action: np.ndarray, steps: int) -> fl
     return (time.perf_counter() - start) / (steps * vec.num_envs)
 
 
-def time_raw_mujoco(models: int, steps: int) -> float:
-    """Seconds per ``mj_step2`` + ``mj_step1`` cycling over ``models`` Panda models and datas:
-    the floor under a row's step (the vector env's rows are such separate pairs)."""
+def raw_pairs(models: int) -> list[tuple[mujoco.MjModel, mujoco.MjData]]:
+    """``models`` separate Panda (model, data) pairs at home, holding it: the vector env's rows
+    are such pairs. Built once, outside the timed rounds (building 64 allocates ~0.9 GB of
+    MuJoCo arenas, which would disturb the rounds after it)."""
     from forcetrack.envs.panda.model import load_panda_model
 
     pairs = []
@@ -80,13 +81,19 @@ def time_raw_mujoco(models: int, steps: int) -> float:
         mujoco.mj_forward(model, data)
         data.ctrl[:] = data.qfrc_bias
         pairs.append((model, data))
-    rounds = max(1, steps // models)
+    return pairs
+
+
+def time_raw_mujoco(pairs: list[tuple[mujoco.MjModel, mujoco.MjData]], steps: int) -> float:
+    """Seconds per ``mj_step2`` + ``mj_step1`` cycling over ``pairs``: the floor under a row's
+    step."""
+    rounds = max(1, steps // len(pairs))
     start = time.perf_counter()
     for _ in range(rounds):
         for model, data in pairs:
             mujoco.mj_step2(model, data)
             mujoco.mj_step1(model, data)
-    return (time.perf_counter() - start) / (rounds * models)
+    return (time.perf_counter() - start) / (rounds * len(pairs))
 
 
 def main() -> None:
@@ -94,7 +101,9 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=5000)
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--num-envs", type=int, default=64)
-    parser.add_argument("--vector-steps", type=int, default=300, help="vector steps per round")
+    parser.add_argument(  # long rounds: an idle core's wake-up at a round's start weighs less
+        "--vector-steps", type=int, default=1500, help="vector steps per round"
+    )
     args = parser.parse_args()
     panda = gym.make(PANDA)
     panda.reset(seed=0)
@@ -108,6 +117,7 @@ def main() -> None:
     rounds: dict[str, list[float]] = {
         key: [] for key in ("panda", "pusher", "vector", "serial", "raw1", "rawN")
     }
+    one_pair, many_pairs = raw_pairs(1), raw_pairs(args.num_envs)
     time_single(panda, [hold], 1000)  # a first round, not kept: caches and first calls
     time_vector(vec, hold, 20)
     time_vector(serial, hold, 20)
@@ -116,8 +126,8 @@ def main() -> None:
         rounds["pusher"].append(time_single(pusher, pusher_actions, args.steps))
         rounds["vector"].append(time_vector(vec, hold, vector_steps))
         rounds["serial"].append(time_vector(serial, hold, vector_steps))
-        rounds["raw1"].append(time_raw_mujoco(1, args.steps))
-        rounds["rawN"].append(time_raw_mujoco(args.num_envs, args.steps))
+        rounds["raw1"].append(time_raw_mujoco(one_pair, args.steps))
+        rounds["rawN"].append(time_raw_mujoco(many_pairs, args.steps))
     best = {key: min(values) for key, values in rounds.items()}
     print(f"{'env':<40} {'µs/step':>9} {'steps/s':>10}")
     for name, label in (
