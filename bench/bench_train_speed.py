@@ -3,6 +3,8 @@
     python bench/bench_train_speed.py                   # all three parts, ~2 minutes
     python bench/bench_train_speed.py --part env        # or --part learner, --part schedule
     python bench/bench_train_speed.py --hp batch_size=1024 --hp n_epochs=5
+    python bench/bench_train_speed.py --part trees --before /path/to/main --timesteps 200000 \
+        --variant "" --variant "--hp batch_size=2048 --hp n_epochs=5"
 
 ``env``: the training env (``forcetrack train``'s native vector env, 64 sub-envs, the default
 ``--base tuned`` and study v3's ``--base robust-dynamic --distribution v3 --error-window 4``)
@@ -21,20 +23,33 @@ others, alternating; torch on one thread, as ``forcetrack train``'s default ``--
 with the default hyperparameters and with the ``--hp`` overrides given, alternating, agent
 steps/s from each run's own ``train_summary.json``. Short runs hold no validation evaluation
 (``--eval-freq`` 50,000 by default), which costs 4-7 % of a long run.
+
+``trees``: ``forcetrack train`` end to end as a user runs it, in a fresh process per run, for
+this tree and for ``--before DIR`` (another checkout with its own ``DIR/.venv``, e.g. the main
+branch's), each ``--variant`` (extra ``forcetrack train`` options, "" for the defaults) on both
+trees, alternating round by round so a change of the machine's load hits both; agent steps/s
+from each run's ``train_summary.json`` (validation evaluations included), thread variables as
+the caller set them (unset: numba on every core, torch on ``--torch-threads``).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
+import shlex
+import subprocess
 import tempfile
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
 
 CONFIGS = {
     "tuned": {},
@@ -147,17 +162,51 @@ def bench_schedule(rounds: int, timesteps: int, overrides: dict[str, Any]) -> No
         print(f"| agent steps/s | {r + 1} | {default:,.0f} | {other:,.0f} | {ratio:.2f}× |")
 
 
+def cli_rate(python: Path, timesteps: int, options: list[str]) -> float:
+    """Agent steps/s of one ``forcetrack train`` by ``python`` (a tree's venv), a fresh process."""
+    with tempfile.TemporaryDirectory() as out:
+        command = [
+            str(python), "-m", "forcetrack.train.cli", "train", "--algo", "ppo", "--timesteps",
+            str(timesteps), "--out", out, "--no-progress-bar", *options,
+        ]  # fmt: skip
+        subprocess.run(command, check=True, capture_output=True, text=True)
+        summary = json.loads((Path(out) / "train_summary.json").read_text())
+    return float(summary["agent_steps_per_s"])
+
+
+def bench_trees(rounds: int, timesteps: int, before: Path | None, variants: list[str]) -> None:
+    trees = [("after (this tree)", ROOT / ".venv" / "bin" / "python")]
+    if before is not None:
+        trees.insert(0, ("before", before.resolve() / ".venv" / "bin" / "python"))
+    print(f"\n| forcetrack train, {timesteps:,} steps | tree | round | agent steps/s | load |")
+    print("|---|---|---|---:|---:|")
+    for r in range(rounds):
+        for variant in variants:
+            for label, python in trees:
+                rate = cli_rate(python, timesteps, shlex.split(variant))
+                load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+                shown = f"`{variant}`" if variant else "defaults"
+                print(f"| {shown} | {label} | {r + 1} | {rate:,.0f} | {load:.2f} |", flush=True)
+
+
 def main() -> None:
     from forcetrack.train.rl.config import parse_overrides
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--part", choices=("env", "learner", "schedule", "all"), default="all")
+    parser.add_argument(
+        "--part", choices=("env", "learner", "schedule", "trees", "all"), default="all"
+    )
     parser.add_argument("--rounds", type=int, default=2)
     parser.add_argument("--seconds", type=float, default=5.0, help="per env measurement")
     parser.add_argument("--timesteps", type=int, default=24_576, help="per training run")
     parser.add_argument(
         "--hp", action="append", default=None, metavar="KEY=VALUE",
         help="the alternative schedule (default: batch_size=1024 n_epochs=5)",
+    )  # fmt: skip
+    parser.add_argument("--before", type=Path, help="trees: another checkout with a .venv")
+    parser.add_argument(
+        "--variant", action="append", default=None, metavar="OPTIONS",
+        help='trees: forcetrack train options to measure ("" the defaults; repeatable)',
     )  # fmt: skip
     args = parser.parse_args()
     overrides = parse_overrides(args.hp or ["batch_size=1024", "n_epochs=5"])
@@ -170,6 +219,8 @@ def main() -> None:
         bench_learner(args.rounds)
     if args.part in ("schedule", "all"):
         bench_schedule(args.rounds, args.timesteps, overrides)
+    if args.part == "trees":
+        bench_trees(args.rounds, args.timesteps, args.before, args.variant or [""])
 
 
 if __name__ == "__main__":

@@ -36,7 +36,7 @@ from forcetrack.envs.config import P_NOISE
 from forcetrack.envs.failure import OK, ContactWindow, allocate_windows, watch_step
 from forcetrack.envs.jit import njit
 from forcetrack.envs.openmp import prefer_passive_wait
-from forcetrack.envs.simulation import A_FX, A_SATURATED, STATUS_OK
+from forcetrack.envs.simulation import A_FX, A_SATURATED, STATUS_OK, ArmData
 from forcetrack.envs.vector_kernel import ArmBatch, arm_row, step_row
 from forcetrack.policies.controller import controller_step
 from forcetrack.policies.model import (
@@ -135,38 +135,69 @@ def write_features_rows(
 
 
 # ------------------------------------------------------------------------------- the schedule
-@njit(cache=True, error_model="numpy")
-def _control_period(
-    i: int, m: ResidualModel, cm: ControllerModel, arm: ArmBatch, c: ControllerData,
-    f: np.ndarray, ep: EpisodeBatch,
-) -> None:  # fmt: skip
-    """One 1 ms step of row ``i``: ``TwoLinkWallResidualEnv._run_block``'s loop body."""
-    obs = arm.obs[i]
-    tau1, tau2 = controller_step(obs, cm, c, i)
-    ep.steps[i] += 1
-    code = step_row(
-        arm_row(arm, i, m.no_task), i, arm.step_index, arm.noise, arm.noise_index, tau1, tau2,
-        m.dt, m.torque_limit,
+class RowViews(NamedTuple):
+    """Row ``i``'s views and the batch arrays one control period touches, read out of their
+    bundles once per ``advance_row`` call: each read of an array from a NamedTuple (and each
+    row view) takes an atomic reference count, which read per 1 ms period cost more than the
+    period's arithmetic (``envs.vector_kernel.step_rows`` reads its bundle once per call too)."""
+
+    row: ArmData  # the plant's row (``arm_row``)
+    step_index: np.ndarray  # ArmBatch's, noise, noise_index: ``step_row``'s bookkeeping
+    noise: np.ndarray
+    noise_index: np.ndarray
+    state: np.ndarray  # the controller's record of row i (``ControllerData.state[i]``)
+    steps: np.ndarray  # EpisodeBatch's fields that the period writes
+    force_cost: np.ndarray
+    y_cost: np.ndarray
+    engaged: np.ndarray
+    released: np.ndarray
+    outcome: np.ndarray
+    inner_status: np.ndarray
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def row_views(i: int, m: ResidualModel, arm: ArmBatch, c: ControllerData, ep: EpisodeBatch):
+    """``RowViews`` of row ``i`` (valid for one kernel call: no buffer is replaced inside it)."""
+    return RowViews(
+        arm_row(arm, i, m.no_task), arm.step_index, arm.noise, arm.noise_index, c.state[i],
+        ep.steps, ep.force_cost, ep.y_cost, ep.engaged, ep.released, ep.outcome,
+        ep.inner_status,
     )  # fmt: skip
-    observe_row(f, i, obs, c.state[i].mode, m.dt, m.lag_gain, m.agent_period)
-    force = arm.aux[i, A_FX]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _control_period(
+    i: int, m: ResidualModel, cm: ControllerModel, v: RowViews, c: ControllerData,
+    f: np.ndarray, ep: EpisodeBatch,
+) -> bool:  # fmt: skip
+    """One 1 ms step of row ``i``: ``TwoLinkWallResidualEnv._run_block``'s loop body; returns
+    whether the controller is in contact mode after it (the features' ``in_contact``)."""
+    obs, aux = v.row.obs, v.row.aux
+    tau1, tau2 = controller_step(obs, cm, c, i)
+    v.steps[i] += 1
+    code = step_row(
+        v.row, i, v.step_index, v.noise, v.noise_index, tau1, tau2, m.dt, m.torque_limit
+    )
+    in_contact = observe_row(f, i, obs, v.state.mode, m.dt, m.lag_gain, m.agent_period)
+    force = aux[A_FX]
     r = read_observation(obs)
     fd = r.fd
-    if f.in_contact[i]:
-        ep.force_cost[i] += min(math.log1p(abs(force - fd) / m.force_scale), m.cost_cap)
-        ep.y_cost[i] += min(math.log1p(abs(r.y - r.yd) / m.y_scale), m.cost_cap)
-    elif ep.engaged[i]:  # contact mode has ended: the release
-        ep.released[i] = True
-    ep.engaged[i] = ep.engaged[i] or f.in_contact[i]
-    saturated = arm.aux[i, A_SATURATED] != 0.0
+    if in_contact:
+        v.force_cost[i] += min(math.log1p(abs(force - fd) / m.force_scale), m.cost_cap)
+        v.y_cost[i] += min(math.log1p(abs(r.y - r.yd) / m.y_scale), m.cost_cap)
+    elif v.engaged[i]:  # contact mode has ended: the release
+        v.released[i] = True
+    v.engaged[i] = v.engaged[i] or in_contact
+    saturated = aux[A_SATURATED] != 0.0
     outcome = watch_step(
         ep, i, r.t, force, r.xd, saturated, code != STATUS_OK, fd, m.dt, m.force_margin
     )
     if outcome != OK:
-        ep.outcome[i] = outcome
-        ep.inner_status[i] = code  # the plant's STATUS_*, read for a DIVERGED row only
-    elif ep.steps[i] >= m.horizon or (m.end_on_release and ep.released[i]):
-        ep.outcome[i] = TRUNCATED
+        v.outcome[i] = outcome
+        v.inner_status[i] = code  # the plant's STATUS_*, read for a DIVERGED row only
+    elif v.steps[i] >= m.horizon or (m.end_on_release and v.released[i]):
+        v.outcome[i] = TRUNCATED
+    return in_contact
 
 
 @njit(cache=True, error_model="numpy")
@@ -197,16 +228,18 @@ def advance_row(
     """
     noisy = arm.plant[i, P_NOISE] != 0.0
     one_step = m.step_by_step or not arm.has_task[i]  # not: a Python task
+    v = row_views(i, m, arm, c, ep)  # once per call, not per period
+    block_step, block = ep.block_step, arm.noise.shape[1]
     ran = False
     while True:
-        while ep.block_step[i] < m.agent_period:
-            if (noisy and arm.noise_index[i] >= arm.noise.shape[1]) or (one_step and ran):
+        while block_step[i] < m.agent_period:
+            if (noisy and v.noise_index[i] >= block) or (one_step and ran):
                 ep.paused[i] = True
                 return
-            _control_period(i, m, cm, arm, c, f, ep)
+            _control_period(i, m, cm, v, c, f, ep)
             ran = True
-            ep.block_step[i] += 1
-            if ep.outcome[i] != RUNNING:
+            block_step[i] += 1
+            if v.outcome[i] != RUNNING:
                 break
         ep.reward_force[i] -= m.force_weight * ep.force_cost[i] / m.agent_period
         ep.reward_y[i] -= m.y_weight * ep.y_cost[i] / m.agent_period
