@@ -133,7 +133,7 @@ def _watch_all(
     return k_on, k_rel
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def watch_step(
     w: ContactWindow, i: int, t: float, force: float, x_des: float, saturated: bool,
     diverged: bool, force_des: float, dt: float, force_margin: float,

@@ -132,7 +132,7 @@ def _slog(value: float, scale: float) -> float:
     return math.copysign(math.log1p(abs(value) / scale), value)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def observe_row(
     state: np.ndarray, i: int, obs: np.ndarray, mode: float, dt: float, lag_gain: float,
     stride: int,
