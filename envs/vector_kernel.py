@@ -58,7 +58,7 @@ class ArmBatch(NamedTuple):
     max_speed: np.ndarray  # (n,)
     task: np.ndarray  # (n, N_TASK_PARAMS) SinusoidalTask rows
     has_task: np.ndarray  # (n,) bool: the task row is valid (else Python writes ``ref``)
-    noise: np.ndarray  # (n, NOISE_BLOCK, 2), or a (1, 1, 2) dummy while no row is noisy
+    noise: np.ndarray  # (n, block, 2) (envs.noise.block_rows), or a (1, 1, 2) dummy: none noisy
     noise_index: np.ndarray  # (n,) int64: next unread row of the noise block
     weights: np.ndarray  # (n, 3) reward weights
     ref: np.ndarray  # (n, 10) the reference at the current time

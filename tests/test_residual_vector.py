@@ -71,9 +71,13 @@ def _compare(n, steps, per_env, action_scale=0.6, seed=3, **kwargs):
     return ends
 
 
-def test_vector_matches_single_envs_through_autoresets_scope_contact():
+@pytest.mark.parametrize("whole_chunk_rows", [256, 0])
+def test_vector_matches_single_envs_through_autoresets_scope_contact(whole_chunk_rows, monkeypatch):
     # Soft to stiff walls (the stiffest fails under random gains), noise on one row,
-    # randomized force profiles, short episodes so that autoresets happen.
+    # randomized force profiles, short episodes so that autoresets happen. Noise blocks of the
+    # whole 4096-row chunk (a batch this small), or of 256 rows (a large batch's): the rows
+    # pause for a fresh block inside agent blocks and approaches either way.
+    monkeypatch.setattr("forcetrack.envs.noise.WHOLE_CHUNK_ROWS", whole_chunk_rows)
     per_env = {
         "wall_stiffness": [700.0, 2000.0, 16000.0, 30000.0],
         "force_noise_std": [0.0, 0.5, 0.0, 0.0],

@@ -255,12 +255,18 @@ def test_auto_substeps_per_sub_env_match_single_envs():
     assert [e.unwrapped.substeps for e in ref.envs] == [1, 6, 19]
 
 
+@pytest.mark.parametrize("whole_chunk_rows", [256, 0])
 @pytest.mark.parametrize("n", [1, 2])
-def test_noise_alone_matches_single_envs_over_several_noise_chunks(n):
-    # 4096-row chunks in the single env, 256-row blocks here: 9000 steps cross both boundaries,
-    # and the truncation at 4500 discards a partly used chunk.
+def test_noise_alone_matches_single_envs_over_several_noise_chunks(
+    n, whole_chunk_rows, monkeypatch
+):
+    # 4096-row chunks in the single env; here blocks of the whole chunk (a batch this small) or,
+    # forced, of 256 rows (a large batch's): 9000 steps cross both boundaries, and the truncation
+    # at 4500 discards a partly used chunk.
+    monkeypatch.setattr("forcetrack.envs.noise.WHOLE_CHUNK_ROWS", whole_chunk_rows)
     per_env = [{"force_noise_std": 0.5 + i} for i in range(n)]
     vec = vector_from(per_env, max_episode_steps=4500)
+    assert vec.unwrapped._noise.block == (4096 if whole_chunk_rows else 256)
     ref = sync_reference(per_env, max_episode_steps=4500)
     seen = assert_same_rollout(vec, ref, steps=9001, seed=21, policy=lambda obs: obs[:, :2] * 0)
     assert seen["truncated"] == 2 * n

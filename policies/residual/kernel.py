@@ -221,7 +221,7 @@ def advance_row(
     """Row ``i``'s agent block, then (scope "contact") a = 0 blocks until contact; resumable.
 
     The row pauses (``ep.paused``) before a control period that Python must prepare: when its
-    noise block is used up (the vector env's ``NOISE_BLOCK`` rows, the single env's 4096-row
+    noise block is used up (the vector env's ``envs.noise.block_rows``, the single env's 4096-row
     chunk: the buffer's length), and, for a task without a numba kernel (the single env's
     ``CallableTask``: Python writes its reference) or with ``m.step_by_step`` (Python draws a
     frame), before every period but the call's first.
