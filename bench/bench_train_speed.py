@@ -28,8 +28,9 @@ steps/s from each run's own ``train_summary.json``. Short runs hold no validatio
 this tree and for ``--before DIR`` (another checkout with its own ``DIR/.venv``, e.g. the main
 branch's), each ``--variant`` (extra ``forcetrack train`` options, "" for the defaults) on both
 trees, alternating round by round so a change of the machine's load hits both; agent steps/s
-from each run's ``train_summary.json`` (validation evaluations included), thread variables as
-the caller set them (unset: numba on every core, torch on ``--torch-threads``).
+from each run's ``train_summary.json`` (validation evaluations included) and the run's CPU
+seconds, thread variables as the caller set them (unset: numba on every core, torch on
+``--torch-threads``).
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import shlex
 import subprocess
 import tempfile
@@ -162,31 +164,39 @@ def bench_schedule(rounds: int, timesteps: int, overrides: dict[str, Any]) -> No
         print(f"| agent steps/s | {r + 1} | {default:,.0f} | {other:,.0f} | {ratio:.2f}× |")
 
 
-def cli_rate(python: Path, timesteps: int, options: list[str]) -> float:
-    """Agent steps/s of one ``forcetrack train`` by ``python`` (a tree's venv), a fresh process."""
+def cli_rate(python: Path, timesteps: int, options: list[str]) -> tuple[float, float]:
+    """Agent steps/s of one ``forcetrack train`` by ``python`` (a tree's venv), a fresh process,
+    and the CPU seconds (user + system) of that whole process: on a machine shared with other
+    jobs the CPU time moves less than the wall time, and with one numba and one torch thread it
+    is what the run would take alone (imports and the figure included)."""
     with tempfile.TemporaryDirectory() as out:
         command = [
             str(python), "-m", "forcetrack.train.cli", "train", "--algo", "ppo", "--timesteps",
             str(timesteps), "--out", out, "--no-progress-bar", *options,
         ]  # fmt: skip
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
         subprocess.run(command, check=True, capture_output=True, text=True)
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
         summary = json.loads((Path(out) / "train_summary.json").read_text())
-    return float(summary["agent_steps_per_s"])
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return float(summary["agent_steps_per_s"]), cpu
 
 
 def bench_trees(rounds: int, timesteps: int, before: Path | None, variants: list[str]) -> None:
     trees = [("after (this tree)", ROOT / ".venv" / "bin" / "python")]
     if before is not None:
         trees.insert(0, ("before", before.resolve() / ".venv" / "bin" / "python"))
-    print(f"\n| forcetrack train, {timesteps:,} steps | tree | round | agent steps/s | load |")
-    print("|---|---|---|---:|---:|")
+    head = f"forcetrack train, {timesteps:,} steps"
+    print(f"\n| {head} | tree | round | agent steps/s | CPU s | load |")
+    print("|---|---|---|---:|---:|---:|")
     for r in range(rounds):
         for variant in variants:
             for label, python in trees:
-                rate = cli_rate(python, timesteps, shlex.split(variant))
+                rate, cpu = cli_rate(python, timesteps, shlex.split(variant))
                 load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
                 shown = f"`{variant}`" if variant else "defaults"
-                print(f"| {shown} | {label} | {r + 1} | {rate:,.0f} | {load:.2f} |", flush=True)
+                print(f"| {shown} | {label} | {r + 1} | {rate:,.0f} | {cpu:.1f} | {load:.2f} |",
+                      flush=True)  # fmt: skip
 
 
 def main() -> None:
