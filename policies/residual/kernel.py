@@ -138,14 +138,14 @@ def write_features_rows(
 class RowViews(NamedTuple):
     """Row ``i``'s views and the batch arrays one control period touches, read out of their
     bundles once per ``advance_row`` call: each read of an array from a NamedTuple (and each
-    row view) takes an atomic reference count, which read per 1 ms period cost more than the
-    period's arithmetic (``envs.vector_kernel.step_rows`` reads its bundle once per call too)."""
+    row view) takes an atomic reference count, which, read per 1 ms period, cost ~15 % of the
+    training env's step (``envs.vector_kernel.step_rows`` reads its bundle once per call too)."""
 
     row: ArmData  # the plant's row (``arm_row``)
     step_index: np.ndarray  # ArmBatch's, noise, noise_index: ``step_row``'s bookkeeping
     noise: np.ndarray
     noise_index: np.ndarray
-    state: np.ndarray  # the controller's record of row i (``ControllerData.state[i]``)
+    state: np.void  # the controller's record of row i (``ControllerData.state[i]``), a view
     steps: np.ndarray  # EpisodeBatch's fields that the period writes
     force_cost: np.ndarray
     y_cost: np.ndarray
@@ -156,7 +156,9 @@ class RowViews(NamedTuple):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def row_views(i: int, m: ResidualModel, arm: ArmBatch, c: ControllerData, ep: EpisodeBatch):
+def row_views(
+    i: int, m: ResidualModel, arm: ArmBatch, c: ControllerData, ep: EpisodeBatch
+) -> RowViews:
     """``RowViews`` of row ``i`` (valid for one kernel call: no buffer is replaced inside it)."""
     return RowViews(
         arm_row(arm, i, m.no_task), arm.step_index, arm.noise, arm.noise_index, c.state[i],
