@@ -129,3 +129,24 @@ def test_the_residual_defaults_agree_between_the_env_the_policy_and_training():
     assert ResidualController().scope == DEFAULT_SCOPE
     released = json.loads((RESIDUAL_AGENT.parent / "residual_config.json").read_text())
     assert released["scope"] == DEFAULT_SCOPE and DEFAULT_SCOPE in AGENT_SCOPES
+
+
+@pytest.mark.parametrize(
+    ("folder", "suite"),
+    [("eval", "default"), ("eval_wide", "wide"), ("eval_dynamic", "dynamic"),
+     ("eval_panda", "panda"), ("eval_panda_test", "panda-test")],
+)  # fmt: skip
+def test_the_committed_summaries_are_what_evaluate_writes_from_their_runs(folder, suite, tmp_path):
+    """An evaluation folder's summary.md and summary.csv are exactly what ``forcetrack
+    evaluate`` writes from its committed runs.json today (a label or format change in the
+    code must come with the folder rewritten by its command)."""
+    from pathlib import Path
+
+    from forcetrack.train.eval_summary import write_outputs
+    from forcetrack.train.scenarios import get_suite
+
+    results = Path(__file__).resolve().parent.parent / "results" / folder
+    runs = json.loads((results / "runs.json").read_text())
+    write_outputs(runs, get_suite(suite), tmp_path / folder, plots=False)
+    for name in ("runs.json", "summary.md", "summary.csv"):
+        assert (tmp_path / folder / name).read_bytes() == (results / name).read_bytes(), name
