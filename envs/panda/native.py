@@ -85,20 +85,28 @@ def _as_pointer(typingctx: Any, address: Any) -> Any:
     return signature, codegen
 
 
-@intrinsic
-def _fetch_add(typingctx: Any, counter: Any, value: Any) -> Any:
-    """Atomically add ``value`` to ``counter[0]`` (an int64 array) and return the old value
-    (sequentially consistent: what a thread wrote before it is seen by the thread that reads
-    the new value)."""
-    if not (isinstance(counter, types.Array) and counter.dtype == types.int64):
-        return None
-    signature = types.int64(counter, types.int64)
+def _atomic_rmw(operation: str, name: str) -> Any:
+    """An intrinsic ``name(counter, value)``: LLVM's atomic ``operation`` of ``value`` on
+    ``counter[0]`` (an int64 array), returning the old value; sequentially consistent, so what
+    a thread wrote before it is seen by the thread that reads the new value."""
 
-    def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
-        array = context.make_array(sig.args[0])(context, builder, args[0])
-        return builder.atomic_rmw("add", array.data, args[1], "seq_cst")
+    def typer(typingctx: Any, counter: Any, value: Any) -> Any:
+        if not (isinstance(counter, types.Array) and counter.dtype == types.int64):
+            return None
+        signature = types.int64(counter, types.int64)
 
-    return signature, codegen
+        def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
+            array = context.make_array(sig.args[0])(context, builder, args[0])
+            return builder.atomic_rmw(operation, array.data, args[1], "seq_cst")
+
+        return signature, codegen
+
+    typer.__name__ = typer.__qualname__ = name
+    return intrinsic(typer)
+
+
+_fetch_add = _atomic_rmw("add", "_fetch_add")  # counter[0] += value; the old value
+_store = _atomic_rmw("xchg", "_store")  # counter[0] = value (the step's resets)
 
 
 @intrinsic
@@ -112,20 +120,6 @@ def _load(typingctx: Any, counter: Any) -> Any:
     def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
         array = context.make_array(sig.args[0])(context, builder, args[0])
         return builder.load_atomic(array.data, "acquire", 8)
-
-    return signature, codegen
-
-
-@intrinsic
-def _store(typingctx: Any, counter: Any, value: Any) -> Any:
-    """``counter[0] = value`` atomically (sequentially consistent), for the step's resets."""
-    if not (isinstance(counter, types.Array) and counter.dtype == types.int64):
-        return None
-    signature = types.int64(counter, types.int64)
-
-    def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
-        array = context.make_array(sig.args[0])(context, builder, args[0])
-        return builder.atomic_rmw("xchg", array.data, args[1], "seq_cst")
 
     return signature, codegen
 
