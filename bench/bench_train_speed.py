@@ -15,9 +15,11 @@ the reset rows only).
 The two paths give the same trajectories (``tests/test_vector.py``); rounds alternate, so a
 change of the machine's load hits both.
 
-``learner``: SB3's ``PPO.train`` alone, on one collected rollout of the default configuration
-(4,096 agent steps), under the default schedule (``batch_size`` 512, ``n_epochs`` 10) and
-others, alternating; torch on one thread, as ``forcetrack train``'s default ``--torch-threads``.
+``learner``: the update alone, on one collected rollout of the default configuration (4,096
+agent steps), SB3's ``PPO.train`` and the split update ``forcetrack train`` runs
+(``train.rl.ppo_update``: the same numbers), under the default schedule (``batch_size`` 512,
+``n_epochs`` 10) and others, alternating; torch on one thread, as ``forcetrack train``'s default
+``--torch-threads``.
 
 ``schedule``: ``forcetrack train`` end to end (PPO, the default configuration, in this process)
 with the default hyperparameters and with the ``--hp`` overrides given, alternating, agent
@@ -111,12 +113,14 @@ LEARNER_SCHEDULES = ((512, 10), (1024, 10), (1024, 5), (2048, 5), (2048, 10))
 
 def bench_learner(rounds: int) -> None:
     import torch
+    from stable_baselines3 import PPO
 
     from forcetrack.train.rl.config import RunConfig, algo_config
     from forcetrack.train.rl.model import build_model
     from forcetrack.train.rl.venvs import make_envs
 
     torch.set_num_threads(RunConfig.torch_threads)
+    updates = {"SB3's PPO.train": lambda model: PPO.train(model), "split": lambda m: m.train()}
     with tempfile.TemporaryDirectory() as out:
         run = RunConfig(out=out, timesteps=4096, progress_bar=False)
         hp = algo_config("ppo", {})
@@ -126,20 +130,23 @@ def bench_learner(rounds: int) -> None:
         callback.on_training_start(locals(), globals())
         model.collect_rollouts(model.env, callback, model.rollout_buffer, model.n_steps)
         model._update_current_progress_remaining(model.num_timesteps, 4096)
-        times: dict[tuple[int, int], list[float]] = {s: [] for s in LEARNER_SCHEDULES}
+        times = {(s, u): [] for s in LEARNER_SCHEDULES for u in updates}
         for _ in range(rounds):
             for schedule in LEARNER_SCHEDULES:
                 model.batch_size, model.n_epochs = schedule
-                start = time.perf_counter()
-                model.train()
-                times[schedule].append(time.perf_counter() - start)
-    base = min(times[LEARNER_SCHEDULES[0]])
-    print("\n| PPO.train on 4,096 steps | gradient steps | s (best of rounds) | vs default |")
-    print("|---|---:|---:|---:|")
-    for (batch, epochs), seconds in times.items():
-        steps = epochs * 4096 // batch
-        print(f"| batch_size {batch}, n_epochs {epochs} | {steps} | {min(seconds):.3f} | "
-              f"{base / min(seconds):.2f}× |")  # fmt: skip
+                for name, update in updates.items():
+                    start = time.perf_counter()
+                    update(model)
+                    times[schedule, name].append(time.perf_counter() - start)
+    best = {key: min(seconds) for key, seconds in times.items()}
+    base = best[LEARNER_SCHEDULES[0], "SB3's PPO.train"]
+    print("\n| update on 4,096 steps | gradient steps | SB3's PPO.train, s | split, s | split vs "
+          "SB3 | split vs SB3's default |")  # fmt: skip
+    print("|---|---:|---:|---:|---:|---:|")
+    for batch, epochs in LEARNER_SCHEDULES:
+        sb3, split = best[(batch, epochs), "SB3's PPO.train"], best[(batch, epochs), "split"]
+        print(f"| batch_size {batch}, n_epochs {epochs} | {epochs * 4096 // batch} | {sb3:.3f} | "
+              f"{split:.3f} | {sb3 / split:.2f}× | {base / split:.2f}× |")  # fmt: skip
 
 
 def bench_env(rounds: int, seconds: float) -> None:

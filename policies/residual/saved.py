@@ -255,13 +255,15 @@ def load_model(
     algo: RLAlgorithm,
     hyperparameters: Any = None,
     env: Any = None,
+    model_class: type | None = None,
 ) -> Any:
     """The SB3 model of ``path`` as ``algo``, with no pickled entry of it executed.
 
     ``hyperparameters`` (the run's ``algo.config``) give the schedules to continue training
-    with; without them (inference) the schedules are constants. Raises ``ValueError`` naming the
-    file if it is missing, truncated, of another algorithm or holds a pickled entry we do not
-    rebuild.
+    with; without them (inference) the schedules are constants. ``model_class``: a subclass of
+    ``algo``'s class to load it as (the trainer's; default ``algo``'s own). Raises ``ValueError``
+    naming the file if it is missing, truncated, of another algorithm or holds a pickled entry we
+    do not rebuild.
     """
     path = Path(path)
     data = model_data(path)
@@ -294,7 +296,7 @@ def load_model(
             "running code from the file"
         )
     try:
-        return algo.sb3().load(
+        return (model_class or algo.sb3()).load(
             str(path), env=env, device="cpu", custom_objects=replacements, force_reset=True
         )
     except Exception as error:  # zipfile.BadZipFile, KeyError, RuntimeError (shapes), …

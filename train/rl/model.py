@@ -41,9 +41,11 @@ def zero_init_actor_mean(model: Any, entry: RLAlgorithm, log_std_init: float) ->
 
 def build_model(run: RunConfig, hp: Any, venv: Any) -> Any:
     """The run's fresh model (its algorithm's class and keyword arguments), actor mean at 0."""
+    from forcetrack.train.rl.ppo_update import trainer_class  # torch and SB3: only to train
+
     entry = algorithm(run.algo)
     tb = str(Path(run.out) / "tb") if run.tensorboard else None
-    model = entry.sb3()(
+    model = trainer_class(entry.sb3())(
         entry.policy, venv, **entry.model_kwargs(hp),
         tensorboard_log=tb, seed=run.seed, device="cpu", verbose=0,
     )  # fmt: skip
@@ -54,9 +56,13 @@ def build_model(run: RunConfig, hp: Any, venv: Any) -> Any:
 def load_for_resume(run: RunConfig, hp: Any, checkpoint: Path, venv: Any) -> tuple[Any, Any]:
     """(model, VecNormalize) of ``checkpoint`` on the training envs ``venv`` (its VecNormalize
     wrapper, whose statistics are replaced by the checkpoint's), a replay buffer included."""
+    from forcetrack.train.rl.ppo_update import trainer_class
+
     entry = algorithm(run.algo)
     stats = restore_normalization(vecnormalize_for(checkpoint), venv.venv, training=True)
-    model = load_model(checkpoint, entry, hyperparameters=hp, env=stats)
+    model = load_model(
+        checkpoint, entry, hyperparameters=hp, env=stats, model_class=trainer_class(entry.sb3())
+    )
     if run.tensorboard:
         model.tensorboard_log = str(Path(run.out) / "tb")
     buffer = replay_buffer_for(checkpoint)

@@ -1,0 +1,156 @@
+"""``train.rl.ppo_update.SplitUpdatePPO``: SB3's PPO numbers bit for bit, the critic beside."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+th = pytest.importorskip("torch")
+pytest.importorskip("stable_baselines3")
+
+from stable_baselines3 import PPO  # noqa: E402
+from stable_baselines3.common.logger import Logger  # noqa: E402
+from stable_baselines3.common.vec_env import DummyVecEnv  # noqa: E402
+
+from forcetrack.train.rl.ppo_update import SplitUpdatePPO, splittable, trainer_class  # noqa: E402
+
+
+class RandomWalk(gym.Env):
+    """Observations and rewards from a seeded generator, the reward penalising the action: a
+    deterministic stand-in whose returns depend on what the policy does."""
+
+    observation_space = gym.spaces.Box(-10.0, 10.0, (7,), np.float32)
+    action_space = gym.spaces.Box(-1.0, 1.0, (3,), np.float32)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.t = 0
+        return self.np_random.normal(size=7).astype(np.float32), {}
+
+    def step(self, action):
+        self.t += 1
+        obs = self.np_random.normal(size=7).astype(np.float32)
+        reward = float(-np.sum((action - 0.3 * obs[:3]) ** 2))
+        return obs, reward, False, self.t >= 50, {}
+
+
+def trained(cls: type, steps: int, **kwargs):
+    """A model of ``cls`` after ``steps`` agent steps from the same seeds."""
+    kwargs = {"n_steps": 64, "batch_size": 128, "n_epochs": 3, **kwargs}
+    n_envs = kwargs.pop("n_envs", 8)
+    model = cls(
+        "MlpPolicy", DummyVecEnv([RandomWalk] * n_envs), seed=3, device="cpu",
+        **{"policy_kwargs": {"net_arch": [16, 16], "log_std_init": -1.0}, **kwargs},
+    )  # fmt: skip
+    model.set_logger(Logger(None, []))  # SB3's default logger would make a folder in /tmp
+    model.learn(steps)
+    return model
+
+
+def logged(model) -> dict:
+    return {k: float(v) for k, v in model.logger.name_to_value.items()}
+
+
+def assert_same_model(a, b) -> None:
+    for (name, x), y in zip(
+        a.policy.state_dict().items(), b.policy.state_dict().values(), strict=True
+    ):
+        assert th.equal(x, y), name
+    states_a = a.policy.optimizer.state_dict()["state"]
+    states_b = b.policy.optimizer.state_dict()["state"]
+    assert list(states_a) == list(states_b)  # the same order: a saved checkpoint's bytes
+    for index, state in states_a.items():
+        for key in state:
+            assert th.equal(state[key], states_b[index][key]), (index, key)
+    assert logged(a) == logged(b)
+
+
+@pytest.fixture
+def one_torch_thread():
+    before = th.get_num_threads()
+    th.set_num_threads(1)
+    yield
+    th.set_num_threads(before)
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {},  # minibatches of a quarter rollout, three epochs
+        {"batch_size": 512, "clip_range_vf": 0.1, "ent_coef": 0.01, "normalize_advantage": False},
+        # 2,048-row minibatches: elementwise operations large enough for OpenMP to split them,
+        # were the worker thread on more than one torch thread
+        {"n_envs": 16, "n_steps": 128, "batch_size": 2048, "n_epochs": 2},
+    ],
+    ids=["quarter-batches", "whole-rollout-clipped-values", "large-batch"],
+)
+def test_the_split_update_trains_sb3s_numbers_bit_for_bit(kwargs, one_torch_thread):
+    steps = 3 * kwargs.get("n_envs", 8) * kwargs.get("n_steps", 64)
+    sb3, split = trained(PPO, steps, **kwargs), trained(SplitUpdatePPO, steps, **kwargs)
+    assert splittable(split)
+    assert split._n_updates == sb3._n_updates == 3 * kwargs.get("n_epochs", 3)
+    assert_same_model(sb3, split)
+    # and the update did something: the weights moved from the shared initialization
+    fresh = trained(PPO, 0, **kwargs)
+    assert not th.equal(fresh.policy.log_std, split.policy.log_std)
+
+
+def test_what_it_cannot_split_runs_sb3s_own_update(one_torch_thread):
+    sb3 = trained(PPO, 1024, target_kl=0.001)
+    split = trained(SplitUpdatePPO, 1024, target_kl=0.001)
+    assert not splittable(split)
+    assert_same_model(sb3, split)
+
+
+def test_more_torch_threads_run_sb3s_own_update():
+    before = th.get_num_threads()
+    try:
+        th.set_num_threads(2)
+        model = trained(SplitUpdatePPO, 0)
+        assert not splittable(model)
+    finally:
+        th.set_num_threads(before)
+
+
+def test_only_ppo_is_trained_by_the_split_class():
+    from stable_baselines3 import SAC
+
+    assert trainer_class(PPO) is SplitUpdatePPO
+    assert trainer_class(SAC) is SAC
+
+
+def test_its_saved_models_load_as_plain_ppo(tmp_path, one_torch_thread):
+    model = trained(SplitUpdatePPO, 512)
+    model.save(tmp_path / "model.zip")
+    loaded = PPO.load(tmp_path / "model.zip", device="cpu")
+    for x, y in zip(
+        model.policy.state_dict().values(), loaded.policy.state_dict().values(), strict=True
+    ):
+        assert th.equal(x, y)
+
+
+def test_another_optimizer_gives_the_same_numbers(one_torch_thread):
+    kwargs = {"policy_kwargs": {"net_arch": [16, 16], "optimizer_class": th.optim.SGD}}
+    sb3, split = trained(PPO, 1024, **kwargs), trained(SplitUpdatePPO, 1024, **kwargs)
+    assert splittable(split)
+    assert_same_model(sb3, split)
+
+
+def test_separate_features_extractors_run_sb3s_own_update(one_torch_thread):
+    kwargs = {"policy_kwargs": {"net_arch": [16, 16], "share_features_extractor": False}}
+    model = trained(SplitUpdatePPO, 0, **kwargs)
+    assert not splittable(model)
+
+
+def test_an_error_in_the_critics_half_is_raised_and_frees_its_thread(one_torch_thread):
+    model = trained(SplitUpdatePPO, 512)
+
+    def broken(batch, clip_range_vf):
+        raise FloatingPointError("critic")
+
+    model._critic_pass = broken
+    with pytest.raises(FloatingPointError, match="critic"):
+        model.learn(512)
+    del model._critic_pass
+    model.learn(512)  # the worker is free again: this would hang otherwise
