@@ -1,7 +1,7 @@
 """Residual-RL training speed, before and after, in one run (ratios hold across machines).
 
     python bench/bench_train_speed.py                   # all three parts, ~2 minutes
-    python bench/bench_train_speed.py --part env        # or --part learner, --part schedule
+    python bench/bench_train_speed.py --part env        # or learner, update, schedule
     python bench/bench_train_speed.py --hp batch_size=1024 --hp n_epochs=5
     python bench/bench_train_speed.py --part trees --before /path/to/main --timesteps 200000 \
         --variant "" --variant "--hp batch_size=2048 --hp n_epochs=5"
@@ -20,6 +20,10 @@ agent steps), SB3's ``PPO.train`` and the split update ``forcetrack train`` runs
 (``train.rl.ppo_update``: the same numbers), under the default schedule (``batch_size`` 512,
 ``n_epochs`` 10) and others, alternating; torch on one thread, as ``forcetrack train``'s default
 ``--torch-threads``.
+
+``update``: ``forcetrack train`` end to end in this process (the default configuration and study
+v3's, default hyperparameters), PPO's update as SB3's ``PPO.train`` and as the split one,
+alternating: the same trained numbers, so the ratio is the split update's alone.
 
 ``schedule``: ``forcetrack train`` end to end (PPO, the default configuration, in this process)
 with the default hyperparameters and with the ``--hp`` overrides given, alternating, agent
@@ -99,12 +103,17 @@ def env_rate(config: dict[str, Any], old: bool, seconds: float, seed: int) -> fl
     return rate
 
 
-def train_rate(timesteps: int, overrides: dict[str, Any]) -> float:
-    from forcetrack.train.rl.config import RunConfig
+def train_rate(
+    timesteps: int, overrides: dict[str, Any], env: dict[str, Any] | None = None
+) -> float:
+    from forcetrack.train.rl.config import EnvConfig, RunConfig
     from forcetrack.train.rl.train_residual import train
 
     with tempfile.TemporaryDirectory() as out:
-        run = RunConfig(timesteps=timesteps, out=out, progress_bar=False, hyperparameters=overrides)
+        run = RunConfig(
+            timesteps=timesteps, out=out, progress_bar=False, hyperparameters=overrides,
+            env=EnvConfig(**(env or {})),
+        )  # fmt: skip
         return float(train(run, "bench/bench_train_speed.py")["agent_steps_per_s"])
 
 
@@ -171,6 +180,30 @@ def bench_schedule(rounds: int, timesteps: int, overrides: dict[str, Any]) -> No
         print(f"| agent steps/s | {r + 1} | {default:,.0f} | {other:,.0f} | {ratio:.2f}× |")
 
 
+def bench_update(rounds: int, timesteps: int) -> None:
+    """``forcetrack train`` end to end in this process, PPO's update as SB3's ``PPO.train`` and
+    as the split one (``train.rl.ppo_update``), alternating; the same trained numbers."""
+    from stable_baselines3 import PPO
+
+    import forcetrack.train.rl.ppo_update as ppo_update
+
+    split_class = ppo_update.trainer_class
+    print(f"\n| forcetrack train, {timesteps:,} steps | round | SB3's update | split | ratio |")
+    print("|---|---|---:|---:|---:|")
+    for name, config in CONFIGS.items():
+        for r in range(rounds):
+            rates = []
+            for trainer_class in (lambda _: PPO, split_class):
+                ppo_update.trainer_class = trainer_class
+                try:
+                    rates.append(train_rate(timesteps, {}, config))
+                finally:
+                    ppo_update.trainer_class = split_class
+            sb3, split = rates
+            print(f"| {name} | {r + 1} | {sb3:,.0f} | {split:,.0f} | {split / sb3:.2f}× |",
+                  flush=True)  # fmt: skip
+
+
 def cli_rate(python: Path, timesteps: int, options: list[str]) -> tuple[float, float]:
     """Agent steps/s of one ``forcetrack train`` by ``python`` (a tree's venv), a fresh process,
     and the CPU seconds (user + system) of that whole process: on a machine shared with other
@@ -211,7 +244,7 @@ def main() -> None:
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument(
-        "--part", choices=("env", "learner", "schedule", "trees", "all"), default="all"
+        "--part", choices=("env", "learner", "update", "schedule", "trees", "all"), default="all"
     )
     parser.add_argument("--rounds", type=int, default=2)
     parser.add_argument("--seconds", type=float, default=5.0, help="per env measurement")
@@ -236,6 +269,8 @@ def main() -> None:
         bench_learner(args.rounds)
     if args.part in ("schedule", "all"):
         bench_schedule(args.rounds, args.timesteps, overrides)
+    if args.part == "update":
+        bench_update(args.rounds, args.timesteps)
     if args.part == "trees":
         bench_trees(args.rounds, args.timesteps, args.before, args.variant or [""])
 

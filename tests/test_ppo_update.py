@@ -154,3 +154,18 @@ def test_an_error_in_the_critics_half_is_raised_and_frees_its_thread(one_torch_t
         model.learn(512)
     del model._critic_pass
     model.learn(512)  # the worker is free again: this would hang otherwise
+
+
+@pytest.mark.skipif(not hasattr(__import__("os"), "fork"), reason="fork")
+def test_a_forked_child_trains_with_its_own_critic_thread(one_torch_thread):
+    import multiprocessing
+
+    trained(SplitUpdatePPO, 512)  # the parent's critic thread exists now
+    context = multiprocessing.get_context("fork")
+    with context.Pool(1) as pool:  # the child would wait forever on the parent's thread
+        result = pool.apply_async(_train_in_child)
+        assert result.get(timeout=120) == _train_in_child()
+
+
+def _train_in_child() -> float:
+    return float(trained(SplitUpdatePPO, 512).policy.log_std.sum())

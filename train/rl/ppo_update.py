@@ -23,6 +23,7 @@ extractors with parameters) runs SB3's own ``train``.
 
 from __future__ import annotations
 
+import os
 import queue
 import threading
 from concurrent.futures import ThreadPoolExecutor
@@ -40,6 +41,16 @@ from torch.nn import functional
 
 _WORKER: ThreadPoolExecutor | None = None
 _WORKER_LOCK = threading.Lock()
+
+
+def _forget_worker() -> None:
+    """In a forked child: the parent's thread is not there, so the next update starts its own."""
+    global _WORKER, _WORKER_LOCK
+    _WORKER, _WORKER_LOCK = None, threading.Lock()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_forget_worker)
 
 
 def _worker() -> ThreadPoolExecutor:
