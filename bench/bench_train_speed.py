@@ -1,7 +1,7 @@
 """Residual-RL training speed, before and after, in one run (ratios hold across machines).
 
     python bench/bench_train_speed.py                   # all three parts, ~2 minutes
-    python bench/bench_train_speed.py --part env        # or --part learner, --part schedule
+    python bench/bench_train_speed.py --part env        # or learner, update, schedule
     python bench/bench_train_speed.py --hp batch_size=1024 --hp n_epochs=5
     python bench/bench_train_speed.py --part trees --before /path/to/main --timesteps 200000 \
         --variant "" --variant "--hp batch_size=2048 --hp n_epochs=5"
@@ -15,9 +15,15 @@ the reset rows only).
 The two paths give the same trajectories (``tests/test_vector.py``); rounds alternate, so a
 change of the machine's load hits both.
 
-``learner``: SB3's ``PPO.train`` alone, on one collected rollout of the default configuration
-(4,096 agent steps), under the default schedule (``batch_size`` 512, ``n_epochs`` 10) and
-others, alternating; torch on one thread, as ``forcetrack train``'s default ``--torch-threads``.
+``learner``: the update alone, on one collected rollout of the default configuration (4,096
+agent steps), SB3's ``PPO.train`` and the split update ``forcetrack train`` runs
+(``train.rl.ppo_update``: the same numbers), under the default schedule (``batch_size`` 512,
+``n_epochs`` 10) and others, alternating; torch on one thread, as ``forcetrack train``'s default
+``--torch-threads``.
+
+``update``: ``forcetrack train`` end to end in this process (the default configuration and study
+v3's, default hyperparameters), PPO's update as SB3's ``PPO.train`` and as the split one,
+alternating: the same trained numbers, so the ratio is the split update's alone.
 
 ``schedule``: ``forcetrack train`` end to end (PPO, the default configuration, in this process)
 with the default hyperparameters and with the ``--hp`` overrides given, alternating, agent
@@ -97,12 +103,17 @@ def env_rate(config: dict[str, Any], old: bool, seconds: float, seed: int) -> fl
     return rate
 
 
-def train_rate(timesteps: int, overrides: dict[str, Any]) -> float:
-    from forcetrack.train.rl.config import RunConfig
+def train_rate(
+    timesteps: int, overrides: dict[str, Any], env: dict[str, Any] | None = None
+) -> float:
+    from forcetrack.train.rl.config import EnvConfig, RunConfig
     from forcetrack.train.rl.train_residual import train
 
     with tempfile.TemporaryDirectory() as out:
-        run = RunConfig(timesteps=timesteps, out=out, progress_bar=False, hyperparameters=overrides)
+        run = RunConfig(
+            timesteps=timesteps, out=out, progress_bar=False, hyperparameters=overrides,
+            env=EnvConfig(**(env or {})),
+        )  # fmt: skip
         return float(train(run, "bench/bench_train_speed.py")["agent_steps_per_s"])
 
 
@@ -111,12 +122,14 @@ LEARNER_SCHEDULES = ((512, 10), (1024, 10), (1024, 5), (2048, 5), (2048, 10))
 
 def bench_learner(rounds: int) -> None:
     import torch
+    from stable_baselines3 import PPO
 
     from forcetrack.train.rl.config import RunConfig, algo_config
     from forcetrack.train.rl.model import build_model
     from forcetrack.train.rl.venvs import make_envs
 
     torch.set_num_threads(RunConfig.torch_threads)
+    updates = {"SB3's PPO.train": lambda model: PPO.train(model), "split": lambda m: m.train()}
     with tempfile.TemporaryDirectory() as out:
         run = RunConfig(out=out, timesteps=4096, progress_bar=False)
         hp = algo_config("ppo", {})
@@ -126,20 +139,23 @@ def bench_learner(rounds: int) -> None:
         callback.on_training_start(locals(), globals())
         model.collect_rollouts(model.env, callback, model.rollout_buffer, model.n_steps)
         model._update_current_progress_remaining(model.num_timesteps, 4096)
-        times: dict[tuple[int, int], list[float]] = {s: [] for s in LEARNER_SCHEDULES}
+        times = {(s, u): [] for s in LEARNER_SCHEDULES for u in updates}
         for _ in range(rounds):
             for schedule in LEARNER_SCHEDULES:
                 model.batch_size, model.n_epochs = schedule
-                start = time.perf_counter()
-                model.train()
-                times[schedule].append(time.perf_counter() - start)
-    base = min(times[LEARNER_SCHEDULES[0]])
-    print("\n| PPO.train on 4,096 steps | gradient steps | s (best of rounds) | vs default |")
-    print("|---|---:|---:|---:|")
-    for (batch, epochs), seconds in times.items():
-        steps = epochs * 4096 // batch
-        print(f"| batch_size {batch}, n_epochs {epochs} | {steps} | {min(seconds):.3f} | "
-              f"{base / min(seconds):.2f}× |")  # fmt: skip
+                for name, update in updates.items():
+                    start = time.perf_counter()
+                    update(model)
+                    times[schedule, name].append(time.perf_counter() - start)
+    best = {key: min(seconds) for key, seconds in times.items()}
+    base = best[LEARNER_SCHEDULES[0], "SB3's PPO.train"]
+    print("\n| update on 4,096 steps | gradient steps | SB3's PPO.train, s | split, s | split vs "
+          "SB3 | split vs SB3's default |")  # fmt: skip
+    print("|---|---:|---:|---:|---:|---:|")
+    for batch, epochs in LEARNER_SCHEDULES:
+        sb3, split = best[(batch, epochs), "SB3's PPO.train"], best[(batch, epochs), "split"]
+        print(f"| batch_size {batch}, n_epochs {epochs} | {epochs * 4096 // batch} | {sb3:.3f} | "
+              f"{split:.3f} | {sb3 / split:.2f}× | {base / split:.2f}× |")  # fmt: skip
 
 
 def bench_env(rounds: int, seconds: float) -> None:
@@ -162,6 +178,30 @@ def bench_schedule(rounds: int, timesteps: int, overrides: dict[str, Any]) -> No
         other = train_rate(timesteps, overrides)
         ratio = other / default
         print(f"| agent steps/s | {r + 1} | {default:,.0f} | {other:,.0f} | {ratio:.2f}× |")
+
+
+def bench_update(rounds: int, timesteps: int) -> None:
+    """``forcetrack train`` end to end in this process, PPO's update as SB3's ``PPO.train`` and
+    as the split one (``train.rl.ppo_update``), alternating; the same trained numbers."""
+    from stable_baselines3 import PPO
+
+    import forcetrack.train.rl.ppo_update as ppo_update
+
+    split_class = ppo_update.trainer_class
+    print(f"\n| forcetrack train, {timesteps:,} steps | round | SB3's update | split | ratio |")
+    print("|---|---|---:|---:|---:|")
+    for name, config in CONFIGS.items():
+        for r in range(rounds):
+            rates = []
+            for trainer_class in (lambda _: PPO, split_class):
+                ppo_update.trainer_class = trainer_class
+                try:
+                    rates.append(train_rate(timesteps, {}, config))
+                finally:
+                    ppo_update.trainer_class = split_class
+            sb3, split = rates
+            print(f"| {name} | {r + 1} | {sb3:,.0f} | {split:,.0f} | {split / sb3:.2f}× |",
+                  flush=True)  # fmt: skip
 
 
 def cli_rate(python: Path, timesteps: int, options: list[str]) -> tuple[float, float]:
@@ -204,7 +244,7 @@ def main() -> None:
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument(
-        "--part", choices=("env", "learner", "schedule", "trees", "all"), default="all"
+        "--part", choices=("env", "learner", "update", "schedule", "trees", "all"), default="all"
     )
     parser.add_argument("--rounds", type=int, default=2)
     parser.add_argument("--seconds", type=float, default=5.0, help="per env measurement")
@@ -229,6 +269,8 @@ def main() -> None:
         bench_learner(args.rounds)
     if args.part in ("schedule", "all"):
         bench_schedule(args.rounds, args.timesteps, overrides)
+    if args.part == "update":
+        bench_update(args.rounds, args.timesteps)
     if args.part == "trees":
         bench_trees(args.rounds, args.timesteps, args.before, args.variant or [""])
 
