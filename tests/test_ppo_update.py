@@ -11,6 +11,7 @@ pytest.importorskip("stable_baselines3")
 
 from stable_baselines3 import PPO  # noqa: E402
 from stable_baselines3.common.logger import Logger  # noqa: E402
+from stable_baselines3.common.policies import ActorCriticPolicy  # noqa: E402
 from stable_baselines3.common.vec_env import DummyVecEnv  # noqa: E402
 
 from forcetrack.train.rl.ppo_update import SplitUpdatePPO, splittable, trainer_class  # noqa: E402
@@ -40,16 +41,31 @@ def trained(cls: type, steps: int, **kwargs):
     kwargs = {"n_steps": 64, "batch_size": 128, "n_epochs": 3, **kwargs}
     n_envs = kwargs.pop("n_envs", 8)
     model = cls(
-        "MlpPolicy", DummyVecEnv([RandomWalk] * n_envs), seed=3, device="cpu",
+        kwargs.pop("policy", "MlpPolicy"), DummyVecEnv([RandomWalk] * n_envs), seed=3, device="cpu",
         **{"policy_kwargs": {"net_arch": [16, 16], "log_std_init": -1.0}, **kwargs},
     )  # fmt: skip
-    model.set_logger(Logger(None, []))  # SB3's default logger would make a folder in /tmp
+    logger = Logger(None, [])  # SB3's default logger would make a folder in /tmp
+    logger.records = []  # every update's entries, in order (the logger keeps the last only)
+    record = logger.record
+    logger.record = lambda key, value, exclude=None: (
+        logger.records.append((key, float(value))),
+        record(key, value, exclude),
+    )
+    model.set_logger(logger)
     model.learn(steps)
     return model
 
 
-def logged(model) -> dict:
-    return {k: float(v) for k, v in model.logger.name_to_value.items()}
+def logged(model) -> list:
+    """The ``train/…`` entries of every update (``time/…`` are wall-clock figures)."""
+    return [(key, value) for key, value in model.logger.records if key.startswith("train/")]
+
+
+def assert_same_weights(a, b) -> None:
+    for (name, x), y in zip(
+        a.policy.state_dict().items(), b.policy.state_dict().values(), strict=True
+    ):
+        assert th.equal(x, y), name
 
 
 def assert_same_model(a, b) -> None:
@@ -82,23 +98,52 @@ def one_torch_thread():
         # 2,048-row minibatches: elementwise operations large enough for OpenMP to split them,
         # were the worker thread on more than one torch thread
         {"n_envs": 16, "n_steps": 128, "batch_size": 2048, "n_epochs": 2},
+        # a last minibatch of 12 (512 = 5 × 100 + 12), schedules for the rate and the clip range
+        {"batch_size": 100, "learning_rate": lambda p: 1e-3 * p, "clip_range": lambda p: 0.1 + p},
     ],
-    ids=["quarter-batches", "whole-rollout-clipped-values", "large-batch"],
+    ids=["quarter-batches", "whole-rollout-clipped-values", "large-batch", "ragged-schedules"],
 )
-def test_the_split_update_trains_sb3s_numbers_bit_for_bit(kwargs, one_torch_thread):
+@pytest.mark.filterwarnings("ignore:You have specified a mini-batch size")
+def test_the_split_update_trains_sb3s_numbers_bit_for_bit(kwargs, one_torch_thread, monkeypatch):
+    passes = []
+    critic_pass = SplitUpdatePPO._critic_pass
+    monkeypatch.setattr(
+        SplitUpdatePPO, "_critic_pass", lambda self, *a: passes.append(1) or critic_pass(self, *a)
+    )
     steps = 3 * kwargs.get("n_envs", 8) * kwargs.get("n_steps", 64)
     sb3, split = trained(PPO, steps, **kwargs), trained(SplitUpdatePPO, steps, **kwargs)
     assert splittable(split)
     assert split._n_updates == sb3._n_updates == 3 * kwargs.get("n_epochs", 3)
+    rollout = kwargs.get("n_envs", 8) * kwargs.get("n_steps", 64)
+    minibatches = -(-rollout // kwargs.get("batch_size", 128))
+    assert len(passes) == 3 * kwargs.get("n_epochs", 3) * minibatches  # the split path ran
+    assert len(logged(split)) >= 3 * 10  # three updates' entries
     assert_same_model(sb3, split)
     # and the update did something: the weights moved from the shared initialization
     fresh = trained(PPO, 0, **kwargs)
     assert not th.equal(fresh.policy.log_std, split.policy.log_std)
 
 
-def test_what_it_cannot_split_runs_sb3s_own_update(one_torch_thread):
-    sb3 = trained(PPO, 1024, target_kl=0.001)
-    split = trained(SplitUpdatePPO, 1024, target_kl=0.001)
+class Doubled(ActorCriticPolicy):
+    def evaluate_actions(self, obs, actions):
+        values, log_prob, entropy = super().evaluate_actions(obs, actions)
+        return 2 * values, log_prob, entropy
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"target_kl": 0.001},  # SB3 may stop an epoch early
+        {"policy_kwargs": {"net_arch": [16, 16], "activation_fn": th.nn.RReLU}},  # random draws
+        {"policy": Doubled},  # its own evaluate_actions, which the split passes would skip
+    ],
+    ids=["target-kl", "random-activation", "overridden-pass"],
+)
+def test_what_it_cannot_split_runs_sb3s_own_update(kwargs, one_torch_thread):
+    th.manual_seed(0)
+    sb3 = trained(PPO, 1024, **kwargs)
+    th.manual_seed(0)
+    split = trained(SplitUpdatePPO, 1024, **kwargs)
     assert not splittable(split)
     assert_same_model(sb3, split)
 
@@ -124,10 +169,23 @@ def test_its_saved_models_load_as_plain_ppo(tmp_path, one_torch_thread):
     model = trained(SplitUpdatePPO, 512)
     model.save(tmp_path / "model.zip")
     loaded = PPO.load(tmp_path / "model.zip", device="cpu")
-    for x, y in zip(
-        model.policy.state_dict().values(), loaded.policy.state_dict().values(), strict=True
-    ):
-        assert th.equal(x, y)
+    assert type(loaded) is PPO
+    assert_same_weights(model, loaded)
+
+
+def test_load_model_loads_as_the_trainers_class_and_refuses_another(tmp_path, one_torch_thread):
+    from stable_baselines3 import SAC
+
+    from forcetrack.policies.residual.algorithms import algorithm
+    from forcetrack.policies.residual.saved import load_model
+
+    model = trained(SplitUpdatePPO, 512)
+    model.save(tmp_path / "model.zip")
+    loaded = load_model(tmp_path / "model.zip", algorithm("ppo"), model_class=SplitUpdatePPO)
+    assert type(loaded) is SplitUpdatePPO
+    assert_same_weights(model, loaded)
+    with pytest.raises(TypeError, match="SAC is not a PPO"):
+        load_model(tmp_path / "model.zip", algorithm("ppo"), model_class=SAC)
 
 
 def test_another_optimizer_gives_the_same_numbers(one_torch_thread):
@@ -141,6 +199,32 @@ def test_separate_features_extractors_run_sb3s_own_update(one_torch_thread):
     kwargs = {"policy_kwargs": {"net_arch": [16, 16], "share_features_extractor": False}}
     model = trained(SplitUpdatePPO, 0, **kwargs)
     assert not splittable(model)
+
+
+def test_an_error_in_the_actors_half_is_raised_and_ends_the_critics_thread(one_torch_thread):
+    import threading
+
+    model = trained(SplitUpdatePPO, 512)
+
+    def broken(batch, clip_range):
+        raise FloatingPointError("actor")
+
+    model._actor_pass = broken
+    with pytest.raises(FloatingPointError, match="actor"):
+        model.learn(512)
+    del model._actor_pass
+    assert not any(t.name == "forcetrack-critic" for t in threading.enumerate())
+    model.learn(512)
+
+
+def test_it_trains_from_another_thread(one_torch_thread):
+    import threading
+
+    done = []
+    worker = threading.Thread(target=lambda: done.append(trained(SplitUpdatePPO, 1024)))
+    worker.start()
+    worker.join(timeout=120)
+    assert done and done[0]._n_updates == 2 * 3
 
 
 def test_an_error_in_the_critics_half_is_raised_and_frees_its_thread(one_torch_thread):
@@ -168,4 +252,4 @@ def test_a_forked_child_trains_with_its_own_critic_thread(one_torch_thread):
 
 
 def _train_in_child() -> float:
-    return float(trained(SplitUpdatePPO, 512).policy.log_std.sum())
+    return trained(SplitUpdatePPO, 512).policy.log_std.sum().item()

@@ -18,8 +18,20 @@ RANDOM_WALL_SEED = 7  # a randomized wall far from the nominal one (checked belo
 # ---------------------------------------------------------------------------- smoke training
 @pytest.mark.slow
 @pytest.mark.parametrize("algo", ["ppo", "sac"])
-def test_smoke_training_saves_loads_and_predicts(tmp_path, algo):
+def test_smoke_training_saves_loads_and_predicts(tmp_path, algo, monkeypatch):
+    import tempfile
+
     from forcetrack.train.rl import train_residual
+
+    temp = tmp_path / "temp"  # the user's temporary folder: training writes nothing there
+    temp.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(temp))
+    if algo == "ppo":  # built and resumed as the split update's class (train.rl.ppo_update)
+        from forcetrack.train.rl.ppo_update import SplitUpdatePPO
+
+        updates = []
+        split_train = SplitUpdatePPO.train
+        monkeypatch.setattr(SplitUpdatePPO, "train", lambda m: updates.append(1) or split_train(m))
 
     out = tmp_path / algo
     hp = ["--hp", "n_steps=32", "--hp", "batch_size=64"] if algo == "ppo" else [
@@ -41,7 +53,12 @@ def test_smoke_training_saves_loads_and_predicts(tmp_path, algo):
     # Another run into the same folder is refused (nothing written); resuming it is not.
     assert train_residual.main(["--timesteps", "128", "--seed", "3", *common]) == 2
     assert (out / "config.json").read_text() == before
+    if algo == "ppo":
+        first_run = len(updates)
     assert train_residual.main(["--timesteps", "192", "--resume", str(checkpoint), *common]) == 0
+    assert list(temp.iterdir()) == []  # (SB3's own logger made an empty SB3-<time> folder)
+    if algo == "ppo":
+        assert first_run >= 1 and len(updates) > first_run
 
     policy = ResidualANNPFTICPolicy(out / "model.zip")
     env = gym.make("forcetrack.envs:forcetrack/TwoLinkWall-v0", wall_stiffness=3000.0)

@@ -266,6 +266,8 @@ def load_model(
     do not rebuild.
     """
     path = Path(path)
+    if model_class is not None and not issubclass(model_class, algo.sb3()):
+        raise TypeError(f"{model_class.__name__} is not a {algo.sb3().__name__} class")
     data = model_data(path)
     saved_policy = data.get("policy_class", {})
     expected = algo.policy_class().__module__

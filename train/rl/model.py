@@ -39,6 +39,17 @@ def zero_init_actor_mean(model: Any, entry: RLAlgorithm, log_std_init: float) ->
                 log_std.bias.fill_(log_std_init)
 
 
+def log_nowhere_else(model: Any, run: RunConfig) -> None:
+    """Without TensorBoard, give the model a logger with no outputs. SB3's own logger
+    (``configure_logger`` at ``learn``) would make an empty ``$TMPDIR/SB3-<time>`` folder for
+    every run even though it writes nothing there: a file of ours outside the run's folder.
+    With TensorBoard SB3 logs into ``<out>/tb`` (``tensorboard_log``), inside the run's folder."""
+    if not run.tensorboard:
+        from stable_baselines3.common.logger import Logger
+
+        model.set_logger(Logger(folder=None, output_formats=[]))
+
+
 def build_model(run: RunConfig, hp: Any, venv: Any) -> Any:
     """The run's fresh model (its algorithm's class and keyword arguments), actor mean at 0."""
     from forcetrack.train.rl.ppo_update import trainer_class  # torch and SB3: only to train
@@ -50,6 +61,7 @@ def build_model(run: RunConfig, hp: Any, venv: Any) -> Any:
         tensorboard_log=tb, seed=run.seed, device="cpu", verbose=0,
     )  # fmt: skip
     zero_init_actor_mean(model, entry, hp.log_std_init)
+    log_nowhere_else(model, run)
     return model
 
 
@@ -65,6 +77,7 @@ def load_for_resume(run: RunConfig, hp: Any, checkpoint: Path, venv: Any) -> tup
     )
     if run.tensorboard:
         model.tensorboard_log = str(Path(run.out) / "tb")
+    log_nowhere_else(model, run)
     buffer = replay_buffer_for(checkpoint)
     if not entry.on_policy and buffer is not None:
         load_replay_buffer(model.replay_buffer, buffer)

@@ -17,16 +17,15 @@ bit for bit (``tests/test_ppo_update.py``).
   permutation SB3 draws (``np.random.permutation``, once an epoch): the same values as SB3's
   per-minibatch ``_get_samples`` copies.
 
-Anything else (``torch_threads`` > 1, ``target_kl``, gSDE, other distributions or features
-extractors with parameters) runs SB3's own ``train``.
+Anything else (``torch_threads`` > 1, ``target_kl``, gSDE, other distributions, separate or
+custom features extractors, policies that override SB3's passes, modules that draw random numbers
+or keep state, another device) runs SB3's own ``train``.
 """
 
 from __future__ import annotations
 
-import os
 import queue
 import threading
-from concurrent.futures import ThreadPoolExecutor
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -36,30 +35,10 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.buffers import RolloutBuffer
 from stable_baselines3.common.distributions import DiagGaussianDistribution
 from stable_baselines3.common.policies import ActorCriticPolicy
+from stable_baselines3.common.torch_layers import FlattenExtractor, MlpExtractor
 from stable_baselines3.common.utils import explained_variance
+from torch import nn
 from torch.nn import functional
-
-_WORKER: ThreadPoolExecutor | None = None
-_WORKER_LOCK = threading.Lock()
-
-
-def _forget_worker() -> None:
-    """In a forked child: the parent's thread is not there, so the next update starts its own."""
-    global _WORKER, _WORKER_LOCK
-    _WORKER, _WORKER_LOCK = None, threading.Lock()
-
-
-if hasattr(os, "register_at_fork"):
-    os.register_at_fork(after_in_child=_forget_worker)
-
-
-def _worker() -> ThreadPoolExecutor:
-    """The process's one critic thread, started on first use."""
-    global _WORKER
-    with _WORKER_LOCK:
-        if _WORKER is None:
-            _WORKER = ThreadPoolExecutor(1, thread_name_prefix="forcetrack-critic")
-        return _WORKER
 
 
 class Rollout(NamedTuple):
@@ -74,6 +53,7 @@ class Rollout(NamedTuple):
 
     @classmethod
     def of(cls, buffer: RolloutBuffer) -> Rollout:
+        assert buffer.full, "the rollout buffer is not full"  # as RolloutBuffer.get
         if not buffer.generator_ready:  # as RolloutBuffer.get: flattened once per rollout
             for name in ("observations", "actions", "values", "log_probs", "advantages", "returns"):
                 buffer.__dict__[name] = buffer.swap_and_flatten(buffer.__dict__[name])
@@ -89,8 +69,26 @@ class Rollout(NamedTuple):
         return Rollout(*(t[indices] for t in self))
 
 
+# Modules whose forward pass draws no random number and holds no state between calls (exact
+# types: a subclass may do either). With another module, the two threads' order would matter.
+_PLAIN_MODULES = (
+    nn.Linear, nn.Sequential, nn.Flatten, nn.Identity, nn.Tanh, nn.ReLU, nn.ELU, nn.LeakyReLU,
+    nn.GELU, nn.SiLU, nn.Sigmoid, nn.Softplus, FlattenExtractor, MlpExtractor,
+)  # fmt: skip
+
+
 def two_networks(policy: ActorCriticPolicy) -> bool:
-    """Whether ``policy``'s parameters are the actor's and the critic's alone, none shared."""
+    """Whether ``policy`` is SB3's actor-critic of two plain MLPs whose parameters are the
+    actor's and the critic's alone, none shared, and whose passes are SB3's own methods."""
+    cls = type(policy)
+    if (
+        cls.evaluate_actions is not ActorCriticPolicy.evaluate_actions
+        or cls.extract_features is not ActorCriticPolicy.extract_features
+        or cls._get_action_dist_from_latent is not ActorCriticPolicy._get_action_dist_from_latent
+        or any(type(m) not in _PLAIN_MODULES for m in policy.modules() if m is not policy)
+        or not isinstance(getattr(policy, "log_std", None), nn.Parameter)
+    ):
+        return False
     actor = [
         *policy.mlp_extractor.policy_net.parameters(),
         *policy.action_net.parameters(),
@@ -98,16 +96,6 @@ def two_networks(policy: ActorCriticPolicy) -> bool:
     ]
     critic = [*policy.mlp_extractor.value_net.parameters(), *policy.value_net.parameters()]
     return sorted(map(id, policy.parameters())) == sorted(map(id, actor + critic))
-
-
-class Losses(NamedTuple):
-    """One minibatch's logged values (floats) and the last loss's tensors."""
-
-    policy: float
-    clip_fraction: float
-    entropy: float
-    approx_kl: np.ndarray
-    actor_loss: th.Tensor
 
 
 def splittable(model: PPO) -> bool:
@@ -118,13 +106,22 @@ def splittable(model: PPO) -> bool:
         and type(policy.action_dist) is DiagGaussianDistribution
         and isinstance(model.action_space, spaces.Box)
         and type(model.rollout_buffer) is RolloutBuffer
+        and model.device.type == "cpu"
         and not model.use_sde
         and model.target_kl is None
         and policy.share_features_extractor
-        and not any(True for _ in policy.features_extractor.parameters())
         and th.get_num_threads() == 1
         and two_networks(policy)
     )
+
+
+class Losses(NamedTuple):
+    """One minibatch's logged values."""
+
+    policy: float
+    clip_fraction: float
+    entropy: float
+    approx_kl: np.ndarray
 
 
 class SplitUpdatePPO(PPO):
@@ -145,11 +142,17 @@ class SplitUpdatePPO(PPO):
         rollout = Rollout.of(self.rollout_buffer)
         inbox: queue.SimpleQueue[Rollout | None] = queue.SimpleQueue()
         outbox: queue.SimpleQueue[th.Tensor | BaseException] = queue.SimpleQueue()
-        critic = _worker().submit(self._critic_half, clip_range_vf, inbox, outbox)
+        # A thread of this update's own (a daemon): nothing outlives the update or waits on it,
+        # neither a forked child, an interpreter at exit nor the next update after an interrupt.
+        critic = threading.Thread(
+            target=self._critic_half, args=(clip_range_vf, inbox, outbox),
+            name="forcetrack-critic", daemon=True,
+        )  # fmt: skip
         logged: list[Losses] = []
         value_losses: list[th.Tensor] = []
         approx_kl_divs: list[np.ndarray] = []
         try:
+            critic.start()
             for _ in range(self.n_epochs):
                 approx_kl_divs = []
                 indices = th.from_numpy(np.random.permutation(len(rollout.advantages)))
@@ -157,7 +160,7 @@ class SplitUpdatePPO(PPO):
                     batch = rollout.minibatch(indices[start : start + self.batch_size])
                     policy.optimizer.zero_grad()
                     inbox.put(batch)
-                    losses = self._actor_pass(batch, clip_range)
+                    losses, actor_loss = self._actor_pass(batch, clip_range)
                     value_loss = outbox.get()
                     if isinstance(value_loss, BaseException):
                         raise value_loss
@@ -169,8 +172,10 @@ class SplitUpdatePPO(PPO):
                 self._n_updates += 1
         finally:
             inbox.put(None)  # the update is over (or failed): the critic's thread returns
-            critic.result()
-        self._record(logged, value_losses, approx_kl_divs, clip_range, clip_range_vf)
+            if critic.ident is not None:  # started: at most its current pass to wait for
+                critic.join()
+        loss = actor_loss + self.vf_coef * value_losses[-1]  # SB3's sum, in the same order
+        self._record(logged, value_losses, approx_kl_divs, clip_range, clip_range_vf, loss)
 
     def _critic_half(
         self,
@@ -179,16 +184,17 @@ class SplitUpdatePPO(PPO):
         outbox: queue.SimpleQueue[th.Tensor | BaseException],
     ) -> None:
         """The critic's thread for one update: its pass on each minibatch of ``inbox``."""
-        if th.get_num_threads() != 1:  # a thread's own OpenMP setting: SB3's reduction order
-            th.set_num_threads(1)
         while (batch := inbox.get()) is not None:
             try:
+                if th.get_num_threads() != 1:  # its own OpenMP setting: not SB3's reduction order
+                    raise RuntimeError(f"the critic's thread runs {th.get_num_threads()} threads")
                 outbox.put(self._critic_pass(batch, clip_range_vf))
             except BaseException as error:  # the calling thread raises it
                 outbox.put(error)
 
-    def _actor_pass(self, batch: Rollout, clip_range: float) -> Losses:
-        """SB3's policy loss and entropy term on ``batch``, differentiated (calling thread)."""
+    def _actor_pass(self, batch: Rollout, clip_range: float) -> tuple[Losses, th.Tensor]:
+        """SB3's policy loss and entropy term on ``batch``, differentiated (calling thread): the
+        logged values and the (detached) loss."""
         policy = self.policy
         features = policy.extract_features(batch.observations)
         distribution = policy._get_action_dist_from_latent(
@@ -210,7 +216,8 @@ class SplitUpdatePPO(PPO):
             log_ratio = log_prob - batch.old_log_prob
             approx_kl = th.mean((th.exp(log_ratio) - 1) - log_ratio).cpu().numpy()
         actor_loss.backward()
-        return Losses(policy_loss.item(), clip_fraction, entropy_loss.item(), approx_kl, actor_loss)
+        losses = Losses(policy_loss.item(), clip_fraction, entropy_loss.item(), approx_kl)
+        return losses, actor_loss.detach()
 
     def _critic_pass(self, batch: Rollout, clip_range_vf: float | None) -> th.Tensor:
         """SB3's value loss on ``batch``, differentiated (worker thread); returns the loss."""
@@ -227,17 +234,16 @@ class SplitUpdatePPO(PPO):
 
     def _record(self, logged: list[Losses], value_losses: list[th.Tensor],
                 approx_kl_divs: list[np.ndarray], clip_range: float,
-                clip_range_vf: float | None) -> None:  # fmt: skip
+                clip_range_vf: float | None, loss: th.Tensor) -> None:  # fmt: skip
         """SB3's ``train/…`` entries, from the same values."""
         record = self.logger.record
         buffer = self.rollout_buffer
-        last = logged[-1]
         record("train/entropy_loss", np.mean([x.entropy for x in logged]))
         record("train/policy_gradient_loss", np.mean([x.policy for x in logged]))
         record("train/value_loss", np.mean([v.item() for v in value_losses]))
         record("train/approx_kl", np.mean(approx_kl_divs))
         record("train/clip_fraction", np.mean([x.clip_fraction for x in logged]))
-        record("train/loss", (last.actor_loss + self.vf_coef * value_losses[-1]).item())
+        record("train/loss", loss.item())
         record(
             "train/explained_variance",
             explained_variance(buffer.values.flatten(), buffer.returns.flatten()),
