@@ -150,3 +150,31 @@ def test_the_committed_summaries_are_what_evaluate_writes_from_their_runs(folder
     write_outputs(runs, get_suite(suite), tmp_path / folder, plots=False)
     for name in ("runs.json", "summary.md", "summary.csv"):
         assert (tmp_path / folder / name).read_bytes() == (results / name).read_bytes(), name
+
+
+def test_study_v1s_summaries_are_what_its_report_writes_from_its_runs():
+    """results/residual_study (study v1): summary.json and summary.md are exactly what
+    ``train.study.report`` writes from the committed test_runs.json (as v2's and v3's are checked
+    in their own test files)."""
+    from pathlib import Path
+
+    from forcetrack.train.study.report import summarize_study, summary_markdown
+
+    study = Path(__file__).resolve().parent.parent / "results" / "residual_study"
+    runs = json.loads((study / "test_runs.json").read_text())
+    committed = json.loads((study / "summary.json").read_text())
+    # The agents' specs as the study's runs named them: <runs root>/seed_<k>/model.zip.
+    roots = {"plain": "runs/ray/study/runs", "tuned": "runs/ray/study_tuned/runs"}
+    agents = {
+        name: {seed: f"{roots[name]}/seed_{seed}/model.zip" for seed in entry["seeds"]}
+        for name, entry in committed["agents"].items()
+    }
+    assert {spec for group in agents.values() for spec in group.values()} == {
+        r["policy"] for r in runs if r["policy"].endswith("model.zip")
+    }
+    summary = summarize_study(runs, agents)
+    payload = {**summary, "released_seed": committed["released_seed"]}
+    written = json.dumps(payload, indent=1, allow_nan=True) + "\n"
+    assert written == (study / "summary.json").read_text()
+    markdown = summary_markdown(summary, committed["released_seed"])
+    assert markdown == (study / "summary.md").read_text()
