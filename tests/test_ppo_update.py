@@ -201,20 +201,21 @@ def test_separate_features_extractors_run_sb3s_own_update(one_torch_thread):
     assert not splittable(model)
 
 
-def test_an_error_in_the_actors_half_is_raised_and_ends_the_critics_thread(one_torch_thread):
+@pytest.mark.parametrize("half", ["_actor_pass", "_critic_pass"])
+def test_an_error_in_either_half_is_raised_and_ends_the_critics_thread(half, one_torch_thread):
     import threading
 
     model = trained(SplitUpdatePPO, 512)
 
-    def broken(batch, clip_range):
-        raise FloatingPointError("actor")
+    def broken(batch, clip):
+        raise FloatingPointError(half)
 
-    model._actor_pass = broken
-    with pytest.raises(FloatingPointError, match="actor"):
+    setattr(model, half, broken)
+    with pytest.raises(FloatingPointError, match=half):
         model.learn(512)
-    del model._actor_pass
+    delattr(model, half)
     assert not any(t.name == "forcetrack-critic" for t in threading.enumerate())
-    model.learn(512)
+    model.learn(512)  # the next update runs: nothing waits on the failed one's thread
 
 
 def test_it_trains_from_another_thread(one_torch_thread):
@@ -225,19 +226,6 @@ def test_it_trains_from_another_thread(one_torch_thread):
     worker.start()
     worker.join(timeout=120)
     assert done and done[0]._n_updates == 2 * 3
-
-
-def test_an_error_in_the_critics_half_is_raised_and_frees_its_thread(one_torch_thread):
-    model = trained(SplitUpdatePPO, 512)
-
-    def broken(batch, clip_range_vf):
-        raise FloatingPointError("critic")
-
-    model._critic_pass = broken
-    with pytest.raises(FloatingPointError, match="critic"):
-        model.learn(512)
-    del model._critic_pass
-    model.learn(512)  # the worker is free again: this would hang otherwise
 
 
 @pytest.mark.skipif(not hasattr(__import__("os"), "fork"), reason="fork")
