@@ -58,11 +58,11 @@ class Rollout(NamedTuple):
             for name in ("observations", "actions", "values", "log_probs", "advantages", "returns"):
                 buffer.__dict__[name] = buffer.swap_and_flatten(buffer.__dict__[name])
             buffer.generator_ready = True
+        scalars = (buffer.values, buffer.log_probs, buffer.advantages, buffer.returns)
         return cls(
             th.as_tensor(buffer.observations),
             th.as_tensor(buffer.actions.astype(np.float32, copy=False)),
-            *(th.as_tensor(a.flatten()) for a in (buffer.values, buffer.log_probs)),
-            *(th.as_tensor(a.flatten()) for a in (buffer.advantages, buffer.returns)),
+            *(th.as_tensor(a.flatten()) for a in scalars),
         )
 
     def minibatch(self, indices: th.Tensor) -> Rollout:
